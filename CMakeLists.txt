@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.20)
+project(teleintent VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# ccache when present: rebuilds of unchanged translation units (torch ones cost
+# seconds each) become cache hits.
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# The pyenv python first on PATH breaks CMake helpers of some Debian packages.
+if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+
+find_package(Torch REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings; never -ffast-math (NaN detection must keep working).
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+execute_process(COMMAND git -C "${CMAKE_SOURCE_DIR}" rev-parse --short=12 HEAD
+  OUTPUT_VARIABLE TELEINTENT_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT TELEINTENT_GIT_COMMIT)
+  set(TELEINTENT_GIT_COMMIT unknown)
+endif()
+
+include(CTest)
+add_subdirectory(src/teleintent)
+add_subdirectory(apps/teleintent)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,5 @@
+# The CLI: a thin front end, one file per subcommand.
+add_executable(teleintent main.cpp common.cpp cmd_simulate.cpp cmd_inspect.cpp)
+target_link_libraries(teleintent PRIVATE teleintent_sim teleintent_eval teleintent_baselines teleintent_data
+  teleintent_core CLI11::CLI11 torch)
+set_target_properties(teleintent PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -1,0 +1,105 @@
+// `teleintent simulate`: write a simulated dataset (HDF5 schema v1) and print its summary.
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include "common.h"
+#include "teleintent/core/progress.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/eval/dataset_summary.h"
+#include "teleintent/sim/simulate.h"
+
+namespace teleintent::cli {
+
+namespace {
+
+struct SimConfig {
+  std::string scenario = "pick_place";
+  sim::PickPlaceConfig pick_place;
+  template <class V>
+  void visit(V& v) {
+    v.choice("scenario", scenario, {"pick_place"}, "simulated scenario (A: pick_place)");
+    pick_place.visit(v);
+  }
+};
+
+struct SimulateConfig {
+  std::string name = "simulate";
+  int64_t seed = 1;
+  int threads = 1;
+  std::string log_level = "info";
+  std::string runs_dir = "experiments/runs";
+  bool run_folder = true;
+  std::string out = "data/pick_place.h5";
+  int gzip_level = 4;
+  ThreadSettings compute;
+  SimConfig sim;
+  template <class V>
+  void visit(V& v) {
+    v("name", name, "run name (run folder prefix)");
+    v("seed", seed, 0, INT64_MAX, "seed of all randomness; same seed, same bytes");
+    v("threads", threads, 1, 256, "simulation worker threads (output identical for any count)");
+    v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");
+    v("runs_dir", runs_dir, "folder of run folders");
+    v("run_folder", run_folder, "write a run folder (config, command line, commit, log)");
+    v("out", out, "output HDF5 file (written atomically)");
+    v("gzip_level", gzip_level, 0, 9, "gzip level of image datasets");
+    v.section("compute_threads", compute);
+    v.section("sim", sim);
+  }
+};
+
+int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet) {
+  auto ov = overrides(o);
+  if (!out_flag.empty()) ov.push_back("out=" + out_flag);
+  const auto cfg = config::load<SimulateConfig>(o.config, ov);
+  if (o.print_config) {
+    std::fputs(config::to_yaml(cfg).c_str(), stdout);
+    return 0;
+  }
+  logging::init(cfg.log_level);
+  apply_thread_settings(cfg.compute);
+  if (cfg.run_folder) {
+    const RunInfo run = create_run_dir(cfg.runs_dir, cfg.name, config::to_yaml(cfg), argv_copy());
+    logging::add_file(run.dir + "/log.txt");
+    spdlog::info("run folder {}", run.dir);
+  }
+  const auto& pp = cfg.sim.pick_place;
+  spdlog::info("simulating {} {} episodes, seed {}, {} thread(s)", pp.episodes, cfg.sim.scenario, cfg.seed, cfg.threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  sim::PickPlaceDataset result;
+  {
+    Progress progress("simulate", pp.episodes, quiet ? nullptr : stderr);
+    result = sim::simulate_pick_place(pp, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level});
+  const auto t2 = std::chrono::steady_clock::now();
+  const double sim_s = std::chrono::duration<double>(t1 - t0).count();
+  const double write_s = std::chrono::duration<double>(t2 - t1).count();
+  const auto bytes = std::filesystem::file_size(cfg.out);
+  spdlog::info("wrote {} ({:.1f} MB): simulate {:.2f} s + write {:.2f} s = {:.2f} s", cfg.out, bytes / 1e6, sim_s,
+               write_s, sim_s + write_s);
+  const auto summary = eval::summarize(result.dataset, static_cast<uint64_t>(cfg.seed));
+  std::printf("%s", eval::format_summary(summary).c_str());
+  std::printf("written         %s (%.1f MB) in %.2f s (simulate %.2f s, write %.2f s)\n", cfg.out.c_str(), bytes / 1e6,
+              sim_s + write_s, sim_s, write_s);
+  return 0;
+}
+
+}  // namespace
+
+void register_simulate(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("simulate", "simulate a dataset of teleoperation episodes (HDF5 schema v1)");
+  auto o = std::make_shared<CommonOptions>();
+  auto out = std::make_shared<std::string>();
+  auto quiet = std::make_shared<bool>(false);
+  add_common_options(cmd, *o);
+  cmd->add_option("-o,--out", *out, "output file (same as --set out=FILE)");
+  cmd->add_flag("-q,--quiet", *quiet, "no progress bar");
+  cmd->callback([&run, o, out, quiet] { run = [o, out, quiet] { return run_simulate(*o, *out, *quiet); }; });
+}
+
+}  // namespace teleintent::cli

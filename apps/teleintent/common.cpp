@@ -1,0 +1,28 @@
+#include "common.h"
+
+namespace teleintent::cli {
+
+static std::vector<std::string> g_argv;
+
+void set_argv(int argc, char** argv) { g_argv.assign(argv, argv + argc); }
+const std::vector<std::string>& argv_copy() { return g_argv; }
+
+void add_common_options(CLI::App* cmd, CommonOptions& o) {
+  cmd->add_option("-c,--config", o.config, "YAML config file (see configs/)")->check(CLI::ExistingFile);
+  cmd->add_option("--set", o.sets, "dotted override KEY=VALUE, e.g. --set sim.episodes=50 (repeatable)")
+      ->allow_extra_args(false);
+  cmd->add_flag("--print-config", o.print_config, "print the resolved config (every default filled in) and exit");
+  cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");
+  cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(CLI::Range(1, 256));
+  cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)");
+}
+
+std::vector<std::string> overrides(const CommonOptions& o) {
+  std::vector<std::string> v = o.sets;
+  if (o.seed) v.push_back("seed=" + std::to_string(*o.seed));
+  if (o.threads) v.push_back("threads=" + std::to_string(*o.threads));
+  if (!o.log_level.empty()) v.push_back("log_level=" + o.log_level);
+  return v;
+}
+
+}  // namespace teleintent::cli

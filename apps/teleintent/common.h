@@ -1,0 +1,39 @@
+// Options every configurable subcommand shares, and the start-up sequence
+// (resolve config -> logging -> threads -> run folder).
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "teleintent/core/config.h"
+#include "teleintent/core/logging.h"
+#include "teleintent/core/threads.h"
+
+namespace teleintent::cli {
+
+using Runner = std::function<int()>;
+
+struct CommonOptions {
+  std::string config;
+  std::vector<std::string> sets;
+  bool print_config = false;
+  std::optional<int64_t> seed;
+  std::optional<int> threads;
+  std::string log_level;
+};
+
+void add_common_options(CLI::App* cmd, CommonOptions& o);
+// --config file + --set overrides + flag shortcuts, in that order of precedence.
+std::vector<std::string> overrides(const CommonOptions& o);
+// The full command line of this process (for run folders).
+const std::vector<std::string>& argv_copy();
+void set_argv(int argc, char** argv);
+
+// Registered subcommands (one file each).
+void register_simulate(CLI::App& app, Runner& run);
+void register_inspect(CLI::App& app, Runner& run);
+
+}  // namespace teleintent::cli

@@ -1,0 +1,40 @@
+// teleintent: predict a teleoperator's intent from hand motion.
+// Thin front end: each subcommand lives in its own cmd_*.cpp file.
+#include <cstdio>
+#include <exception>
+
+#include "common.h"
+#include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
+
+int main(int argc, char** argv) {
+  using namespace teleintent;
+  cli::set_argv(argc, argv);
+  CLI::App app{"teleintent: predict a teleoperator's intent (target object, point of grasp) from hand motion"};
+  app.set_version_flag("--version", version_string());
+  app.require_subcommand(1, 1);
+  cli::Runner run;
+  cli::register_simulate(app, run);
+  cli::register_inspect(app, run);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "teleintent: error: %s (see teleintent --help)\n", e.what());
+    return kExitUsage;
+  }
+  try {
+    return run ? run() : kExitUsage;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "teleintent: error: %s\n", e.what());
+    return e.exit_code();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "teleintent: error: %s\n", e.what());
+    return kExitFailure;
+  }
+}

@@ -1,0 +1,240 @@
+#include "teleintent/core/config.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+namespace teleintent::config {
+
+YAML::Node load_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open config file");
+  try {
+    YAML::Node n = YAML::Load(in);
+    if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);
+    if (!n.IsMap()) throw ConfigError(path + ": expected a YAML mapping at the top level");
+    return n;
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) +
+                      ": " + e.msg);
+  }
+}
+
+void apply_override(YAML::Node& root, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw ConfigError("override '" + assignment + "': expected KEY=VALUE, e.g. sim.episodes=50");
+  const std::string key = assignment.substr(0, eq);
+  const std::string value = assignment.substr(eq + 1);
+  std::vector<std::string> parts;
+  std::stringstream ss(key);
+  for (std::string p; std::getline(ss, p, '.');) {
+    if (p.empty()) throw ConfigError("override '" + assignment + "': empty component in key '" + key + "'");
+    parts.push_back(p);
+  }
+  YAML::Node parsed;
+  try {
+    parsed = YAML::Load(value);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError("override '" + assignment + "': value is not valid YAML: " + e.msg);
+  }
+  // Walk with explicit copies: yaml-cpp nodes are handles, assignment through
+  // operator[] on a temporary would rebind instead of writing into the tree.
+  std::vector<YAML::Node> chain{root};
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    YAML::Node cur = chain.back();
+    YAML::Node next = cur[parts[i]];
+    if (!next.IsDefined() || next.IsNull()) {
+      cur[parts[i]] = YAML::Node(YAML::NodeType::Map);
+      next = cur[parts[i]];
+    } else if (!next.IsMap()) {
+      throw ConfigError("override '" + assignment + "': '" + parts[i] + "' is not a section");
+    }
+    chain.push_back(next);
+  }
+  chain.back()[parts.back()] = parsed;
+}
+
+std::string format_number(double v) {
+  char buf[64];
+  for (int prec = 6; prec <= 17; ++prec) {
+    std::snprintf(buf, sizeof buf, "%.*g", prec, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  return buf;
+}
+
+// ---------------------------------------------------------------------------
+Reader::Reader(YAML::Node node, std::string prefix) : node_(node), prefix_(std::move(prefix)) {
+  if (node_.IsDefined() && !node_.IsNull() && !node_.IsMap()) {
+    const std::string where = prefix_.empty() ? std::string("<root>") : prefix_.substr(0, prefix_.size() - 1);
+    throw ConfigError("config key '" + where + "': expected a mapping of keys, got a " +
+                      (node_.IsSequence() ? "list" : "scalar"));
+  }
+}
+
+YAML::Node Reader::child(const char* key) {
+  if (!node_.IsDefined() || !node_.IsMap()) return YAML::Node(YAML::NodeType::Undefined);
+  const YAML::Node& cn = node_;  // const access: a missing key stays undefined
+  return cn[key];
+}
+
+void Reader::fail(const char* key, const std::string& expected, const std::string& got) {
+  throw ConfigError("config key '" + prefix_ + key + "': expected " + expected + ", got '" + got + "'");
+}
+
+std::string Reader::scalar(const char* key, const YAML::Node& n, const std::string& expected) {
+  if (n.IsScalar()) return n.Scalar();
+  fail(key, expected, n.IsSequence() ? "a list" : n.IsMap() ? "a mapping" : "null");
+}
+
+static bool parse_double(const std::string& s, double& out) {
+  if (s.empty()) return false;
+  const char* b = s.c_str();
+  char* e = nullptr;
+  errno = 0;
+  out = std::strtod(b, &e);
+  return e == b + s.size() && errno == 0;
+}
+static bool parse_int(const std::string& s, int64_t& out) {
+  if (s.empty()) return false;
+  const char* b = s.c_str();
+  char* e = nullptr;
+  errno = 0;
+  long long v = std::strtoll(b, &e, 10);
+  if (e != b + s.size() || errno != 0) return false;
+  out = v;
+  return true;
+}
+
+void Reader::operator()(const char* key, double& v, double lo, double hi, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  const std::string expected = "a number in [" + format_number(lo) + ", " + format_number(hi) + "]";
+  if (n.IsDefined()) {
+    const std::string s = scalar(key, n, expected);
+    double x;
+    if (!parse_double(s, x) || !std::isfinite(x)) fail(key, expected, s);
+    v = x;
+  }
+  if (!(v >= lo && v <= hi)) fail(key, expected, format_number(v));
+}
+
+void Reader::operator()(const char* key, int64_t& v, int64_t lo, int64_t hi, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  const std::string expected = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (n.IsDefined()) {
+    const std::string s = scalar(key, n, expected);
+    int64_t x;
+    if (!parse_int(s, x)) fail(key, expected, s);
+    v = x;
+  }
+  if (v < lo || v > hi) fail(key, expected, std::to_string(v));
+}
+
+void Reader::operator()(const char* key, int& v, int lo, int hi, const char* doc) {
+  int64_t x = v;
+  (*this)(key, x, static_cast<int64_t>(lo), static_cast<int64_t>(hi), doc);
+  v = static_cast<int>(x);
+}
+
+void Reader::operator()(const char* key, bool& v, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  if (!n.IsDefined()) return;
+  const std::string s = scalar(key, n, "true or false");
+  if (s == "true" || s == "True" || s == "yes" || s == "on") v = true;
+  else if (s == "false" || s == "False" || s == "no" || s == "off") v = false;
+  else fail(key, "true or false", s);
+}
+
+void Reader::operator()(const char* key, std::string& v, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  if (!n.IsDefined()) return;
+  v = scalar(key, n, "a string");
+}
+
+void Reader::choice(const char* key, std::string& v, std::initializer_list<const char*> choices,
+                    const char* doc) {
+  (*this)(key, v, doc);
+  std::string list;
+  for (const char* c : choices) {
+    if (v == c) return;
+    list += (list.empty() ? "" : "|") + std::string(c);
+  }
+  fail(key, "one of " + list, v);
+}
+
+void Reader::range(const char* key, std::array<double, 2>& v, double lo, double hi, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  const std::string expected = "a list [min, max] with " + format_number(lo) + " <= min <= max <= " +
+                               format_number(hi);
+  if (n.IsDefined()) {
+    if (!n.IsSequence() || n.size() != 2) {
+      fail(key, expected, n.IsScalar() ? n.Scalar() : n.IsSequence() ? "a list of " + std::to_string(n.size()) : "a mapping");
+    }
+    for (size_t i = 0; i < 2; ++i) {
+      const std::string s = scalar(key, n[i], expected);
+      if (!parse_double(s, v[i]) || !std::isfinite(v[i])) fail(key, expected, s);
+    }
+  }
+  if (!(v[0] >= lo && v[0] <= v[1] && v[1] <= hi))
+    fail(key, expected, "[" + format_number(v[0]) + ", " + format_number(v[1]) + "]");
+}
+
+void Reader::require(bool ok, const char* key, const std::string& expected) {
+  if (!ok) throw ConfigError("config key '" + prefix_ + key + "': expected " + expected);
+}
+
+void Reader::finish() {
+  if (!node_.IsDefined() || !node_.IsMap()) return;
+  for (const auto& kv : node_) {
+    const std::string k = kv.first.as<std::string>();
+    if (visited_.count(k)) continue;
+    std::string known;
+    for (const auto& s : visited_) known += (known.empty() ? "" : ", ") + s;
+    throw ConfigError("unknown config key '" + prefix_ + k + "' (expected one of: " + known + ")");
+  }
+}
+
+// ---------------------------------------------------------------------------
+Writer::Writer() { out_ << YAML::BeginMap; }
+
+void Writer::emit(const char* key, const std::string& plain, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << plain;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+void Writer::operator()(const char* key, double& v, double, double, const char* doc) {
+  emit(key, format_number(v), doc);
+}
+void Writer::operator()(const char* key, int64_t& v, int64_t, int64_t, const char* doc) {
+  emit(key, std::to_string(v), doc);
+}
+void Writer::operator()(const char* key, int& v, int, int, const char* doc) {
+  emit(key, std::to_string(v), doc);
+}
+void Writer::operator()(const char* key, bool& v, const char* doc) { emit(key, v ? "true" : "false", doc); }
+void Writer::operator()(const char* key, std::string& v, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << YAML::DoubleQuoted << v;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+void Writer::choice(const char* key, std::string& v, std::initializer_list<const char*>, const char* doc) {
+  emit(key, v, doc);
+}
+void Writer::range(const char* key, std::array<double, 2>& v, double, double, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << format_number(v[0])
+       << format_number(v[1]) << YAML::EndSeq;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+std::string Writer::str() {
+  out_ << YAML::EndMap;
+  return std::string(out_.c_str()) + "\n";
+}
+
+}  // namespace teleintent::config

@@ -1,0 +1,50 @@
+// Error types shared by every layer. Each carries the process exit status the
+// CLI returns for it, so that a one-line message plus a specific non-zero exit
+// code is the contract for bad input everywhere.
+#pragma once
+#include <stdexcept>
+#include <string>
+
+namespace teleintent {
+
+enum ExitCode : int {
+  kExitOk = 0,
+  kExitFailure = 1,  // internal or unexpected failure
+  kExitUsage = 2,    // bad command line or configuration
+  kExitData = 3,     // an input file that violates the data contract
+  kExitIo = 4,       // a file that cannot be read or written
+};
+
+class Error : public std::runtime_error {
+ public:
+  explicit Error(const std::string& what, int exit_code = kExitFailure)
+      : std::runtime_error(what), exit_code_(exit_code) {}
+  int exit_code() const { return exit_code_; }
+
+ private:
+  int exit_code_;
+};
+
+// A configuration key or command-line value that is unknown, of the wrong type
+// or out of range. The message names the key, the value and what was expected.
+class ConfigError : public Error {
+ public:
+  explicit ConfigError(const std::string& what) : Error(what, kExitUsage) {}
+};
+
+// A data file that violates schema v1 (the message names file, episode, path).
+class DataError : public Error {
+ public:
+  explicit DataError(const std::string& what) : Error(what, kExitData) {}
+};
+
+class IoError : public Error {
+ public:
+  explicit IoError(const std::string& what) : Error(what, kExitIo) {}
+};
+
+// Writes `contents` to `path` atomically: a temporary file in the same folder,
+// fsync, rename. An existing file at `path` survives any failure.
+void write_file_atomic(const std::string& path, const std::string& contents);
+
+}  // namespace teleintent

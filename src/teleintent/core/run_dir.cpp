@@ -1,0 +1,60 @@
+#include "teleintent/core/run_dir.h"
+
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+
+#include "teleintent/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent {
+
+static std::string run_command(const std::string& cmd) {
+  std::string out;
+  if (FILE* p = ::popen(cmd.c_str(), "r")) {
+    char buf[256];
+    while (std::fgets(buf, sizeof buf, p)) out += buf;
+    if (::pclose(p) != 0) return "";
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+std::string git_commit() {
+  const std::string src = TELEINTENT_SOURCE_DIR;
+  std::string sha = run_command("git -C '" + src + "' rev-parse --short=12 HEAD 2>/dev/null");
+  if (sha.empty()) return TELEINTENT_GIT_COMMIT;
+  const std::string dirty = run_command("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null");
+  return dirty.empty() ? sha : sha + "-dirty";
+}
+
+std::string version_string() { return std::string("teleintent ") + TELEINTENT_VERSION; }
+
+RunInfo create_run_dir(const std::string& root, const std::string& name,
+                       const std::string& resolved_config_yaml, const std::vector<std::string>& argv) {
+  std::error_code ec;
+  fs::create_directories(root, ec);
+  if (ec) throw IoError(root + ": cannot create runs folder: " + ec.message());
+  char stamp[32];
+  std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  ::localtime_r(&now, &tm);
+  std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", &tm);
+  std::string dir = (fs::path(root) / (name + "-" + stamp)).string();
+  for (int i = 1; !fs::create_directory(dir, ec); ++i) {
+    if (ec) throw IoError(dir + ": cannot create run folder: " + ec.message());
+    dir = (fs::path(root) / (name + "-" + stamp + "-" + std::to_string(i))).string();
+  }
+  std::string cmd;
+  for (const auto& a : argv) {
+    const bool plain = a.find_first_of(" \t'\"$\\") == std::string::npos && !a.empty();
+    cmd += (cmd.empty() ? "" : " ") + (plain ? a : "'" + a + "'");
+  }
+  write_file_atomic(dir + "/config.yaml", resolved_config_yaml);
+  write_file_atomic(dir + "/command.txt", cmd + "\n");
+  write_file_atomic(dir + "/git_commit.txt", git_commit() + "\n");
+  return {dir};
+}
+
+}  // namespace teleintent

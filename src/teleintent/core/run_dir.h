@@ -1,0 +1,24 @@
+// Run folders: experiments/runs/<name>-<YYYYmmdd-HHMMSS>/ holding the resolved
+// config (config.yaml), the command line (command.txt), the git commit
+// (git_commit.txt) and the log (log.txt).
+#pragma once
+#include <string>
+#include <vector>
+
+namespace teleintent {
+
+struct RunInfo {
+  std::string dir;  // the created folder
+};
+
+// Creates a fresh run folder (a numeric suffix keeps it unique) and writes the
+// provenance files. `argv` is the full command line.
+RunInfo create_run_dir(const std::string& root, const std::string& name,
+                       const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
+
+// The source tree's commit ("<sha>" or "<sha>-dirty"), falling back to the
+// commit the binary was configured at when no git checkout is reachable.
+std::string git_commit();
+std::string version_string();
+
+}  // namespace teleintent

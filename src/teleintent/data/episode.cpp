@@ -1,0 +1,165 @@
+#include "teleintent/data/episode.h"
+
+#include <cmath>
+#include <set>
+#include <unordered_set>
+
+#include "teleintent/core/error.h"
+
+namespace teleintent::data {
+
+const char* scenario_name(Scenario s) { return s == Scenario::kGrasp ? "grasp" : "pick_place"; }
+
+Scenario parse_scenario(const std::string& name, const std::string& where) {
+  if (name == "pick_place") return Scenario::kPickPlace;
+  if (name == "grasp") return Scenario::kGrasp;
+  throw DataError(where + ": attribute 'scenario': expected pick_place or grasp, got '" + name + "'");
+}
+
+void derive_grab_labels(Episode& ep) {
+  ep.grab_step = ep.release_step = -1;
+  const int64_t T = ep.num_samples();
+  for (int64_t t = 0; t < T; ++t) {
+    if (ep.hand_grab[t] >= 0.5f) {
+      ep.grab_step = t;
+      break;
+    }
+  }
+  if (ep.grab_step < 0) return;
+  for (int64_t t = ep.grab_step + 1; t < T; ++t) {
+    if (ep.hand_grab[t] < 0.5f) {
+      ep.release_step = t;
+      break;
+    }
+  }
+}
+
+namespace {
+[[noreturn]] void fail(const std::string& where, const std::string& path, const std::string& msg) {
+  throw DataError(where + ": dataset '" + path + "': " + msg);
+}
+template <class T>
+void check_finite(const std::string& where, const std::string& path, const T* p, size_t n) {
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(p[i])) fail(where, path, "non-finite value (NaN or Inf) at element " + std::to_string(i));
+}
+void check_finite3(const std::string& where, const std::string& path, const std::vector<Vec3>& v) {
+  check_finite(where, path, v.empty() ? nullptr : v[0].data(), v.size() * 3);
+}
+void check_len(const std::string& where, const std::string& path, size_t n, int64_t T) {
+  if (static_cast<int64_t>(n) != T)
+    fail(where, path, "length " + std::to_string(n) + " disagrees with num_samples " + std::to_string(T));
+}
+void check_cylinders(const std::string& where, const std::string& path, const std::vector<Cylinder>& c) {
+  for (size_t i = 0; i < c.size(); ++i) {
+    const float* p = &c[i].x;
+    check_finite(where, path, p, 5);
+    if (!(c[i].radius > 0)) fail(where, path, "row " + std::to_string(i) + ": radius must be > 0");
+  }
+}
+}  // namespace
+
+void validate_shapes(const Episode& ep, Scenario scenario, const std::string& where) {
+  const int64_t T = ep.num_samples();
+  if (T < 1) fail(where, "time", "an episode needs at least one sample");
+  check_len(where, "hand/position", ep.hand_position.size(), T);
+  check_len(where, "hand/velocity", ep.hand_velocity.size(), T);
+  check_len(where, "hand/palm_normal", ep.hand_palm_normal.size(), T);
+  check_len(where, "hand/yaw", ep.hand_yaw.size(), T);
+  check_len(where, "hand/grab", ep.hand_grab.size(), T);
+  check_len(where, "hand/tracked", ep.hand_tracked.size(), T);
+  check_len(where, "effector/position", ep.effector_position.size(), T);
+  check_len(where, "effector/yaw", ep.effector_yaw.size(), T);
+  if (scenario == Scenario::kGrasp) {
+    const auto& g = ep.grasp;
+    const size_t px = static_cast<size_t>(g.height * g.width);
+    if (g.height <= 0 || g.width <= 0) fail(where, "depth", "image size must be positive");
+    if (g.has_images && g.depth.size() != px * T) fail(where, "depth", "expected T*H*W elements");
+    if (g.has_images && g.mask.size() != px * T) fail(where, "mask", "expected T*H*W elements");
+    if (!g.hand_direction.empty()) check_len(where, "hand/direction", g.hand_direction.size(), T);
+  }
+}
+
+void validate_episode(const Episode& ep, Scenario scenario, const std::string& where) {
+  validate_shapes(ep, scenario, where);
+  const int64_t T = ep.num_samples();
+  if (!ep.complete) throw DataError(where + ": episode is incomplete (complete=0): it was not fully written");
+  check_finite(where, "time", ep.time.data(), ep.time.size());
+  for (int64_t t = 1; t < T; ++t)
+    if (!(ep.time[t] > ep.time[t - 1]))
+      fail(where, "time", "time not strictly increasing at sample " + std::to_string(t));
+  check_finite3(where, "hand/position", ep.hand_position);
+  check_finite3(where, "hand/velocity", ep.hand_velocity);
+  check_finite3(where, "hand/palm_normal", ep.hand_palm_normal);
+  check_finite(where, "hand/yaw", ep.hand_yaw.data(), ep.hand_yaw.size());
+  check_finite(where, "hand/grab", ep.hand_grab.data(), ep.hand_grab.size());
+  for (int64_t t = 0; t < T; ++t)
+    if (ep.hand_grab[t] < 0.f || ep.hand_grab[t] > 1.f)
+      fail(where, "hand/grab", "value " + std::to_string(ep.hand_grab[t]) + " at sample " + std::to_string(t) +
+                                   " outside [0,1]");
+  for (int64_t t = 0; t < T; ++t)
+    if (ep.hand_tracked[t] > 1)
+      fail(where, "hand/tracked", "value " + std::to_string(int(ep.hand_tracked[t])) + " at sample " +
+                                      std::to_string(t) + " is not 0 or 1");
+  check_finite3(where, "effector/position", ep.effector_position);
+  check_finite(where, "effector/yaw", ep.effector_yaw.data(), ep.effector_yaw.size());
+  check_cylinders(where, "scene/objects", ep.scene.objects);
+  check_cylinders(where, "scene/obstacles", ep.scene.obstacles);
+  check_finite(where, "scene/start", ep.scene.start.data(), 3);
+  check_finite(where, "scene/goal", ep.scene.goal.data(), 3);
+  const int64_t K = static_cast<int64_t>(ep.scene.objects.size());
+  if (K < 1) fail(where, "scene/objects", "needs at least one object");
+  if (ep.target < 0 || ep.target >= K)
+    throw DataError(where + ": attribute 'target': target " + std::to_string(ep.target) + " outside [0," +
+                    std::to_string(K) + ")");
+  if (ep.initial_target != -1 && (ep.initial_target < 0 || ep.initial_target >= K))
+    throw DataError(where + ": attribute 'initial_target': " + std::to_string(ep.initial_target) +
+                    " outside [0," + std::to_string(K) + ")");
+  if (ep.switch_step < -1 || ep.switch_step >= T)
+    throw DataError(where + ": attribute 'switch_step': " + std::to_string(ep.switch_step) + " outside [-1," +
+                    std::to_string(T) + ")");
+  if (scenario == Scenario::kPickPlace) {
+    if (!ep.scene.has_line) fail(where, "scene/line", "missing dataset (required for pick_place)");
+    check_finite(where, "scene/line", ep.scene.line[0].data(), 6);
+    const auto& a = ep.scene.line[0];
+    const auto& b = ep.scene.line[1];
+    if (a[0] == b[0] && a[1] == b[1]) fail(where, "scene/line", "the two ends coincide in xy");
+    if (ep.grab_step < -1 || ep.grab_step >= T) fail(where, "label/grab_step", "outside [-1, T)");
+    if (ep.release_step < -1 || ep.release_step >= T) fail(where, "label/release_step", "outside [-1, T)");
+  } else {
+    const auto& g = ep.grasp;
+    check_finite(where, "camera/K", g.K.data(), 9);
+    check_finite(where, "camera/T_world_cam", g.T_world_cam.data(), 16);
+    check_finite3(where, "hand/direction", g.hand_direction);
+    check_finite(where, "label/contact_point", g.contact_point.data(), 3);
+    check_finite(where, "label/contact_pixel", g.contact_pixel.data(), 2);
+    check_finite(where, "label/palm_normal", g.contact_palm_normal.data(), 3);
+    if (g.segment < 0 || g.segment >= 2 * K)
+      fail(where, "label/segment", "segment " + std::to_string(g.segment) + " outside [0," + std::to_string(2 * K) + ")");
+    if (g.contact_step < 0 || g.contact_step >= T)
+      fail(where, "label/contact_step", "contact step " + std::to_string(g.contact_step) + " outside [0," +
+                                            std::to_string(T) + ")");
+    if (g.grasp_type != "top" && g.grasp_type != "side")
+      throw DataError(where + ": attribute 'grasp_type': expected top or side, got '" + g.grasp_type + "'");
+    for (uint8_t m : g.mask)
+      if (m > 1) fail(where, "mask", "values must be 0 or 1");
+  }
+}
+
+void validate_splits(const Splits& s, const std::vector<std::string>& names, const std::string& where) {
+  std::unordered_set<std::string> known(names.begin(), names.end());
+  std::set<std::string> seen;
+  auto check = [&](const std::vector<std::string>& v, const char* split) {
+    for (const auto& n : v) {
+      if (!known.count(n))
+        throw DataError(where + ": dataset 'splits/" + split + "': names unknown episode '" + n + "'");
+      if (!seen.insert(n).second)
+        throw DataError(where + ": dataset 'splits/" + split + "': episode '" + n + "' is in more than one split");
+    }
+  };
+  check(s.train, "train");
+  check(s.val, "val");
+  check(s.test, "test");
+}
+
+}  // namespace teleintent::data

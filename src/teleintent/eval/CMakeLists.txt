@@ -1,0 +1,2 @@
+add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp)
+target_link_libraries(teleintent_eval PUBLIC teleintent_baselines teleintent_data teleintent_core)

@@ -1,0 +1,99 @@
+#include "teleintent/eval/episode_plots.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <unordered_set>
+
+#include "teleintent/core/error.h"
+#include "teleintent/core/plot.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent::eval {
+
+namespace {
+
+void write_text(const std::string& path, const std::string& s) { write_file_atomic(path, s); }
+
+std::string cylinders(const std::vector<data::Cylinder>& c) {
+  std::ostringstream o;
+  for (const auto& x : c) o << x.x << ' ' << x.y << ' ' << x.radius << '\n';
+  if (c.empty()) o << "NaN NaN NaN\n";  // gnuplot needs at least one row
+  return o.str();
+}
+
+std::string plot_one(const data::Episode& ep, const std::string& dir) {
+  const std::string base = "episode_" + ep.name;
+  std::ostringstream traj, speed;
+  const int64_t T = ep.num_samples();
+  for (int64_t t = 0; t < T; ++t) {
+    traj << ep.effector_position[t][0] << ' ' << ep.effector_position[t][1] << ' ' << int(ep.hand_tracked[t]) << '\n';
+    if (t > 0) {
+      const double dx = ep.effector_position[t][0] - ep.effector_position[t - 1][0];
+      const double dy = ep.effector_position[t][1] - ep.effector_position[t - 1][1];
+      speed << ep.time[t] << ' ' << std::hypot(dx, dy) / (ep.time[t] - ep.time[t - 1]) << ' ' << ep.hand_grab[t] << '\n';
+    }
+  }
+  write_text(dir + "/" + base + "_traj.dat", traj.str());
+  write_text(dir + "/" + base + "_speed.dat", speed.str());
+  std::vector<data::Cylinder> target{ep.scene.objects[ep.target]};
+  write_text(dir + "/" + base + "_objects.dat", cylinders(ep.scene.objects));
+  write_text(dir + "/" + base + "_target.dat", cylinders(target));
+  write_text(dir + "/" + base + "_obstacles.dat", cylinders(ep.scene.obstacles));
+  std::ostringstream pts;
+  pts << ep.scene.start[0] << ' ' << ep.scene.start[1] << "\n" << ep.scene.goal[0] << ' ' << ep.scene.goal[1] << "\n";
+  write_text(dir + "/" + base + "_points.dat", pts.str());
+  const double t_grab = ep.grab_step >= 0 ? ep.time[ep.grab_step] : -1;
+  std::ostringstream gp;
+  gp << "# Episode " << ep.name << " (group " << ep.group << ", target " << ep.target << ")\n"
+     << "set terminal pngcairo size 1400,600 font ',11'\n"
+     << "set output '" << base << ".png'\n"
+     << "set multiplot layout 1,2 title 'episode " << ep.name << " - " << ep.group << "'\n"
+     << "set size ratio -1\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset key bottom right\nset grid\n"
+     << "plot '" << base << "_obstacles.dat' using 1:2:3 with circles fs solid 0.6 lc rgb '#3060d0' title 'obstacles', \\\n"
+     << "     '" << base << "_objects.dat' using 1:2:3 with circles fs solid 0.6 lc rgb '#d03030' title 'objects', \\\n"
+     << "     '" << base << "_target.dat' using 1:2:3 with circles fs solid 0.9 lc rgb '#e0c000' title 'target', \\\n"
+     << "     '" << base << "_points.dat' every ::1::1 using 1:2 with points pt 7 ps 3 lc rgb '#30b030' title 'place goal', \\\n"
+     << "     '" << base << "_points.dat' every ::0::0 using 1:2 with points pt 5 ps 1.5 lc rgb 'black' title 'start', \\\n"
+     << "     '" << base << "_traj.dat' using 1:2 with lines lw 2 lc rgb 'black' title 'gripper', \\\n"
+     << "     '" << base << "_traj.dat' using ($3==0?$1:NaN):2 with points pt 6 lc rgb 'red' title 'tracking lost'\n"
+     << "set size noratio\nset xlabel 'time (s)'\nset ylabel 'speed (m/s)'\nset y2label 'grab'\nset y2range [0:1.05]\n"
+     << "set y2tics\nset key top right\n";
+  if (t_grab > 0) gp << "set arrow from " << t_grab << ", graph 0 to " << t_grab << ", graph 1 nohead dt 2 lc rgb 'gray'\n";
+  gp << "plot '" << base << "_speed.dat' using 1:2 with lines lw 2 lc rgb 'black' title 'effector speed', \\\n"
+     << "     '" << base << "_speed.dat' using 1:3 axes x1y2 with lines lc rgb '#d07000' title 'grab'\n"
+     << "unset multiplot\n";
+  plot::render(dir, base, gp.str());
+  return (fs::path(dir) / (base + ".png")).string();
+}
+
+}  // namespace
+
+std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::string& dir, int n) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw IoError(dir + ": cannot create plot folder: " + ec.message());
+  std::unordered_set<std::string> test(ds.splits.test.begin(), ds.splits.test.end());
+  std::vector<const data::Episode*> chosen;
+  std::set<std::string> groups_done;
+  for (int pass = 0; pass < 3 && static_cast<int>(chosen.size()) < n; ++pass) {
+    for (const auto& ep : ds.episodes) {
+      if (static_cast<int>(chosen.size()) >= n) break;
+      const bool in_test = test.empty() || test.count(ep.name);
+      const bool new_group = !groups_done.count(ep.group);
+      bool take = pass == 0 ? (in_test && new_group) : pass == 1 ? new_group : true;
+      for (auto* c : chosen) take &= c != &ep;
+      if (!take) continue;
+      chosen.push_back(&ep);
+      groups_done.insert(ep.group);
+    }
+  }
+  std::vector<std::string> out;
+  for (const auto* ep : chosen) out.push_back(plot_one(*ep, dir));
+  return out;
+}
+
+}  // namespace teleintent::eval

@@ -1,0 +1,2 @@
+add_library(teleintent_sim pick_place.cpp trajectory.cpp simulate.cpp)
+target_link_libraries(teleintent_sim PUBLIC teleintent_data teleintent_core)

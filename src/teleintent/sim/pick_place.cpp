@@ -1,0 +1,432 @@
+#include "teleintent/sim/pick_place.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+
+#include "teleintent/core/rng.h"
+#include "teleintent/sim/trajectory.h"
+
+namespace teleintent::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+constexpr double kMaxEpisodeS = 40.0;
+
+double draw(Rng& rng, const Range& r) { return rng.uniform(r[0], r[1]); }
+
+struct SceneDraw {
+  data::Scene scene;
+  V2 start;
+};
+
+// Objects on a line ahead of the start, obstacles between, a place goal at the side.
+SceneDraw draw_scene(const SceneConfig& c, int64_t target, Rng& rng) {
+  SceneDraw out;
+  out.start = {0.0, 0.0};
+  const int K = c.num_objects;
+  const double spacing = draw(rng, c.object_spacing);
+  const double ang = draw(rng, c.line_angle_deg) * kDeg;
+  const V2 centre{draw(rng, c.line_center_x), draw(rng, c.line_distance)};
+  const V2 dir{std::cos(ang), std::sin(ang)};
+  auto& sc = out.scene;
+  for (int i = 0; i < K; ++i) {
+    const V2 p = centre + dir * (spacing * (i - (K - 1) / 2.0));
+    sc.objects.push_back({float(p.x), float(p.y), 0.f, float(draw(rng, c.object_radius)), float(draw(rng, c.object_height))});
+  }
+  const double half = spacing * (K - 1) / 2.0 + 0.75 * spacing;  // >= half a spacing past the outer objects
+  const V2 e0 = centre - dir * half, e1 = centre + dir * half;
+  sc.has_line = true;
+  sc.line = {data::Vec3{float(e0.x), float(e0.y), float(c.plane_height)},
+             data::Vec3{float(e1.x), float(e1.y), float(c.plane_height)}};
+  sc.start = {float(out.start.x), float(out.start.y), float(c.plane_height)};
+
+  const V2 tgt{sc.objects[target].x, sc.objects[target].y};
+  const int M = static_cast<int>(rng.uniform_int(c.obstacles_min, c.obstacles_max));
+  const double rg = c.gripper_radius;
+  auto ok_obstacle = [&](V2 p, double r) {
+    if ((p - out.start).norm() < r + rg + 0.08) return false;
+    for (const auto& o : sc.objects)
+      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.04) return false;
+    for (const auto& o : sc.obstacles)
+      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.04) return false;
+    return true;
+  };
+  for (int m = 0; m < M; ++m) {
+    for (int attempt = 0; attempt < 200; ++attempt) {
+      const double r = draw(rng, c.obstacle_radius);
+      const double f = draw(rng, c.obstacle_progress);
+      V2 p;
+      if (m == 0 && rng.bernoulli(c.p_blocking)) {
+        const V2 d = tgt - out.start;
+        const V2 n{-d.y / d.norm(), d.x / d.norm()};
+        p = out.start + d * f + n * rng.normal(0.0, 0.02);
+      } else {
+        p = {draw(rng, c.obstacle_x), centre.y * f};
+      }
+      if (ok_obstacle(p, r)) {
+        sc.obstacles.push_back({float(p.x), float(p.y), 0.f, float(r), float(draw(rng, c.object_height) + 0.05)});
+        break;
+      }
+    }
+  }
+  const double side = rng.bernoulli(0.5) ? 1.0 : -1.0;
+  V2 goal{side * draw(rng, c.goal_x_abs), draw(rng, c.goal_y)};
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    bool ok = true;
+    for (const auto& o : sc.obstacles)
+      if ((goal - V2{o.x, o.y}).norm() < o.radius + rg + 0.05) ok = false;
+    if (ok) break;
+    goal = {side * draw(rng, c.goal_x_abs), draw(rng, c.goal_y)};
+  }
+  sc.goal = {float(goal.x), float(goal.y), 0.f};
+  return out;
+}
+
+enum class Phase { kReach, kGrab, kCarry, kRelease, kHold, kDone };
+
+// Rotates v by `angle` about unit axis k (Rodrigues).
+data::Vec3 rotate(const data::Vec3& v, const double k[3], double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  const double kv = k[0] * v[0] + k[1] * v[1] + k[2] * v[2];
+  const double cx = k[1] * v[2] - k[2] * v[1], cy = k[2] * v[0] - k[0] * v[2], cz = k[0] * v[1] - k[1] * v[0];
+  return {float(v[0] * c + cx * s + k[0] * kv * (1 - c)), float(v[1] * c + cy * s + k[1] * kv * (1 - c)),
+          float(v[2] * c + cz * s + k[2] * kv * (1 - c))};
+}
+
+data::Vec3 random_rotation_noise(const data::Vec3& v, double sd_rad, Rng& rng) {
+  if (sd_rad <= 0) return v;
+  double k[3] = {rng.normal(), rng.normal(), rng.normal()};
+  const double n = std::sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
+  for (double& x : k) x /= n;
+  return rotate(v, k, rng.normal(0.0, sd_rad));
+}
+
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3 - 2 * x);
+}
+
+class Operator {
+ public:
+  Operator(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) : cfg_(cfg), rng_(seed, 1000003ull + index) {}
+
+  PickPlaceEpisode run(int64_t index);
+
+ private:
+  double leg_duration(double length) {
+    const auto& o = cfg_.op;
+    return std::clamp((o.duration_base_s + o.duration_per_m * length) * speed_factor_, o.leg_duration_s[0],
+                      o.leg_duration_s[1]);
+  }
+  std::vector<Circle> clearance_circles(int64_t exclude_object);
+  // Plans a movement (via points + legs) from the current planned state to `to`.
+  void plan_movement(const MotionState& from, V2 to, int64_t exclude_object, bool first_reach);
+  void start_next_leg(const MotionState& from);
+  V2 estimated_position(size_t k) const;
+
+  const PickPlaceConfig& cfg_;
+  Rng rng_;
+  double speed_factor_ = 1.0;
+  std::vector<data::Cylinder> objects_, obstacles_;
+  std::deque<V2> waypoints_;  // remaining waypoints of the current movement (last = its goal)
+  double movement_T_ = 0.0, movement_L_ = 0.0;
+  bool movement_first_leg_ = true;
+  std::vector<Leg> leg_;      // 0 or 1 active leg
+  double tau_ = 0.0;          // plan clock of the active leg
+  double leg_start_t_ = 0.0;
+  V2 movement_goal_{};
+  int corrections_in_movement_ = 0;
+  int first_side_ = 0;
+  int first_vias_ = 0;
+  // history for the efference-copy estimate of the gripper position
+  std::vector<double> hist_t_;
+  std::vector<V2> hist_p_, hist_d_;
+};
+
+std::vector<Circle> Operator::clearance_circles(int64_t exclude_object) {
+  const auto& o = cfg_.op;
+  std::vector<Circle> c;
+  const double rg = cfg_.scene.gripper_radius;
+  for (const auto& ob : obstacles_)
+    c.push_back({{ob.x, ob.y}, ob.radius + rg + std::max(0.01, rng_.normal(o.via_margin_mean, o.via_margin_sd))});
+  for (size_t i = 0; i < objects_.size(); ++i)
+    if (static_cast<int64_t>(i) != exclude_object)
+      c.push_back({{objects_[i].x, objects_[i].y},
+                   objects_[i].radius + rg + std::max(0.01, rng_.normal(o.via_margin_mean, o.via_margin_sd))});
+  return c;
+}
+
+void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_object, bool first_reach) {
+  const auto& o = cfg_.op;
+  ViaPlan via = plan_via_points(from.p, to, clearance_circles(exclude_object), o.via_offset_factor, o.via_side_beta, rng_);
+  if (first_reach) {
+    first_side_ = via.first_side;
+    first_vias_ = static_cast<int>(via.points.size());
+  }
+  waypoints_.assign(via.points.begin(), via.points.end());
+  waypoints_.push_back(to);
+  movement_L_ = 0.0;
+  V2 prev = from.p;
+  for (const auto& w : waypoints_) {
+    movement_L_ += (w - prev).norm();
+    prev = w;
+  }
+  movement_T_ = leg_duration(movement_L_);
+  movement_goal_ = to;
+  movement_first_leg_ = true;
+  corrections_in_movement_ = 0;
+  start_next_leg(from);
+}
+
+void Operator::start_next_leg(const MotionState& from) {
+  leg_.clear();
+  tau_ = 0.0;
+  if (waypoints_.empty()) return;
+  const V2 w = waypoints_.front();
+  waypoints_.pop_front();
+  const double Li = (w - from.p).norm();
+  const double T = std::max(0.15, movement_T_ * Li / std::max(movement_L_, 1e-6));
+  V2 v_end{};
+  if (!waypoints_.empty()) {  // via point: pass through along the polyline's bisector
+    const V2 next = waypoints_.front();
+    V2 dir = (next - from.p);
+    dir = dir / std::max(dir.norm(), 1e-9);
+    v_end = dir * (1.5 * movement_L_ / movement_T_);
+  }
+  const double warp = movement_first_leg_ ? cfg_.op.time_warp : 1.0;
+  leg_.emplace_back(from, w, v_end, T, warp);
+  movement_first_leg_ = false;
+}
+
+V2 Operator::estimated_position(size_t k) const {
+  // Observed (delayed) position plus the efference copy of what was commanded since.
+  const double t_obs = hist_t_[k] - cfg_.op.delay_s;
+  size_t j = k;
+  while (j > 0 && hist_t_[j] > t_obs) --j;
+  V2 p = hist_p_[j];
+  for (size_t i = j; i < k; ++i) p = p + hist_d_[i];
+  return p;
+}
+
+PickPlaceEpisode Operator::run(int64_t index) {
+  const auto& sc = cfg_.scene;
+  const auto& op = cfg_.op;
+  const auto& se = cfg_.sensor;
+  PickPlaceEpisode out;
+  auto& ep = out.episode;
+  auto& tr = out.truth;
+  char name[32];
+  std::snprintf(name, sizeof name, "ep_%06lld", static_cast<long long>(index));
+  ep.name = name;
+
+  // Operator and session.
+  speed_factor_ = std::exp(rng_.normal(0.0, op.speed_factor_sigma));
+  tr.speed_factor = speed_factor_;
+  double h[3] = {draw(rng_, op.hand_start_x), draw(rng_, op.hand_start_height), draw(rng_, op.hand_start_z)};
+  for (int i = 0; i < 3; ++i) tr.session_bias[i] = float(rng_.normal(0.0, se.bias_sd_m));
+  const double yaw_offset = rng_.normal(0.0, op.yaw_sd_deg * kDeg);
+  const double wander_amp = rng_.uniform(0.0, op.height_wander_m);
+  const double wander_period = rng_.uniform(2.0, 5.0);
+  const double wander_phase = rng_.uniform(0.0, 2 * kPi);
+
+  // Scene and task.
+  int64_t target = rng_.uniform_int(0, sc.num_objects - 1);
+  const int64_t initial_target = target;
+  SceneDraw sd = draw_scene(sc, target, rng_);
+  ep.scene = sd.scene;
+  objects_ = ep.scene.objects;
+  obstacles_ = ep.scene.obstacles;
+  const V2 goal{ep.scene.goal[0], ep.scene.goal[1]};
+  auto object_xy = [&](int64_t i) { return V2{objects_[i].x, objects_[i].y}; };
+
+  // Events of the reach.
+  Phase phase = Phase::kReach;
+  MotionState plan{sd.start, {}, {}};
+  plan_movement(plan, object_xy(target), target, true);
+  tr.reach_planned_s = movement_T_;
+  tr.reach_path_length = movement_L_;
+  tr.via_points = first_vias_;
+  double hes_t0 = -1, hes_t1 = -1, hes_rate = 1.0;
+  if (rng_.bernoulli(op.hesitation_prob)) {
+    hes_t0 = rng_.uniform(0.0, op.hesitation_window * movement_T_);
+    hes_t1 = hes_t0 + draw(rng_, op.hesitation_duration_s);
+    hes_rate = draw(rng_, op.hesitation_speed);
+    tr.hesitated = true;
+  }
+  double switch_t = -1;
+  if (cfg_.scene.num_objects > 1 && op.switch_hazard > 0) {
+    const double ts = rng_.exponential(op.switch_hazard);
+    if (ts < op.switch_window * movement_T_) switch_t = std::max(ts, op.replan_period_s);
+  }
+  double phase_t0 = 0.0, phase_len = 0.0;
+
+  // Sensor state.
+  bool tracked = true;
+  data::Vec3 last_pos{}, last_vel{}, last_normal{};
+  float last_yaw = 0, last_grab = 0;
+  double grab_true = 0.0;
+  double heading = 0.0;  // smoothed heading of the hand motion (rad, 0 = forward)
+  V2 eps1{rng_.normal(), rng_.normal()}, eps2{rng_.normal(), rng_.normal()};
+  double next_replan = op.replan_period_s;
+  V2 p = sd.start;  // true gripper position (world xy)
+  const double p_recover = 1.0 / se.mean_gap_frames;
+  const double period = 1.0 / cfg_.rate_hz;
+
+  double t = 0.0;
+  for (size_t k = 0; phase != Phase::kDone && t < kMaxEpisodeS; ++k) {
+    // -- plan -> commanded gripper velocity
+    const double rate = (phase == Phase::kReach && t >= hes_t0 && t < hes_t1) ? hes_rate : 1.0;
+    MotionState cur = leg_.empty() ? MotionState{plan.p, {}, {}} : leg_[0].at(tau_, rate);
+    const V2 v_des = cur.v;
+    // -- hand motion (sensor frame: x right, y up, z toward the operator)
+    const V2 u{v_des.x / op.gain, -v_des.y / op.gain};  // hand-plane command (x, z)
+    const double un = u.norm();
+    const V2 noise = eps1 * (op.noise_signal * un) + eps2 * (op.noise_const_m / op.replan_period_s);
+    const bool moving = !leg_.empty();
+    const double vx = u.x + (moving ? noise.x : 0.0);
+    const double vz = u.y + (moving ? noise.y : 0.0);
+    const double vy = wander_amp * 2 * kPi / wander_period * std::cos(2 * kPi * t / wander_period + wander_phase);
+    if (un > 0.02) {
+      const double target_heading = std::atan2(vx, -vz);
+      heading += (target_heading - heading) * std::min(1.0, period / 0.2);
+    }
+    const double yaw_true = yaw_offset + op.yaw_follow * heading;
+    // palm faces down, tilted slightly into the motion
+    const double tilt = std::min(0.3, 0.5 * std::hypot(vx, vz));
+    data::Vec3 normal_true{float(std::sin(tilt) * (un > 1e-9 ? vx / std::hypot(vx, vz) : 0.0)), float(-std::cos(tilt)),
+                           float(std::sin(tilt) * (un > 1e-9 ? vz / std::hypot(vx, vz) : 0.0))};
+    // -- measurement
+    if (k > 0) tracked = tracked ? !rng_.bernoulli(se.p_loss) : rng_.bernoulli(p_recover);
+    const double height = h[1];
+    const double sigma = se.noise_base_m * (1.0 + std::max(0.0, height - se.noise_height_ref_m) / se.noise_height_scale_m);
+    if (tracked) {
+      for (int i = 0; i < 3; ++i) last_pos[i] = float(h[i] + tr.session_bias[i] + rng_.normal(0.0, sigma));
+      const double v3[3] = {vx, vy, vz};
+      for (int i = 0; i < 3; ++i) last_vel[i] = float(v3[i] + rng_.normal(0.0, se.velocity_noise_mps));
+      last_normal = random_rotation_noise(normal_true, se.angle_noise_deg * kDeg, rng_);
+      last_yaw = float(yaw_true + rng_.normal(0.0, se.angle_noise_deg * kDeg));
+      last_grab = float(std::clamp(grab_true + rng_.normal(0.0, op.grab_noise), 0.0, 1.0));
+    }
+    ep.time.push_back(t);
+    ep.hand_position.push_back(last_pos);
+    ep.hand_velocity.push_back(last_vel);
+    ep.hand_palm_normal.push_back(last_normal);
+    ep.hand_yaw.push_back(last_yaw);
+    ep.hand_grab.push_back(last_grab);
+    ep.hand_tracked.push_back(tracked ? 1 : 0);
+    ep.effector_position.push_back({float(p.x), float(p.y), float(sc.plane_height)});
+    ep.effector_yaw.push_back(last_yaw);
+    tr.hand_position.push_back({float(h[0]), float(h[1]), float(h[2])});
+    tr.hand_normal.push_back(normal_true);
+    if (phase == Phase::kReach && !tracked) ++tr.dropout_samples_in_reach;
+
+    // -- advance to the next sample
+    const double dt = period + rng_.uniform(-se.period_jitter_s, se.period_jitter_s);
+    hist_t_.push_back(t);
+    hist_p_.push_back(p);
+    hist_d_.push_back(v_des * dt);
+    if (tracked) p = p + V2{last_vel[0], -last_vel[2]} * (op.gain * dt);
+    h[0] += vx * dt;
+    h[1] += vy * dt;
+    h[2] += vz * dt;
+    t += dt;
+    if (!leg_.empty()) tau_ += rate * dt;
+    plan = leg_.empty() ? plan : leg_[0].at(tau_, 1.0);
+
+    // -- goal switch
+    if (phase == Phase::kReach && switch_t > 0 && t >= switch_t && !tr.switched) {
+      std::vector<int64_t> others;
+      for (int64_t i = 0; i < sc.num_objects; ++i)
+        if (i != target) others.push_back(i);
+      target = others[rng_.uniform_int(0, static_cast<int64_t>(others.size()) - 1)];
+      tr.switched = true;
+      ep.switch_step = static_cast<int64_t>(k) + 1;
+      MotionState from = plan;
+      from.p = estimated_position(hist_t_.size() - 1) + v_des * dt;
+      plan_movement(from, object_xy(target), target, false);
+    }
+    // -- re-planning from the observed state
+    if (t >= next_replan) {
+      next_replan += op.replan_period_s;
+      eps1 = {rng_.normal(), rng_.normal()};
+      eps2 = {rng_.normal(), rng_.normal()};
+      if (!leg_.empty() && leg_[0].duration() - tau_ >= op.replan_period_s) {
+        const V2 est = estimated_position(hist_t_.size() - 1) + v_des * dt;
+        leg_[0].replan(tau_, est);
+      }
+    }
+    // -- leg and phase transitions
+    if (!leg_.empty() && tau_ >= leg_[0].duration()) {
+      const MotionState end{leg_[0].end(), leg_[0].end_velocity(), {}};
+      if (!waypoints_.empty()) {
+        start_next_leg(end);
+      } else {
+        leg_.clear();
+        plan = {end.p, {}, {}};
+        const V2 est = estimated_position(hist_t_.size() - 1);
+        const double tol = op.correction_threshold *
+                           (phase == Phase::kReach ? objects_[target].radius : 0.03);
+        if ((est - movement_goal_).norm() > tol && corrections_in_movement_ < op.max_corrections) {
+          ++corrections_in_movement_;
+          ++tr.corrections;
+          leg_.emplace_back(MotionState{est, {}, {}}, movement_goal_, V2{}, draw(rng_, op.correction_duration_s), 1.0);
+          tau_ = 0.0;
+        } else if (phase == Phase::kReach) {
+          tr.reach_end_s = t;
+          phase = Phase::kGrab;
+          phase_t0 = t;
+          phase_len = draw(rng_, op.grab_duration_s);
+        } else if (phase == Phase::kCarry) {
+          phase = Phase::kRelease;
+          phase_t0 = t;
+          phase_len = draw(rng_, op.release_duration_s);
+        }
+      }
+    }
+    if (phase == Phase::kGrab) {
+      grab_true = smoothstep((t - phase_t0) / phase_len);
+      if (t - phase_t0 >= phase_len) {
+        grab_true = 1.0;
+        phase = Phase::kCarry;
+        MotionState from{estimated_position(hist_t_.size() - 1), {}, {}};
+        plan_movement(from, goal, target, false);
+      }
+    } else if (phase == Phase::kRelease) {
+      grab_true = 1.0 - smoothstep((t - phase_t0) / phase_len);
+      if (t - phase_t0 >= phase_len) {
+        grab_true = 0.0;
+        phase = Phase::kHold;
+        phase_t0 = t;
+        phase_len = draw(rng_, op.end_hold_s);
+      }
+    } else if (phase == Phase::kHold && t - phase_t0 >= phase_len) {
+      phase = Phase::kDone;
+    }
+  }
+  if (tr.reach_end_s == 0.0) tr.reach_end_s = t;
+
+  ep.target = target;
+  ep.initial_target = initial_target;
+  ep.labels_stored = true;
+  data::derive_grab_labels(ep);
+  // Trajectory group for the stratified test set (BRIEF §3).
+  if (tr.switched) ep.group = "goal_switch";
+  else if (obstacles_.size() >= 2) ep.group = "two_obstacles";
+  else if (first_side_ > 0) ep.group = "detour_left";
+  else if (first_side_ < 0) ep.group = "detour_right";
+  else ep.group = "direct";
+  return out;
+}
+
+}  // namespace
+
+PickPlaceEpisode simulate_pick_place_episode(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) {
+  Operator op(cfg, seed, index);
+  return op.run(index);
+}
+
+}  // namespace teleintent::sim

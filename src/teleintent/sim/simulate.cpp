@@ -1,0 +1,90 @@
+#include "teleintent/sim/simulate.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "teleintent/core/progress.h"
+#include "teleintent/core/rng.h"
+#include "teleintent/core/run_dir.h"
+
+namespace teleintent::sim {
+
+void parallel_for(int64_t n, int threads, const std::function<void(int64_t)>& fn) {
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<int64_t>(n, 1))));
+  std::atomic<int64_t> next{0};
+  std::exception_ptr error;
+  std::mutex mu;
+  auto work = [&] {
+    for (int64_t i; (i = next.fetch_add(1)) < n;) {
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!error) error = std::current_exception();
+        next = n;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+}
+
+PickPlaceDataset simulate_pick_place(const PickPlaceConfig& cfg, uint64_t seed, int threads, Progress* progress) {
+  PickPlaceDataset out;
+  std::vector<PickPlaceEpisode> eps(cfg.episodes);
+  parallel_for(cfg.episodes, threads, [&](int64_t i) {
+    eps[i] = simulate_pick_place_episode(cfg, seed, i);
+    if (progress) progress->add(1);
+  });
+  auto& ds = out.dataset;
+  ds.info.scenario = data::Scenario::kPickPlace;
+  ds.info.rate_hz = cfg.rate_hz;
+  ds.info.generator = version_string() + " simulate pick_place seed=" + std::to_string(seed);
+  ds.episodes.reserve(eps.size());
+  out.truth.reserve(eps.size());
+  for (auto& e : eps) {
+    ds.episodes.push_back(std::move(e.episode));
+    out.truth.push_back(std::move(e.truth));
+  }
+  std::vector<std::string> groups(std::begin(kGroups), std::end(kGroups));
+  ds.splits = make_stratified_splits(ds.episodes, groups, cfg.splits.test_per_group, cfg.splits.val_fraction, seed);
+  return out;
+}
+
+data::Splits make_stratified_splits(const std::vector<data::Episode>& eps, const std::vector<std::string>& groups,
+                                    int per_group, double val_fraction, uint64_t seed) {
+  Rng rng(seed, 0x5A1175ull);
+  std::map<std::string, std::vector<size_t>> by_group;
+  for (size_t i = 0; i < eps.size(); ++i) by_group[eps[i].group].push_back(i);
+  std::vector<bool> is_test(eps.size(), false);
+  for (const auto& g : groups) {
+    auto& v = by_group[g];
+    // Fisher-Yates with our own generator (std::shuffle is implementation-defined).
+    for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.uniform_int(0, static_cast<int64_t>(i) - 1)]);
+    for (size_t i = 0; i < v.size() && i < static_cast<size_t>(per_group); ++i) is_test[v[i]] = true;
+  }
+  std::vector<size_t> rest;
+  for (size_t i = 0; i < eps.size(); ++i)
+    if (!is_test[i]) rest.push_back(i);
+  for (size_t i = rest.size(); i > 1; --i) std::swap(rest[i - 1], rest[rng.uniform_int(0, static_cast<int64_t>(i) - 1)]);
+  const size_t n_val = static_cast<size_t>(std::round(val_fraction * rest.size()));
+  std::vector<bool> is_val(eps.size(), false);
+  for (size_t i = 0; i < n_val; ++i) is_val[rest[i]] = true;
+  data::Splits s;
+  for (size_t i = 0; i < eps.size(); ++i) {
+    if (is_test[i]) s.test.push_back(eps[i].name);
+    else if (is_val[i]) s.val.push_back(eps[i].name);
+    else s.train.push_back(eps[i].name);
+  }
+  return s;
+}
+
+}  // namespace teleintent::sim
