@@ -1,1 +1,33 @@
+# Few test executables (each libtorch link and load costs seconds): one Catch2
+# binary, its main compiled once, registered with ctest per tag so that every
+# test has a label and a TIMEOUT (`ctest -L unit`, `ctest -L integration`).
+find_package(Catch2 REQUIRED)
+add_library(teleintent_catch_main OBJECT catch_main.cpp)
+target_link_libraries(teleintent_catch_main PUBLIC Catch2::Catch2)
 
+add_executable(teleintent_tests
+  test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp
+  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp
+  $<TARGET_OBJECTS:teleintent_catch_main>)
+target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_sim teleintent_eval teleintent_baselines
+  teleintent_data teleintent_core)
+target_compile_definitions(teleintent_tests PRIVATE
+  TELEINTENT_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
+  TELEINTENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TELEINTENT_CLI="$<TARGET_FILE:teleintent>")
+add_dependencies(teleintent_tests teleintent)
+
+function(teleintent_test name tags label timeout)
+  add_test(NAME ${name} COMMAND teleintent_tests "${tags}" --order decl)
+  set_tests_properties(${name} PROPERTIES LABELS "${label}" TIMEOUT ${timeout}
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endfunction()
+
+teleintent_test(core.config        "[config]"     unit        60)
+teleintent_test(core.util          "[core]"       unit        60)
+teleintent_test(data.h5_store      "[h5]"         unit        60)
+teleintent_test(data.fixtures      "[fixtures]"   unit        60)
+teleintent_test(sim.trajectory     "[trajectory]" unit        60)
+teleintent_test(sim.pick_place     "[sim]"        integration 300)
+teleintent_test(baselines.goal_posterior "[baseline]" unit    120)
+teleintent_test(cli                "[cli]"        integration 300)

@@ -48,11 +48,13 @@ SceneDraw draw_scene(const SceneConfig& c, int64_t target, Rng& rng) {
   const int M = static_cast<int>(rng.uniform_int(c.obstacles_min, c.obstacles_max));
   const double rg = c.gripper_radius;
   auto ok_obstacle = [&](V2 p, double r) {
-    if ((p - out.start).norm() < r + rg + 0.08) return false;
+    // Keep clearance circles (r + r_gripper + margin) apart from the start,
+    // the objects and each other, so a free corridor always exists.
+    if ((p - out.start).norm() < r + rg + 0.12) return false;
     for (const auto& o : sc.objects)
-      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.04) return false;
+      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.12) return false;
     for (const auto& o : sc.obstacles)
-      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.04) return false;
+      if ((p - V2{o.x, o.y}).norm() < r + o.radius + 2 * rg + 0.12) return false;
     return true;
   };
   for (int m = 0; m < M; ++m) {
@@ -97,10 +99,18 @@ data::Vec3 rotate(const data::Vec3& v, const double k[3], double angle) {
           float(v[2] * c + cz * s + k[2] * kv * (1 - c))};
 }
 
+// Tilts unit vector v by an angle ~ N(0, sd) about a random axis perpendicular
+// to it, so the angular deviation itself has sd `sd` (BRIEF §3: 2 deg).
 data::Vec3 random_rotation_noise(const data::Vec3& v, double sd_rad, Rng& rng) {
   if (sd_rad <= 0) return v;
-  double k[3] = {rng.normal(), rng.normal(), rng.normal()};
-  const double n = std::sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
+  double k[3];
+  double n;
+  do {
+    const double r[3] = {rng.normal(), rng.normal(), rng.normal()};
+    const double dot = r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+    for (int i = 0; i < 3; ++i) k[i] = r[i] - dot * v[i];
+    n = std::sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
+  } while (n < 1e-9);
   for (double& x : k) x /= n;
   return rotate(v, k, rng.normal(0.0, sd_rad));
 }
@@ -125,6 +135,9 @@ class Operator {
   std::vector<Circle> clearance_circles(int64_t exclude_object);
   // Plans a movement (via points + legs) from the current planned state to `to`.
   void plan_movement(const MotionState& from, V2 to, int64_t exclude_object, bool first_reach);
+  // Re-routes the rest of the movement from `from` (keeping its clearance
+  // circles) when the way to the next waypoint is blocked. Returns whether it did.
+  bool reroute_if_blocked(const MotionState& from);
   void start_next_leg(const MotionState& from);
   V2 estimated_position(size_t k) const;
 
@@ -133,6 +146,7 @@ class Operator {
   double speed_factor_ = 1.0;
   std::vector<data::Cylinder> objects_, obstacles_;
   std::deque<V2> waypoints_;  // remaining waypoints of the current movement (last = its goal)
+  std::vector<Circle> circles_;  // clearance circles of the current movement
   double movement_T_ = 0.0, movement_L_ = 0.0;
   bool movement_first_leg_ = true;
   std::vector<Leg> leg_;      // 0 or 1 active leg
@@ -162,7 +176,8 @@ std::vector<Circle> Operator::clearance_circles(int64_t exclude_object) {
 
 void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_object, bool first_reach) {
   const auto& o = cfg_.op;
-  ViaPlan via = plan_via_points(from.p, to, clearance_circles(exclude_object), o.via_offset_factor, o.via_side_beta, rng_);
+  circles_ = clearance_circles(exclude_object);
+  ViaPlan via = plan_via_points(from.p, to, circles_, o.via_offset_factor, o.via_side_beta, rng_);
   if (first_reach) {
     first_side_ = via.first_side;
     first_vias_ = static_cast<int>(via.points.size());
@@ -180,6 +195,34 @@ void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_obj
   movement_first_leg_ = true;
   corrections_in_movement_ = 0;
   start_next_leg(from);
+}
+
+bool Operator::reroute_if_blocked(const MotionState& from) {
+  if (leg_.empty()) return false;
+  const V2 next = leg_[0].end();
+  bool blocked = false;
+  for (const auto& c : circles_)
+    if ((from.p - c.c).norm() >= c.r && (next - c.c).norm() >= c.r && segment_distance(from.p, next, c.c) < c.r)
+      blocked = true;
+  if (!blocked) return false;
+  // Remaining route from here: via points to every remaining waypoint's goal.
+  const V2 goal = waypoints_.empty() ? next : waypoints_.back();
+  const double t_left = std::max(0.3, leg_[0].duration() - tau_) +
+                        movement_T_ * (waypoints_.empty() ? 0.0 : 0.5);
+  const auto& o = cfg_.op;
+  ViaPlan via = plan_via_points(from.p, goal, circles_, o.via_offset_factor, o.via_side_beta, rng_);
+  waypoints_.assign(via.points.begin(), via.points.end());
+  waypoints_.push_back(goal);
+  movement_L_ = 0.0;
+  V2 prev = from.p;
+  for (const auto& w : waypoints_) {
+    movement_L_ += (w - prev).norm();
+    prev = w;
+  }
+  movement_T_ = std::max(t_left, 0.3);
+  movement_first_leg_ = false;
+  start_next_leg(from);
+  return true;
 }
 
 void Operator::start_next_leg(const MotionState& from) {
@@ -270,7 +313,7 @@ PickPlaceEpisode Operator::run(int64_t index) {
   float last_yaw = 0, last_grab = 0;
   double grab_true = 0.0;
   double heading = 0.0;  // smoothed heading of the hand motion (rad, 0 = forward)
-  V2 eps1{rng_.normal(), rng_.normal()}, eps2{rng_.normal(), rng_.normal()};
+
   double next_replan = op.replan_period_s;
   V2 p = sd.start;  // true gripper position (world xy)
   const double p_recover = 1.0 / se.mean_gap_frames;
@@ -285,10 +328,7 @@ PickPlaceEpisode Operator::run(int64_t index) {
     // -- hand motion (sensor frame: x right, y up, z toward the operator)
     const V2 u{v_des.x / op.gain, -v_des.y / op.gain};  // hand-plane command (x, z)
     const double un = u.norm();
-    const V2 noise = eps1 * (op.noise_signal * un) + eps2 * (op.noise_const_m / op.replan_period_s);
-    const bool moving = !leg_.empty();
-    const double vx = u.x + (moving ? noise.x : 0.0);
-    const double vz = u.y + (moving ? noise.y : 0.0);
+    const double vx = u.x, vz = u.y;
     const double vy = wander_amp * 2 * kPi / wander_period * std::cos(2 * kPi * t / wander_period + wander_phase);
     if (un > 0.02) {
       const double target_heading = std::atan2(vx, -vz);
@@ -352,11 +392,24 @@ PickPlaceEpisode Operator::run(int64_t index) {
     // -- re-planning from the observed state
     if (t >= next_replan) {
       next_replan += op.replan_period_s;
-      eps1 = {rng_.normal(), rng_.normal()};
-      eps2 = {rng_.normal(), rng_.normal()};
       if (!leg_.empty() && leg_[0].duration() - tau_ >= op.replan_period_s) {
+        // Signal-dependent motor noise on the re-planned command u (the
+        // remaining displacement): aim at end + 0.1 |u| eps1 + 1 mm eps2
+        // (Harris & Wolpert 1998). Aiming off by delta equals starting from
+        // est - delta; the next re-plan aims at the true end again.
+        // Endpoint scatter is elongated along the movement (about 2:1,
+        // Gordon et al. 1994): full k along the track, k/2 across it.
         const V2 est = estimated_position(hist_t_.size() - 1) + v_des * dt;
-        leg_[0].replan(tau_, est);
+        const V2 rem = leg_[0].end() - est;
+        const double un_rem = rem.norm();
+        const V2 along = un_rem > 1e-9 ? rem / un_rem : V2{1, 0};
+        const V2 across{-along.y, along.x};
+        const V2 delta = along * (op.noise_signal * un_rem * rng_.normal()) +
+                         across * (0.5 * op.noise_signal * un_rem * rng_.normal()) +
+                         V2{rng_.normal(), rng_.normal()} * op.noise_const_m;
+        MotionState here = plan;
+        here.p = est;
+        if (!reroute_if_blocked(here)) leg_[0].replan(tau_, est - delta);
       }
     }
     // -- leg and phase transitions

@@ -102,8 +102,8 @@ struct OperatorConfig {
     v("via_side_beta", via_side_beta, 0.0, 1000.0, "1/m, softmax over path length choosing the detour side (BRIEF §3)");
     v("replan_period_s", replan_period_s, 0.01, 2.0, "s, re-planning interval from the observed state (BRIEF §3)");
     v("delay_s", delay_s, 0.0, 1.0, "s, visuomotor delay of the observed state");
-    v("noise_signal", noise_signal, 0.0, 1.0, "signal-dependent motor noise: u += k |u| eps (Harris & Wolpert 1998)");
-    v("noise_const_m", noise_const_m, 0.0, 0.05, "m per re-planning interval, constant motor noise");
+    v("noise_signal", noise_signal, 0.0, 1.0, "signal-dependent motor noise on each re-planned command u (remaining displacement): u += k |u| eps (Harris & Wolpert 1998)");
+    v("noise_const_m", noise_const_m, 0.0, 0.05, "m, constant motor noise added to each re-planned command");
     v("correction_threshold", correction_threshold, 0.0, 10.0, "corrective submovement when the endpoint misses by more than this * object radius (half the width, Meyer 1988)");
     v.range("correction_duration_s", correction_duration_s, 0.05, 2.0, "s, corrective submovement duration");
     v("max_corrections", max_corrections, 0, 10, "corrective submovements per leg at most");

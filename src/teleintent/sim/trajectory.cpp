@@ -78,41 +78,63 @@ double segment_distance(V2 a, V2 b, V2 p) {
 }
 
 ViaPlan plan_via_points(V2 a, V2 b, const std::vector<Circle>& circles, double offset_factor, double beta,
-                        Rng& rng, int depth) {
+                        Rng& rng, int max_vias) {
+  // Iterative insertion: while some segment of the polyline cuts a circle,
+  // insert a via point beside the deepest-cut circle, on a side drawn by the
+  // softmax over path length among the sides whose via point lies outside
+  // every circle (pushed outward until it does).
   ViaPlan out;
-  const V2 d = b - a;
-  const double len = d.norm();
-  if (len < 1e-9 || depth > 3) return out;
-  // The first blocking circle along a -> b.
-  int best = -1;
-  double best_t = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < circles.size(); ++i) {
-    const auto& c = circles[i];
-    if ((a - c.c).norm() < c.r || (b - c.c).norm() < c.r) continue;  // endpoint inside: cannot avoid
-    if (segment_distance(a, b, c.c) >= c.r) continue;
-    const double t = (c.c - a).dot(d) / len;
-    if (t < best_t) {
-      best_t = t;
-      best = static_cast<int>(i);
+  std::vector<V2> pts{a, b};
+  auto inside_any = [&](V2 p, int except) {
+    for (size_t j = 0; j < circles.size(); ++j)
+      if (static_cast<int>(j) != except && (p - circles[j].c).norm() < circles[j].r) return true;
+    return false;
+  };
+  for (int it = 0; it < max_vias; ++it) {
+    bool inserted = false;
+    for (size_t i = 0; i + 1 < pts.size() && !inserted; ++i) {
+      const V2 p = pts[i], q = pts[i + 1];
+      int worst = -1;
+      double depth = 1e-9;
+      for (size_t j = 0; j < circles.size(); ++j) {
+        const auto& c = circles[j];
+        if ((p - c.c).norm() < c.r || (q - c.c).norm() < c.r) continue;  // an endpoint inside: unavoidable
+        const double dj = c.r - segment_distance(p, q, c.c);
+        if (dj > depth) depth = dj, worst = static_cast<int>(j);
+      }
+      if (worst < 0) continue;
+      const Circle& c = circles[worst];
+      const V2 d = q - p;
+      const V2 n = V2{-d.y, d.x} / std::max(d.norm(), 1e-12);  // left of the travel direction
+      V2 cand[2];
+      double len[2];
+      bool ok[2];
+      for (int s = 0; s < 2; ++s) {
+        const double side = s == 0 ? 1.0 : -1.0;
+        // Push the via point out until it is outside every circle and both
+        // chords to it clear this circle.
+        auto bad = [&](V2 v) {
+          return inside_any(v, worst) || segment_distance(p, v, c.c) < c.r || segment_distance(v, q, c.c) < c.r;
+        };
+        double k = offset_factor;
+        cand[s] = c.c + n * (side * c.r * k);
+        while (bad(cand[s]) && k < 6.0) {
+          k += 0.1;
+          cand[s] = c.c + n * (side * c.r * k);
+        }
+        ok[s] = !bad(cand[s]);
+        len[s] = (cand[s] - p).norm() + (q - cand[s]).norm();
+      }
+      int pick;
+      if (ok[0] && ok[1]) pick = rng.uniform() < 1.0 / (1.0 + std::exp(-beta * (len[1] - len[0]))) ? 0 : 1;
+      else pick = ok[0] ? 0 : ok[1] ? 1 : (len[0] <= len[1] ? 0 : 1);
+      pts.insert(pts.begin() + i + 1, cand[pick]);
+      if (out.first_side == 0) out.first_side = pick == 0 ? +1 : -1;
+      inserted = true;
     }
+    if (!inserted) break;
   }
-  if (best < 0) return out;
-  const Circle& c = circles[best];
-  const V2 n{-d.y / len, d.x / len};  // left of the travel direction
-  const V2 left = c.c + n * (c.r * offset_factor);
-  const V2 right = c.c - n * (c.r * offset_factor);
-  const double Ll = (left - a).norm() + (b - left).norm();
-  const double Lr = (right - a).norm() + (b - right).norm();
-  const double p_left = 1.0 / (1.0 + std::exp(-beta * (Lr - Ll)));
-  const bool go_left = rng.uniform() < p_left;
-  const V2 via = go_left ? left : right;
-  out.first_side = go_left ? +1 : -1;
-  ViaPlan first = plan_via_points(a, via, circles, offset_factor, beta, rng, depth + 1);
-  ViaPlan second = plan_via_points(via, b, circles, offset_factor, beta, rng, depth + 1);
-  out.points = first.points;
-  out.points.push_back(via);
-  out.points.insert(out.points.end(), second.points.begin(), second.points.end());
-  if (first.first_side != 0) out.first_side = first.first_side;
+  out.points.assign(pts.begin() + 1, pts.end() - 1);
   return out;
 }
 

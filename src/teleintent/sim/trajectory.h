@@ -76,9 +76,10 @@ struct ViaPlan {
 };
 
 // Via points so that the polyline a -> ... -> b avoids every circle. Each
-// blocking circle gets a via point at offset_factor * r beside its centre; the
-// side is drawn with P(left) = sigmoid(beta * (L_right - L_left)).
+// blocking circle gets a via point at offset_factor * r beside its centre
+// (further out if that spot is inside another circle); the side is drawn with
+// P(left) = sigmoid(beta * (L_right - L_left)).
 ViaPlan plan_via_points(V2 a, V2 b, const std::vector<Circle>& circles, double offset_factor, double beta,
-                        Rng& rng, int depth = 0);
+                        Rng& rng, int max_vias = 8);
 
 }  // namespace teleintent::sim

@@ -1,0 +1,117 @@
+// The command line as a user meets it: exit codes, one-line errors, outputs.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include "teleintent/data/h5_store.h"
+#include "test_util.h"
+
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; }
+}  // namespace
+
+TEST_CASE("help and version exit 0", "[cli]") {
+  auto r = run_cli("--help");
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("simulate") && Catch::Contains("inspect"));
+  CHECK(run_cli("--version").status == 0);
+  CHECK(run_cli("simulate --help").status == 0);
+}
+
+TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
+  for (const char* args : {"", "frobnicate", "simulate --threads 0", "simulate --no-such-flag", "inspect"}) {
+    INFO(args);
+    const auto r = run_cli(args);
+    CHECK(r.status == 2);
+    CHECK(one_line(r.err));
+    CHECK_THAT(r.err, Catch::StartsWith("teleintent: error:"));
+  }
+}
+
+TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
+  TempDir t;
+  auto r = run_cli("simulate --set sim.episodes=abc --out " + (t / "x.h5"));
+  CHECK(r.status == 2);
+  CHECK(r.err == "teleintent: error: config key 'sim.episodes': expected an integer in [1, 10000000], got 'abc'\n");
+  r = run_cli("simulate --set sim.scene.gripper_radiuss=1 --out " + (t / "x.h5"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("unknown config key 'sim.scene.gripper_radiuss'"));
+  testutil::write_file(t / "bad.yaml", "sim: {episodes: [1\n");
+  r = run_cli("simulate --config " + (t / "bad.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains(t / "bad.yaml") && Catch::Contains("YAML syntax error"));
+  CHECK(!fs::exists(t / "x.h5"));
+}
+
+TEST_CASE("the shipped config resolves and its printed form round-trips", "[cli]") {
+  TempDir t;
+  const auto r = run_cli("simulate --config configs/sim/pick_place.yaml --print-config");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("episodes: 467") && Catch::Contains("p_loss: 0.003"));
+  testutil::write_file(t / "resolved.yaml", r.out);
+  const auto again = run_cli("simulate --config " + (t / "resolved.yaml") + " --print-config");
+  CHECK(again.status == 0);
+  CHECK(again.out == r.out);
+}
+
+TEST_CASE("simulate writes a valid file, a run folder and keeps earlier outputs on failure", "[cli]") {
+  TempDir t;
+  const std::string out = t / "pp.h5";
+  const std::string base = "simulate -q --set sim.episodes=25 --set sim.splits.test_per_group=2 --set runs_dir=" +
+                           (t / "runs") + " --out " + out;
+  auto r = run_cli(base + " --seed 3 --threads 2");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("episodes        25") && Catch::Contains("calibration"));
+  const auto first = testutil::read_file(out);
+  // run folder with provenance and a log
+  std::vector<fs::path> runs;
+  for (auto& e : fs::directory_iterator(t / "runs")) runs.push_back(e.path());
+  REQUIRE(runs.size() == 1);
+  for (const char* f : {"config.yaml", "command.txt", "git_commit.txt", "log.txt"}) CHECK(fs::exists(runs[0] / f));
+  CHECK_THAT(testutil::read_file((runs[0] / "config.yaml").string()), Catch::Contains("seed: 3"));
+  CHECK_THAT(testutil::read_file((runs[0] / "log.txt").string()), Catch::Contains("wrote"));
+  // same seed, another thread count: same bytes
+  r = run_cli(base + " --seed 3 --threads 1 --set run_folder=false");
+  REQUIRE(r.status == 0);
+  CHECK(testutil::read_file(out) == first);
+  // a failing run leaves the earlier file untouched
+  r = run_cli(base + " --seed 3 --set sim.rate_hz=-1");
+  CHECK(r.status == 2);
+  CHECK(testutil::read_file(out) == first);
+}
+
+TEST_CASE("inspect validates, summarises and plots", "[cli]") {
+  TempDir t;
+  REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=2 --set run_folder=false --out " +
+                  (t / "pp.h5")).status == 0);
+  const auto r = run_cli("inspect " + (t / "pp.h5") + " --plot " + (t / "plots") + " --plot-episodes 3");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains(": valid") && Catch::Contains("dropouts") && Catch::Contains("beta ="));
+  int pngs = 0, scripts = 0;
+  for (auto& e : fs::directory_iterator(t / "plots")) {
+    pngs += e.path().extension() == ".png" && fs::file_size(e.path()) > 1000;
+    scripts += e.path().extension() == ".gp";
+  }
+  CHECK(pngs == 3);
+  CHECK(scripts == 3);
+  // h5py-written files are inspected too
+  CHECK(run_cli("inspect " + testutil::fixture("h5/good/grasp_small.h5")).status == 0);
+  CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
+}
+
+TEST_CASE("inspect rejects broken files with exit 3 and one line", "[cli]") {
+  for (const char* f : {"empty.h5", "truncated.h5", "nan_value.h5", "newer_major.h5", "grasp_bad_segment.h5"}) {
+    const auto r = run_cli("inspect " + testutil::fixture(std::string("h5/bad/") + f));
+    INFO(f << ": " << r.err);
+    CHECK(r.status == 3);
+    CHECK(one_line(r.err));
+    CHECK_THAT(r.err, Catch::Contains(f));
+  }
+  const auto missing = run_cli("inspect /nonexistent/file.h5");
+  CHECK(missing.status == 4);
+  CHECK(one_line(missing.err));
+}

@@ -1,0 +1,120 @@
+#include <catch2/catch.hpp>
+
+#include "teleintent/core/config.h"
+#include "teleintent/sim/pick_place_config.h"
+
+using namespace teleintent;
+
+namespace {
+struct Inner {
+  double gain = 2.0;
+  std::array<double, 2> span{0.1, 0.2};
+  template <class V>
+  void visit(V& v) {
+    v("gain", gain, 0.1, 10.0, "gain");
+    v.range("span", span, 0.0, 1.0, "a range");
+  }
+};
+struct Outer {
+  int64_t episodes = 467;
+  int threads = 1;
+  bool flag = false;
+  std::string mode = "fast";
+  std::string name = "run";
+  Inner inner;
+  template <class V>
+  void visit(V& v) {
+    v("episodes", episodes, 1, 1000, "episodes");
+    v("threads", threads, 1, 8, "threads");
+    v("flag", flag, "a flag");
+    v.choice("mode", mode, {"fast", "slow"}, "mode");
+    v("name", name, "name");
+    v.section("inner", inner);
+  }
+};
+
+std::string error_of(const YAML::Node& n) {
+  try {
+    config::resolve<Outer>(n);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+YAML::Node yaml(const char* s) { return YAML::Load(s); }
+}  // namespace
+
+TEST_CASE("an empty config resolves to every default", "[config]") {
+  const auto c = config::resolve<Outer>(YAML::Node(YAML::NodeType::Map));
+  CHECK(c.episodes == 467);
+  CHECK(c.inner.gain == 2.0);
+  CHECK(c.mode == "fast");
+}
+
+TEST_CASE("dotted overrides create and replace nested keys with typed values", "[config]") {
+  YAML::Node n = yaml("episodes: 10\ninner: {gain: 3}");
+  config::apply_override(n, "inner.gain=4.5");
+  config::apply_override(n, "episodes=50");
+  config::apply_override(n, "inner.span=[0.3, 0.4]");
+  config::apply_override(n, "flag=true");
+  const auto c = config::resolve<Outer>(n);
+  CHECK(c.episodes == 50);
+  CHECK(c.inner.gain == 4.5);
+  CHECK(c.inner.span[0] == 0.3);
+  CHECK(c.inner.span[1] == 0.4);
+  CHECK(c.flag);
+}
+
+TEST_CASE("malformed overrides are errors naming the assignment", "[config]") {
+  YAML::Node n = yaml("{}");
+  CHECK_THROWS_WITH(config::apply_override(n, "episodes"), Catch::Contains("expected KEY=VALUE"));
+  CHECK_THROWS_WITH(config::apply_override(n, "a..b=1"), Catch::Contains("empty component"));
+  YAML::Node m = yaml("episodes: 3");
+  CHECK_THROWS_WITH(config::apply_override(m, "episodes.x=1"), Catch::Contains("'episodes' is not a section"));
+}
+
+TEST_CASE("unknown keys, wrong types and out-of-range values name key, value and expectation", "[config]") {
+  CHECK_THAT(error_of(yaml("episdes: 5")), Catch::Contains("unknown config key 'episdes'") && Catch::Contains("episodes"));
+  CHECK_THAT(error_of(yaml("inner: {gian: 1}")), Catch::Contains("unknown config key 'inner.gian'"));
+  CHECK(error_of(yaml("episodes: abc")) == "config key 'episodes': expected an integer in [1, 1000], got 'abc'");
+  CHECK(error_of(yaml("episodes: 2.5")) == "config key 'episodes': expected an integer in [1, 1000], got '2.5'");
+  CHECK(error_of(yaml("episodes: 0")) == "config key 'episodes': expected an integer in [1, 1000], got '0'");
+  CHECK(error_of(yaml("inner: {gain: 20}")) == "config key 'inner.gain': expected a number in [0.1, 10], got '20'");
+  CHECK(error_of(yaml("inner: {gain: .nan}")) == "config key 'inner.gain': expected a number in [0.1, 10], got '.nan'");
+  CHECK(error_of(yaml("flag: maybe")) == "config key 'flag': expected true or false, got 'maybe'");
+  CHECK(error_of(yaml("mode: medium")) == "config key 'mode': expected one of fast|slow, got 'medium'");
+  CHECK_THAT(error_of(yaml("inner: {span: [0.5, 0.2]}")), Catch::Contains("config key 'inner.span'") &&
+                                                              Catch::Contains("min <= max") && Catch::Contains("[0.5, 0.2]"));
+  CHECK_THAT(error_of(yaml("inner: {span: 3}")), Catch::Contains("config key 'inner.span'") && Catch::Contains("got '3'"));
+  CHECK_THAT(error_of(yaml("inner: 5")), Catch::Contains("config key 'inner': expected a mapping"));
+  CHECK_THAT(error_of(yaml("episodes: [1, 2]")), Catch::Contains("got 'a list'"));
+  CHECK_THAT(error_of(yaml("episodes:")), Catch::Contains("got 'null'"));
+}
+
+TEST_CASE("the printed resolved config parses back to the same config", "[config]") {
+  YAML::Node n = yaml("episodes: 12\ninner: {gain: 0.3, span: [0.125, 0.7]}\nname: 'a b: c'");
+  const auto c = config::resolve<Outer>(n);
+  const std::string text = config::to_yaml(c);
+  const auto back = config::resolve<Outer>(YAML::Load(text));
+  CHECK(config::to_yaml(back) == text);
+  CHECK(back.inner.gain == 0.3);
+  CHECK(back.name == "a b: c");
+  CHECK_THAT(text, Catch::Contains("# gain"));
+}
+
+TEST_CASE("format_number prints the shortest text that reads back exactly", "[config]") {
+  CHECK(config::format_number(0.1) == "0.1");
+  CHECK(config::format_number(467) == "467");
+  CHECK(std::stod(config::format_number(1.0 / 3.0)) == 1.0 / 3.0);
+}
+
+TEST_CASE("the pick-and-place config validates cross-field constraints", "[config]") {
+  YAML::Node n = yaml("scene: {obstacles_min: 3, obstacles_max: 1}");
+  CHECK_THROWS_WITH(config::resolve<sim::PickPlaceConfig>(n),
+                    "config key 'scene.obstacles_max': expected >= obstacles_min");
+  CHECK(config::resolve<sim::PickPlaceConfig>(yaml("{}")).episodes == 467);
+}
+
+TEST_CASE("a missing or malformed config file is an error naming it", "[config]") {
+  CHECK_THROWS_WITH(config::load_file("/nonexistent/x.yaml"), Catch::Contains("/nonexistent/x.yaml: cannot open"));
+}

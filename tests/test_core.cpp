@@ -1,0 +1,118 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+#include "teleintent/core/error.h"
+#include "teleintent/core/progress.h"
+#include "teleintent/core/rng.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/core/stats.h"
+#include "teleintent/core/threads.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using testutil::TempDir;
+
+TEST_CASE("random streams are reproducible and independent per stream id", "[core]") {
+  Rng a(42, 7), b(42, 7), c(42, 8), d(43, 7);
+  for (int i = 0; i < 100; ++i) {
+    const uint64_t x = a.next_u64();
+    CHECK(x == b.next_u64());
+    CHECK(x != c.next_u64());
+    CHECK(x != d.next_u64());
+  }
+}
+
+TEST_CASE("random draws have the requested distribution", "[core]") {
+  Rng r(1);
+  const int n = 200000;
+  double s = 0, s2 = 0, u = 0;
+  int64_t lo = 0, hi = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = r.normal(2.0, 0.5);
+    s += x;
+    s2 += x * x;
+    const double v = r.uniform();
+    REQUIRE(v >= 0.0);
+    REQUIRE(v < 1.0);
+    u += v;
+    const int64_t k = r.uniform_int(-1, 1);
+    REQUIRE(k >= -1);
+    REQUIRE(k <= 1);
+    lo += k == -1;
+    hi += k == 1;
+  }
+  const double mean = s / n, sd = std::sqrt(s2 / n - mean * mean);
+  CHECK(mean == Approx(2.0).margin(0.01));
+  CHECK(sd == Approx(0.5).margin(0.005));
+  CHECK(u / n == Approx(0.5).margin(0.005));
+  CHECK(lo / double(n) == Approx(1.0 / 3).margin(0.01));
+  CHECK(hi / double(n) == Approx(1.0 / 3).margin(0.01));
+  double e = 0;
+  for (int i = 0; i < n; ++i) e += r.exponential(4.0);
+  CHECK(e / n == Approx(0.25).margin(0.005));
+}
+
+TEST_CASE("quantiles, median and bootstrap intervals", "[core]") {
+  std::vector<double> x{5, 1, 3, 2, 4};
+  CHECK(stats::median(x) == 3.0);
+  CHECK(stats::quantile(x, 0.0) == 1.0);
+  CHECK(stats::quantile(x, 1.0) == 5.0);
+  CHECK(stats::quantile(x, 0.25) == 2.0);
+  CHECK(stats::stddev({1, 2, 3, 4}) == Approx(1.2909944));
+  std::vector<double> y;
+  Rng r(3);
+  for (int i = 0; i < 200; ++i) y.push_back(r.normal(0.7, 0.1));
+  const auto ci = stats::bootstrap_mean(y, 9);
+  CHECK(ci.lo < ci.estimate);
+  CHECK(ci.estimate < ci.hi);
+  CHECK(ci.hi - ci.lo == Approx(2 * 1.96 * 0.1 / std::sqrt(200.0)).epsilon(0.2));
+  const auto again = stats::bootstrap_mean(y, 9);
+  CHECK(again.lo == ci.lo);
+  CHECK(again.hi == ci.hi);
+}
+
+TEST_CASE("atomic writes replace the file and never leave a partial one", "[core]") {
+  TempDir t;
+  const std::string p = t / "result.txt";
+  write_file_atomic(p, "first");
+  write_file_atomic(p, "second");
+  CHECK(testutil::read_file(p) == "second");
+  size_t n = 0;
+  for (auto& e : std::filesystem::directory_iterator(t.path)) n += e.is_regular_file();
+  CHECK(n == 1);
+  CHECK_THROWS_AS(write_file_atomic(t / "missing/dir/x.txt", "x"), IoError);
+}
+
+TEST_CASE("progress lines report count, rate and ETA", "[core]") {
+  Progress p("work", 10, nullptr);
+  p.add(4);
+  const std::string line = p.line();
+  CHECK_THAT(line, Catch::StartsWith("work 4/10 ( 40%)"));
+  CHECK_THAT(line, Catch::Contains("/s") && Catch::Contains("ETA"));
+  CHECK(Progress::format_duration(75) == "1m15s");
+  CHECK(Progress::format_duration(7300) == "2h01m");
+}
+
+TEST_CASE("run folders hold the resolved config, command line and commit", "[core]") {
+  TempDir t;
+  const auto a = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent", "simulate", "--set", "a=b c"});
+  const auto b = create_run_dir(t / "runs", "demo", "seed: 2\n", {"teleintent"});
+  CHECK(a.dir != b.dir);
+  CHECK_THAT(a.dir, Catch::Contains("/runs/demo-"));
+  CHECK(testutil::read_file(a.dir + "/config.yaml") == "seed: 1\n");
+  CHECK(testutil::read_file(a.dir + "/command.txt") == "teleintent simulate --set 'a=b c'\n");
+  CHECK(testutil::read_file(a.dir + "/git_commit.txt").size() > 1);
+}
+
+TEST_CASE("thread settings reach torch and OpenBLAS", "[core]") {
+  apply_thread_settings({1, 1});
+  CHECK(torch_threads() == 1);
+  CHECK(blas_threads() == 1);  // libopenblas0-pthread is a project dependency
+  apply_thread_settings({2, 1});
+  CHECK(torch_threads() == 2);
+  apply_thread_settings({1, 2});
+  CHECK(blas_threads() == 2);
+  apply_thread_settings({1, 1});
+}

@@ -1,0 +1,186 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+#include "teleintent/core/error.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/sim/simulate.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using testutil::TempDir;
+
+namespace {
+
+data::Dataset small_pick_place(int episodes = 6, uint64_t seed = 5) {
+  sim::PickPlaceConfig cfg;
+  cfg.episodes = episodes;
+  cfg.splits.test_per_group = 1;
+  return sim::simulate_pick_place(cfg, seed, 1).dataset;
+}
+
+data::Dataset small_grasp() {
+  data::Dataset ds;
+  ds.info.scenario = data::Scenario::kGrasp;
+  ds.info.generator = "unit test";
+  data::Episode ep;
+  ep.name = "g0";
+  ep.group = "obj0_side";
+  const int T = 4, H = 5, W = 6;
+  for (int t = 0; t < T; ++t) {
+    ep.time.push_back(0.02 * t);
+    ep.hand_position.push_back({0.01f * t, 0.2f, -0.01f * t});
+    ep.hand_velocity.push_back({0.6f, 0.f, -0.6f});
+    ep.hand_palm_normal.push_back({1.f, 0.f, 0.f});
+    ep.hand_yaw.push_back(0.1f);
+    ep.hand_grab.push_back(t / 3.0f);
+    ep.hand_tracked.push_back(t == 2 ? 0 : 1);
+    ep.effector_position.push_back({0.f, 0.1f * t, 0.2f});
+    ep.effector_yaw.push_back(0.f);
+    ep.grasp.hand_direction.push_back({0.f, 0.f, -1.f});
+  }
+  ep.scene.objects = {{0.f, 0.5f, 0.f, 0.03f, 0.1f}, {0.2f, 0.5f, 0.f, 0.03f, 0.12f}};
+  ep.scene.start = {0, 0, 0.3f};
+  ep.scene.goal = {0, 0.5f, 0.1f};
+  auto& g = ep.grasp;
+  g.height = H;
+  g.width = W;
+  for (int i = 0; i < T * H * W; ++i) {
+    g.depth.push_back(static_cast<uint16_t>(500 + i));
+    g.mask.push_back(i % 3 == 0);
+  }
+  g.K = {50, 0, 3, 0, 50, 2.5, 0, 0, 1};
+  for (int i = 0; i < 16; ++i) g.T_world_cam[i] = i % 5 == 0;
+  g.contact_point = {0.2f, 0.47f, 0.06f};
+  g.contact_pixel = {3.5f, 2.0f};
+  g.contact_palm_normal = {0, 1, 0};
+  g.segment = 3;
+  g.contact_step = 3;
+  g.grasp_type = "side";
+  data::derive_grab_labels(ep);
+  ds.episodes.push_back(ep);
+  return ds;
+}
+
+void require_equal(const data::Episode& a, const data::Episode& b) {
+  CHECK(a.name == b.name);
+  CHECK(a.target == b.target);
+  CHECK(a.group == b.group);
+  CHECK(a.switch_step == b.switch_step);
+  CHECK(a.time == b.time);
+  CHECK(a.hand_position == b.hand_position);
+  CHECK(a.hand_velocity == b.hand_velocity);
+  CHECK(a.hand_palm_normal == b.hand_palm_normal);
+  CHECK(a.hand_yaw == b.hand_yaw);
+  CHECK(a.hand_grab == b.hand_grab);
+  CHECK(a.hand_tracked == b.hand_tracked);
+  CHECK(a.effector_position == b.effector_position);
+  CHECK(a.effector_yaw == b.effector_yaw);
+  CHECK(a.scene.objects.size() == b.scene.objects.size());
+  CHECK(a.scene.obstacles.size() == b.scene.obstacles.size());
+  CHECK(a.scene.goal == b.scene.goal);
+  CHECK(a.grab_step == b.grab_step);
+  CHECK(a.release_step == b.release_step);
+}
+
+}  // namespace
+
+TEST_CASE("pick_place datasets round-trip exactly", "[h5]") {
+  TempDir t;
+  const auto ds = small_pick_place();
+  data::write_dataset(t / "pp.h5", ds);
+  const auto back = data::read_dataset(t / "pp.h5");
+  CHECK(back.info.scenario == data::Scenario::kPickPlace);
+  CHECK(back.info.rate_hz == ds.info.rate_hz);
+  CHECK(back.info.generator == ds.info.generator);
+  REQUIRE(back.episodes.size() == ds.episodes.size());
+  for (size_t i = 0; i < ds.episodes.size(); ++i) require_equal(ds.episodes[i], back.episodes[i]);
+  CHECK(back.episodes[0].scene.line[1] == ds.episodes[0].scene.line[1]);
+  CHECK(back.splits.train == ds.splits.train);
+  CHECK(back.splits.test == ds.splits.test);
+}
+
+TEST_CASE("grasp datasets round-trip with chunked, compressed images", "[h5]") {
+  TempDir t;
+  const auto ds = small_grasp();
+  data::write_dataset(t / "g.h5", ds, {6});
+  const auto back = data::read_dataset(t / "g.h5");
+  REQUIRE(back.episodes.size() == 1);
+  const auto& a = ds.episodes[0].grasp;
+  const auto& b = back.episodes[0].grasp;
+  require_equal(ds.episodes[0], back.episodes[0]);
+  CHECK(b.height == 5);
+  CHECK(b.width == 6);
+  CHECK(b.depth == a.depth);
+  CHECK(b.mask == a.mask);
+  CHECK(b.K == a.K);
+  CHECK(b.T_world_cam == a.T_world_cam);
+  CHECK(b.hand_direction == a.hand_direction);
+  CHECK(b.contact_point == a.contact_point);
+  CHECK(b.contact_pixel == a.contact_pixel);
+  CHECK(b.segment == 3);
+  CHECK(b.contact_step == 3);
+  CHECK(b.grasp_type == "side");
+  // Reading without images keeps everything else.
+  data::EpisodeReader r(t / "g.h5");
+  const auto lean = r.read("g0", false);
+  CHECK(lean.grasp.depth.empty());
+  CHECK(lean.grasp.height == 5);
+  CHECK(lean.grasp.segment == 3);
+}
+
+TEST_CASE("identical content gives byte-identical files", "[h5]") {
+  TempDir t;
+  const auto ds = small_pick_place(4);
+  data::write_dataset(t / "a.h5", ds);
+  data::write_dataset(t / "b.h5", ds);
+  CHECK(testutil::read_file(t / "a.h5") == testutil::read_file(t / "b.h5"));
+  const auto g = small_grasp();
+  data::write_dataset(t / "c.h5", g);
+  data::write_dataset(t / "d.h5", g);
+  CHECK(testutil::read_file(t / "c.h5") == testutil::read_file(t / "d.h5"));
+}
+
+TEST_CASE("the writer validates first and never clobbers an existing file", "[h5]") {
+  TempDir t;
+  const std::string out = t / "keep.h5";
+  testutil::write_file(out, "precious");
+  auto ds = small_pick_place(3);
+  ds.episodes[1].hand_velocity[5][2] = NAN;
+  CHECK_THROWS_WITH(data::write_dataset(out, ds),
+                    Catch::Contains(out + ": episode '" + ds.episodes[1].name + "': dataset 'hand/velocity': non-finite"));
+  ds.episodes[1].hand_velocity[5][2] = 0.f;
+  ds.episodes[2].name = ds.episodes[0].name;
+  CHECK_THROWS_WITH(data::write_dataset(out, ds), Catch::Contains("duplicate episode name"));
+  ds.episodes[2].name = "bad/name";
+  CHECK_THROWS_WITH(data::write_dataset(out, ds), Catch::Contains("invalid episode name"));
+  CHECK(testutil::read_file(out) == "precious");
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(t.path)) files += e.is_regular_file();
+  CHECK(files == 1);  // no temporary left behind
+  ds.episodes[2].name = "ep_fixed";
+  ds.splits = {};
+  data::write_dataset(out, ds);  // a valid dataset replaces it
+  CHECK(data::EpisodeReader(out).names().size() == 3);
+}
+
+TEST_CASE("reading a missing path or a folder is an I/O error naming it", "[h5]") {
+  TempDir t;
+  CHECK_THROWS_WITH(data::EpisodeReader(t / "nope.h5"), t / "nope.h5" + ": no such file");
+  CHECK_THROWS_WITH(data::EpisodeReader(t.path.string()), Catch::Contains("not a regular file"));
+}
+
+TEST_CASE("grab labels are derived from the grab strength when not stored", "[h5]") {
+  data::Episode ep;
+  ep.hand_grab = {0, 0.2f, 0.5f, 0.9f, 0.7f, 0.3f, 0};
+  ep.time.resize(ep.hand_grab.size());
+  data::derive_grab_labels(ep);
+  CHECK(ep.grab_step == 2);
+  CHECK(ep.release_step == 5);
+  CHECK(ep.reach_end() == 2);
+  ep.hand_grab.assign(7, 0.1f);
+  data::derive_grab_labels(ep);
+  CHECK(ep.grab_step == -1);
+  CHECK(ep.reach_end() == 7);
+}

@@ -1,0 +1,60 @@
+// Helpers shared by the tests: temporary folders and running the CLI.
+#pragma once
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace testutil {
+
+namespace fs = std::filesystem;
+
+// A fresh temporary folder removed at scope exit.
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    char tmpl[] = "/tmp/teleintent-test-XXXXXX";
+    path = ::mkdtemp(tmpl);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  std::string operator/(const std::string& name) const { return (path / name).string(); }
+};
+
+inline std::string read_file(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+inline void write_file(const std::string& p, const std::string& s) {
+  std::ofstream out(p, std::ios::binary);
+  out << s;
+}
+
+struct CliResult {
+  int status;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+// Runs the teleintent binary with `args` (a shell-quoted string) in `cwd`.
+inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEINTENT_SOURCE_DIR) {
+  TempDir t;
+  const std::string cmd = "cd '" + cwd + "' && '" + std::string(TELEINTENT_CLI) + "' " + args + " >'" + (t / "out") +
+                          "' 2>'" + (t / "err") + "'";
+  const int raw = std::system(cmd.c_str());
+  CliResult r{WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
+  return r;
+}
+
+inline std::string fixture(const std::string& rel) { return std::string(TELEINTENT_FIXTURES) + "/" + rel; }
+
+}  // namespace testutil
