@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 
 PKGS=(
   build-essential cmake pkg-config ccache git
-  libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-pthread-dev
+  libtorch-dev libgloo-dev libopenblas0-pthread
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev
   gnuplot-nox time
 )
@@ -24,6 +24,13 @@ if [ ${#missing[@]} -gt 0 ]; then
 else
   echo "[setup] all packages present"
 fi
+# libtorch reaches BLAS through libblas.so.3: make sure OpenBLAS serves it
+# (the reference BLAS is ~13x slower for LSTM training, BRIEF §6).
+blas=$(readlink -f /usr/lib/x86_64-linux-gnu/libblas.so.3 2>/dev/null || true)
+case "$blas" in
+  *openblas*) ;;
+  *) echo "[setup] warning: libblas.so.3 is $blas, not OpenBLAS (see update-alternatives --config libblas.so.3-x86_64-linux-gnu)" >&2 ;;
+esac
 [ "${1:-}" = "--deps" ] && exit 0
 
 BUILD_DIR=${BUILD_DIR:-build}

@@ -115,3 +115,11 @@ TEST_CASE("inspect rejects broken files with exit 3 and one line", "[cli]") {
   CHECK(missing.status == 4);
   CHECK(one_line(missing.err));
 }
+
+TEST_CASE("the documented default config is the one the binary resolves", "[cli]") {
+  // docs/reference/simulate-defaults.yaml is `teleintent simulate --print-config`;
+  // regenerate it when a default changes.
+  const auto r = run_cli("simulate --print-config");
+  REQUIRE(r.status == 0);
+  CHECK(r.out == testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/docs/reference/simulate-defaults.yaml"));
+}

@@ -49,7 +49,7 @@ std::string plot_one(const data::Episode& ep, const std::string& dir) {
   const double t_grab = ep.grab_step >= 0 ? ep.time[ep.grab_step] : -1;
   std::ostringstream gp;
   gp << "# Episode " << ep.name << " (group " << ep.group << ", target " << ep.target << ")\n"
-     << "set terminal pngcairo size 1400,600 font ',11'\n"
+     << "set terminal pngcairo size 1400,600 font ',11' noenhanced\n"
      << "set output '" << base << ".png'\n"
      << "set multiplot layout 1,2 title 'episode " << ep.name << " - " << ep.group << "'\n"
      << "set size ratio -1\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset key bottom right\nset grid\n"
