@@ -1,5 +1,8 @@
 #include "common.h"
 
+#include <fstream>
+#include <sstream>
+
 namespace teleintent::cli {
 
 static std::vector<std::string> g_argv;
@@ -15,6 +18,13 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
   cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");
   cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(CLI::Range(1, 256));
   cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)");
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
 }
 
 std::vector<std::string> overrides(const CommonOptions& o) {

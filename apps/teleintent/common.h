@@ -35,5 +35,9 @@ void set_argv(int argc, char** argv);
 // Registered subcommands (one file each).
 void register_simulate(CLI::App& app, Runner& run);
 void register_inspect(CLI::App& app, Runner& run);
+void register_train(CLI::App& app, Runner& run);
+void register_eval(CLI::App& app, Runner& run);
+
+std::string read_text(const std::string& path);  // "" when missing
 
 }  // namespace teleintent::cli

@@ -16,6 +16,8 @@ int main(int argc, char** argv) {
   cli::Runner run;
   cli::register_simulate(app, run);
   cli::register_inspect(app, run);
+  cli::register_train(app, run);
+  cli::register_eval(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

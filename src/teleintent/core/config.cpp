@@ -188,6 +188,43 @@ void Reader::range(const char* key, std::array<double, 2>& v, double lo, double 
     fail(key, expected, "[" + format_number(v[0]) + ", " + format_number(v[1]) + "]");
 }
 
+void Reader::list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*> choices,
+                  const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  std::string allowed;
+  for (const char* c : choices) allowed += (allowed.empty() ? "" : "|") + std::string(c);
+  const std::string expected = choices.size() ? "a list of " + allowed : "a list of names";
+  if (n.IsDefined()) {
+    if (!n.IsSequence()) fail(key, expected, n.IsScalar() ? n.Scalar() : "a mapping");
+    v.clear();
+    for (size_t i = 0; i < n.size(); ++i) v.push_back(scalar(key, n[i], expected));
+  }
+  for (const auto& x : v) {
+    bool ok = choices.size() == 0 ? !x.empty() : false;
+    for (const char* c : choices) ok |= x == c;
+    if (!ok) fail(key, expected, x);
+  }
+}
+
+void Reader::ints(const char* key, std::vector<int64_t>& v, int64_t lo, int64_t hi, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  const std::string expected = "a list of integers in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (n.IsDefined()) {
+    if (!n.IsSequence()) fail(key, expected, n.IsScalar() ? n.Scalar() : "a mapping");
+    v.clear();
+    for (size_t i = 0; i < n.size(); ++i) {
+      const std::string s = scalar(key, n[i], expected);
+      int64_t x;
+      if (!parse_int(s, x)) fail(key, expected, s);
+      v.push_back(x);
+    }
+  }
+  for (int64_t x : v)
+    if (x < lo || x > hi) fail(key, expected, std::to_string(x));
+}
+
 void Reader::require(bool ok, const char* key, const std::string& expected) {
   if (!ok) throw ConfigError("config key '" + prefix_ + key + "': expected " + expected);
 }
@@ -230,6 +267,18 @@ void Writer::choice(const char* key, std::string& v, std::initializer_list<const
 void Writer::range(const char* key, std::array<double, 2>& v, double, double, const char* doc) {
   out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << format_number(v[0])
        << format_number(v[1]) << YAML::EndSeq;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+void Writer::list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*>, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (const auto& x : v) out_ << x;
+  out_ << YAML::EndSeq;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+void Writer::ints(const char* key, std::vector<int64_t>& v, int64_t, int64_t, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (auto x : v) out_ << x;
+  out_ << YAML::EndSeq;
   if (doc && *doc) out_ << YAML::Comment(doc);
 }
 std::string Writer::str() {

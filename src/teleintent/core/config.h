@@ -51,6 +51,10 @@ class Reader {
               const char* doc);
   // A closed interval [a, b] written as a two-element list, lo <= a <= b <= hi.
   void range(const char* key, std::array<double, 2>& v, double lo, double hi, const char* doc);
+  // A list of names, each one of `choices` (empty choices: any non-empty string).
+  void list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*> choices, const char* doc);
+  // A list of integers in [lo, hi].
+  void ints(const char* key, std::vector<int64_t>& v, int64_t lo, int64_t hi, const char* doc);
 
   template <class S>
   void section(const char* key, S& s) {
@@ -83,6 +87,8 @@ class Writer {
   void operator()(const char* key, std::string& v, const char* doc);
   void choice(const char* key, std::string& v, std::initializer_list<const char*>, const char* doc);
   void range(const char* key, std::array<double, 2>& v, double, double, const char* doc);
+  void list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*>, const char* doc);
+  void ints(const char* key, std::vector<int64_t>& v, int64_t, int64_t, const char* doc);
   template <class S>
   void section(const char* key, S& s) {
     out_ << YAML::Key << key << YAML::Value << YAML::BeginMap;

@@ -58,3 +58,21 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
 }
 
 }  // namespace teleintent
+
+namespace teleintent {
+std::string latest_run(const std::string& runs_dir, const std::string& prefix, const std::string& must_contain) {
+  std::string best;
+  std::error_code ec;
+  if (fs::is_directory(runs_dir, ec))
+    for (const auto& e : fs::directory_iterator(runs_dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (e.is_directory() && n.rfind(prefix + "-", 0) == 0 && fs::exists(e.path() / must_contain) &&
+          (best.empty() || n > fs::path(best).filename().string()))
+        best = e.path().string();
+    }
+  if (best.empty())
+    throw ConfigError("no run folder " + runs_dir + "/" + prefix + "-* with " + must_contain +
+                      " (train one first, or give the folder explicitly)");
+  return best;
+}
+}  // namespace teleintent

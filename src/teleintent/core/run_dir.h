@@ -22,3 +22,9 @@ std::string git_commit();
 std::string version_string();
 
 }  // namespace teleintent
+
+namespace teleintent {
+// The newest run folder RUNS_DIR/<prefix>-* that holds `must_contain`; throws
+// ConfigError naming the pattern when there is none.
+std::string latest_run(const std::string& runs_dir, const std::string& prefix, const std::string& must_contain);
+}  // namespace teleintent

@@ -1,2 +1,5 @@
-add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp)
-target_link_libraries(teleintent_eval PUBLIC teleintent_baselines teleintent_data teleintent_core)
+add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp table.cpp target_eval.cpp)
+target_link_libraries(teleintent_eval PUBLIC teleintent_train teleintent_baselines teleintent_data teleintent_core)
+target_precompile_headers(teleintent_eval REUSE_FROM teleintent_torch_pch)
+# Only target_eval.cpp needs torch; the rest skips the precompiled header.
+set_source_files_properties(dataset_summary.cpp episode_plots.cpp table.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

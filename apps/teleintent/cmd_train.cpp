@@ -1,0 +1,167 @@
+// `teleintent train`: train a model (beta_lstm | blended_mlp) into a run folder;
+// `--resume RUN_DIR` continues an interrupted run from its last checkpoint.
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+
+#include "common.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/train/blended_task.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent::cli {
+
+namespace {
+
+struct TrainOptions {
+  CommonOptions common;
+  std::string resume;
+  bool quiet = false;
+};
+
+std::string model_kind(const YAML::Node& root) {
+  const YAML::Node& r = root;
+  if (r["model"] && r["model"].IsMap() && r["model"]["kind"] && r["model"]["kind"].IsScalar())
+    return r["model"]["kind"].Scalar();
+  return "beta_lstm";
+}
+
+// Creates the run folder (fresh runs) or reuses it (--resume), and starts logging.
+std::string open_run(const RunCommon& c, const std::string& yaml, const std::string& resume) {
+  logging::init(c.log_level);
+  apply_thread_settings(c.compute);
+  std::string dir = resume;
+  if (dir.empty()) {
+    dir = create_run_dir(c.runs_dir, c.name, yaml, argv_copy()).dir;
+  } else {
+    std::string cmd;
+    for (const auto& a : argv_copy()) cmd += (cmd.empty() ? "" : " ") + a;
+    write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + cmd + "\n");
+  }
+  logging::add_file(dir + "/log.txt");
+  spdlog::info("run folder {}", dir);
+  return dir;
+}
+
+void report(const train::TrainSummary& s, const std::string& dir) {
+  std::printf("run             %s\n", dir.c_str());
+  std::printf("epochs          %lld run (%s), best epoch %lld\n", (long long)s.state.epoch,
+              s.stopped_early ? "early stop" : "epoch limit", (long long)s.state.best_epoch);
+  std::printf("loss            train %.6f (best epoch), val %.6f (best)\n", s.state.best_train_loss, s.state.best_val);
+  std::printf("wall time       %.1f s\n", s.seconds);
+  std::printf("checkpoints     %s, %s\n", s.best_checkpoint.c_str(), s.last_checkpoint.c_str());
+}
+
+int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
+  const std::string yaml = config::to_yaml(cfg);
+  const std::string dir = open_run(cfg.common, yaml, resume);
+  const auto ds = data::read_dataset(cfg.data.file, false);
+  if (ds.info.scenario != data::Scenario::kPickPlace)
+    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
+  const auto splits = train::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction,
+                                                static_cast<uint64_t>(cfg.common.seed));
+  const auto train_eps = train::pick(ds, splits.lstm_train);
+  const auto norm = train::fit_normalizer(train_eps, cfg.data.features);
+  auto tr = train::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
+  auto va = train::prepare_episodes(train::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
+  const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
+  spdlog::info("Beta-LSTM on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {}",
+               cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
+               cfg.data.lookback, cfg.model.loss);
+  torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
+  models::BetaLstm model(models::BetaLstmOptions(norm.dim())
+                             .hidden(cfg.model.hidden)
+                             .dense1(cfg.model.dense1)
+                             .dense2(cfg.model.dense2)
+                             .dropout(cfg.model.dropout));
+  train::BetaLstmTask task(cfg, model, std::move(tr), std::move(va), norm, splits, K);
+  train::Trainer trainer(cfg.train, task, dir, yaml, "beta_lstm");
+  report(trainer.fit(!resume.empty(), !quiet), dir);
+  return 0;
+}
+
+int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
+  const std::string yaml = config::to_yaml(cfg);
+  const std::string lstm_dir =
+      cfg.blend.lstm_run == "latest" ? latest_run(cfg.common.runs_dir, "beta_lstm", "best.pt") : cfg.blend.lstm_run;
+  const std::string dir = open_run(cfg.common, yaml, resume);
+  auto lstm = train::load_beta_lstm_run(lstm_dir);
+  const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
+  const auto ds = data::read_dataset(file, false);
+  // The baseline's beta is fitted on the LSTM's training episodes; the blender
+  // learns on the blend split, which the LSTM never saw.
+  const auto fit = baselines::fit_beta(train::pick(ds, lstm.splits.lstm_train));
+  spdlog::info("blended MLP over LSTM {}: baseline beta {:.3f} /m; {} blend / {} val episodes", lstm_dir, fit.beta,
+               lstm.splits.blend.size(), lstm.splits.val.size());
+  const double k_max = lstm.cfg.data.k_max;
+  auto rows = [&](const std::vector<std::string>& names, std::vector<float>& x, std::vector<int64_t>& y) {
+    const auto prep = train::prepare_episodes(train::pick(ds, names), lstm.cfg.data.features, lstm.norm,
+                                              lstm.cfg.data.C, k_max);
+    const auto tracks = train::predict_beta(lstm, prep);
+    int64_t dim = 0;
+    for (size_t i = 0; i < prep.size(); ++i) {
+      const auto in = train::blend_inputs(prep[i], tracks[i], fit.beta, cfg.blend.max_obstacles, k_max);
+      dim = in.dim;
+      const int64_t end = cfg.blend.phase == "reach" ? std::max<int64_t>(1, prep[i].reach_end) : prep[i].T;
+      x.insert(x.end(), in.x.begin(), in.x.begin() + end * in.dim);
+      y.insert(y.end(), end, prep[i].target);
+    }
+    return dim;
+  };
+  std::vector<float> tx, vx;
+  std::vector<int64_t> ty, vy;
+  const int64_t dim = rows(lstm.splits.blend, tx, ty);
+  rows(lstm.splits.val, vx, vy);
+  const int64_t K = lstm.num_objects;
+  torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
+  models::BlendedMlp model(models::BlendedMlpOptions(dim, K)
+                               .dense1(cfg.model.dense1)
+                               .dense2(cfg.model.dense2)
+                               .dropout(cfg.model.dropout));
+  train::BlendedTask task(cfg, model, std::move(tx), std::move(ty), std::move(vx), std::move(vy), dim, fit.beta,
+                          fs::absolute(lstm_dir).lexically_normal().string());
+  train::Trainer trainer(cfg.train, task, dir, yaml, "blended_mlp");
+  report(trainer.fit(!resume.empty(), !quiet), dir);
+  return 0;
+}
+
+int run_train(const TrainOptions& o) {
+  YAML::Node root;
+  if (!o.resume.empty()) {
+    if (!o.common.config.empty() || !o.common.sets.empty())
+      throw ConfigError("--resume continues a run with its saved config; --config and --set are not allowed with it");
+    if (!fs::exists(o.resume + "/config.yaml")) throw ConfigError("--resume " + o.resume + ": not a run folder (no config.yaml)");
+    root = config::load_file(o.resume + "/config.yaml");
+  } else {
+    root = o.common.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.common.config);
+    for (const auto& s : overrides(o.common)) config::apply_override(root, s);
+  }
+  const std::string kind = model_kind(root);
+  if (kind == "beta_lstm") {
+    const auto cfg = config::resolve<train::BetaLstmRunConfig>(root);
+    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+    return train_beta_lstm(cfg, o.resume, o.quiet);
+  }
+  if (kind == "blended_mlp") {
+    const auto cfg = config::resolve<train::BlendedRunConfig>(root);
+    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+    return train_blended(cfg, o.resume, o.quiet);
+  }
+  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp, got '" + kind + "'");
+}
+
+}  // namespace
+
+void register_train(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp) into a run folder");
+  auto o = std::make_shared<TrainOptions>();
+  add_common_options(cmd, o->common);
+  cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
+  cmd->callback([&run, o] { run = [o] { return run_train(*o); }; });
+}
+
+}  // namespace teleintent::cli

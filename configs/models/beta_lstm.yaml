@@ -1,0 +1,24 @@
+# Beta-LSTM of the target-object task (thesis §3.2.2, Fig. 3.4, Table 4.2).
+# teleintent train --config configs/models/beta_lstm.yaml
+name: beta_lstm
+seed: 1
+data:
+  file: data/pick_place.h5
+  features: [grab, hand_velocity, hand_position_rel]   # the thesis's 7 features
+  axes: xyz
+  lookback: 7              # thesis look-back; 0 = whole prefix (stateful)
+  phase: all
+  blend_fraction: 0.3      # train-split episodes held out for the blended model
+model:
+  kind: beta_lstm
+  hidden: 100
+  dense1: 50
+  dense2: 20
+  dropout: 0.1
+  loss: param              # param (thesis) | nll | cell
+train:
+  epochs: 150
+  batch_size: 512          # thesis
+  lr: 0.001
+  schedule: plateau
+  patience: 15

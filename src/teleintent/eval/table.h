@@ -1,0 +1,25 @@
+// Result tables written side by side as Markdown, CSV and JSON (BRIEF §5).
+#pragma once
+#include <string>
+#include <vector>
+
+namespace teleintent::eval {
+
+struct Table {
+  std::string title;
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  std::string note;  // printed under the Markdown table
+
+  std::string markdown() const;
+  std::string csv() const;
+  std::string json() const;
+  // Writes DIR/NAME.md, DIR/NAME.csv and DIR/NAME.json (atomically).
+  void write(const std::string& dir, const std::string& name) const;
+};
+
+std::string fmt(double v, int decimals = 1);
+std::string pct(double v, int decimals = 1);  // 0.811 -> "81.1"
+std::string json_escape(const std::string& s);
+
+}  // namespace teleintent::eval

@@ -1,0 +1,66 @@
+// Evaluation of the target-object task (thesis §4.1, BRIEF §5): the Beta-LSTM,
+// the goal-posterior baseline and the blended model scored on the same test
+// episodes over the reach phase, with the tables (4.2, 4.3, calibration,
+// earliness) and figures (3.3, 4.1a, 4.1b, 4.2, reliability) of the thesis.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "teleintent/core/run_config.h"
+#include "teleintent/core/stats.h"
+
+namespace teleintent::eval {
+
+struct TargetEvalConfig {
+  std::string lstm_run = "latest";
+  std::string blended_run = "latest";
+  std::string file;
+  std::string split = "test";
+  int bins = 20;
+  int bootstrap = 2000;
+  int calibration_bins = 10;
+  bool plots = true;
+  std::string example_episode;
+  template <class V>
+  void visit(V& v) {
+    v("lstm_run", lstm_run, "Beta-LSTM run folder, or 'latest'");
+    v("blended_run", blended_run, "blended-MLP run folder, or 'latest'");
+    v("file", file, "data file to score (any schema-v1 pick_place file); empty = the LSTM run's data.file");
+    v.choice("split", split, {"test", "val", "all"}, "episodes scored: the file's test split (BRIEF §5), val, or all");
+    v("bins", bins, 2, 1000, "normalised-time bins of the curves (thesis: 20 of 5 %)");
+    v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
+    v("calibration_bins", calibration_bins, 2, 100, "confidence bins of the ECE and reliability diagram");
+    v("plots", plots, "draw the figures (gnuplot)");
+    v("example_episode", example_episode, "episode of Fig. 4.2 (empty: the first scored one that switches or detours)");
+  }
+};
+
+struct TargetEvalRunConfig {
+  RunCommon common{"eval_pick_place"};
+  TargetEvalConfig eval;
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("eval", eval);
+  }
+};
+
+struct MethodScore {
+  std::string method;
+  stats::Interval correct;  // mean per-episode reach-phase correct rate
+  double nll = 0, brier = 0, ece = 0;
+  double earliness_mean = 0, earliness_median = 0, final_correct = 0;
+  std::vector<double> curve, curve_p;  // per tau bin: correct rate, P(intended)
+};
+
+struct TargetEvalResult {
+  std::vector<MethodScore> methods;  // lstm, baseline, blended
+  int64_t episodes = 0, steps = 0;
+  double baseline_beta = 0;
+  std::vector<std::string> files;  // everything written
+};
+
+// Scores and writes every table and figure into `out_dir`.
+TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out_dir);
+
+}  // namespace teleintent::eval

@@ -1,0 +1,44 @@
+#include "teleintent/models/beta_lstm.h"
+
+namespace teleintent::models {
+
+BetaLstmImpl::BetaLstmImpl(const BetaLstmOptions& o) : options(o) { reset(); }
+
+void BetaLstmImpl::reset() {
+  TORCH_CHECK(options.input_size() > 0, "BetaLstm: input_size must be positive, got ", options.input_size());
+  lstm = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(options.input_size(), options.hidden())
+                                                     .batch_first(true)));
+  fc1 = register_module("fc1", torch::nn::Linear(options.hidden(), options.dense1()));
+  fc2 = register_module("fc2", torch::nn::Linear(options.dense1(), options.dense2()));
+  out = register_module("out", torch::nn::Linear(options.dense2(), 2));
+  drop = register_module("drop", torch::nn::Dropout(options.dropout()));
+}
+
+torch::Tensor BetaLstmImpl::forward(const torch::Tensor& x) {
+  TORCH_CHECK(x.dim() == 3 && x.size(2) == options.input_size(), "BetaLstm expects (batch, seq, ",
+              options.input_size(), "), got ", x.sizes());
+  auto h = std::get<0>(lstm->forward(x));      // (batch, seq, hidden)
+  h = drop(h);
+  h = drop(torch::relu(fc1(h)));               // (batch, seq, dense1)
+  h = torch::relu(fc2(h));                     // (batch, seq, dense2)
+  return out(h);                               // (batch, seq, 2)
+}
+
+BlendedMlpImpl::BlendedMlpImpl(const BlendedMlpOptions& o) : options(o) { reset(); }
+
+void BlendedMlpImpl::reset() {
+  fc1 = register_module("fc1", torch::nn::Linear(options.input_size(), options.dense1()));
+  fc2 = register_module("fc2", torch::nn::Linear(options.dense1(), options.dense2()));
+  out = register_module("out", torch::nn::Linear(options.dense2(), options.num_objects()));
+  drop = register_module("drop", torch::nn::Dropout(options.dropout()));
+}
+
+torch::Tensor BlendedMlpImpl::forward(const torch::Tensor& x) {
+  TORCH_CHECK(x.dim() == 2 && x.size(1) == options.input_size(), "BlendedMlp expects (batch, ", options.input_size(),
+              "), got ", x.sizes());
+  auto h = drop(torch::relu(fc1(x)));  // (batch, dense1)
+  h = torch::relu(fc2(h));             // (batch, dense2)
+  return out(h);                       // (batch, objects)
+}
+
+}  // namespace teleintent::models

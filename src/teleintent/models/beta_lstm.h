@@ -1,0 +1,58 @@
+// The Beta-LSTM of the target-object task (thesis Fig. 3.4):
+// LSTM(100) -> Dense 50 -> Dense 20 -> Dense 2, the two outputs mapped to
+// Beta(alpha, beta) over the object line by dist::beta_head.
+#pragma once
+#include <torch/nn.h>
+
+namespace teleintent::models {
+
+struct BetaLstmOptions {
+  explicit BetaLstmOptions(int64_t input_size) : input_size_(input_size) {}
+  TORCH_ARG(int64_t, input_size);
+  TORCH_ARG(int64_t, hidden) = 100;
+  TORCH_ARG(int64_t, dense1) = 50;
+  TORCH_ARG(int64_t, dense2) = 20;
+  TORCH_ARG(double, dropout) = 0.1;
+};
+
+class BetaLstmImpl : public torch::nn::Cloneable<BetaLstmImpl> {
+ public:
+  explicit BetaLstmImpl(const BetaLstmOptions& options);
+  void reset() override;
+  // x (batch, seq, features) -> raw Beta outputs at every step (batch, seq, 2).
+  torch::Tensor forward(const torch::Tensor& x);
+
+  BetaLstmOptions options;
+  torch::nn::LSTM lstm{nullptr};
+  torch::nn::Linear fc1{nullptr}, fc2{nullptr}, out{nullptr};
+  torch::nn::Dropout drop{nullptr};
+};
+TORCH_MODULE(BetaLstm);
+
+// The blended model (thesis Fig. 3.5): an MLP over [LSTM object
+// probabilities, alpha, beta, baseline posterior, objects' line coordinates,
+// obstacles (x, y, r, present) padded, effector xy relative to the start]
+// -> logits over the objects.
+struct BlendedMlpOptions {
+  BlendedMlpOptions(int64_t input_size, int64_t num_objects) : input_size_(input_size), num_objects_(num_objects) {}
+  TORCH_ARG(int64_t, input_size);
+  TORCH_ARG(int64_t, num_objects);
+  TORCH_ARG(int64_t, dense1) = 50;
+  TORCH_ARG(int64_t, dense2) = 20;
+  TORCH_ARG(double, dropout) = 0.1;
+};
+
+class BlendedMlpImpl : public torch::nn::Cloneable<BlendedMlpImpl> {
+ public:
+  explicit BlendedMlpImpl(const BlendedMlpOptions& options);
+  void reset() override;
+  // x (batch, input_size) -> logits (batch, num_objects).
+  torch::Tensor forward(const torch::Tensor& x);
+
+  BlendedMlpOptions options;
+  torch::nn::Linear fc1{nullptr}, fc2{nullptr}, out{nullptr};
+  torch::nn::Dropout drop{nullptr};
+};
+TORCH_MODULE(BlendedMlp);
+
+}  // namespace teleintent::models

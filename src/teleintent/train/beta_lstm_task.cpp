@@ -1,0 +1,182 @@
+#include "teleintent/train/beta_lstm_task.h"
+
+#include <torch/torch.h>
+
+#include <sstream>
+
+#include "teleintent/core/config.h"
+
+namespace teleintent::train {
+
+void write_string_list(torch::serialize::OutputArchive& ar, const std::string& key, const std::vector<std::string>& v) {
+  std::string joined;
+  for (const auto& s : v) joined += s + '\n';
+  ar.write(key, c10::IValue(joined));
+}
+
+std::vector<std::string> read_string_list(torch::serialize::InputArchive& ar, const std::string& key) {
+  c10::IValue v;
+  ar.read(key, v);
+  std::vector<std::string> out;
+  std::istringstream in(v.toStringRef());
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+BetaLstmTask::BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model, std::vector<PreparedEpisode> train,
+                           std::vector<PreparedEpisode> val, data::Normalizer norm, TargetSplits splits, int num_objects)
+    : cfg_(cfg), model_(std::move(model)), train_(std::move(train)), val_(std::move(val)), norm_(std::move(norm)),
+      splits_(std::move(splits)), num_objects_(num_objects), loss_(dist::parse_beta_loss(cfg.model.loss)) {
+  if (cfg_.data.lookback > 0) {
+    train_windows_ = make_windows(train_, cfg_.data.phase);
+    val_windows_ = make_windows(val_, cfg_.data.phase);
+  }
+}
+
+int64_t BetaLstmTask::batches_per_epoch() const {
+  const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
+  const int64_t bs = cfg_.data.lookback > 0 ? cfg_.train.batch_size : std::max<int64_t>(1, cfg_.train.batch_size / 256);
+  return (n + bs - 1) / bs;
+}
+
+TargetBatch BetaLstmTask::make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
+                                     const std::vector<int64_t>& order, int64_t b) const {
+  const bool stateful = cfg_.data.lookback == 0;
+  // Whole-prefix batches hold episodes (~250 steps each): batch_size/256 episodes.
+  const int64_t bs = stateful ? std::max<int64_t>(1, cfg_.train.batch_size / 256) : cfg_.train.batch_size;
+  const int64_t begin = b * bs, n = std::min<int64_t>(bs, static_cast<int64_t>(order.size()) - begin);
+  return stateful ? make_sequence_batch(eps, order.data() + begin, n, cfg_.data.phase)
+                  : make_window_batch(eps, windows, order.data() + begin, n, cfg_.data.lookback);
+}
+
+void BetaLstmTask::start_epoch(int64_t epoch) {
+  const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
+  order_ = epoch_order(n, static_cast<uint64_t>(cfg_.common.seed), epoch);
+  const int64_t nb = batches_per_epoch();
+  rows_.assign(nb, 0);
+  for (int64_t b = 0; b < nb; ++b) {
+    // rows per batch (for the epoch mean) are known up front for windows; for
+    // sequences they are counted when the batch is built.
+    const int64_t bs = cfg_.train.batch_size;
+    rows_[b] = cfg_.data.lookback > 0 ? std::min<int64_t>(bs, n - b * bs) : 1;
+  }
+  loader_.start([this](int64_t b) { return make_batch(train_, train_windows_, order_, b); }, nb);
+}
+
+torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
+  const auto x = b.x.to(device_);
+  auto raw = model_->forward(x);  // (B, S, 2)
+  const double k_max = cfg_.data.k_max;
+  if (cfg_.data.lookback > 0) {
+    raw = raw.select(1, raw.size(1) - 1);  // (B, 2): the window's last step
+    const auto h = dist::beta_head(raw, k_max);
+    return dist::beta_loss(loss_, h, b.alpha.to(device_), b.beta.to(device_), b.m.to(device_), b.lo.to(device_),
+                           b.hi.to(device_), k_max)
+        .mean();
+  }
+  const auto B = raw.size(0), S = raw.size(1);
+  const auto h = dist::beta_head(raw.reshape({B * S, 2}), k_max);
+  const auto l = dist::beta_loss(loss_, h, b.alpha.reshape(-1).to(device_), b.beta.reshape(-1).to(device_),
+                                 b.m.reshape(-1).to(device_), b.lo.reshape(-1).to(device_),
+                                 b.hi.reshape(-1).to(device_), k_max);
+  const auto mask = b.mask.reshape(-1).to(device_);
+  return (l * mask).sum() / mask.sum().clamp_min(1.0);
+}
+
+torch::Tensor BetaLstmTask::next_loss() { return batch_loss(loader_.next()); }
+
+double BetaLstmTask::validation_loss() {
+  torch::NoGradGuard ng;
+  const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(val_windows_.size()) : static_cast<int64_t>(val_.size());
+  std::vector<int64_t> order(n);
+  for (int64_t i = 0; i < n; ++i) order[i] = i;
+  const int64_t bs = cfg_.data.lookback > 0 ? cfg_.train.batch_size : std::max<int64_t>(1, cfg_.train.batch_size / 256);
+  double sum = 0, rows = 0;
+  for (int64_t b = 0; b * bs < n; ++b) {
+    const TargetBatch batch = make_batch(val_, val_windows_, order, b);
+    sum += batch_loss(batch).item<double>() * batch.rows;
+    rows += batch.rows;
+  }
+  return rows > 0 ? sum / rows : NAN;
+}
+
+void BetaLstmTask::to(torch::Device d) {
+  device_ = d;
+  model_->to(d);
+}
+
+void BetaLstmTask::save_extra(torch::serialize::OutputArchive& ar) const {
+  ar.write("norm_mean", torch::tensor(norm_.mean));
+  ar.write("norm_std", torch::tensor(norm_.stdev));
+  ar.write("num_objects", c10::IValue(static_cast<int64_t>(num_objects_)));
+  write_string_list(ar, "split_lstm_train", splits_.lstm_train);
+  write_string_list(ar, "split_blend", splits_.blend);
+  write_string_list(ar, "split_val", splits_.val);
+  write_string_list(ar, "split_test", splits_.test);
+}
+
+BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
+  BetaLstmRun run;
+  run.dir = run_dir;
+  run.checkpoint = load_checkpoint(run_dir + "/best.pt", [&](torch::serialize::InputArchive& ar) {
+    run.info = read_checkpoint_info(ar);
+    if (run.info.kind != "beta_lstm")
+      throw DataError(run_dir + ": checkpoint holds a '" + run.info.kind + "' model, expected beta_lstm");
+    run.cfg = config::resolve<BetaLstmRunConfig>(YAML::Load(run.info.config_yaml));
+    torch::serialize::InputArchive extra, model;
+    ar.read("task", extra);
+    torch::Tensor mean, stdev;
+    extra.read("norm_mean", mean);
+    extra.read("norm_std", stdev);
+    run.norm.mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
+    run.norm.stdev.assign(stdev.data_ptr<float>(), stdev.data_ptr<float>() + stdev.numel());
+    c10::IValue k;
+    extra.read("num_objects", k);
+    run.num_objects = static_cast<int>(k.toInt());
+    run.splits.lstm_train = read_string_list(extra, "split_lstm_train");
+    run.splits.blend = read_string_list(extra, "split_blend");
+    run.splits.val = read_string_list(extra, "split_val");
+    run.splits.test = read_string_list(extra, "split_test");
+    const auto& m = run.cfg.model;
+    run.model = models::BetaLstm(models::BetaLstmOptions(run.norm.dim())
+                                     .hidden(m.hidden)
+                                     .dense1(m.dense1)
+                                     .dense2(m.dense2)
+                                     .dropout(m.dropout));
+    ar.read("model", model);
+    run.model->load(model);
+  });
+  run.model->eval();
+  return run;
+}
+
+std::vector<BetaTrack> predict_beta(BetaLstmRun& run, const std::vector<PreparedEpisode>& eps) {
+  torch::NoGradGuard ng;
+  run.model->eval();
+  std::vector<BetaTrack> out;
+  const int L = run.cfg.data.lookback;
+  for (const auto& e : eps) {
+    torch::Tensor raw;
+    if (L > 0) {
+      std::vector<Window> w;
+      for (int64_t t = 0; t < e.T; ++t) w.push_back({0, static_cast<int32_t>(t)});
+      std::vector<int64_t> idx(e.T);
+      for (int64_t t = 0; t < e.T; ++t) idx[t] = t;
+      std::vector<PreparedEpisode> one{e};
+      const TargetBatch b = make_window_batch(one, w, idx.data(), e.T, L);
+      raw = run.model->forward(b.x).select(1, L - 1);  // (T, 2)
+    } else {
+      const auto x = torch::from_blob(const_cast<float*>(e.x.data()), {1, e.T, static_cast<int64_t>(e.x.size() / e.T)});
+      raw = run.model->forward(x).squeeze(0);  // (T, 2)
+    }
+    const auto h = dist::beta_head(raw, run.cfg.data.k_max);
+    BetaTrack tr;
+    const auto a = h.alpha.contiguous(), b = h.beta.contiguous();
+    tr.alpha.assign(a.data_ptr<float>(), a.data_ptr<float>() + e.T);
+    tr.beta.assign(b.data_ptr<float>(), b.data_ptr<float>() + e.T);
+    out.push_back(std::move(tr));
+  }
+  return out;
+}
+
+}  // namespace teleintent::train

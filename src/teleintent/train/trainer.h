@@ -1,0 +1,140 @@
+// The generic trainer every model reuses: Adam, a learning-rate schedule,
+// early stopping on the validation loss, gradient clipping, per-epoch metrics
+// (metrics.csv and the log), a progress bar, best and last checkpoints, a
+// `device` key, --resume, and a NaN/Inf guard. Model specifics live in a
+// TrainTask; stopping rules are callbacks that can ask to stop.
+//
+// Several ranks (data-parallel training) plug in through `gradient_hook`
+// (called after backward, before clipping: all-reduce and average) and
+// `reduce_hook` (called on the validation loss); only `is_main` writes files.
+#pragma once
+#include <torch/nn/module.h>
+#include <torch/serialize.h>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "teleintent/core/error.h"
+#include "teleintent/train/checkpoint.h"
+
+namespace teleintent::train {
+
+struct TrainerConfig {
+  int64_t epochs = 300;
+  int64_t batch_size = 512;
+  double lr = 1e-3;
+  double weight_decay = 0.0;
+  std::string schedule = "plateau";
+  double lr_factor = 0.5;
+  int64_t lr_patience = 8;
+  double min_lr = 1e-5;
+  int64_t patience = 25;
+  double grad_clip = 1.0;
+  std::string device = "auto";
+
+  template <class V>
+  void visit(V& v) {
+    v("epochs", epochs, 1, 100000, "maximum epochs (thesis Table 4.2: 279 for the LSTM)");
+    v("batch_size", batch_size, 1, 1 << 20, "batch size (thesis: 512)");
+    v("lr", lr, 1e-7, 1.0, "Adam learning rate");
+    v("weight_decay", weight_decay, 0.0, 1.0, "Adam weight decay");
+    v.choice("schedule", schedule, {"none", "plateau", "cosine"},
+             "learning-rate schedule: none, plateau (x lr_factor after lr_patience epochs without improvement), cosine");
+    v("lr_factor", lr_factor, 0.01, 1.0, "plateau: factor per reduction");
+    v("lr_patience", lr_patience, 1, 10000, "plateau: epochs without improvement before a reduction");
+    v("min_lr", min_lr, 0.0, 1.0, "lower bound of the learning rate");
+    v("patience", patience, 1, 100000, "early stopping: epochs without validation improvement");
+    v("grad_clip", grad_clip, 0.0, 1e6, "clip the gradient norm to this (0 = off)");
+    v.choice("device", device, {"auto", "cpu", "cuda"}, "auto = cuda when this libtorch has it, else cpu");
+  }
+};
+
+struct EpochStats {
+  int64_t epoch = 0, step = 0;
+  double train_loss = 0, val_loss = 0, lr = 0, seconds = 0;
+  bool improved = false;
+};
+
+// A training-loop callback; return true from a hook to ask the trainer to stop.
+class Callback {
+ public:
+  virtual ~Callback() = default;
+  virtual bool on_epoch_end(const EpochStats&, const TrainState&) { return false; }
+};
+
+class EarlyStopping : public Callback {
+ public:
+  explicit EarlyStopping(int64_t patience) : patience_(patience) {}
+  bool on_epoch_end(const EpochStats&, const TrainState& s) override { return s.since_best >= patience_; }
+
+ private:
+  int64_t patience_;
+};
+
+// Raised by the NaN guard: the message names the epoch and the step.
+class TrainingError : public Error {
+ public:
+  explicit TrainingError(const std::string& what) : Error(what, 6) {}
+};
+
+// Everything model-specific.
+class TrainTask {
+ public:
+  virtual ~TrainTask() = default;
+  virtual torch::nn::Module& module() = 0;
+  virtual int64_t batches_per_epoch() const = 0;
+  virtual int64_t batch_rows(int64_t b) const = 0;
+  // Prepares the epoch's batches (shuffle seeded by (seed, epoch); a loader
+  // thread prepares the next batch while the model trains).
+  virtual void start_epoch(int64_t epoch) = 0;
+  // Forward pass of the next batch: its mean loss (with autograd).
+  virtual torch::Tensor next_loss() = 0;
+  // Mean validation loss (module in eval mode, no grad).
+  virtual double validation_loss() = 0;
+  virtual void to(torch::Device device) = 0;
+  virtual void save_extra(torch::serialize::OutputArchive&) const {}
+  virtual void load_extra(torch::serialize::InputArchive&) {}
+};
+
+struct TrainSummary {
+  TrainState state;
+  int64_t epochs_run = 0;
+  double seconds = 0;
+  bool stopped_early = false;
+  std::string best_checkpoint, last_checkpoint;
+};
+
+torch::Device resolve_device(const std::string& name);
+
+class Trainer {
+ public:
+  Trainer(TrainerConfig cfg, TrainTask& task, std::string run_dir, std::string config_yaml, std::string kind);
+  void add_callback(std::shared_ptr<Callback> cb) { callbacks_.push_back(std::move(cb)); }
+  TrainSummary fit(bool resume, bool progress = true);
+
+  std::function<void(std::vector<torch::Tensor>& grads)> gradient_hook;
+  std::function<double(double)> reduce_hook;
+  bool is_main = true;
+
+ private:
+  void write_checkpoint(const std::string& path, const TrainState& s, torch::optim::Optimizer& opt);
+  void read_checkpoint(const std::string& path, TrainState& s, torch::optim::Optimizer& opt);
+  void write_metrics();
+
+  TrainerConfig cfg_;
+  TrainTask& task_;
+  std::string run_dir_, config_yaml_, kind_;
+  std::vector<std::shared_ptr<Callback>> callbacks_;
+  std::vector<EpochStats> history_;
+};
+
+// Reads the model-independent part of a checkpoint (for eval and inspection).
+struct CheckpointInfo {
+  std::string kind, config_yaml;
+  TrainState state;
+};
+CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
+
+}  // namespace teleintent::train
