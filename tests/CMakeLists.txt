@@ -7,15 +7,16 @@ target_link_libraries(teleintent_catch_main PUBLIC Catch2::Catch2)
 
 add_executable(teleintent_tests
   test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp
-  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp
+  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp test_dist.cpp test_train.cpp test_train_cli.cpp
   $<TARGET_OBJECTS:teleintent_catch_main>)
-target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_sim teleintent_eval teleintent_baselines
+target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_train teleintent_sim teleintent_eval teleintent_baselines
   teleintent_data teleintent_core)
 target_compile_definitions(teleintent_tests PRIVATE
   TELEINTENT_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   TELEINTENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TELEINTENT_CLI="$<TARGET_FILE:teleintent>")
 add_dependencies(teleintent_tests teleintent)
+target_precompile_headers(teleintent_tests REUSE_FROM teleintent_torch_pch)
 
 function(teleintent_test name tags label timeout)
   add_test(NAME ${name} COMMAND teleintent_tests "${tags}" --order decl)
@@ -31,3 +32,9 @@ teleintent_test(sim.trajectory     "[trajectory]" unit        60)
 teleintent_test(sim.pick_place     "[sim]"        integration 300)
 teleintent_test(baselines.goal_posterior "[baseline]" unit    120)
 teleintent_test(cli                "[cli]"        integration 300)
+teleintent_test(dist.beta          "[dist]"       unit        60)
+teleintent_test(train.pipeline     "[train]"      unit        120)
+teleintent_test(train.cli          "[train_cli]"  integration 600)
+# Only the torch-facing tests use the precompiled torch header.
+set_source_files_properties(test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp test_trajectory.cpp
+  test_sim.cpp test_baseline.cpp test_cli.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

@@ -46,9 +46,10 @@ struct CliResult {
 };
 
 // Runs the teleintent binary with `args` (a shell-quoted string) in `cwd`.
-inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEINTENT_SOURCE_DIR) {
+inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEINTENT_SOURCE_DIR,
+                         const std::string& env = "") {
   TempDir t;
-  const std::string cmd = "cd '" + cwd + "' && '" + std::string(TELEINTENT_CLI) + "' " + args + " >'" + (t / "out") +
+  const std::string cmd = "cd '" + cwd + "' && " + env + " '" + std::string(TELEINTENT_CLI) + "' " + args + " >'" + (t / "out") +
                           "' 2>'" + (t / "err") + "'";
   const int raw = std::system(cmd.c_str());
   CliResult r{WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};

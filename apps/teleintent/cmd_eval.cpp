@@ -4,14 +4,19 @@
 
 #include "common.h"
 #include "teleintent/core/run_dir.h"
+#include "teleintent/data/h5_store.h"
 #include "teleintent/eval/target_eval.h"
 
 namespace teleintent::cli {
 
 namespace {
 int run_eval(const CommonOptions& o) {
-  const auto cfg = config::load<eval::TargetEvalRunConfig>(o.config, overrides(o));
+  auto cfg = config::load<eval::TargetEvalRunConfig>(o.config, overrides(o));
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+  // Resolve the inputs before creating the run folder: a bad input leaves nothing behind.
+  cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm");
+  cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp");
+  if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
   logging::init(cfg.common.log_level);
   apply_thread_settings(cfg.common.compute);
   const auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());

@@ -56,12 +56,13 @@ void report(const train::TrainSummary& s, const std::string& dir) {
 
 int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
-  const std::string dir = open_run(cfg.common, yaml, resume);
+  // Inputs first: a bad data file leaves no run folder behind.
   const auto ds = data::read_dataset(cfg.data.file, false);
   if (ds.info.scenario != data::Scenario::kPickPlace)
     throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
   const auto splits = train::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction,
                                                 static_cast<uint64_t>(cfg.common.seed));
+  const std::string dir = open_run(cfg.common, yaml, resume);
   const auto train_eps = train::pick(ds, splits.lstm_train);
   const auto norm = train::fit_normalizer(train_eps, cfg.data.features);
   auto tr = train::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
@@ -86,10 +87,10 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   const std::string yaml = config::to_yaml(cfg);
   const std::string lstm_dir =
       cfg.blend.lstm_run == "latest" ? latest_run(cfg.common.runs_dir, "beta_lstm", "best.pt") : cfg.blend.lstm_run;
-  const std::string dir = open_run(cfg.common, yaml, resume);
   auto lstm = train::load_beta_lstm_run(lstm_dir);
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
+  const std::string dir = open_run(cfg.common, yaml, resume);
   // The baseline's beta is fitted on the LSTM's training episodes; the blender
   // learns on the blend split, which the LSTM never saw.
   const auto fit = baselines::fit_beta(train::pick(ds, lstm.splits.lstm_train));

@@ -37,17 +37,18 @@ int64_t argmax_row(const std::vector<double>& p, int64_t t, int64_t K) {
   return std::max_element(r, r + K) - r;
 }
 
+void write_data(const std::string& path, const std::string& s) { write_file_atomic(path, s); }
+
+}  // namespace
+
 std::string resolve_run(const std::string& v, const std::string& runs_dir, const std::string& prefix) {
+  const std::string key = prefix == "beta_lstm" ? "lstm_run" : "blended_run";
   if (v != "latest") {
-    if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + prefix + "': no such run folder '" + v + "'");
+    if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + key + "': no such run folder '" + v + "'");
     return v;
   }
   return latest_run(runs_dir, prefix, "best.pt");
 }
-
-void write_data(const std::string& path, const std::string& s) { write_file_atomic(path, s); }
-
-}  // namespace
 
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out) {
   const auto& ec = cfg.eval;
@@ -175,10 +176,10 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
             "Train set loss: mean training loss (dropout on) of the best epoch; test set loss: the same loss on the " +
                 std::to_string(res.episodes) + " " + ec.split + " episodes with dropout off. LSTM loss: '" +
                 lstm.cfg.model.loss + "'; blended: cross-entropy. Loss scales differ from the thesis's Keras losses."};
-  t42.rows.push_back({"LSTM model", std::to_string(lstm.info.state.epoch), std::to_string(lstm.info.state.best_epoch),
+  t42.rows.push_back({"LSTM model", std::to_string(lstm.info.epochs_run), std::to_string(lstm.info.state.best_epoch),
                       std::to_string(lstm.cfg.train.batch_size), fmt(lstm.info.state.best_train_loss, 4),
                       fmt(lstm_loss / std::max<int64_t>(1, lstm_rows), 4), "279", "0.0997", "0.0805"});
-  t42.rows.push_back({"Blended model", std::to_string(blend.info.state.epoch), std::to_string(blend.info.state.best_epoch),
+  t42.rows.push_back({"Blended model", std::to_string(blend.info.epochs_run), std::to_string(blend.info.state.best_epoch),
                       std::to_string(blend.cfg.train.batch_size), fmt(blend.info.state.best_train_loss, 4),
                       fmt(blend_loss / std::max<int64_t>(1, blend_rows), 4), "278", "0.0163", "0.0141"});
   t42.write(out, "table_4_2_training");
@@ -266,13 +267,17 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
                         "plot x w l dt 2 lc rgb 'gray' title 'perfect', 'reliability.dat' u 2:3 w lp lw 2 title 'LSTM', "
                         "'' u 4:5 w lp lw 2 title 'baseline', '' u 6:7 w lp lw 2 title 'blended'\n");
     // example episode (Fig. 4.2) and its Beta densities (Fig. 3.3)
+    // Fig. 4.2 example: the named episode, else the one where LSTM and baseline disagree most.
     size_t ex = 0;
+    int64_t most = -1;
     for (size_t i = 0; i < ev.size(); ++i) {
-      if (!ec.example_episode.empty() ? ev[i].e->name == ec.example_episode
-                                      : ev[i].e->group == "detour_left" || ev[i].e->group == "detour_right") {
-        ex = i;
-        break;
+      if (!ec.example_episode.empty()) {
+        if (ev[i].e->name == ec.example_episode) ex = i;
+        continue;
       }
+      int64_t d = 0;
+      for (int64_t t = 0; t < ev[i].R; ++t) d += argmax_row(ev[i].p[0], t, K) != argmax_row(ev[i].p[1], t, K);
+      if (d > most) most = d, ex = i;
     }
     const auto& x = ev[ex];
     const auto& src = *x.e->source;

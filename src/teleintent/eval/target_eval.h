@@ -31,7 +31,7 @@ struct TargetEvalConfig {
     v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
     v("calibration_bins", calibration_bins, 2, 100, "confidence bins of the ECE and reliability diagram");
     v("plots", plots, "draw the figures (gnuplot)");
-    v("example_episode", example_episode, "episode of Fig. 4.2 (empty: the first scored one that switches or detours)");
+    v("example_episode", example_episode, "episode of Fig. 4.2 (empty: the one where LSTM and baseline disagree most)");
   }
 };
 
@@ -59,6 +59,10 @@ struct TargetEvalResult {
   double baseline_beta = 0;
   std::vector<std::string> files;  // everything written
 };
+
+// A run folder given in the config: 'latest' = the newest RUNS_DIR/<prefix>-*
+// holding best.pt. Throws ConfigError naming the key when there is none.
+std::string resolve_run(const std::string& value, const std::string& runs_dir, const std::string& prefix);
 
 // Scores and writes every table and figure into `out_dir`.
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out_dir);

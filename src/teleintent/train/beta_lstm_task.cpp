@@ -147,6 +147,7 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
     run.model->load(model);
   });
   run.model->eval();
+  run.info.epochs_run = epochs_completed(run_dir, run.info.state.epoch);
   return run;
 }
 

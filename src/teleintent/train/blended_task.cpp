@@ -139,6 +139,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     run.model->load(model);
   });
   run.model->eval();
+  run.info.epochs_run = epochs_completed(run_dir, run.info.state.epoch);
   return run;
 }
 

@@ -75,10 +75,22 @@ CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar) {
   return info;
 }
 
+int64_t epochs_completed(const std::string& run_dir, int64_t fallback) {
+  int64_t e = fallback;
+  try {
+    load_checkpoint(run_dir + "/last.pt", [&](torch::serialize::InputArchive& ar) { e = read_checkpoint_info(ar).state.epoch; });
+  } catch (const Error&) {
+  }
+  return e;
+}
+
 void Trainer::write_checkpoint(const std::string& path, const TrainState& s, torch::optim::Optimizer& opt) {
   save_checkpoint(path, [&](torch::serialize::OutputArchive& ar) {
     ar.write("kind", c10::IValue(kind_));
     ar.write("config", c10::IValue(config_yaml_));
+    // The sampler is a pure function of (seed, epoch) (the seed is in the
+    // config); checkpoints fall on epoch boundaries, so its state is the next epoch.
+    ar.write("sampler_next_epoch", c10::IValue(s.epoch + 1));
     write_state(ar, s);
     {
       auto gen = at::detail::getDefaultCPUGenerator();
@@ -155,6 +167,10 @@ TrainSummary Trainer::fit(bool resume, bool show_progress) {
   }
   const int64_t nan_step = env_int("TELEINTENT_TEST_NAN_STEP", -1);  // test hook
   TrainSummary sum;
+  if (resume && (s.since_best >= cfg_.patience || s.epoch >= cfg_.epochs)) {
+    spdlog::info("run already finished at epoch {} (best epoch {}); nothing to resume", s.epoch, s.best_epoch);
+    sum.stopped_early = s.since_best >= cfg_.patience;
+  }
   for (int64_t epoch = s.epoch + 1; epoch <= cfg_.epochs; ++epoch) {
     const auto e0 = std::chrono::steady_clock::now();
     if (cfg_.schedule == "cosine") {

@@ -134,7 +134,10 @@ class Trainer {
 struct CheckpointInfo {
   std::string kind, config_yaml;
   TrainState state;
+  int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
 };
 CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
+// Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.
+int64_t epochs_completed(const std::string& run_dir, int64_t fallback);
 
 }  // namespace teleintent::train

@@ -1,0 +1,185 @@
+// The target-object pipeline: features, normalisation, windows, batches,
+// shuffles, splits, the modules and checkpoint fallback.
+#include <catch2/catch.hpp>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <set>
+
+#include "teleintent/core/config.h"
+#include "teleintent/sim/simulate.h"
+#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/checkpoint.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using testutil::TempDir;
+
+namespace {
+const data::Dataset& small() {
+  static const data::Dataset ds = [] {
+    sim::PickPlaceConfig cfg;
+    cfg.episodes = 40;
+    cfg.splits.test_per_group = 2;
+    return sim::simulate_pick_place(cfg, 4, 2).dataset;
+  }();
+  return ds;
+}
+std::vector<const data::Episode*> all_eps() {
+  std::vector<const data::Episode*> v;
+  for (const auto& e : small().episodes) v.push_back(&e);
+  return v;
+}
+}  // namespace
+
+TEST_CASE("the thesis feature sets have 7 and 13 columns", "[train]") {
+  data::FeatureSpec f;
+  CHECK(f.dim(3) == 7);
+  CHECK(f.columns(3) == std::vector<std::string>{"grab", "hand_velocity_x", "hand_velocity_y", "hand_velocity_z",
+                                                 "hand_position_rel_x", "hand_position_rel_y", "hand_position_rel_z"});
+  f.names.push_back("object_positions");
+  CHECK(f.dim(3) == 13);
+  f.axes = "xy";
+  CHECK(f.dim(3) == 11);
+  CHECK(f.columns(3)[1] == "hand_velocity_x");
+  CHECK(f.columns(3)[2] == "hand_velocity_z");  // xy = the sensor's horizontal plane
+  CHECK_THROWS_WITH(config::resolve<data::FeatureSpec>(YAML::Load("features: [grab, speed]")),
+                    Catch::Contains("config key 'features'") && Catch::Contains("got 'speed'"));
+}
+
+TEST_CASE("feature rows: relative position starts at zero, absolute is the reported one", "[train]") {
+  const auto& ep = small().episodes[0];
+  data::FeatureSpec f;
+  f.names = {"hand_position_rel", "hand_position_abs", "grab", "tracked", "object_positions"};
+  std::vector<float> rows;
+  data::extract_features(ep, f, rows);
+  const int F = f.dim(3);
+  REQUIRE(rows.size() == static_cast<size_t>(F * ep.num_samples()));
+  CHECK(rows[0] == 0.f);
+  CHECK(rows[3] == ep.hand_position[0][0]);
+  const int64_t t = 50;
+  CHECK(rows[t * F + 1] == Approx(ep.hand_position[t][1] - ep.hand_position[0][1]));
+  CHECK(rows[t * F + 6] == ep.hand_grab[t]);
+  CHECK(rows[t * F + 8] == ep.scene.objects[0].x);
+}
+
+TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {
+  const auto& ds = small();
+  const auto tr = train::pick(ds, ds.splits.train);
+  const auto norm = train::fit_normalizer(tr, data::FeatureSpec{});
+  const auto prep = train::prepare_episodes(tr, data::FeatureSpec{}, norm, 1.0, 100.0);
+  std::vector<double> s(7, 0), s2(7, 0);
+  double n = 0;
+  for (const auto& p : prep)
+    for (int64_t t = 0; t < p.T; ++t, n += 1)
+      for (int j = 0; j < 7; ++j) s[j] += p.x[t * 7 + j], s2[j] += p.x[t * 7 + j] * p.x[t * 7 + j];
+  for (int j = 0; j < 7; ++j) {
+    CHECK(s[j] / n == Approx(0).margin(1e-4));
+    CHECK(std::sqrt(s2[j] / n) == Approx(1).margin(1e-3));
+  }
+  const auto other = train::fit_normalizer(train::pick(ds, ds.splits.test), data::FeatureSpec{});
+  CHECK(other.mean[1] != norm.mean[1]);
+}
+
+TEST_CASE("Beta targets follow the distance to the target", "[train]") {
+  const auto eps = all_eps();
+  const auto norm = train::fit_normalizer(eps, data::FeatureSpec{});
+  const auto prep = train::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
+  for (const auto& p : prep) {
+    CHECK(p.m == Approx(p.u[p.target]));
+    CHECK(p.cell_lo < p.m);
+    CHECK(p.m < p.cell_hi);
+    // at the grab the gripper is at the object: k hits k_max
+    CHECK(p.alpha[p.reach_end] + p.beta[p.reach_end] > 30.0);
+    CHECK(p.alpha[0] + p.beta[0] < 3.0);  // ~0.55 m away: k = 1/0.55 -> clamped to 2 + eps
+  }
+}
+
+TEST_CASE("windows index episodes and repeat the first sample before the start", "[train]") {
+  const auto eps = all_eps();
+  const auto norm = train::fit_normalizer(eps, data::FeatureSpec{});
+  const auto prep = train::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
+  const auto w = train::make_windows(prep, "all");
+  int64_t total = 0, reach = 0;
+  for (const auto& p : prep) total += p.T, reach += p.reach_end;
+  CHECK(static_cast<int64_t>(w.size()) == total);
+  CHECK(static_cast<int64_t>(train::make_windows(prep, "reach").size()) == reach);
+  const int64_t idx[2] = {1, 40};  // episode 0, t = 1 and t = 40
+  const auto b = train::make_window_batch(prep, w, idx, 2, 7);
+  CHECK(b.x.sizes() == torch::IntArrayRef({2, 7, 7}));
+  const auto& e = prep[0];
+  for (int j = 0; j < 5; ++j) CHECK(b.x[0][j][2].item<float>() == e.x[0 * 7 + 2]);  // padded with sample 0
+  CHECK(b.x[0][5][2].item<float>() == e.x[0 * 7 + 2]);
+  CHECK(b.x[0][6][2].item<float>() == e.x[1 * 7 + 2]);
+  CHECK(b.x[1][6][4].item<float>() == e.x[40 * 7 + 4]);
+  CHECK(b.x[1][0][4].item<float>() == e.x[34 * 7 + 4]);
+  CHECK(b.alpha[1].item<float>() == e.alpha[40]);
+  const int64_t eidx[2] = {0, 3};
+  const auto s = train::make_sequence_batch(prep, eidx, 2, "reach");
+  CHECK(s.x.size(1) == std::max(prep[0].T, prep[3].T));
+  CHECK(s.mask.sum().item<float>() == float(prep[0].reach_end + prep[3].reach_end));
+}
+
+TEST_CASE("the shuffle is a permutation seeded by (seed, epoch)", "[train]") {
+  const auto a = train::epoch_order(1000, 7, 1), b = train::epoch_order(1000, 7, 1), c = train::epoch_order(1000, 7, 2);
+  CHECK(a == b);
+  CHECK(a != c);
+  CHECK(std::set<int64_t>(a.begin(), a.end()).size() == 1000);
+}
+
+TEST_CASE("the loader thread delivers batches in order and surfaces errors", "[train]") {
+  train::Prefetcher<int64_t> p([](int64_t i) { return i * i; }, 50);
+  for (int64_t i = 0; i < 50; ++i) CHECK(p.next() == i * i);
+  train::Prefetcher<int64_t> bad([](int64_t i) -> int64_t { if (i == 3) throw std::runtime_error("boom"); return i; }, 10);
+  for (int i = 0; i < 3; ++i) bad.next();
+  CHECK_THROWS_WITH(bad.next(), "boom");
+}
+
+TEST_CASE("the LSTM never sees the blend split; splits come from the file", "[train]") {
+  const auto& ds = small();
+  const auto s = train::make_target_splits(ds.splits, ds.episodes, 0.3, 1);
+  std::set<std::string> lstm(s.lstm_train.begin(), s.lstm_train.end());
+  for (const auto& n : s.blend) CHECK(!lstm.count(n));
+  CHECK(s.lstm_train.size() + s.blend.size() == ds.splits.train.size());
+  CHECK(s.test == ds.splits.test);
+  CHECK_THROWS_WITH(train::make_target_splits({}, ds.episodes, 0.3, 1), Catch::Contains("no /splits"));
+}
+
+TEST_CASE("the modules have the thesis shapes", "[train]") {
+  models::BetaLstm m(models::BetaLstmOptions(7));
+  const auto y = m->forward(torch::randn({4, 7, 7}));
+  CHECK(y.sizes() == torch::IntArrayRef({4, 7, 2}));
+  CHECK(m->lstm->options.hidden_size() == 100);
+  CHECK(m->fc1->options.out_features() == 50);
+  CHECK(m->fc2->options.out_features() == 20);
+  CHECK_THROWS_WITH(m->forward(torch::randn({4, 7, 5})), Catch::Contains("BetaLstm expects (batch, seq, 7)"));
+  models::BlendedMlp b(models::BlendedMlpOptions(21, 3));
+  CHECK(b->forward(torch::randn({5, 21})).sizes() == torch::IntArrayRef({5, 3}));
+}
+
+TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]") {
+  TempDir t;
+  const std::string p = t / "last.pt";
+  auto write = [&](int64_t v) {
+    train::save_checkpoint(p, [&](torch::serialize::OutputArchive& ar) { ar.write("v", c10::IValue(v)); });
+  };
+  write(1);
+  write(2);
+  CHECK(std::filesystem::exists(train::prev_path(p)));
+  auto read = [&] {
+    int64_t v = -1;
+    train::load_checkpoint(p, [&](torch::serialize::InputArchive& ar) {
+      c10::IValue x;
+      ar.read("v", x);
+      v = x.toInt();
+    });
+    return v;
+  };
+  CHECK(read() == 2);
+  testutil::write_file(p, "garbage, not a zip archive");
+  CHECK(read() == 1);  // warns and uses last.prev.pt
+  std::filesystem::remove(p);
+  CHECK(read() == 1);
+  std::filesystem::remove(train::prev_path(p));
+  CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
+}

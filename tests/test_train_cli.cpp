@@ -1,0 +1,166 @@
+// End to end through the CLI: simulate -> train LSTM -> train blended -> eval
+// on a quick configuration; kill-and-resume at three points; the NaN guard.
+#include <catch2/catch.hpp>
+#include <torch/torch.h>
+
+#include <filesystem>
+
+#include "teleintent/models/beta_lstm.h"
+#include "test_util.h"
+
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Quick {
+  TempDir t;
+  std::string data = t / "pp.h5";
+  Quick() {
+    const auto r = run_cli("simulate -q --set sim.episodes=40 --set sim.splits.test_per_group=2 --set run_folder=false "
+                           "--seed 5 --out " + data);
+    REQUIRE(r.status == 0);
+  }
+  std::string runs(const std::string& name) const { return t / name; }
+  std::string lstm_args(const std::string& runs_dir) const {
+    return "train -q --config configs/models/beta_lstm.yaml --set data.file=" + data + " --set runs_dir=" + runs_dir +
+           " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set model.dropout=0.2"
+           " --set data.lookback=3 --set train.epochs=3 --set train.batch_size=64";
+  }
+};
+
+std::string only_run(const std::string& runs_dir, const std::string& prefix) {
+  std::vector<std::string> found;
+  for (auto& e : fs::directory_iterator(runs_dir))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) found.push_back(e.path().string());
+  REQUIRE(found.size() == 1);
+  return found[0];
+}
+
+std::vector<torch::Tensor> weights(const std::string& checkpoint) {
+  teleintent::models::BetaLstm m(teleintent::models::BetaLstmOptions(7).hidden(8).dense1(8).dense2(4).dropout(0.2));
+  torch::serialize::InputArchive ar, model;
+  ar.load_from(checkpoint);
+  ar.read("model", model);
+  m->load(model);
+  std::vector<torch::Tensor> w;
+  for (const auto& p : m->parameters()) w.push_back(p.detach().clone());
+  return w;
+}
+
+bool identical(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (!torch::equal(a[i], b[i])) return false;
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("runs");
+  auto r = run_cli(q.lstm_args(runs));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("best epoch"));
+  const std::string lstm = only_run(runs, "beta_lstm-");
+  for (const char* f : {"best.pt", "last.pt", "metrics.csv", "config.yaml", "command.txt", "git_commit.txt", "log.txt"})
+    CHECK(fs::exists(lstm + "/" + f));
+  CHECK_THAT(testutil::read_file(lstm + "/metrics.csv"), Catch::StartsWith("epoch,step,train_loss,val_loss"));
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs +
+              " --set train.epochs=2 --set train.batch_size=256");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("LSTM model") && Catch::Contains("Baseline method") && Catch::Contains("Blended model"));
+  const std::string ev = only_run(runs, "eval_pick_place-");
+  for (const char* f : {"REPORT.md", "results.json", "table_4_2_training.md", "table_4_3_correct_rate.csv",
+                        "table_4_3_correct_rate.json", "table_calibration.md", "table_earliness.md",
+                        "fig_4_1a_correct_rate.png", "fig_4_1b_target_probability.png", "fig_4_2_episode.png",
+                        "fig_3_3_beta_density.png", "reliability.png", "fig_4_1a_correct_rate.gp", "fig_4_1.dat"})
+    CHECK(fs::exists(ev + "/" + f));
+  const auto table = testutil::read_file(ev + "/table_4_3_correct_rate.md");
+  CHECK_THAT(table, Catch::Contains("| Baseline method |") && Catch::Contains("72.7"));
+  CHECK_THAT(testutil::read_file(ev + "/table_4_2_training.md"), Catch::Contains("| LSTM model | 3 |"));
+  // any schema-v1 file can be scored, e.g. one written by h5py
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
+              " --set eval.file=" + testutil::fixture("h5/good/pp_vlen_float32.h5"));
+  INFO(r.err);
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("episodes        1 "));
+}
+
+TEST_CASE("a stateful (lookback 0) LSTM trains on whole prefixes and evaluates", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("runs");
+  auto r = run_cli(q.lstm_args(runs) + " --set data.lookback=0 --set train.epochs=2 --set model.loss=cell");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  REQUIRE(run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=1").status == 0);
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200 --set eval.plots=false");
+  INFO(r.err);
+  CHECK(r.status == 0);
+}
+
+TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes to the same weights", "[train_cli]") {
+  Quick q;
+  REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);
+  const auto reference = weights(only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
+  for (const char* kill : {"step:100", "before_rename:4", "after_rename:4"}) {
+    INFO(kill);
+    const std::string runs = q.runs(std::string("kill_") + std::string(kill).substr(0, 4) + std::to_string(std::strlen(kill)));
+    const auto killed = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
+    CHECK(killed.status == 128 + 9);  // SIGKILL
+    const std::string dir = only_run(runs, "beta_lstm-");
+    const auto resumed = run_cli("train -q --resume " + dir);
+    INFO(resumed.err);
+    REQUIRE(resumed.status == 0);
+    CHECK(identical(weights(dir + "/last.pt"), reference));
+    CHECK(!fs::exists(dir + "/.last.pt.tmp"));
+  }
+}
+
+TEST_CASE("a NaN loss stops the run naming epoch and step and keeps the last good checkpoint", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("nan");
+  const auto r = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_NAN_STEP=100");
+  CHECK(r.status == 6);
+  CHECK_THAT(r.err, Catch::Contains("non-finite loss") && Catch::Contains("epoch 2, step 100") &&
+                        Catch::Contains("last.pt (epoch 1)"));
+  const std::string dir = only_run(runs, "beta_lstm-");
+  CHECK(fs::exists(dir + "/last.pt"));
+  CHECK(weights(dir + "/last.pt").size() == 10);
+}
+
+TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]") {
+  Quick q;
+  const std::string nowhere = " --set runs_dir=" + q.runs("nowhere");
+  auto r = run_cli("train --set model.kind=transformer --set data.file=" + q.data + nowhere);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'model.kind'"));
+  r = run_cli("train --config configs/models/beta_lstm.yaml --set model.loss=mse" + nowhere);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'model.loss': expected one of param|nll|cell, got 'mse'"));
+  r = run_cli("train --config configs/models/beta_lstm.yaml --set data.file=/nonexistent.h5 --set runs_dir=" + q.runs("x"));
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains("/nonexistent.h5: no such file"));
+  r = run_cli("train --resume " + q.t.path.string() + " --set train.epochs=3");
+  CHECK(r.status == 2);
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set eval.lstm_run=/nonexistent/run" + nowhere);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("no such run folder"));
+  r = run_cli("train --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("empty"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("beta_lstm-*"));
+  // a grasp file is refused by the Beta-LSTM
+  r = run_cli("train --config configs/models/beta_lstm.yaml --set data.file=" + testutil::fixture("h5/good/grasp_small.h5") +
+              " --set runs_dir=" + q.runs("g"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains("needs pick_place"));
+  // none of the failures above left a run folder
+  for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
+}
