@@ -145,6 +145,23 @@ TEST_CASE("the LSTM never sees the blend split; splits come from the file", "[tr
   CHECK_THROWS_WITH(train::make_target_splits({}, ds.episodes, 0.3, 1), Catch::Contains("no /splits"));
 }
 
+TEST_CASE("folds partition the names; out-of-fold splits give the LSTM the whole train split", "[train]") {
+  const auto& ds = small();
+  const auto folds = train::make_folds(ds.splits.train, 3, 9);
+  std::set<std::string> seen;
+  size_t n = 0;
+  for (const auto& f : folds) {
+    CHECK(f.size() >= ds.splits.train.size() / 3);
+    seen.insert(f.begin(), f.end());
+    n += f.size();
+  }
+  CHECK(n == ds.splits.train.size());
+  CHECK(seen.size() == n);
+  const auto s = train::make_target_splits(ds.splits, ds.episodes, 0.3, 1, 3);
+  CHECK(s.lstm_train.size() == ds.splits.train.size());
+  CHECK(s.blend == s.lstm_train);
+}
+
 TEST_CASE("the modules have the thesis shapes", "[train]") {
   models::BetaLstm m(models::BetaLstmOptions(7));
   const auto y = m->forward(torch::randn({4, 7, 7}));

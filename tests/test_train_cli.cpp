@@ -164,3 +164,19 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
   // none of the failures above left a run folder
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }
+
+TEST_CASE("k-fold out-of-fold LSTM outputs feed the blended model", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("runs");
+  auto r = run_cli(q.lstm_args(runs) + " --set data.blend_folds=2 --set train.epochs=1");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string lstm = only_run(runs, "beta_lstm-");
+  CHECK(fs::exists(lstm + "/oof_beta.pt"));
+  CHECK(fs::exists(lstm + "/folds/fold_0/best.pt"));
+  CHECK(fs::exists(lstm + "/folds/fold_1/best.pt"));
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=1");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("using out-of-fold LSTM outputs"));
+}

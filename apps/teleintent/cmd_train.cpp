@@ -2,6 +2,7 @@
 // `--resume RUN_DIR` continues an interrupted run from its last checkpoint.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "common.h"
@@ -54,23 +55,17 @@ void report(const train::TrainSummary& s, const std::string& dir) {
   std::printf("checkpoints     %s, %s\n", s.best_checkpoint.c_str(), s.last_checkpoint.c_str());
 }
 
-int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
-  const std::string yaml = config::to_yaml(cfg);
-  // Inputs first: a bad data file leaves no run folder behind.
-  const auto ds = data::read_dataset(cfg.data.file, false);
-  if (ds.info.scenario != data::Scenario::kPickPlace)
-    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
-  const auto splits = train::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction,
-                                                static_cast<uint64_t>(cfg.common.seed));
-  const std::string dir = open_run(cfg.common, yaml, resume);
+// Trains one Beta-LSTM on `train_names` (early stopping on `val_names`) in `dir`.
+train::TrainSummary fit_lstm(const train::BetaLstmRunConfig& cfg, const data::Dataset& ds, const train::TargetSplits& splits,
+                             const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
   const auto train_eps = train::pick(ds, splits.lstm_train);
   const auto norm = train::fit_normalizer(train_eps, cfg.data.features);
   auto tr = train::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   auto va = train::prepare_episodes(train::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
-  spdlog::info("Beta-LSTM on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {}",
+  spdlog::info("Beta-LSTM on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
                cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
-               cfg.data.lookback, cfg.model.loss);
+               cfg.data.lookback, cfg.model.loss, dir);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   models::BetaLstm model(models::BetaLstmOptions(norm.dim())
                              .hidden(cfg.model.hidden)
@@ -79,7 +74,46 @@ int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resu
                              .dropout(cfg.model.dropout));
   train::BetaLstmTask task(cfg, model, std::move(tr), std::move(va), norm, splits, K);
   train::Trainer trainer(cfg.train, task, dir, yaml, "beta_lstm");
-  report(trainer.fit(!resume.empty(), !quiet), dir);
+  return trainer.fit(resume, !quiet);
+}
+
+int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
+  const std::string yaml = config::to_yaml(cfg);
+  // Inputs first: a bad data file leaves no run folder behind.
+  const auto ds = data::read_dataset(cfg.data.file, false);
+  if (ds.info.scenario != data::Scenario::kPickPlace)
+    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
+  const uint64_t seed = static_cast<uint64_t>(cfg.common.seed);
+  const auto splits = train::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
+  const std::string dir = open_run(cfg.common, yaml, resume);
+  if (cfg.data.blend_folds >= 2 && !fs::exists(dir + "/oof_beta.pt")) {
+    // k fold models, each predicting the fold it never trained on (BRIEF §4: out-of-fold outputs).
+    const auto folds = train::make_folds(splits.lstm_train, cfg.data.blend_folds, seed);
+    std::vector<std::string> names;
+    std::vector<train::BetaTrack> tracks;
+    for (size_t f = 0; f < folds.size(); ++f) {
+      const std::string fdir = dir + "/folds/fold_" + std::to_string(f);
+      fs::create_directories(fdir);
+      auto fs_splits = splits;
+      fs_splits.lstm_train.clear();
+      for (size_t g = 0; g < folds.size(); ++g)
+        if (g != f) fs_splits.lstm_train.insert(fs_splits.lstm_train.end(), folds[g].begin(), folds[g].end());
+      fs_splits.blend = folds[f];
+      const bool fold_resume = fs::exists(fdir + "/last.pt") || fs::exists(fdir + "/last.prev.pt");
+      spdlog::info("fold {}/{}: {} train episodes, predicting {} held-out episodes", f + 1, folds.size(),
+                   fs_splits.lstm_train.size(), folds[f].size());
+      fit_lstm(cfg, ds, fs_splits, fdir, yaml, fold_resume, quiet);
+      auto run = train::load_beta_lstm_run(fdir);
+      const auto prep = train::prepare_episodes(train::pick(ds, folds[f]), cfg.data.features, run.norm, cfg.data.C, cfg.data.k_max);
+      const auto t = train::predict_beta(run, prep);
+      names.insert(names.end(), folds[f].begin(), folds[f].end());
+      tracks.insert(tracks.end(), t.begin(), t.end());
+    }
+    train::save_oof_tracks(dir + "/oof_beta.pt", names, tracks);
+    spdlog::info("out-of-fold LSTM outputs for {} episodes -> {}/oof_beta.pt", names.size(), dir);
+  }
+  const bool final_resume = !resume.empty() && (fs::exists(dir + "/last.pt") || fs::exists(dir + "/last.prev.pt"));
+  report(fit_lstm(cfg, ds, splits, dir, yaml, final_resume, quiet), dir);
   return 0;
 }
 
@@ -97,10 +131,24 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   spdlog::info("blended MLP over LSTM {}: baseline beta {:.3f} /m; {} blend / {} val episodes", lstm_dir, fit.beta,
                lstm.splits.blend.size(), lstm.splits.val.size());
   const double k_max = lstm.cfg.data.k_max;
-  auto rows = [&](const std::vector<std::string>& names, std::vector<float>& x, std::vector<int64_t>& y) {
+  // Out-of-fold LSTM outputs when the LSTM run has them, else the LSTM on its held-out blend split.
+  std::vector<std::string> oof_names;
+  std::vector<train::BetaTrack> oof_tracks;
+  const bool oof = train::load_oof_tracks(lstm_dir + "/oof_beta.pt", oof_names, oof_tracks);
+  if (oof) spdlog::info("using out-of-fold LSTM outputs of {} episodes", oof_names.size());
+  auto rows = [&](const std::vector<std::string>& names, std::vector<float>& x, std::vector<int64_t>& y, bool use_oof) {
     const auto prep = train::prepare_episodes(train::pick(ds, names), lstm.cfg.data.features, lstm.norm,
                                               lstm.cfg.data.C, k_max);
-    const auto tracks = train::predict_beta(lstm, prep);
+    std::vector<train::BetaTrack> tracks;
+    if (use_oof) {
+      for (const auto& n : names) {
+        const auto it = std::find(oof_names.begin(), oof_names.end(), n);
+        if (it == oof_names.end()) throw DataError(lstm_dir + "/oof_beta.pt: no out-of-fold output for episode '" + n + "'");
+        tracks.push_back(oof_tracks[it - oof_names.begin()]);
+      }
+    } else {
+      tracks = train::predict_beta(lstm, prep);
+    }
     int64_t dim = 0;
     for (size_t i = 0; i < prep.size(); ++i) {
       const auto in = train::blend_inputs(prep[i], tracks[i], fit.beta, cfg.blend.max_obstacles, k_max);
@@ -113,8 +161,8 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   };
   std::vector<float> tx, vx;
   std::vector<int64_t> ty, vy;
-  const int64_t dim = rows(lstm.splits.blend, tx, ty);
-  rows(lstm.splits.val, vx, vy);
+  const int64_t dim = rows(lstm.splits.blend, tx, ty, oof);
+  rows(lstm.splits.val, vx, vy, false);
   const int64_t K = lstm.num_objects;
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   models::BlendedMlp model(models::BlendedMlpOptions(dim, K)

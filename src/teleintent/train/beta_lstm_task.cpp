@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include <filesystem>
 #include <sstream>
 
 #include "teleintent/core/config.h"
@@ -21,6 +22,32 @@ std::vector<std::string> read_string_list(torch::serialize::InputArchive& ar, co
   std::istringstream in(v.toStringRef());
   for (std::string line; std::getline(in, line);) out.push_back(line);
   return out;
+}
+
+void save_oof_tracks(const std::string& path, const std::vector<std::string>& names, const std::vector<BetaTrack>& tracks) {
+  save_checkpoint(path, [&](torch::serialize::OutputArchive& ar) {
+    write_string_list(ar, "names", names);
+    for (size_t i = 0; i < tracks.size(); ++i) {
+      ar.write("alpha_" + std::to_string(i), torch::tensor(tracks[i].alpha));
+      ar.write("beta_" + std::to_string(i), torch::tensor(tracks[i].beta));
+    }
+  });
+}
+
+bool load_oof_tracks(const std::string& path, std::vector<std::string>& names, std::vector<BetaTrack>& tracks) {
+  if (!std::filesystem::exists(path)) return false;
+  load_checkpoint(path, [&](torch::serialize::InputArchive& ar) {
+    names = read_string_list(ar, "names");
+    tracks.assign(names.size(), {});
+    for (size_t i = 0; i < names.size(); ++i) {
+      torch::Tensor a, b;
+      ar.read("alpha_" + std::to_string(i), a);
+      ar.read("beta_" + std::to_string(i), b);
+      tracks[i].alpha.assign(a.data_ptr<float>(), a.data_ptr<float>() + a.numel());
+      tracks[i].beta.assign(b.data_ptr<float>(), b.data_ptr<float>() + b.numel());
+    }
+  });
+  return true;
 }
 
 BetaLstmTask::BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model, std::vector<PreparedEpisode> train,

@@ -98,6 +98,11 @@ struct BetaTrack {
 };
 std::vector<BetaTrack> predict_beta(BetaLstmRun& run, const std::vector<PreparedEpisode>& eps);
 
+// Out-of-fold Beta tracks of a k-fold run (RUN/oof_beta.pt): per episode name.
+void save_oof_tracks(const std::string& path, const std::vector<std::string>& names, const std::vector<BetaTrack>& tracks);
+// Returns false when the file does not exist.
+bool load_oof_tracks(const std::string& path, std::vector<std::string>& names, std::vector<BetaTrack>& tracks);
+
 void write_string_list(torch::serialize::OutputArchive& ar, const std::string& key, const std::vector<std::string>& v);
 std::vector<std::string> read_string_list(torch::serialize::InputArchive& ar, const std::string& key);
 

@@ -78,8 +78,18 @@ std::vector<Window> make_windows(const std::vector<PreparedEpisode>& eps, const 
   return w;
 }
 
+std::vector<std::vector<std::string>> make_folds(const std::vector<std::string>& names, int k, uint64_t seed) {
+  std::vector<std::string> v = names;
+  Rng rng(seed, 0xF01D5ull);
+  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.uniform_int(0, static_cast<int64_t>(i) - 1)]);
+  std::vector<std::vector<std::string>> folds(k);
+  for (size_t i = 0; i < v.size(); ++i) folds[i % k].push_back(v[i]);
+  for (auto& f : folds) std::sort(f.begin(), f.end());
+  return folds;
+}
+
 TargetSplits make_target_splits(const data::Splits& fs, const std::vector<data::Episode>& eps, double blend_fraction,
-                                uint64_t seed) {
+                                uint64_t seed, int folds) {
   TargetSplits s;
   data::Splits file = fs;
   if (file.empty()) throw DataError("the data file has no /splits: train, val and test splits are required");
@@ -87,6 +97,14 @@ TargetSplits make_target_splits(const data::Splits& fs, const std::vector<data::
     throw DataError("the data file's splits must all be non-empty (train " + std::to_string(file.train.size()) +
                     ", val " + std::to_string(file.val.size()) + ", test " + std::to_string(file.test.size()) + ")");
   std::vector<std::string> train = file.train;
+  s.val = file.val;
+  s.test = file.test;
+  if (folds >= 2) {  // out-of-fold: the final LSTM and the blender both use the whole train split
+    s.lstm_train = s.blend = train;
+    std::sort(s.lstm_train.begin(), s.lstm_train.end());
+    s.blend = s.lstm_train;
+    return s;
+  }
   Rng rng(seed, 0xB1E4Dull);
   for (size_t i = train.size(); i > 1; --i) std::swap(train[i - 1], train[rng.uniform_int(0, static_cast<int64_t>(i) - 1)]);
   const size_t n_blend = static_cast<size_t>(std::round(blend_fraction * train.size()));
@@ -94,8 +112,6 @@ TargetSplits make_target_splits(const data::Splits& fs, const std::vector<data::
   s.lstm_train.assign(train.begin() + n_blend, train.end());
   std::sort(s.blend.begin(), s.blend.end());
   std::sort(s.lstm_train.begin(), s.lstm_train.end());
-  s.val = file.val;
-  s.test = file.test;
   if (s.lstm_train.empty()) throw DataError("no episodes left to train the LSTM on (blend_fraction too large?)");
   return s;
 }

@@ -18,6 +18,7 @@ struct TargetDataConfig {
   int lookback = 7;
   std::string phase = "all";
   double blend_fraction = 0.3;
+  int blend_folds = 0;
   double C = 1.0;
   double k_max = 100.0;
 
@@ -29,6 +30,10 @@ struct TargetDataConfig {
     v.choice("phase", phase, {"all", "reach"}, "steps used as training targets: all, or the reach (until grab >= 0.5)");
     v("blend_fraction", blend_fraction, 0.0, 0.9,
       "fraction of the train split held out of LSTM training, on which the blended model learns (BRIEF §4)");
+    v("blend_folds", blend_folds, 0, 20,
+      "0: use the blend_fraction hold-out; k >= 2: k fold models give out-of-fold LSTM outputs on the whole train "
+      "split for the blended model, and the final LSTM trains on all of it");
+    v.require(blend_folds != 1, "blend_folds", "0 or at least 2 folds");
     v("C", C, 1e-3, 100.0, "Beta target: k = clamp(C / distance, 2 + eps, k_max) (thesis eq. 3.1), C in metres");
     v("k_max", k_max, 3.0, 10000.0, "upper bound of alpha + beta");
   }
@@ -71,7 +76,9 @@ struct TargetSplits {
   std::vector<std::string> lstm_train, blend, val, test;
 };
 TargetSplits make_target_splits(const data::Splits& file_splits, const std::vector<data::Episode>& eps,
-                                double blend_fraction, uint64_t seed);
+                                double blend_fraction, uint64_t seed, int folds = 0);
+// Fold f of k over `names` (a seeded partition; every name in exactly one fold).
+std::vector<std::vector<std::string>> make_folds(const std::vector<std::string>& names, int k, uint64_t seed);
 
 std::vector<const data::Episode*> pick(const data::Dataset& ds, const std::vector<std::string>& names);
 
