@@ -18,10 +18,12 @@ namespace {
 struct SimConfig {
   std::string scenario = "pick_place";
   sim::PickPlaceConfig pick_place;
+  sim::GraspConfig grasp;
   template <class V>
   void visit(V& v) {
-    v.choice("scenario", scenario, {"pick_place"}, "simulated scenario (A: pick_place)");
-    pick_place.visit(v);
+    v.choice("scenario", scenario, {"pick_place", "grasp"}, "simulated scenario: A pick_place, B grasp (depth camera)");
+    if (scenario == "grasp") grasp.visit(v);
+    else pick_place.visit(v);
   }
 };
 
@@ -66,16 +68,18 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
     logging::add_file(run.dir + "/log.txt");
     spdlog::info("run folder {}", run.dir);
   }
-  const auto& pp = cfg.sim.pick_place;
-  spdlog::info("simulating {} {} episodes, seed {}, {} thread(s)", pp.episodes, cfg.sim.scenario, cfg.seed, cfg.threads);
+  const bool grasp = cfg.sim.scenario == "grasp";
+  const int64_t n = grasp ? cfg.sim.grasp.episodes() : cfg.sim.pick_place.episodes;
+  spdlog::info("simulating {} {} episodes, seed {}, {} thread(s)", n, cfg.sim.scenario, cfg.seed, cfg.threads);
   const auto t0 = std::chrono::steady_clock::now();
   sim::PickPlaceDataset result;
   {
-    Progress progress("simulate", pp.episodes, quiet ? nullptr : stderr);
-    result = sim::simulate_pick_place(pp, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
+    Progress progress("simulate", n, quiet ? nullptr : stderr);
+    if (grasp) result.dataset = sim::simulate_grasp(cfg.sim.grasp, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
+    else result = sim::simulate_pick_place(cfg.sim.pick_place, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
   }
   const auto t1 = std::chrono::steady_clock::now();
-  data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level});
+  data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level, cfg.threads});
   const auto t2 = std::chrono::steady_clock::now();
   const double sim_s = std::chrono::duration<double>(t1 - t0).count();
   const double write_s = std::chrono::duration<double>(t2 - t1).count();

@@ -225,6 +225,21 @@ void Reader::ints(const char* key, std::vector<int64_t>& v, int64_t lo, int64_t 
     if (x < lo || x > hi) fail(key, expected, std::to_string(x));
 }
 
+void Reader::vec3(const char* key, std::array<double, 3>& v, double lo, double hi, const char* doc) {
+  visited_.insert(key);
+  YAML::Node n = child(key);
+  const std::string expected = "a list [x, y, z] of numbers in [" + format_number(lo) + ", " + format_number(hi) + "]";
+  if (n.IsDefined()) {
+    if (!n.IsSequence() || n.size() != 3) fail(key, expected, n.IsScalar() ? n.Scalar() : "a list or mapping of another size");
+    for (size_t i = 0; i < 3; ++i) {
+      const std::string s = scalar(key, n[i], expected);
+      if (!parse_double(s, v[i]) || !std::isfinite(v[i])) fail(key, expected, s);
+    }
+  }
+  for (double x : v)
+    if (!(x >= lo && x <= hi)) fail(key, expected, format_number(x));
+}
+
 void Reader::require(bool ok, const char* key, const std::string& expected) {
   if (!ok) throw ConfigError("config key '" + prefix_ + key + "': expected " + expected);
 }
@@ -279,6 +294,11 @@ void Writer::ints(const char* key, std::vector<int64_t>& v, int64_t, int64_t, co
   out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq;
   for (auto x : v) out_ << x;
   out_ << YAML::EndSeq;
+  if (doc && *doc) out_ << YAML::Comment(doc);
+}
+void Writer::vec3(const char* key, std::array<double, 3>& v, double, double, const char* doc) {
+  out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << format_number(v[0]) << format_number(v[1])
+       << format_number(v[2]) << YAML::EndSeq;
   if (doc && *doc) out_ << YAML::Comment(doc);
 }
 std::string Writer::str() {

@@ -55,6 +55,8 @@ class Reader {
   void list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*> choices, const char* doc);
   // A list of integers in [lo, hi].
   void ints(const char* key, std::vector<int64_t>& v, int64_t lo, int64_t hi, const char* doc);
+  // A 3-vector [x, y, z], each in [lo, hi].
+  void vec3(const char* key, std::array<double, 3>& v, double lo, double hi, const char* doc);
 
   template <class S>
   void section(const char* key, S& s) {
@@ -89,6 +91,7 @@ class Writer {
   void range(const char* key, std::array<double, 2>& v, double, double, const char* doc);
   void list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*>, const char* doc);
   void ints(const char* key, std::vector<int64_t>& v, int64_t, int64_t, const char* doc);
+  void vec3(const char* key, std::array<double, 3>& v, double, double, const char* doc);
   template <class S>
   void section(const char* key, S& s) {
     out_ << YAML::Key << key << YAML::Value << YAML::BeginMap;

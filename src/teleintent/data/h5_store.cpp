@@ -2,6 +2,7 @@
 
 #include <H5Cpp.h>
 #include <fcntl.h>
+#include <zlib.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <sstream>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/parallel.h"
 
 namespace fs = std::filesystem;
 
@@ -463,6 +465,58 @@ void write_ds(H5::Group& g, const std::string& name, const H5::PredType& file_t,
   if (!empty) ds.write(data, mem_t);
 }
 
+// One (1, H, W) chunk per frame, deflated exactly as HDF5's gzip filter does
+// (zlib compress2). Compressing here lets the chunks of many episodes be
+// compressed in parallel; they are then written raw (H5Dwrite_chunk).
+struct Frames {
+  std::vector<std::vector<Bytef>> chunks;
+  std::vector<uint32_t> index;  // frame -> chunk (identical consecutive frames share one)
+};
+// `elem` > 1 applies HDF5's byte-shuffle filter first (all first bytes, then all second bytes ...).
+Frames compress_frames(const uint8_t* data, size_t frame_bytes, size_t n, int level, size_t elem) {
+  Frames f;
+  std::vector<uint8_t> shuffled(frame_bytes);
+  for (size_t k = 0; k < n; ++k) {
+    const uint8_t* frame = data + k * frame_bytes;
+    if (k > 0 && std::memcmp(frame, frame - frame_bytes, frame_bytes) == 0) {
+      f.index.push_back(f.index.back());
+      continue;
+    }
+    const uint8_t* src = frame;
+    if (elem > 1) {
+      const size_t m = frame_bytes / elem;
+      for (size_t b = 0; b < elem; ++b)
+        for (size_t e = 0; e < m; ++e) shuffled[b * m + e] = frame[e * elem + b];
+      src = shuffled.data();
+    }
+    uLongf len = compressBound(frame_bytes);
+    std::vector<Bytef> out(len);
+    if (compress2(out.data(), &len, src, frame_bytes, level) != Z_OK) throw IoError("zlib: compression failed");
+    out.resize(len);
+    f.chunks.push_back(std::move(out));
+    f.index.push_back(static_cast<uint32_t>(f.chunks.size() - 1));
+  }
+  return f;
+}
+
+void write_frames(H5::Group& g, const std::string& name, const H5::PredType& file_t, hsize_t T, hsize_t H, hsize_t W,
+                  const Frames& frames, int gzip, bool shuffle) {
+  PList dcpl(H5P_DATASET_CREATE);
+  hsize_t chunk[3] = {1, H, W};
+  H5Pset_chunk(dcpl.id, 3, chunk);
+  if (shuffle) H5Pset_shuffle(dcpl.id);
+  H5Pset_deflate(dcpl.id, gzip);
+  const hsize_t dims[3] = {T, H, W};
+  H5::DSetCreatPropList props(dcpl.id);
+  H5::DataSet ds = g.createDataSet(name, file_t, H5::DataSpace(3, dims), props);
+  for (hsize_t k = 0; k < T; ++k) {
+    const auto& c = frames.chunks[frames.index[k]];
+    const hsize_t offset[3] = {k, 0, 0};
+    if (H5Dwrite_chunk(ds.getId(), H5P_DEFAULT, 0, offset, c.size(), c.data()) < 0)
+      throw IoError("cannot write a chunk of '" + name + "'");
+  }
+}
+
 void write_str_list(H5::Group& g, const std::string& name, const std::vector<std::string>& v) {
   H5::StrType t(H5::PredType::C_S1, H5T_VARIABLE);
   t.setCset(H5T_CSET_UTF8);
@@ -481,7 +535,11 @@ void write_cyl(H5::Group& g, const std::string& name, const std::vector<Cylinder
   write_ds(g, name, H5::PredType::IEEE_F32LE, H5::PredType::NATIVE_FLOAT, {c.size(), 5}, flat.data());
 }
 
-void write_episode(H5::Group& eps, const Episode& ep, Scenario sc, const WriteOptions& opt) {
+struct EpisodeImages {
+  Frames depth, mask;
+};
+
+void write_episode(H5::Group& eps, const Episode& ep, Scenario sc, const WriteOptions& opt, const EpisodeImages* img) {
   H5::Group g = create_group(eps.getId(), ep.name);
   const hsize_t T = ep.num_samples();
   attr_i64(g, "num_samples", static_cast<int64_t>(T));
@@ -520,8 +578,8 @@ void write_episode(H5::Group& eps, const Episode& ep, Scenario sc, const WriteOp
   } else {
     const auto& gd = ep.grasp;
     const hsize_t H = gd.height, W = gd.width;
-    write_ds(g, "depth", H5::PredType::STD_U16LE, H5::PredType::NATIVE_UINT16, {T, H, W}, gd.depth.data(), opt.gzip_level);
-    write_ds(g, "mask", H5::PredType::STD_U8LE, H5::PredType::NATIVE_UINT8, {T, H, W}, gd.mask.data(), opt.gzip_level);
+    write_frames(g, "depth", H5::PredType::STD_U16LE, T, H, W, img->depth, opt.gzip_level, false);
+    write_frames(g, "mask", H5::PredType::STD_U8LE, T, H, W, img->mask, opt.gzip_level, false);
     H5::Group cam = create_group(g.getId(), "camera");
     write_ds(cam, "K", F32, NF, {3, 3}, gd.K.data());
     write_ds(cam, "T_world_cam", F32, NF, {4, 4}, gd.T_world_cam.data());
@@ -579,7 +637,19 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
     attr_f64(root, "rate_hz", ds.info.rate_hz);
     attr_str(root, "generator", ds.info.generator);
     H5::Group eps = create_group(root.getId(), "episodes");
-    for (const auto& ep : ds.episodes) write_episode(eps, ep, ds.info.scenario, opt);
+    std::vector<EpisodeImages> images;
+    if (ds.info.scenario == Scenario::kGrasp) {
+      images.resize(ds.episodes.size());
+      parallel_for(static_cast<int64_t>(ds.episodes.size()), opt.threads, [&](int64_t i) {
+        const auto& g = ds.episodes[i].grasp;
+        const size_t px = static_cast<size_t>(g.height * g.width), T = ds.episodes[i].num_samples();
+        // (byte shuffle measured no gain: the mm noise makes the low byte incompressible)
+        images[i].depth = compress_frames(reinterpret_cast<const uint8_t*>(g.depth.data()), px * 2, T, opt.gzip_level, 1);
+        images[i].mask = compress_frames(g.mask.data(), px, T, opt.gzip_level, 1);
+      });
+    }
+    for (size_t i = 0; i < ds.episodes.size(); ++i)
+      write_episode(eps, ds.episodes[i], ds.info.scenario, opt, images.empty() ? nullptr : &images[i]);
     if (!ds.splits.empty()) {
       H5::Group sp = create_group(root.getId(), "splits");
       write_str_list(sp, "train", ds.splits.train);

@@ -46,6 +46,7 @@ Dataset read_dataset(const std::string& path, bool with_images = true);
 
 struct WriteOptions {
   int gzip_level = 4;  // for depth/mask (chunked (1,H,W))
+  int threads = 1;     // image chunks are compressed in parallel, then written as raw chunks
 };
 
 // Validates the whole dataset, then writes it atomically to `path`.

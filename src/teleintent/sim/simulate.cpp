@@ -14,29 +14,6 @@
 
 namespace teleintent::sim {
 
-void parallel_for(int64_t n, int threads, const std::function<void(int64_t)>& fn) {
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<int64_t>(n, 1))));
-  std::atomic<int64_t> next{0};
-  std::exception_ptr error;
-  std::mutex mu;
-  auto work = [&] {
-    for (int64_t i; (i = next.fetch_add(1)) < n;) {
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!error) error = std::current_exception();
-        next = n;
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
-}
-
 PickPlaceDataset simulate_pick_place(const PickPlaceConfig& cfg, uint64_t seed, int threads, Progress* progress) {
   PickPlaceDataset out;
   std::vector<PickPlaceEpisode> eps(cfg.episodes);
@@ -57,6 +34,34 @@ PickPlaceDataset simulate_pick_place(const PickPlaceConfig& cfg, uint64_t seed, 
   std::vector<std::string> groups(std::begin(kGroups), std::end(kGroups));
   ds.splits = make_stratified_splits(ds.episodes, groups, cfg.splits.test_per_group, cfg.splits.val_fraction, seed);
   return out;
+}
+
+data::Dataset simulate_grasp(const GraspConfig& cfg, uint64_t seed, int threads, Progress* progress) {
+  const DepthCamera cam(cfg.camera);
+  const int64_t n = cfg.episodes();
+  data::Dataset ds;
+  ds.info.scenario = data::Scenario::kGrasp;
+  ds.info.rate_hz = cfg.rate_hz;
+  ds.info.generator = version_string() + " simulate grasp seed=" + std::to_string(seed);
+  ds.episodes.resize(n);
+  parallel_for(n, threads, [&](int64_t i) {
+    ds.episodes[i] = simulate_grasp_episode(cfg, cam, seed, i);
+    if (progress) progress->add(1);
+  });
+  // Splits by scene: a scene's episodes never straddle splits.
+  std::vector<int64_t> scenes(cfg.scenes);
+  for (int64_t i = 0; i < cfg.scenes; ++i) scenes[i] = i;
+  Rng rng(seed, 0x5A1175ull + 1);
+  for (int64_t i = cfg.scenes; i > 1; --i) std::swap(scenes[i - 1], scenes[rng.uniform_int(0, i - 1)]);
+  std::vector<int> role(cfg.scenes, 0);  // 0 train, 1 val, 2 test
+  for (int64_t i = 0; i < cfg.scenes; ++i)
+    role[scenes[i]] = i < cfg.splits.test_scenes ? 2 : i < cfg.splits.test_scenes + cfg.splits.val_scenes ? 1 : 0;
+  const int64_t per_scene = 2 * cfg.scene.num_objects;
+  for (int64_t i = 0; i < n; ++i) {
+    auto& dst = role[i / per_scene] == 2 ? ds.splits.test : role[i / per_scene] == 1 ? ds.splits.val : ds.splits.train;
+    dst.push_back(ds.episodes[i].name);
+  }
+  return ds;
 }
 
 data::Splits make_stratified_splits(const std::vector<data::Episode>& eps, const std::vector<std::string>& groups,

@@ -6,6 +6,8 @@
 #include <vector>
 
 #include "teleintent/data/episode.h"
+#include "teleintent/core/parallel.h"
+#include "teleintent/sim/grasp.h"
 #include "teleintent/sim/pick_place.h"
 
 namespace teleintent {
@@ -29,7 +31,8 @@ PickPlaceDataset simulate_pick_place(const PickPlaceConfig& cfg, uint64_t seed, 
 data::Splits make_stratified_splits(const std::vector<data::Episode>& eps, const std::vector<std::string>& groups,
                                     int per_group, double val_fraction, uint64_t seed);
 
-// Runs fn(i) for i in [0, n) on `threads` threads (work stealing by atomic index).
-void parallel_for(int64_t n, int threads, const std::function<void(int64_t)>& fn);
+// Grasp scenario (B): episodes in parallel, splits by scene (test: all
+// episodes of `test_scenes` scenes = 5 per object and grasp type).
+data::Dataset simulate_grasp(const GraspConfig& cfg, uint64_t seed, int threads, Progress* progress = nullptr);
 
 }  // namespace teleintent::sim

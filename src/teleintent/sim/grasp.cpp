@@ -1,0 +1,269 @@
+#include "teleintent/sim/grasp.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "teleintent/sim/trajectory.h"
+
+namespace teleintent::sim {
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct V3 {
+  double x = 0, y = 0, z = 0;
+  V3 operator+(V3 o) const { return {x + o.x, y + o.y, z + o.z}; }
+  V3 operator-(V3 o) const { return {x - o.x, y - o.y, z - o.z}; }
+  V3 operator*(double k) const { return {x * k, y * k, z * k}; }
+  double dot(V3 o) const { return x * o.x + y * o.y + z * o.z; }
+  double norm() const { return std::sqrt(dot(*this)); }
+  V3 unit() const {
+    const double n = norm();
+    return n > 1e-12 ? *this * (1.0 / n) : V3{0, 0, 1};
+  }
+};
+V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double draw(Rng& r, const Range& x) { return r.uniform(x[0], x[1]); }
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3 - 2 * x);
+}
+// Rotates v by `angle` about unit axis k (Rodrigues).
+V3 rotate(V3 v, V3 k, double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  return v * c + cross(k, v) * s + k * (k.dot(v) * (1 - c));
+}
+// Tilts unit v by N(0, sd) about a random perpendicular axis.
+V3 tilt(V3 v, double sd, Rng& rng) {
+  if (sd <= 0) return v;
+  V3 r{rng.normal(), rng.normal(), rng.normal()};
+  r = (r - v * r.dot(v)).unit();
+  return rotate(v, r, rng.normal(0.0, sd)).unit();
+}
+
+// A 3D leg: two planar Legs (x, y) and (z, -) sharing one warped phase.
+struct Leg3 {
+  Leg xy, z;
+  Leg3(V3 p0, V3 v0, V3 p1, V3 v1, double T, double w)
+      : xy({{p0.x, p0.y}, {v0.x, v0.y}, {}}, {p1.x, p1.y}, {v1.x, v1.y}, T, w),
+        z({{p0.z, 0}, {v0.z, 0}, {}}, {p1.z, 0}, {v1.z, 0}, T, v0.norm() > 1e-9 ? 1.0 : w) {}
+  void at(double tau, V3& p, V3& v) const {
+    const auto a = xy.at(tau), b = z.at(tau);
+    p = {a.p.x, a.p.y, b.p.x};
+    v = {a.v.x, a.v.y, b.v.x};
+  }
+  void replan(double tau, V3 p) {
+    xy.replan(tau, {p.x, p.y});
+    z.replan(tau, {p.z, 0});
+  }
+  double duration() const { return xy.duration(); }
+  V3 end() const { return {xy.end().x, xy.end().y, z.end().x}; }
+};
+
+// Sensor frame (Leap: x right, y up, z toward the operator) <-> world.
+V3 to_sensor(V3 w, V3 origin) { return {w.x - origin.x, w.z - origin.z, -(w.y - origin.y)}; }
+V3 to_world(V3 s, V3 origin) { return {origin.x + s.x, origin.y - s.z, origin.z + s.y}; }
+V3 dir_to_sensor(V3 w) { return {w.x, w.z, -w.y}; }
+
+std::vector<data::Cylinder> draw_objects(const GraspSceneConfig& c, Rng& rng) {
+  std::vector<data::Cylinder> o;
+  for (int k = 0; k < c.num_objects; ++k) {
+    for (int attempt = 0; attempt < 1000; ++attempt) {
+      const data::Cylinder cand{float(draw(rng, c.object_x)), float(draw(rng, c.object_y)), 0.f,
+                                float(draw(rng, c.object_radius)), float(draw(rng, c.object_height))};
+      bool ok = true;
+      for (const auto& p : o)
+        if (std::hypot(p.x - cand.x, p.y - cand.y) < p.radius + cand.radius + c.min_gap) ok = false;
+      // "off any line": no three objects nearly collinear
+      for (size_t i = 0; ok && i < o.size(); ++i)
+        for (size_t j = i + 1; ok && j < o.size(); ++j) {
+          const double ax = o[j].x - o[i].x, ay = o[j].y - o[i].y, bx = cand.x - o[i].x, by = cand.y - o[i].y;
+          const double area = std::abs(ax * by - ay * bx) / std::max(1e-9, std::hypot(ax, ay));
+          if (area < 0.03) ok = false;
+        }
+      if (ok || attempt == 999) {
+        o.push_back(cand);
+        break;
+      }
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& cam, uint64_t seed, int64_t index) {
+  const auto& op = cfg.op;
+  const auto& se = cfg.sensor;
+  const int K = cfg.scene.num_objects;
+  const int64_t scene_id = index / (2 * K);
+  const int target = static_cast<int>((index / 2) % K);
+  const bool side = index % 2 == 1;
+  Rng scene_rng(seed, 0x5CE0E000ull + static_cast<uint64_t>(scene_id));
+  Rng rng(seed, 2000003ull + static_cast<uint64_t>(index));
+
+  data::Episode ep;
+  char name[32];
+  std::snprintf(name, sizeof name, "ep_%06lld", static_cast<long long>(index));
+  ep.name = name;
+  ep.target = target;
+  ep.initial_target = target;
+  ep.group = "obj" + std::to_string(target) + (side ? "_side" : "_top");
+  ep.scene.objects = draw_objects(cfg.scene, scene_rng);
+  const V3 origin{op.sensor_origin[0], op.sensor_origin[1], op.sensor_origin[2]};
+
+  // Operator and task geometry.
+  const double speed = std::exp(rng.normal(0.0, op.speed_factor_sigma));
+  const V3 start_s{draw(rng, op.hand_start_x), draw(rng, op.hand_start_height), draw(rng, op.hand_start_z)};
+  const V3 start = to_world(start_s, origin);
+  V3 bias{rng.normal(0, se.bias_sd_m), rng.normal(0, se.bias_sd_m), rng.normal(0, se.bias_sd_m)};
+  const auto& obj = ep.scene.objects[target];
+  const V3 axis{obj.x, obj.y, obj.z_base};
+  V3 approach = V3{axis.x - start.x, axis.y - start.y, 0}.unit();
+  V3 contact, n1, d1;
+  if (!side) {
+    const double rr = std::max(0.0, obj.radius - 0.005);
+    double dx = rng.normal(0, op.top_contact_sd_m), dy = rng.normal(0, op.top_contact_sd_m);
+    const double m = std::hypot(dx, dy);
+    if (m > rr) dx *= rr / m, dy *= rr / m;
+    contact = {obj.x + dx, obj.y + dy, obj.z_base + obj.height};
+    n1 = tilt({0, 0, -1}, 3 * kDeg, rng);
+    d1 = approach;
+  } else {
+    approach = rotate(approach, {0, 0, 1}, rng.uniform(-op.side_angle_deg, op.side_angle_deg) * kDeg);
+    contact = {obj.x - approach.x * obj.radius, obj.y - approach.y * obj.radius,
+               obj.z_base + draw(rng, op.side_height) * obj.height};
+    n1 = approach;
+    d1 = V3{-approach.y, approach.x, 0};
+  }
+  d1 = (d1 - n1 * d1.dot(n1)).unit();
+  const V3 palm_contact = contact - n1 * op.palm_offset_m;
+  const V3 pre = palm_contact - n1 * op.approach_m;
+  const double L1 = (pre - start).norm(), L2 = (palm_contact - pre).norm(), L = L1 + L2;
+  const double T = std::clamp((op.duration_base_s + op.duration_per_m * L) * speed, op.leg_duration_s[0], op.leg_duration_s[1]);
+  const double T1 = T * L1 / L, T2 = T - T1;
+  const V3 v_pre = (palm_contact - pre) * (1.2 / std::max(T2, 1e-3));
+  std::vector<Leg3> legs{Leg3(start, {}, pre, v_pre, T1, op.time_warp)};
+  bool second_started = false;
+  double tau = 0.0, next_replan = op.replan_period_s;
+  const V3 n0 = tilt({0, 0, -1}, 5 * kDeg, rng), d0 = tilt({0, 1, 0}, 5 * kDeg, rng);
+  const double hold = draw(rng, op.hold_s);
+
+  // Sensor state.
+  bool tracked = true;
+  data::Vec3 last_pos{}, last_vel{}, last_n{}, last_dir{};
+  float last_yaw = 0, last_grab = 0;
+  data::Vec3 last_eff{};
+  const double p_recover = 1.0 / se.mean_gap_frames;
+  const double period = 1.0 / cfg.rate_hz;
+  double t = 0.0, t_contact = -1;
+  V3 p = start, v{};
+  while (true) {
+    // plan
+    if (!legs.empty()) legs[0].at(tau, p, v);
+    else v = {};
+    const double tr = std::min(1.0, t / T);
+    const double w = smoothstep(tr / op.converge);
+    const V3 n = (n0 * (1 - w) + n1 * w).unit();
+    V3 d = d0 * (1 - w) + d1 * w;
+    d = (d - n * d.dot(n)).unit();
+    const double grab = t_contact >= 0 ? 1.0 : smoothstep((tr - op.converge) / std::max(1e-6, 1 - op.converge));
+    // measurement
+    if (t > 0) tracked = tracked ? !rng.bernoulli(se.p_loss) : rng.bernoulli(p_recover);
+    const V3 s = to_sensor(p, origin);
+    const double sigma = se.noise_base_m * (1.0 + std::max(0.0, s.y - se.noise_height_ref_m) / se.noise_height_scale_m);
+    if (tracked) {
+      const V3 m{s.x + bias.x + rng.normal(0, sigma), s.y + bias.y + rng.normal(0, sigma), s.z + bias.z + rng.normal(0, sigma)};
+      last_pos = {float(m.x), float(m.y), float(m.z)};
+      const V3 vs = dir_to_sensor(v);
+      last_vel = {float(vs.x + rng.normal(0, se.velocity_noise_mps)), float(vs.y + rng.normal(0, se.velocity_noise_mps)),
+                  float(vs.z + rng.normal(0, se.velocity_noise_mps))};
+      const V3 ns = tilt(dir_to_sensor(n), se.angle_noise_deg * kDeg, rng);
+      const V3 ds = tilt(dir_to_sensor(d), se.angle_noise_deg * kDeg, rng);
+      last_n = {float(ns.x), float(ns.y), float(ns.z)};
+      last_dir = {float(ds.x), float(ds.y), float(ds.z)};
+      last_yaw = float(std::atan2(ds.x, -ds.z));
+      last_grab = float(std::clamp(grab + rng.normal(0, op.grab_noise), 0.0, 1.0));
+      const V3 e = to_world(m, origin);  // the displayed hand skeleton
+      last_eff = {float(e.x), float(e.y), float(e.z)};
+    }
+    ep.time.push_back(t);
+    ep.hand_position.push_back(last_pos);
+    ep.hand_velocity.push_back(last_vel);
+    ep.hand_palm_normal.push_back(last_n);
+    ep.grasp.hand_direction.push_back(last_dir);
+    ep.hand_yaw.push_back(last_yaw);
+    ep.hand_grab.push_back(last_grab);
+    ep.hand_tracked.push_back(tracked ? 1 : 0);
+    ep.effector_position.push_back(last_eff);
+    ep.effector_yaw.push_back(last_yaw);
+    if (t_contact >= 0 && t - t_contact >= hold) break;
+    // advance
+    const double dt = period + rng.uniform(-se.period_jitter_s, se.period_jitter_s);
+    t += dt;
+    if (!legs.empty()) tau += dt;
+    if (!legs.empty() && t >= next_replan) {
+      next_replan += op.replan_period_s;
+      if (legs[0].duration() - tau >= op.replan_period_s) {
+        V3 cur, cv;
+        legs[0].at(tau, cur, cv);
+        const V3 rem = legs[0].end() - cur;
+        const double un = rem.norm();
+        const V3 delta = rem.unit() * (op.noise_signal * un * rng.normal()) +
+                         V3{rng.normal(), rng.normal(), rng.normal()} * (0.5 * op.noise_signal * un) +
+                         V3{rng.normal(), rng.normal(), rng.normal()} * op.noise_const_m;
+        legs[0].replan(tau, cur - delta);
+      }
+    }
+    if (!legs.empty() && tau >= legs[0].duration()) {
+      const V3 end = legs[0].end();
+      legs.clear();
+      tau = 0.0;
+      if (!second_started) {
+        second_started = true;
+        legs.emplace_back(end, v_pre, palm_contact, V3{}, T2, 1.0);
+      } else {
+        p = end;
+        t_contact = t;
+      }
+    }
+    if (t > 30.0) break;  // safety: never reached (T <= leg_duration_s[1])
+  }
+  const int64_t Tn = ep.num_samples();
+  auto& g = ep.grasp;
+  g.grasp_type = side ? "side" : "top";
+  g.contact_point = {float(contact.x), float(contact.y), float(contact.z)};
+  g.contact_palm_normal = {float(n1.x), float(n1.y), float(n1.z)};
+  g.segment = 2 * target + (side ? 1 : 0);
+  g.contact_step = Tn - 1;
+  for (int64_t k = 0; k < Tn; ++k)
+    if (t_contact >= 0 && ep.time[k] >= t_contact) {
+      g.contact_step = k;
+      break;
+    }
+  double u, vv, z;
+  cam.project({contact.x, contact.y, contact.z}, u, vv, z);
+  g.contact_pixel = {float(u), float(vv)};
+  g.K = cam.K();
+  g.T_world_cam = cam.T_world_cam();
+  // Depth frames with the hand sphere at the displayed palm.
+  const int N = cam.size();
+  g.height = g.width = N;
+  const auto stat = cam.render_static(ep.scene.objects, ep.scene.obstacles);
+  g.depth.resize(size_t(Tn) * N * N);
+  g.mask.resize(size_t(Tn) * N * N);
+  Rng noise(seed, 3000017ull + static_cast<uint64_t>(index));
+  for (int64_t k = 0; k < Tn; ++k) {
+    const auto& e = ep.effector_position[k];
+    cam.render_frame(stat, {e[0], e[1], e[2]}, noise, g.depth.data() + size_t(k) * N * N);
+    std::copy(stat.mask.begin(), stat.mask.end(), g.mask.begin() + size_t(k) * N * N);
+  }
+  ep.scene.start = {float(start.x), float(start.y), float(start.z)};
+  ep.scene.goal = ep.scene.start;  // no place goal in this scenario (the schema requires the dataset)
+  data::derive_grab_labels(ep);
+  return ep;
+}
+
+}  // namespace teleintent::sim
