@@ -103,6 +103,20 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 
+TEST_CASE("simulate and inspect the grasp scenario with depth frames", "[cli]") {
+  TempDir t;
+  auto r = run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                   "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("scenario        grasp") && Catch::Contains("episodes        24"));
+  r = run_cli("inspect " + (t / "g.h5") + " --plot " + (t / "plots") + " --plot-episodes 2");
+  REQUIRE(r.status == 0);
+  int frames = 0;
+  for (auto& e : fs::directory_iterator(t / "plots")) frames += e.path().filename().string().rfind("frames_", 0) == 0;
+  CHECK(frames == 2);
+}
+
 TEST_CASE("inspect rejects broken files with exit 3 and one line", "[cli]") {
   for (const char* f : {"empty.h5", "truncated.h5", "nan_value.h5", "newer_major.h5", "grasp_bad_segment.h5"}) {
     const auto r = run_cli("inspect " + testutil::fixture(std::string("h5/bad/") + f));
@@ -122,4 +136,7 @@ TEST_CASE("the documented default config is the one the binary resolves", "[cli]
   const auto r = run_cli("simulate --print-config");
   REQUIRE(r.status == 0);
   CHECK(r.out == testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/docs/reference/simulate-defaults.yaml"));
+  const auto g = run_cli("simulate --set sim.scenario=grasp --print-config");
+  REQUIRE(g.status == 0);
+  CHECK(g.out == testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/docs/reference/simulate-grasp-defaults.yaml"));
 }

@@ -10,7 +10,7 @@ compute_threads:
   intra_op: 1  # torch intra-op threads (torch::set_num_threads)
   blas: 1  # OpenBLAS threads (openblas_set_num_threads); keep intra_op*blas <= cores
 sim:
-  scenario: pick_place  # simulated scenario (A: pick_place)
+  scenario: pick_place  # simulated scenario: A pick_place, B grasp (depth camera)
   episodes: 467  # episodes to simulate (thesis §4: 467)
   rate_hz: 60  # Hz, sensor rate (Leap Motion precision mode: 60)
   scene:

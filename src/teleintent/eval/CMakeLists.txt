@@ -1,4 +1,7 @@
 add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp table.cpp target_eval.cpp)
+find_package(OpenCV REQUIRED core imgproc imgcodecs)
+target_link_libraries(teleintent_eval PRIVATE ${OpenCV_LIBS})
+target_include_directories(teleintent_eval PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(teleintent_eval PUBLIC teleintent_train teleintent_baselines teleintent_data teleintent_core)
 target_precompile_headers(teleintent_eval REUSE_FROM teleintent_torch_pch)
 # Only target_eval.cpp needs torch; the rest skips the precompiled header.

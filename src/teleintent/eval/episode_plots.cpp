@@ -7,6 +7,10 @@
 #include <sstream>
 #include <unordered_set>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "teleintent/core/error.h"
 #include "teleintent/core/plot.h"
 
@@ -70,6 +74,51 @@ std::string plot_one(const data::Episode& ep, const std::string& dir) {
   return (fs::path(dir) / (base + ".png")).string();
 }
 
+// Depth frames (start, 1/3, 2/3 of the way, contact) in false colour (invalid
+// = black), the object mask, and the contact pixel (cross) and palm normal.
+std::string plot_grasp_frames(const data::Episode& ep, const std::string& dir) {
+  const auto& g = ep.grasp;
+  const int H = static_cast<int>(g.height), W = static_cast<int>(g.width), scale = std::max(1, 300 / std::max(H, W));
+  const int64_t c = std::clamp<int64_t>(g.contact_step, 0, ep.num_samples() - 1);
+  const std::vector<int64_t> steps{0, c / 3, 2 * c / 3, c};
+  uint16_t lo = 65535, hi = 0;
+  for (int64_t k : steps)
+    for (int i = 0; i < H * W; ++i) {
+      const uint16_t d = g.depth[k * H * W + i];
+      if (d) lo = std::min(lo, d), hi = std::max(hi, d);
+    }
+  std::vector<cv::Mat> tiles;
+  auto mark = [&](cv::Mat& m) {
+    const cv::Point p(int(g.contact_pixel[0] * scale), int(g.contact_pixel[1] * scale));
+    cv::drawMarker(m, p, cv::Scalar(255, 255, 255), cv::MARKER_CROSS, 14, 2);
+  };
+  for (int64_t k : steps) {
+    cv::Mat d(H, W, CV_16U, const_cast<uint16_t*>(g.depth.data() + k * H * W)), d8, col;
+    d.convertTo(d8, CV_8U, -255.0 / std::max(1, hi - lo), 255.0 + 255.0 * lo / std::max(1, hi - lo));  // near = bright
+    cv::applyColorMap(d8, col, cv::COLORMAP_JET);
+    col.setTo(cv::Scalar(0, 0, 0), d == 0);
+    cv::resize(col, col, cv::Size(W * scale, H * scale), 0, 0, cv::INTER_NEAREST);
+    if (k == c) mark(col);
+    cv::putText(col, "t=" + std::to_string(ep.time[k]).substr(0, 4) + "s", {5, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cv::Scalar(255, 255, 255), 1);
+    tiles.push_back(col);
+  }
+  cv::Mat mask(H, W, CV_8U, const_cast<uint8_t*>(g.mask.data() + c * H * W)), m8, mcol;
+  m8 = mask * 255;
+  cv::cvtColor(m8, mcol, cv::COLOR_GRAY2BGR);
+  cv::resize(mcol, mcol, cv::Size(W * scale, H * scale), 0, 0, cv::INTER_NEAREST);
+  mark(mcol);
+  cv::putText(mcol, "mask, contact (" + g.grasp_type + ")", {5, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 255), 1);
+  tiles.push_back(mcol);
+  cv::Mat row;
+  cv::hconcat(tiles, row);
+  const std::string path = (fs::path(dir) / ("frames_" + ep.name + ".png")).string();
+  const std::string tmp = (fs::path(dir) / (".frames_" + ep.name + ".tmp.png")).string();
+  if (!cv::imwrite(tmp, row)) throw IoError(path + ": cannot write image");
+  fs::rename(tmp, path);
+  return path;
+}
+
 }  // namespace
 
 std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::string& dir, int n) {
@@ -92,7 +141,10 @@ std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::strin
     }
   }
   std::vector<std::string> out;
-  for (const auto* ep : chosen) out.push_back(plot_one(*ep, dir));
+  for (const auto* ep : chosen) {
+    out.push_back(plot_one(*ep, dir));
+    if (ds.info.scenario == data::Scenario::kGrasp && ep->grasp.has_images) out.push_back(plot_grasp_frames(*ep, dir));
+  }
   return out;
 }
 

@@ -10,7 +10,8 @@
 namespace teleintent::eval {
 
 // Picks up to `n` episodes, one per group first (test split preferred), and
-// draws DIR/episode_<name>.png. Returns the PNG paths.
+// draws DIR/episode_<name>.png (grasp files: also DIR/frames_<name>.png with
+// depth frames, the object mask and the contact label). Returns the PNG paths.
 std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::string& dir, int n);
 
 }  // namespace teleintent::eval

@@ -159,11 +159,15 @@ data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& 
   const double p_recover = 1.0 / se.mean_gap_frames;
   const double period = 1.0 / cfg.rate_hz;
   double t = 0.0, t_contact = -1;
-  V3 p = start, v{};
+  V3 p = start, v{};  // true palm position (integrates the commanded velocity) and velocity
   while (true) {
-    // plan
-    if (!legs.empty()) legs[0].at(tau, p, v);
-    else v = {};
+    // plan -> commanded velocity
+    if (!legs.empty()) {
+      V3 planned;
+      legs[0].at(tau, planned, v);
+    } else {
+      v = {};
+    }
     const double tr = std::min(1.0, t / T);
     const double w = smoothstep(tr / op.converge);
     const V3 n = (n0 * (1 - w) + n1 * w).unit();
@@ -203,12 +207,14 @@ data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& 
     // advance
     const double dt = period + rng.uniform(-se.period_jitter_s, se.period_jitter_s);
     t += dt;
+    p = p + v * dt;
     if (!legs.empty()) tau += dt;
     if (!legs.empty() && t >= next_replan) {
       next_replan += op.replan_period_s;
       if (legs[0].duration() - tau >= op.replan_period_s) {
-        V3 cur, cv;
-        legs[0].at(tau, cur, cv);
+        // Re-plan from where the hand is (the operator sees the skeleton), aiming
+        // with signal-dependent noise: starting from p - delta = aiming at end + delta.
+        const V3 cur = p;
         const V3 rem = legs[0].end() - cur;
         const double un = rem.norm();
         const V3 delta = rem.unit() * (op.noise_signal * un * rng.normal()) +
@@ -218,14 +224,12 @@ data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& 
       }
     }
     if (!legs.empty() && tau >= legs[0].duration()) {
-      const V3 end = legs[0].end();
       legs.clear();
       tau = 0.0;
       if (!second_started) {
         second_started = true;
-        legs.emplace_back(end, v_pre, palm_contact, V3{}, T2, 1.0);
+        legs.emplace_back(p, v_pre, palm_contact, V3{}, T2, 1.0);
       } else {
-        p = end;
         t_contact = t;
       }
     }
