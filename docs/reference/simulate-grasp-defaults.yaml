@@ -23,13 +23,14 @@ sim:
   operator:
     duration_base_s: 0.4  # s, reach duration = (base + per_m * path length) * speed factor
     duration_per_m: 2.5  # s/m
-    leg_duration_s: [0.8, 2]  # s, clamp of the reach duration (BRIEF §3, B: 0.8-2 s)
+    leg_duration_s: [0.8, 2]  # s, clamp of the reach leg's duration (BRIEF §3, B: 0.8-2 s)
     speed_factor_sigma: 0.25  # per-operator duration factor ~ LogNormal(0, sigma)
     time_warp: 0.8  # human timing warp tau^w (Paulignan 1991)
     replan_period_s: 0.15  # s, re-planning interval
     noise_signal: 0.1  # signal-dependent motor noise k |u| (Harris & Wolpert 1998)
     noise_const_m: 0.001  # m, constant motor noise per re-plan
     approach_m: 0.05  # m, the final straight approach (top: vertical, side: horizontal)
+    approach_duration_s: [0.3, 0.6]  # s, duration of the final approach (times the speed factor): the slow, guided end of a grasp
     top_contact_sd_m: 0.005  # m, top contact scatter on the cap (BRIEF: +-5 mm)
     side_height: [0.3, 0.7]  # side contact height as a fraction of the object height
     side_angle_deg: 10  # deg, side contact direction scatter about the approach

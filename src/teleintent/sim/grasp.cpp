@@ -141,9 +141,11 @@ data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& 
   d1 = (d1 - n1 * d1.dot(n1)).unit();
   const V3 palm_contact = contact - n1 * op.palm_offset_m;
   const V3 pre = palm_contact - n1 * op.approach_m;
-  const double L1 = (pre - start).norm(), L2 = (palm_contact - pre).norm(), L = L1 + L2;
-  const double T = std::clamp((op.duration_base_s + op.duration_per_m * L) * speed, op.leg_duration_s[0], op.leg_duration_s[1]);
-  const double T1 = T * L1 / L, T2 = T - T1;
+  const double L1 = (pre - start).norm(), L2 = (palm_contact - pre).norm();
+  (void)L2;
+  const double T1 = std::clamp((op.duration_base_s + op.duration_per_m * L1) * speed, op.leg_duration_s[0], op.leg_duration_s[1]);
+  const double T2 = std::clamp(draw(rng, op.approach_duration_s) * speed, 0.05, op.leg_duration_s[1]);
+  const double T = T1 + T2;
   const V3 v_pre = (palm_contact - pre) * (1.2 / std::max(T2, 1e-3));
   std::vector<Leg3> legs{Leg3(start, {}, pre, v_pre, T1, op.time_warp)};
   bool second_started = false;

@@ -44,6 +44,7 @@ struct GraspOperatorConfig {
   double noise_signal = 0.1;
   double noise_const_m = 0.001;
   double approach_m = 0.05;
+  Range approach_duration_s{0.3, 0.6};
   double top_contact_sd_m = 0.005;
   Range side_height{0.3, 0.7};
   double side_angle_deg = 10.0;
@@ -59,13 +60,15 @@ struct GraspOperatorConfig {
   void visit(V& v) {
     v("duration_base_s", duration_base_s, 0.0, 10.0, "s, reach duration = (base + per_m * path length) * speed factor");
     v("duration_per_m", duration_per_m, 0.0, 50.0, "s/m");
-    v.range("leg_duration_s", leg_duration_s, 0.1, 20.0, "s, clamp of the reach duration (BRIEF §3, B: 0.8-2 s)");
+    v.range("leg_duration_s", leg_duration_s, 0.1, 20.0, "s, clamp of the reach leg's duration (BRIEF §3, B: 0.8-2 s)");
     v("speed_factor_sigma", speed_factor_sigma, 0.0, 2.0, "per-operator duration factor ~ LogNormal(0, sigma)");
     v("time_warp", time_warp, 0.3, 1.0, "human timing warp tau^w (Paulignan 1991)");
     v("replan_period_s", replan_period_s, 0.01, 2.0, "s, re-planning interval");
     v("noise_signal", noise_signal, 0.0, 1.0, "signal-dependent motor noise k |u| (Harris & Wolpert 1998)");
     v("noise_const_m", noise_const_m, 0.0, 0.05, "m, constant motor noise per re-plan");
     v("approach_m", approach_m, 0.0, 0.3, "m, the final straight approach (top: vertical, side: horizontal)");
+    v.range("approach_duration_s", approach_duration_s, 0.05, 5.0,
+            "s, duration of the final approach (times the speed factor): the slow, guided end of a grasp");
     v("top_contact_sd_m", top_contact_sd_m, 0.0, 0.05, "m, top contact scatter on the cap (BRIEF: +-5 mm)");
     v.range("side_height", side_height, 0.0, 1.0, "side contact height as a fraction of the object height");
     v("side_angle_deg", side_angle_deg, 0.0, 90.0, "deg, side contact direction scatter about the approach");
