@@ -8,6 +8,7 @@
 #include "common.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
+#include "teleintent/eval/lstm_scores.h"
 #include "teleintent/train/blended_task.h"
 
 namespace fs = std::filesystem;
@@ -19,8 +20,10 @@ namespace {
 struct TrainOptions {
   CommonOptions common;
   std::string resume;
+  std::string run_dir;
   bool quiet = false;
 };
+std::string g_run_dir;  // --run-dir: an exact run folder instead of RUNS_DIR/<name>-<timestamp>
 
 std::string model_kind(const YAML::Node& root) {
   const YAML::Node& r = root;
@@ -34,12 +37,18 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   logging::init(c.log_level);
   apply_thread_settings(c.compute);
   std::string dir = resume;
-  if (dir.empty()) {
+  if (dir.empty() && !g_run_dir.empty()) {
+    if (fs::exists(g_run_dir + "/config.yaml"))
+      throw ConfigError("--run-dir " + g_run_dir + ": already holds a run (continue it with --resume)");
+    std::error_code ec;
+    fs::create_directories(g_run_dir, ec);
+    if (ec) throw IoError(g_run_dir + ": cannot create run folder: " + ec.message());
+    dir = g_run_dir;
+    write_provenance(dir, yaml, argv_copy());
+  } else if (dir.empty()) {
     dir = create_run_dir(c.runs_dir, c.name, yaml, argv_copy()).dir;
   } else {
-    std::string cmd;
-    for (const auto& a : argv_copy()) cmd += (cmd.empty() ? "" : " ") + a;
-    write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + cmd + "\n");
+    write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + shell_join(argv_copy()) + "\n");
   }
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
@@ -113,7 +122,15 @@ int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resu
     spdlog::info("out-of-fold LSTM outputs for {} episodes -> {}/oof_beta.pt", names.size(), dir);
   }
   const bool final_resume = !resume.empty() && (fs::exists(dir + "/last.pt") || fs::exists(dir + "/last.prev.pt"));
-  report(fit_lstm(cfg, ds, splits, dir, yaml, final_resume, quiet), dir);
+  const auto summary = fit_lstm(cfg, ds, splits, dir, yaml, final_resume, quiet);
+  report(summary, dir);
+  // Validation correct rates (all steps and reach only) for sweeps and Table 4.1.
+  auto run = train::load_beta_lstm_run(dir);
+  const auto sc = eval::score_beta_lstm(run, ds, splits.val, seed);
+  write_file_atomic(dir + "/scores.json", eval::scores_json(sc, "val", summary));
+  std::printf("val correct     all steps %.1f %% [%.1f, %.1f], reach %.1f %% [%.1f, %.1f] (%lld episodes)\n",
+              100 * sc.all.estimate, 100 * sc.all.lo, 100 * sc.all.hi, 100 * sc.reach.estimate, 100 * sc.reach.lo,
+              100 * sc.reach.hi, (long long)sc.episodes);
   return 0;
 }
 
@@ -209,8 +226,9 @@ void register_train(CLI::App& app, Runner& run) {
   add_common_options(cmd, o->common);
   cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
       ->check(CLI::ExistingDirectory);
+  cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)");
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
-  cmd->callback([&run, o] { run = [o] { return run_train(*o); }; });
+  cmd->callback([&run, o] { run = [o] { g_run_dir = o->run_dir; return run_train(*o); }; });
 }
 
 }  // namespace teleintent::cli

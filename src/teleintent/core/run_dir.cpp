@@ -46,15 +46,23 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
     if (ec) throw IoError(dir + ": cannot create run folder: " + ec.message());
     dir = (fs::path(root) / (name + "-" + stamp + "-" + std::to_string(i))).string();
   }
+  write_provenance(dir, resolved_config_yaml, argv);
+  return {dir};
+}
+
+std::string shell_join(const std::vector<std::string>& argv) {
   std::string cmd;
   for (const auto& a : argv) {
     const bool plain = a.find_first_of(" \t'\"$\\") == std::string::npos && !a.empty();
     cmd += (cmd.empty() ? "" : " ") + (plain ? a : "'" + a + "'");
   }
+  return cmd;
+}
+
+void write_provenance(const std::string& dir, const std::string& resolved_config_yaml, const std::vector<std::string>& argv) {
   write_file_atomic(dir + "/config.yaml", resolved_config_yaml);
-  write_file_atomic(dir + "/command.txt", cmd + "\n");
+  write_file_atomic(dir + "/command.txt", shell_join(argv) + "\n");
   write_file_atomic(dir + "/git_commit.txt", git_commit() + "\n");
-  return {dir};
 }
 
 }  // namespace teleintent

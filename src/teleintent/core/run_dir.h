@@ -16,6 +16,11 @@ struct RunInfo {
 RunInfo create_run_dir(const std::string& root, const std::string& name,
                        const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
 
+// Writes config.yaml, command.txt and git_commit.txt into an existing folder.
+void write_provenance(const std::string& dir, const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
+// The command line, shell-quoted where needed.
+std::string shell_join(const std::vector<std::string>& argv);
+
 // The source tree's commit ("<sha>" or "<sha>-dirty"), falling back to the
 // commit the binary was configured at when no git checkout is reachable.
 std::string git_commit();

@@ -1,4 +1,4 @@
-add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp table.cpp target_eval.cpp)
+add_library(teleintent_eval dataset_summary.cpp episode_plots.cpp table.cpp target_eval.cpp lstm_scores.cpp)
 find_package(OpenCV REQUIRED core imgproc imgcodecs)
 target_link_libraries(teleintent_eval PRIVATE ${OpenCV_LIBS})
 target_include_directories(teleintent_eval PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -1,0 +1,62 @@
+// `teleintent sweep`: run a config-driven sweep (workers, shards, resume) and
+// collect its results into one table.
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+
+#include "common.h"
+#include "teleintent/sweep/sweep.h"
+
+namespace teleintent::cli {
+
+namespace {
+struct SweepOptions {
+  std::string config;
+  std::vector<std::string> sets;
+  int jobs = 1;
+  std::string shard = "0/1";
+  bool collect_only = false;
+  bool no_collect = false;
+};
+
+int run_sweep(const SweepOptions& o) {
+  logging::init("info");
+  const auto spec = sweep::load(o.config, o.sets);
+  const auto shard = sweep::parse_shard(o.shard);
+  int failed = 0;
+  if (!o.collect_only) {
+    const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
+    for (const auto& r : sweep::run(spec, o.jobs, shard, binary)) {
+      std::printf("point %3d  %-40s %s\n", r.point.index, r.point.label.c_str(), r.status.c_str());
+      failed += r.status.rfind("failed", 0) == 0;
+    }
+  }
+  if (!o.no_collect) {
+    const auto res = sweep::collect(spec);
+    int done = 0;
+    for (const auto& r : res) done += r.status == "done";
+    std::printf("results         %s/results.md (%d of %zu points done)\n", spec.out.c_str(), done, res.size());
+  }
+  if (failed) {
+    std::fprintf(stderr, "teleintent: error: %d sweep point(s) failed (see their logs in %s/points/)\n", failed,
+                 spec.out.c_str());
+    return kExitFailure;
+  }
+  return 0;
+}
+}  // namespace
+
+void register_sweep(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("sweep", "run a config-driven sweep of training runs and collect one results table");
+  auto o = std::make_shared<SweepOptions>();
+  cmd->add_option("-c,--config", o->config, "sweep file (see configs/sweeps/)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--set", o->sets, "override a key of the sweep file, e.g. --set set.train\\.epochs=5");
+  cmd->add_option("-j,--jobs", o->jobs, "worker processes on this machine (each pinned to one BLAS thread)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_option("--shard", o->shard, "run only points with index % N == i (i/N), e.g. a Slurm array task");
+  cmd->add_flag("--collect", o->collect_only, "only merge the results present (after shards finished)");
+  cmd->add_flag("--no-collect", o->no_collect, "do not write the results table (shard workers)");
+  cmd->callback([&run, o] { run = [o] { return run_sweep(*o); }; });
+}
+
+}  // namespace teleintent::cli

@@ -1,0 +1,46 @@
+#include "teleintent/eval/lstm_scores.h"
+
+#include <algorithm>
+
+#include "teleintent/dist/beta.h"
+#include "teleintent/eval/table.h"
+
+namespace teleintent::eval {
+
+LstmScores score_beta_lstm(train::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
+                           uint64_t seed) {
+  const auto prep = train::prepare_episodes(train::pick(ds, names), run.cfg.data.features, run.norm, run.cfg.data.C,
+                                            run.cfg.data.k_max);
+  const auto tracks = train::predict_beta(run, prep);
+  std::vector<double> all, reach;
+  for (size_t i = 0; i < prep.size(); ++i) {
+    const auto& e = prep[i];
+    int64_t ok_all = 0, ok_reach = 0;
+    const int64_t R = std::max<int64_t>(1, e.reach_end);
+    for (int64_t t = 0; t < e.T; ++t) {
+      const auto p = dist::cell_probabilities(tracks[i].alpha[t], tracks[i].beta[t], e.u);
+      const bool ok = std::max_element(p.begin(), p.end()) - p.begin() == e.target;
+      ok_all += ok;
+      if (t < R) ok_reach += ok;
+    }
+    all.push_back(double(ok_all) / e.T);
+    reach.push_back(double(ok_reach) / R);
+  }
+  LstmScores s;
+  s.episodes = static_cast<int64_t>(prep.size());
+  s.all = stats::bootstrap_mean(all, seed);
+  s.reach = stats::bootstrap_mean(reach, seed);
+  return s;
+}
+
+std::string scores_json(const LstmScores& s, const std::string& split, const train::TrainSummary& t) {
+  auto f = [](double v) { return fmt(v, 6); };
+  return "{\"split\": \"" + split + "\", \"episodes\": " + std::to_string(s.episodes) +
+         ",\n \"" + split + "_correct_all\": " + f(s.all.estimate) + ", \"" + split + "_correct_all_lo\": " + f(s.all.lo) +
+         ", \"" + split + "_correct_all_hi\": " + f(s.all.hi) + ",\n \"" + split + "_correct_reach\": " + f(s.reach.estimate) +
+         ", \"" + split + "_correct_reach_lo\": " + f(s.reach.lo) + ", \"" + split + "_correct_reach_hi\": " + f(s.reach.hi) +
+         ",\n \"best_val_loss\": " + f(t.state.best_val) + ", \"best_epoch\": " + std::to_string(t.state.best_epoch) +
+         ", \"epochs\": " + std::to_string(t.state.epoch) + ", \"train_seconds\": " + fmt(t.seconds, 2) + "}\n";
+}
+
+}  // namespace teleintent::eval

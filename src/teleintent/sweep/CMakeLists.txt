@@ -1,0 +1,2 @@
+add_library(teleintent_sweep sweep.cpp)
+target_link_libraries(teleintent_sweep PUBLIC teleintent_eval teleintent_core)

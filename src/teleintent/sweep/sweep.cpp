@@ -1,0 +1,333 @@
+#include "teleintent/sweep/sweep.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <spdlog/spdlog.h>
+#include <sys/wait.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <regex>
+#include <sstream>
+
+#include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
+#include "teleintent/eval/table.h"
+
+extern char** environ;
+namespace fs = std::filesystem;
+
+namespace teleintent::sweep {
+
+namespace {
+
+std::string flow(const YAML::Node& n) {
+  YAML::Emitter e;
+  e << YAML::Flow << n;
+  return e.c_str();
+}
+
+std::string sanitize(const std::string& s) {
+  std::string o;
+  for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' ? c : '_';
+  return o.substr(0, 60);
+}
+
+[[noreturn]] void bad(const std::string& file, const std::string& key, const std::string& what) {
+  throw ConfigError(file + ": sweep key '" + key + "': " + what);
+}
+
+std::string read_text(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// "key": number pairs of a flat JSON object (scores.json is written by us).
+std::vector<std::pair<std::string, double>> json_numbers(const std::string& text) {
+  std::vector<std::pair<std::string, double>> out;
+  static const std::regex re("\"([A-Za-z0-9_]+)\"\\s*:\\s*(-?[0-9.eE+-]+|nan|null)");
+  for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it) {
+    const std::string v = (*it)[2];
+    out.emplace_back((*it)[1], v == "nan" || v == "null" ? NAN : std::stod(v));
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string Point::dir() const {
+  char b[16];
+  std::snprintf(b, sizeof b, "p%03d-", index);
+  return std::string("points/") + b + sanitize(label);
+}
+
+Shard parse_shard(const std::string& s) {
+  Shard sh;
+  char slash = 0;
+  std::istringstream in(s);
+  if (!(in >> sh.index >> slash >> sh.count) || slash != '/' || sh.count < 1 || sh.index < 0 || sh.index >= sh.count ||
+      !in.eof())
+    throw ConfigError("--shard: expected i/N with 0 <= i < N, e.g. 0/4, got '" + s + "'");
+  return sh;
+}
+
+Spec load(const std::string& path, const std::vector<std::string>& overrides) {
+  YAML::Node root = config::load_file(path);
+  for (const auto& o : overrides) config::apply_override(root, o);
+  const YAML::Node& r = root;
+  Spec s;
+  s.file = path;
+  static const std::vector<std::string> known{"name", "command", "base", "out", "set", "axes", "points", "metrics",
+                                              "reference", "reference_title"};
+  for (const auto& kv : r) {
+    const auto k = kv.first.as<std::string>();
+    if (std::find(known.begin(), known.end(), k) == known.end())
+      bad(path, k, "unknown key (expected one of: name, command, base, out, set, axes, points, metrics, reference)");
+  }
+  auto str = [&](const char* k, const std::string& def) {
+    if (!r[k]) return def;
+    if (!r[k].IsScalar()) bad(path, k, "expected a string");
+    return r[k].Scalar();
+  };
+  s.name = str("name", fs::path(path).stem().string());
+  s.command = str("command", "train");
+  if (s.command != "train") bad(path, "command", "expected train, got '" + s.command + "'");
+  s.base = str("base", "");
+  if (s.base.empty()) bad(path, "base", "missing: the config every point starts from");
+  if (!fs::exists(s.base)) bad(path, "base", "no such config file '" + s.base + "'");
+  s.out = str("out", "experiments/sweeps/" + s.name);
+  s.reference_title = str("reference_title", "Thesis");
+  // {a.b: 1, c: {d: 2}} -> ["a.b=1", "c.d=2"] (nested mappings flatten to dotted keys; lists stay values)
+  std::function<void(const YAML::Node&, const std::string&, std::vector<std::string>&)> flatten =
+      [&](const YAML::Node& n, const std::string& prefix, std::vector<std::string>& v) {
+        for (const auto& e : n) {
+          const std::string k = prefix + e.first.as<std::string>();
+          if (e.second.IsMap()) flatten(e.second, k + ".", v);
+          else v.push_back(k + "=" + (e.second.IsScalar() ? e.second.Scalar() : flow(e.second)));
+        }
+      };
+  auto kv_list = [&](const YAML::Node& n, const std::string& where) {
+    std::vector<std::string> v;
+    if (!n) return v;
+    if (!n.IsMap()) bad(path, where, "expected a mapping of dotted keys to values");
+    flatten(n, "", v);
+    return v;
+  };
+  s.set = kv_list(r["set"], "set");
+  // grid axes
+  std::vector<std::vector<std::pair<std::string, std::string>>> axes;  // per axis: (label, override)
+  if (r["axes"]) {
+    if (!r["axes"].IsSequence()) bad(path, "axes", "expected a list of {key, values}");
+    for (size_t i = 0; i < r["axes"].size(); ++i) {
+      const YAML::Node& a = r["axes"][i];
+      const std::string where = "axes[" + std::to_string(i) + "]";
+      if (!a.IsMap() || !a["key"] || !a["values"] || !a["values"].IsSequence() || a["values"].size() == 0)
+        bad(path, where, "expected {key: dotted.key, values: [v1, v2, ...]}");
+      const std::string key = a["key"].Scalar();
+      std::vector<std::pair<std::string, std::string>> vals;
+      for (size_t j = 0; j < a["values"].size(); ++j) {
+        const YAML::Node& v = a["values"][j];
+        const std::string text = v.IsScalar() ? v.Scalar() : flow(v);
+        std::string label = key.substr(key.rfind('.') + 1) + "=" + text;
+        if (a["labels"] && a["labels"].IsSequence() && j < a["labels"].size()) label = a["labels"][j].Scalar();
+        vals.emplace_back(label, key + "=" + text);
+      }
+      axes.push_back(vals);
+    }
+  }
+  // explicit points
+  std::vector<std::pair<std::string, std::vector<std::string>>> explicit_points;
+  if (r["points"]) {
+    if (!r["points"].IsSequence()) bad(path, "points", "expected a list of {label, set}");
+    for (size_t i = 0; i < r["points"].size(); ++i) {
+      const YAML::Node& p = r["points"][i];
+      const std::string where = "points[" + std::to_string(i) + "]";
+      if (!p.IsMap() || !p["label"]) bad(path, where, "expected {label: ..., set: {dotted.key: value}}");
+      explicit_points.emplace_back(p["label"].Scalar(), kv_list(p["set"], where + ".set"));
+    }
+  }
+  if (axes.empty() && explicit_points.empty()) bad(path, "axes", "a sweep needs axes or points");
+  if (explicit_points.empty()) explicit_points.push_back({"", {}});
+  std::vector<std::pair<std::string, std::vector<std::string>>> grid{{"", {}}};
+  for (const auto& axis : axes) {
+    std::vector<std::pair<std::string, std::vector<std::string>>> next;
+    for (const auto& g : grid)
+      for (const auto& v : axis) {
+        auto o = g.second;
+        o.push_back(v.second);
+        next.push_back({g.first.empty() ? v.first : g.first + ", " + v.first, o});
+      }
+    grid = next;
+  }
+  for (const auto& e : explicit_points)
+    for (const auto& g : grid) {
+      Point p;
+      p.index = static_cast<int>(s.points.size());
+      p.label = e.first.empty() ? g.first : g.first.empty() ? e.first : e.first + ", " + g.first;
+      p.overrides = s.set;
+      p.overrides.insert(p.overrides.end(), e.second.begin(), e.second.end());
+      p.overrides.insert(p.overrides.end(), g.second.begin(), g.second.end());
+      s.points.push_back(p);
+    }
+  if (r["metrics"]) {
+    if (!r["metrics"].IsSequence()) bad(path, "metrics", "expected a list of scores.json keys");
+    for (const auto& m : r["metrics"]) s.metrics.push_back(m.Scalar());
+  }
+  if (s.metrics.empty()) s.metrics = {"val_correct_all", "val_correct_reach"};
+  if (r["reference"]) {
+    if (!r["reference"].IsMap()) bad(path, "reference", "expected {point label: value}");
+    for (const auto& e : r["reference"]) s.reference.emplace_back(e.first.as<std::string>(), e.second.Scalar());
+  }
+  return s;
+}
+
+namespace {
+pid_t spawn(const std::string& binary, const std::vector<std::string>& args, const std::string& log) {
+  std::vector<char*> argv;
+  argv.push_back(const_cast<char*>(binary.c_str()));
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  // Each worker is pinned to one BLAS and one intra-op thread (BRIEF §6).
+  std::vector<std::string> env{"OPENBLAS_NUM_THREADS=1", "OMP_NUM_THREADS=1"};
+  for (char** e = environ; *e; ++e)
+    if (std::strncmp(*e, "OPENBLAS_NUM_THREADS=", 21) && std::strncmp(*e, "OMP_NUM_THREADS=", 16)) env.emplace_back(*e);
+  std::vector<char*> envp;
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, binary.c_str(), &fa, nullptr, argv.data(), envp.data());
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw IoError(binary + ": cannot start a sweep worker: " + std::strerror(rc));
+  return pid;
+}
+}  // namespace
+
+std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary) {
+  std::error_code ec;
+  fs::create_directories(fs::path(spec.out) / "points", ec);
+  if (ec) throw IoError(spec.out + ": cannot create the sweep folder: " + ec.message());
+  std::vector<PointResult> results;
+  std::vector<const Point*> todo;
+  for (const auto& p : spec.points) {
+    if (p.index % shard.count != shard.index) continue;
+    const fs::path dir = fs::path(spec.out) / p.dir();
+    if (fs::exists(dir / "scores.json")) {
+      results.push_back({p, "skipped (done)", {}, 0});
+      continue;
+    }
+    todo.push_back(&p);
+  }
+  spdlog::info("sweep {}: {} points in shard {}/{}, {} to run, {} already done; {} worker(s)", spec.name,
+               spec.points.size(), shard.index, shard.count, todo.size(), results.size(), jobs);
+  struct Running {
+    const Point* p;
+    std::chrono::steady_clock::time_point t0;
+  };
+  std::map<pid_t, Running> running;
+  size_t next = 0;
+  auto launch = [&](const Point& p) {
+    const fs::path dir = fs::path(spec.out) / p.dir();
+    std::vector<std::string> args{"train", "-q"};
+    if (fs::exists(dir / "last.pt") || fs::exists(dir / "last.prev.pt")) {
+      args.insert(args.end(), {"--resume", dir.string()});  // interrupted: continue
+    } else {
+      fs::remove_all(dir);  // started but never checkpointed: start again
+      args.insert(args.end(), {"--config", spec.base, "--run-dir", dir.string(), "--set", "compute_threads.blas=1",
+                               "--set", "compute_threads.intra_op=1"});
+      for (const auto& o : p.overrides) args.insert(args.end(), {"--set", o});
+    }
+    const std::string log = (fs::path(spec.out) / (p.dir() + ".log")).string();
+    running[spawn(binary, args, log)] = {&p, std::chrono::steady_clock::now()};
+    spdlog::info("point {} [{}] started", p.index, p.label);
+  };
+  while (next < todo.size() || !running.empty()) {
+    while (next < todo.size() && static_cast<int>(running.size()) < jobs) launch(*todo[next++]);
+    int status = 0;
+    const pid_t pid = ::waitpid(-1, &status, 0);
+    if (pid < 0) break;
+    auto it = running.find(pid);
+    if (it == running.end()) continue;
+    const Point& p = *it->second.p;
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - it->second.t0).count();
+    const int rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    const bool ok = rc == 0 && fs::exists(fs::path(spec.out) / p.dir() / "scores.json");
+    results.push_back({p, ok ? "done" : "failed (exit " + std::to_string(rc) + ", see " + p.dir() + ".log)", {}, secs});
+    if (ok) spdlog::info("point {} [{}] done in {:.0f} s", p.index, p.label, secs);
+    else spdlog::error("point {} [{}] failed with exit status {} (log: {}/{}.log)", p.index, p.label, rc, spec.out, p.dir());
+    running.erase(it);
+  }
+  std::sort(results.begin(), results.end(), [](const auto& a, const auto& b) { return a.point.index < b.point.index; });
+  return results;
+}
+
+std::vector<PointResult> collect(const Spec& spec) {
+  std::vector<PointResult> res;
+  for (const auto& p : spec.points) {
+    PointResult r{p, "missing", {}, 0};
+    const fs::path scores = fs::path(spec.out) / p.dir() / "scores.json";
+    if (fs::exists(scores)) {
+      r.status = "done";
+      r.values = json_numbers(read_text(scores.string()));
+      for (const auto& [k, v] : r.values)
+        if (k == "train_seconds") r.seconds = v;
+    } else if (fs::exists(fs::path(spec.out) / p.dir())) {
+      r.status = "incomplete";
+    }
+    res.push_back(r);
+  }
+  auto value = [](const PointResult& r, const std::string& k) {
+    for (const auto& [kk, v] : r.values)
+      if (kk == k) return v;
+    return static_cast<double>(NAN);
+  };
+  const std::string key = spec.metrics[0];
+  std::stable_sort(res.begin(), res.end(), [&](const PointResult& a, const PointResult& b) {
+    const double x = value(a, key), y = value(b, key);
+    if (std::isnan(x) != std::isnan(y)) return !std::isnan(x);
+    return x > y;
+  });
+  eval::Table t;
+  t.title = "Sweep " + spec.name + " (sorted by " + key + ")";
+  t.header = {"Point", "Label"};
+  for (const auto& m : spec.metrics) t.header.insert(t.header.end(), {m + " (%)", "95% CI"});
+  if (!spec.reference.empty()) t.header.push_back(spec.reference_title);
+  t.header.insert(t.header.end(), {"Train s", "Status", "Overrides"});
+  for (const auto& r : res) {
+    std::vector<std::string> row{std::to_string(r.point.index), r.point.label};
+    for (const auto& m : spec.metrics) {
+      row.push_back(eval::pct(value(r, m)));
+      const double lo = value(r, m + "_lo"), hi = value(r, m + "_hi");
+      row.push_back(std::isnan(lo) ? "" : "[" + eval::pct(lo) + ", " + eval::pct(hi) + "]");
+    }
+    if (!spec.reference.empty()) {
+      std::string ref;
+      for (const auto& [l, v] : spec.reference)
+        if (l == r.point.label) ref = v;
+      row.push_back(ref);
+    }
+    std::string ov;
+    for (const auto& o : r.point.overrides) ov += (ov.empty() ? "" : " ") + o;
+    row.insert(row.end(), {eval::fmt(r.seconds, 0), r.status, ov});
+    t.rows.push_back(row);
+  }
+  t.note = "Each point: `teleintent train --config " + spec.base + "` plus its overrides, in " + spec.out +
+           "/points/; metrics from each run's scores.json (validation split; 95 % bootstrap over episodes).";
+  t.write(spec.out, "results");
+  return res;
+}
+
+}  // namespace teleintent::sweep

@@ -1,0 +1,50 @@
+// Config-driven sweeps (issue: ablations without code): a base config plus
+// axes over dotted keys (grid axes multiply; an explicit list of points
+// multiplies with them), each point a normal run folder of `teleintent train`,
+// results collected into one table. Points run as worker processes (`jobs`,
+// each pinned to one BLAS thread), or in shards for a cluster scheduler
+// (index % N == i); finished points (scores.json present) are skipped, an
+// interrupted one is resumed, a failed one is reported without stopping the rest.
+#pragma once
+#include <string>
+#include <vector>
+
+namespace teleintent::sweep {
+
+struct Point {
+  int index = 0;
+  std::string label;                   // e.g. "lookback=7"
+  std::vector<std::string> overrides;  // KEY=VALUE
+  std::string dir() const;             // points/p<index>-<label>
+};
+
+struct Spec {
+  std::string file, name, command = "train", base, out;
+  std::vector<std::string> set;   // overrides for every point
+  std::vector<Point> points;      // expanded
+  std::vector<std::string> metrics;
+  std::vector<std::pair<std::string, std::string>> reference;  // label -> thesis value
+  std::string reference_title = "Thesis";
+};
+
+// Parses a sweep file (errors name the file and key) and applies --set overrides to it.
+Spec load(const std::string& path, const std::vector<std::string>& overrides);
+
+struct Shard {
+  int index = 0, count = 1;
+};
+Shard parse_shard(const std::string& s);  // "i/N"
+
+struct PointResult {
+  Point point;
+  std::string status;  // done | skipped (already done) | failed (rc N) | missing
+  std::vector<std::pair<std::string, double>> values;  // from scores.json
+  double seconds = 0;
+};
+
+// Runs this shard's points with `jobs` workers; returns their results.
+std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary);
+// Reads every point's scores.json and writes OUT/results.{md,csv,json}; returns the results.
+std::vector<PointResult> collect(const Spec& spec);
+
+}  // namespace teleintent::sweep

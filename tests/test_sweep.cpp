@@ -1,0 +1,89 @@
+// Sweeps: points as worker processes, shards + collect, failed points, resume.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include "teleintent/sweep/sweep.h"
+#include "test_util.h"
+
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+struct SweepFixture {
+  TempDir t;
+  std::string data = t / "pp.h5";
+  SweepFixture() {
+    REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=1 --set run_folder=false --seed 2 --out " + data).status == 0);
+  }
+  std::string write_sweep(const std::string& name, const std::string& axes) {
+    const std::string f = t / (name + ".yaml");
+    testutil::write_file(f, "name: " + name + "\nbase: configs/models/beta_lstm.yaml\nout: " + (t / name) +
+                                "\nset:\n  data.file: " + data +
+                                "\n  train: {epochs: 2, batch_size: 128}\n  model: {hidden: 6, dense1: 6, dense2: 4}\n"
+                                "axes:\n" + axes + "metrics: [val_correct_reach]\n");
+    return f;
+  }
+};
+}  // namespace
+
+TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
+  TempDir t;
+  testutil::write_file(t / "s.yaml", "base: configs/models/beta_lstm.yaml\nset: {train.epochs: 3}\n"
+                                     "axes:\n  - {key: data.lookback, values: [3, 7]}\n  - {key: model.loss, values: [nll, cell]}\n"
+                                     "points:\n  - {label: A, set: {data.axes: xy}}\n  - {label: B}\n");
+  const auto s = teleintent::sweep::load(t / "s.yaml", {});
+  REQUIRE(s.points.size() == 8);
+  CHECK(s.points[0].label == "A, lookback=3, loss=nll");
+  CHECK(s.points[0].overrides == std::vector<std::string>{"train.epochs=3", "data.axes=xy", "data.lookback=3", "model.loss=nll"});
+  CHECK(s.points[7].label == "B, lookback=7, loss=cell");
+  CHECK(s.points[3].dir() == "points/p003-A__lookback_7__loss_cell");
+  testutil::write_file(t / "bad.yaml", "base: configs/models/beta_lstm.yaml\naxis: []\n");
+  CHECK_THROWS_WITH(teleintent::sweep::load(t / "bad.yaml", {}), Catch::Contains("sweep key 'axis': unknown key"));
+  testutil::write_file(t / "nobase.yaml", "axes:\n  - {key: a, values: [1]}\n");
+  CHECK_THROWS_WITH(teleintent::sweep::load(t / "nobase.yaml", {}), Catch::Contains("sweep key 'base'"));
+  CHECK_THROWS_WITH(teleintent::sweep::parse_shard("3/2"), Catch::Contains("--shard"));
+}
+
+TEST_CASE("sweep workers run in parallel; a failed point is reported and does not stop the others", "[sweep]") {
+  SweepFixture f;
+  const auto file = f.write_sweep("losses", "  - {key: model.loss, values: [param, cell, bogus]}\n");
+  const auto r = run_cli("sweep --config " + file + " --jobs 2");
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("1 sweep point(s) failed"));
+  const auto md = testutil::read_file(f.t / "losses/results.md");
+  CHECK_THAT(md, Catch::Contains("loss=param") && Catch::Contains("loss=cell") && Catch::Contains("| done |") &&
+                     Catch::Contains("| missing |"));
+  CHECK(fs::exists(f.t / "losses/results.csv"));
+  CHECK(fs::exists(f.t / "losses/results.json"));
+  CHECK_THAT(testutil::read_file(f.t / "losses/points/p002-loss_bogus.log"), Catch::Contains("model.loss"));
+}
+
+TEST_CASE("shards run disjoint points and collect merges them", "[sweep]") {
+  SweepFixture f;
+  const auto file = f.write_sweep("sharded", "  - {key: data.lookback, values: [2, 4]}\n");
+  REQUIRE(run_cli("sweep --config " + file + " --shard 0/2 --no-collect").status == 0);
+  CHECK(fs::exists(f.t / "sharded/points/p000-lookback_2/scores.json"));
+  CHECK(!fs::exists(f.t / "sharded/points/p001-lookback_4"));
+  REQUIRE(run_cli("sweep --config " + file + " --shard 1/2 --no-collect").status == 0);
+  const auto r = run_cli("sweep --config " + file + " --collect");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("2 of 2 points done"));
+}
+
+TEST_CASE("an interrupted sweep resumes: finished points are skipped, killed ones continue", "[sweep]") {
+  SweepFixture f;
+  const auto file = f.write_sweep("resumable", "  - {key: data.lookback, values: [2, 4]}\n");
+  // every worker is killed right after its first checkpoint
+  auto r = run_cli("sweep --config " + file + " --jobs 2", TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
+  CHECK(r.status == 1);
+  CHECK(fs::exists(f.t / "resumable/points/p000-lookback_2/last.pt"));
+  CHECK(!fs::exists(f.t / "resumable/points/p000-lookback_2/scores.json"));
+  r = run_cli("sweep --config " + file + " --jobs 2");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(testutil::read_file(f.t / "resumable/points/p000-lookback_2/log.txt"), Catch::Contains("resumed from"));
+  r = run_cli("sweep --config " + file);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("skipped (done)"));
+}
