@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "common.h"
+#include "teleintent/core/run_config.h"
 #include "teleintent/core/progress.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
@@ -28,27 +29,15 @@ struct SimConfig {
 };
 
 struct SimulateConfig {
-  std::string name = "simulate";
-  int64_t seed = 1;
-  int threads = 1;
-  std::string log_level = "info";
-  std::string runs_dir = "experiments/runs";
-  bool run_folder = true;
+  RunCommon common{"simulate"};
   std::string out = "data/pick_place.h5";
   int gzip_level = 4;
-  ThreadSettings compute;
   SimConfig sim;
   template <class V>
   void visit(V& v) {
-    v("name", name, "run name (run folder prefix)");
-    v("seed", seed, 0, INT64_MAX, "seed of all randomness; same seed, same bytes");
-    v("threads", threads, 1, 256, "simulation worker threads (output identical for any count)");
-    v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");
-    v("runs_dir", runs_dir, "folder of run folders");
-    v("run_folder", run_folder, "write a run folder (config, command line, commit, log)");
+    common.visit(v);
     v("out", out, "output HDF5 file (written atomically)");
     v("gzip_level", gzip_level, 0, 9, "gzip level of image datasets");
-    v.section("compute_threads", compute);
     v.section("sim", sim);
   }
 };
@@ -61,32 +50,33 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
     std::fputs(config::to_yaml(cfg).c_str(), stdout);
     return 0;
   }
-  logging::init(cfg.log_level);
-  apply_thread_settings(cfg.compute);
-  if (cfg.run_folder) {
-    const RunInfo run = create_run_dir(cfg.runs_dir, cfg.name, config::to_yaml(cfg), argv_copy());
+  const auto& c = cfg.common;
+  logging::init(c.log_level);
+  apply_thread_settings(c.compute);
+  if (c.run_folder) {
+    const RunInfo run = create_run_dir(c.runs_dir, c.name, config::to_yaml(cfg), argv_copy());
     logging::add_file(run.dir + "/log.txt");
     spdlog::info("run folder {}", run.dir);
   }
   const bool grasp = cfg.sim.scenario == "grasp";
   const int64_t n = grasp ? cfg.sim.grasp.episodes() : cfg.sim.pick_place.episodes;
-  spdlog::info("simulating {} {} episodes, seed {}, {} thread(s)", n, cfg.sim.scenario, cfg.seed, cfg.threads);
+  spdlog::info("simulating {} {} episodes, seed {}, {} thread(s)", n, cfg.sim.scenario, c.seed, c.threads);
   const auto t0 = std::chrono::steady_clock::now();
   sim::PickPlaceDataset result;
   {
     Progress progress("simulate", n, quiet ? nullptr : stderr);
-    if (grasp) result.dataset = sim::simulate_grasp(cfg.sim.grasp, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
-    else result = sim::simulate_pick_place(cfg.sim.pick_place, static_cast<uint64_t>(cfg.seed), cfg.threads, &progress);
+    if (grasp) result.dataset = sim::simulate_grasp(cfg.sim.grasp, static_cast<uint64_t>(c.seed), c.threads, &progress);
+    else result = sim::simulate_pick_place(cfg.sim.pick_place, static_cast<uint64_t>(c.seed), c.threads, &progress);
   }
   const auto t1 = std::chrono::steady_clock::now();
-  data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level, cfg.threads});
+  data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level, c.threads});
   const auto t2 = std::chrono::steady_clock::now();
   const double sim_s = std::chrono::duration<double>(t1 - t0).count();
   const double write_s = std::chrono::duration<double>(t2 - t1).count();
   const auto bytes = std::filesystem::file_size(cfg.out);
   spdlog::info("wrote {} ({:.1f} MB): simulate {:.2f} s + write {:.2f} s = {:.2f} s", cfg.out, bytes / 1e6, sim_s,
                write_s, sim_s + write_s);
-  const auto summary = eval::summarize(result.dataset, static_cast<uint64_t>(cfg.seed));
+  const auto summary = eval::summarize(result.dataset, static_cast<uint64_t>(c.seed));
   std::printf("%s", eval::format_summary(summary).c_str());
   std::printf("written         %s (%.1f MB) in %.2f s (simulate %.2f s, write %.2f s)\n", cfg.out.c_str(), bytes / 1e6,
               sim_s + write_s, sim_s, write_s);

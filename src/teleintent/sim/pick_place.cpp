@@ -138,6 +138,8 @@ class Operator {
   // Re-routes the rest of the movement from `from` (keeping its clearance
   // circles) when the way to the next waypoint is blocked. Returns whether it did.
   bool reroute_if_blocked(const MotionState& from);
+  // Waypoints (via points then goal) and the polyline length from `from`.
+  void set_route(V2 from, const ViaPlan& via, V2 goal);
   void start_next_leg(const MotionState& from);
   V2 estimated_position(size_t k) const;
 
@@ -182,19 +184,23 @@ void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_obj
     first_side_ = via.first_side;
     first_vias_ = static_cast<int>(via.points.size());
   }
-  waypoints_.assign(via.points.begin(), via.points.end());
-  waypoints_.push_back(to);
-  movement_L_ = 0.0;
-  V2 prev = from.p;
-  for (const auto& w : waypoints_) {
-    movement_L_ += (w - prev).norm();
-    prev = w;
-  }
+  set_route(from.p, via, to);
   movement_T_ = leg_duration(movement_L_);
   movement_goal_ = to;
   movement_first_leg_ = true;
   corrections_in_movement_ = 0;
   start_next_leg(from);
+}
+
+void Operator::set_route(V2 from, const ViaPlan& via, V2 goal) {
+  waypoints_.assign(via.points.begin(), via.points.end());
+  waypoints_.push_back(goal);
+  movement_L_ = 0.0;
+  V2 prev = from;
+  for (const auto& w : waypoints_) {
+    movement_L_ += (w - prev).norm();
+    prev = w;
+  }
 }
 
 bool Operator::reroute_if_blocked(const MotionState& from) {
@@ -211,14 +217,7 @@ bool Operator::reroute_if_blocked(const MotionState& from) {
                         movement_T_ * (waypoints_.empty() ? 0.0 : 0.5);
   const auto& o = cfg_.op;
   ViaPlan via = plan_via_points(from.p, goal, circles_, o.via_offset_factor, o.via_side_beta, rng_);
-  waypoints_.assign(via.points.begin(), via.points.end());
-  waypoints_.push_back(goal);
-  movement_L_ = 0.0;
-  V2 prev = from.p;
-  for (const auto& w : waypoints_) {
-    movement_L_ += (w - prev).norm();
-    prev = w;
-  }
+  set_route(from.p, via, goal);
   movement_T_ = std::max(t_left, 0.3);
   movement_first_leg_ = false;
   start_next_leg(from);

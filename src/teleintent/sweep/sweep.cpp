@@ -19,6 +19,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
 #include "teleintent/eval/table.h"
 
 extern char** environ;
@@ -325,7 +326,8 @@ std::vector<PointResult> collect(const Spec& spec) {
     t.rows.push_back(row);
   }
   t.note = "Each point: `teleintent train --config " + spec.base + "` plus its overrides, in " + spec.out +
-           "/points/; metrics from each run's scores.json (validation split; 95 % bootstrap over episodes).";
+           "/points/; metrics from each run's scores.json (validation split; 95 % bootstrap over episodes). "
+           "Sweep file " + spec.file + "; collected at commit " + git_commit() + ".";
   t.write(spec.out, "results");
   return res;
 }

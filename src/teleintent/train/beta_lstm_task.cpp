@@ -145,10 +145,7 @@ void BetaLstmTask::save_extra(torch::serialize::OutputArchive& ar) const {
 BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
   BetaLstmRun run;
   run.dir = run_dir;
-  run.checkpoint = load_checkpoint(run_dir + "/best.pt", [&](torch::serialize::InputArchive& ar) {
-    run.info = read_checkpoint_info(ar);
-    if (run.info.kind != "beta_lstm")
-      throw DataError(run_dir + ": checkpoint holds a '" + run.info.kind + "' model, expected beta_lstm");
+  run.checkpoint = load_run_checkpoint(run_dir, "beta_lstm", run.info, [&](torch::serialize::InputArchive& ar) {
     run.cfg = config::resolve<BetaLstmRunConfig>(YAML::Load(run.info.config_yaml));
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
@@ -174,7 +171,6 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
     run.model->load(model);
   });
   run.model->eval();
-  run.info.epochs_run = epochs_completed(run_dir, run.info.state.epoch);
   return run;
 }
 

@@ -119,10 +119,7 @@ void BlendedTask::save_extra(torch::serialize::OutputArchive& ar) const {
 BlendedRun load_blended_run(const std::string& run_dir) {
   BlendedRun run;
   run.dir = run_dir;
-  run.checkpoint = load_checkpoint(run_dir + "/best.pt", [&](torch::serialize::InputArchive& ar) {
-    run.info = read_checkpoint_info(ar);
-    if (run.info.kind != "blended_mlp")
-      throw DataError(run_dir + ": checkpoint holds a '" + run.info.kind + "' model, expected blended_mlp");
+  run.checkpoint = load_run_checkpoint(run_dir, "blended_mlp", run.info, [&](torch::serialize::InputArchive& ar) {
     run.cfg = config::resolve<BlendedRunConfig>(YAML::Load(run.info.config_yaml));
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
@@ -139,7 +136,6 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     run.model->load(model);
   });
   run.model->eval();
-  run.info.epochs_run = epochs_completed(run_dir, run.info.state.epoch);
   return run;
 }
 

@@ -84,6 +84,18 @@ int64_t epochs_completed(const std::string& run_dir, int64_t fallback) {
   return e;
 }
 
+std::string load_run_checkpoint(const std::string& run_dir, const std::string& kind, CheckpointInfo& info,
+                                const std::function<void(torch::serialize::InputArchive&)>& read) {
+  const std::string used = load_checkpoint(run_dir + "/best.pt", [&](torch::serialize::InputArchive& ar) {
+    info = read_checkpoint_info(ar);
+    if (info.kind != kind)
+      throw DataError(run_dir + ": checkpoint holds a '" + info.kind + "' model, expected " + kind);
+    read(ar);
+  });
+  info.epochs_run = epochs_completed(run_dir, info.state.epoch);
+  return used;
+}
+
 void Trainer::write_checkpoint(const std::string& path, const TrainState& s, torch::optim::Optimizer& opt) {
   save_checkpoint(path, [&](torch::serialize::OutputArchive& ar) {
     ar.write("kind", c10::IValue(kind_));

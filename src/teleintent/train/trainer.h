@@ -137,6 +137,12 @@ struct CheckpointInfo {
   int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
 };
 CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
+// Loads RUN/best.pt (falling back to best.prev.pt), checks that it holds a
+// `kind` model and hands the archive and its info to `read`; fills epochs_run.
+// Returns the checkpoint file used.
+std::string load_run_checkpoint(const std::string& run_dir, const std::string& kind, CheckpointInfo& info,
+                                const std::function<void(torch::serialize::InputArchive&)>& read);
+
 // Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.
 int64_t epochs_completed(const std::string& run_dir, int64_t fallback);
 
