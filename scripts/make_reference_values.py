@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
-"""Reference values for the Beta math tests, computed once with SciPy and
-committed (tests/fixtures/reference/beta_scipy.csv), so the C++ tests have no
-Python dependency.
+"""Reference values for the distribution math tests, computed once and
+committed under tests/fixtures/reference/, so the C++ tests have no Python
+dependency:
+  beta_scipy.csv, beta_cells_scipy.csv  - SciPy (betainc, beta.logpdf)
+  mixture_torch.csv                     - torch.distributions (MixtureSameFamily of
+                                          diagonal 2D Normals: log_prob, mean)
 
-    /usr/bin/python3 scripts/make_reference_values.py   # needs python3-scipy (apt)
+    /usr/bin/python3 scripts/make_reference_values.py   # needs python3-scipy, python3-torch (apt)
 """
 import itertools
 import os
@@ -33,6 +36,24 @@ def main():
             edges = [0.0, 0.35, 0.65, 1.0]
             p = [special.betainc(a, b, edges[i + 1]) - special.betainc(a, b, edges[i]) for i in range(3)]
             f.write("%.17g,%.17g,%.17g,%.17g,%.17g\n" % (a, b, *p))
+    try:
+        import torch
+        from torch import distributions as D
+    except ImportError:
+        sys.exit("make_reference_values.py: needs torch for the mixture values (apt-get install python3-torch)")
+    g = torch.Generator().manual_seed(7)
+    K = 5
+    with open(os.path.join(OUT, "mixture_torch.csv"), "w") as f:
+        f.write("# torch %s: 5 logits, 5x2 means, 5x2 scales, x, y, log_prob, mean_x, mean_y\n" % torch.__version__)
+        for case in range(40):
+            logits = torch.randn(K, generator=g, dtype=torch.float64) * 2
+            means = torch.rand(K, 2, generator=g, dtype=torch.float64) * 100
+            scales = torch.rand(K, 2, generator=g, dtype=torch.float64) * 10 + 0.5
+            mix = D.MixtureSameFamily(D.Categorical(logits=logits), D.Independent(D.Normal(means, scales), 1))
+            for _ in range(3):
+                x = torch.rand(2, generator=g, dtype=torch.float64) * 100
+                row = list(logits) + list(means.flatten()) + list(scales.flatten()) + list(x) + [mix.log_prob(x)] + list(mix.mean)
+                f.write(",".join("%.17g" % float(v) for v in row) + "\n")
     print("wrote", os.path.normpath(OUT))
 
 

@@ -1,2 +1,2 @@
-add_library(teleintent_baselines goal_posterior.cpp)
+add_library(teleintent_baselines goal_posterior.cpp grasp_ray.cpp)
 target_link_libraries(teleintent_baselines PUBLIC teleintent_data teleintent_core)

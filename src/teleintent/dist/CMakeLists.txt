@@ -1,3 +1,3 @@
-add_library(teleintent_dist beta.cpp beta_loss.cpp)
+add_library(teleintent_dist beta.cpp beta_loss.cpp mixture.cpp)
 target_link_libraries(teleintent_dist PUBLIC teleintent_core torch)
 target_precompile_headers(teleintent_dist REUSE_FROM teleintent_torch_pch)

@@ -1,0 +1,95 @@
+#include "teleintent/dist/mixture.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace teleintent::dist {
+
+namespace {
+constexpr double kLog2Pi = 1.8378770664093454836;
+double logsumexp(const std::vector<double>& v) {
+  const double m = *std::max_element(v.begin(), v.end());
+  double s = 0;
+  for (double x : v) s += std::exp(x - m);
+  return m + std::log(s);
+}
+}  // namespace
+
+std::vector<double> Mixture2::weights() const {
+  const double lse = logsumexp(logits);
+  std::vector<double> w(logits.size());
+  for (size_t k = 0; k < w.size(); ++k) w[k] = std::exp(logits[k] - lse);
+  return w;
+}
+
+double Mixture2::log_density(double x, double y) const {
+  const double lse = logsumexp(logits);
+  std::vector<double> terms(logits.size());
+  for (size_t k = 0; k < terms.size(); ++k) {
+    const double sx = scale[2 * k], sy = scale[2 * k + 1];
+    const double zx = (x - mean[2 * k]) / sx, zy = (y - mean[2 * k + 1]) / sy;
+    terms[k] = logits[k] - lse - kLog2Pi - std::log(sx) - std::log(sy) - 0.5 * (zx * zx + zy * zy);
+  }
+  return logsumexp(terms);
+}
+
+std::array<double, 2> Mixture2::mean_point() const {
+  const auto w = weights();
+  std::array<double, 2> m{0, 0};
+  for (size_t k = 0; k < w.size(); ++k) m[0] += w[k] * mean[2 * k], m[1] += w[k] * mean[2 * k + 1];
+  return m;
+}
+
+int Mixture2::top_component() const {
+  return static_cast<int>(std::max_element(logits.begin(), logits.end()) - logits.begin());
+}
+
+std::array<double, 2> Mixture2::sample(Rng& rng) const {
+  const auto w = weights();
+  double u = rng.uniform(), c = 0;
+  size_t k = 0;
+  for (; k + 1 < w.size(); ++k) {
+    c += w[k];
+    if (u < c) break;
+  }
+  return {rng.normal(mean[2 * k], scale[2 * k]), rng.normal(mean[2 * k + 1], scale[2 * k + 1])};
+}
+
+std::vector<float> Mixture2::density_image(int H, int W) const {
+  std::vector<float> img(size_t(H) * W);
+  for (int i = 0; i < H; ++i)
+    for (int j = 0; j < W; ++j) img[size_t(i) * W + j] = static_cast<float>(std::exp(log_density(j + 0.5, i + 0.5)));
+  return img;
+}
+
+MdnHead mdn_head(const torch::Tensor& raw, int64_t K, double scale_floor) {
+  TORCH_CHECK(raw.dim() == 2 && raw.size(1) == 5 * K, "mdn_head expects (N, 5K = ", 5 * K, "), got ", raw.sizes());
+  const auto N = raw.size(0);
+  MdnHead h;
+  h.logits = raw.narrow(1, 0, K);
+  h.mean = raw.narrow(1, K, 2 * K).reshape({N, K, 2});
+  h.scale = torch::nn::functional::softplus(raw.narrow(1, 3 * K, 2 * K)).reshape({N, K, 2}) + scale_floor;
+  return h;
+}
+
+torch::Tensor mdn_nll(const MdnHead& h, const torch::Tensor& y) {
+  TORCH_CHECK(y.dim() == 2 && y.size(1) == 2, "mdn_nll expects targets (N, 2), got ", y.sizes());
+  const auto z = (y.unsqueeze(1) - h.mean) / h.scale;                               // (N, K, 2)
+  const auto comp = -kLog2Pi - torch::log(h.scale).sum(2) - 0.5 * z.pow(2).sum(2);  // (N, K)
+  const auto logw = torch::log_softmax(h.logits, 1);
+  return -torch::logsumexp(logw + comp, 1);
+}
+
+Mixture2 to_mixture(const MdnHead& h, int64_t n) {
+  Mixture2 m;
+  const auto l = h.logits[n].to(torch::kDouble).contiguous(), mu = h.mean[n].to(torch::kDouble).contiguous(),
+             s = h.scale[n].to(torch::kDouble).contiguous();
+  m.logits.assign(l.data_ptr<double>(), l.data_ptr<double>() + l.numel());
+  m.mean.assign(mu.data_ptr<double>(), mu.data_ptr<double>() + mu.numel());
+  m.scale.assign(s.data_ptr<double>(), s.data_ptr<double>() + s.numel());
+  return m;
+}
+
+}  // namespace teleintent::dist

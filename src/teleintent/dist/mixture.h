@@ -1,0 +1,42 @@
+// Mixture of K diagonal 2D Gaussians - the grasp-point density of the
+// LSTM-MDN (thesis §2.2.3, §3.3.2) - beside the Beta math:
+// weights as logits, scales with a floor, everything in log space.
+#pragma once
+#include <torch/types.h>
+
+#include <array>
+#include <vector>
+
+#include "teleintent/core/rng.h"
+
+namespace teleintent::dist {
+
+// Double-precision evaluation (evaluation, plots, run time).
+struct Mixture2 {
+  std::vector<double> logits;  // (K)
+  std::vector<double> mean;    // (K, 2)
+  std::vector<double> scale;   // (K, 2) standard deviations, > 0
+  int components() const { return static_cast<int>(logits.size()); }
+  std::vector<double> weights() const;           // softmax(logits)
+  double log_density(double x, double y) const;  // log sum_k w_k N(x; mu_k, diag s_k^2)
+  std::array<double, 2> mean_point() const;      // sum_k w_k mu_k
+  int top_component() const;                     // argmax_k w_k
+  std::array<double, 2> sample(Rng& rng) const;
+  // Density at pixel centres (j + 0.5, i + 0.5) of an H x W grid, row-major.
+  std::vector<float> density_image(int H, int W) const;
+};
+
+// Network head: raw (N, 5K) = [logits K | means 2K | raw scales 2K] ->
+// scale = softplus(raw) + floor.
+struct MdnHead {
+  torch::Tensor logits;  // (N, K)
+  torch::Tensor mean;    // (N, K, 2)
+  torch::Tensor scale;   // (N, K, 2)
+};
+MdnHead mdn_head(const torch::Tensor& raw, int64_t K, double scale_floor);
+// -log p(y) per row (N), y (N, 2), by log-sum-exp over the components.
+torch::Tensor mdn_nll(const MdnHead& h, const torch::Tensor& y);
+// Row n of a head as a Mixture2.
+Mixture2 to_mixture(const MdnHead& h, int64_t n);
+
+}  // namespace teleintent::dist

@@ -1,0 +1,116 @@
+// Mixture math against torch.distributions reference values, the ray
+// baseline and the pixel -> segment lifting of the grasp evaluation.
+#include <catch2/catch.hpp>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/dist/mixture.h"
+#include "teleintent/sim/simulate.h"
+#include "test_util.h"
+
+using namespace teleintent;
+
+namespace {
+std::vector<std::vector<double>> rows(const std::string& path) {
+  std::ifstream in(path);
+  REQUIRE(in);
+  std::vector<std::vector<double>> out;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<double> r;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) r.push_back(std::stod(c));
+    out.push_back(r);
+  }
+  return out;
+}
+}  // namespace
+
+TEST_CASE("mixture log-density and mean match torch.distributions", "[grasp_math]") {
+  const auto ref = rows(testutil::fixture("reference/mixture_torch.csv"));
+  REQUIRE(ref.size() == 120);
+  for (const auto& r : ref) {
+    dist::Mixture2 m;
+    m.logits.assign(r.begin(), r.begin() + 5);
+    m.mean.assign(r.begin() + 5, r.begin() + 15);
+    m.scale.assign(r.begin() + 15, r.begin() + 25);
+    CHECK(m.log_density(r[25], r[26]) == Approx(r[27]).epsilon(1e-10));
+    const auto mu = m.mean_point();
+    CHECK(mu[0] == Approx(r[28]).epsilon(1e-12));
+    CHECK(mu[1] == Approx(r[29]).epsilon(1e-12));
+    // the torch loss gives the same log-density
+    auto raw = torch::zeros({1, 25}, torch::kDouble);
+    for (int k = 0; k < 5; ++k) raw[0][k] = r[k];
+    for (int k = 0; k < 10; ++k) raw[0][5 + k] = r[5 + k];
+    for (int k = 0; k < 10; ++k) raw[0][15 + k] = std::log(std::expm1(r[15 + k]));  // inverse softplus, floor 0
+    const auto h = dist::mdn_head(raw, 5, 0.0);
+    const auto nll = dist::mdn_nll(h, torch::tensor({r[25], r[26]}, torch::kDouble).unsqueeze(0)).item<double>();
+    CHECK(-nll == Approx(r[27]).epsilon(1e-9));
+    const auto back = dist::to_mixture(h, 0);
+    CHECK(back.scale[3] == Approx(r[18]).epsilon(1e-9));
+  }
+}
+
+TEST_CASE("mixture head: scale floor, weights, top component, sampling, density image", "[grasp_math]") {
+  const auto h = dist::mdn_head(torch::full({3, 25}, -30.0), 5, 0.5);
+  CHECK((h.scale >= 0.5).all().item<bool>());
+  CHECK_THROWS_WITH(dist::mdn_head(torch::zeros({2, 24}), 5, 0.1), Catch::Contains("mdn_head expects (N, 5K = 25)"));
+  dist::Mixture2 m{{0.0, std::log(3.0)}, {20, 30, 70, 60}, {3, 4, 5, 2}};
+  CHECK(m.weights()[1] == Approx(0.75));
+  CHECK(m.top_component() == 1);
+  Rng rng(3);
+  double sx = 0;
+  const int n = 100000;
+  for (int i = 0; i < n; ++i) sx += m.sample(rng)[0];
+  CHECK(sx / n == Approx(m.mean_point()[0]).epsilon(0.01));
+  const auto img = m.density_image(100, 100);
+  double total = 0;
+  for (float v : img) total += v;
+  CHECK(total == Approx(1.0).margin(0.01));  // unit pixels: the sum approximates the integral
+}
+
+TEST_CASE("rays hit cylinder tops and sides, the nearest first", "[grasp_math]") {
+  const std::vector<data::Cylinder> objs{{0.f, 0.5f, 0.f, 0.03f, 0.1f}, {0.f, 0.7f, 0.f, 0.03f, 0.2f}};
+  CHECK(baselines::ray_cylinders({0, 0, 0.05}, {0, 1, 0}, objs).segment == 1);   // side of object 0
+  CHECK(baselines::ray_cylinders({0, 0.5, 0.5}, {0, 0, -1}, objs).segment == 0);  // top of object 0
+  CHECK(baselines::ray_cylinders({0, 0, 0.15}, {0, 1, 0}, objs).segment == 3);   // above object 0: side of 1
+  CHECK(baselines::ray_cylinders({0, 0, 0.05}, {1, 0, 0}, objs).segment == -1);
+  CHECK(baselines::ray_cylinders({0, 0, 0.05}, {0, -1, 0}, objs).segment == -1);  // behind the ray
+}
+
+TEST_CASE("the ray baseline follows the motion, keeps its prediction when slow, starts at none", "[grasp_math]") {
+  data::Episode ep;
+  ep.scene.objects = {{0.f, 0.5f, 0.f, 0.03f, 0.1f}, {0.3f, 0.5f, 0.f, 0.03f, 0.1f}};
+  for (int t = 0; t < 40; ++t) {
+    ep.time.push_back(t / 60.0);
+    const float y = t < 20 ? 0.01f * t : 0.2f;  // moves toward object 0, then stops
+    ep.effector_position.push_back({0.f, y, 0.05f});
+  }
+  const auto p = baselines::ray_baseline(ep);
+  CHECK(p[0] == -1);
+  CHECK(p[10] == 1);   // side of object 0
+  CHECK(p[39] == 1);   // standing still keeps it
+}
+
+TEST_CASE("a pixel is lifted to the segment its camera ray hits", "[grasp_math]") {
+  sim::GraspConfig cfg;
+  cfg.scenes = 2;
+  cfg.splits.test_scenes = 1;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 11, 2);
+  int tops = 0;
+  for (const auto& e : ds.episodes) {
+    const auto& g = e.grasp;
+    const int seg = baselines::segment_from_pixel(e, g.contact_pixel[0], g.contact_pixel[1]);
+    if (g.grasp_type == "top") {
+      CHECK(seg == g.segment);  // the top contact is visible: its pixel lifts to the labelled segment
+      ++tops;
+    }
+    CHECK(baselines::segment_from_pixel(e, 0.5, 99.5) == -1);  // the table
+  }
+  CHECK(tops == 8);
+}
