@@ -9,7 +9,7 @@ add_executable(teleintent_tests
   test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp
   test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp test_dist.cpp test_train.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_math.cpp
   $<TARGET_OBJECTS:teleintent_catch_main>)
-target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_sweep teleintent_train teleintent_sim teleintent_eval teleintent_baselines
+target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_sweep teleintent_train teleintent_models teleintent_sim teleintent_eval teleintent_baselines
   teleintent_data teleintent_core)
 target_compile_definitions(teleintent_tests PRIVATE
   TELEINTENT_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"

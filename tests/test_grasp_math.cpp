@@ -9,6 +9,7 @@
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/dist/mixture.h"
+#include "teleintent/models/grasp_models.h"
 #include "teleintent/sim/simulate.h"
 #include "test_util.h"
 
@@ -113,4 +114,42 @@ TEST_CASE("a pixel is lifted to the segment its camera ray hits", "[grasp_math]"
     CHECK(baselines::segment_from_pixel(e, 0.5, 99.5) == -1);  // the table
   }
   CHECK(tops == 8);
+}
+
+TEST_CASE("the CNN-BiLSTM autoencoder maps 7 frames of 100x100 to 7 masks and can fit them", "[grasp_math]") {
+  torch::manual_seed(1);
+  models::ConvBiLstmAutoencoder ae;
+  CHECK(ae->grid() == 7);
+  const auto x = torch::rand({2, 7, 1, 100, 100});
+  CHECK(ae->frame_features(x).sizes() == torch::IntArrayRef({2, 7, 128}));
+  CHECK(ae->latent(ae->frame_features(x)).sizes() == torch::IntArrayRef({2, 128}));
+  CHECK(ae->forward(x).sizes() == torch::IntArrayRef({2, 7, 1, 100, 100}));
+  CHECK_THROWS_WITH(ae->forward(torch::rand({2, 7, 1, 64, 64})), Catch::Contains("expects frames (batch, seq, 1, 100, 100)"));
+  // a fixed mask (a disc) is learned quickly from depth-like input
+  auto yy = torch::arange(100).view({100, 1}).expand({100, 100}), xx = torch::arange(100).view({1, 100}).expand({100, 100});
+  const auto mask = (((yy - 40).pow(2) + (xx - 60).pow(2)) < 225).to(torch::kFloat).view({1, 1, 1, 100, 100}).expand({2, 7, 1, 100, 100});
+  torch::optim::Adam opt(ae->parameters(), 3e-3);
+  double first = 0, last = 0;
+  for (int i = 0; i < 25; ++i) {
+    auto loss = torch::nn::functional::binary_cross_entropy_with_logits(ae->forward(x), mask);
+    if (i == 0) first = loss.item<double>();
+    last = loss.item<double>();
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+  }
+  CHECK(last < 0.7 * first);
+}
+
+TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal", "[grasp_math]") {
+  models::LstmMdn m(models::LstmMdnOptions(128, 9));
+  const auto [raw, palm] = m->forward(torch::randn({4, 128}), torch::randn({4, 7, 9}));
+  CHECK(raw.sizes() == torch::IntArrayRef({4, 25}));
+  CHECK(palm.sizes() == torch::IntArrayRef({4, 3}));
+  CHECK(palm.norm(2, 1).sub(1).abs().max().item<float>() < 1e-5);
+  const auto h = dist::mdn_head(raw, 5, 0.01);
+  const auto nll = dist::mdn_nll(h, torch::rand({4, 2}));
+  CHECK(nll.sizes() == torch::IntArrayRef({4}));
+  CHECK(std::isfinite(nll.sum().item<double>()));
+  CHECK_THROWS_WITH(m->forward(torch::randn({4, 100}), torch::randn({4, 7, 9})), Catch::Contains("expects latent (batch, 128)"));
 }

@@ -1,4 +1,4 @@
-add_library(teleintent_models beta_lstm.cpp)
+add_library(teleintent_models beta_lstm.cpp grasp_models.cpp)
 target_link_libraries(teleintent_models PUBLIC torch)
 target_include_directories(teleintent_models PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_precompile_headers(teleintent_models REUSE_FROM teleintent_torch_pch)

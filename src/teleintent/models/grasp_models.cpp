@@ -1,0 +1,98 @@
+#include "teleintent/models/grasp_models.h"
+
+namespace teleintent::models {
+
+namespace nn = torch::nn;
+
+ConvBiLstmAutoencoderImpl::ConvBiLstmAutoencoderImpl(const ConvBiLstmAutoencoderOptions& o) : options(o) { reset(); }
+
+void ConvBiLstmAutoencoderImpl::reset() {
+  const auto& o = options;
+  e1 = register_module("e1", nn::Conv2d(nn::Conv2dOptions(1, o.c1(), 5).stride(2).padding(2)));
+  e2 = register_module("e2", nn::Conv2d(nn::Conv2dOptions(o.c1(), o.c2(), 3).stride(2).padding(1)));
+  e3 = register_module("e3", nn::Conv2d(nn::Conv2dOptions(o.c2(), o.c3(), 3).stride(2).padding(1)));
+  e4 = register_module("e4", nn::Conv2d(nn::Conv2dOptions(o.c3(), o.c4(), 3).stride(2).padding(1)));
+  // spatial size after the four stride-2 convolutions
+  int64_t s = o.image();
+  s = (s + 2 * 2 - 5) / 2 + 1;
+  int64_t s1 = s;
+  s = (s + 2 - 3) / 2 + 1;
+  int64_t s2 = s;
+  s = (s + 2 - 3) / 2 + 1;
+  int64_t s3 = s;
+  s = (s + 2 - 3) / 2 + 1;
+  grid_ = s;
+  const int64_t flat = o.c4() * s * s;
+  efc = register_module("efc", nn::Linear(flat, o.feature()));
+  enc_lstm = register_module("enc_lstm", nn::LSTM(nn::LSTMOptions(o.feature(), o.hidden()).batch_first(true).bidirectional(true)));
+  dec_lstm = register_module("dec_lstm", nn::LSTM(nn::LSTMOptions(2 * o.hidden(), o.hidden()).batch_first(true).bidirectional(true)));
+  dfc = register_module("dfc", nn::Linear(2 * o.hidden(), flat));
+  // mirrored decoder; output_padding restores the exact encoder sizes
+  auto op = [](int64_t in, int64_t out, int64_t k, int64_t p) { return out - ((in - 1) * 2 - 2 * p + k); };
+  d1 = register_module("d1", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c4(), o.c3(), 3).stride(2).padding(1).output_padding(op(s, s3, 3, 1))));
+  d2 = register_module("d2", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c3(), o.c2(), 3).stride(2).padding(1).output_padding(op(s3, s2, 3, 1))));
+  d3 = register_module("d3", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c2(), o.c1(), 3).stride(2).padding(1).output_padding(op(s2, s1, 3, 1))));
+  d4 = register_module("d4", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c1(), 1, 5).stride(2).padding(2).output_padding(op(s1, o.image(), 5, 2))));
+}
+
+torch::Tensor ConvBiLstmAutoencoderImpl::frame_features(const torch::Tensor& frames) {
+  TORCH_CHECK(frames.dim() == 5 && frames.size(2) == 1 && frames.size(3) == options.image() && frames.size(4) == options.image(),
+              "ConvBiLstmAutoencoder expects frames (batch, seq, 1, ", options.image(), ", ", options.image(), "), got ",
+              frames.sizes());
+  const auto B = frames.size(0), S = frames.size(1);
+  auto x = frames.reshape({B * S, 1, options.image(), options.image()});  // (B*S, 1, H, W)
+  x = torch::relu(e1(x));                                                 // (B*S, c1, 50, 50)
+  x = torch::relu(e2(x));                                                 // (B*S, c2, 25, 25)
+  x = torch::relu(e3(x));                                                 // (B*S, c3, 13, 13)
+  x = torch::relu(e4(x));                                                 // (B*S, c4, 7, 7)
+  x = torch::relu(efc(x.flatten(1)));                                     // (B*S, feature)
+  return x.reshape({B, S, options.feature()});
+}
+
+torch::Tensor ConvBiLstmAutoencoderImpl::latent(const torch::Tensor& features) {
+  auto out = std::get<0>(enc_lstm->forward(features));  // (B, S, 2*hidden)
+  const auto H = options.hidden();
+  // forward direction's last step and backward direction's first step
+  return torch::cat({out.select(1, out.size(1) - 1).narrow(1, 0, H), out.select(1, 0).narrow(1, H, H)}, 1);  // (B, 2H)
+}
+
+torch::Tensor ConvBiLstmAutoencoderImpl::decode(const torch::Tensor& z, int64_t S) {
+  const auto B = z.size(0);
+  auto h = std::get<0>(dec_lstm->forward(z.unsqueeze(1).expand({B, S, z.size(1)}).contiguous()));  // (B, S, 2H)
+  auto x = torch::relu(dfc(h)).reshape({B * S, options.c4(), grid_, grid_});                       // (B*S, c4, 7, 7)
+  x = torch::relu(d1(x));                                                                           // (B*S, c3, 13, 13)
+  x = torch::relu(d2(x));                                                                           // (B*S, c2, 25, 25)
+  x = torch::relu(d3(x));                                                                           // (B*S, c1, 50, 50)
+  x = d4(x);                                                                                        // (B*S, 1, 100, 100)
+  return x.reshape({B, S, 1, options.image(), options.image()});
+}
+
+torch::Tensor ConvBiLstmAutoencoderImpl::forward(const torch::Tensor& frames) {
+  return decode(latent(frame_features(frames)), frames.size(1));
+}
+
+LstmMdnImpl::LstmMdnImpl(const LstmMdnOptions& o) : options(o) { reset(); }
+
+void LstmMdnImpl::reset() {
+  const auto& o = options;
+  hand_lstm = register_module("hand_lstm", nn::LSTM(nn::LSTMOptions(o.hand_features(), o.hand_hidden()).batch_first(true)));
+  fc = register_module("fc", nn::Linear(o.latent() + o.hand_hidden(), o.dense()));
+  mdn = register_module("mdn", nn::Linear(o.dense(), 5 * o.components()));
+  palm = register_module("palm", nn::Linear(o.dense(), 3));
+  drop = register_module("drop", nn::Dropout(o.dropout()));
+}
+
+std::pair<torch::Tensor, torch::Tensor> LstmMdnImpl::forward(const torch::Tensor& latent, const torch::Tensor& hand) {
+  TORCH_CHECK(latent.dim() == 2 && latent.size(1) == options.latent(), "LstmMdn expects latent (batch, ", options.latent(),
+              "), got ", latent.sizes());
+  TORCH_CHECK(hand.dim() == 3 && hand.size(2) == options.hand_features(), "LstmMdn expects hand (batch, seq, ",
+              options.hand_features(), "), got ", hand.sizes());
+  auto h = std::get<0>(hand_lstm->forward(hand));                       // (B, S, hand_hidden)
+  h = h.select(1, h.size(1) - 1);                                        // (B, hand_hidden)
+  auto x = drop(torch::relu(fc(torch::cat({latent, h}, 1))));            // (B, dense)
+  auto n = palm(x);                                                      // (B, 3)
+  n = n / n.norm(2, 1, true).clamp_min(1e-6);                            // unit palm normal
+  return {mdn(x), n};                                                    // (B, 5K), (B, 3)
+}
+
+}  // namespace teleintent::models

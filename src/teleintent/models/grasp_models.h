@@ -1,0 +1,79 @@
+// Point-of-grasp models (thesis §3.3, Figs. 3.6 and 3.7).
+//
+// ConvBiLstmAutoencoder: per-frame CNN encoder -> BiLSTM over the 7 frames
+// -> latent -> repeated 7 times -> BiLSTM -> per-frame CNN decoder -> 7 mask
+// images, on the full 100x100 input. The thesis gives no layer sizes; the
+// defaults are the lean net of BRIEF §6 (conv 16/32/64/64 with stride 2 ->
+// fc 128 -> BiLSTM 64 per direction, mirrored decoder), chosen because one
+// batch of 64 seven-frame windows must train in ~2 s on one CPU thread (an
+// epoch at window stride 7 in ~5 min) while 4 stride-2 convolutions still
+// bring 100x100 down to 7x7 with 64 channels (3 136 features per frame).
+//
+// LstmMdn: the autoencoder's encoder (frozen) on the depth window, an LSTM
+// over the 7-step hand features, concatenated, then an MDN head with K
+// diagonal 2D Gaussians over the contact pixel and a palm-normal head.
+#pragma once
+#include <torch/nn.h>
+
+namespace teleintent::models {
+
+struct ConvBiLstmAutoencoderOptions {
+  TORCH_ARG(int64_t, image) = 100;
+  TORCH_ARG(int64_t, c1) = 16;
+  TORCH_ARG(int64_t, c2) = 32;
+  TORCH_ARG(int64_t, c3) = 64;
+  TORCH_ARG(int64_t, c4) = 64;
+  TORCH_ARG(int64_t, feature) = 128;  // per-frame feature after the CNN
+  TORCH_ARG(int64_t, hidden) = 64;    // BiLSTM units per direction; latent = 2 * hidden
+};
+
+class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoencoderImpl> {
+ public:
+  explicit ConvBiLstmAutoencoderImpl(const ConvBiLstmAutoencoderOptions& o = {});
+  void reset() override;
+  // frames (B, S, 1, H, W) -> per-frame features (B, S, feature)
+  torch::Tensor frame_features(const torch::Tensor& frames);
+  // per-frame features (B, S, feature) -> latent (B, 2*hidden)
+  torch::Tensor latent(const torch::Tensor& features);
+  // latent (B, 2*hidden), S -> mask logits (B, S, 1, H, W)
+  torch::Tensor decode(const torch::Tensor& z, int64_t S);
+  // frames (B, S, 1, H, W) -> mask logits (B, S, 1, H, W)
+  torch::Tensor forward(const torch::Tensor& frames);
+  int64_t grid() const { return grid_; }
+
+  ConvBiLstmAutoencoderOptions options;
+  torch::nn::Conv2d e1{nullptr}, e2{nullptr}, e3{nullptr}, e4{nullptr};
+  torch::nn::Linear efc{nullptr}, dfc{nullptr};
+  torch::nn::LSTM enc_lstm{nullptr}, dec_lstm{nullptr};
+  torch::nn::ConvTranspose2d d1{nullptr}, d2{nullptr}, d3{nullptr}, d4{nullptr};
+
+ private:
+  int64_t grid_ = 7;
+};
+TORCH_MODULE(ConvBiLstmAutoencoder);
+
+struct LstmMdnOptions {
+  LstmMdnOptions(int64_t latent, int64_t hand_features) : latent_(latent), hand_features_(hand_features) {}
+  TORCH_ARG(int64_t, latent);         // the frozen encoder's latent size
+  TORCH_ARG(int64_t, hand_features);  // velocity 3 + relative position 3 + palm normal 3
+  TORCH_ARG(int64_t, hand_hidden) = 64;
+  TORCH_ARG(int64_t, dense) = 128;
+  TORCH_ARG(int64_t, components) = 5;  // thesis: 5
+  TORCH_ARG(double, dropout) = 0.1;
+};
+
+class LstmMdnImpl : public torch::nn::Cloneable<LstmMdnImpl> {
+ public:
+  explicit LstmMdnImpl(const LstmMdnOptions& o);
+  void reset() override;
+  // latent (B, latent), hand (B, S, hand_features) -> raw MDN (B, 5K) and palm normal (B, 3, unit)
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& latent, const torch::Tensor& hand);
+
+  LstmMdnOptions options;
+  torch::nn::LSTM hand_lstm{nullptr};
+  torch::nn::Linear fc{nullptr}, mdn{nullptr}, palm{nullptr};
+  torch::nn::Dropout drop{nullptr};
+};
+TORCH_MODULE(LstmMdn);
+
+}  // namespace teleintent::models
