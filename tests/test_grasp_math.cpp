@@ -11,6 +11,7 @@
 #include "teleintent/dist/mixture.h"
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/sim/simulate.h"
+#include "teleintent/train/autoencoder_task.h"
 #include "test_util.h"
 
 using namespace teleintent;
@@ -152,4 +153,23 @@ TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal"
   CHECK(nll.sizes() == torch::IntArrayRef({4}));
   CHECK(std::isfinite(nll.sum().item<double>()));
   CHECK_THROWS_WITH(m->forward(torch::randn({4, 100}), torch::randn({4, 7, 9})), Catch::Contains("expects latent (batch, 128)"));
+}
+
+TEST_CASE("frame windows index the stored frames with the configured stride", "[grasp_math]") {
+  sim::GraspConfig cfg;
+  cfg.scenes = 2;
+  cfg.splits.test_scenes = 1;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 4, 2);
+  std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
+  const auto w7 = train::make_frame_windows(eps, 7, 7), w1 = train::make_frame_windows(eps, 7, 1);
+  CHECK(w1.size() == size_t(eps[0]->num_samples() - 6 + eps[1]->num_samples() - 6));
+  CHECK(w7.size() == size_t((eps[0]->num_samples() - 7) / 7 + 1 + (eps[1]->num_samples() - 7) / 7 + 1));
+  const int64_t idx[2] = {0, 3};
+  const auto b = train::make_frame_batch(eps, w1, idx, 2, 7, 2.0);
+  CHECK(b.x.sizes() == torch::IntArrayRef({2, 7, 1, 100, 100}));
+  const auto& g = eps[0]->grasp;
+  // window 3 of episode 0 ends at frame 9: its first frame is frame 3
+  CHECK(b.x[1][0][0][50][50].item<float>() == Approx(g.depth[3 * 10000 + 50 * 100 + 50] / 2000.0));
+  CHECK(b.y[1][6][0][50][50].item<float>() == g.mask[9 * 10000 + 50 * 100 + 50]);
 }

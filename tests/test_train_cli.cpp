@@ -180,3 +180,23 @@ TEST_CASE("k-fold out-of-fold LSTM outputs feed the blended model", "[train_cli]
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err, Catch::Contains("using out-of-fold LSTM outputs"));
 }
+
+TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[train_cli]") {
+  TempDir t;
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+  const auto r = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") +
+                         " --set runs_dir=" + (t / "runs") + " --set train.epochs=1 --set train.batch_size=16"
+                         " --set data.stride=14 --set model.c1=4 --set model.c2=4 --set model.c3=8 --set model.c4=8"
+                         " --set model.feature=16 --set model.hidden=8");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string dir = only_run(t / "runs", "autoencoder-");
+  CHECK(fs::exists(dir + "/best.pt"));
+  CHECK_THAT(testutil::read_file(dir + "/metrics.csv"), Catch::Contains("\n1,"));
+  // a pick_place file is refused
+  const auto bad = run_cli("train --config configs/models/autoencoder.yaml --set data.file=" +
+                           testutil::fixture("h5/good/pp_vlen_float32.h5") + " --set runs_dir=" + (t / "x"));
+  CHECK(bad.status == 3);
+  CHECK_THAT(bad.err, Catch::Contains("needs grasp"));
+}

@@ -9,6 +9,7 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/lstm_scores.h"
+#include "teleintent/train/autoencoder_task.h"
 #include "teleintent/train/blended_task.h"
 
 namespace fs = std::filesystem;
@@ -193,6 +194,26 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   return 0;
 }
 
+int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string& resume, bool quiet) {
+  const std::string yaml = config::to_yaml(cfg);
+  const auto ds = data::read_dataset(cfg.data.file, true);
+  if (ds.info.scenario != data::Scenario::kGrasp)
+    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the autoencoder needs grasp");
+  if (ds.splits.train.empty() || ds.splits.val.empty())
+    throw DataError(cfg.data.file + ": needs non-empty train and val splits");
+  const std::string dir = open_run(cfg.common, yaml, resume);
+  const auto tr = train::pick(ds, ds.splits.train), va = train::pick(ds, ds.splits.val);
+  const int64_t image = ds.episodes[0].grasp.height;
+  spdlog::info("autoencoder on {}: {} train / {} val episodes, windows of {} frames every {}, {}x{} images, loss {}",
+               cfg.data.file, tr.size(), va.size(), cfg.data.window, cfg.data.stride, image, image, cfg.model.loss);
+  torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
+  models::ConvBiLstmAutoencoder model(cfg.model.options(image));
+  train::AutoencoderTask task(cfg, model, tr, va);
+  train::Trainer trainer(cfg.train, task, dir, yaml, "conv_bilstm_ae");
+  report(trainer.fit(!resume.empty(), !quiet), dir);
+  return 0;
+}
+
 int run_train(const TrainOptions& o) {
   YAML::Node root;
   if (!o.resume.empty()) {
@@ -215,13 +236,18 @@ int run_train(const TrainOptions& o) {
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_blended(cfg, o.resume, o.quiet);
   }
-  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp, got '" + kind + "'");
+  if (kind == "conv_bilstm_ae") {
+    const auto cfg = config::resolve<train::AutoencoderRunConfig>(root);
+    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+    return train_autoencoder(cfg, o.resume, o.quiet);
+  }
+  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae, got '" + kind + "'");
 }
 
 }  // namespace
 
 void register_train(CLI::App& app, Runner& run) {
-  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp) into a run folder");
+  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp | conv_bilstm_ae) into a run folder");
   auto o = std::make_shared<TrainOptions>();
   add_common_options(cmd, o->common);
   cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")

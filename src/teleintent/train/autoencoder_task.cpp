@@ -1,0 +1,96 @@
+#include "teleintent/train/autoencoder_task.h"
+
+#include <torch/torch.h>
+
+#include "teleintent/train/target_batches.h"
+
+namespace teleintent::train {
+
+std::vector<FrameWindow> make_frame_windows(const std::vector<const data::Episode*>& eps, int window, int stride) {
+  std::vector<FrameWindow> w;
+  for (size_t i = 0; i < eps.size(); ++i)
+    for (int64_t end = window - 1; end < eps[i]->num_samples(); end += stride)
+      w.push_back({static_cast<int32_t>(i), static_cast<int32_t>(end)});
+  return w;
+}
+
+FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
+                            const int64_t* idx, int64_t n, int window, double depth_scale_m) {
+  const auto& g0 = eps[0]->grasp;
+  const int64_t H = g0.height, W = g0.width, px = H * W;
+  FrameBatch b;
+  b.x = torch::empty({n, window, 1, H, W});
+  b.y = torch::empty({n, window, 1, H, W});
+  float* x = b.x.data_ptr<float>();
+  float* y = b.y.data_ptr<float>();
+  const float k = static_cast<float>(1.0 / (1000.0 * depth_scale_m));
+  for (int64_t i = 0; i < n; ++i) {
+    const FrameWindow& fw = w[idx[i]];
+    const auto& g = eps[fw.episode]->grasp;
+    for (int s = 0; s < window; ++s) {
+      const int64_t f = fw.end - (window - 1) + s;
+      const uint16_t* d = g.depth.data() + f * px;
+      const uint8_t* m = g.mask.data() + f * px;
+      float* xo = x + (i * window + s) * px;
+      float* yo = y + (i * window + s) * px;
+      for (int64_t p = 0; p < px; ++p) xo[p] = d[p] * k, yo[p] = m[p];
+    }
+  }
+  b.rows = n;
+  return b;
+}
+
+AutoencoderTask::AutoencoderTask(const AutoencoderRunConfig& cfg, models::ConvBiLstmAutoencoder model,
+                                 std::vector<const data::Episode*> train, std::vector<const data::Episode*> val)
+    : cfg_(cfg), model_(std::move(model)), train_(std::move(train)), val_(std::move(val)) {
+  train_w_ = make_frame_windows(train_, cfg_.data.window, cfg_.data.stride);
+  val_w_ = make_frame_windows(val_, cfg_.data.window, cfg_.data.stride);
+  if (train_w_.empty()) throw DataError("autoencoder: no training windows (episodes shorter than the window?)");
+}
+
+int64_t AutoencoderTask::batches_per_epoch() const {
+  return (static_cast<int64_t>(train_w_.size()) + cfg_.train.batch_size - 1) / cfg_.train.batch_size;
+}
+int64_t AutoencoderTask::batch_rows(int64_t b) const {
+  return std::min<int64_t>(cfg_.train.batch_size, static_cast<int64_t>(train_w_.size()) - b * cfg_.train.batch_size);
+}
+
+void AutoencoderTask::start_epoch(int64_t epoch) {
+  order_ = epoch_order(static_cast<int64_t>(train_w_.size()), static_cast<uint64_t>(cfg_.common.seed), epoch);
+  loader_.start(
+      [this](int64_t b) {
+        return make_frame_batch(train_, train_w_, order_.data() + b * cfg_.train.batch_size, batch_rows(b),
+                                cfg_.data.window, cfg_.data.depth_scale_m);
+      },
+      batches_per_epoch());
+}
+
+torch::Tensor AutoencoderTask::batch_loss(const FrameBatch& b) {
+  const auto logits = model_->forward(b.x.to(device_));
+  const auto y = b.y.to(device_);
+  if (cfg_.model.loss == "bce") return torch::nn::functional::binary_cross_entropy_with_logits(logits, y);
+  return torch::mse_loss(torch::sigmoid(logits), y);
+}
+
+torch::Tensor AutoencoderTask::next_loss() { return batch_loss(loader_.next()); }
+
+double AutoencoderTask::validation_loss() {
+  torch::NoGradGuard ng;
+  const int64_t n = static_cast<int64_t>(val_w_.size());
+  std::vector<int64_t> idx(n);
+  for (int64_t i = 0; i < n; ++i) idx[i] = i;
+  double sum = 0;
+  for (int64_t s = 0; s < n; s += cfg_.train.batch_size) {
+    const int64_t m = std::min<int64_t>(cfg_.train.batch_size, n - s);
+    sum += batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data.depth_scale_m))
+               .item<double>() * m;
+  }
+  return n ? sum / n : NAN;
+}
+
+void AutoencoderTask::to(torch::Device d) {
+  device_ = d;
+  model_->to(d);
+}
+
+}  // namespace teleintent::train

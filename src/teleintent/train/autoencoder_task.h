@@ -1,0 +1,106 @@
+// Training glue of the CNN-BiLSTM autoencoder (thesis §3.3.1): windows of
+// `window` consecutive depth frames (stride configurable) index into the
+// stored frames (never copied per window); input = depth in metres / scale
+// (0 = no return), target = the object masks; loss MSE on sigmoid outputs
+// (thesis) or BCE.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "teleintent/core/run_config.h"
+#include "teleintent/data/episode.h"
+#include "teleintent/models/grasp_models.h"
+#include "teleintent/train/prefetch.h"
+#include "teleintent/train/trainer.h"
+
+namespace teleintent::train {
+
+struct FrameDataConfig {
+  std::string file = "data/grasp.h5";
+  int window = 7;
+  int stride = 7;
+  double depth_scale_m = 2.0;
+  template <class V>
+  void visit(V& v) {
+    v("file", file, "schema-v1 grasp file (splits from the file)");
+    v("window", window, 1, 64, "frames per window (thesis: 7)");
+    v("stride", stride, 1, 1000, "step between window ends (1 = every frame; 7 = non-overlapping, BRIEF §6)");
+    v("depth_scale_m", depth_scale_m, 0.1, 100.0, "input = depth (m) / this; 0 stays 0 (no return)");
+  }
+};
+
+struct AutoencoderModelConfig {
+  std::string kind = "conv_bilstm_ae";
+  int64_t c1 = 16, c2 = 32, c3 = 64, c4 = 64, feature = 128, hidden = 64;
+  std::string loss = "mse";
+  template <class V>
+  void visit(V& v) {
+    v.choice("kind", kind, {"conv_bilstm_ae"}, "model kind");
+    v("c1", c1, 1, 1024, "channels of the 1st convolution (lean net of BRIEF §6: 16)");
+    v("c2", c2, 1, 1024, "2nd convolution (32)");
+    v("c3", c3, 1, 1024, "3rd convolution (64)");
+    v("c4", c4, 1, 1024, "4th convolution (64)");
+    v("feature", feature, 1, 8192, "per-frame feature after the CNN (128)");
+    v("hidden", hidden, 1, 4096, "BiLSTM units per direction (64; latent = 2x)");
+    v.choice("loss", loss, {"mse", "bce"}, "mse on sigmoid outputs (thesis) or binary cross-entropy");
+  }
+  models::ConvBiLstmAutoencoderOptions options(int64_t image) const {
+    return models::ConvBiLstmAutoencoderOptions().image(image).c1(c1).c2(c2).c3(c3).c4(c4).feature(feature).hidden(hidden);
+  }
+};
+
+struct AutoencoderRunConfig {
+  RunCommon common{"autoencoder"};
+  FrameDataConfig data;
+  AutoencoderModelConfig model;
+  TrainerConfig train;
+  AutoencoderRunConfig() {
+    train.epochs = 20;
+    train.batch_size = 64;
+    train.patience = 5;
+  }
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("data", data);
+    v.section("model", model);
+    v.section("train", train);
+  }
+};
+
+struct FrameWindow {
+  int32_t episode, end;  // frames [end - window + 1, end]
+};
+std::vector<FrameWindow> make_frame_windows(const std::vector<const data::Episode*>& eps, int window, int stride);
+
+struct FrameBatch {
+  torch::Tensor x, y;  // (B, S, 1, H, W) each
+  int64_t rows = 0;
+};
+FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
+                            const int64_t* idx, int64_t n, int window, double depth_scale_m);
+
+class AutoencoderTask : public TrainTask {
+ public:
+  AutoencoderTask(const AutoencoderRunConfig& cfg, models::ConvBiLstmAutoencoder model,
+                  std::vector<const data::Episode*> train, std::vector<const data::Episode*> val);
+  torch::nn::Module& module() override { return *model_; }
+  int64_t batches_per_epoch() const override;
+  int64_t batch_rows(int64_t b) const override;
+  void start_epoch(int64_t epoch) override;
+  torch::Tensor next_loss() override;
+  double validation_loss() override;
+  void to(torch::Device d) override;
+  torch::Tensor batch_loss(const FrameBatch& b);
+
+ private:
+  AutoencoderRunConfig cfg_;
+  models::ConvBiLstmAutoencoder model_;
+  std::vector<const data::Episode*> train_, val_;
+  std::vector<FrameWindow> train_w_, val_w_;
+  torch::Device device_ = torch::kCPU;
+  std::vector<int64_t> order_;
+  Prefetcher<FrameBatch> loader_;
+};
+
+}  // namespace teleintent::train
