@@ -12,6 +12,7 @@
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/sim/simulate.h"
 #include "teleintent/train/autoencoder_task.h"
+#include "teleintent/train/mdn_task.h"
 #include "test_util.h"
 
 using namespace teleintent;
@@ -172,4 +173,21 @@ TEST_CASE("frame windows index the stored frames with the configured stride", "[
   // window 3 of episode 0 ends at frame 9: its first frame is frame 3
   CHECK(b.x[1][0][0][50][50].item<float>() == Approx(g.depth[3 * 10000 + 50 * 100 + 50] / 2000.0));
   CHECK(b.y[1][6][0][50][50].item<float>() == g.mask[9 * 10000 + 50 * 100 + 50]);
+}
+
+TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features, normalised targets", "[grasp_math]") {
+  sim::GraspConfig cfg;
+  cfg.scenes = 1;
+  cfg.splits.test_scenes = 0;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 6, 2);
+  models::ConvBiLstmAutoencoder ae(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
+  std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
+  const auto m = train::prepare_mdn_episodes(ae, eps, 7, 2.0);
+  REQUIRE(m.size() == 2);
+  CHECK(m[0].latent.size() == size_t(m[0].T * 16));
+  CHECK(m[0].hand.size() == size_t(m[0].T * 9));
+  CHECK(m[0].target[0] == Approx(ds.episodes[0].grasp.contact_pixel[0] / 100.0));
+  CHECK(m[1].palm[0] == ds.episodes[1].grasp.contact_palm_normal[0]);
+  CHECK(m[0].hand[3] == 0.f);  // relative position starts at zero
 }

@@ -194,6 +194,14 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
   const std::string dir = only_run(t / "runs", "autoencoder-");
   CHECK(fs::exists(dir + "/best.pt"));
   CHECK_THAT(testutil::read_file(dir + "/metrics.csv"), Catch::Contains("\n1,"));
+  // the LSTM-MDN trains on the frozen encoder of that run
+  const auto m = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "runs") +
+                         " --set train.epochs=2 --set model.hand_hidden=8 --set model.dense=16");
+  INFO(m.err);
+  REQUIRE(m.status == 0);
+  const std::string mdn = only_run(t / "runs", "lstm_mdn-");
+  CHECK(fs::exists(mdn + "/best.pt"));
+  CHECK_THAT(m.err + testutil::read_file(mdn + "/log.txt"), Catch::Contains("frozen encoder"));
   // a pick_place file is refused
   const auto bad = run_cli("train --config configs/models/autoencoder.yaml --set data.file=" +
                            testutil::fixture("h5/good/pp_vlen_float32.h5") + " --set runs_dir=" + (t / "x"));

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "common.h"
@@ -11,6 +12,7 @@
 #include "teleintent/eval/lstm_scores.h"
 #include "teleintent/train/autoencoder_task.h"
 #include "teleintent/train/blended_task.h"
+#include "teleintent/train/mdn_task.h"
 
 namespace fs = std::filesystem;
 
@@ -214,6 +216,48 @@ int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string&
   return 0;
 }
 
+int train_mdn(const train::MdnRunConfig& cfg, const std::string& resume, bool quiet) {
+  const std::string yaml = config::to_yaml(cfg);
+  const std::string ae_dir = cfg.data.autoencoder_run == "latest"
+                                 ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
+                                 : cfg.data.autoencoder_run;
+  auto ae = train::load_autoencoder_run(ae_dir);
+  const std::string file = cfg.data.file.empty() ? ae.cfg.data.file : cfg.data.file;
+  const auto ds = data::read_dataset(file, true);
+  if (ds.info.scenario != data::Scenario::kGrasp)
+    throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the LSTM-MDN needs grasp");
+  const std::string dir = open_run(cfg.common, yaml, resume);
+  const int window = ae.cfg.data.window;
+  auto tr = train::prepare_mdn_episodes(ae.model, train::pick(ds, ds.splits.train), window, ae.cfg.data.depth_scale_m);
+  auto va = train::prepare_mdn_episodes(ae.model, train::pick(ds, ds.splits.val), window, ae.cfg.data.depth_scale_m);
+  // hand-feature normalisation from the training episodes
+  std::vector<double> s(9, 0), s2(9, 0);
+  double n = 0;
+  for (const auto& e : tr)
+    for (int64_t t = 0; t < e.T; ++t, n += 1)
+      for (int j = 0; j < 9; ++j) s[j] += e.hand[t * 9 + j], s2[j] += double(e.hand[t * 9 + j]) * e.hand[t * 9 + j];
+  std::vector<float> mean(9), sd(9);
+  for (int j = 0; j < 9; ++j) {
+    mean[j] = float(s[j] / n);
+    const double var = s2[j] / n - mean[j] * double(mean[j]);
+    sd[j] = float(var > 1e-12 ? std::sqrt(var) : 1.0);
+  }
+  const int64_t latent = 2 * ae.cfg.model.hidden;
+  spdlog::info("LSTM-MDN over frozen encoder {}: {} train / {} val episodes, latent {}, {} components", ae_dir, tr.size(),
+               va.size(), latent, cfg.model.components);
+  torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
+  models::LstmMdn model(models::LstmMdnOptions(latent, 9)
+                            .hand_hidden(cfg.model.hand_hidden)
+                            .dense(cfg.model.dense)
+                            .components(cfg.model.components)
+                            .dropout(cfg.model.dropout));
+  train::MdnTask task(cfg, model, std::move(tr), std::move(va), window, mean, sd,
+                      fs::absolute(ae_dir).lexically_normal().string());
+  train::Trainer trainer(cfg.train, task, dir, yaml, "lstm_mdn");
+  report(trainer.fit(!resume.empty(), !quiet), dir);
+  return 0;
+}
+
 int run_train(const TrainOptions& o) {
   YAML::Node root;
   if (!o.resume.empty()) {
@@ -241,13 +285,18 @@ int run_train(const TrainOptions& o) {
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_autoencoder(cfg, o.resume, o.quiet);
   }
-  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae, got '" + kind + "'");
+  if (kind == "lstm_mdn") {
+    const auto cfg = config::resolve<train::MdnRunConfig>(root);
+    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+    return train_mdn(cfg, o.resume, o.quiet);
+  }
+  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae|lstm_mdn, got '" + kind + "'");
 }
 
 }  // namespace
 
 void register_train(CLI::App& app, Runner& run) {
-  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp | conv_bilstm_ae) into a run folder");
+  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp | conv_bilstm_ae | lstm_mdn) into a run folder");
   auto o = std::make_shared<TrainOptions>();
   add_common_options(cmd, o->common);
   cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")

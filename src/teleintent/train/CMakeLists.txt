@@ -1,5 +1,5 @@
 add_library(teleintent_train checkpoint.cpp trainer.cpp target_data.cpp target_batches.cpp beta_lstm_task.cpp
-  blended_task.cpp autoencoder_task.cpp)
+  blended_task.cpp autoencoder_task.cpp mdn_task.cpp)
 target_link_libraries(teleintent_train PUBLIC teleintent_models teleintent_dist teleintent_baselines teleintent_data
   teleintent_core torch)
 target_precompile_headers(teleintent_train REUSE_FROM teleintent_torch_pch)

@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "teleintent/core/config.h"
 #include "teleintent/train/target_batches.h"
 
 namespace teleintent::train {
@@ -91,6 +92,32 @@ double AutoencoderTask::validation_loss() {
 void AutoencoderTask::to(torch::Device d) {
   device_ = d;
   model_->to(d);
+}
+
+}  // namespace teleintent::train
+
+namespace teleintent::train {
+
+void AutoencoderTask::save_extra(torch::serialize::OutputArchive& ar) const {
+  ar.write("image", c10::IValue(static_cast<int64_t>(train_[0]->grasp.height)));
+}
+
+AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
+  AutoencoderRun run;
+  run.dir = run_dir;
+  run.checkpoint = load_run_checkpoint(run_dir, "conv_bilstm_ae", run.info, [&](torch::serialize::InputArchive& ar) {
+    run.cfg = config::resolve<AutoencoderRunConfig>(YAML::Load(run.info.config_yaml));
+    torch::serialize::InputArchive extra, model;
+    ar.read("task", extra);
+    c10::IValue v;
+    extra.read("image", v);
+    run.model = models::ConvBiLstmAutoencoder(run.cfg.model.options(v.toInt()));
+    ar.read("model", model);
+    run.model->load(model);
+  });
+  run.model->eval();
+  for (auto& p : run.model->parameters()) p.set_requires_grad(false);  // frozen
+  return run;
 }
 
 }  // namespace teleintent::train

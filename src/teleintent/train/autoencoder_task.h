@@ -92,6 +92,7 @@ class AutoencoderTask : public TrainTask {
   double validation_loss() override;
   void to(torch::Device d) override;
   torch::Tensor batch_loss(const FrameBatch& b);
+  void save_extra(torch::serialize::OutputArchive& ar) const override;
 
  private:
   AutoencoderRunConfig cfg_;
@@ -102,5 +103,14 @@ class AutoencoderTask : public TrainTask {
   std::vector<int64_t> order_;
   Prefetcher<FrameBatch> loader_;
 };
+
+// A trained autoencoder run (RUN/best.pt), in eval mode.
+struct AutoencoderRun {
+  std::string dir, checkpoint;
+  AutoencoderRunConfig cfg;
+  models::ConvBiLstmAutoencoder model{nullptr};
+  CheckpointInfo info;
+};
+AutoencoderRun load_autoencoder_run(const std::string& run_dir);
 
 }  // namespace teleintent::train

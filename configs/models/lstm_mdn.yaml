@@ -1,0 +1,18 @@
+# LSTM-MDN of the point-of-grasp task (thesis §3.3.2, Fig. 3.7, Table 4.5):
+# frozen autoencoder encoder + hand LSTM -> 5-component MDN over the contact
+# pixel + palm-normal head.
+# teleintent train --config configs/models/lstm_mdn.yaml
+name: lstm_mdn
+seed: 1
+data:
+  autoencoder_run: latest   # newest experiments/runs/autoencoder-*; or a run folder
+  stride: 1
+model:
+  kind: lstm_mdn
+  components: 5             # thesis
+  palm_weight: 1.0
+train:
+  epochs: 60
+  batch_size: 32            # thesis Table 4.5
+  lr: 0.001
+  patience: 10

@@ -1,0 +1,113 @@
+// Training glue of the LSTM-MDN (thesis §3.3.2): the autoencoder's encoder is
+// loaded from its run and frozen; its latent for every frame window is
+// computed once (no gradient ever flows into it), the hand LSTM sees the last
+// `window` steps of (velocity, position relative to the start, palm normal),
+// and the loss is the mixture NLL of the contact pixel (in units of the image
+// size) plus a weighted MSE of the palm normal at contact.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "teleintent/core/run_config.h"
+#include "teleintent/data/episode.h"
+#include "teleintent/models/grasp_models.h"
+#include "teleintent/train/autoencoder_task.h"
+#include "teleintent/train/prefetch.h"
+#include "teleintent/train/trainer.h"
+
+namespace teleintent::train {
+
+struct MdnDataConfig {
+  std::string autoencoder_run = "latest";
+  std::string file;  // empty: the autoencoder's data file
+  int stride = 1;
+  template <class V>
+  void visit(V& v) {
+    v("autoencoder_run", autoencoder_run, "autoencoder run folder, or 'latest' (newest RUNS_DIR/autoencoder-*)");
+    v("file", file, "grasp data file; empty = the autoencoder run's data.file");
+    v("stride", stride, 1, 1000, "step between training windows");
+  }
+};
+
+struct MdnModelConfig {
+  std::string kind = "lstm_mdn";
+  int64_t hand_hidden = 64, dense = 128, components = 5;
+  double dropout = 0.1, scale_floor = 0.005, palm_weight = 1.0;
+  template <class V>
+  void visit(V& v) {
+    v.choice("kind", kind, {"lstm_mdn"}, "model kind");
+    v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
+    v("dense", dense, 1, 4096, "dense layer after the concatenation");
+    v("components", components, 1, 64, "mixture components (thesis: 5)");
+    v("dropout", dropout, 0.0, 0.9, "dropout after the dense layer");
+    v("scale_floor", scale_floor, 1e-5, 1.0, "lower bound of the component sd, in image widths (0.005 = half a pixel)");
+    v("palm_weight", palm_weight, 0.0, 1e6, "weight of the palm-normal MSE in the loss");
+  }
+};
+
+struct MdnRunConfig {
+  RunCommon common{"lstm_mdn"};
+  MdnDataConfig data;
+  MdnModelConfig model;
+  TrainerConfig train;
+  MdnRunConfig() {
+    train.epochs = 60;
+    train.batch_size = 32;  // thesis Table 4.5
+    train.patience = 10;
+  }
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("data", data);
+    v.section("model", model);
+    v.section("train", train);
+  }
+};
+
+// Per episode: the frozen encoder's latent of every window end (T, latent) and
+// the raw hand features (T, 9) in the sensor frame.
+struct MdnEpisode {
+  int64_t T = 0;
+  std::vector<float> latent, hand;
+  float target[2];  // contact pixel / image size
+  float palm[3];    // palm normal at contact (world)
+};
+
+// Latents with the encoder frozen (eval mode, no grad); windows before the
+// start repeat the first frame.
+std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
+                                             int window, double depth_scale_m);
+
+class MdnTask : public TrainTask {
+ public:
+  MdnTask(const MdnRunConfig& cfg, models::LstmMdn model, std::vector<MdnEpisode> train, std::vector<MdnEpisode> val,
+          int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run);
+  torch::nn::Module& module() override { return *model_; }
+  int64_t batches_per_epoch() const override;
+  int64_t batch_rows(int64_t b) const override;
+  void start_epoch(int64_t epoch) override;
+  torch::Tensor next_loss() override;
+  double validation_loss() override;
+  void to(torch::Device d) override;
+  void save_extra(torch::serialize::OutputArchive& ar) const override;
+
+ private:
+  struct Batch {
+    torch::Tensor latent, hand, target, palm;
+  };
+  Batch make(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w, const int64_t* idx,
+             int64_t n) const;
+  torch::Tensor loss(const Batch& b);
+  MdnRunConfig cfg_;
+  models::LstmMdn model_;
+  std::vector<MdnEpisode> train_, val_;
+  std::vector<std::pair<int32_t, int32_t>> train_w_, val_w_;
+  int window_;
+  std::vector<float> mean_, std_;
+  std::string ae_run_;
+  torch::Device device_ = torch::kCPU;
+  std::vector<int64_t> order_;
+  Prefetcher<Batch> loader_;
+};
+
+}  // namespace teleintent::train
