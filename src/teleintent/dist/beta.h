@@ -1,6 +1,6 @@
 // Beta-distribution math in one place (BRIEF §4), double precision, no torch:
 // log-density, mode, variance, the regularised incomplete beta (torch 1.13 has
-// no betainc and Beta.cdf is not implemented, so it is written here) and the
+// no betainc and its Beta.cdf raises, so it is written here) and the
 // per-object cell probabilities over the object line. The differentiable
 // training losses built on the same formulas are in beta_loss.h.
 #pragma once

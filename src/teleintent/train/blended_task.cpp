@@ -94,15 +94,10 @@ double BlendedTask::validation_loss() {
   const int64_t n = static_cast<int64_t>(val_y_.size());
   std::vector<int64_t> idx(n);
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
-  double sum = 0;
-  for (int64_t s = 0; s < n; s += cfg_.train.batch_size) {
-    const int64_t m = std::min<int64_t>(cfg_.train.batch_size, n - s);
+  return batched_mean_loss(n, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
     const Batch b = make(val_x_, val_y_, idx.data() + s, m);
-    sum += torch::nn::functional::cross_entropy(model_->forward(b.x.to(device_)), b.y.to(device_),
-                                                torch::nn::functional::CrossEntropyFuncOptions().reduction(torch::kSum))
-               .item<double>();
-  }
-  return n ? sum / n : NAN;
+    return torch::nn::functional::cross_entropy(model_->forward(b.x.to(device_)), b.y.to(device_)).item<double>();
+  });
 }
 
 void BlendedTask::to(torch::Device d) {

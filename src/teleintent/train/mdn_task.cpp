@@ -103,12 +103,8 @@ double MdnTask::validation_loss() {
   const int64_t n = static_cast<int64_t>(val_w_.size());
   std::vector<int64_t> idx(n);
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
-  double sum = 0;
-  for (int64_t s = 0; s < n; s += cfg_.train.batch_size) {
-    const int64_t m = std::min<int64_t>(cfg_.train.batch_size, n - s);
-    sum += loss(make(val_, val_w_, idx.data() + s, m)).item<double>() * m;
-  }
-  return n ? sum / n : NAN;
+  return batched_mean_loss(n, cfg_.train.batch_size,
+                           [&](int64_t s, int64_t m) { return loss(make(val_, val_w_, idx.data() + s, m)).item<double>(); });
 }
 
 void MdnTask::to(torch::Device d) {

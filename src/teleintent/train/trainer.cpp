@@ -29,6 +29,15 @@ torch::Device resolve_device(const std::string& name) {
   return torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
 }
 
+double batched_mean_loss(int64_t n, int64_t bs, const std::function<double(int64_t, int64_t)>& batch_mean) {
+  double sum = 0;
+  for (int64_t s = 0; s < n; s += bs) {
+    const int64_t m = std::min(bs, n - s);
+    sum += batch_mean(s, m) * m;
+  }
+  return n ? sum / n : NAN;
+}
+
 Trainer::Trainer(TrainerConfig cfg, TrainTask& task, std::string run_dir, std::string config_yaml, std::string kind)
     : cfg_(std::move(cfg)), task_(task), run_dir_(std::move(run_dir)), config_yaml_(std::move(config_yaml)),
       kind_(std::move(kind)) {

@@ -108,6 +108,11 @@ struct TrainSummary {
 
 torch::Device resolve_device(const std::string& name);
 
+// Mean loss over `n` rows evaluated in batches of `bs`: batch_mean(begin,
+// count) returns the mean loss of rows [begin, begin + count); the result
+// weights each batch by its rows. NaN when n == 0.
+double batched_mean_loss(int64_t n, int64_t bs, const std::function<double(int64_t, int64_t)>& batch_mean);
+
 class Trainer {
  public:
   Trainer(TrainerConfig cfg, TrainTask& task, std::string run_dir, std::string config_yaml, std::string kind);
