@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/hash.h"
 #include "teleintent/core/progress.h"
 #include "teleintent/core/rng.h"
 #include "teleintent/core/run_dir.h"
@@ -115,4 +116,23 @@ TEST_CASE("thread settings reach torch and OpenBLAS", "[core]") {
   apply_thread_settings({1, 2});
   CHECK(blas_threads() == 2);
   apply_thread_settings({1, 1});
+}
+
+TEST_CASE("content hashes are deterministic, sensitive to every byte and to the split of the input", "[core]") {
+  using teleintent::Hasher;
+  std::string s(1000, 'a');
+  const uint64_t h0 = Hasher().add(s).value();
+  CHECK(Hasher().add(s).value() == h0);
+  for (size_t i : {size_t(0), size_t(7), size_t(8), size_t(999)}) {
+    std::string u = s;
+    u[i] = 'b';
+    CHECK(Hasher().add(u).value() != h0);
+  }
+  CHECK(Hasher().add(std::string("ab")).add(std::string("c")).value() !=
+        Hasher().add(std::string("a")).add(std::string("bc")).value());
+  CHECK(Hasher().add(s).hex().size() == 16);
+  testutil::TempDir t;
+  testutil::write_file(t / "f", s);
+  CHECK(teleintent::file_hash(t / "f") == h0);  // one block: the same as hashing the bytes
+  CHECK_THROWS_AS(teleintent::file_hash(t / "missing"), teleintent::IoError);
 }

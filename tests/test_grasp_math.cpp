@@ -191,3 +191,49 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   CHECK(m[1].palm[0] == ds.episodes[1].grasp.contact_palm_normal[0]);
   CHECK(m[0].hand[3] == 0.f);  // relative position starts at zero
 }
+
+TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, and survives damage", "[grasp_math]") {
+  testutil::TempDir t;
+  sim::GraspConfig cfg;
+  cfg.scenes = 1;
+  cfg.splits.test_scenes = 0;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 6, 2);
+  train::AutoencoderRun ae;
+  ae.dir = t.path.string();
+  ae.checkpoint = t / "best.pt";
+  ae.cfg.model.hidden = 8;
+  ae.model = models::ConvBiLstmAutoencoder(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
+  testutil::write_file(ae.checkpoint, "weights v1");
+  std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
+  const auto direct = train::prepare_mdn_episodes(ae.model, eps, 7, 2.0);
+  bool hit = true;
+  const auto first = train::cached_mdn_episodes(ae, eps, &hit);
+  CHECK_FALSE(hit);
+  const std::string path = train::mdn_cache_path(ae, eps);
+  REQUIRE(std::filesystem::exists(path));
+  const auto second = train::cached_mdn_episodes(ae, eps, &hit);
+  CHECK(hit);
+  REQUIRE(second.size() == 2);
+  CHECK(second[1].latent == direct[1].latent);
+  CHECK(second[1].hand == direct[1].hand);
+  CHECK(first[0].target[1] == direct[0].target[1]);
+  // other episodes or another checkpoint: another key
+  std::vector<const data::Episode*> other{&ds.episodes[0], &ds.episodes[2]};
+  CHECK(train::mdn_cache_path(ae, other) != path);
+  testutil::write_file(ae.checkpoint, "weights v2");
+  CHECK(train::mdn_cache_path(ae, eps) != path);
+  testutil::write_file(ae.checkpoint, "weights v1");
+  // a damaged file (one flipped latent byte, then a truncated one) is recomputed and rewritten
+  std::string bytes = testutil::read_file(path);
+  bytes[40] ^= 0x5a;
+  testutil::write_file(path, bytes);
+  const auto repaired = train::cached_mdn_episodes(ae, eps, &hit);
+  CHECK_FALSE(hit);
+  CHECK(repaired[0].latent == direct[0].latent);
+  testutil::write_file(path, bytes.substr(0, 100));
+  train::cached_mdn_episodes(ae, eps, &hit);
+  CHECK_FALSE(hit);
+  train::cached_mdn_episodes(ae, eps, &hit);
+  CHECK(hit);
+}

@@ -30,14 +30,6 @@ struct Quick {
   }
 };
 
-std::string only_run(const std::string& runs_dir, const std::string& prefix) {
-  std::vector<std::string> found;
-  for (auto& e : fs::directory_iterator(runs_dir))
-    if (e.path().filename().string().rfind(prefix, 0) == 0) found.push_back(e.path().string());
-  REQUIRE(found.size() == 1);
-  return found[0];
-}
-
 std::vector<torch::Tensor> weights(const std::string& checkpoint) {
   teleintent::models::BetaLstm m(teleintent::models::BetaLstmOptions(7).hidden(8).dense1(8).dense2(4).dropout(0.2));
   torch::serialize::InputArchive ar, model;
@@ -65,7 +57,7 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("best epoch"));
-  const std::string lstm = only_run(runs, "beta_lstm-");
+  const std::string lstm = testutil::only_run(runs, "beta_lstm-");
   for (const char* f : {"best.pt", "last.pt", "metrics.csv", "config.yaml", "command.txt", "git_commit.txt", "log.txt"})
     CHECK(fs::exists(lstm + "/" + f));
   CHECK_THAT(testutil::read_file(lstm + "/metrics.csv"), Catch::StartsWith("epoch,step,train_loss,val_loss"));
@@ -77,7 +69,7 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("LSTM model") && Catch::Contains("Baseline method") && Catch::Contains("Blended model"));
-  const std::string ev = only_run(runs, "eval_pick_place-");
+  const std::string ev = testutil::only_run(runs, "eval_pick_place-");
   for (const char* f : {"REPORT.md", "results.json", "table_4_2_training.md", "table_4_3_correct_rate.csv",
                         "table_4_3_correct_rate.json", "table_calibration.md", "table_earliness.md",
                         "fig_4_1a_correct_rate.png", "fig_4_1b_target_probability.png", "fig_4_2_episode.png",
@@ -109,13 +101,13 @@ TEST_CASE("a stateful (lookback 0) LSTM trains on whole prefixes and evaluates",
 TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes to the same weights", "[train_cli]") {
   Quick q;
   REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);
-  const auto reference = weights(only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
+  const auto reference = weights(testutil::only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
   for (const char* kill : {"step:100", "before_rename:4", "after_rename:4"}) {
     INFO(kill);
     const std::string runs = q.runs(std::string("kill_") + std::string(kill).substr(0, 4) + std::to_string(std::strlen(kill)));
     const auto killed = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
     CHECK(killed.status == 128 + 9);  // SIGKILL
-    const std::string dir = only_run(runs, "beta_lstm-");
+    const std::string dir = testutil::only_run(runs, "beta_lstm-");
     const auto resumed = run_cli("train -q --resume " + dir);
     INFO(resumed.err);
     REQUIRE(resumed.status == 0);
@@ -131,7 +123,7 @@ TEST_CASE("a NaN loss stops the run naming epoch and step and keeps the last goo
   CHECK(r.status == 6);
   CHECK_THAT(r.err, Catch::Contains("non-finite loss") && Catch::Contains("epoch 2, step 100") &&
                         Catch::Contains("last.pt (epoch 1)"));
-  const std::string dir = only_run(runs, "beta_lstm-");
+  const std::string dir = testutil::only_run(runs, "beta_lstm-");
   CHECK(fs::exists(dir + "/last.pt"));
   CHECK(weights(dir + "/last.pt").size() == 10);
 }
@@ -171,7 +163,7 @@ TEST_CASE("k-fold out-of-fold LSTM outputs feed the blended model", "[train_cli]
   auto r = run_cli(q.lstm_args(runs) + " --set data.blend_folds=2 --set train.epochs=1");
   INFO(r.err);
   REQUIRE(r.status == 0);
-  const std::string lstm = only_run(runs, "beta_lstm-");
+  const std::string lstm = testutil::only_run(runs, "beta_lstm-");
   CHECK(fs::exists(lstm + "/oof_beta.pt"));
   CHECK(fs::exists(lstm + "/folds/fold_0/best.pt"));
   CHECK(fs::exists(lstm + "/folds/fold_1/best.pt"));
@@ -191,7 +183,7 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
                          " --set model.feature=16 --set model.hidden=8");
   INFO(r.err);
   REQUIRE(r.status == 0);
-  const std::string dir = only_run(t / "runs", "autoencoder-");
+  const std::string dir = testutil::only_run(t / "runs", "autoencoder-");
   CHECK(fs::exists(dir + "/best.pt"));
   CHECK_THAT(testutil::read_file(dir + "/metrics.csv"), Catch::Contains("\n1,"));
   // the LSTM-MDN trains on the frozen encoder of that run
@@ -199,7 +191,7 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
                          " --set train.epochs=2 --set model.hand_hidden=8 --set model.dense=16");
   INFO(m.err);
   REQUIRE(m.status == 0);
-  const std::string mdn = only_run(t / "runs", "lstm_mdn-");
+  const std::string mdn = testutil::only_run(t / "runs", "lstm_mdn-");
   CHECK(fs::exists(mdn + "/best.pt"));
   CHECK_THAT(m.err + testutil::read_file(mdn + "/log.txt"), Catch::Contains("frozen encoder"));
   // a pick_place file is refused

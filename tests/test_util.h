@@ -3,11 +3,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace testutil {
 
@@ -54,6 +57,15 @@ inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEI
   const int raw = std::system(cmd.c_str());
   CliResult r{WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
   return r;
+}
+
+// The one folder RUNS_DIR/<prefix>* (fails the test when there are 0 or 2+).
+inline std::string only_run(const std::string& runs_dir, const std::string& prefix) {
+  std::vector<std::string> found;
+  for (auto& e : fs::directory_iterator(runs_dir))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) found.push_back(e.path().string());
+  REQUIRE(found.size() == 1);
+  return found[0];
 }
 
 inline std::string fixture(const std::string& rel) { return std::string(TELEINTENT_FIXTURES) + "/" + rel; }

@@ -5,17 +5,50 @@
 #include "common.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
+#include "teleintent/eval/grasp_eval.h"
 #include "teleintent/eval/target_eval.h"
 
 namespace teleintent::cli {
 
 namespace {
+
+int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
+  auto cfg = config::resolve<eval::GraspEvalRunConfig>(root);
+  if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+  cfg.eval.mdn_run = eval::resolve_run(cfg.eval.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
+  if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
+  logging::init(cfg.common.log_level);
+  apply_thread_settings(cfg.common.compute);
+  const auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());
+  logging::add_file(run.dir + "/log.txt");
+  const auto r = eval::evaluate_grasp(cfg, run.dir);
+  std::printf("episodes        %lld (%lld steps)\n", (long long)r.episodes, (long long)r.steps);
+  const char* thesis_all[3] = {"50.1", "-", "58.1"};
+  const char* thesis_before[3] = {"39.5", "-", "36.9"};
+  for (size_t m = 0; m < r.methods.size(); ++m) {
+    const auto& s = r.methods[m];
+    std::printf("%-24s all %.1f %% [%.1f, %.1f] (thesis %s), before contact %.1f %% [%.1f, %.1f] (thesis %s)\n",
+                s.method.c_str(), 100 * s.all.estimate, 100 * s.all.lo, 100 * s.all.hi, thesis_all[m],
+                100 * s.before.estimate, 100 * s.before.lo, 100 * s.before.hi, thesis_before[m]);
+  }
+  std::printf("palm cosine     %.3f [%.3f, %.3f] = %.1f deg (thesis 0.948 = 18.55 deg)\n", r.cosine.estimate, r.cosine.lo,
+              r.cosine.hi, r.angle_deg);
+  std::printf("report          %s/REPORT.md (%zu files)\n", run.dir.c_str(), r.files.size());
+  return 0;
+}
+
 int run_eval(const CommonOptions& o) {
-  auto cfg = config::load<eval::TargetEvalRunConfig>(o.config, overrides(o));
+  YAML::Node root = o.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.config);
+  for (const auto& s : overrides(o)) config::apply_override(root, s);
+  const YAML::Node task = root["eval"] && root["eval"].IsMap() ? root["eval"]["task"] : YAML::Node();
+  const std::string kind = task && task.IsScalar() ? task.as<std::string>() : "target";
+  if (kind == "grasp") return run_grasp_eval(root, o);
+  if (kind != "target") throw ConfigError("config key 'eval.task': expected one of target|grasp, got '" + kind + "'");
+  auto cfg = config::resolve<eval::TargetEvalRunConfig>(root);
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   // Resolve the inputs before creating the run folder: a bad input leaves nothing behind.
-  cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm");
-  cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp");
+  cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
+  cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
   if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
   logging::init(cfg.common.log_level);
   apply_thread_settings(cfg.common.compute);
@@ -37,7 +70,7 @@ int run_eval(const CommonOptions& o) {
 }  // namespace
 
 void register_eval(CLI::App& app, Runner& run) {
-  auto* cmd = app.add_subcommand("eval", "score trained models on a data file and write tables and figures");
+  auto* cmd = app.add_subcommand("eval", "score trained models on a data file and write tables and figures (eval.task: target | grasp)");
   auto o = std::make_shared<CommonOptions>();
   add_common_options(cmd, *o);
   cmd->callback([&run, o] { run = [o] { return run_eval(*o); }; });

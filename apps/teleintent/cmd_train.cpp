@@ -228,8 +228,8 @@ int train_mdn(const train::MdnRunConfig& cfg, const std::string& resume, bool qu
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the LSTM-MDN needs grasp");
   const std::string dir = open_run(cfg.common, yaml, resume);
   const int window = ae.cfg.data.window;
-  auto tr = train::prepare_mdn_episodes(ae.model, train::pick(ds, ds.splits.train), window, ae.cfg.data.depth_scale_m);
-  auto va = train::prepare_mdn_episodes(ae.model, train::pick(ds, ds.splits.val), window, ae.cfg.data.depth_scale_m);
+  auto tr = train::cached_mdn_episodes(ae, train::pick(ds, ds.splits.train));
+  auto va = train::cached_mdn_episodes(ae, train::pick(ds, ds.splits.val));
   // hand-feature normalisation from the training episodes
   std::vector<double> s(9, 0), s2(9, 0);
   double n = 0;

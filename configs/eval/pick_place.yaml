@@ -4,6 +4,7 @@
 name: eval_pick_place
 seed: 1
 eval:
+  task: target
   lstm_run: latest
   blended_run: latest
   file: ""                 # empty: the LSTM run's data file

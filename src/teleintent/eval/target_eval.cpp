@@ -41,8 +41,8 @@ void write_data(const std::string& path, const std::string& s) { write_file_atom
 
 }  // namespace
 
-std::string resolve_run(const std::string& v, const std::string& runs_dir, const std::string& prefix) {
-  const std::string key = prefix == "beta_lstm" ? "lstm_run" : "blended_run";
+std::string resolve_run(const std::string& v, const std::string& runs_dir, const std::string& prefix,
+                        const std::string& key) {
   if (v != "latest") {
     if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + key + "': no such run folder '" + v + "'");
     return v;
@@ -52,8 +52,8 @@ std::string resolve_run(const std::string& v, const std::string& runs_dir, const
 
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out) {
   const auto& ec = cfg.eval;
-  const std::string lstm_dir = resolve_run(ec.lstm_run, cfg.common.runs_dir, "beta_lstm");
-  const std::string blend_dir = resolve_run(ec.blended_run, cfg.common.runs_dir, "blended_mlp");
+  const std::string lstm_dir = resolve_run(ec.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
+  const std::string blend_dir = resolve_run(ec.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
   auto lstm = train::load_beta_lstm_run(lstm_dir);
   auto blend = train::load_blended_run(blend_dir);
   std::error_code fec;

@@ -12,6 +12,7 @@
 namespace teleintent::eval {
 
 struct TargetEvalConfig {
+  std::string task = "target";
   std::string lstm_run = "latest";
   std::string blended_run = "latest";
   std::string file;
@@ -23,6 +24,7 @@ struct TargetEvalConfig {
   std::string example_episode;
   template <class V>
   void visit(V& v) {
+    v.choice("task", task, {"target"}, "evaluation task (target = pick_place models, grasp = point-of-grasp models)");
     v("lstm_run", lstm_run, "Beta-LSTM run folder, or 'latest'");
     v("blended_run", blended_run, "blended-MLP run folder, or 'latest'");
     v("file", file, "data file to score (any schema-v1 pick_place file); empty = the LSTM run's data.file");
@@ -60,9 +62,11 @@ struct TargetEvalResult {
   std::vector<std::string> files;  // everything written
 };
 
-// A run folder given in the config: 'latest' = the newest RUNS_DIR/<prefix>-*
-// holding best.pt. Throws ConfigError naming the key when there is none.
-std::string resolve_run(const std::string& value, const std::string& runs_dir, const std::string& prefix);
+// A run folder given in config key eval.<key>: 'latest' = the newest
+// RUNS_DIR/<prefix>-* holding best.pt. Throws ConfigError naming the key when
+// there is none.
+std::string resolve_run(const std::string& value, const std::string& runs_dir, const std::string& prefix,
+                        const std::string& key);
 
 // Scores and writes every table and figure into `out_dir`.
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out_dir);

@@ -78,6 +78,28 @@ struct MdnEpisode {
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
                                              int window, double depth_scale_m);
 
+// The same, through the on-disk encoder-feature cache (BRIEF §6): the latents
+// are stored in AE_RUN/feature_cache/<checkpoint hash>-<frames hash>.bin, the
+// key being the hash of the encoder checkpoint's bytes and of the episodes'
+// names, depth frames, window and depth scale, so a retrained encoder or other
+// data never reuse stale features. A missing, foreign or damaged cache file is
+// recomputed (and rewritten atomically); an unwritable run folder only warns.
+// `hit` (optional) tells whether the cache was used.
+std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
+                                            bool* hit = nullptr);
+// The cache file `cached_mdn_episodes` uses for these episodes.
+std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps);
+
+// One batch of windows (episode, end step): frozen latents (n, latent), the
+// last `window` hand-feature rows normalised with mean/sd (n, window, 9),
+// targets (n, 2) and palm normals (n, 3).
+struct MdnBatch {
+  torch::Tensor latent, hand, target, palm;
+};
+MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
+                        const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
+                        const std::vector<float>& sd);
+
 class MdnTask : public TrainTask {
  public:
   MdnTask(const MdnRunConfig& cfg, models::LstmMdn model, std::vector<MdnEpisode> train, std::vector<MdnEpisode> val,
@@ -92,11 +114,11 @@ class MdnTask : public TrainTask {
   void save_extra(torch::serialize::OutputArchive& ar) const override;
 
  private:
-  struct Batch {
-    torch::Tensor latent, hand, target, palm;
-  };
+  using Batch = MdnBatch;
   Batch make(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w, const int64_t* idx,
-             int64_t n) const;
+             int64_t n) const {
+    return make_mdn_batch(eps, w, idx, n, window_, mean_, std_);
+  }
   torch::Tensor loss(const Batch& b);
   MdnRunConfig cfg_;
   models::LstmMdn model_;
@@ -109,5 +131,24 @@ class MdnTask : public TrainTask {
   std::vector<int64_t> order_;
   Prefetcher<Batch> loader_;
 };
+
+// A trained LSTM-MDN run (RUN/best.pt) in eval mode, with the frozen
+// autoencoder run it was trained on.
+struct MdnRun {
+  std::string dir, checkpoint;
+  MdnRunConfig cfg;
+  models::LstmMdn model{nullptr};
+  CheckpointInfo info;
+  int window = 7;
+  std::vector<float> hand_mean, hand_std;
+  AutoencoderRun autoencoder;
+};
+MdnRun load_mdn_run(const std::string& run_dir);
+
+// Per-step outputs over a whole episode (dropout off): raw MDN (T, 5K), palm (T, 3).
+struct MdnTrack {
+  torch::Tensor raw, palm;
+};
+MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep);
 
 }  // namespace teleintent::train

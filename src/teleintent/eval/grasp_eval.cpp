@@ -1,0 +1,546 @@
+#include "teleintent/eval/grasp_eval.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/core/error.h"
+#include "teleintent/core/plot.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/dist/mixture.h"
+#include "teleintent/eval/table.h"
+#include "teleintent/eval/target_eval.h"
+#include "teleintent/train/mdn_task.h"
+#include "teleintent/train/target_data.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent::eval {
+
+namespace {
+
+const char* kMethods[3] = {"Network (mixture mean)", "Network (top component)", "Ray baseline"};
+const char* kKeys[3] = {"mixture_mean", "top_component", "ray_baseline"};
+// Table 4.6 of the thesis scores the mixture mean (§4.2); it has no top-component row.
+const char* kThesisAll[3] = {"50.1", "-", "58.1"};
+const char* kThesisBefore[3] = {"39.5", "-", "36.9"};
+
+struct EpisodeEval {
+  const data::Episode* e = nullptr;
+  int64_t T = 0, tc = 0;                 // steps, contact step (>= 1)
+  std::vector<int> seg[3];               // per step: mixture mean, top component, ray baseline
+  std::vector<double> cosine;            // per step: palm-normal cosine similarity
+  std::vector<dist::Mixture2> mixture;   // per step, in stored-pixel coordinates
+  std::vector<std::array<double, 3>> palm;
+};
+
+// Mixture over image-size units -> stored-pixel coordinates.
+dist::Mixture2 to_pixels(dist::Mixture2 m, double W, double H) {
+  for (int k = 0; k < m.components(); ++k) {
+    m.mean[2 * k] *= W, m.mean[2 * k + 1] *= H;
+    m.scale[2 * k] *= W, m.scale[2 * k + 1] *= H;
+  }
+  return m;
+}
+
+// World point -> continuous stored-image coordinates; false behind the camera.
+bool project(const data::GraspData& g, const std::array<double, 3>& p, double& u, double& v) {
+  const auto& T = g.T_world_cam;  // camera -> world
+  const double d[3] = {p[0] - T[3], p[1] - T[7], p[2] - T[11]};
+  double c[3];
+  for (int i = 0; i < 3; ++i) c[i] = T[0 * 4 + i] * d[0] + T[1 * 4 + i] * d[1] + T[2 * 4 + i] * d[2];
+  if (c[2] <= 1e-6) return false;
+  u = g.K[0] * c[0] / c[2] + g.K[2];
+  v = g.K[4] * c[1] / c[2] + g.K[5];
+  return true;
+}
+
+// Sum of the per-epoch seconds of a run's metrics.csv (0 when absent).
+double training_seconds(const std::string& run_dir) {
+  std::ifstream in(run_dir + "/metrics.csv");
+  std::string line;
+  double s = 0;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::string f;
+    for (int i = 0; i < 6 && std::getline(ls, f, ','); ++i)
+      if (i == 5) s += std::atof(f.c_str());
+  }
+  return s;
+}
+
+int bin_of(double tau, int nb) { return std::clamp(static_cast<int>(std::floor(tau * nb)), 0, nb - 1); }
+
+// ---- OpenCV drawing ---------------------------------------------------------
+
+constexpr int kScale = 3;  // 100x100 -> 300x300 tiles
+
+cv::Mat depth_tile(const data::GraspData& g, int64_t f) {
+  const int H = static_cast<int>(g.height), W = static_cast<int>(g.width);
+  cv::Mat d(H, W, CV_16U, const_cast<uint16_t*>(g.depth.data() + f * H * W)), d8, col;
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(d, &lo, &hi, nullptr, nullptr, d > 0);
+  d.convertTo(d8, CV_8U, -200.0 / std::max(1.0, hi - lo), 230.0 + 200.0 * lo / std::max(1.0, hi - lo));  // near = bright
+  d8.setTo(0, d == 0);
+  cv::cvtColor(d8, col, cv::COLOR_GRAY2BGR);
+  cv::resize(col, col, cv::Size(W * kScale, H * kScale), 0, 0, cv::INTER_NEAREST);
+  return col;
+}
+
+cv::Mat gray_tile(const float* img, int H, int W) {
+  cv::Mat f(H, W, CV_32F, const_cast<float*>(img)), g8, col;
+  f.convertTo(g8, CV_8U, 255.0);
+  cv::cvtColor(g8, col, cv::COLOR_GRAY2BGR);
+  cv::resize(col, col, cv::Size(W * kScale, H * kScale), 0, 0, cv::INTER_NEAREST);
+  return col;
+}
+
+cv::Point px(double u, double v) { return {static_cast<int>(std::lround(u * kScale)), static_cast<int>(std::lround(v * kScale))}; }
+
+void label(cv::Mat& m, const std::string& s, cv::Scalar colour = cv::Scalar(255, 255, 255)) {
+  cv::putText(m, s, {6, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv::LINE_AA);
+}
+
+void draw_mixture(cv::Mat& img, const dist::Mixture2& m, bool weights_text) {
+  const auto w = m.weights();
+  for (int k = 0; k < m.components(); ++k) {
+    const cv::Point c = px(m.mean[2 * k], m.mean[2 * k + 1]);
+    const int thick = 1 + static_cast<int>(std::lround(3 * w[k]));
+    for (double n : {1.0, 2.0})
+      cv::ellipse(img, c, cv::Size(std::max(1, int(n * m.scale[2 * k] * kScale)), std::max(1, int(n * m.scale[2 * k + 1] * kScale))),
+                  0, 0, 360, cv::Scalar(0, 220, 0), n == 1.0 ? thick : 1, cv::LINE_AA);
+    if (weights_text && w[k] >= 0.02) {
+      char buf[16];
+      std::snprintf(buf, sizeof buf, "%.2f", w[k]);
+      cv::putText(img, buf, c + cv::Point(6, -6), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 255, 0), 1, cv::LINE_AA);
+    }
+  }
+}
+
+void overlay_density(cv::Mat& img, const dist::Mixture2& m, int H, int W) {
+  const auto d = m.density_image(H, W);
+  const float mx = *std::max_element(d.begin(), d.end());
+  cv::Mat a(H, W, CV_32F, const_cast<float*>(d.data())), big;
+  cv::resize(a / std::max(mx, 1e-20f), big, img.size(), 0, 0, cv::INTER_LINEAR);
+  for (int i = 0; i < img.rows; ++i)
+    for (int j = 0; j < img.cols; ++j) {
+      const float al = 0.7f * big.at<float>(i, j);
+      auto& p = img.at<cv::Vec3b>(i, j);
+      p = cv::Vec3b(static_cast<uchar>(p[0] * (1 - al)), static_cast<uchar>(p[1] * (1 - al) + 255 * al),
+                    static_cast<uchar>(p[2] * (1 - al)));
+    }
+}
+
+void arrow(cv::Mat& img, const data::GraspData& g, const std::array<double, 3>& from, const std::array<double, 3>& dir,
+           double len, cv::Scalar colour) {
+  double u0, v0, u1, v1;
+  const std::array<double, 3> to{from[0] + len * dir[0], from[1] + len * dir[1], from[2] + len * dir[2]};
+  if (project(g, from, u0, v0) && project(g, to, u1, v1))
+    cv::arrowedLine(img, px(u0, v0), px(u1, v1), colour, 2, cv::LINE_AA, 0, 0.25);
+}
+
+void write_png(const std::string& path, const cv::Mat& img) {
+  const std::string tmp = (fs::path(path).parent_path() / ("." + fs::path(path).filename().string() + ".tmp.png")).string();
+  if (!cv::imwrite(tmp, img)) throw IoError(path + ": cannot write image");
+  fs::rename(tmp, path);
+}
+
+std::array<double, 3> d3(const data::Vec3& v) { return {v[0], v[1], v[2]}; }
+
+}  // namespace
+
+GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out) {
+  const auto& ec = cfg.eval;
+  const std::string mdn_dir = resolve_run(ec.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
+  auto mdn = train::load_mdn_run(mdn_dir);
+  auto& ae = mdn.autoencoder;
+  const std::string file = ec.file.empty() ? ae.cfg.data.file : ec.file;
+  spdlog::info("scoring {} ({} split) with LSTM-MDN {} on the frozen encoder {}", file, ec.split, mdn_dir, ae.dir);
+  const data::Dataset ds = data::read_dataset(file, true);
+  if (ds.info.scenario != data::Scenario::kGrasp)
+    throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the grasp evaluation needs grasp");
+  std::vector<std::string> names;
+  if (ec.split == "all") {
+    for (const auto& e : ds.episodes) names.push_back(e.name);
+  } else {
+    names = ec.split == "test" ? ds.splits.test : ds.splits.val;
+    if (names.empty())
+      throw DataError(file + ": has no '" + ec.split + "' split (set eval.split: all to score every episode)");
+  }
+  const auto eps = train::pick(ds, names);
+  const int64_t H = eps[0]->grasp.height, W = eps[0]->grasp.width;
+  const int64_t K = mdn.cfg.model.components;
+  auto inputs = train::cached_mdn_episodes(ae, eps);
+
+  // ---- per-step predictions ---------------------------------------------------
+  std::vector<EpisodeEval> ev(eps.size());
+  double nll_sum = 0, mse_sum = 0;
+  int64_t rows = 0;
+  for (size_t i = 0; i < eps.size(); ++i) {
+    const auto& e = *eps[i];
+    auto& x = ev[i];
+    x.e = &e;
+    x.T = e.num_samples();
+    x.tc = std::clamp<int64_t>(e.grasp.contact_step, 1, x.T - 1);
+    const auto tr = train::predict_mdn(mdn, inputs[i]);
+    const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
+    const auto target = torch::tensor({inputs[i].target[0], inputs[i].target[1]}).expand({x.T, 2});
+    nll_sum += dist::mdn_nll(head, target).sum().item<double>();
+    const auto truth = torch::tensor({inputs[i].palm[0], inputs[i].palm[1], inputs[i].palm[2]});
+    mse_sum += (tr.palm - truth).pow(2).sum(1).sum().item<double>();
+    rows += x.T;
+    const auto ray = baselines::ray_baseline(e);
+    const float* pp = tr.palm.data_ptr<float>();
+    const double tn = std::sqrt(double(truth.pow(2).sum().item<float>()));
+    for (int64_t t = 0; t < x.T; ++t) {
+      const auto m = to_pixels(dist::to_mixture(head, t), double(W), double(H));
+      const auto mp = m.mean_point();
+      const int top = m.top_component();
+      x.seg[0].push_back(baselines::segment_from_pixel(e, mp[0], mp[1]));
+      x.seg[1].push_back(baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]));
+      x.seg[2].push_back(ray[t]);
+      const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
+      const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+      const double dot = p[0] * inputs[i].palm[0] + p[1] * inputs[i].palm[1] + p[2] * inputs[i].palm[2];
+      x.cosine.push_back(pn > 0 && tn > 0 ? dot / (pn * tn) : 0.0);
+      x.palm.push_back(p);
+      x.mixture.push_back(m);
+    }
+  }
+
+  // ---- scores -------------------------------------------------------------------
+  GraspEvalResult res;
+  res.episodes = static_cast<int64_t>(ev.size());
+  res.steps = rows;
+  res.test_nll = nll_sum / rows;
+  res.test_mse = mse_sum / rows;
+  const int nb = ec.bins;
+  const auto seed = static_cast<uint64_t>(cfg.common.seed);
+  // Mean over episodes of the per-episode mean of each bin (episodes without a step in a bin are skipped there).
+  auto curve = [&](const std::function<bool(const EpisodeEval&, int64_t, double&)>& step_value, bool before) {
+    std::vector<double> sum(nb, 0), n(nb, 0);
+    for (const auto& x : ev) {
+      std::vector<double> bs(nb, 0), bn(nb, 0);
+      const int64_t end = before ? x.tc : x.T;
+      const double denom = before ? double(x.tc) : double(std::max<int64_t>(1, x.T - 1));
+      for (int64_t t = 0; t < end; ++t) {
+        double v;
+        if (!step_value(x, t, v)) continue;
+        const int b = bin_of(t / denom, nb);
+        bs[b] += v, bn[b] += 1;
+      }
+      for (int b = 0; b < nb; ++b)
+        if (bn[b] > 0) sum[b] += bs[b] / bn[b], n[b] += 1;
+    }
+    std::vector<double> c(nb);
+    for (int b = 0; b < nb; ++b) c[b] = n[b] > 0 ? sum[b] / n[b] : NAN;
+    return c;
+  };
+  for (int m = 0; m < 3; ++m) {
+    GraspMethodScore s;
+    s.method = kMethods[m];
+    std::vector<double> all, before;
+    for (const auto& x : ev) {
+      int64_t ok_all = 0, ok_before = 0;
+      for (int64_t t = 0; t < x.T; ++t) {
+        const bool ok = x.seg[m][t] == x.e->grasp.segment;
+        ok_all += ok;
+        if (t < x.tc) ok_before += ok;
+      }
+      all.push_back(double(ok_all) / x.T);
+      before.push_back(double(ok_before) / x.tc);
+    }
+    s.all = stats::bootstrap_mean(all, seed, ec.bootstrap);
+    s.before = stats::bootstrap_mean(before, seed, ec.bootstrap);
+    auto correct = [m](const EpisodeEval& x, int64_t t, double& v) {
+      v = x.seg[m][t] == x.e->grasp.segment;
+      return true;
+    };
+    s.curve_all = curve(correct, false);
+    s.curve_before = curve(correct, true);
+    res.methods.push_back(s);
+  }
+  std::vector<double> cos_ep;
+  for (const auto& x : ev) cos_ep.push_back(stats::mean(x.cosine));
+  res.cosine = stats::bootstrap_mean(cos_ep, seed, ec.bootstrap);
+  res.angle_deg = std::acos(std::clamp(res.cosine.estimate, -1.0, 1.0)) * 180.0 / M_PI;
+  res.cosine_curve = curve(
+      [](const EpisodeEval& x, int64_t t, double& v) {
+        v = x.cosine[t];
+        return true;
+      },
+      false);
+
+  // Autoencoder test-set loss: its training loss on the scored episodes' windows (same stride).
+  {
+    torch::NoGradGuard ng;
+    const auto w = train::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
+    std::vector<int64_t> idx(w.size());
+    for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
+    res.ae_test_loss = train::batched_mean_loss(static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
+      const auto b = train::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+      const auto logits = ae.model->forward(b.x);
+      return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
+                                         : torch::mse_loss(torch::sigmoid(logits), b.y))
+          .item<double>();
+    });
+  }
+  // LSTM-MDN train-set losses with dropout off (the checkpoint's training loss has dropout on).
+  double train_nll = NAN, train_mse = NAN;
+  if (!ds.splits.train.empty()) {
+    const auto train_eps = train::pick(ds, ds.splits.train);
+    const auto tin = train::cached_mdn_episodes(ae, train_eps);
+    double ns = 0, ms = 0;
+    int64_t nr = 0;
+    for (const auto& m : tin) {
+      const auto tr = train::predict_mdn(mdn, m);
+      const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
+      ns += dist::mdn_nll(head, torch::tensor({m.target[0], m.target[1]}).expand({m.T, 2})).sum().item<double>();
+      ms += (tr.palm - torch::tensor({m.palm[0], m.palm[1], m.palm[2]})).pow(2).sum(1).sum().item<double>();
+      nr += m.T;
+    }
+    train_nll = ns / nr, train_mse = ms / nr;
+  }
+
+  // ---- tables ---------------------------------------------------------------------
+  auto written = [&](const std::string& name) {
+    for (const char* ext : {".md", ".csv", ".json"}) res.files.push_back(out + "/" + name + ext);
+  };
+  const std::string n_eps = std::to_string(res.episodes) + " " + ec.split + " episodes";
+  Table t44{"Table 4.4 - training results of the CNN-BiLSTM autoencoder",
+            {"Model", "Epochs", "Best epoch", "Batch size", "Train set loss", "Validation loss", "Test set loss",
+             "Training time (s)", "Thesis epochs", "Thesis train loss", "Thesis test loss"},
+            {},
+            "Loss: " + ae.cfg.model.loss + " of the sigmoid masks per pixel. Train set loss: mean training loss of the best "
+            "epoch; validation loss: early-stopping set; test set loss: the " + n_eps + ", windows of " +
+            std::to_string(ae.cfg.data.window) + " every " + std::to_string(ae.cfg.data.stride) + " frames."};
+  t44.rows.push_back({"Autoencoder", std::to_string(ae.info.epochs_run), std::to_string(ae.info.state.best_epoch),
+                      std::to_string(ae.cfg.train.batch_size), fmt(ae.info.state.best_train_loss, 6),
+                      fmt(ae.info.state.best_val, 6), fmt(res.ae_test_loss, 6), fmt(training_seconds(ae.dir), 1), "165",
+                      "5.43E-05", "1.20E-04"});
+  t44.write(out, "table_4_4_autoencoder");
+  written("table_4_4_autoencoder");
+
+  Table t45{"Table 4.5 - training results of the LSTM-MDN",
+            {"Model", "Epochs", "Best epoch", "Batch size", "Train NLL", "Train MSE", "Test NLL", "Test MSE",
+             "Training time (s)", "Thesis epochs", "Thesis train NLL / MSE", "Thesis test NLL / MSE"},
+            {},
+            "NLL of the contact pixel in image-size units (x / W, y / H) under the mixture; MSE: squared error of the palm "
+            "normal (sum over x, y, z). Both per step with dropout off, train = the train split, test = the " + n_eps +
+            ". The thesis's NLL has another scale (its pixel units are not given)."};
+  t45.rows.push_back({"LSTM-MDN", std::to_string(mdn.info.epochs_run), std::to_string(mdn.info.state.best_epoch),
+                      std::to_string(mdn.cfg.train.batch_size), fmt(train_nll, 4), fmt(train_mse, 6), fmt(res.test_nll, 4),
+                      fmt(res.test_mse, 6), fmt(training_seconds(mdn.dir), 1), "45", "-0.6562 / 2.23E-04",
+                      "-0.2086 / 2.24E-04"});
+  t45.write(out, "table_4_5_lstm_mdn");
+  written("table_4_5_lstm_mdn");
+
+  Table t46{"Table 4.6 - correct rate of the point-of-grasp prediction (segment)",
+            {"Method", "All episode (%)", "95% CI low", "95% CI high", "Before contact (%)", "95% CI low", "95% CI high",
+             "Thesis all (%)", "Thesis before (%)"},
+            {},
+            "A prediction is correct when its pixel, cast through the camera model against the scene's cylinders, hits "
+            "the true segment (object x top/side, 8 segments); a miss is wrong. All episode: every step, tau = t / t_end; "
+            "before contact: the steps before label/contact_step. Mean over the " + n_eps +
+            " of each episode's correct fraction; percentile bootstrap over episodes (" + std::to_string(ec.bootstrap) +
+            " resamples). The ray baseline has no prediction until the hand moves (counted wrong)."};
+  for (int m = 0; m < 3; ++m) {
+    const auto& s = res.methods[m];
+    t46.rows.push_back({kMethods[m], pct(s.all.estimate), pct(s.all.lo), pct(s.all.hi), pct(s.before.estimate),
+                        pct(s.before.lo), pct(s.before.hi), kThesisAll[m], kThesisBefore[m]});
+  }
+  t46.write(out, "table_4_6_correct_rate");
+  written("table_4_6_correct_rate");
+
+  Table tc{"Palm-normal cosine similarity (Fig. 4.5)",
+           {"Mean cosine", "95% CI low", "95% CI high", "Angle (deg)", "Thesis cosine", "Thesis angle (deg)"},
+           {},
+           "Cosine between the predicted palm normal and the palm normal at contact, every step, mean per episode then "
+           "over the " + n_eps + "."};
+  tc.rows.push_back({fmt(res.cosine.estimate, 4), fmt(res.cosine.lo, 4), fmt(res.cosine.hi, 4), fmt(res.angle_deg, 2),
+                     "0.948", "18.55"});
+  tc.write(out, "table_palm_cosine");
+  written("table_palm_cosine");
+
+  Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin",
+            {"tau", "mean_all", "top_all", "ray_all", "mean_before", "top_before", "ray_before", "palm_cosine"},
+            {},
+            "All-episode columns and the cosine use tau = t / t_end; before-contact columns tau = t / t_contact."};
+  std::ostringstream dat;
+  for (int b = 0; b < nb; ++b) {
+    const double c = (b + 0.5) / nb;
+    std::vector<std::string> row{fmt(c, 3)};
+    dat << c;
+    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_all[b], 4)), dat << ' ' << res.methods[m].curve_all[b];
+    for (int m = 0; m < 3; ++m)
+      row.push_back(fmt(res.methods[m].curve_before[b], 4)), dat << ' ' << res.methods[m].curve_before[b];
+    row.push_back(fmt(res.cosine_curve[b], 4));
+    dat << ' ' << res.cosine_curve[b] << '\n';
+    cv_.rows.push_back(row);
+  }
+  cv_.write(out, "fig_4_4_4_5_curves");
+  written("fig_4_4_4_5_curves");
+
+  // ---- figures ----------------------------------------------------------------------
+  std::string example;
+  if (ec.plots) {
+    write_file_atomic(out + "/fig_4_4.dat", dat.str());
+    const std::string head = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n"
+                             "set ylabel 'correct rate'\nset yrange [0:1.05]\n";
+    const std::string lines = "u 1:%d w lp lw 2 title 'network (mixture mean)', '' u 1:%d w lp lw 2 title 'network (top "
+                              "component)', '' u 1:%d w lp lw 2 title 'ray baseline'\n";
+    char buf[512];
+    std::snprintf(buf, sizeof buf, lines.c_str(), 2, 3, 4);
+    plot::render(out, "fig_4_4a_all_episode",
+                 head + "set output 'fig_4_4a_all_episode.png'\nset title 'Grasp-point correct rate, all episode time'\n"
+                        "set xlabel 'normalised time t / t_end'\nplot 'fig_4_4.dat' " + buf);
+    std::snprintf(buf, sizeof buf, lines.c_str(), 5, 6, 7);
+    plot::render(out, "fig_4_4b_before_contact",
+                 head + "set output 'fig_4_4b_before_contact.png'\nset title 'Grasp-point correct rate before contact'\n"
+                        "set xlabel 'normalised time t / t_contact'\nplot 'fig_4_4.dat' " + buf);
+    plot::render(out, "fig_4_5_palm_cosine",
+                 "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom left\n"
+                 "set output 'fig_4_5_palm_cosine.png'\nset title 'Cosine similarity of the palm-normal prediction'\n"
+                 "set xlabel 'normalised time t / t_end'\nset ylabel 'cosine similarity'\nset yrange [*:1.02]\n"
+                 "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin', " +
+                     fmt(res.cosine.estimate, 4) + " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
+                     fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n");
+    for (const char* p : {"fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png", "fig_4_5_palm_cosine.png"})
+      res.files.push_back(out + "/" + p);
+
+    // example episode for Figs. 4.3, 4.6, 4.7
+    size_t ex = 0;
+    bool found = false;
+    for (size_t i = 0; i < ev.size() && !found; ++i) {
+      if (!ec.example_episode.empty()) found = ev[i].e->name == ec.example_episode;
+      else found = ev[i].seg[1][ev[i].tc - 1] == ev[i].e->grasp.segment;
+      if (found) ex = i;
+    }
+    if (!found && !ec.example_episode.empty())
+      throw ConfigError("config key 'eval.example_episode': '" + ec.example_episode + "' is not among the scored episodes");
+    const auto& x = ev[ex];
+    const auto& g = x.e->grasp;
+    example = x.e->name;
+    const int Hi = static_cast<int>(H), Wi = static_cast<int>(W);
+
+    // Fig. 4.3: input / truth / reconstruction of the window ending at contact
+    {
+      torch::NoGradGuard ng;
+      const int S = ae.cfg.data.window;
+      const std::vector<const data::Episode*> one{x.e};
+      const std::vector<train::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
+      const int64_t i0 = 0;
+      const auto b = train::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
+      const auto rec = torch::sigmoid(ae.model->forward(b.x)).contiguous();
+      std::vector<cv::Mat> rows_img;
+      for (int r = 0; r < 3; ++r) {
+        std::vector<cv::Mat> tiles;
+        for (int s = 0; s < S; ++s) {
+          const int64_t f = w[0].end - (S - 1) + s;
+          cv::Mat tile;
+          if (r == 0) tile = depth_tile(g, f);
+          else {
+            const auto src = r == 1 ? b.y : rec;
+            tile = gray_tile(src.data_ptr<float>() + s * H * W, Hi, Wi);
+          }
+          if (s == 0) label(tile, r == 0 ? "input depth" : r == 1 ? "ground truth" : "reconstruction", cv::Scalar(0, 200, 255));
+          cv::rectangle(tile, {0, 0}, {tile.cols - 1, tile.rows - 1}, cv::Scalar(80, 80, 80));
+          tiles.push_back(tile);
+        }
+        cv::Mat row;
+        cv::hconcat(tiles, row);
+        rows_img.push_back(row);
+      }
+      cv::Mat fig;
+      cv::vconcat(rows_img, fig);
+      write_png(out + "/fig_4_3_reconstruction.png", fig);
+    }
+    // Fig. 4.6: mixture over the depth frame, its density, palm normals (truth red, prediction blue)
+    {
+      const int64_t t = x.tc / 2;
+      const auto& m = x.mixture[t];
+      cv::Mat left = depth_tile(g, t);
+      draw_mixture(left, m, true);
+      const auto mp = m.mean_point();
+      cv::drawMarker(left, px(mp[0], mp[1]), cv::Scalar(0, 255, 255), cv::MARKER_CROSS, 14, 2);
+      cv::drawMarker(left, px(g.contact_pixel[0], g.contact_pixel[1]), cv::Scalar(0, 0, 255), cv::MARKER_TILTED_CROSS, 14, 2);
+      label(left, "mixture (green), mean (yellow), truth (red)");
+      const auto d = m.density_image(Hi, Wi);
+      const float mx = *std::max_element(d.begin(), d.end());
+      cv::Mat df(Hi, Wi, CV_32F, const_cast<float*>(d.data())), d8, mid;
+      cv::Mat(df / std::max(mx, 1e-20f)).convertTo(d8, CV_8U, 255.0);
+      cv::applyColorMap(d8, mid, cv::COLORMAP_VIRIDIS);
+      cv::resize(mid, mid, cv::Size(Wi * kScale, Hi * kScale), 0, 0, cv::INTER_LINEAR);
+      label(mid, "density");
+      cv::Mat right = depth_tile(g, t);
+      const auto cp = d3(g.contact_point);
+      arrow(right, g, cp, d3(g.contact_palm_normal), 0.08, cv::Scalar(0, 0, 255));
+      arrow(right, g, cp, x.palm[t], 0.08, cv::Scalar(255, 80, 0));
+      label(right, "palm normal: truth (red), prediction (blue)");
+      cv::Mat fig;
+      cv::hconcat(std::vector<cv::Mat>{left, mid, right}, fig);
+      write_png(out + "/fig_4_6_mdn_example.png", fig);
+    }
+    // Fig. 4.7: the density over four instants up to contact, predicted palm normal from the palm (cyan)
+    {
+      std::vector<cv::Mat> tiles;
+      for (double f : {0.25, 0.5, 0.75, 1.0}) {
+        const int64_t t = std::min<int64_t>(x.T - 1, static_cast<int64_t>(std::lround(f * x.tc)));
+        cv::Mat tile = depth_tile(g, t);
+        overlay_density(tile, x.mixture[t], Hi, Wi);
+        draw_mixture(tile, x.mixture[t], true);
+        arrow(tile, g, d3(x.e->effector_position[t]), x.palm[t], 0.08, cv::Scalar(255, 255, 0));
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "t = %.2f s (%.0f%% of contact)", x.e->time[t] - x.e->time[0], 100 * f);
+        label(tile, buf);
+        tiles.push_back(tile);
+      }
+      cv::Mat fig;
+      cv::hconcat(tiles, fig);
+      write_png(out + "/fig_4_7_density_sequence.png", fig);
+    }
+    for (const char* p : {"fig_4_3_reconstruction.png", "fig_4_6_mdn_example.png", "fig_4_7_density_sequence.png"})
+      res.files.push_back(out + "/" + p);
+  }
+
+  // ---- report -------------------------------------------------------------------------
+  std::string md = "# Point-of-grasp prediction: evaluation\n\nData: `" + file + "` (" + ec.split + " split, " + n_eps +
+                   ", " + std::to_string(res.steps) + " steps).\nLSTM-MDN run: `" + mdn_dir + "`; autoencoder run: `" +
+                   ae.dir + "`; commit " + git_commit() + ".\n\n";
+  for (const Table* t : {&t44, &t45, &t46, &tc}) md += t->markdown() + "\n";
+  if (ec.plots)
+    md += "### Figures (example episode " + example + ")\n\n![Fig. 4.3](fig_4_3_reconstruction.png)\n"
+          "![Fig. 4.4a](fig_4_4a_all_episode.png)\n![Fig. 4.4b](fig_4_4b_before_contact.png)\n"
+          "![Fig. 4.5](fig_4_5_palm_cosine.png)\n![Fig. 4.6](fig_4_6_mdn_example.png)\n"
+          "![Fig. 4.7](fig_4_7_density_sequence.png)\n";
+  write_file_atomic(out + "/REPORT.md", md);
+  res.files.push_back(out + "/REPORT.md");
+  std::string js = "{\"episodes\": " + std::to_string(res.episodes) + ", \"steps\": " + std::to_string(res.steps) +
+                   ", \"test_nll\": " + fmt(res.test_nll, 6) + ", \"test_mse\": " + fmt(res.test_mse, 6) +
+                   ", \"autoencoder_test_loss\": " + fmt(res.ae_test_loss, 8) + ", \"palm_cosine\": " +
+                   fmt(res.cosine.estimate, 6) + ", \"palm_cosine_ci\": [" + fmt(res.cosine.lo, 6) + ", " +
+                   fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) + ", \"methods\": {";
+  for (int m = 0; m < 3; ++m) {
+    const auto& s = res.methods[m];
+    js += std::string(m ? ", " : "") + "\"" + kKeys[m] + "\": {\"all\": " + fmt(s.all.estimate, 6) + ", \"all_ci\": [" +
+          fmt(s.all.lo, 6) + ", " + fmt(s.all.hi, 6) + "], \"before_contact\": " + fmt(s.before.estimate, 6) +
+          ", \"before_contact_ci\": [" + fmt(s.before.lo, 6) + ", " + fmt(s.before.hi, 6) + "]}";
+  }
+  js += "}}\n";
+  write_file_atomic(out + "/results.json", js);
+  res.files.push_back(out + "/results.json");
+  return res;
+}
+
+}  // namespace teleintent::eval

@@ -1,0 +1,67 @@
+// Evaluation of the point-of-grasp task (thesis §4.2, BRIEF §5): the LSTM-MDN
+// (mixture mean and top component, lifted to object segments by casting the
+// pixel's camera ray against the scene's cylinders) against the ray baseline,
+// over all steps (tau = t / t_end) and before contact (tau = t / t_contact),
+// the palm-normal cosine similarity, and the tables (4.4, 4.5, 4.6) and
+// figures (4.3 - 4.7) of the thesis.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "teleintent/core/run_config.h"
+#include "teleintent/core/stats.h"
+
+namespace teleintent::eval {
+
+struct GraspEvalConfig {
+  std::string task = "grasp";
+  std::string mdn_run = "latest";
+  std::string file;
+  std::string split = "test";
+  int bins = 20;
+  int bootstrap = 2000;
+  bool plots = true;
+  std::string example_episode;
+  template <class V>
+  void visit(V& v) {
+    v.choice("task", task, {"grasp"}, "evaluation task (target = pick_place models, grasp = point-of-grasp models)");
+    v("mdn_run", mdn_run, "LSTM-MDN run folder, or 'latest'; its frozen autoencoder run is found from it");
+    v("file", file, "grasp data file to score; empty = the autoencoder run's data.file");
+    v.choice("split", split, {"test", "val", "all"}, "episodes scored: the file's test split (BRIEF §5), val, or all");
+    v("bins", bins, 2, 1000, "normalised-time bins of the curves (thesis: 20 of 5 %)");
+    v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
+    v("plots", plots, "draw the figures (gnuplot and OpenCV)");
+    v("example_episode", example_episode, "episode of Figs. 4.3, 4.6, 4.7 (empty: the first scored one whose top component ends on the right segment)");
+  }
+};
+
+struct GraspEvalRunConfig {
+  RunCommon common{"eval_grasp"};
+  GraspEvalConfig eval;
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("eval", eval);
+  }
+};
+
+struct GraspMethodScore {
+  std::string method;
+  stats::Interval all, before;            // mean per-episode correct rate
+  std::vector<double> curve_all, curve_before;  // per tau bin
+};
+
+struct GraspEvalResult {
+  std::vector<GraspMethodScore> methods;  // mixture mean, top component, ray baseline
+  stats::Interval cosine;                 // mean palm-normal cosine similarity
+  double angle_deg = 0;                   // acos(mean cosine)
+  std::vector<double> cosine_curve;
+  int64_t episodes = 0, steps = 0;
+  double test_nll = 0, test_mse = 0, ae_test_loss = 0;
+  std::vector<std::string> files;
+};
+
+// Scores and writes every table and figure into `out_dir`.
+GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out_dir);
+
+}  // namespace teleintent::eval

@@ -1,0 +1,99 @@
+// Point-of-grasp pipeline end to end through the CLI (simulate -> train
+// autoencoder -> train LSTM-MDN -> eval) on a small configuration, and the
+// grasp evaluation's tables, figures and error paths.
+#include <catch2/catch.hpp>
+
+#include <regex>
+
+#include "test_util.h"
+
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+double json_number(const std::string& js, const std::string& key) {
+  std::smatch m;
+  const std::regex re("\"" + key + "\": (-?[0-9.eE+-]+)");
+  REQUIRE(std::regex_search(js, m, re));
+  return std::stod(m[1]);
+}
+}  // namespace
+
+TEST_CASE("simulate, train both grasp models and evaluate them through the CLI", "[grasp_eval]") {
+  TempDir t;
+  const std::string runs = " --set runs_dir=" + (t / "runs");
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=4 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+  auto r = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") + runs +
+                   " --set train.epochs=2 --set train.batch_size=16 --set data.stride=7 --set model.c1=4 --set model.c2=8"
+                   " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string ae = testutil::only_run(t / "runs", "autoencoder-");
+  r = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=3 --set model.hand_hidden=8"
+              " --set model.dense=16");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("computing encoder features"));
+  // the features of the train and val splits are now cached beside the encoder
+  REQUIRE(fs::is_directory(ae + "/feature_cache"));
+  CHECK(std::distance(fs::directory_iterator(ae + "/feature_cache"), fs::directory_iterator{}) == 2);
+
+  r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.bootstrap=200");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("from the cache"));  // train split reused for Table 4.5
+  CHECK_THAT(r.out, Catch::Contains("Ray baseline"));
+  CHECK_THAT(r.out, Catch::Contains("palm cosine"));
+  const std::string ev = testutil::only_run(t / "runs", "eval_grasp-");
+  for (const char* f : {"REPORT.md", "results.json", "table_4_4_autoencoder.md", "table_4_5_lstm_mdn.csv",
+                        "table_4_6_correct_rate.json", "table_palm_cosine.md", "fig_4_4_4_5_curves.csv",
+                        "fig_4_3_reconstruction.png", "fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png",
+                        "fig_4_5_palm_cosine.png", "fig_4_6_mdn_example.png", "fig_4_7_density_sequence.png"}) {
+    INFO(f);
+    CHECK(fs::file_size(ev + "/" + f) > 100);
+  }
+  const std::string js = testutil::read_file(ev + "/results.json");
+  CHECK(json_number(js, "episodes") == 8);  // 1 test scene x 4 objects x 2 grasp types
+  for (const char* k : {"all", "before_contact"}) {
+    const double v = json_number(js, k);
+    CHECK(v >= 0.0);
+    CHECK(v <= 1.0);
+  }
+  const double cosine = json_number(js, "palm_cosine");
+  CHECK(cosine >= -1.0);
+  CHECK(cosine <= 1.0);
+  CHECK(json_number(js, "palm_angle_deg") == Approx(std::acos(cosine) * 180 / M_PI).margin(1e-3));
+  const std::string t46 = testutil::read_file(ev + "/table_4_6_correct_rate.csv");
+  CHECK_THAT(t46, Catch::Contains("Network (mixture mean)"));
+  CHECK_THAT(t46, Catch::Contains("Network (top component)"));
+  CHECK_THAT(t46, Catch::Contains("58.1"));  // the thesis column
+  CHECK(t46.find("nan") == std::string::npos);
+  // a fixed example episode, and a wrong one
+  r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.plots=false --set eval.split=val");
+  CHECK(r.status == 0);
+  r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.example_episode=nope");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("eval.example_episode"));
+}
+
+TEST_CASE("grasp eval rejects bad tasks, missing runs and pick_place files with one line", "[grasp_eval]") {
+  TempDir t;
+  auto r = run_cli("eval --config configs/eval/grasp.yaml --set runs_dir=" + (t / "none"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("lstm_mdn-*"));
+  CHECK_FALSE(fs::exists(t / "none"));  // nothing written
+  r = run_cli("eval --config configs/eval/grasp.yaml --set eval.task=grasp2");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("eval.task"));
+  r = run_cli("eval --config configs/eval/grasp.yaml --set eval.mdn_run=" + (t / "missing"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("eval.mdn_run"));
+  r = run_cli("eval --config configs/eval/grasp.yaml --set eval.bins=1");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("eval.bins"));
+  r = run_cli("eval --config configs/eval/grasp.yaml --print-config");
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("mdn_run: \"latest\""));
+}
