@@ -38,6 +38,7 @@ void register_inspect(CLI::App& app, Runner& run);
 void register_train(CLI::App& app, Runner& run);
 void register_eval(CLI::App& app, Runner& run);
 void register_sweep(CLI::App& app, Runner& run);
+void register_reproduce(CLI::App& app, Runner& run);
 
 std::string read_text(const std::string& path);  // "" when missing
 

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   cli::register_train(app, run);
   cli::register_eval(app, run);
   cli::register_sweep(app, run);
+  cli::register_reproduce(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -81,6 +81,21 @@ Shard parse_shard(const std::string& s) {
   return sh;
 }
 
+std::vector<std::string> flatten_overrides(const YAML::Node& n, const std::string& prefix) {
+  std::vector<std::string> v;
+  if (!n || !n.IsMap()) return v;
+  for (const auto& e : n) {
+    const std::string k = prefix + e.first.as<std::string>();
+    if (e.second.IsMap()) {
+      auto sub = flatten_overrides(e.second, k + ".");
+      v.insert(v.end(), sub.begin(), sub.end());
+    } else {
+      v.push_back(k + "=" + (e.second.IsScalar() ? e.second.Scalar() : flow(e.second)));
+    }
+  }
+  return v;
+}
+
 Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   YAML::Node root = config::load_file(path);
   for (const auto& o : overrides) config::apply_override(root, o);
@@ -107,21 +122,9 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   if (!fs::exists(s.base)) bad(path, "base", "no such config file '" + s.base + "'");
   s.out = str("out", "experiments/sweeps/" + s.name);
   s.reference_title = str("reference_title", "Thesis");
-  // {a.b: 1, c: {d: 2}} -> ["a.b=1", "c.d=2"] (nested mappings flatten to dotted keys; lists stay values)
-  std::function<void(const YAML::Node&, const std::string&, std::vector<std::string>&)> flatten =
-      [&](const YAML::Node& n, const std::string& prefix, std::vector<std::string>& v) {
-        for (const auto& e : n) {
-          const std::string k = prefix + e.first.as<std::string>();
-          if (e.second.IsMap()) flatten(e.second, k + ".", v);
-          else v.push_back(k + "=" + (e.second.IsScalar() ? e.second.Scalar() : flow(e.second)));
-        }
-      };
   auto kv_list = [&](const YAML::Node& n, const std::string& where) {
-    std::vector<std::string> v;
-    if (!n) return v;
-    if (!n.IsMap()) bad(path, where, "expected a mapping of dotted keys to values");
-    flatten(n, "", v);
-    return v;
+    if (n && !n.IsMap()) bad(path, where, "expected a mapping of dotted keys to values");
+    return flatten_overrides(n);
   };
   s.set = kv_list(r["set"], "set");
   // grid axes
@@ -191,16 +194,18 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   return s;
 }
 
-namespace {
-pid_t spawn(const std::string& binary, const std::vector<std::string>& args, const std::string& log) {
+pid_t spawn_process(const std::string& binary, const std::vector<std::string>& args, const std::string& log,
+                    bool one_thread) {
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(binary.c_str()));
   for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
-  // Each worker is pinned to one BLAS and one intra-op thread (BRIEF §6).
-  std::vector<std::string> env{"OPENBLAS_NUM_THREADS=1", "OMP_NUM_THREADS=1"};
+  // Sweep workers are pinned to one BLAS and one intra-op thread (BRIEF §6).
+  std::vector<std::string> env;
+  if (one_thread) env = {"OPENBLAS_NUM_THREADS=1", "OMP_NUM_THREADS=1"};
   for (char** e = environ; *e; ++e)
-    if (std::strncmp(*e, "OPENBLAS_NUM_THREADS=", 21) && std::strncmp(*e, "OMP_NUM_THREADS=", 16)) env.emplace_back(*e);
+    if (!one_thread || (std::strncmp(*e, "OPENBLAS_NUM_THREADS=", 21) && std::strncmp(*e, "OMP_NUM_THREADS=", 16)))
+      env.emplace_back(*e);
   std::vector<char*> envp;
   for (auto& e : env) envp.push_back(e.data());
   envp.push_back(nullptr);
@@ -212,10 +217,9 @@ pid_t spawn(const std::string& binary, const std::vector<std::string>& args, con
   pid_t pid = -1;
   const int rc = posix_spawn(&pid, binary.c_str(), &fa, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) throw IoError(binary + ": cannot start a sweep worker: " + std::strerror(rc));
+  if (rc != 0) throw IoError(binary + ": cannot start a worker process: " + std::strerror(rc));
   return pid;
 }
-}  // namespace
 
 std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary) {
   std::error_code ec;
@@ -252,7 +256,7 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
       for (const auto& o : p.overrides) args.insert(args.end(), {"--set", o});
     }
     const std::string log = (fs::path(spec.out) / (p.dir() + ".log")).string();
-    running[spawn(binary, args, log)] = {&p, std::chrono::steady_clock::now()};
+    running[spawn_process(binary, args, log, true)] = {&p, std::chrono::steady_clock::now()};
     spdlog::info("point {} [{}] started", p.index, p.label);
   };
   while (next < todo.size() || !running.empty()) {

@@ -6,8 +6,14 @@
 // (index % N == i); finished points (scores.json present) are skipped, an
 // interrupted one is resumed, a failed one is reported without stopping the rest.
 #pragma once
+#include <sys/types.h>
+
 #include <string>
 #include <vector>
+
+namespace YAML {
+class Node;
+}
 
 namespace teleintent::sweep {
 
@@ -46,5 +52,15 @@ struct PointResult {
 std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary);
 // Reads every point's scores.json and writes OUT/results.{md,csv,json}; returns the results.
 std::vector<PointResult> collect(const Spec& spec);
+
+// {a.b: 1, c: {d: 2}} -> ["a.b=1", "c.d=2"]: nested mappings flatten to dotted
+// keys, lists stay values (flow YAML). Empty for a missing or non-map node.
+std::vector<std::string> flatten_overrides(const YAML::Node& n, const std::string& prefix = "");
+
+// Starts `binary args...` with stdout and stderr appended to `log` and stdin
+// from /dev/null; `one_thread` pins it to one BLAS / OpenMP thread. Throws
+// IoError when it cannot start.
+pid_t spawn_process(const std::string& binary, const std::vector<std::string>& args, const std::string& log,
+                    bool one_thread);
 
 }  // namespace teleintent::sweep

@@ -1,0 +1,54 @@
+// `teleintent reproduce`: the whole thesis in one command (simulate, train,
+// evaluate, sweep, REPORT.md), and `--check` of a report folder.
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+
+#include "common.h"
+#include "teleintent/sweep/reproduce.h"
+
+namespace teleintent::cli {
+
+namespace {
+struct ReproduceOptions {
+  std::string profile = "quick", config, out, check;
+  std::vector<std::string> sets;
+  bool fresh = false;
+};
+
+int run_reproduce(const ReproduceOptions& o) {
+  logging::init("info");
+  if (!o.check.empty()) {
+    const auto problems = sweep::check_report(o.check);
+    for (const auto& p : problems) std::fprintf(stderr, "teleintent: error: %s\n", p.c_str());
+    if (!problems.empty()) return kExitFailure;
+    std::printf("check passed    %s: every manifest file present, no NaN cell\n", o.check.c_str());
+    return 0;
+  }
+  auto p = sweep::load_profile(o.config.empty() ? sweep::profile_file(o.profile) : o.config, o.sets);
+  if (!o.out.empty()) p.out = o.out;
+  const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
+  double total = 0;
+  for (const auto& r : sweep::reproduce(p, binary, o.fresh)) {
+    std::printf("%-24s %8.1f s %8.0f MB  %s\n", r.stage.c_str(), r.seconds, r.peak_rss_mb, r.status.c_str());
+    total += r.seconds;
+  }
+  std::printf("report          %s/REPORT.md (%.1f min of stages)\n", p.out.c_str(), total / 60);
+  return 0;
+}
+}  // namespace
+
+void register_reproduce(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("reproduce", "run every stage of the thesis (simulate, train, eval, sweep) into one REPORT.md");
+  auto o = std::make_shared<ReproduceOptions>();
+  cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
+      ->check(CLI::IsMember({"quick", "paper"}));
+  cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")->check(CLI::ExistingFile);
+  cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train\\.epochs=3");
+  cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)");
+  cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");
+  cmd->add_option("--check", o->check, "only check a report folder: every manifest file present, no NaN cell");
+  cmd->callback([&run, o] { run = [o] { return run_reproduce(*o); }; });
+}
+
+}  // namespace teleintent::cli

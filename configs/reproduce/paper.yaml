@@ -1,0 +1,22 @@
+# The thesis's dataset sizes and architectures, with training lengths a 2-core
+# CPU finishes in about an hour. Its report is committed under
+# experiments/reproduce/paper/.
+#   teleintent reproduce --profile paper
+name: paper
+description: >-
+  Paper profile: the thesis-sized datasets (467 pick-and-place episodes, 480
+  grasp episodes of 100x100 depth frames) and the thesis's architectures
+  (Beta-LSTM 100-50-20, blended MLP, CNN-BiLSTM autoencoder at the lean widths
+  of docs/models.md, LSTM-MDN with 5 components), every training shortened to
+  what this 2-core CPU finishes in about an hour.
+out: experiments/reproduce/paper
+threads: 2
+jobs: 2
+shortened:
+  - "Beta-LSTM and blended MLP: early stopping on the validation loss (patience 15, at most 150 epochs) instead of the thesis's fixed 279 / 278 epochs; the blended MLP is trained on the 30 % of training episodes held out from the LSTM (hold-out blending), not out-of-fold."
+  - "Autoencoder: 4 epochs instead of 165, over non-overlapping 7-frame windows (stride 7: every frame once per epoch instead of in 7 window positions), because one epoch costs about 8 minutes on 2 threads; its masks are therefore far from the thesis's MSE of 1.2e-4."
+  - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, early stopping (patience 10, at most 60 epochs; thesis 45)."
+  - "Table 4.1 sweep: the Beta-LSTM defaults per point (early stopping), 2 workers with one thread each."
+stages:
+  train_autoencoder:
+    set: {train.epochs: 4}

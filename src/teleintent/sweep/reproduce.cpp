@@ -1,0 +1,445 @@
+#include "teleintent/sweep/reproduce.h"
+
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/eval/table.h"
+#include "teleintent/sweep/sweep.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent::sweep {
+
+namespace {
+
+[[noreturn]] void bad(const std::string& file, const std::string& key, const std::string& what) {
+  throw ConfigError(file + ": key '" + key + "': " + what);
+}
+
+std::string read_text(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The files each evaluation writes that the report copies (tables as .md/.csv/.json, figures as .png).
+const std::vector<std::string> kTargetTables{"table_4_2_training", "table_4_3_correct_rate", "table_calibration",
+                                             "table_earliness", "fig_4_1_curves"};
+const std::vector<std::string> kTargetFigures{"fig_4_1a_correct_rate", "fig_4_1b_target_probability", "fig_4_2_episode",
+                                              "fig_3_3_beta_density", "reliability"};
+const std::vector<std::string> kGraspTables{"table_4_4_autoencoder", "table_4_5_lstm_mdn", "table_4_6_correct_rate",
+                                            "table_palm_cosine", "fig_4_4_4_5_curves"};
+const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a_all_episode", "fig_4_4b_before_contact",
+                                             "fig_4_5_palm_cosine",    "fig_4_6_mdn_example",  "fig_4_7_density_sequence"};
+const std::string kSweepTable = "table_4_1_feature_selection";
+
+std::vector<std::string> manifest_files() {
+  std::vector<std::string> f{"REPORT.md"};
+  for (const auto* list : {&kTargetTables, &kGraspTables})
+    for (const auto& t : *list)
+      for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
+  for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kSweepTable + ext);
+  for (const auto* list : {&kTargetFigures, &kGraspFigures})
+    for (const auto& p : *list) f.push_back("figures/" + p + ".png");
+  for (const auto& s : stages()) f.push_back("stages/" + s.name + ".json");
+  return f;
+}
+
+std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
+  const std::string runs = p.out + "/runs", pp = p.out + "/data/pick_place.h5", gr = p.out + "/data/grasp.h5";
+  const std::string T = std::to_string(p.threads);
+  std::vector<std::string> a{st.command};
+  if (st.command == "sweep") {
+    a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "out=" + p.out + "/sweeps/feature_selection",
+                       "--set", "set.data.file=" + pp});
+  } else {
+    a.insert(a.end(), {"--config", st.config, "--threads", T, "--set", "runs_dir=" + runs});
+    if (st.command != "eval") a.push_back("-q");
+    if (st.name == "simulate_pick_place") a.insert(a.end(), {"--set", "out=" + pp});
+    if (st.name == "simulate_grasp") a.insert(a.end(), {"--set", "out=" + gr});
+    if (st.name == "train_beta_lstm") a.insert(a.end(), {"--set", "data.file=" + pp});
+    if (st.name == "train_autoencoder") a.insert(a.end(), {"--set", "data.file=" + gr});
+  }
+  const auto it = p.set.find(st.name);
+  if (it != p.set.end())
+    for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
+  return a;
+}
+
+double yaml_number(const YAML::Node& n) {
+  if (!n || !n.IsScalar()) return NAN;
+  try {
+    return n.as<double>();
+  } catch (const YAML::Exception&) {
+    return NAN;  // "nan" as written by eval::fmt
+  }
+}
+
+std::string first_line_of(const std::string& file, const std::string& key) {
+  std::ifstream in(file);
+  for (std::string l; std::getline(in, l);)
+    if (l.find(key) != std::string::npos) {
+      const auto c = l.find(':');
+      auto v = c == std::string::npos ? l : l.substr(c + 1);
+      v.erase(0, v.find_first_not_of(' '));
+      return v;
+    }
+  return "unknown";
+}
+
+std::string machine() {
+  std::string cpu = first_line_of("/proc/cpuinfo", "model name");
+  std::string mem = first_line_of("/proc/meminfo", "MemTotal");
+  std::string os = first_line_of("/etc/os-release", "PRETTY_NAME");
+  os.erase(std::remove(os.begin(), os.end(), '"'), os.end());
+  if (auto p = os.find('='); p != std::string::npos) os = os.substr(p + 1);
+  return std::to_string(std::thread::hardware_concurrency()) + " cores (" + cpu + "), " + mem + " RAM, " + os;
+}
+
+std::string now_utc() {
+  const std::time_t t = std::time(nullptr);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&t));
+  return b;
+}
+
+void copy_outputs(const std::string& from, const std::string& out, const std::vector<std::string>& tables,
+                  const std::vector<std::string>& figures) {
+  for (const auto& t : tables)
+    for (const char* ext : {".md", ".csv", ".json"})
+      fs::copy_file(from + "/" + t + ext, out + "/tables/" + t + ext, fs::copy_options::overwrite_existing);
+  for (const auto& f : figures)
+    fs::copy_file(from + "/" + f + ".png", out + "/figures/" + f + ".png", fs::copy_options::overwrite_existing);
+}
+
+struct Claim {
+  std::string where, claim, thesis, here;
+  bool holds;
+};
+
+std::string pc(double v) { return eval::pct(v); }
+
+}  // namespace
+
+const std::vector<Stage>& stages() {
+  static const std::vector<Stage> s{
+      {"simulate_pick_place", "simulate", "configs/sim/pick_place.yaml"},
+      {"simulate_grasp", "simulate", "configs/sim/grasp.yaml"},
+      {"train_beta_lstm", "train", "configs/models/beta_lstm.yaml"},
+      {"train_blended_mlp", "train", "configs/models/blended_mlp.yaml"},
+      {"eval_target", "eval", "configs/eval/pick_place.yaml"},
+      {"train_autoencoder", "train", "configs/models/autoencoder.yaml"},
+      {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
+      {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
+      {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml"},
+  };
+  return s;
+}
+
+std::string profile_file(const std::string& name) { return "configs/reproduce/" + name + ".yaml"; }
+
+Profile load_profile(const std::string& path, const std::vector<std::string>& overrides) {
+  if (!fs::exists(path)) throw ConfigError(path + ": no such profile file (profiles: configs/reproduce/quick.yaml, paper.yaml)");
+  YAML::Node root = config::load_file(path);
+  for (const auto& o : overrides) config::apply_override(root, o);
+  Profile p;
+  p.file = path;
+  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened", "stages"};
+  for (const auto& kv : root) {
+    const auto k = kv.first.as<std::string>();
+    if (std::find(known.begin(), known.end(), k) == known.end())
+      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, stages)");
+  }
+  auto str = [&](const char* k, const std::string& def) {
+    if (!root[k]) return def;
+    if (!root[k].IsScalar()) bad(path, k, "expected a string");
+    return root[k].Scalar();
+  };
+  auto count = [&](const char* k, int def) {
+    if (!root[k]) return def;
+    int v = 0;
+    try {
+      v = root[k].as<int>();
+    } catch (const YAML::Exception&) {
+      bad(path, k, "expected an integer in [1, 256], got '" + root[k].Scalar() + "'");
+    }
+    if (v < 1 || v > 256) bad(path, k, "expected an integer in [1, 256], got " + std::to_string(v));
+    return v;
+  };
+  p.name = str("name", fs::path(path).stem().string());
+  p.description = str("description", "");
+  p.out = str("out", "experiments/reproduce/" + p.name);
+  p.threads = count("threads", 2);
+  p.jobs = count("jobs", 2);
+  if (root["shortened"]) {
+    if (!root["shortened"].IsSequence()) bad(path, "shortened", "expected a list of sentences");
+    for (const auto& s : root["shortened"]) p.shortened.push_back(s.Scalar());
+  }
+  if (root["stages"]) {
+    if (!root["stages"].IsMap()) bad(path, "stages", "expected a mapping of stage names to {set: {dotted.key: value}}");
+    for (const auto& kv : root["stages"]) {
+      const auto name = kv.first.as<std::string>();
+      const bool found = std::any_of(stages().begin(), stages().end(), [&](const Stage& s) { return s.name == name; });
+      if (!found) {
+        std::string names;
+        for (const auto& s : stages()) names += (names.empty() ? "" : ", ") + s.name;
+        bad(path, "stages." + name, "unknown stage (expected one of: " + names + ")");
+      }
+      const YAML::Node& v = kv.second;
+      if (v.IsNull()) continue;
+      if (!v.IsMap() || (v["set"] && !v["set"].IsMap()) || v.size() != (v["set"] ? 1u : 0u))
+        bad(path, "stages." + name, "expected {set: {dotted.key: value, ...}}");
+      p.set[name] = flatten_overrides(v["set"]);
+    }
+  }
+  return p;
+}
+
+namespace {
+
+void write_report(const Profile& p, const std::vector<StageResult>& results) {
+  const std::string& out = p.out;
+  fs::create_directories(out + "/tables");
+  fs::create_directories(out + "/figures");
+  const std::string runs = out + "/runs";
+  const std::string target_dir = latest_run(runs, "eval_pick_place", "REPORT.md");
+  const std::string grasp_dir = latest_run(runs, "eval_grasp", "REPORT.md");
+  copy_outputs(target_dir, out, kTargetTables, kTargetFigures);
+  copy_outputs(grasp_dir, out, kGraspTables, kGraspFigures);
+  // the sweep: re-collect (idempotent) for its numbers, copy its table
+  std::vector<std::string> sweep_set{"out=" + out + "/sweeps/feature_selection", "set.data.file=" + out + "/data/pick_place.h5"};
+  if (auto it = p.set.find("sweep_feature_selection"); it != p.set.end())
+    sweep_set.insert(sweep_set.end(), it->second.begin(), it->second.end());
+  const auto spec = load("configs/sweeps/feature_selection.yaml", sweep_set);
+  const auto points = collect(spec);
+  for (const char* ext : {".md", ".csv", ".json"})
+    fs::copy_file(spec.out + "/results" + ext, out + "/tables/" + kSweepTable + ext, fs::copy_options::overwrite_existing);
+
+  // ---- claims --------------------------------------------------------------
+  const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
+  const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
+  const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
+               blend = yaml_number(tj["blended"]["correct_rate"]);
+  const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
+  auto point = [&](const std::string& label) {
+    for (const auto& r : points)
+      if (r.point.label == label)
+        for (const auto& [k, v] : r.values)
+          if (k == "val_correct_all") return v;
+    return double(NAN);
+  };
+  const double r13 = point("13 relative known"), r7 = point("7 relative unknown"), a13 = point("13 absolute known"),
+               a7 = point("7 absolute unknown");
+  const YAML::Node gm = gj["methods"];
+  const double mean_all = yaml_number(gm["mixture_mean"]["all"]), ray_all = yaml_number(gm["ray_baseline"]["all"]);
+  const double mean_b = yaml_number(gm["mixture_mean"]["before_contact"]), ray_b = yaml_number(gm["ray_baseline"]["before_contact"]);
+  const double top_all = yaml_number(gm["top_component"]["all"]), top_b = yaml_number(gm["top_component"]["before_contact"]);
+  const double cosine = yaml_number(gj["palm_cosine"]), ae_loss = yaml_number(gj["autoencoder_test_loss"]);
+  std::vector<Claim> claims{
+      {"Table 4.1", "Relative hand position beats absolute hand position", "98.3 / 98.6 vs 83.4 / 84.1 %",
+       pc(r13) + " / " + pc(r7) + " vs " + pc(a13) + " / " + pc(a7) + " %", std::min(r13, r7) > std::max(a13, a7)},
+      {"Table 4.1", "Knowing the object positions does not help (13 vs 7 relative features within 3 points)",
+       "98.29 vs 98.59 %", pc(r13) + " vs " + pc(r7) + " %", std::abs(r13 - r7) < 0.03},
+      {"Table 4.1", "The Beta-LSTM reaches ~98 % per-step validation correct rate", "98.59 %", pc(std::max(r13, r7)) + " %",
+       std::max(r13, r7) >= 0.95},
+      {"Table 4.3", "The Beta-LSTM beats the goal-posterior baseline", "81.1 vs 72.7 %",
+       pc(lstm) + " vs " + pc(base) + " %" + (lstm > base && lstm_lo <= base_hi ? " (95 % intervals overlap)" : ""),
+       lstm > base},
+      {"Table 4.3", "Blending the LSTM with the baseline beats both", "86.6 % vs 81.1 / 72.7 %",
+       pc(blend) + " % vs " + pc(lstm) + " / " + pc(base) + " %", blend > std::max(lstm, base)},
+      {"Table 4.4", "The autoencoder reconstructs the object masks almost exactly (test MSE ~1e-4)", "1.20E-04",
+       eval::fmt(ae_loss, 6), ae_loss < 1e-3},
+      {"Table 4.6", "Over the whole episode the ray baseline beats the network", "58.1 vs 50.1 %",
+       pc(ray_all) + " vs " + pc(mean_all) + " % (top component " + pc(top_all) + " %)", ray_all > mean_all},
+      {"Table 4.6", "Before contact the network beats the ray baseline", "39.5 vs 36.9 %",
+       pc(mean_b) + " vs " + pc(ray_b) + " % (top component " + pc(top_b) + " %)", mean_b > ray_b},
+      {"Fig. 4.5", "The palm normal is predicted with a mean cosine similarity of ~0.95", "0.948 (18.55 deg)",
+       eval::fmt(cosine, 3) + " (" + eval::fmt(std::acos(std::clamp(cosine, -1.0, 1.0)) * 180 / M_PI, 1) + " deg)",
+       cosine >= 0.93},
+  };
+
+  // ---- REPORT.md -------------------------------------------------------------
+  double total = 0;
+  for (const auto& r : results) total += r.seconds;
+  std::ostringstream md;
+  md << "# Reproduction of the thesis - profile `" << p.name << "`\n\n";
+  if (!p.description.empty()) md << p.description << "\n\n";
+  md << "- Command: `teleintent reproduce --profile " << p.name << "` (profile file `" << p.file << "`, output `" << out
+     << "`)\n- Commit: " << git_commit() << "\n- Written: " << now_utc() << "\n- Machine: " << machine()
+     << "\n- Threads: " << p.threads << " per stage, sweep " << p.jobs << " workers x 1 thread"
+     << "\n- Seed: each config's `seed` (1 unless the profile overrides it)\n- Wall time of all stages: "
+     << eval::fmt(total / 60, 1) << " min (skipped stages count their first run)\n\n";
+  md << "## Stages\n\n| Stage | Command | Wall (s) | Peak RSS (MB) | Status | Commit |\n|---|---|---|---|---|---|\n";
+  for (const auto& r : results)
+    md << "| " << r.stage << " | `" << r.command << "` | " << eval::fmt(r.seconds, 1) << " | " << eval::fmt(r.peak_rss_mb, 0)
+       << " | " << r.status << " | " << r.commit << " |\n";
+  md << "\nPeak RSS: the stage process's maximum resident set (wait4; for the sweep, its largest worker). Logs: `" << out
+     << "/logs/`.\n\n";
+  if (!p.shortened.empty()) {
+    md << "## What this profile shortens compared with the thesis\n\n";
+    for (const auto& s : p.shortened) md << "- " << s << "\n";
+    md << "\n";
+  }
+  md << "## Claims of the thesis on the simulated data\n\n| Where | Claim | Thesis | Here | Reproduced |\n|---|---|---|---|---|\n";
+  for (const auto& c : claims)
+    md << "| " << c.where << " | " << c.claim << " | " << c.thesis << " | " << c.here << " | " << (c.holds ? "yes" : "no")
+       << " |\n";
+  md << "\nThe data are simulated (BRIEF §3), not the thesis's recordings: a claim that does not hold here says the "
+        "simulated operator differs from the thesis's users in that respect, not that the thesis is wrong.\n\n";
+  auto include = [&](const std::string& t) { md << read_text(out + "/tables/" + t + ".md") << "\n"; };
+  md << "## Target-object prediction (thesis §4.1)\n\n";
+  include(kSweepTable);
+  for (const auto& t : kTargetTables) include(t);
+  for (const auto& f : kTargetFigures) md << "![" << f << "](figures/" << f << ".png)\n";
+  md << "\n## Point-of-grasp prediction (thesis §4.2)\n\n";
+  for (const auto& t : kGraspTables) include(t);
+  for (const auto& f : kGraspFigures) md << "![" << f << "](figures/" << f << ".png)\n";
+  md << "\n## Files\n\n`manifest.json` lists the " << manifest_files().size()
+     << " files this report must contain; `teleintent reproduce --check " << out
+     << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << grasp_dir << "`.\n";
+  write_file_atomic(out + "/REPORT.md", md.str());
+  std::string js = "{\"profile\": \"" + eval::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
+  const auto files = manifest_files();
+  for (size_t i = 0; i < files.size(); ++i) js += std::string(i ? ", " : "") + "\"" + files[i] + "\"";
+  js += "]}\n";
+  write_file_atomic(out + "/manifest.json", js);
+}
+
+}  // namespace
+
+std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, bool fresh) {
+  for (const auto& st : stages())
+    if (!fs::exists(st.config))
+      throw ConfigError(st.config + ": missing (run reproduce from the repository root, where configs/ is)");
+  if (fresh && fs::exists(p.out + "/stages"))  // only a reproduce folder, and only what reproduce writes
+    for (const char* sub : {"runs", "sweeps", "stages", "logs", "data", "tables", "figures", "REPORT.md", "manifest.json"})
+      fs::remove_all(p.out + "/" + sub);
+  for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
+  std::vector<StageResult> results;
+  const size_t n = stages().size();
+  for (size_t i = 0; i < n; ++i) {
+    const Stage& st = stages()[i];
+    StageResult r;
+    r.stage = st.name;
+    const auto args = stage_args(st, p);
+    std::vector<std::string> shown{"teleintent"};
+    shown.insert(shown.end(), args.begin(), args.end());
+    r.command = shell_join(shown);
+    r.log = p.out + "/logs/" + st.name + ".log";
+    const std::string rec = p.out + "/stages/" + st.name + ".json";
+    if (fs::exists(rec)) {
+      try {
+        const YAML::Node y = YAML::LoadFile(rec);
+        if (y["rc"].as<int>() == 0 && y["command"].as<std::string>() == r.command) {
+          r.status = "skipped (done before)";
+          r.seconds = y["seconds"].as<double>();
+          r.peak_rss_mb = y["peak_rss_mb"].as<double>();
+          r.commit = y["commit"] ? y["commit"].as<std::string>() : "unknown";
+          spdlog::info("stage {}/{} {}: done before, skipped", i + 1, n, st.name);
+          results.push_back(r);
+          continue;
+        }
+      } catch (const YAML::Exception&) {
+        // a damaged record: run the stage again
+      }
+    }
+    spdlog::info("stage {}/{} {}: {}", i + 1, n, st.name, r.command);
+    { std::ofstream truncate(r.log); }
+    const auto t0 = std::chrono::steady_clock::now();
+    const pid_t pid = spawn_process(binary, args, r.log, false);
+    int status = 0;
+    struct rusage ru {};
+    if (::wait4(pid, &status, 0, &ru) < 0) throw IoError("reproduce: lost the stage process of " + st.name);
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.peak_rss_mb = ru.ru_maxrss / 1024.0;
+    r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    r.status = r.rc == 0 ? "done" : "failed (rc " + std::to_string(r.rc) + ")";
+    r.commit = git_commit();
+    spdlog::info("stage {}/{} {}: {} in {:.1f} s, peak RSS {:.0f} MB", i + 1, n, st.name, r.status, r.seconds, r.peak_rss_mb);
+    if (r.rc != 0) {
+      std::string last, line;
+      std::ifstream lg(r.log);
+      while (std::getline(lg, line))
+        if (!line.empty()) last = line;
+      throw Error("reproduce: stage " + st.name + " failed (exit " + std::to_string(r.rc) + "): " + last +
+                      " (log: " + r.log + "; rerun to resume from this stage)", 1);
+    }
+    write_file_atomic(rec, "{\"stage\": \"" + st.name + "\", \"command\": \"" + eval::json_escape(r.command) +
+                               "\", \"rc\": 0, \"seconds\": " + eval::fmt(r.seconds, 3) + ", \"peak_rss_mb\": " +
+                               eval::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\"}\n");
+    results.push_back(r);
+  }
+  write_report(p, results);
+  return results;
+}
+
+std::vector<std::string> check_report(const std::string& dir) {
+  std::vector<std::string> problems;
+  const std::string man = dir + "/manifest.json";
+  if (!fs::exists(man)) return {man + ": missing (not a reproduce report folder?)"};
+  YAML::Node m;
+  try {
+    m = YAML::LoadFile(man);
+  } catch (const YAML::Exception& e) {
+    return {man + ": not valid JSON: " + e.what()};
+  }
+  if (!m["files"] || !m["files"].IsSequence() || m["files"].size() == 0) return {man + ": no 'files' list"};
+  const std::regex bad_cell(R"(^\s*[-+]?(nan|inf|infinity)\s*$)", std::regex::icase);
+  const std::regex bad_json(R"([:\[,]\s*[-+]?(nan|inf)\b)", std::regex::icase);
+  for (const auto& f : m["files"]) {
+    const std::string path = dir + "/" + f.Scalar();
+    std::error_code ec;
+    if (!fs::exists(path)) {
+      problems.push_back(path + ": missing");
+      continue;
+    }
+    if (fs::file_size(path, ec) == 0) {
+      problems.push_back(path + ": empty");
+      continue;
+    }
+    const auto ext = fs::path(path).extension().string();
+    if (ext != ".csv" && ext != ".md" && ext != ".json") continue;
+    std::ifstream in(path);
+    int ln = 0;
+    for (std::string line; std::getline(in, line);) {
+      ++ln;
+      if (ext == ".json") {
+        if (std::regex_search(line, bad_json)) problems.push_back(path + ": line " + std::to_string(ln) + ": NaN or inf value");
+        continue;
+      }
+      // cells: CSV split on commas outside quotes; Markdown table rows on '|'
+      if (ext == ".md" && (line.empty() || line[0] != '|')) continue;
+      const char sep = ext == ".csv" ? ',' : '|';
+      std::vector<std::string> cells{""};
+      bool quoted = false;
+      for (char c : line) {
+        if (c == '"') quoted = !quoted;
+        else if (c == sep && !quoted) cells.emplace_back();
+        else cells.back() += c;
+      }
+      for (size_t c = 0; c < cells.size(); ++c)
+        if (std::regex_match(cells[c], bad_cell))
+          problems.push_back(path + ": line " + std::to_string(ln) + ", column " + std::to_string(ext == ".md" ? c : c + 1) +
+                             ": NaN cell");
+    }
+  }
+  return problems;
+}
+
+}  // namespace teleintent::sweep

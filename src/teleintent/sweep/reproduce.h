@@ -1,0 +1,55 @@
+// One-command reproduction of the thesis (issue: every table with one
+// command): simulate both scenarios, train every model, evaluate, run the
+// feature-selection sweep, and write one REPORT.md that sets each regenerated
+// table beside the thesis's numbers, with the command, wall time and peak
+// memory of every stage, the claims of the thesis checked against the new
+// numbers, and a manifest of the files the report must contain.
+//
+// Each stage is a normal `teleintent` command run as a child process (so the
+// report's peak memory is that stage's own, from wait4) inside OUT/; a
+// finished stage (OUT/stages/<stage>.json with rc 0) is skipped when the
+// command is rerun, so an interrupted reproduction resumes.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+namespace teleintent::sweep {
+
+// The fixed pipeline; a profile only overrides keys of each stage's config.
+struct Stage {
+  std::string name;     // e.g. train_beta_lstm
+  std::string command;  // simulate | train | eval | sweep
+  std::string config;   // base config, relative to the repository root
+};
+const std::vector<Stage>& stages();
+
+struct Profile {
+  std::string file, name, description, out;
+  int threads = 2;  // compute threads of every stage but the sweep
+  int jobs = 2;     // sweep workers (one thread each)
+  std::vector<std::string> shortened;                   // what the profile shortens compared with the thesis, and why
+  std::map<std::string, std::vector<std::string>> set;  // stage -> KEY=VALUE overrides
+};
+// configs/reproduce/<name>.yaml for a profile name.
+std::string profile_file(const std::string& name);
+// Parses a profile (errors name the file and key) and applies --set overrides
+// (dotted keys of the profile file, e.g. stages.train_beta_lstm.train.epochs=3).
+Profile load_profile(const std::string& path, const std::vector<std::string>& overrides);
+
+struct StageResult {
+  std::string stage, status;  // done | skipped (done before) | failed (rc N)
+  std::string command, log, commit;  // commit the stage ran at
+  int rc = 0;
+  double seconds = 0, peak_rss_mb = 0;
+};
+
+// Runs the stages not yet done (all of them with `fresh`), then writes the
+// report. Throws Error (exit 1) naming the stage and its log when one fails.
+std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, bool fresh);
+
+// Problems of a report folder: files of its manifest.json that are missing or
+// empty, and table cells (CSV) or report lines that hold NaN or inf. Empty = OK.
+std::vector<std::string> check_report(const std::string& dir);
+
+}  // namespace teleintent::sweep
