@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The main job on the embedded default (simulated data): installs what is
-# missing, builds Release, simulates the default pick-and-place dataset
-# (configs/sim/pick_place.yaml -> data/pick_place.h5), prints its summary
-# and draws a few episodes into data/pick_place_plots/.
+# missing, builds Release, and reproduces every table and figure of the
+# thesis with the quick profile (configs/reproduce/quick.yaml): simulate both
+# scenarios, train the four models, evaluate, run the Table 4.1 sweep, write
+# experiments/reproduce/quick/REPORT.md, and check it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-build/teleintent simulate --config configs/sim/pick_place.yaml --out data/pick_place.h5
-build/teleintent inspect data/pick_place.h5 --plot data/pick_place_plots --check-calibration
+build/teleintent reproduce --profile quick --fresh
+build/teleintent reproduce --check experiments/reproduce/quick
+echo "report: experiments/reproduce/quick/REPORT.md"

@@ -39,6 +39,8 @@ void register_train(CLI::App& app, Runner& run);
 void register_eval(CLI::App& app, Runner& run);
 void register_sweep(CLI::App& app, Runner& run);
 void register_reproduce(CLI::App& app, Runner& run);
+void register_predict(CLI::App& app, Runner& run);
+void register_bench(CLI::App& app, Runner& run);
 
 std::string read_text(const std::string& path);  // "" when missing
 

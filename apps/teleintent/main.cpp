@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   cli::register_eval(app, run);
   cli::register_sweep(app, run);
   cli::register_reproduce(app, run);
+  cli::register_predict(app, run);
+  cli::register_bench(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -1,0 +1,142 @@
+// `teleintent bench`: per-step latency of the run-time target predictor,
+// fused kernels vs libtorch modules vs a PyTorch-Python reference of the same
+// architecture, measured side by side in one run on one thread (medians and
+// ratios; docs/performance.md).
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+#include "common.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/eval/table.h"
+#include "teleintent/runtime/target_predictor.h"
+#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/blended_task.h"
+
+namespace teleintent::cli {
+
+namespace {
+
+struct BenchOptions {
+  std::string run, input, out, python = "/usr/bin/python3";
+  int64_t steps = 10000;
+};
+
+struct Latency {
+  std::string name;
+  double p50 = NAN, p99 = NAN, max = NAN;
+  int64_t steps = 0;
+  std::string note;
+};
+
+Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Episode*>& eps, int64_t steps,
+                const std::string& name) {
+  std::vector<double> us;
+  us.reserve(static_cast<size_t>(steps));
+  // warm-up episode, then episodes back to back until `steps` samples were timed
+  for (int pass = 0; static_cast<int64_t>(us.size()) < steps; ++pass)
+    for (const auto* ep : eps) {
+      pr.reset(ep->scene);
+      for (int64_t t = 0; t < ep->num_samples() && static_cast<int64_t>(us.size()) < steps; ++t) {
+        const auto s = runtime::episode_sample(*ep, t);
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto& p = pr.step(s);
+        const double d = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+        if (pass > 0 || ep != eps.front()) us.push_back(d);
+        if (p.K == 0) std::abort();  // keep the result alive
+      }
+      if (static_cast<int64_t>(us.size()) >= steps) break;
+    }
+  std::sort(us.begin(), us.end());
+  Latency l;
+  l.name = name;
+  l.steps = static_cast<int64_t>(us.size());
+  l.p50 = us[us.size() / 2];
+  l.p99 = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+  l.max = us.back();
+  return l;
+}
+
+Latency python_reference(const BenchOptions& o, const train::BetaLstmRun& lstm, const train::BlendedRun& blend) {
+  Latency l;
+  l.name = "PyTorch-Python reference (same networks, random weights)";
+  const auto& m = lstm.cfg.model;
+  const std::string cmd = o.python + " scripts/bench_reference.py --features " + std::to_string(lstm.norm.dim()) +
+                          " --hidden " + std::to_string(m.hidden) + " --dense1 " + std::to_string(m.dense1) +
+                          " --dense2 " + std::to_string(m.dense2) + " --lookback " + std::to_string(lstm.cfg.data.lookback) +
+                          " --blend-in " + std::to_string(blend.dim) + " --blend1 " + std::to_string(blend.cfg.model.dense1) +
+                          " --blend2 " + std::to_string(blend.cfg.model.dense2) + " --objects " +
+                          std::to_string(lstm.num_objects) + " --steps " + std::to_string(o.steps) + " 2>&1";
+  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
+  std::string text;
+  char buf[512];
+  while (p && std::fgets(buf, sizeof buf, p.get())) text += buf;
+  auto num = [&](const std::string& key) {
+    const auto k = text.find("\"" + key + "\": ");
+    return k == std::string::npos ? NAN : std::atof(text.c_str() + k + key.size() + 4);
+  };
+  l.p50 = num("p50_us"), l.p99 = num("p99_us"), l.max = num("max_us");
+  l.steps = static_cast<int64_t>(num("steps"));
+  if (!std::isfinite(l.p50)) {
+    l.note = "not measured: " + text.substr(0, text.find('\n')) + " (install python3-torch)";
+    l.steps = 0;
+  }
+  return l;
+}
+
+int run_bench(const BenchOptions& o) {
+  logging::init("info");
+  ThreadSettings one;  // one core, as a control loop gets
+  apply_thread_settings(one);
+  const auto ds = data::read_dataset(o.input, false);
+  std::vector<std::string> names = ds.splits.test.empty() ? std::vector<std::string>{} : ds.splits.test;
+  if (names.empty())
+    for (const auto& e : ds.episodes) names.push_back(e.name);
+  const auto eps = [&] {
+    std::vector<const data::Episode*> v;
+    for (const auto& n : names)
+      for (const auto& e : ds.episodes)
+        if (e.name == n) v.push_back(&e);
+    return v;
+  }();
+  runtime::TargetPredictor fused(o.run, runtime::Backend::kFused), torch_path(o.run, runtime::Backend::kLibtorch);
+  spdlog::info("timing {} steps per path on {} episodes of {}, one thread", o.steps, eps.size(), o.input);
+  std::vector<Latency> res;
+  res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
+  res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
+  const auto lstm = train::load_beta_lstm_run(fused.lstm_run());
+  const auto blend = train::load_blended_run(o.run);
+  res.push_back(python_reference(o, lstm, blend));
+  eval::Table t{"Target predictor: latency per step (look-back " + std::to_string(fused.lookback()) + ", " +
+                    std::to_string(fused.num_objects()) + " objects, one thread)",
+                {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
+                {},
+                "Full step: Beta-LSTM, Beta cell probabilities, goal posterior and blended MLP (the Python reference: "
+                "the networks only). Command: teleintent bench --run " + o.run + " --input " + o.input + " --steps " +
+                    std::to_string(o.steps) + "; commit " + git_commit() + "."};
+  for (const auto& l : res)
+    t.rows.push_back({l.name, std::to_string(l.steps), eval::fmt(l.p50, 2), eval::fmt(l.p99, 2), eval::fmt(l.max, 1),
+                      l.steps ? eval::fmt(l.p50 / res[0].p50, 2) + "x" : l.note});
+  std::fputs(t.markdown().c_str(), stdout);
+  if (!o.out.empty()) write_file_atomic(o.out, t.json());
+  return 0;
+}
+
+}  // namespace
+
+void register_bench(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("bench", "time the run-time predictor per step: fused vs libtorch vs PyTorch-Python");
+  auto o = std::make_shared<BenchOptions>();
+  cmd->add_option("-r,--run", o->run, "blended_mlp run folder")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(CLI::Range(100, 100000000));
+  cmd->add_option("-o,--out", o->out, "also write the table as JSON here");
+  cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)");
+  cmd->callback([&run, o] { run = [o] { return run_bench(*o); }; });
+}
+
+}  // namespace teleintent::cli

@@ -1,0 +1,222 @@
+// `teleintent predict`: run the trained target-intent models at run time,
+// one JSON line per sensor sample, from a recorded file (optionally at the
+// recorded rate) or from JSON lines on stdin (another process drives it;
+// protocol in docs/runtime.md).
+#include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include "common.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/runtime/target_predictor.h"
+
+namespace teleintent::cli {
+
+namespace {
+
+struct PredictOptions {
+  std::string run, input, backend = "fused";
+  std::vector<std::string> episodes;
+  bool realtime = false;
+  int threads = 1;
+};
+
+using Clock = std::chrono::steady_clock;
+
+// One line per step, formatted into a fixed buffer (no allocation in the loop).
+void print_line(const std::string& episode, int64_t step, double time, const runtime::TargetPrediction& p,
+                double latency_us) {
+  char buf[2048];
+  int n = std::snprintf(buf, sizeof buf,
+                        "{\"episode\": \"%s\", \"step\": %lld, \"time\": %.6f, \"stale\": %s, \"reason\": \"%s\", "
+                        "\"alpha\": %.6g, \"beta\": %.6g",
+                        episode.c_str(), static_cast<long long>(step), time, p.stale ? "true" : "false",
+                        runtime::stale_reason_name(p.reason), p.alpha, p.beta);
+  auto arr = [&](const char* key, const std::array<double, runtime::kMaxObjects>& v) {
+    n += std::snprintf(buf + n, sizeof buf - n, ", \"%s\": [", key);
+    for (int k = 0; k < p.K; ++k) n += std::snprintf(buf + n, sizeof buf - n, "%s%.6g", k ? ", " : "", v[k]);
+    n += std::snprintf(buf + n, sizeof buf - n, "]");
+  };
+  arr("p_lstm", p.lstm_p);
+  arr("p_baseline", p.baseline_p);
+  arr("p_blended", p.blended_p);
+  std::snprintf(buf + n, sizeof buf - n, ", \"choice\": %d, \"latency_us\": %.2f}\n", p.choice, latency_us);
+  std::fputs(buf, stdout);
+}
+
+double us_since(Clock::time_point t0) { return std::chrono::duration<double, std::micro>(Clock::now() - t0).count(); }
+
+int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
+  const auto ds = data::read_dataset(o.input, false);
+  if (ds.info.scenario != data::Scenario::kPickPlace)
+    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) +
+                    "'; the target predictor replays pick_place episodes");
+  std::vector<const data::Episode*> eps;
+  for (const auto& name : o.episodes) {
+    const data::Episode* found = nullptr;
+    for (const auto& e : ds.episodes)
+      if (e.name == name) found = &e;
+    if (!found) throw ConfigError("--episode: no episode '" + name + "' in " + o.input);
+    eps.push_back(found);
+  }
+  if (o.episodes.empty())
+    for (const auto& e : ds.episodes) eps.push_back(&e);
+  for (const auto* ep : eps) {
+    pr.reset(ep->scene);
+    const auto start = Clock::now();
+    const double t0 = ep->time[0];
+    for (int64_t t = 0; t < ep->num_samples(); ++t) {
+      if (o.realtime)
+        std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                                                  std::chrono::duration<double>(ep->time[t] - t0)));
+      const auto s = runtime::episode_sample(*ep, t);
+      const auto c0 = Clock::now();
+      const auto& p = pr.step(s);
+      print_line(ep->name, t, s.time, p, us_since(c0));
+    }
+    std::fflush(stdout);
+    if (o.realtime) {
+      const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+      const double dur = ep->time.back() - t0;
+      spdlog::info("{}: {:.3f} s of samples replayed in {:.3f} s ({:+.2f} %)", ep->name, dur, wall,
+                   dur > 0 ? 100.0 * (wall - dur) / dur : 0.0);
+    }
+  }
+  return 0;
+}
+
+data::Vec3 vec3(const YAML::Node& n, const char* key) {
+  const YAML::Node v = n[key];
+  if (!v) return {NAN, NAN, NAN};  // a missing field makes the sample NaN (held, flagged)
+  if (!v.IsSequence() || v.size() != 3) throw DataError(std::string("'") + key + "': expected [x, y, z]");
+  return {v[0].as<float>(), v[1].as<float>(), v[2].as<float>()};
+}
+
+std::vector<data::Cylinder> cylinders(const YAML::Node& n, const char* key, bool required) {
+  std::vector<data::Cylinder> out;
+  const YAML::Node v = n[key];
+  if (!v) {
+    if (required) throw DataError(std::string("scene: '") + key + "' missing");
+    return out;
+  }
+  if (!v.IsSequence()) throw DataError(std::string("scene: '") + key + "': expected a list of [x, y, radius]");
+  for (const auto& c : v) {
+    if (!c.IsSequence() || c.size() < 3) throw DataError(std::string("scene: '") + key + "': expected [x, y, radius]");
+    data::Cylinder cy;
+    cy.x = c[0].as<float>(), cy.y = c[1].as<float>(), cy.radius = c[2].as<float>();
+    out.push_back(cy);
+  }
+  return out;
+}
+
+int serve_stdin(runtime::TargetPredictor& pr) {
+  data::Scene scene;
+  bool have_scene = false;
+  int64_t step = 0, errors = 0, line_no = 0;
+  for (std::string line; std::getline(std::cin, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      YAML::Node n;
+      try {
+        n = YAML::Load(line);
+      } catch (const YAML::Exception& e) {
+        throw DataError("not a JSON object: " + std::string(e.what()));
+      }
+      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
+      const auto type = n["type"].as<std::string>();
+      if (type == "scene") {
+        data::Scene s;
+        s.objects = cylinders(n, "objects", true);
+        s.obstacles = cylinders(n, "obstacles", false);
+        const YAML::Node l = n["line"], st = n["start"];
+        if (!l || !l.IsSequence() || l.size() != 2) throw DataError("scene: 'line': expected [[x, y], [x, y]]");
+        for (int k = 0; k < 2; ++k) s.line[k] = {l[k][0].as<float>(), l[k][1].as<float>(), 0.f};
+        s.has_line = true;
+        if (!st || !st.IsSequence() || st.size() < 2) throw DataError("scene: 'start': expected [x, y]");
+        s.start = {st[0].as<float>(), st[1].as<float>(), st.size() > 2 ? st[2].as<float>() : 0.f};
+        pr.reset(s);
+        scene = s;
+        have_scene = true;
+        step = 0;
+        std::printf("{\"ok\": \"scene\", \"objects\": %zu}\n", s.objects.size());
+      } else if (type == "reset") {
+        if (!have_scene) throw DataError("reset before any scene");
+        pr.reset(scene);
+        step = 0;
+        std::printf("{\"ok\": \"reset\"}\n");
+      } else if (type == "sample" || type == "missing") {
+        if (!have_scene) throw DataError("sample before any scene");
+        if (!n["time"]) throw DataError("sample: 'time' missing");
+        const double time = n["time"].as<double>();
+        const auto c0 = Clock::now();
+        const runtime::TargetPrediction* p;
+        if (type == "missing") {
+          p = &pr.missing(time);
+        } else {
+          runtime::HandSample s;
+          s.time = time;
+          s.grab = n["grab"] ? n["grab"].as<float>() : NAN;
+          s.yaw = n["yaw"] ? n["yaw"].as<float>() : 0.f;
+          s.velocity = vec3(n, "velocity");
+          s.position = vec3(n, "position");
+          s.palm_normal = n["palm_normal"] ? vec3(n, "palm_normal") : data::Vec3{0, 0, 0};
+          s.tracked = n["tracked"] ? n["tracked"].as<bool>() : true;
+          const auto e = vec3(n, "effector");
+          s.effector = {e[0], e[1], e[2]};
+          p = &pr.step(s);
+        }
+        print_line("stdin", step++, time, *p, us_since(c0));
+      } else {
+        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
+      }
+    } catch (const YAML::Exception& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no), e.what());
+      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
+    } catch (const Error& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), e.what());
+      spdlog::error("stdin line {}: {}", line_no, e.what());
+    }
+    std::fflush(stdout);
+  }
+  if (errors) throw DataError("stdin: " + std::to_string(errors) + " bad line(s), answered with {\"error\": ...}");
+  return 0;
+}
+
+int run_predict(const PredictOptions& o) {
+  logging::init("info");
+  ThreadSettings ct;
+  ct.intra_op = o.threads;
+  ct.blas = o.threads;
+  apply_thread_settings(ct);
+  runtime::TargetPredictor pr(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
+  spdlog::info("target predictor: {} (Beta-LSTM {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
+               pr.lookback(), pr.num_objects(), o.backend);
+  return o.input == "-" ? serve_stdin(pr) : replay_file(pr, o);
+}
+
+}  // namespace
+
+void register_predict(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("predict", "run the trained target-intent models sample by sample: one JSON line per step");
+  auto o = std::make_shared<PredictOptions>();
+  cmd->add_option("-r,--run", o->run, "blended_mlp run folder (its Beta-LSTM run is found from it)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("-i,--input", o->input, "schema-v1 pick_place file to replay, or - for JSON lines on stdin")->required();
+  cmd->add_option("-e,--episode", o->episodes, "replay only these episodes (repeatable; default all)");
+  cmd->add_flag("--realtime", o->realtime, "replay at the recorded rate");
+  cmd->add_option("--backend", o->backend, "fused (default) or libtorch (the modules' forward, for comparison)")
+      ->check(CLI::IsMember({"fused", "libtorch"}));
+  cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
+  cmd->callback([&run, o] { run = [o] { return run_predict(*o); }; });
+}
+
+}  // namespace teleintent::cli

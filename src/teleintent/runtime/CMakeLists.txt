@@ -1,0 +1,6 @@
+add_library(teleintent_runtime fused.cpp target_predictor.cpp)
+target_link_libraries(teleintent_runtime PUBLIC teleintent_train teleintent_baselines teleintent_dist teleintent_data
+  teleintent_core torch)
+target_precompile_headers(teleintent_runtime REUSE_FROM teleintent_torch_pch)
+# The fused kernels are torch-free and compiled with -O3 (hot loops vectorised per target clone).
+set_source_files_properties(fused.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3")

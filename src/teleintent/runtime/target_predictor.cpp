@@ -1,0 +1,330 @@
+#include "teleintent/runtime/target_predictor.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "teleintent/baselines/goal_posterior.h"
+#include "teleintent/core/error.h"
+#include "teleintent/dist/beta.h"
+#include "teleintent/runtime/fused.h"
+#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/blended_task.h"
+
+namespace teleintent::runtime {
+
+const char* stale_reason_name(StaleReason r) {
+  switch (r) {
+    case StaleReason::kNone: return "";
+    case StaleReason::kNoSample: return "no sample yet";
+    case StaleReason::kUntracked: return "untracked";
+    case StaleReason::kNan: return "nan";
+    case StaleReason::kLate: return "late";
+    case StaleReason::kMissing: return "missing";
+  }
+  return "";
+}
+
+HandSample episode_sample(const data::Episode& ep, int64_t t) {
+  HandSample s;
+  s.time = ep.time[t];
+  s.grab = ep.hand_grab[t];
+  s.yaw = ep.hand_yaw[t];
+  s.velocity = ep.hand_velocity[t];
+  s.position = ep.hand_position[t];
+  s.palm_normal = ep.hand_palm_normal[t];
+  s.tracked = ep.hand_tracked[t] != 0;
+  for (int k = 0; k < 3; ++k) s.effector[k] = ep.effector_position[t][k];
+  return s;
+}
+
+namespace {
+
+enum class Feat { kGrab, kVel, kPosAbs, kPosRel, kYaw, kTracked, kObjects, kPalm };
+
+torch::Tensor param(torch::nn::Module& m, const std::string& name) {
+  for (const auto& p : m.named_parameters())
+    if (p.key() == name) return p.value().detach().to(torch::kFloat).contiguous();
+  throw Error("runtime: the trained module has no parameter '" + name + "'");
+}
+
+FusedDense dense_of(torch::nn::Linear& l, bool relu) {
+  const auto w = l->weight.detach().contiguous(), b = l->bias.detach().contiguous();
+  return FusedDense(w.size(1), w.size(0), w.data_ptr<float>(), b.data_ptr<float>(), relu);
+}
+
+bool finite3(const data::Vec3& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+}  // namespace
+
+struct TargetPredictor::Impl {
+  Backend backend;
+  train::BetaLstmRun lstm;
+  train::BlendedRun blend;
+  std::vector<Feat> feats;
+  bool xy = false;
+  int K = 0, L = 0, F = 0, max_obs = 0;
+  double k_max = 100;
+  // fused path
+  FusedLstm flstm;
+  FusedDense fc1, fc2, out, b1, b2, b3;
+  // buffers (sized at load)
+  std::vector<float> x, x0, d1, d2, raw, bin, bh1, bh2, blog;
+  std::vector<float> ring;  // libtorch path: the last L rows
+  torch::Tensor h0, c0;     // libtorch path, look-back 0
+  // scene (sized at reset)
+  std::vector<double> u, lo, hi;
+  std::vector<float> obstacle_feats;
+  double sx = 0, sy = 0;
+  std::unique_ptr<baselines::GoalPosterior> gp;
+  data::Vec3 origin{};
+  int64_t n = 0;
+  double last_time = 0;
+  TargetPrediction pred;
+  bool has_scene = false;
+
+  void features(const HandSample& s, const data::Scene& scene, float* o) const {
+    auto push = [&](const data::Vec3& v) {
+      *o++ = v[0];
+      if (xy) {
+        *o++ = v[2];
+      } else {
+        *o++ = v[1];
+        *o++ = v[2];
+      }
+    };
+    for (Feat f : feats) switch (f) {
+        case Feat::kGrab: *o++ = s.grab; break;
+        case Feat::kVel: push(s.velocity); break;
+        case Feat::kPosAbs: push(s.position); break;
+        case Feat::kPosRel: push({s.position[0] - origin[0], s.position[1] - origin[1], s.position[2] - origin[2]}); break;
+        case Feat::kYaw: *o++ = s.yaw; break;
+        case Feat::kTracked: *o++ = s.tracked ? 1.f : 0.f; break;
+        case Feat::kObjects:
+          for (const auto& ob : scene.objects) *o++ = ob.x, *o++ = ob.y;
+          break;
+        case Feat::kPalm:
+          for (float v : s.palm_normal) *o++ = v;
+          break;
+      }
+  }
+  data::Scene scene;
+
+  void lstm_forward_fused() {
+    if (L == 0) {
+      flstm.step(x.data(), 1);
+    } else {
+      if (n == 0) {  // the first L windows start before the episode: their leading rows repeat sample 0
+        for (int e = 0; e < L; ++e) {
+          flstm.reset_slot(e);
+          for (int r = 0; r < L - 1 - e; ++r) flstm.step_slot(x.data(), e);
+        }
+      }
+      flstm.step(x.data(), L);
+    }
+    const int slot = L == 0 ? 0 : static_cast<int>(n % L);
+    fc1.forward(flstm.h(slot), d1.data());
+    fc2.forward(d1.data(), d2.data());
+    out.forward(d2.data(), raw.data());
+    if (L > 0) flstm.reset_slot(slot);  // now the window ending L samples ahead
+  }
+
+  void lstm_forward_torch() {
+    torch::NoGradGuard ng;
+    auto& m = lstm.model;
+    torch::Tensor y;
+    if (L == 0) {
+      const auto xt = torch::from_blob(x.data(), {1, 1, F});
+      auto [o, st] = m->lstm->forward(xt, std::make_tuple(h0, c0));
+      h0 = std::get<0>(st), c0 = std::get<1>(st);
+      y = m->out(torch::relu(m->fc2(torch::relu(m->fc1(o))))).reshape({2});
+    } else {
+      if (n == 0)
+        for (int r = 0; r < L; ++r) std::copy(x.begin(), x.end(), ring.begin() + r * F);
+      else {
+        std::copy(ring.begin() + F, ring.end(), ring.begin());
+        std::copy(x.begin(), x.end(), ring.end() - F);
+      }
+      y = m->forward(torch::from_blob(ring.data(), {1, L, F})).select(1, L - 1).reshape({2});
+    }
+    const auto yc = y.contiguous();
+    raw[0] = yc.data_ptr<float>()[0], raw[1] = yc.data_ptr<float>()[1];
+  }
+
+  void blended_forward() {
+    if (backend == Backend::kFused) {
+      b1.forward(bin.data(), bh1.data());
+      b2.forward(bh1.data(), bh2.data());
+      b3.forward(bh2.data(), blog.data());
+    } else {
+      torch::NoGradGuard ng;
+      const auto y = blend.model->forward(torch::from_blob(bin.data(), {1, static_cast<int64_t>(bin.size())})).contiguous();
+      std::copy_n(y.data_ptr<float>(), K, blog.data());
+    }
+    double mx = -1e300, z = 0;
+    for (int k = 0; k < K; ++k) mx = std::max(mx, double(blog[k]));
+    for (int k = 0; k < K; ++k) z += pred.blended_p[k] = std::exp(double(blog[k]) - mx);
+    int best = 0;
+    for (int k = 0; k < K; ++k) {
+      pred.blended_p[k] /= z;
+      if (pred.blended_p[k] > pred.blended_p[best]) best = k;
+    }
+    pred.choice = best;
+  }
+
+  const TargetPrediction& hold(StaleReason r) {
+    pred.stale = true;
+    pred.reason = r;
+    return pred;
+  }
+
+  const TargetPrediction& accept(const HandSample& s) {
+    if (n == 0) origin = s.position;
+    features(s, scene, x.data());
+    for (int j = 0; j < F; ++j) x[j] = (x[j] - lstm.norm.mean[j]) / lstm.norm.stdev[j];
+    if (backend == Backend::kFused) lstm_forward_fused();
+    else lstm_forward_torch();
+    // Beta head in float, as training computes it
+    const float m = 1.0f / (1.0f + std::exp(-raw[0]));
+    const float k = static_cast<float>(2.0 + (k_max - 2.0) * (1.0 / (1.0 + std::exp(-double(raw[1])))));
+    const float a = 1.0f + m * (k - 2.0f), b = 1.0f + (1.0f - m) * (k - 2.0f);
+    pred.alpha = a, pred.beta = b;
+    pred.raw[0] = raw[0], pred.raw[1] = raw[1];
+    for (int i = 0; i < K; ++i) pred.lstm_p[i] = std::max(0.0, dist::betainc(a, b, hi[i]) - dist::betainc(a, b, lo[i]));
+    const baselines::Point2 e{s.effector[0], s.effector[1]};
+    if (n == 0) gp->reset(e);
+    const auto& bp = n == 0 ? gp->posterior() : gp->update(e);
+    for (int i = 0; i < K; ++i) pred.baseline_p[i] = bp[i];
+    // blended input: [lstm_p | alpha, beta / k_max | baseline | u | obstacles | effector - start]
+    float* o = bin.data();
+    for (int i = 0; i < K; ++i) *o++ = static_cast<float>(pred.lstm_p[i]);
+    *o++ = static_cast<float>(a / k_max);
+    *o++ = static_cast<float>(b / k_max);
+    for (int i = 0; i < K; ++i) *o++ = static_cast<float>(pred.baseline_p[i]);
+    for (int i = 0; i < K; ++i) *o++ = static_cast<float>(u[i]);
+    o = std::copy(obstacle_feats.begin(), obstacle_feats.end(), o);
+    *o++ = static_cast<float>(e.x - sx);
+    *o++ = static_cast<float>(e.y - sy);
+    blended_forward();
+    pred.time = s.time;
+    pred.stale = false;
+    pred.reason = StaleReason::kNone;
+    last_time = s.time;
+    pred.steps = ++n;
+    return pred;
+  }
+};
+
+TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl_(std::make_unique<Impl>()) {
+  auto& I = *impl_;
+  I.backend = backend;
+  I.blend = train::load_blended_run(dir);
+  I.lstm = train::load_beta_lstm_run(I.blend.lstm_run);
+  I.lstm.model->eval();
+  I.blend.model->eval();
+  const auto& spec = I.lstm.cfg.data.features;
+  I.xy = spec.axes == "xy";
+  for (const auto& nm : spec.names)
+    I.feats.push_back(nm == "grab" ? Feat::kGrab
+                      : nm == "hand_velocity" ? Feat::kVel
+                      : nm == "hand_position_abs" ? Feat::kPosAbs
+                      : nm == "hand_position_rel" ? Feat::kPosRel
+                      : nm == "hand_yaw" ? Feat::kYaw
+                      : nm == "tracked" ? Feat::kTracked
+                      : nm == "object_positions" ? Feat::kObjects
+                                                 : Feat::kPalm);
+  I.K = I.lstm.num_objects;
+  if (I.K > kMaxObjects) throw DataError(dir + ": " + std::to_string(I.K) + " objects; the run-time predictor supports up to 8");
+  I.F = I.lstm.norm.dim();
+  I.L = I.lstm.cfg.data.lookback;
+  I.k_max = I.lstm.cfg.data.k_max;
+  I.max_obs = I.blend.cfg.blend.max_obstacles;
+  auto& m = *I.lstm.model;
+  const auto wih = param(*m.lstm, "weight_ih_l0"), whh = param(*m.lstm, "weight_hh_l0"), bih = param(*m.lstm, "bias_ih_l0"),
+             bhh = param(*m.lstm, "bias_hh_l0");
+  const int64_t H = whh.size(1);
+  I.flstm = FusedLstm(I.F, H, wih.data_ptr<float>(), whh.data_ptr<float>(), bih.data_ptr<float>(), bhh.data_ptr<float>(),
+                      std::max(1, I.L));
+  I.flstm.reset_all();
+  I.fc1 = dense_of(m.fc1, true);
+  I.fc2 = dense_of(m.fc2, true);
+  I.out = dense_of(m.out, false);
+  I.b1 = dense_of(I.blend.model->fc1, true);
+  I.b2 = dense_of(I.blend.model->fc2, true);
+  I.b3 = dense_of(I.blend.model->out, false);
+  I.x.resize(I.F);
+  I.d1.resize(I.fc1.out());
+  I.d2.resize(I.fc2.out());
+  I.raw.resize(2);
+  I.bin.resize(static_cast<size_t>(I.blend.dim));
+  I.bh1.resize(I.b1.out());
+  I.bh2.resize(I.b2.out());
+  I.blog.resize(I.b3.out());
+  I.ring.resize(static_cast<size_t>(std::max(1, I.L) * I.F));
+  I.h0 = torch::zeros({1, 1, H});
+  I.c0 = torch::zeros({1, 1, H});
+}
+
+TargetPredictor::~TargetPredictor() = default;
+TargetPredictor::TargetPredictor(TargetPredictor&&) noexcept = default;
+
+void TargetPredictor::reset(const data::Scene& scene) {
+  auto& I = *impl_;
+  if (static_cast<int>(scene.objects.size()) != I.K)
+    throw DataError("runtime: the scene has " + std::to_string(scene.objects.size()) + " objects, the model was trained on " +
+                    std::to_string(I.K));
+  if (!scene.has_line) throw DataError("runtime: the scene has no object line (a pick_place scene is needed)");
+  I.scene = scene;
+  I.u.clear();
+  for (const auto& o : scene.objects) {
+    const auto& a = scene.line[0];
+    const auto& b = scene.line[1];
+    const double dx = b[0] - a[0], dy = b[1] - a[1];
+    I.u.push_back(((o.x - a[0]) * dx + (o.y - a[1]) * dy) / (dx * dx + dy * dy));
+  }
+  dist::cell_edges(I.u, I.lo, I.hi);
+  I.sx = scene.start[0], I.sy = scene.start[1];
+  I.obstacle_feats.clear();
+  for (int m = 0; m < I.max_obs; ++m) {
+    if (m < static_cast<int>(scene.obstacles.size())) {
+      const auto& o = scene.obstacles[m];
+      I.obstacle_feats.insert(I.obstacle_feats.end(),
+                              {static_cast<float>(o.x - I.sx), static_cast<float>(o.y - I.sy), o.radius, 1.f});
+    } else {
+      I.obstacle_feats.insert(I.obstacle_feats.end(), {0.f, 0.f, 0.f, 0.f});
+    }
+  }
+  std::vector<baselines::Point2> goals;
+  for (const auto& o : scene.objects) goals.push_back({o.x, o.y});
+  I.gp = std::make_unique<baselines::GoalPosterior>(goals, I.blend.baseline_beta);
+  I.flstm.reset_all();
+  I.h0.zero_();
+  I.c0.zero_();
+  I.n = 0;
+  I.last_time = 0;
+  I.pred = TargetPrediction{};
+  I.pred.K = I.K;
+  for (int k = 0; k < I.K; ++k) I.pred.lstm_p[k] = I.pred.baseline_p[k] = I.pred.blended_p[k] = 1.0 / I.K;
+  I.has_scene = true;
+}
+
+const TargetPrediction& TargetPredictor::step(const HandSample& s) {
+  auto& I = *impl_;
+  if (!I.has_scene) throw Error("runtime: step() before reset(scene)");
+  if (!std::isfinite(s.time) || !std::isfinite(s.grab) || !std::isfinite(s.yaw) || !finite3(s.velocity) ||
+      !finite3(s.position) || !finite3(s.palm_normal) || !std::isfinite(s.effector[0]) || !std::isfinite(s.effector[1]))
+    return I.hold(StaleReason::kNan);
+  if (!s.tracked) return I.hold(StaleReason::kUntracked);
+  if (I.n > 0 && s.time <= I.last_time) return I.hold(StaleReason::kLate);
+  return I.accept(s);
+}
+
+const TargetPrediction& TargetPredictor::missing(double) { return impl_->hold(StaleReason::kMissing); }
+const TargetPrediction& TargetPredictor::last() const { return impl_->pred; }
+int TargetPredictor::num_objects() const { return impl_->K; }
+int TargetPredictor::lookback() const { return impl_->L; }
+Backend TargetPredictor::backend() const { return impl_->backend; }
+const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_run; }
+
+}  // namespace teleintent::runtime

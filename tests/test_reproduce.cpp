@@ -1,0 +1,102 @@
+// `teleintent reproduce`: a tiny profile through all nine stages, the report,
+// its manifest and --check, resumption, and the error paths.
+#include <catch2/catch.hpp>
+
+#include "test_util.h"
+
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+// Every stage shrunk to seconds: 60 pick_place episodes, 3 grasp scenes, 1-2 epochs of tiny nets.
+std::string tiny_profile(const std::string& out) {
+  return "name: tiny\n"
+         "description: test profile\n"
+         "out: " + out + "\n"
+         "threads: 1\n"
+         "jobs: 2\n"
+         "shortened: [\"everything\"]\n"
+         "stages:\n"
+         "  simulate_pick_place: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n"
+         "  simulate_grasp: {set: {sim.scenes: 3, sim.splits.test_scenes: 1, sim.splits.val_scenes: 1}}\n"
+         "  train_beta_lstm: {set: {train.epochs: 2, model.hidden: 8, model.dense1: 8, model.dense2: 4}}\n"
+         "  train_blended_mlp: {set: {train.epochs: 2}}\n"
+         "  eval_target: {set: {eval.bootstrap: 200}}\n"
+         "  train_autoencoder: {set: {train.epochs: 1, train.batch_size: 16, data.stride: 14, model.c1: 4, model.c2: 4,"
+         " model.c3: 8, model.c4: 8, model.feature: 16, model.hidden: 8}}\n"
+         "  train_lstm_mdn: {set: {train.epochs: 2, model.hand_hidden: 8, model.dense: 16}}\n"
+         "  eval_grasp: {set: {eval.bootstrap: 200}}\n"
+         "  sweep_feature_selection: {set: {set.train.epochs: 1, set.model.hidden: 8, set.model.dense1: 8, set.model.dense2: 4}}\n";
+}
+}  // namespace
+
+TEST_CASE("reproduce runs every stage into one checked report and resumes", "[reproduce]") {
+  TempDir t;
+  const std::string out = t / "rep";
+  testutil::write_file(t / "tiny.yaml", tiny_profile(out));
+  auto r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  for (const char* stage : {"simulate_pick_place", "train_autoencoder", "eval_grasp", "sweep_feature_selection"})
+    CHECK_THAT(r.out, Catch::Contains(stage));
+  const std::string md = testutil::read_file(out + "/REPORT.md");
+  for (const char* s : {"## Stages", "## Claims of the thesis", "Table 4.1", "Table 4.3", "Table 4.6", "Peak RSS",
+                        "figures/fig_4_6_mdn_example.png", "everything", "Machine:"})
+    CHECK_THAT(md, Catch::Contains(s));
+  CHECK(fs::file_size(out + "/figures/fig_4_1a_correct_rate.png") > 1000);
+  CHECK(fs::exists(out + "/tables/table_4_1_feature_selection.csv"));
+  r = run_cli("reproduce --check " + out);
+  INFO(r.err);
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("check passed"));
+
+  // a second run skips every stage and rewrites the report
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("skipped (done before)"));
+  CHECK(r.out.find(" done\n") == std::string::npos);
+
+  // --check fails on a NaN cell and on a missing file, naming them
+  const std::string csv = out + "/tables/table_4_6_correct_rate.csv";
+  std::string text = testutil::read_file(csv);
+  const auto comma = text.find(',', text.find('\n') + 1);
+  REQUIRE(comma != std::string::npos);
+  testutil::write_file(csv, text.substr(0, comma + 1) + "nan" + text.substr(text.find(',', comma + 1)));
+  fs::remove(out + "/figures/fig_4_3_reconstruction.png");
+  r = run_cli("reproduce --check " + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("table_4_6_correct_rate.csv: line 2, column 2: NaN cell"));
+  CHECK_THAT(r.err, Catch::Contains("fig_4_3_reconstruction.png: missing"));
+  r = run_cli("reproduce --check " + (t / "nowhere"));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("manifest.json: missing"));
+}
+
+TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[reproduce]") {
+  TempDir t;
+  testutil::write_file(t / "bad_key.yaml", "name: x\nepochs: 3\n");
+  auto r = run_cli("reproduce --config " + (t / "bad_key.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("key 'epochs': unknown key"));
+  testutil::write_file(t / "bad_stage.yaml", "stages:\n  train_everything: {set: {a: 1}}\n");
+  r = run_cli("reproduce --config " + (t / "bad_stage.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("stages.train_everything': unknown stage"));
+  testutil::write_file(t / "bad_threads.yaml", "threads: zero\n");
+  r = run_cli("reproduce --config " + (t / "bad_threads.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("key 'threads': expected an integer"));
+  r = run_cli("reproduce --profile huge");
+  CHECK(r.status != 0);
+  // a stage that fails stops the run, names itself and its log, and leaves no report
+  const std::string out = t / "rep";
+  testutil::write_file(t / "failing.yaml", "out: " + out + "\nstages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");
+  r = run_cli("reproduce --config " + (t / "failing.yaml"));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("stage simulate_pick_place failed"));
+  CHECK_THAT(r.err, Catch::Contains("sim.episodes"));
+  CHECK_THAT(r.err, Catch::Contains("logs/simulate_pick_place.log"));
+  CHECK_FALSE(fs::exists(out + "/REPORT.md"));
+  CHECK_FALSE(fs::exists(out + "/stages/simulate_pick_place.json"));
+}

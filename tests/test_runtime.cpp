@@ -1,0 +1,284 @@
+// Run-time target predictor: fused kernels against libtorch and the offline
+// evaluation path, no allocation per step, stale-sample handling, and the
+// `predict` command (file replay and the stdin protocol).
+#include <catch2/catch.hpp>
+#include <torch/torch.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+
+#include "teleintent/data/h5_store.h"
+#include "teleintent/runtime/fused.h"
+#include "teleintent/runtime/target_predictor.h"
+#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/blended_task.h"
+#include "test_util.h"
+
+// Counting global operator new (only while g_counting is set on this thread).
+namespace {
+std::atomic<long> g_news{0};
+thread_local bool g_counting = false;
+}  // namespace
+void* operator new(std::size_t n) {
+  if (g_counting) ++g_news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace teleintent;
+using testutil::run_cli;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Tiny trained runs (Beta-LSTM with look-back `lookback` + blended MLP) on a
+// 60-episode file, made once per look-back for all test cases.
+struct Trained {
+  std::string file, blended;
+};
+const Trained& trained(int lookback) {
+  static testutil::TempDir dir;
+  static std::map<int, Trained> made;
+  auto it = made.find(lookback);
+  if (it != made.end()) return it->second;
+  Trained t;
+  t.file = dir / "pp.h5";
+  if (!fs::exists(t.file))
+    REQUIRE(run_cli("simulate -q --set sim.episodes=60 --set sim.splits.test_per_group=2 --set run_folder=false --out " +
+                    t.file).status == 0);
+  const std::string runs = dir / ("runs" + std::to_string(lookback));
+  auto r = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + t.file + " --set runs_dir=" + runs +
+                   " --set train.epochs=2 --set model.hidden=24 --set model.dense1=12 --set model.dense2=6"
+                   " --set data.lookback=" + std::to_string(lookback));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=2");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  t.blended = testutil::only_run(runs, "blended_mlp-");
+  return made[lookback] = t;
+}
+
+}  // namespace
+
+TEST_CASE("fast exp, sigmoid and tanh are accurate over the whole float range", "[runtime]") {
+  double worst = 0;
+  for (double xd = -87.0; xd <= 88.0; xd += 0.0137) {
+    const float x = static_cast<float>(xd);  // compare at the float input itself
+    const double e = std::exp(static_cast<double>(x));
+    worst = std::max(worst, std::abs(runtime::fast_exp(x) - e) / e);
+  }
+  CHECK(worst < 3e-7);
+  float v[5] = {-50.f, -1.f, 0.f, 1e-4f, 30.f};
+  float w[5];
+  std::copy(v, v + 5, w);
+  runtime::sigmoid_inplace(v, 5);
+  runtime::tanh_inplace(w, 5);
+  for (int i = 0; i < 5; ++i) {
+    const double x = std::array<double, 5>{-50, -1, 0, 1e-4, 30}[i];
+    CHECK(v[i] == Approx(1 / (1 + std::exp(-x))).margin(1e-7));
+    CHECK(w[i] == Approx(std::tanh(x)).margin(2e-7));
+  }
+}
+
+TEST_CASE("the fused LSTM and dense layers match libtorch", "[runtime]") {
+  torch::manual_seed(3);
+  torch::nn::LSTM lstm(torch::nn::LSTMOptions(5, 16).batch_first(true));
+  torch::nn::Linear fc(16, 4);
+  const auto x = torch::randn({1, 9, 5});
+  const auto ref = std::get<0>(lstm->forward(x)).squeeze(0);  // (9, 16)
+  auto get = [&](const char* n) { return lstm->named_parameters()[n].detach().contiguous(); };
+  const auto wih = get("weight_ih_l0"), whh = get("weight_hh_l0"), bih = get("bias_ih_l0"), bhh = get("bias_hh_l0");
+  runtime::FusedLstm f(5, 16, wih.data_ptr<float>(), whh.data_ptr<float>(), bih.data_ptr<float>(), bhh.data_ptr<float>(), 3);
+  f.reset_all();
+  double worst = 0;
+  for (int t = 0; t < 9; ++t) {
+    f.step(x[0][t].contiguous().data_ptr<float>(), 3);  // three identical slots
+    for (int s = 0; s < 3; ++s)
+      for (int k = 0; k < 16; ++k) worst = std::max(worst, double(std::abs(f.h(s)[k] - ref[t][k].item<float>())));
+  }
+  CHECK(worst < 1e-6);
+  const auto w = fc->weight.detach().contiguous(), b = fc->bias.detach().contiguous();
+  runtime::FusedDense d(16, 4, w.data_ptr<float>(), b.data_ptr<float>(), true);
+  float y[4];
+  const auto h = ref[8].contiguous();
+  d.forward(h.data_ptr<float>(), y);
+  const auto yr = torch::relu(fc(ref[8]));
+  for (int k = 0; k < 4; ++k) CHECK(y[k] == Approx(yr[k].item<float>()).margin(1e-6));
+}
+
+TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on recorded episodes", "[runtime]") {
+  for (int lookback : {7, 0}) {
+    INFO("look-back " << lookback);
+    const auto& tr = trained(lookback);
+    runtime::TargetPredictor fused(tr.blended, runtime::Backend::kFused), lt(tr.blended, runtime::Backend::kLibtorch);
+    CHECK(fused.lookback() == lookback);
+    auto ds = data::read_dataset(tr.file, false);
+    auto blend = train::load_blended_run(tr.blended);
+    auto lstm = train::load_beta_lstm_run(blend.lstm_run);
+    double raw_diff = 0, alpha_rel = 0, p_diff = 0;
+    int64_t steps = 0;
+    for (const auto& name : ds.splits.test) {
+      data::Episode ep;
+      for (const auto& e : ds.episodes)
+        if (e.name == name) ep = e;
+      std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);  // every sample accepted, as offline
+      const auto prep = train::prepare_episodes({&ep}, lstm.cfg.data.features, lstm.norm, lstm.cfg.data.C, lstm.cfg.data.k_max);
+      const auto track = train::predict_beta(lstm, prep);
+      const auto in = train::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
+                                          lstm.cfg.data.k_max);
+      const auto pb = train::predict_blended(blend, in);
+      fused.reset(ep.scene);
+      lt.reset(ep.scene);
+      for (int64_t t = 0; t < ep.num_samples(); ++t, ++steps) {
+        const auto s = runtime::episode_sample(ep, t);
+        const auto& a = fused.step(s);
+        const auto& b = lt.step(s);
+        REQUIRE_FALSE(a.stale);
+        for (int k = 0; k < 2; ++k) raw_diff = std::max(raw_diff, double(std::abs(a.raw[k] - b.raw[k])));
+        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track[0].alpha[t]) / track[0].alpha[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track[0].beta[t]) / track[0].beta[t]);
+        for (int k = 0; k < a.K; ++k) {
+          p_diff = std::max(p_diff, std::abs(a.blended_p[k] - pb[t * a.K + k]));
+          p_diff = std::max(p_diff, std::abs(a.lstm_p[k] - in.lstm_p[t * a.K + k]));
+          CHECK(a.baseline_p[k] == Approx(in.base_p[t * a.K + k]).margin(1e-12));
+        }
+      }
+    }
+    CHECK(steps > 1000);
+    CHECK(raw_diff <= 1e-5);   // fused vs libtorch forward
+    CHECK(alpha_rel <= 1e-5);  // vs the offline Beta track
+    CHECK(p_diff <= 1e-5);     // cell and blended probabilities vs the offline evaluation
+  }
+}
+
+TEST_CASE("a step allocates nothing after warm-up", "[runtime]") {
+  for (int lookback : {7, 0}) {
+    const auto& tr = trained(lookback);
+    runtime::TargetPredictor pr(tr.blended, runtime::Backend::kFused);
+    const auto ds = data::read_dataset(tr.file, false);
+    const auto& ep = ds.episodes[0];
+    pr.reset(ep.scene);
+    std::vector<runtime::HandSample> samples;
+    for (int64_t t = 0; t < 1050; ++t) samples.push_back(runtime::episode_sample(ep, t % ep.num_samples()));
+    for (int64_t t = 0; t < 1050; ++t) samples[t].time = 0.01 * t, samples[t].tracked = true;
+    samples[700].velocity[1] = NAN;  // a held step is allocation-free too
+    for (int t = 0; t < 50; ++t) pr.step(samples[t]);
+    g_news = 0;
+    g_counting = true;
+    for (int t = 50; t < 1050; ++t) pr.step(samples[t]);
+    g_counting = false;
+    CHECK(g_news.load() == 0);
+    CHECK(pr.last().steps == 1049);  // 50 + 1000 - the held one
+  }
+}
+
+TEST_CASE("bad samples are held and flagged stale, and the models recover", "[runtime]") {
+  const auto& tr = trained(7);
+  runtime::TargetPredictor pr(tr.blended, runtime::Backend::kFused);
+  const auto ds = data::read_dataset(tr.file, false);
+  const auto& ep = ds.episodes[1];
+  CHECK_THROWS_AS(pr.step(runtime::episode_sample(ep, 0)), Error);  // no scene yet
+  pr.reset(ep.scene);
+  CHECK(pr.last().stale);
+  CHECK(pr.last().reason == runtime::StaleReason::kNoSample);
+  auto s = runtime::episode_sample(ep, 0);
+  s.tracked = true;
+  const auto first = pr.step(s);
+  CHECK_FALSE(first.stale);
+  auto bad = runtime::episode_sample(ep, 1);
+  bad.tracked = true;
+  bad.position[0] = NAN;
+  auto held = pr.step(bad);
+  CHECK(held.stale);
+  CHECK(held.reason == runtime::StaleReason::kNan);
+  CHECK(held.alpha == first.alpha);
+  CHECK(held.steps == 1);
+  bad = runtime::episode_sample(ep, 1);
+  bad.tracked = false;
+  CHECK(pr.step(bad).reason == runtime::StaleReason::kUntracked);
+  CHECK(pr.missing(ep.time[1]).reason == runtime::StaleReason::kMissing);
+  auto late = runtime::episode_sample(ep, 0);
+  late.tracked = true;
+  CHECK(pr.step(late).reason == runtime::StaleReason::kLate);
+  auto ok = runtime::episode_sample(ep, 2);
+  ok.tracked = true;
+  const auto& back = pr.step(ok);
+  CHECK_FALSE(back.stale);
+  CHECK(back.steps == 2);
+  // the simulator's dropout model: every untracked sample is flagged, every tracked one predicts
+  int64_t untracked = 0, stale = 0, samples = 0;
+  for (const auto& e : ds.episodes) {
+    pr.reset(e.scene);
+    for (int64_t t = 0; t < e.num_samples(); ++t, ++samples) {
+      untracked += e.hand_tracked[t] == 0;
+      stale += pr.step(runtime::episode_sample(e, t)).stale;
+    }
+  }
+  CHECK(untracked > 0);
+  CHECK(stale == untracked);
+  // a scene with another object count is refused
+  data::Scene two = ep.scene;
+  two.objects.pop_back();
+  CHECK_THROWS_AS(pr.reset(two), DataError);
+}
+
+TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]") {
+  const auto& tr = trained(7);
+  const auto ds = data::read_dataset(tr.file, false);
+  const auto& ep = ds.episodes[2];
+  auto r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
+  CHECK_THAT(r.out, Catch::Contains("\"episode\": \"" + ep.name + "\", \"step\": 0,"));
+  CHECK_THAT(r.out, Catch::Contains("\"p_blended\": ["));
+  CHECK_THAT(r.out, Catch::Contains("\"latency_us\": "));
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode nope");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--episode"));
+  // stdin: a scene, two samples, a missing one, a bad line, a reset
+  testutil::TempDir t;
+  const auto& o = ep.scene.objects;
+  std::string scene = "{\"type\": \"scene\", \"objects\": [";
+  for (size_t k = 0; k < o.size(); ++k)
+    scene += (k ? ", [" : "[") + std::to_string(o[k].x) + ", " + std::to_string(o[k].y) + ", " + std::to_string(o[k].radius) + "]";
+  scene += "], \"obstacles\": [], \"line\": [[" + std::to_string(ep.scene.line[0][0]) + ", " +
+           std::to_string(ep.scene.line[0][1]) + "], [" + std::to_string(ep.scene.line[1][0]) + ", " +
+           std::to_string(ep.scene.line[1][1]) + "]], \"start\": [" + std::to_string(ep.scene.start[0]) + ", " +
+           std::to_string(ep.scene.start[1]) + "]}\n";
+  const std::string sample = "{\"type\": \"sample\", \"time\": %T, \"grab\": 0, \"velocity\": [0.1, 0, 0], \"position\": "
+                             "[0, 0.2, 0], \"effector\": [0.0, 0.0, 0.1]}\n";
+  auto at = [&](const char* time) {
+    std::string s = sample;
+    return s.replace(s.find("%T"), 2, time);
+  };
+  testutil::write_file(t / "in.jsonl", scene + at("0.0") + at("0.0167") + "{\"type\": \"missing\", \"time\": 0.033}\n" +
+                                           "{\"type\": \"sample\", \"time\": 0.05}\nnot json at all: [\n" +
+                                           "{\"type\": \"reset\"}\n" + at("0.0"));
+  r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "in.jsonl"));
+  CHECK(r.status == 3);  // bad lines answered, then a non-zero exit at EOF
+  CHECK_THAT(r.out, Catch::Contains("{\"ok\": \"scene\", \"objects\": 3}"));
+  CHECK_THAT(r.out, Catch::Contains("\"step\": 1, \"time\": 0.016700, \"stale\": false"));
+  CHECK_THAT(r.out, Catch::Contains("\"stale\": true, \"reason\": \"missing\""));
+  CHECK_THAT(r.out, Catch::Contains("\"stale\": true, \"reason\": \"nan\""));  // a sample without hand fields
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 6: not a JSON object"));
+  CHECK_THAT(r.out, Catch::Contains("{\"ok\": \"reset\"}"));
+  CHECK_THAT(r.err, Catch::Contains("1 bad line"));
+}
+
+TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
+  const auto& tr = trained(7);
+  const auto ds = data::read_dataset(tr.file, false);
+  const auto& ep = ds.episodes[3];
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = run_cli("predict --realtime --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  REQUIRE(r.status == 0);
+  CHECK(wall >= ep.time.back() - ep.time[0]);  // never faster than recorded
+  CHECK_THAT(r.err, Catch::Contains("of samples replayed in"));
+}
