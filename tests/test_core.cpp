@@ -131,6 +131,9 @@ TEST_CASE("content hashes are deterministic, sensitive to every byte and to the 
   CHECK(Hasher().add(std::string("ab")).add(std::string("c")).value() !=
         Hasher().add(std::string("a")).add(std::string("bc")).value());
   CHECK(Hasher().add(s).hex().size() == 16);
+  // high bits reach the low ones: flipping bit 63 of two consecutive words must not cancel out
+  uint64_t w[2] = {1, 2}, v[2] = {1ull ^ (1ull << 63), 2ull ^ (1ull << 63)};
+  CHECK(Hasher().add(w, sizeof w).value() != Hasher().add(v, sizeof v).value());
   testutil::TempDir t;
   testutil::write_file(t / "f", s);
   CHECK(teleintent::file_hash(t / "f") == h0);  // one block: the same as hashing the bytes

@@ -57,6 +57,22 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(r.out, Catch::Contains("skipped (done before)"));
   CHECK(r.out.find(" done\n") == std::string::npos);
 
+  // a stage that runs again makes every later stage run again (they read its outputs)
+  fs::remove(out + "/stages/eval_grasp.json");
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("train_lstm_mdn") );
+  CHECK(r.out.find("eval_grasp") < r.out.find("sweep_feature_selection"));
+  {
+    const auto line = [&](const std::string& stage) {
+      const auto p = r.out.find(stage);
+      return r.out.substr(p, r.out.find('\n', p) - p);
+    };
+    CHECK_THAT(line("train_lstm_mdn"), Catch::Contains("skipped"));
+    CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
+    CHECK_THAT(line("sweep_feature_selection"), Catch::EndsWith("done"));
+  }
+
   // --check fails on a NaN cell and on a missing file, naming them
   const std::string csv = out + "/tables/table_4_6_correct_rate.csv";
   std::string text = testutil::read_file(csv);

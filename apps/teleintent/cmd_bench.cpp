@@ -35,6 +35,9 @@ struct Latency {
 
 Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Episode*>& eps, int64_t steps,
                 const std::string& name) {
+  int64_t total = 0;
+  for (const auto* ep : eps) total += ep->num_samples();
+  if (total < 2) throw DataError("bench: the input has no samples to replay");
   std::vector<double> us;
   us.reserve(static_cast<size_t>(steps));
   // warm-up episode, then episodes back to back until `steps` samples were timed

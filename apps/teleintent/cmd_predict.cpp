@@ -13,6 +13,7 @@
 
 #include "common.h"
 #include "teleintent/data/h5_store.h"
+#include "teleintent/eval/table.h"
 #include "teleintent/runtime/target_predictor.h"
 
 namespace teleintent::cli {
@@ -28,24 +29,28 @@ struct PredictOptions {
 
 using Clock = std::chrono::steady_clock;
 
-// One line per step, formatted into a fixed buffer (no allocation in the loop).
+// One line per step, formatted into a fixed buffer (no allocation in the
+// loop); `episode` must already be JSON-escaped.
 void print_line(const std::string& episode, int64_t step, double time, const runtime::TargetPrediction& p,
                 double latency_us) {
-  char buf[2048];
+  char buf[4096];
+  const auto room = [&](int n) { return n < static_cast<int>(sizeof buf) ? sizeof buf - static_cast<size_t>(n) : 0; };
   int n = std::snprintf(buf, sizeof buf,
                         "{\"episode\": \"%s\", \"step\": %lld, \"time\": %.6f, \"stale\": %s, \"reason\": \"%s\", "
                         "\"alpha\": %.6g, \"beta\": %.6g",
                         episode.c_str(), static_cast<long long>(step), time, p.stale ? "true" : "false",
                         runtime::stale_reason_name(p.reason), p.alpha, p.beta);
   auto arr = [&](const char* key, const std::array<double, runtime::kMaxObjects>& v) {
-    n += std::snprintf(buf + n, sizeof buf - n, ", \"%s\": [", key);
-    for (int k = 0; k < p.K; ++k) n += std::snprintf(buf + n, sizeof buf - n, "%s%.6g", k ? ", " : "", v[k]);
-    n += std::snprintf(buf + n, sizeof buf - n, "]");
+    if (room(n)) n += std::snprintf(buf + n, room(n), ", \"%s\": [", key);
+    for (int k = 0; k < p.K; ++k)
+      if (room(n)) n += std::snprintf(buf + n, room(n), "%s%.6g", k ? ", " : "", v[k]);
+    if (room(n)) n += std::snprintf(buf + n, room(n), "]");
   };
   arr("p_lstm", p.lstm_p);
   arr("p_baseline", p.baseline_p);
   arr("p_blended", p.blended_p);
-  std::snprintf(buf + n, sizeof buf - n, ", \"choice\": %d, \"latency_us\": %.2f}\n", p.choice, latency_us);
+  if (room(n)) n += std::snprintf(buf + n, room(n), ", \"choice\": %d, \"latency_us\": %.2f}\n", p.choice, latency_us);
+  if (!room(n)) throw DataError("predict: output line longer than " + std::to_string(sizeof buf) + " bytes (episode name too long?)");
   std::fputs(buf, stdout);
 }
 
@@ -67,6 +72,7 @@ int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
   if (o.episodes.empty())
     for (const auto& e : ds.episodes) eps.push_back(&e);
   for (const auto* ep : eps) {
+    const std::string name = eval::json_escape(ep->name);
     pr.reset(ep->scene);
     const auto start = Clock::now();
     const double t0 = ep->time[0];
@@ -77,7 +83,7 @@ int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
       const auto s = runtime::episode_sample(*ep, t);
       const auto c0 = Clock::now();
       const auto& p = pr.step(s);
-      print_line(ep->name, t, s.time, p, us_since(c0));
+      print_line(name, t, s.time, p, us_since(c0));
     }
     std::fflush(stdout);
     if (o.realtime) {
@@ -161,12 +167,16 @@ int serve_stdin(runtime::TargetPredictor& pr) {
         } else {
           runtime::HandSample s;
           s.time = time;
+          // a field the sample lacks is NaN: the predictor holds the step if its model uses that field
           s.grab = n["grab"] ? n["grab"].as<float>() : NAN;
-          s.yaw = n["yaw"] ? n["yaw"].as<float>() : 0.f;
+          s.yaw = n["yaw"] ? n["yaw"].as<float>() : NAN;
           s.velocity = vec3(n, "velocity");
           s.position = vec3(n, "position");
-          s.palm_normal = n["palm_normal"] ? vec3(n, "palm_normal") : data::Vec3{0, 0, 0};
-          s.tracked = n["tracked"] ? n["tracked"].as<bool>() : true;
+          s.palm_normal = vec3(n, "palm_normal");
+          if (const YAML::Node tr = n["tracked"]) {
+            bool b = true;
+            s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
+          }
           const auto e = vec3(n, "effector");
           s.effector = {e[0], e[1], e[2]};
           p = &pr.step(s);
@@ -177,11 +187,12 @@ int serve_stdin(runtime::TargetPredictor& pr) {
       }
     } catch (const YAML::Exception& e) {
       ++errors;
-      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no), e.what());
+      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
+                  eval::json_escape(e.what()).c_str());
       spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
     } catch (const Error& e) {
       ++errors;
-      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), e.what());
+      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
       spdlog::error("stdin line {}: {}", line_no, e.what());
     }
     std::fflush(stdout);

@@ -20,6 +20,7 @@ Hasher& Hasher::add(const void* data, size_t n) {
     uint64_t w;
     std::memcpy(&w, p + i, 8);
     h_ = (h_ ^ w) * kPrime;
+    h_ ^= h_ >> 32;  // the multiply only carries upwards: fold the high half back so every bit reaches every bit
   }
   for (; i < n; ++i) h_ = (h_ ^ p[i]) * kPrime;
   h_ = (h_ ^ n) * kPrime;  // length, so "ab"+"c" differs from "a"+"bc"

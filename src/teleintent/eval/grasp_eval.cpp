@@ -179,6 +179,11 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
       throw DataError(file + ": has no '" + ec.split + "' split (set eval.split: all to score every episode)");
   }
   const auto eps = train::pick(ds, names);
+  if (eps.empty()) throw DataError(file + ": no episodes to score");
+  for (const auto* e : eps)
+    if (e->num_samples() < std::max(2, ae.cfg.data.window))
+      throw DataError(file + ": episode '" + e->name + "' has " + std::to_string(e->num_samples()) +
+                      " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   const int64_t H = eps[0]->grasp.height, W = eps[0]->grasp.width;
   const int64_t K = mdn.cfg.model.components;
   auto inputs = train::cached_mdn_episodes(ae, eps);
@@ -413,9 +418,12 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
                  "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom left\n"
                  "set output 'fig_4_5_palm_cosine.png'\nset title 'Cosine similarity of the palm-normal prediction'\n"
                  "set xlabel 'normalised time t / t_end'\nset ylabel 'cosine similarity'\nset yrange [*:1.02]\n"
-                 "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin', " +
-                     fmt(res.cosine.estimate, 4) + " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
-                     fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n");
+                 "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin'" +
+                     (std::isfinite(res.cosine.estimate)
+                          ? ", " + fmt(res.cosine.estimate, 4) +
+                                " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
+                                fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n"
+                          : std::string("\n")));
     for (const char* p : {"fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png", "fig_4_5_palm_cosine.png"})
       res.files.push_back(out + "/" + p);
 

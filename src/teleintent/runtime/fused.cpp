@@ -16,8 +16,9 @@ namespace teleintent::runtime {
 
 namespace {
 
-inline float exp_body(float x) {
-  x = std::min(std::max(x, -87.0f), 88.0f);
+inline float exp_body(float xin) {
+  // NaN-safe clamp (a NaN would make the exponent cast undefined); NaN is put back at the end
+  const float x = xin >= -87.0f ? (xin <= 88.0f ? xin : 88.0f) : -87.0f;
   const float t = x * 1.44269504088896341f;
   const float n = (t + 12582912.0f) - 12582912.0f;  // round to nearest (1.5 * 2^23 trick; exact for |t| < 2^22)
   float r = x - n * 0.693145751953125f;              // ln2 split hi/lo for an exact reduction
@@ -33,7 +34,7 @@ inline float exp_body(float x) {
   const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
   float scale;
   std::memcpy(&scale, &bits, sizeof scale);
-  return p * scale;
+  return xin != xin ? xin : p * scale;
 }
 
 TI_CLONES void sigmoid_loop(float* x, int64_t n) {

@@ -64,6 +64,7 @@ struct TargetPredictor::Impl {
   train::BlendedRun blend;
   std::vector<Feat> feats;
   bool xy = false;
+  bool use_grab = false, use_vel = false, use_pos = false, use_yaw = false, use_palm = false;
   int K = 0, L = 0, F = 0, max_obs = 0;
   double k_max = 100;
   // fused path
@@ -234,6 +235,13 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
                       : nm == "tracked" ? Feat::kTracked
                       : nm == "object_positions" ? Feat::kObjects
                                                  : Feat::kPalm);
+  for (Feat f : I.feats) {
+    I.use_grab |= f == Feat::kGrab;
+    I.use_vel |= f == Feat::kVel;
+    I.use_pos |= f == Feat::kPosAbs || f == Feat::kPosRel;
+    I.use_yaw |= f == Feat::kYaw;
+    I.use_palm |= f == Feat::kPalm;
+  }
   I.K = I.lstm.num_objects;
   if (I.K > kMaxObjects) throw DataError(dir + ": " + std::to_string(I.K) + " objects; the run-time predictor supports up to 8");
   I.F = I.lstm.norm.dim();
@@ -312,8 +320,10 @@ void TargetPredictor::reset(const data::Scene& scene) {
 const TargetPrediction& TargetPredictor::step(const HandSample& s) {
   auto& I = *impl_;
   if (!I.has_scene) throw Error("runtime: step() before reset(scene)");
-  if (!std::isfinite(s.time) || !std::isfinite(s.grab) || !std::isfinite(s.yaw) || !finite3(s.velocity) ||
-      !finite3(s.position) || !finite3(s.palm_normal) || !std::isfinite(s.effector[0]) || !std::isfinite(s.effector[1]))
+  // only the fields the models read must be finite
+  if (!std::isfinite(s.time) || !std::isfinite(s.effector[0]) || !std::isfinite(s.effector[1]) ||
+      (I.use_grab && !std::isfinite(s.grab)) || (I.use_yaw && !std::isfinite(s.yaw)) ||
+      (I.use_vel && !finite3(s.velocity)) || (I.use_pos && !finite3(s.position)) || (I.use_palm && !finite3(s.palm_normal)))
     return I.hold(StaleReason::kNan);
   if (!s.tracked) return I.hold(StaleReason::kUntracked);
   if (I.n > 0 && s.time <= I.last_time) return I.hold(StaleReason::kLate);

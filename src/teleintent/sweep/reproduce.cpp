@@ -6,6 +6,8 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -17,6 +19,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/eval/table.h"
 #include "teleintent/sweep/sweep.h"
@@ -333,6 +336,7 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
   for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
   std::vector<StageResult> results;
   const size_t n = stages().size();
+  bool reran = false;  // once a stage runs, every later one runs too (it reads the earlier one's outputs)
   for (size_t i = 0; i < n; ++i) {
     const Stage& st = stages()[i];
     StageResult r;
@@ -346,7 +350,9 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     if (fs::exists(rec)) {
       try {
         const YAML::Node y = YAML::LoadFile(rec);
-        if (y["rc"].as<int>() == 0 && y["command"].as<std::string>() == r.command) {
+        if (!reran && y["rc"].as<int>() == 0 && y["command"].as<std::string>() == r.command &&
+            // records written before config hashes were kept (no key) only match on the command
+            (!y["config_hash"] || y["config_hash"].as<std::string>() == hex64(file_hash(st.config)))) {
           r.status = "skipped (done before)";
           r.seconds = y["seconds"].as<double>();
           r.peak_rss_mb = y["peak_rss_mb"].as<double>();
@@ -359,13 +365,17 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
         // a damaged record: run the stage again
       }
     }
+    reran = true;
     spdlog::info("stage {}/{} {}: {}", i + 1, n, st.name, r.command);
     { std::ofstream truncate(r.log); }
     const auto t0 = std::chrono::steady_clock::now();
     const pid_t pid = spawn_process(binary, args, r.log, false);
     int status = 0;
     struct rusage ru {};
-    if (::wait4(pid, &status, 0, &ru) < 0) throw IoError("reproduce: lost the stage process of " + st.name);
+    pid_t w;
+    while ((w = ::wait4(pid, &status, 0, &ru)) < 0 && errno == EINTR) {
+    }
+    if (w < 0) throw IoError("reproduce: lost the stage process of " + st.name + ": " + std::strerror(errno));
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.peak_rss_mb = ru.ru_maxrss / 1024.0;
     r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
@@ -382,7 +392,8 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     }
     write_file_atomic(rec, "{\"stage\": \"" + st.name + "\", \"command\": \"" + eval::json_escape(r.command) +
                                "\", \"rc\": 0, \"seconds\": " + eval::fmt(r.seconds, 3) + ", \"peak_rss_mb\": " +
-                               eval::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\"}\n");
+                               eval::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\", \"config_hash\": \"" +
+                               hex64(file_hash(st.config)) + "\"}\n");
     results.push_back(r);
   }
   write_report(p, results);

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include "teleintent/core/config.h"
+#include "teleintent/core/hash.h"
 #include "teleintent/train/target_batches.h"
 
 namespace teleintent::train {
@@ -114,6 +115,11 @@ AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
   });
   run.model->eval();
   for (auto& p : run.model->parameters()) p.set_requires_grad(false);  // frozen
+  // The hash keys the feature cache. It is taken right after loading, and
+  // cached_mdn_episodes checks the file against it again before using or
+  // writing the cache, so a best.pt replaced later (a run still training) is
+  // refused instead of filing old latents under a new key.
+  run.checkpoint_hash = file_hash(run.checkpoint);
   return run;
 }
 

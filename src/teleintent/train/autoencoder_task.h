@@ -107,6 +107,7 @@ class AutoencoderTask : public TrainTask {
 // A trained autoencoder run (RUN/best.pt), in eval mode.
 struct AutoencoderRun {
   std::string dir, checkpoint;
+  uint64_t checkpoint_hash = 0;  // of the checkpoint file's bytes, taken around loading it (feature-cache key)
   AutoencoderRunConfig cfg;
   models::ConvBiLstmAutoencoder model{nullptr};
   CheckpointInfo info;

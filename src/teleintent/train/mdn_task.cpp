@@ -122,12 +122,13 @@ void write_cache(const std::string& path, const std::vector<MdnEpisode>& eps, in
 }  // namespace
 
 std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
-  return (std::filesystem::path(ae.dir) / "feature_cache" /
-          (hex64(file_hash(ae.checkpoint)) + "-" + hex64(frames_key(ae, eps)) + ".bin"))
-      .string();
+  const uint64_t ck = ae.checkpoint_hash ? ae.checkpoint_hash : file_hash(ae.checkpoint);
+  return (std::filesystem::path(ae.dir) / "feature_cache" / (hex64(ck) + "-" + hex64(frames_key(ae, eps)) + ".bin")).string();
 }
 
 std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, bool* hit) {
+  if (ae.checkpoint_hash && file_hash(ae.checkpoint) != ae.checkpoint_hash)
+    throw DataError(ae.checkpoint + ": changed since the encoder was loaded (a run still training?); rerun when it is done");
   const std::string path = mdn_cache_path(ae, eps);
   const int64_t L = 2 * ae.cfg.model.hidden;
   // hand features and labels are cheap and computed every time; only the
