@@ -3,4 +3,7 @@ target_link_libraries(teleintent_runtime PUBLIC teleintent_train teleintent_base
   teleintent_core torch)
 target_precompile_headers(teleintent_runtime REUSE_FROM teleintent_torch_pch)
 # The fused kernels are torch-free and compiled with -O3 (hot loops vectorised per target clone).
-set_source_files_properties(fused.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3")
+# -fno-trapping-math lets GCC if-convert the clamps of the polynomial exp (it
+# refuses to speculate possibly trapping FP compares otherwise) so the gate
+# loops vectorise; unlike -ffast-math it keeps NaN and infinity semantics.
+set_source_files_properties(fused.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3;-fno-trapping-math")

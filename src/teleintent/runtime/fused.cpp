@@ -4,10 +4,10 @@
 #include <cmath>
 #include <cstring>
 
-// Multiversioned hot loops: AVX2+FMA where the CPU has it, the x86-64
+// Multiversioned hot loops: x86-64-v3 (AVX2+FMA) where the CPU has it, the x86-64
 // baseline otherwise (the binary stays portable; no -march=native).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define TI_CLONES __attribute__((target_clones("avx2,fma", "default")))
+#define TI_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define TI_CLONES
 #endif

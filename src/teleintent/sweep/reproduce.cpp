@@ -303,8 +303,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   for (const auto& c : claims)
     md << "| " << c.where << " | " << c.claim << " | " << c.thesis << " | " << c.here << " | " << (c.holds ? "yes" : "no")
        << " |\n";
-  md << "\nThe data are simulated (BRIEF §3), not the thesis's recordings: a claim that does not hold here says the "
-        "simulated operator differs from the thesis's users in that respect, not that the thesis is wrong.\n\n";
+  md << "\nThe data are simulated (BRIEF §3), not the thesis's recordings, and the trainings are shortened as listed "
+        "above. A claim that does not hold here is therefore either a way in which the simulated operator differs from "
+        "the thesis's users or a consequence of the shortened training (the grasp network depends on the autoencoder's "
+        "features: Tables 4.4 and 4.6 move together), not evidence against the thesis.\n\n";
   auto include = [&](const std::string& t) { md << read_text(out + "/tables/" + t + ".md") << "\n"; };
   md << "## Target-object prediction (thesis §4.1)\n\n";
   include(kSweepTable);
