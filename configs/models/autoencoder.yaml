@@ -6,7 +6,7 @@ seed: 1
 data:
   file: data/grasp.h5
   window: 7
-  stride: 7          # non-overlapping windows: ~5 min per epoch on one thread (BRIEF §6)
+  stride: 7          # non-overlapping windows: ~12 min per epoch on 2 threads (docs/performance.md)
 model:
   kind: conv_bilstm_ae
   loss: mse          # thesis; or bce

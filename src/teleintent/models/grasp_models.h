@@ -4,10 +4,12 @@
 // -> latent -> repeated 7 times -> BiLSTM -> per-frame CNN decoder -> 7 mask
 // images, on the full 100x100 input. The thesis gives no layer sizes; the
 // defaults are the lean net of BRIEF §6 (conv 16/32/64/64 with stride 2 ->
-// fc 128 -> BiLSTM 64 per direction, mirrored decoder), chosen because one
-// batch of 64 seven-frame windows must train in ~2 s on one CPU thread (an
-// epoch at window stride 7 in ~5 min) while 4 stride-2 convolutions still
-// bring 100x100 down to 7x7 with 64 channels (3 136 features per frame).
+// fc 128 -> BiLSTM 64 per direction, mirrored decoder), chosen to keep the
+// per-step cost of a CPU-only machine small (BRIEF §6 aimed at ~2 s per batch
+// of 64 seven-frame windows; measured in the paper profile: ~6.3 s per step on
+// 2 threads, 12-13 min per epoch at window stride 7, see docs/performance.md)
+// while 4 stride-2 convolutions still bring 100x100 down to 7x7 with 64
+// channels (3 136 features per frame).
 //
 // LstmMdn: the autoencoder's encoder (frozen) on the depth window, an LSTM
 // over the 7-step hand features, concatenated, then an MDN head with K
