@@ -282,3 +282,57 @@ TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
   CHECK(wall >= ep.time.back() - ep.time[0]);  // never faster than recorded
   CHECK_THAT(r.err, Catch::Contains("of samples replayed in"));
 }
+
+#include "teleintent/runtime/grasp_predictor.h"
+#include "teleintent/train/mdn_task.h"
+
+TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by frame", "[runtime]") {
+  testutil::TempDir t;
+  const std::string runs = " --set runs_dir=" + (t / "runs");
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+  REQUIRE(run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") + runs +
+                  " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
+                  " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8").status == 0);
+  REQUIRE(run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs +
+                  " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16").status == 0);
+  const std::string mdn_dir = testutil::only_run(t / "runs", "lstm_mdn-");
+  runtime::GraspPredictor gp(mdn_dir);
+  CHECK(gp.window() == 7);
+  auto run = train::load_mdn_run(mdn_dir);
+  auto ds = data::read_dataset(t / "g.h5", true);
+  double mean_diff = 0, palm_diff = 0;
+  for (const auto& name : ds.splits.test) {
+    data::Episode ep;
+    for (const auto& e : ds.episodes)
+      if (e.name == name) ep = e;
+    std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);
+    const auto in = train::cached_mdn_episodes(run.autoencoder, {&ep});
+    const auto tr = train::predict_mdn(run, in[0]);
+    const auto head = dist::mdn_head(tr.raw, run.cfg.model.components, run.cfg.model.scale_floor);
+    gp.reset();
+    const int64_t px = ep.grasp.height * ep.grasp.width;
+    for (int64_t s = 0; s < ep.num_samples(); ++s) {
+      const auto& p = gp.step(runtime::episode_sample(ep, s), ep.grasp.depth.data() + s * px, ep.grasp.height, ep.grasp.width);
+      REQUIRE_FALSE(p.stale);
+      const auto m = dist::to_mixture(head, s).mean_point();
+      mean_diff = std::max({mean_diff, std::abs(p.mean[0] - m[0] * ep.grasp.width), std::abs(p.mean[1] - m[1] * ep.grasp.height)});
+      for (int j = 0; j < 3; ++j) palm_diff = std::max(palm_diff, std::abs(p.palm[j] - tr.palm[s][j].item<double>()));
+    }
+  }
+  CHECK(mean_diff < 1e-3);  // pixels
+  CHECK(palm_diff < 1e-5);
+  // a NaN sample, an untracked one and a frame of the wrong size are held
+  const auto& ep = ds.episodes[0];
+  gp.reset();
+  const auto& first = gp.step(runtime::episode_sample(ep, 0), ep.grasp.depth.data(), ep.grasp.height, ep.grasp.width);
+  const auto mean0 = first.mean;
+  auto bad = runtime::episode_sample(ep, 1);
+  bad.velocity[0] = NAN;
+  CHECK(gp.step(bad, ep.grasp.depth.data(), ep.grasp.height, ep.grasp.width).reason == runtime::StaleReason::kNan);
+  CHECK(gp.step(runtime::episode_sample(ep, 1), ep.grasp.depth.data(), 50, 50).reason == runtime::StaleReason::kMissing);
+  const auto& held = gp.missing(ep.time[2]);
+  CHECK(held.stale);
+  CHECK(held.mean == mean0);
+  CHECK(held.steps == 1);
+}

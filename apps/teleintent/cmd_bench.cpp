@@ -13,6 +13,7 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/table.h"
+#include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/runtime/target_predictor.h"
 #include "teleintent/train/beta_lstm_task.h"
 #include "teleintent/train/blended_task.h"
@@ -22,7 +23,7 @@ namespace teleintent::cli {
 namespace {
 
 struct BenchOptions {
-  std::string run, input, out, python = "/usr/bin/python3";
+  std::string run, input, out, python = "/usr/bin/python3", grasp_run, grasp_input;
   int64_t steps = 10000;
 };
 
@@ -125,7 +126,37 @@ int run_bench(const BenchOptions& o) {
     t.rows.push_back({l.name, std::to_string(l.steps), eval::fmt(l.p50, 2), eval::fmt(l.p99, 2), eval::fmt(l.max, 1),
                       l.steps ? eval::fmt(l.p50 / res[0].p50, 2) + "x" : l.note});
   std::fputs(t.markdown().c_str(), stdout);
-  if (!o.out.empty()) write_file_atomic(o.out, t.json());
+  std::string js = t.json();
+  if (!o.grasp_run.empty()) {
+    const auto gs = data::read_dataset(o.grasp_input, true);
+    if (gs.info.scenario != data::Scenario::kGrasp) throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
+    runtime::GraspPredictor gp(o.grasp_run);
+    std::vector<double> us;
+    for (int pass = 0; static_cast<int64_t>(us.size()) < o.steps / 10; ++pass)
+      for (const auto& ep : gs.episodes) {
+        gp.reset();
+        const int64_t px = ep.grasp.height * ep.grasp.width;
+        for (int64_t f = 0; f < ep.num_samples(); ++f) {
+          auto s = runtime::episode_sample(ep, f);
+          const auto t0 = std::chrono::steady_clock::now();
+          gp.step(s, ep.grasp.depth.data() + f * px, ep.grasp.height, ep.grasp.width);
+          const double d = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+          if (pass > 0 || &ep != &gs.episodes.front()) us.push_back(d);
+        }
+        if (static_cast<int64_t>(us.size()) >= o.steps / 10) break;
+      }
+    std::sort(us.begin(), us.end());
+    eval::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
+                      std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
+                  {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)"},
+                  {{"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(us.size()),
+                    eval::fmt(us[us.size() / 2], 1), eval::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
+                    eval::fmt(us.back(), 1)}},
+                  "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input + "."};
+    std::fputs(("\n" + g.markdown()).c_str(), stdout);
+    js = "[" + js + ", " + g.json() + "]";
+  }
+  if (!o.out.empty()) write_file_atomic(o.out, js);
   return 0;
 }
 
@@ -138,6 +169,10 @@ void register_bench(CLI::App& app, Runner& run) {
   cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(CLI::ExistingFile);
   cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(CLI::Range(100, 100000000));
   cmd->add_option("-o,--out", o->out, "also write the table as JSON here");
+  cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--grasp-input", o->grasp_input, "grasp file replayed for --grasp-run (steps/10 frames)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)");
   cmd->callback([&run, o] { run = [o] { return run_bench(*o); }; });
 }

@@ -1,4 +1,4 @@
-add_library(teleintent_runtime fused.cpp target_predictor.cpp)
+add_library(teleintent_runtime fused.cpp target_predictor.cpp grasp_predictor.cpp)
 target_link_libraries(teleintent_runtime PUBLIC teleintent_train teleintent_baselines teleintent_dist teleintent_data
   teleintent_core torch)
 target_precompile_headers(teleintent_runtime REUSE_FROM teleintent_torch_pch)

@@ -1,0 +1,52 @@
+// Run-time grasp-intent predictor (thesis §3.3 at run time): one step() per
+// depth frame runs the frozen encoder's CNN on the new frame only (the
+// window's earlier frame features are kept in a ring), the encoder's BiLSTM
+// over the window's features, the hand LSTM over the last `window` hand
+// samples, and the MDN and palm heads. Returns the grasp-point mixture in
+// stored-pixel coordinates, its mean and top component, and the unit palm
+// normal. Windows before the start repeat the first frame and sample, as in
+// training. Bad samples (NaN, untracked, late, missing, a frame of the wrong
+// size) are held and flagged stale like the target predictor's.
+//
+// This path calls the libtorch modules (the CNN dominates); unlike the target
+// predictor it allocates per step (tensors) and has no fused kernels yet.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "teleintent/dist/mixture.h"
+#include "teleintent/runtime/target_predictor.h"
+
+namespace teleintent::runtime {
+
+struct GraspPrediction {
+  double time = 0;
+  dist::Mixture2 mixture;           // stored-pixel coordinates
+  std::array<double, 2> mean{}, top{};  // mixture mean and top component's mean (pixels)
+  std::array<double, 3> palm{};     // unit palm normal (world)
+  bool stale = true;
+  StaleReason reason = StaleReason::kNoSample;
+  int64_t steps = 0;
+};
+
+class GraspPredictor {
+ public:
+  // From an lstm_mdn run folder (its autoencoder run is found from it).
+  explicit GraspPredictor(const std::string& mdn_run_dir);
+  ~GraspPredictor();
+  GraspPredictor(GraspPredictor&&) noexcept;
+
+  void reset();
+  // depth: H x W millimetres (0 = no return), row-major, as stored.
+  const GraspPrediction& step(const HandSample& s, const uint16_t* depth, int64_t height, int64_t width);
+  const GraspPrediction& missing(double time);
+  int window() const;
+  int64_t image() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace teleintent::runtime
