@@ -12,15 +12,23 @@ namespace teleintent::cli {
 
 namespace {
 
+// After the inputs were resolved (a bad input leaves nothing behind): checks
+// eval.file, applies logging and threads, creates the run folder.
+template <class Cfg>
+RunInfo open_eval_run(const Cfg& cfg) {
+  if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
+  logging::init(cfg.common.log_level);
+  apply_thread_settings(cfg.common.compute);
+  auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());
+  logging::add_file(run.dir + "/log.txt");
+  return run;
+}
+
 int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
   auto cfg = config::resolve<eval::GraspEvalRunConfig>(root);
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   cfg.eval.mdn_run = eval::resolve_run(cfg.eval.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
-  if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
-  logging::init(cfg.common.log_level);
-  apply_thread_settings(cfg.common.compute);
-  const auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());
-  logging::add_file(run.dir + "/log.txt");
+  const auto run = open_eval_run(cfg);
   const auto r = eval::evaluate_grasp(cfg, run.dir);
   std::printf("episodes        %lld (%lld steps)\n", (long long)r.episodes, (long long)r.steps);
   const char* thesis_all[3] = {"50.1", "-", "58.1"};
@@ -49,11 +57,7 @@ int run_eval(const CommonOptions& o) {
   // Resolve the inputs before creating the run folder: a bad input leaves nothing behind.
   cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
   cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
-  if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
-  logging::init(cfg.common.log_level);
-  apply_thread_settings(cfg.common.compute);
-  const auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());
-  logging::add_file(run.dir + "/log.txt");
+  const auto run = open_eval_run(cfg);
   const auto r = eval::evaluate_target(cfg, run.dir);
   std::printf("episodes        %lld (%lld reach-phase steps), baseline beta %.3f /m\n", (long long)r.episodes,
               (long long)r.steps, r.baseline_beta);

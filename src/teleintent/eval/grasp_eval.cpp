@@ -170,14 +170,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   const data::Dataset ds = data::read_dataset(file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the grasp evaluation needs grasp");
-  std::vector<std::string> names;
-  if (ec.split == "all") {
-    for (const auto& e : ds.episodes) names.push_back(e.name);
-  } else {
-    names = ec.split == "test" ? ds.splits.test : ds.splits.val;
-    if (names.empty())
-      throw DataError(file + ": has no '" + ec.split + "' split (set eval.split: all to score every episode)");
-  }
+  const auto names = split_names(ds, ec.split, file);
   const auto eps = train::pick(ds, names);
   if (eps.empty()) throw DataError(file + ": no episodes to score");
   for (const auto* e : eps)

@@ -50,6 +50,17 @@ std::string resolve_run(const std::string& v, const std::string& runs_dir, const
   return latest_run(runs_dir, prefix, "best.pt");
 }
 
+std::vector<std::string> split_names(const data::Dataset& ds, const std::string& split, const std::string& file) {
+  std::vector<std::string> names;
+  if (split == "all") {
+    for (const auto& e : ds.episodes) names.push_back(e.name);
+    return names;
+  }
+  names = split == "test" ? ds.splits.test : ds.splits.val;
+  if (names.empty()) throw DataError(file + ": has no '" + split + "' split (set eval.split: all to score every episode)");
+  return names;
+}
+
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out) {
   const auto& ec = cfg.eval;
   const std::string lstm_dir = resolve_run(ec.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
@@ -62,14 +73,7 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   const std::string file = ec.file.empty() ? lstm.cfg.data.file : ec.file;
   spdlog::info("scoring {} on {} ({} split) with LSTM {} and blended {}", file, ec.split, ec.split, lstm_dir, blend_dir);
   const data::Dataset ds = data::read_dataset(file, false);
-  std::vector<std::string> names;
-  if (ec.split == "all") {
-    for (const auto& e : ds.episodes) names.push_back(e.name);
-  } else {
-    names = ec.split == "test" ? ds.splits.test : ds.splits.val;
-    if (names.empty())
-      throw DataError(file + ": has no '" + ec.split + "' split (set eval.split: all to score every episode)");
-  }
+  const auto names = split_names(ds, ec.split, file);
   const double k_max = lstm.cfg.data.k_max;
   const auto prepared = train::prepare_episodes(train::pick(ds, names), lstm.cfg.data.features, lstm.norm,
                                                 lstm.cfg.data.C, k_max);

@@ -8,6 +8,7 @@
 
 #include "teleintent/core/run_config.h"
 #include "teleintent/core/stats.h"
+#include "teleintent/data/episode.h"
 
 namespace teleintent::eval {
 
@@ -67,6 +68,10 @@ struct TargetEvalResult {
 // there is none.
 std::string resolve_run(const std::string& value, const std::string& runs_dir, const std::string& prefix,
                         const std::string& key);
+
+// Episode names of `split` (test | val | all) of a data file; throws DataError
+// naming the file when the split is empty.
+std::vector<std::string> split_names(const data::Dataset& ds, const std::string& split, const std::string& file);
 
 // Scores and writes every table and figure into `out_dir`.
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out_dir);

@@ -74,7 +74,8 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   const auto& nrm = s.palm_normal;
   const float raw[9] = {v[0], v[1], v[2], q[0] - I.origin[0], q[1] - I.origin[1], q[2] - I.origin[2], nrm[0], nrm[1], nrm[2]};
   const auto hrow = torch::empty({9});
-  for (int j = 0; j < 9; ++j) hrow[j] = (raw[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
+  float* hp = hrow.data_ptr<float>();
+  for (int j = 0; j < 9; ++j) hp[j] = (raw[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
   if (I.n == 0) {
     I.feats.copy_(f.unsqueeze(0).expand({I.S, I.F}));
     I.hand.copy_(hrow.unsqueeze(0).expand({I.S, 9}));
