@@ -1,5 +1,8 @@
-// `teleintent train`: train a model (beta_lstm | blended_mlp) into a run folder;
-// `--resume RUN_DIR` continues an interrupted run from its last checkpoint.
+// `teleintent train`: train a model (beta_lstm | blended_mlp | conv_bilstm_ae |
+// lstm_mdn) into a run folder; `--resume RUN_DIR` continues an interrupted run
+// from its last checkpoint. Data-parallel: `--nproc N` launches N local ranks;
+// a process started by torchrun or srun (RANK/WORLD_SIZE or SLURM_* set) joins
+// its group (train/parallel.h).
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -13,6 +16,7 @@
 #include "teleintent/train/autoencoder_task.h"
 #include "teleintent/train/blended_task.h"
 #include "teleintent/train/mdn_task.h"
+#include "teleintent/train/parallel.h"
 
 namespace fs = std::filesystem;
 
@@ -25,8 +29,22 @@ struct TrainOptions {
   std::string resume;
   std::string run_dir;
   bool quiet = false;
+  int nproc = 0;
+  int master_port = -1;
+  double dist_timeout = 300;
+  double bucket_mb = 25;
 };
 std::string g_run_dir;  // --run-dir: an exact run folder instead of RUNS_DIR/<name>-<timestamp>
+// The data-parallel group of this process (null: training alone).
+std::shared_ptr<train::DataParallel> g_parallel;
+int g_open_runs = 0;
+
+bool is_main() { return !g_parallel || g_parallel->is_main(); }
+
+// Hands the data-parallel group (if any) to a trainer.
+void join(train::Trainer& t, int64_t seed) {
+  if (g_parallel) t.set_parallel(g_parallel, static_cast<uint64_t>(seed));
+}
 
 std::string model_kind(const YAML::Node& root) {
   const YAML::Node& r = root;
@@ -37,8 +55,13 @@ std::string model_kind(const YAML::Node& root) {
 
 // Creates the run folder (fresh runs) or reuses it (--resume), and starts logging.
 std::string open_run(const RunCommon& c, const std::string& yaml, const std::string& resume) {
-  logging::init(c.log_level);
-  apply_thread_settings(c.compute);
+  // Ranks other than 0 only warn, and use the folder rank 0 made.
+  logging::init(is_main() ? c.log_level : "warn");
+  ThreadSettings threads = c.compute;
+  if (const char* pin = std::getenv("TELEINTENT_RANK_THREADS")) threads.intra_op = threads.blas = std::max(1, std::atoi(pin));
+  apply_thread_settings(threads);
+  const std::string key = "run_dir_" + std::to_string(g_open_runs++);
+  if (!is_main()) return g_parallel->share_string(key, "");
   std::string dir = resume;
   if (dir.empty() && !g_run_dir.empty()) {
     if (fs::exists(g_run_dir + "/config.yaml"))
@@ -55,16 +78,40 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   }
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
+  if (g_parallel) {
+    const auto& p = g_parallel->options();
+    spdlog::info("data-parallel rank 0 of {} ({} environment), rendezvous {}:{}, timeout {} s, buckets of {} MB", p.world,
+                 p.source, p.master_addr, p.port, p.timeout_s, p.bucket_mb);
+    g_parallel->share_string(key, dir);
+  }
   return dir;
 }
 
+// RUN/parallel.json: the group and the time its all-reduces took (rank 0).
+void write_parallel_json(const std::string& dir, const train::TrainSummary& s) {
+  if (!g_parallel || !is_main()) return;
+  const auto& o = g_parallel->options();
+  const auto& st = g_parallel->stats();
+  write_file_atomic(dir + "/parallel.json",
+                    fmt::format("{{\n  \"world_size\": {},\n  \"rendezvous\": \"{}\",\n  \"master\": \"{}:{}\",\n"
+                                "  \"timeout_s\": {},\n  \"bucket_mb\": {},\n  \"train_seconds\": {:.3f},\n"
+                                "  \"allreduce_seconds\": {:.3f},\n  \"allreduce_calls\": {},\n  \"allreduce_bytes\": {}\n}}\n",
+                                o.world, o.source, o.master_addr, o.port, o.timeout_s, o.bucket_mb, s.seconds,
+                                s.comm_seconds, st.allreduce_calls, st.allreduce_bytes));
+}
+
 void report(const train::TrainSummary& s, const std::string& dir) {
+  if (!is_main()) return;
+  write_parallel_json(dir, s);
   std::printf("run             %s\n", dir.c_str());
   std::printf("epochs          %lld run (%s), best epoch %lld\n", (long long)s.state.epoch,
               s.stopped_early ? "early stop" : "epoch limit", (long long)s.state.best_epoch);
   std::printf("loss            train %.6f (best epoch), val %.6f (best)\n", s.state.best_train_loss, s.state.best_val);
   std::printf("wall time       %.1f s\n", s.seconds);
   std::printf("checkpoints     %s, %s\n", s.best_checkpoint.c_str(), s.last_checkpoint.c_str());
+  if (g_parallel)
+    std::printf("data-parallel   %d ranks, all-reduce %.2f s of %.1f s (%.1f %%)\n", g_parallel->world(), s.comm_seconds,
+                s.seconds, s.seconds > 0 ? 100 * s.comm_seconds / s.seconds : 0.0);
 }
 
 // Trains one Beta-LSTM on `train_names` (early stopping on `val_names`) in `dir`.
@@ -86,6 +133,7 @@ train::TrainSummary fit_lstm(const train::BetaLstmRunConfig& cfg, const data::Da
                              .dropout(cfg.model.dropout));
   train::BetaLstmTask task(cfg, model, std::move(tr), std::move(va), norm, splits, K);
   train::Trainer trainer(cfg.train, task, dir, yaml, "beta_lstm");
+  join(trainer, cfg.common.seed);
   return trainer.fit(resume, !quiet);
 }
 
@@ -115,18 +163,20 @@ int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resu
       spdlog::info("fold {}/{}: {} train episodes, predicting {} held-out episodes", f + 1, folds.size(),
                    fs_splits.lstm_train.size(), folds[f].size());
       fit_lstm(cfg, ds, fs_splits, fdir, yaml, fold_resume, quiet);
+      if (!is_main()) continue;  // rank 0 predicts and saves the held-out fold
       auto run = train::load_beta_lstm_run(fdir);
       const auto prep = train::prepare_episodes(train::pick(ds, folds[f]), cfg.data.features, run.norm, cfg.data.C, cfg.data.k_max);
       const auto t = train::predict_beta(run, prep);
       names.insert(names.end(), folds[f].begin(), folds[f].end());
       tracks.insert(tracks.end(), t.begin(), t.end());
     }
-    train::save_oof_tracks(dir + "/oof_beta.pt", names, tracks);
+    if (is_main()) train::save_oof_tracks(dir + "/oof_beta.pt", names, tracks);
     spdlog::info("out-of-fold LSTM outputs for {} episodes -> {}/oof_beta.pt", names.size(), dir);
   }
   const bool final_resume = !resume.empty() && (fs::exists(dir + "/last.pt") || fs::exists(dir + "/last.prev.pt"));
   const auto summary = fit_lstm(cfg, ds, splits, dir, yaml, final_resume, quiet);
   report(summary, dir);
+  if (!is_main()) return 0;
   // Validation correct rates (all steps and reach only) for sweeps and Table 4.1.
   auto run = train::load_beta_lstm_run(dir);
   const auto sc = eval::score_beta_lstm(run, ds, splits.val, seed);
@@ -192,6 +242,7 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   train::BlendedTask task(cfg, model, std::move(tx), std::move(ty), std::move(vx), std::move(vy), dim, fit.beta,
                           fs::absolute(lstm_dir).lexically_normal().string());
   train::Trainer trainer(cfg.train, task, dir, yaml, "blended_mlp");
+  join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);
   return 0;
 }
@@ -212,6 +263,7 @@ int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string&
   models::ConvBiLstmAutoencoder model(cfg.model.options(image));
   train::AutoencoderTask task(cfg, model, tr, va);
   train::Trainer trainer(cfg.train, task, dir, yaml, "conv_bilstm_ae");
+  join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);
   return 0;
 }
@@ -254,8 +306,18 @@ int train_mdn(const train::MdnRunConfig& cfg, const std::string& resume, bool qu
   train::MdnTask task(cfg, model, std::move(tr), std::move(va), window, mean, sd,
                       fs::absolute(ae_dir).lexically_normal().string());
   train::Trainer trainer(cfg.train, task, dir, yaml, "lstm_mdn");
+  join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);
   return 0;
+}
+
+// Resolves the config of `kind` (throws ConfigError on a bad key or value).
+void validate(const YAML::Node& root, const std::string& kind) {
+  if (kind == "beta_lstm") config::resolve<train::BetaLstmRunConfig>(root);
+  else if (kind == "blended_mlp") config::resolve<train::BlendedRunConfig>(root);
+  else if (kind == "conv_bilstm_ae") config::resolve<train::AutoencoderRunConfig>(root);
+  else if (kind == "lstm_mdn") config::resolve<train::MdnRunConfig>(root);
+  else throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae|lstm_mdn, got '" + kind + "'");
 }
 
 int run_train(const TrainOptions& o) {
@@ -270,6 +332,26 @@ int run_train(const TrainOptions& o) {
     for (const auto& s : overrides(o.common)) config::apply_override(root, s);
   }
   const std::string kind = model_kind(root);
+  if (o.nproc > 1 && !o.common.print_config) {
+    // Check the config here (one error, not N), then start the ranks.
+    validate(root, kind);
+    std::vector<std::string> args;
+    const auto& argv = argv_copy();
+    for (size_t i = 0; i < argv.size(); ++i) {
+      if (argv[i] == "--nproc") { ++i; continue; }
+      if (argv[i].rfind("--nproc=", 0) == 0) continue;
+      args.push_back(argv[i]);
+    }
+    const int port = o.master_port >= 0 ? o.master_port : train::env_port(train::environ_map(), 0);
+    return train::launch_local_ranks(args, o.nproc, port, o.dist_timeout);
+  }
+  if (!o.common.print_config) {
+    train::ParallelOptions p = train::parallel_from_env(train::environ_map());
+    if (o.master_port >= 0) p.port = o.master_port;
+    p.timeout_s = o.dist_timeout;
+    p.bucket_mb = o.bucket_mb;
+    if (p.world > 1) g_parallel = std::make_shared<train::DataParallel>(p);
+  }
   if (kind == "beta_lstm") {
     const auto cfg = config::resolve<train::BetaLstmRunConfig>(root);
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
@@ -303,6 +385,15 @@ void register_train(CLI::App& app, Runner& run) {
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)");
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
+  cmd->add_option("--nproc", o->nproc, "data-parallel: run N local ranks on 127.0.0.1 (one BLAS thread each)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_option("--master-port", o->master_port,
+                  "rendezvous port (default: MASTER_PORT, else 29500; with --nproc a free port)")
+      ->check(CLI::Range(1, 65535));
+  cmd->add_option("--dist-timeout", o->dist_timeout, "data-parallel: seconds to wait for a rank (rendezvous, each collective)")
+      ->check(CLI::Range(1.0, 86400.0));
+  cmd->add_option("--bucket-mb", o->bucket_mb, "data-parallel: gradient all-reduce bucket size in MB")
+      ->check(CLI::Range(0.001, 4096.0));
   cmd->callback([&run, o] { run = [o] { g_run_dir = o->run_dir; return run_train(*o); }; });
 }
 

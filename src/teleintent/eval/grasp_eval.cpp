@@ -286,13 +286,14 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
     const auto w = train::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
     std::vector<int64_t> idx(w.size());
     for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
-    res.ae_test_loss = train::batched_mean_loss(static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
+    const auto total = train::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
       const auto b = train::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
       const auto logits = ae.model->forward(b.x);
       return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
                                          : torch::mse_loss(torch::sigmoid(logits), b.y))
           .item<double>();
     });
+    res.ae_test_loss = total.weight > 0 ? total.sum / total.weight : NAN;
   }
   // LSTM-MDN train-set losses with dropout off (the checkpoint's training loss has dropout on).
   double train_nll = NAN, train_mse = NAN;

@@ -53,16 +53,14 @@ AutoencoderTask::AutoencoderTask(const AutoencoderRunConfig& cfg, models::ConvBi
 int64_t AutoencoderTask::batches_per_epoch() const {
   return (static_cast<int64_t>(train_w_.size()) + cfg_.train.batch_size - 1) / cfg_.train.batch_size;
 }
-int64_t AutoencoderTask::batch_rows(int64_t b) const {
-  return std::min<int64_t>(cfg_.train.batch_size, static_cast<int64_t>(train_w_.size()) - b * cfg_.train.batch_size);
-}
 
 void AutoencoderTask::start_epoch(int64_t epoch) {
   order_ = epoch_order(static_cast<int64_t>(train_w_.size()), static_cast<uint64_t>(cfg_.common.seed), epoch);
   loader_.start(
       [this](int64_t b) {
-        return make_frame_batch(train_, train_w_, order_.data() + b * cfg_.train.batch_size, batch_rows(b),
-                                cfg_.data.window, cfg_.data.depth_scale_m);
+        const auto [first, end] = batch_slice(b, static_cast<int64_t>(train_w_.size()), cfg_.train.batch_size);
+        return make_frame_batch(train_, train_w_, order_.data() + first, end - first, cfg_.data.window,
+                                cfg_.data.depth_scale_m);
       },
       batches_per_epoch());
 }
@@ -74,14 +72,19 @@ torch::Tensor AutoencoderTask::batch_loss(const FrameBatch& b) {
   return torch::mse_loss(torch::sigmoid(logits), y);
 }
 
-torch::Tensor AutoencoderTask::next_loss() { return batch_loss(loader_.next()); }
+BatchLoss AutoencoderTask::next_loss() {
+  const FrameBatch b = loader_.next();
+  if (b.rows == 0) return {};
+  return {batch_loss(b), static_cast<double>(b.rows)};
+}
 
-double AutoencoderTask::validation_loss() {
+LossTotal AutoencoderTask::validation_total() {
   torch::NoGradGuard ng;
   const int64_t n = static_cast<int64_t>(val_w_.size());
   std::vector<int64_t> idx(n);
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
-  return batched_mean_loss(n, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
+  const auto [first, end] = shard(n);
+  return batched_loss_total(first, end, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
     return batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data.depth_scale_m))
         .item<double>();
   });

@@ -62,32 +62,30 @@ BetaLstmTask::BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model,
 
 int64_t BetaLstmTask::batches_per_epoch() const {
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
-  const int64_t bs = cfg_.data.lookback > 0 ? cfg_.train.batch_size : std::max<int64_t>(1, cfg_.train.batch_size / 256);
+  const int64_t bs = rows_per_batch();
   return (n + bs - 1) / bs;
 }
 
-TargetBatch BetaLstmTask::make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
-                                     const std::vector<int64_t>& order, int64_t b) const {
-  const bool stateful = cfg_.data.lookback == 0;
+int64_t BetaLstmTask::rows_per_batch() const {
   // Whole-prefix batches hold episodes (~250 steps each): batch_size/256 episodes.
-  const int64_t bs = stateful ? std::max<int64_t>(1, cfg_.train.batch_size / 256) : cfg_.train.batch_size;
-  const int64_t begin = b * bs, n = std::min<int64_t>(bs, static_cast<int64_t>(order.size()) - begin);
-  return stateful ? make_sequence_batch(eps, order.data() + begin, n, cfg_.data.phase)
-                  : make_window_batch(eps, windows, order.data() + begin, n, cfg_.data.lookback);
+  return cfg_.data.lookback == 0 ? std::max<int64_t>(1, cfg_.train.batch_size / 256) : cfg_.train.batch_size;
+}
+
+TargetBatch BetaLstmTask::make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
+                                     const int64_t* index, int64_t n) const {
+  return cfg_.data.lookback == 0 ? make_sequence_batch(eps, index, n, cfg_.data.phase)
+                                 : make_window_batch(eps, windows, index, n, cfg_.data.lookback);
 }
 
 void BetaLstmTask::start_epoch(int64_t epoch) {
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
   order_ = epoch_order(n, static_cast<uint64_t>(cfg_.common.seed), epoch);
-  const int64_t nb = batches_per_epoch();
-  rows_.assign(nb, 0);
-  for (int64_t b = 0; b < nb; ++b) {
-    // rows per batch (for the epoch mean) are known up front for windows; for
-    // sequences they are counted when the batch is built.
-    const int64_t bs = cfg_.train.batch_size;
-    rows_[b] = cfg_.data.lookback > 0 ? std::min<int64_t>(bs, n - b * bs) : 1;
-  }
-  loader_.start([this](int64_t b) { return make_batch(train_, train_windows_, order_, b); }, nb);
+  loader_.start(
+      [this, n](int64_t b) {
+        const auto [first, end] = batch_slice(b, n, rows_per_batch());
+        return make_batch(train_, train_windows_, order_.data() + first, end - first);
+      },
+      batches_per_epoch());
 }
 
 torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
@@ -110,21 +108,26 @@ torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
   return (l * mask).sum() / mask.sum().clamp_min(1.0);
 }
 
-torch::Tensor BetaLstmTask::next_loss() { return batch_loss(loader_.next()); }
+BatchLoss BetaLstmTask::next_loss() {
+  const TargetBatch b = loader_.next();
+  if (b.x.size(0) == 0) return {};
+  return {batch_loss(b), static_cast<double>(b.rows)};
+}
 
-double BetaLstmTask::validation_loss() {
+LossTotal BetaLstmTask::validation_total() {
   torch::NoGradGuard ng;
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(val_windows_.size()) : static_cast<int64_t>(val_.size());
   std::vector<int64_t> order(n);
   for (int64_t i = 0; i < n; ++i) order[i] = i;
-  const int64_t bs = cfg_.data.lookback > 0 ? cfg_.train.batch_size : std::max<int64_t>(1, cfg_.train.batch_size / 256);
-  double sum = 0, rows = 0;
-  for (int64_t b = 0; b * bs < n; ++b) {
-    const TargetBatch batch = make_batch(val_, val_windows_, order, b);
-    sum += batch_loss(batch).item<double>() * batch.rows;
-    rows += batch.rows;
+  const int64_t bs = rows_per_batch();
+  const auto [first, end] = shard(n);
+  LossTotal t;
+  for (int64_t s = first; s < end; s += bs) {
+    const TargetBatch batch = make_batch(val_, val_windows_, order.data() + s, std::min(bs, end - s));
+    t.sum += batch_loss(batch).item<double>() * batch.rows;
+    t.weight += batch.rows;
   }
-  return rows > 0 ? sum / rows : NAN;
+  return t;
 }
 
 void BetaLstmTask::to(torch::Device d) {

@@ -52,18 +52,18 @@ class BetaLstmTask : public TrainTask {
                std::vector<PreparedEpisode> val, data::Normalizer norm, TargetSplits splits, int num_objects);
   torch::nn::Module& module() override { return *model_; }
   int64_t batches_per_epoch() const override;
-  int64_t batch_rows(int64_t b) const override { return rows_.at(b); }
   void start_epoch(int64_t epoch) override;
-  torch::Tensor next_loss() override;
-  double validation_loss() override;
+  BatchLoss next_loss() override;
+  LossTotal validation_total() override;
   void to(torch::Device d) override;
   void save_extra(torch::serialize::OutputArchive& ar) const override;
 
   torch::Tensor batch_loss(const TargetBatch& b);  // mean loss of one batch
 
  private:
+  int64_t rows_per_batch() const;  // windows, or episodes for whole prefixes
   TargetBatch make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
-                         const std::vector<int64_t>& order, int64_t b) const;
+                         const int64_t* index, int64_t n) const;
   BetaLstmRunConfig cfg_;
   models::BetaLstm model_;
   std::vector<PreparedEpisode> train_, val_;
@@ -74,7 +74,6 @@ class BetaLstmTask : public TrainTask {
   dist::BetaLoss loss_;
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;
-  std::vector<int64_t> rows_;
   Prefetcher<TargetBatch> loader_;
 };
 

@@ -58,9 +58,6 @@ int64_t BlendedTask::batches_per_epoch() const {
   return (static_cast<int64_t>(train_y_.size()) + cfg_.train.batch_size - 1) / cfg_.train.batch_size;
 }
 
-int64_t BlendedTask::batch_rows(int64_t b) const {
-  return std::min<int64_t>(cfg_.train.batch_size, static_cast<int64_t>(train_y_.size()) - b * cfg_.train.batch_size);
-}
 
 BlendedTask::Batch BlendedTask::make(const std::vector<float>& x, const std::vector<int64_t>& y, const int64_t* idx,
                                      int64_t n) const {
@@ -78,23 +75,26 @@ void BlendedTask::start_epoch(int64_t epoch) {
   order_ = epoch_order(static_cast<int64_t>(train_y_.size()), static_cast<uint64_t>(cfg_.common.seed), epoch);
   loader_.start(
       [this](int64_t b) {
-        const int64_t bs = cfg_.train.batch_size;
-        return make(train_x_, train_y_, order_.data() + b * bs, batch_rows(b));
+        const auto [first, end] = batch_slice(b, static_cast<int64_t>(train_y_.size()), cfg_.train.batch_size);
+        return make(train_x_, train_y_, order_.data() + first, end - first);
       },
       batches_per_epoch());
 }
 
-torch::Tensor BlendedTask::next_loss() {
+BatchLoss BlendedTask::next_loss() {
   const Batch b = loader_.next();
-  return torch::nn::functional::cross_entropy(model_->forward(b.x.to(device_)), b.y.to(device_));
+  if (b.y.size(0) == 0) return {};
+  return {torch::nn::functional::cross_entropy(model_->forward(b.x.to(device_)), b.y.to(device_)),
+          static_cast<double>(b.y.size(0))};
 }
 
-double BlendedTask::validation_loss() {
+LossTotal BlendedTask::validation_total() {
   torch::NoGradGuard ng;
   const int64_t n = static_cast<int64_t>(val_y_.size());
   std::vector<int64_t> idx(n);
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
-  return batched_mean_loss(n, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
+  const auto [first, end] = shard(n);
+  return batched_loss_total(first, end, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
     const Batch b = make(val_x_, val_y_, idx.data() + s, m);
     return torch::nn::functional::cross_entropy(model_->forward(b.x.to(device_)), b.y.to(device_)).item<double>();
   });

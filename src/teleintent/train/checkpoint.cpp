@@ -26,6 +26,10 @@ void maybe_kill(const char* point, int64_t n) {
   const std::string s(spec);
   const auto colon = s.find(':');
   if (colon == std::string::npos || s.substr(0, colon) != point) return;
+  // TELEINTENT_TEST_KILL_RANK=R: only the data-parallel rank R dies.
+  static const char* only_rank = std::getenv("TELEINTENT_TEST_KILL_RANK");
+  static const char* rank = std::getenv("RANK");
+  if (only_rank && std::string(only_rank) != (rank ? rank : "0")) return;
   if (std::atoll(s.c_str() + colon + 1) == n) ::raise(SIGKILL);
 }
 

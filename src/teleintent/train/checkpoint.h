@@ -36,6 +36,7 @@ std::string prev_path(const std::string& path);
 
 // Test hook (TELEINTENT_TEST_KILL=<point>:<n>): SIGKILLs the process at
 // `point` when the counter equals n. Points: step, before_rename, after_rename.
+// With TELEINTENT_TEST_KILL_RANK=R only data-parallel rank R (env RANK) dies.
 void maybe_kill(const char* point, int64_t n);
 
 }  // namespace teleintent::train

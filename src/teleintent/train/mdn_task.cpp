@@ -168,9 +168,6 @@ MdnTask::MdnTask(const MdnRunConfig& cfg, models::LstmMdn model, std::vector<Mdn
 int64_t MdnTask::batches_per_epoch() const {
   return (static_cast<int64_t>(train_w_.size()) + cfg_.train.batch_size - 1) / cfg_.train.batch_size;
 }
-int64_t MdnTask::batch_rows(int64_t b) const {
-  return std::min<int64_t>(cfg_.train.batch_size, static_cast<int64_t>(train_w_.size()) - b * cfg_.train.batch_size);
-}
 
 MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
                         const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
@@ -202,18 +199,27 @@ torch::Tensor MdnTask::loss(const Batch& b) {
 
 void MdnTask::start_epoch(int64_t epoch) {
   order_ = epoch_order(static_cast<int64_t>(train_w_.size()), static_cast<uint64_t>(cfg_.common.seed), epoch);
-  loader_.start([this](int64_t b) { return make(train_, train_w_, order_.data() + b * cfg_.train.batch_size, batch_rows(b)); },
-                batches_per_epoch());
+  loader_.start(
+      [this](int64_t b) {
+        const auto [first, end] = batch_slice(b, static_cast<int64_t>(train_w_.size()), cfg_.train.batch_size);
+        return make(train_, train_w_, order_.data() + first, end - first);
+      },
+      batches_per_epoch());
 }
 
-torch::Tensor MdnTask::next_loss() { return loss(loader_.next()); }
+BatchLoss MdnTask::next_loss() {
+  const Batch b = loader_.next();
+  if (b.latent.size(0) == 0) return {};
+  return {loss(b), static_cast<double>(b.latent.size(0))};
+}
 
-double MdnTask::validation_loss() {
+LossTotal MdnTask::validation_total() {
   torch::NoGradGuard ng;
   const int64_t n = static_cast<int64_t>(val_w_.size());
   std::vector<int64_t> idx(n);
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
-  return batched_mean_loss(n, cfg_.train.batch_size,
+  const auto [first, end] = shard(n);
+  return batched_loss_total(first, end, cfg_.train.batch_size,
                            [&](int64_t s, int64_t m) { return loss(make(val_, val_w_, idx.data() + s, m)).item<double>(); });
 }
 

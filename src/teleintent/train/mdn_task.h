@@ -106,10 +106,9 @@ class MdnTask : public TrainTask {
           int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run);
   torch::nn::Module& module() override { return *model_; }
   int64_t batches_per_epoch() const override;
-  int64_t batch_rows(int64_t b) const override;
   void start_epoch(int64_t epoch) override;
-  torch::Tensor next_loss() override;
-  double validation_loss() override;
+  BatchLoss next_loss() override;
+  LossTotal validation_total() override;
   void to(torch::Device d) override;
   void save_extra(torch::serialize::OutputArchive& ar) const override;
 

@@ -14,6 +14,8 @@
 #include <sstream>
 
 #include "teleintent/core/progress.h"
+#include "teleintent/core/rng.h"
+#include "teleintent/train/parallel.h"
 
 namespace fs = std::filesystem;
 
@@ -29,14 +31,24 @@ torch::Device resolve_device(const std::string& name) {
   return torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
 }
 
-double batched_mean_loss(int64_t n, int64_t bs, const std::function<double(int64_t, int64_t)>& batch_mean) {
-  double sum = 0;
-  for (int64_t s = 0; s < n; s += bs) {
-    const int64_t m = std::min(bs, n - s);
-    sum += batch_mean(s, m) * m;
+LossTotal batched_loss_total(int64_t first, int64_t end, int64_t bs,
+                             const std::function<double(int64_t, int64_t)>& batch_mean) {
+  LossTotal t;
+  for (int64_t s = first; s < end; s += bs) {
+    const int64_t m = std::min(bs, end - s);
+    t.sum += batch_mean(s, m) * m;
+    t.weight += m;
   }
-  return n ? sum / n : NAN;
+  return t;
 }
+
+void Trainer::set_parallel(std::shared_ptr<DataParallel> p, uint64_t seed) {
+  parallel_ = std::move(p);
+  seed_ = seed;
+  if (parallel_) task_.set_shard(parallel_->rank(), parallel_->world());
+}
+
+bool Trainer::is_main() const { return !parallel_ || parallel_->is_main(); }
 
 Trainer::Trainer(TrainerConfig cfg, TrainTask& task, std::string run_dir, std::string config_yaml, std::string kind)
     : cfg_(std::move(cfg)), task_(task), run_dir_(std::move(run_dir)), config_yaml_(std::move(config_yaml)),
@@ -150,13 +162,13 @@ void Trainer::read_checkpoint(const std::string& path, TrainState& s, torch::opt
 }
 
 void Trainer::write_metrics() {
-  if (!is_main) return;
+  if (!is_main()) return;
   std::ostringstream o;
-  o << "epoch,step,train_loss,val_loss,lr,seconds,improved\n";
+  o << "epoch,step,train_loss,val_loss,lr,seconds,improved,train_seconds,comm_seconds,rows\n";
   o.precision(10);
   for (const auto& h : history_)
     o << h.epoch << ',' << h.step << ',' << h.train_loss << ',' << h.val_loss << ',' << h.lr << ',' << h.seconds << ','
-      << int(h.improved) << '\n';
+      << int(h.improved) << ',' << h.train_seconds << ',' << h.comm_seconds << ',' << h.rows << '\n';
   write_file_atomic(run_dir_ + "/metrics.csv", o.str());
 }
 
@@ -183,46 +195,71 @@ TrainSummary Trainer::fit(bool resume, bool show_progress) {
       int improved = 0;
       ls >> e.epoch >> c >> e.step >> c >> e.train_loss >> c >> e.val_loss >> c >> e.lr >> c >> e.seconds >> c >> improved;
       e.improved = improved;
+      if (ls >> c) ls >> e.train_seconds >> c >> e.comm_seconds >> c >> e.rows;
       if (e.epoch >= 1 && e.epoch <= s.epoch) history_.push_back(e);
     }
   }
+  // Every rank starts from rank 0's weights (a resumed run loads the same
+  // checkpoint everywhere; broadcasting anyway costs one call).
+  if (parallel_) parallel_->broadcast_module(task_.module());
+  const double comm0 = parallel_ ? parallel_->stats().allreduce_seconds : 0.0;
   const int64_t nan_step = env_int("TELEINTENT_TEST_NAN_STEP", -1);  // test hook
   TrainSummary sum;
   if (resume && (s.since_best >= cfg_.patience || s.epoch >= cfg_.epochs)) {
     spdlog::info("run already finished at epoch {} (best epoch {}); nothing to resume", s.epoch, s.best_epoch);
     sum.stopped_early = s.since_best >= cfg_.patience;
   }
+  auto last_good = [&] {
+    return fs::exists(last) ? last + " (epoch " + std::to_string(s.epoch) + ")" : std::string("none");
+  };
   for (int64_t epoch = s.epoch + 1; epoch <= cfg_.epochs; ++epoch) {
     const auto e0 = std::chrono::steady_clock::now();
+    const double comm_e0 = parallel_ ? parallel_->stats().allreduce_seconds : 0.0;
     if (cfg_.schedule == "cosine") {
       s.lr = cfg_.min_lr + (cfg_.lr - cfg_.min_lr) * 0.5 * (1 + std::cos(M_PI * (epoch - 1) / cfg_.epochs));
       set_lr(opt, s.lr);
     }
+    if (parallel_) {
+      // Per (seed, rank, epoch): dropout masks differ across ranks and a
+      // resumed run draws the same ones.
+      Rng r(seed_, 0xDD900000ull + static_cast<uint64_t>(parallel_->rank()) * 1000003ull + static_cast<uint64_t>(epoch));
+      torch::manual_seed(r.next_u64());
+    }
     task_.module().train();
     task_.start_epoch(epoch);
     const int64_t nb = task_.batches_per_epoch();
-    double loss_sum = 0;
-    int64_t rows = 0;
+    double loss_sum = 0, rows = 0;
     {
       Progress bar("epoch " + std::to_string(epoch) + "/" + std::to_string(cfg_.epochs), nb,
-                   show_progress && is_main ? stderr : nullptr);
+                   show_progress && is_main() ? stderr : nullptr);
       for (int64_t b = 0; b < nb; ++b) {
         maybe_kill("step", s.step + 1);
-        torch::Tensor loss = task_.next_loss();
-        if (s.step + 1 == nan_step) loss = loss * std::nan("");
-        const double lv = loss.item<double>();
-        if (!std::isfinite(lv))
-          throw TrainingError("non-finite loss (" + std::to_string(lv) + ") at epoch " + std::to_string(epoch) +
-                              ", step " + std::to_string(s.step + 1) + "; training stopped, the last good checkpoint is " +
-                              (fs::exists(last) ? last + " (epoch " + std::to_string(s.epoch) + ")" : std::string("none")));
+        BatchLoss bl = task_.next_loss();
         opt.zero_grad();
-        loss.backward();
-        if (gradient_hook) {
-          std::vector<torch::Tensor> grads;
-          for (auto& p : params)
-            if (p.grad().defined()) grads.push_back(p.grad());
-          gradient_hook(grads);
+        double lv = 0;
+        bool bad = false;
+        if (bl.loss.defined()) {
+          if (s.step + 1 == nan_step) bl.loss = bl.loss * std::nan("");
+          lv = bl.loss.item<double>();
+          bad = !std::isfinite(lv);
+          if (!bad) bl.loss.backward();
         }
+        if (parallel_) {
+          // Ranks without rows (or with a bad loss) send zeros with weight 0,
+          // so every rank runs the same collectives and stops together.
+          std::vector<torch::Tensor> grads;
+          for (auto& p : params) {
+            if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+            grads.push_back(p.grad());
+          }
+          bool any_bad = false;
+          parallel_->average_gradients(grads, bad || !bl.loss.defined() ? 0.0 : bl.weight, bad, any_bad);
+          bad = any_bad;
+        }
+        if (bad)
+          throw TrainingError("non-finite loss" + (parallel_ ? std::string(" on a rank") : " (" + std::to_string(lv) + ")") +
+                              " at epoch " + std::to_string(epoch) + ", step " + std::to_string(s.step + 1) +
+                              "; training stopped, the last good checkpoint is " + last_good());
         const double gnorm = torch::nn::utils::clip_grad_norm_(
             params, cfg_.grad_clip > 0 ? cfg_.grad_clip : std::numeric_limits<double>::infinity());
         if (!std::isfinite(gnorm))
@@ -231,19 +268,25 @@ TrainSummary Trainer::fit(bool resume, bool show_progress) {
                               (fs::exists(last) ? last : std::string("none")));
         opt.step();
         ++s.step;
-        const int64_t n = task_.batch_rows(b);
-        loss_sum += lv * n;
-        rows += n;
+        loss_sum += lv * bl.weight;
+        rows += bl.weight;
         bar.add(1);
       }
     }
     EpochStats st;
     st.epoch = epoch;
     st.step = s.step;
-    st.train_loss = rows ? loss_sum / rows : NAN;
+    st.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
     task_.module().eval();
-    st.val_loss = task_.validation_loss();
-    if (reduce_hook) st.val_loss = reduce_hook(st.val_loss);
+    LossTotal val = task_.validation_total();
+    if (parallel_) {
+      const auto r = parallel_->sum({loss_sum, rows, val.sum, val.weight});
+      loss_sum = r[0], rows = r[1], val.sum = r[2], val.weight = r[3];
+    }
+    st.train_loss = rows > 0 ? loss_sum / rows : NAN;
+    st.rows = rows;
+    if (parallel_) st.comm_seconds = parallel_->stats().allreduce_seconds - comm_e0;
+    st.val_loss = val.weight > 0 ? val.sum / val.weight : NAN;
     if (!std::isfinite(st.val_loss))
       throw TrainingError("non-finite validation loss at epoch " + std::to_string(epoch) + "; the last good checkpoint is " + last);
     st.lr = s.lr;
@@ -265,12 +308,14 @@ TrainSummary Trainer::fit(bool resume, bool show_progress) {
     }
     st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
     history_.push_back(st);
-    if (is_main) {
+    if (is_main()) {
       if (st.improved) write_checkpoint(best, s, opt);
       write_checkpoint(last, s, opt);
       write_metrics();
-      spdlog::info("epoch {:4d} step {:7d}  train {:.6f}  val {:.6f}{}  lr {:.2e}  {:.1f}s", epoch, s.step,
-                   st.train_loss, st.val_loss, st.improved ? " *" : "  ", s.lr, st.seconds);
+      std::string comm;
+      if (parallel_) comm = fmt::format("  all-reduce {:.2f}s", st.comm_seconds);
+      spdlog::info("epoch {:4d} step {:7d}  train {:.6f}  val {:.6f}{}  lr {:.2e}  {:.1f}s{}", epoch, s.step,
+                   st.train_loss, st.val_loss, st.improved ? " *" : "  ", s.lr, st.seconds, comm);
     }
     ++sum.epochs_run;
     bool stop = false;
@@ -281,8 +326,11 @@ TrainSummary Trainer::fit(bool resume, bool show_progress) {
       break;
     }
   }
+  // Rank 0 has written its checkpoints before any rank reads them.
+  if (parallel_) parallel_->barrier();
   sum.state = s;
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  sum.comm_seconds = parallel_ ? parallel_->stats().allreduce_seconds - comm0 : 0.0;
   sum.best_checkpoint = best;
   sum.last_checkpoint = last;
   return sum;

@@ -4,14 +4,17 @@
 // `device` key, --resume, and a NaN/Inf guard. Model specifics live in a
 // TrainTask; stopping rules are callbacks that can ask to stop.
 //
-// Several ranks (data-parallel training) plug in through `gradient_hook`
-// (called after backward, before clipping: all-reduce and average) and
-// `reduce_hook` (called on the validation loss); only `is_main` writes files.
+// Data-parallel training (train/parallel.h): with `parallel` set, every rank
+// trains on its slice of each global batch (TrainTask::set_shard), gradients
+// are averaged over ranks weighted by rows before clipping, the train and
+// validation losses are summed over ranks, and only rank 0 logs and writes.
 #pragma once
 #include <torch/nn/module.h>
 #include <torch/serialize.h>
 
+#include <algorithm>
 #include <functional>
+#include <utility>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,6 +23,8 @@
 #include "teleintent/train/checkpoint.h"
 
 namespace teleintent::train {
+
+class DataParallel;
 
 struct TrainerConfig {
   int64_t epochs = 300;
@@ -55,6 +60,9 @@ struct EpochStats {
   int64_t epoch = 0, step = 0;
   double train_loss = 0, val_loss = 0, lr = 0, seconds = 0;
   bool improved = false;
+  double train_seconds = 0;  // the training steps alone (no validation, no checkpoint)
+  double comm_seconds = 0;   // inside all-reduces during the epoch (data-parallel)
+  double rows = 0;           // training rows (windows, target steps) over all ranks
 };
 
 // A training-loop callback; return true from a hook to ask the trainer to stop.
@@ -79,39 +87,68 @@ class TrainingError : public Error {
   explicit TrainingError(const std::string& what) : Error(what, 6) {}
 };
 
+// The mean loss of one batch and the number of rows (or target steps) it
+// averages; an undefined loss with weight 0 is an empty shard.
+struct BatchLoss {
+  torch::Tensor loss;
+  double weight = 0;
+};
+// A sum of per-row losses and its row count (a mean is sum / weight).
+struct LossTotal {
+  double sum = 0, weight = 0;
+};
+
 // Everything model-specific.
 class TrainTask {
  public:
   virtual ~TrainTask() = default;
   virtual torch::nn::Module& module() = 0;
+  // Global batches per epoch (the same on every rank).
   virtual int64_t batches_per_epoch() const = 0;
-  virtual int64_t batch_rows(int64_t b) const = 0;
-  // Prepares the epoch's batches (shuffle seeded by (seed, epoch); a loader
-  // thread prepares the next batch while the model trains).
+  // Prepares the epoch's batches (shuffle seeded by (seed, epoch), identical
+  // on every rank; a loader thread prepares the next batch while the model
+  // trains). Each batch holds this rank's slice of the global batch.
   virtual void start_epoch(int64_t epoch) = 0;
   // Forward pass of the next batch: its mean loss (with autograd).
-  virtual torch::Tensor next_loss() = 0;
-  // Mean validation loss (module in eval mode, no grad).
-  virtual double validation_loss() = 0;
+  virtual BatchLoss next_loss() = 0;
+  // Validation loss over this rank's slice of the validation rows (module in
+  // eval mode, no grad).
+  virtual LossTotal validation_total() = 0;
+  // Rank `rank` of `world` takes rows shard_range(n, rank, world) of every
+  // global batch and of the validation set.
+  void set_shard(int rank, int world) { rank_ = rank, world_ = world; }
   virtual void to(torch::Device device) = 0;
   virtual void save_extra(torch::serialize::OutputArchive&) const {}
   virtual void load_extra(torch::serialize::InputArchive&) {}
+
+ protected:
+  // This rank's rows [first, second) of `n` (train/parallel.h shard_range).
+  std::pair<int64_t, int64_t> shard(int64_t n) const { return {n * rank_ / world_, n * (rank_ + 1) / world_}; }
+  // Positions [first, second) of the epoch order this rank takes from global
+  // batch b, for batches of `bs` over `n` rows.
+  std::pair<int64_t, int64_t> batch_slice(int64_t b, int64_t n, int64_t bs) const {
+    const int64_t begin = b * bs;
+    const auto [lo, hi] = shard(std::min(bs, n - begin));
+    return {begin + lo, begin + hi};
+  }
+  int rank_ = 0, world_ = 1;
 };
 
 struct TrainSummary {
   TrainState state;
   int64_t epochs_run = 0;
   double seconds = 0;
+  double comm_seconds = 0;  // inside all-reduces (data-parallel runs)
   bool stopped_early = false;
   std::string best_checkpoint, last_checkpoint;
 };
 
 torch::Device resolve_device(const std::string& name);
 
-// Mean loss over `n` rows evaluated in batches of `bs`: batch_mean(begin,
-// count) returns the mean loss of rows [begin, begin + count); the result
-// weights each batch by its rows. NaN when n == 0.
-double batched_mean_loss(int64_t n, int64_t bs, const std::function<double(int64_t, int64_t)>& batch_mean);
+// Loss total over rows [first, end) evaluated in batches of `bs`:
+// batch_mean(begin, count) returns the mean loss of rows [begin, begin + count).
+LossTotal batched_loss_total(int64_t first, int64_t end, int64_t bs,
+                             const std::function<double(int64_t, int64_t)>& batch_mean);
 
 class Trainer {
  public:
@@ -119,9 +156,10 @@ class Trainer {
   void add_callback(std::shared_ptr<Callback> cb) { callbacks_.push_back(std::move(cb)); }
   TrainSummary fit(bool resume, bool progress = true);
 
-  std::function<void(std::vector<torch::Tensor>& grads)> gradient_hook;
-  std::function<double(double)> reduce_hook;
-  bool is_main = true;
+  // Data-parallel group (null: one process). `seed` seeds each rank's torch
+  // generator per epoch (dropout differs across ranks, reproducibly on resume).
+  void set_parallel(std::shared_ptr<DataParallel> p, uint64_t seed);
+  bool is_main() const;
 
  private:
   void write_checkpoint(const std::string& path, const TrainState& s, torch::optim::Optimizer& opt);
@@ -133,6 +171,8 @@ class Trainer {
   std::string run_dir_, config_yaml_, kind_;
   std::vector<std::shared_ptr<Callback>> callbacks_;
   std::vector<EpochStats> history_;
+  std::shared_ptr<DataParallel> parallel_;
+  uint64_t seed_ = 0;
 };
 
 // Reads the model-independent part of a checkpoint (for eval and inspection).
