@@ -4,6 +4,7 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/serialize.h>
 #include <unistd.h>
 
@@ -249,6 +250,33 @@ TEST_CASE("2 ranks train the same autoencoder and LSTM-MDN as 1 rank", "[paralle
   REQUIRE(r.status == 0);
   CHECK(last_step(t / "m1") >= 20);
   CHECK(max_abs_diff(t / "m1/last.pt", t / "m2/last.pt") <= 1e-5);
+}
+
+TEST_CASE("ranks under torchrun's agent store connect to it as clients", "[parallel]") {
+  // What torchrun's elastic agent does: it hosts the TCPStore and starts the
+  // workers with TORCHELASTIC_USE_AGENT_STORE=True.
+  PickPlace p;
+  const int port = free_port();
+  c10d::TCPStoreOptions so;
+  so.port = static_cast<uint16_t>(port);
+  so.isServer = true;
+  so.waitWorkers = false;
+  so.timeout = std::chrono::seconds(30);
+  c10d::TCPStore agent("127.0.0.1", so);
+  auto rank = [&](int r) {
+    return "cd '" + std::string(TELEINTENT_SOURCE_DIR) + "' && TORCHELASTIC_USE_AGENT_STORE=True TORCHELASTIC_RESTART_COUNT=0"
+           " WORLD_SIZE=2 RANK=" + std::to_string(r) + " LOCAL_RANK=" + std::to_string(r) +
+           " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " + cli() + " " + p.lstm(p.t / "agent") +
+           " >/dev/null 2>'" + (p.t / ("err" + std::to_string(r))) + "'";
+  };
+  Background r0(rank(0)), r1(rank(1));
+  const int rc0 = r0.wait(), rc1 = r1.wait();
+  INFO(testutil::read_file(p.t / "err0") << testutil::read_file(p.t / "err1"));
+  CHECK(rc0 == 0);
+  CHECK(rc1 == 0);
+  CHECK(last_step(p.t / "agent") >= 20);
+  // the ranks' keys live under torch.distributed's per-attempt prefix
+  CHECK(agent.check({"/worker/attempt_0/run_dir_0"}));
 }
 
 TEST_CASE("a rank that dies, never joins or finds its port taken fails fast with a clear error", "[parallel]") {

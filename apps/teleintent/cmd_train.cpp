@@ -80,7 +80,7 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   spdlog::info("run folder {}", dir);
   if (g_parallel) {
     const auto& p = g_parallel->options();
-    spdlog::info("data-parallel rank 0 of {} ({} environment), rendezvous {}:{}, timeout {} s, buckets of {} MB", p.world,
+    spdlog::info("data-parallel rank 0 of {} ({}-style environment), rendezvous {}:{}, timeout {} s, buckets of {} MB", p.world,
                  p.source, p.master_addr, p.port, p.timeout_s, p.bucket_mb);
     g_parallel->share_string(key, dir);
   }

@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <spdlog/spdlog.h>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/PrefixStore.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <unistd.h>
 
@@ -98,6 +99,8 @@ ParallelOptions parallel_from_env(const std::map<std::string, std::string>& env)
     o.local_rank = has("LOCAL_RANK") ? parse_int(env, "LOCAL_RANK", 0, 65535) : o.rank;
     if (has("MASTER_ADDR")) o.master_addr = env.at("MASTER_ADDR");
     o.port = env_port(env, o.port);
+    o.agent_store = has("TORCHELASTIC_USE_AGENT_STORE") && env.at("TORCHELASTIC_USE_AGENT_STORE") == "True";
+    if (has("TORCHELASTIC_RESTART_COUNT")) o.restart_count = parse_int(env, "TORCHELASTIC_RESTART_COUNT", 0, 1 << 30);
   } else if (has("SLURM_PROCID") && has("SLURM_NTASKS")) {
     o.source = "slurm";
     o.world = parse_int(env, "SLURM_NTASKS", 1, 65536);
@@ -118,7 +121,7 @@ std::pair<int64_t, int64_t> shard_range(int64_t n, int rank, int world) {
 }
 
 struct DataParallel::Impl {
-  c10::intrusive_ptr<c10d::TCPStore> store;
+  c10::intrusive_ptr<c10d::Store> store;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> pg;
 };
 
@@ -127,12 +130,14 @@ DataParallel::DataParallel(const ParallelOptions& o) : opt_(o), impl_(std::make_
   const std::string me = "rank " + std::to_string(o.rank) + "/" + std::to_string(o.world);
   c10d::TCPStoreOptions so;
   so.port = static_cast<uint16_t>(o.port);
-  so.isServer = o.rank == 0;
+  so.isServer = o.rank == 0 && !o.agent_store;
   so.numWorkers = static_cast<size_t>(o.world);
-  so.waitWorkers = true;
+  so.waitWorkers = !o.agent_store;
   so.timeout = to_ms(o.timeout_s);
   try {
     impl_->store = c10::make_intrusive<c10d::TCPStore>(o.master_addr, so);
+    if (o.agent_store)
+      impl_->store = c10::make_intrusive<c10d::PrefixStore>("/worker/attempt_" + std::to_string(o.restart_count), impl_->store);
   } catch (const std::exception& e) {
     const std::string m = message_of(e);
     if (m.find("already in use") != std::string::npos || m.find("errno: 98") != std::string::npos)

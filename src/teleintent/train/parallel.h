@@ -34,6 +34,11 @@ struct ParallelOptions {
   double timeout_s = 300;  // rendezvous and every collective
   double bucket_mb = 25;   // gradient bucket size (as torch's DDP)
   std::string source;      // "torchrun", "slurm" or "" (single process)
+  // Under torchrun's elastic agent (TORCHELASTIC_USE_AGENT_STORE=True) the
+  // agent hosts the store: every rank connects as a client, under the prefix
+  // /worker/attempt_<TORCHELASTIC_RESTART_COUNT>, as torch.distributed does.
+  bool agent_store = false;
+  int restart_count = 0;
 };
 
 // Reads the rendezvous from `env` (the process environment when empty is not
