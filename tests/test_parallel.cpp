@@ -198,6 +198,15 @@ TEST_CASE("2 ranks train the same weights as 1 rank (Beta-LSTM, blended MLP) and
   // only rank 0 writes: one log, one metrics file, in the shared run folder
   CHECK_THAT(testutil::read_file(two + "/log.txt"), Catch::Contains("data-parallel rank 0 of 2"));
 
+  SECTION("whole-prefix batches (look-back 0) weight each rank by its target steps") {
+    const std::string s1 = p.t / "s1", s2 = p.t / "s2";
+    const std::string extra = " --set data.lookback=0 --set train.batch_size=1024";
+    REQUIRE(run_cli(p.lstm(s1, extra)).status == 0);
+    r = run_cli(p.lstm(s2, extra + " --nproc 2"));
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    CHECK(max_abs_diff(s1 + "/last.pt", s2 + "/last.pt") <= 1e-5);
+  }
   SECTION("blended MLP") {
     const std::string b1 = p.t / "b1", b2 = p.t / "b2";
     const std::string args = "train -q --config configs/models/blended_mlp.yaml --set blend.lstm_run=" + one +

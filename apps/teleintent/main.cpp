@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   cli::register_reproduce(app, run);
   cli::register_predict(app, run);
   cli::register_bench(app, run);
+  cli::register_import(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

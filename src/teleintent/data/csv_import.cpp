@@ -1,0 +1,530 @@
+#include "teleintent/data/csv_import.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace teleintent::data {
+
+namespace {
+
+// ---- spec: the scene blocks (matrices the config Reader has no type for) ----
+
+std::string describe(const YAML::Node& n) {
+  if (!n.IsDefined() || n.IsNull()) return "nothing";
+  if (n.IsScalar()) return "'" + n.Scalar() + "'";
+  return n.IsSequence() ? "a list of " + std::to_string(n.size()) : "a mapping";
+}
+
+std::vector<double> numbers(const YAML::Node& n, size_t count, const std::string& where, const std::string& key,
+                            const std::string& what) {
+  const std::string expected = std::to_string(count) + " numbers (" + what + ")";
+  if (!n.IsSequence() || n.size() != count)
+    throw ConfigError(where + ": key '" + key + "': expected " + expected + ", got " + describe(n));
+  std::vector<double> v;
+  for (size_t i = 0; i < count; ++i) {
+    double x = 0;
+    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], x) || !std::isfinite(x))
+      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a finite number, got " +
+                        describe(n[i]));
+    v.push_back(x);
+  }
+  return v;
+}
+
+std::vector<Cylinder> cylinders(const YAML::Node& n, const std::string& where, const std::string& key, bool allow_empty) {
+  if (!n.IsDefined() || n.IsNull()) {
+    if (allow_empty) return {};
+    throw ConfigError(where + ": key '" + key + "': missing (a list of [x, y, z_base, radius, height])");
+  }
+  if (!n.IsSequence() || (!allow_empty && n.size() == 0))
+    throw ConfigError(where + ": key '" + key + "': expected a list of [x, y, z_base, radius, height], got " + describe(n));
+  std::vector<Cylinder> out;
+  for (size_t i = 0; i < n.size(); ++i) {
+    const auto v = numbers(n[i], 5, where, key + "[" + std::to_string(i) + "]", "x, y, z_base, radius, height");
+    if (v[3] <= 0 || v[4] <= 0)
+      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a positive radius and height");
+    out.push_back({float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4])});
+  }
+  return out;
+}
+
+Vec3 vec3(const YAML::Node& n, const std::string& where, const std::string& key) {
+  if (!n.IsDefined()) throw ConfigError(where + ": key '" + key + "': missing (x, y, z in metres)");
+  const auto v = numbers(n, 3, where, key, "x, y, z in metres");
+  return {float(v[0]), float(v[1]), float(v[2])};
+}
+
+const std::set<std::string> kSceneKeys = {"objects", "obstacles", "start", "goal", "line", "target", "group"};
+
+// A scene block; `target` and `group` are read into the outputs when present.
+Scene parse_scene(const YAML::Node& n, const std::string& where, const std::string& key, int64_t* target, bool* has_target,
+                  std::string* group, bool* has_group) {
+  if (!n.IsMap()) throw ConfigError(where + ": key '" + key + "': expected a mapping, got " + describe(n));
+  for (const auto& kv : n) {
+    const std::string k = kv.first.as<std::string>();
+    if (!kSceneKeys.count(k))
+      throw ConfigError(where + ": key '" + key + "." + k +
+                        "': unknown (expected objects, obstacles, start, goal, line, target, group)");
+  }
+  Scene s;
+  s.objects = cylinders(n["objects"], where, key + ".objects", false);
+  s.obstacles = cylinders(n["obstacles"], where, key + ".obstacles", true);
+  s.start = vec3(n["start"], where, key + ".start");
+  s.goal = vec3(n["goal"], where, key + ".goal");
+  s.has_line = true;
+  if (n["line"]) {
+    if (!n["line"].IsSequence() || n["line"].size() != 2)
+      throw ConfigError(where + ": key '" + key + ".line': expected two points [[x, y, z], [x, y, z]], got " +
+                        describe(n["line"]));
+    s.line[0] = vec3(n["line"][0], where, key + ".line[0]");
+    s.line[1] = vec3(n["line"][1], where, key + ".line[1]");
+  } else {
+    // The objects' line, extended half a spacing past the outer objects (BRIEF §2).
+    const auto& a = s.objects.front();
+    const auto& b = s.objects.back();
+    const double dx = b.x - a.x, dy = b.y - a.y, len = std::hypot(dx, dy);
+    if (s.objects.size() < 2 || len < 1e-6)
+      throw ConfigError(where + ": key '" + key + ".line': needed when the objects do not span a line");
+    const double half = 0.5 * len / double(s.objects.size() - 1);
+    const double ux = dx / len, uy = dy / len;
+    s.line[0] = {float(a.x - half * ux), float(a.y - half * uy), a.z_base};
+    s.line[1] = {float(b.x + half * ux), float(b.y + half * uy), b.z_base};
+  }
+  if (n["target"]) {
+    int64_t t = 0;
+    if (!n["target"].IsScalar() || !YAML::convert<int64_t>::decode(n["target"], t) || t < 0 ||
+        t >= int64_t(s.objects.size()))
+      throw ConfigError(where + ": key '" + key + ".target': expected an object index in [0, " +
+                        std::to_string(s.objects.size() - 1) + "], got " + describe(n["target"]));
+    if (target) *target = t, *has_target = true;
+  }
+  if (n["group"]) {
+    if (!n["group"].IsScalar() || n["group"].Scalar().empty())
+      throw ConfigError(where + ": key '" + key + ".group': expected a name, got " + describe(n["group"]));
+    if (group) *group = n["group"].Scalar(), *has_group = true;
+  }
+  return s;
+}
+
+void read_scene_blocks(YAML::Node root, const std::string& where, CsvImportSpec& spec) {
+  if (root["scene"]) {
+    bool ht = false, hg = false;
+    spec.scene = parse_scene(root["scene"], where, "scene", &spec.target, &ht, &spec.group, &hg);
+    spec.has_scene = true;
+  }
+  if (root["episodes"]) {
+    const YAML::Node eps = root["episodes"];
+    if (!eps.IsMap()) throw ConfigError(where + ": key 'episodes': expected a mapping of episode name -> scene keys");
+    for (const auto& kv : eps) {
+      CsvImportSpec::EpisodeOverride o;
+      o.name = kv.first.as<std::string>();
+      const std::string key = "episodes." + o.name;
+      const YAML::Node e = kv.second;
+      if (!e.IsMap()) throw ConfigError(where + ": key '" + key + "': expected a mapping, got " + describe(e));
+      if (e["objects"]) {
+        o.scene = parse_scene(e, where, key, &o.target, &o.has_target, &o.group, &o.has_group);
+        o.has_scene = true;
+      } else {
+        // only target and/or group
+        for (const auto& k : e)
+          if (k.first.as<std::string>() != "target" && k.first.as<std::string>() != "group")
+            throw ConfigError(where + ": key '" + key + "." + k.first.as<std::string>() +
+                              "': unknown without 'objects' (expected target, group, or a whole scene)");
+        int64_t t = 0;
+        if (e["target"]) {
+          if (!e["target"].IsScalar() || !YAML::convert<int64_t>::decode(e["target"], t) || t < 0)
+            throw ConfigError(where + ": key '" + key + ".target': expected an object index, got " + describe(e["target"]));
+          o.target = t, o.has_target = true;
+        }
+        if (e["group"]) o.group = e["group"].Scalar(), o.has_group = true;
+      }
+      spec.episodes.push_back(o);
+    }
+  }
+}
+
+// ---- CSV ----
+
+struct Table {
+  std::string file;
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  std::vector<int64_t> line;  // 1-based line number of each row
+};
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r");
+  return s.substr(a, b - a + 1);
+}
+
+// Splits one line; double-quoted fields may hold the delimiter ("" is a quote).
+std::vector<std::string> split_line(const std::string& line, char delim, const std::string& where) {
+  std::vector<std::string> out;
+  std::string cur;
+  bool quoted = false, was_quoted = false;
+  for (size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') cur += '"', ++i;
+      else if (c == '"') quoted = false;
+      else cur += c;
+    } else if (c == '"' && trim(cur).empty()) {
+      quoted = was_quoted = true;
+      cur.clear();
+    } else if (c == delim) {
+      out.push_back(was_quoted ? cur : trim(cur));
+      cur.clear();
+      was_quoted = false;
+    } else {
+      cur += c;
+    }
+  }
+  if (quoted) throw DataError(where + ": unterminated quoted field");
+  out.push_back(was_quoted ? cur : trim(cur));
+  return out;
+}
+
+Table read_table(const std::string& file, char delim) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw IoError(file + ": cannot open CSV file");
+  Table t;
+  t.file = file;
+  std::string line;
+  int64_t n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (n == 1 && line.size() >= 3 && line.compare(0, 3, "\xEF\xBB\xBF") == 0) line.erase(0, 3);  // UTF-8 BOM
+    if (trim(line).empty() || trim(line)[0] == '#') continue;
+    if (line.find('\0') != std::string::npos) throw DataError(file + ":" + std::to_string(n) + ": not a text CSV file (NUL byte)");
+    auto fields = split_line(line, delim, file + ":" + std::to_string(n));
+    if (t.header.empty()) {
+      t.header = fields;
+      for (size_t i = 0; i < fields.size(); ++i)
+        if (fields[i].empty())
+          throw DataError(file + ":" + std::to_string(n) + ": header column " + std::to_string(i + 1) + " has no name");
+      continue;
+    }
+    if (fields.size() != t.header.size())
+      throw DataError(file + ":" + std::to_string(n) + ": " + std::to_string(fields.size()) + " fields, the header has " +
+                      std::to_string(t.header.size()));
+    t.rows.push_back(std::move(fields));
+    t.line.push_back(n);
+  }
+  if (t.header.empty()) throw DataError(file + ": empty CSV file (expected a header line and rows)");
+  if (t.rows.empty()) throw DataError(file + ": no data rows after the header");
+  return t;
+}
+
+struct Cols {
+  int time = -1, yaw = -1, grab = -1, tracked = -1, eyaw = -1, episode = -1, target = -1, group = -1, split = -1;
+  std::array<int, 3> pos{-1, -1, -1}, vel{-1, -1, -1}, normal{-1, -1, -1}, effector{-1, -1, -1};
+};
+
+int find_column(const Table& t, const std::string& name, const std::string& key) {
+  if (name.empty()) return -1;
+  const auto it = std::find(t.header.begin(), t.header.end(), name);
+  if (it == t.header.end()) {
+    std::string have;
+    for (const auto& h : t.header) have += (have.empty() ? "" : ", ") + h;
+    throw DataError(t.file + ":1: no column '" + name + "' (spec key 'columns." + key + "'; the header has: " + have + ")");
+  }
+  return int(it - t.header.begin());
+}
+
+std::array<int, 3> find3(const Table& t, const std::vector<std::string>& names, const std::string& key) {
+  std::array<int, 3> c{-1, -1, -1};
+  if (names.empty()) return c;
+  for (int i = 0; i < 3; ++i) c[i] = find_column(t, names[i], key);
+  return c;
+}
+
+// One numeric cell. Empty or NaN is returned as NaN when `allow_missing`.
+double cell(const Table& t, size_t r, int c, bool allow_missing = false) {
+  const std::string& s = t.rows[r][c];
+  auto where = [&] {
+    return t.file + ":" + std::to_string(t.line[r]) + ": column '" + t.header[c] + "' (column " + std::to_string(c + 1) + ")";
+  };
+  if (s.empty()) {
+    if (allow_missing) return NAN;
+    throw DataError(where() + ": expected a number, got an empty field");
+  }
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s.c_str(), &end);
+  if (end == s.c_str() || *end != '\0') throw DataError(where() + ": expected a number, got '" + s + "'");
+  if (!std::isfinite(v)) {
+    if (allow_missing && std::isnan(v)) return NAN;
+    throw DataError(where() + ": expected a finite number, got '" + s + "'");
+  }
+  return v;
+}
+
+std::string at(const Table& t, size_t r, int c) {
+  return t.file + ":" + std::to_string(t.line[r]) + ": column '" + t.header[c] + "' (column " + std::to_string(c + 1) + ")";
+}
+
+// Row-major R = Rz(yaw) Ry(pitch) Rx(roll).
+std::array<double, 9> rotation(const std::array<double, 3>& rpy_deg) {
+  const double r = rpy_deg[0] * M_PI / 180, p = rpy_deg[1] * M_PI / 180, y = rpy_deg[2] * M_PI / 180;
+  const double cr = std::cos(r), sr = std::sin(r), cp = std::cos(p), sp = std::sin(p), cy = std::cos(y), sy = std::sin(y);
+  return {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+          sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+          -sp,     cp * sr,                cp * cr};
+}
+
+Vec3 apply(const std::array<double, 9>& R, const std::array<double, 3>& v, const std::array<double, 3>& t) {
+  Vec3 o;
+  for (int i = 0; i < 3; ++i) o[i] = float(R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2] + t[i]);
+  return o;
+}
+
+}  // namespace
+
+CsvImportSpec load_csv_spec(const std::string& path) {
+  YAML::Node root = config::load_file(path);
+  CsvImportSpec spec;
+  try {
+    YAML::Node rest = YAML::Clone(root);
+    rest.remove("scene");
+    rest.remove("episodes");
+    spec = config::resolve<CsvImportSpec>(rest);
+  } catch (const ConfigError& e) {
+    throw ConfigError(path + ": " + e.what());
+  }
+  auto fail = [&](const std::string& key, const std::string& what) { throw ConfigError(path + ": key '" + key + "': " + what); };
+  if (spec.delimiter == "\\t") spec.delimiter = "\t";
+  if (spec.delimiter.size() != 1 || spec.delimiter == "\"" || spec.delimiter == "\n")
+    fail("delimiter", "expected one character other than a quote or newline, got '" + spec.delimiter + "'");
+  const auto& c = spec.columns;
+  for (const auto& [key, v] : std::vector<std::pair<std::string, const std::vector<std::string>*>>{
+           {"columns.hand_position", &c.hand_position}, {"columns.effector_position", &c.effector_position}})
+    if (v->size() != 3) fail(key, "expected 3 column names (x, y, z), got " + std::to_string(v->size()));
+  for (const auto& [key, v] : std::vector<std::pair<std::string, const std::vector<std::string>*>>{
+           {"columns.hand_velocity", &c.hand_velocity}, {"columns.hand_palm_normal", &c.hand_palm_normal}})
+    if (!v->empty() && v->size() != 3) fail(key, "expected [] or 3 column names (x, y, z), got " + std::to_string(v->size()));
+  if (c.time.empty()) fail("columns.time", "expected a column name");
+  if (c.hand_grab.empty()) fail("columns.hand_grab", "expected a column name");
+  read_scene_blocks(root, path, spec);
+  if (!spec.scene_file.empty()) {
+    fs::path side = spec.scene_file;
+    if (side.is_relative()) side = fs::path(path).parent_path() / side;
+    const YAML::Node s = config::load_file(side.string());
+    for (const auto& kv : s)
+      if (kv.first.as<std::string>() != "scene" && kv.first.as<std::string>() != "episodes")
+        throw ConfigError(side.string() + ": key '" + kv.first.as<std::string>() + "': unknown (expected scene, episodes)");
+    read_scene_blocks(s, side.string(), spec);
+  }
+  bool every_episode_has_scene = !spec.episodes.empty();
+  for (const auto& e : spec.episodes) every_episode_has_scene &= e.has_scene;
+  if (!spec.has_scene && !every_episode_has_scene)
+    throw ConfigError(path + ": key 'scene': missing (the scene: objects, obstacles, start, goal; in the spec or scene_file)");
+  return spec;
+}
+
+Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& files) {
+  if (files.empty()) throw ConfigError("import csv: no input files");
+  const char delim = spec.delimiter[0];
+  const double ts = spec.units.time == "s" ? 1 : spec.units.time == "ms" ? 1e-3 : spec.units.time == "us" ? 1e-6 : 1e-9;
+  const double ls = spec.units.length == "m" ? 1 : spec.units.length == "cm" ? 1e-2 : 1e-3;
+  const double as = spec.units.angle == "rad" ? 1 : M_PI / 180;
+  const bool world = spec.hand.frame == "world";
+  const auto R = rotation(spec.hand.rpy_deg);
+  const std::array<double, 3> zero{0, 0, 0};
+
+  Dataset ds;
+  ds.info.scenario = Scenario::kPickPlace;
+  ds.info.rate_hz = spec.rate_hz;
+  ds.info.generator = spec.generator;
+  std::map<std::string, size_t> index;  // episode name -> position in ds.episodes
+  std::map<std::string, std::string> origin;  // episode name -> "file:line" of its first row
+  std::map<std::string, std::string> split_of;
+  struct Extra {
+    std::string target_text, group_text;
+  };
+  std::vector<Extra> extra;
+
+  for (const auto& file : files) {
+    const Table t = read_table(file, delim);
+    const auto& cn = spec.columns;
+    Cols c;
+    c.time = find_column(t, cn.time, "time");
+    c.pos = find3(t, cn.hand_position, "hand_position");
+    c.vel = find3(t, cn.hand_velocity, "hand_velocity");
+    c.normal = find3(t, cn.hand_palm_normal, "hand_palm_normal");
+    c.yaw = find_column(t, cn.hand_yaw, "hand_yaw");
+    c.grab = find_column(t, cn.hand_grab, "hand_grab");
+    c.tracked = find_column(t, cn.hand_tracked, "hand_tracked");
+    c.effector = find3(t, cn.effector_position, "effector_position");
+    c.eyaw = find_column(t, cn.effector_yaw, "effector_yaw");
+    c.episode = find_column(t, cn.episode, "episode");
+    c.target = find_column(t, cn.target, "target");
+    c.group = find_column(t, cn.group, "group");
+    c.split = find_column(t, cn.split, "split");
+    const std::string stem = fs::path(file).stem().string();
+    std::string last_name;
+    for (size_t r = 0; r < t.rows.size(); ++r) {
+      const std::string name = c.episode >= 0 ? t.rows[r][c.episode] : stem;
+      if (name.empty()) throw DataError(at(t, r, c.episode) + ": empty episode name");
+      auto it = index.find(name);
+      if (it == index.end()) {
+        it = index.emplace(name, ds.episodes.size()).first;
+        Episode e;
+        e.name = name;
+        ds.episodes.push_back(std::move(e));
+        extra.push_back({});
+        origin[name] = file + ":" + std::to_string(t.line[r]);
+      } else if (name != last_name) {
+        throw DataError(file + ":" + std::to_string(t.line[r]) + ": rows of episode '" + name +
+                        "' are not contiguous (it also starts at " + origin[name] + ")");
+      }
+      last_name = name;
+      Episode& e = ds.episodes[it->second];
+      Extra& x = extra[it->second];
+      const bool tracked = c.tracked < 0 || [&] {
+        const double v = cell(t, r, c.tracked);
+        if (v != 0 && v != 1) throw DataError(at(t, r, c.tracked) + ": expected 0 or 1, got '" + t.rows[r][c.tracked] + "'");
+        return v == 1;
+      }();
+      const double time = cell(t, r, c.time) * ts;
+      if (!e.time.empty() && !(time > e.time.back() + (e.time.empty() ? 0 : 0)))
+        throw DataError(at(t, r, c.time) + ": time " + t.rows[r][c.time] + " is not after the previous row's (episode '" +
+                        name + "')");
+      e.time.push_back(time);
+      // hand fields: a dropout row (tracked 0) may leave them empty; they repeat the last row
+      auto hand3 = [&](const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out, const Vec3& fallback,
+                       bool transform, bool translate) {
+        if (cols[0] < 0) {
+          out.push_back(fallback);
+          return;
+        }
+        std::array<double, 3> v{};
+        bool missing = false;
+        for (int i = 0; i < 3; ++i) {
+          v[i] = cell(t, r, cols[i], !tracked) * scale;
+          missing |= std::isnan(v[i]);
+        }
+        if (missing) {
+          if (out.empty())
+            throw DataError(at(t, r, cols[0]) + ": an untracked first row needs values (nothing to repeat yet)");
+          out.push_back(out.back());
+          return;
+        }
+        out.push_back(transform ? apply(R, v, translate ? spec.hand.translation : zero)
+                                : Vec3{float(v[0]), float(v[1]), float(v[2])});
+      };
+      hand3(c.pos, ls, e.hand_position, {}, world, true);
+      hand3(c.vel, ls, e.hand_velocity, {}, world, false);
+      hand3(c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, world, false);
+      auto hand1 = [&](int col, double scale, std::vector<float>& out, float fallback) {
+        if (col < 0) return out.push_back(fallback);
+        const double v = cell(t, r, col, !tracked);
+        if (std::isnan(v)) {
+          if (out.empty()) throw DataError(at(t, r, col) + ": an untracked first row needs values (nothing to repeat yet)");
+          return out.push_back(out.back());
+        }
+        out.push_back(float(v * scale));
+      };
+      hand1(c.yaw, as, e.hand_yaw, 0.f);
+      hand1(c.grab, 1.0, e.hand_grab, 0.f);
+      if (e.hand_grab.back() < 0 || e.hand_grab.back() > 1)
+        throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + t.rows[r][c.grab] + "'");
+      e.hand_tracked.push_back(tracked ? 1 : 0);
+      std::array<double, 3> ep{};
+      for (int i = 0; i < 3; ++i) ep[i] = cell(t, r, c.effector[i]) * ls;
+      e.effector_position.push_back({float(ep[0]), float(ep[1]), float(ep[2])});
+      e.effector_yaw.push_back(c.eyaw >= 0 ? float(cell(t, r, c.eyaw) * as) : 0.f);
+      auto constant = [&](int col, std::string& seen, const char* what) {
+        if (col < 0) return;
+        const std::string& v = t.rows[r][col];
+        if (seen.empty()) seen = v;
+        else if (v != seen)
+          throw DataError(at(t, r, col) + ": " + what + " '" + v + "' differs from '" + seen + "' on earlier rows of episode '" +
+                          name + "' (expected one value per episode)");
+      };
+      constant(c.target, x.target_text, "target");
+      constant(c.group, x.group_text, "group");
+      if (c.split >= 0) {
+        const std::string& v = t.rows[r][c.split];
+        if (v != "train" && v != "val" && v != "test")
+          throw DataError(at(t, r, c.split) + ": expected train, val or test, got '" + v + "'");
+        auto [sit, fresh] = split_of.emplace(name, v);
+        if (!fresh && sit->second != v)
+          throw DataError(at(t, r, c.split) + ": split '" + v + "' differs from '" + sit->second +
+                          "' on earlier rows of episode '" + name + "'");
+      }
+    }
+  }
+
+  for (size_t i = 0; i < ds.episodes.size(); ++i) {
+    Episode& e = ds.episodes[i];
+    const std::string where = origin[e.name] + ": episode '" + e.name + "'";
+    if (e.time.size() < 2) throw DataError(where + ": needs at least 2 rows, has " + std::to_string(e.time.size()));
+    const double t0 = e.time[0];
+    for (auto& t : e.time) t -= t0;
+    // the scene: the episode's own, else the spec's
+    const CsvImportSpec::EpisodeOverride* o = nullptr;
+    for (const auto& x : spec.episodes)
+      if (x.name == e.name) o = &x;
+    if (o && o->has_scene) e.scene = o->scene;
+    else if (spec.has_scene) e.scene = spec.scene;
+    else throw DataError(where + ": no scene (the spec has no 'scene' and 'episodes' has no entry for it)");
+    e.target = spec.target;
+    e.group = spec.group;
+    if (o && o->has_target) e.target = o->target;
+    if (o && o->has_group) e.group = o->group;
+    if (!extra[i].target_text.empty()) {
+      char* end = nullptr;
+      const long v = std::strtol(extra[i].target_text.c_str(), &end, 10);
+      if (*end != '\0' || v < 0 || v >= long(e.scene.objects.size()))
+        throw DataError(where + ": column '" + spec.columns.target + "': expected an object index in [0, " +
+                        std::to_string(e.scene.objects.size() - 1) + "], got '" + extra[i].target_text + "'");
+      e.target = v;
+    }
+    if (!extra[i].group_text.empty()) e.group = extra[i].group_text;
+    if (e.target >= int64_t(e.scene.objects.size()))
+      throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
+                      std::to_string(e.scene.objects.size()) + " objects)");
+    if (spec.columns.hand_velocity.empty()) {
+      // central differences (one-sided at the ends), as a Leap driver's velocity
+      const size_t T = e.time.size();
+      e.hand_velocity.assign(T, {});
+      for (size_t k = 0; k < T; ++k) {
+        const size_t a = k == 0 ? 0 : k - 1, b = k + 1 == T ? T - 1 : k + 1;
+        const double dt = e.time[b] - e.time[a];
+        for (int j = 0; j < 3; ++j) e.hand_velocity[k][j] = float((e.hand_position[b][j] - e.hand_position[a][j]) / dt);
+      }
+    }
+    derive_grab_labels(e);
+    validate_shapes(e, Scenario::kPickPlace, where);
+    validate_episode(e, Scenario::kPickPlace, where);
+  }
+  for (const auto& [name, split] : split_of) {
+    auto& v = split == "train" ? ds.splits.train : split == "val" ? ds.splits.val : ds.splits.test;
+    v.push_back(name);
+  }
+  // keep file order inside each split
+  for (auto* v : {&ds.splits.train, &ds.splits.val, &ds.splits.test})
+    std::sort(v->begin(), v->end(), [&](const std::string& a, const std::string& b) { return index[a] < index[b]; });
+  for (const auto& o : spec.episodes)
+    if (!index.count(o.name))
+      throw ConfigError("import csv: spec key 'episodes." + o.name + "': no such episode in the input files");
+  return ds;
+}
+
+}  // namespace teleintent::data
