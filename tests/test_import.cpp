@@ -1,0 +1,318 @@
+// `teleintent import csv` (data/csv_import.h): a simulated dataset exported to
+// CSV (other units, the hand in a world frame, dropout rows left empty, one
+// scene per episode in a side file) imports back to the same episodes; the
+// result is accepted by inspect and train; bad rows and specs are refused
+// with file, line and column, and leave no output file.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "teleintent/data/csv_import.h"
+#include "teleintent/data/h5_store.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using testutil::run_cli;
+using testutil::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+void write(const std::string& path, const std::string& text) {
+  std::ofstream(path) << text;
+}
+
+// R = Rz(30) Ry(-10) Rx(90) of the spec below, row-major.
+std::array<double, 9> spec_rotation() {
+  const double r = M_PI / 2, p = -10 * M_PI / 180, y = 30 * M_PI / 180;
+  const double cr = std::cos(r), sr = std::sin(r), cp = std::cos(p), sp = std::sin(p), cy = std::cos(y), sy = std::sin(y);
+  return {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, sy * cp, sy * sp * sr + cy * cr,
+          sy * sp * cr - cy * sr, -sp, cp * sr, cp * cr};
+}
+const std::array<double, 3> kT{0.1, -0.2, 0.3};
+
+// world = R^T (sensor - t)
+std::array<double, 3> to_world(const data::Vec3& s, bool translate) {
+  const auto R = spec_rotation();
+  double d[3];
+  for (int i = 0; i < 3; ++i) d[i] = s[i] - (translate ? kT[i] : 0.0);
+  std::array<double, 3> w{};
+  for (int i = 0; i < 3; ++i) w[i] = R[i] * d[0] + R[3 + i] * d[1] + R[6 + i] * d[2];
+  return w;
+}
+
+std::string num(double v) {
+  std::ostringstream o;
+  o.precision(10);
+  o << v;
+  return o.str();
+}
+
+std::string yaml_cyl(const std::vector<data::Cylinder>& cs) {
+  std::string s = "[";
+  for (size_t i = 0; i < cs.size(); ++i)
+    s += std::string(i ? ", " : "") + "[" + num(cs[i].x) + ", " + num(cs[i].y) + ", " + num(cs[i].z_base) + ", " +
+         num(cs[i].radius) + ", " + num(cs[i].height) + "]";
+  return s + "]";
+}
+std::string yaml_v3(const data::Vec3& v) { return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]"; }
+
+const char* kSpec = R"(rate_hz: 60
+generator: csv round trip
+delimiter: ";"
+columns:
+  time: t_ms
+  hand_position: [hx, hy, hz]
+  hand_velocity: [vx, vy, vz]
+  hand_palm_normal: [nx, ny, nz]
+  hand_yaw: yaw
+  hand_grab: grab
+  hand_tracked: tracked
+  effector_position: [ex, ey, ez]
+  effector_yaw: eyaw
+  episode: episode
+  target: target
+  group: group
+  split: split
+units: {time: ms, length: mm, angle: deg}
+hand: {frame: world, translation: [0.1, -0.2, 0.3], rpy_deg: [90, -10, 30]}
+scene_file: scenes.yaml
+)";
+
+// The dataset as one ';'-separated CSV (mm, ms, deg, hand in the world frame;
+// hand fields of untracked rows left empty) plus a scene file.
+void export_csv(const data::Dataset& ds, const std::string& dir) {
+  std::ostringstream csv, scenes;
+  csv << "episode;t_ms;hx;hy;hz;vx;vy;vz;nx;ny;nz;yaw;grab;tracked;ex;ey;ez;eyaw;target;group;split\n";
+  scenes << "episodes:\n";
+  auto split = [&](const std::string& n) {
+    for (const auto& s : ds.splits.train)
+      if (s == n) return "train";
+    for (const auto& s : ds.splits.val)
+      if (s == n) return "val";
+    return "test";
+  };
+  for (const auto& e : ds.episodes) {
+    const auto& sc = e.scene;
+    scenes << "  " << e.name << ":\n    objects: " << yaml_cyl(sc.objects) << "\n    obstacles: " << yaml_cyl(sc.obstacles)
+           << "\n    start: " << yaml_v3(sc.start) << "\n    goal: " << yaml_v3(sc.goal) << "\n    line: ["
+           << yaml_v3(sc.line[0]) << ", " << yaml_v3(sc.line[1]) << "]\n";
+    for (int64_t t = 0; t < e.num_samples(); ++t) {
+      const bool tr = e.hand_tracked[t] != 0;
+      const auto p = to_world(e.hand_position[t], true), v = to_world(e.hand_velocity[t], false),
+                 n = to_world(e.hand_palm_normal[t], false);
+      auto hand = [&](double x) { return tr ? num(x) : std::string(); };
+      csv << e.name << ';' << num(1000 * e.time[t] + 5000) << ';' << hand(1000 * p[0]) << ';' << hand(1000 * p[1]) << ';'
+          << hand(1000 * p[2]) << ';' << hand(1000 * v[0]) << ';' << hand(1000 * v[1]) << ';' << hand(1000 * v[2]) << ';'
+          << hand(n[0]) << ';' << hand(n[1]) << ';' << hand(n[2]) << ';' << hand(e.hand_yaw[t] * 180 / M_PI) << ';'
+          << hand(e.hand_grab[t]) << ';' << int(e.hand_tracked[t]) << ';' << num(1000 * e.effector_position[t][0]) << ';'
+          << num(1000 * e.effector_position[t][1]) << ';' << num(1000 * e.effector_position[t][2]) << ';'
+          << num(e.effector_yaw[t] * 180 / M_PI) << ';' << e.target << ';' << e.group << ';' << split(e.name) << '\n';
+    }
+  }
+  write(dir + "/all.csv", csv.str());
+  write(dir + "/scenes.yaml", scenes.str());
+  write(dir + "/spec.yaml", kSpec);
+}
+
+double max_diff3(const std::vector<data::Vec3>& a, const std::vector<data::Vec3>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    for (int j = 0; j < 3; ++j) m = std::max(m, double(std::abs(a[i][j] - b[i][j])));
+  return m;
+}
+double max_diff1(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, double(std::abs(a[i] - b[i])));
+  return m;
+}
+
+// A hand-written two-episode file (one per CSV) for the error cases.
+struct Small {
+  TempDir t;
+  std::string spec = t / "spec.yaml", a = t / "trial_a.csv", b = t / "trial_b.csv", out = t / "out.h5";
+  static constexpr const char* kHeader = "t,hand_x,hand_y,hand_z,grab,gripper_x,gripper_y,gripper_z\n";
+  Small() {
+    write(spec, R"(columns:
+  time: t
+  effector_position: [gripper_x, gripper_y, gripper_z]
+scene:
+  objects: [[0.45, -0.2, 0, 0.03, 0.12], [0.45, 0, 0, 0.03, 0.12], [0.45, 0.2, 0, 0.03, 0.12]]
+  start: [0.1, 0, 0.2]
+  goal: [0.2, 0.35, 0.05]
+  target: 1
+)");
+    std::string rows = kHeader;
+    for (int i = 0; i < 20; ++i)
+      rows += std::to_string(i / 60.0) + "," + std::to_string(0.01 * i) + ",0.2,0.1," + (i > 12 ? "1" : "0") + "," +
+              std::to_string(0.1 + 0.01 * i) + ",0,0.2\n";
+    write(a, rows);
+    write(b, rows);
+  }
+  testutil::CliResult run(const std::string& extra = "") const {
+    return run_cli("import csv --spec " + spec + " " + a + " " + b + " --out " + out + extra);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("a CSV export of a simulated dataset imports back to the same episodes", "[import]") {
+  TempDir t;
+  const std::string src = t / "sim.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=24 --set sim.splits.test_per_group=1 --set run_folder=false --seed 3 --out " +
+                  src).status == 0);
+  const auto ds = data::read_dataset(src);
+  export_csv(ds, t.path.string());
+  const auto r = run_cli("import csv --spec " + (t / "spec.yaml") + " " + (t / "all.csv") + " --out " + (t / "back.h5"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("imported        " + std::to_string(ds.episodes.size()) + " episodes"));
+  const auto back = data::read_dataset(t / "back.h5");
+  CHECK(back.info.generator == "csv round trip");
+  REQUIRE(back.episodes.size() == ds.episodes.size());
+  int64_t untracked = 0;
+  for (size_t i = 0; i < ds.episodes.size(); ++i) {
+    const auto &a = ds.episodes[i], &b = back.episodes[i];
+    INFO(a.name);
+    CHECK(b.name == a.name);
+    CHECK(b.target == a.target);
+    CHECK(b.group == a.group);
+    REQUIRE(b.num_samples() == a.num_samples());
+    for (int64_t k = 0; k < a.num_samples(); ++k) CHECK(std::abs(b.time[k] - a.time[k]) < 1e-7);
+    CHECK(max_diff3(a.hand_position, b.hand_position) < 1e-5);
+    CHECK(max_diff3(a.hand_velocity, b.hand_velocity) < 1e-5);
+    CHECK(max_diff3(a.hand_palm_normal, b.hand_palm_normal) < 1e-5);
+    CHECK(max_diff3(a.effector_position, b.effector_position) < 1e-5);
+    CHECK(max_diff1(a.hand_yaw, b.hand_yaw) < 1e-5);
+    CHECK(max_diff1(a.hand_grab, b.hand_grab) < 1e-6);
+    CHECK(max_diff1(a.effector_yaw, b.effector_yaw) < 1e-5);
+    CHECK(b.hand_tracked == a.hand_tracked);
+    for (auto x : a.hand_tracked) untracked += x == 0;
+    CHECK(b.grab_step == a.grab_step);
+    CHECK(b.release_step == a.release_step);
+    CHECK(b.scene.objects.size() == a.scene.objects.size());
+    CHECK(std::abs(b.scene.objects[0].x - a.scene.objects[0].x) < 1e-6);
+    CHECK(std::abs(b.scene.line[1][1] - a.scene.line[1][1]) < 1e-6);
+  }
+  CHECK(untracked > 0);  // the dropout rows (empty hand fields) were exercised
+  CHECK(back.splits.train == ds.splits.train);
+  CHECK(back.splits.val == ds.splits.val);
+  CHECK(back.splits.test == ds.splits.test);
+  // inspect and train accept the imported file
+  const auto ins = run_cli("inspect " + (t / "back.h5"));
+  INFO(ins.err);
+  CHECK(ins.status == 0);
+  CHECK_THAT(ins.out, Catch::Contains("valid"));
+  const auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") +
+                          " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3"
+                          " --set train.epochs=1 --run-dir " + (t / "run"));
+  INFO(tr.err);
+  CHECK(tr.status == 0);
+}
+
+TEST_CASE("CSV defaults: one episode per file, derived velocity, the spec's scene and target", "[import]") {
+  Small s;
+  const auto r = s.run();
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto ds = data::read_dataset(s.out);
+  REQUIRE(ds.episodes.size() == 2);
+  CHECK(ds.episodes[0].name == "trial_a");
+  CHECK(ds.episodes[1].name == "trial_b");
+  const auto& e = ds.episodes[0];
+  CHECK(e.target == 1);
+  CHECK(e.group == "recorded");
+  CHECK(e.scene.objects.size() == 3);
+  // the line through the objects, half a spacing (0.1 m) past the outer ones
+  CHECK(e.scene.line[0][1] == Approx(-0.3f));
+  CHECK(e.scene.line[1][1] == Approx(0.3f));
+  // hand x moves 0.01 per 1/60 s: 0.6 m/s by central differences, also at the ends
+  CHECK(e.hand_velocity[0][0] == Approx(0.6f).epsilon(1e-4));
+  CHECK(e.hand_velocity[10][0] == Approx(0.6f).epsilon(1e-4));
+  CHECK(e.hand_velocity[19][0] == Approx(0.6f).epsilon(1e-4));
+  CHECK(e.hand_palm_normal[5][1] == -1.f);
+  CHECK(e.grab_step == 13);
+  CHECK(ds.splits.empty());
+}
+
+TEST_CASE("bad CSV rows and specs are refused with file, line and column, and leave no output", "[import]") {
+  Small s;
+  auto refuse = [&](int status, const std::string& message) {
+    const auto r = s.run();
+    INFO(r.err);
+    CHECK(r.status == status);
+    CHECK_THAT(r.err, Catch::Contains(message));
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK(!fs::exists(s.out));
+  };
+  auto replace_line = [&](const std::string& file, int line, const std::string& text) {
+    std::ifstream in(file);
+    std::string all, l;
+    for (int n = 1; std::getline(in, l); ++n) all += (n == line ? text : l) + "\n";
+    write(file, all);
+  };
+  SECTION("a word where a number belongs") {
+    replace_line(s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2");
+    refuse(3, s.b + ":4: column 'hand_x' (column 2): expected a number, got 'abc'");
+  }
+  SECTION("NaN") {
+    replace_line(s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2");
+    refuse(3, s.a + ":3: column 'hand_x' (column 2): expected a finite number, got 'nan'");
+  }
+  SECTION("a short row") {
+    replace_line(s.a, 5, "0.07,0.1,0.2");
+    refuse(3, s.a + ":5: 3 fields, the header has 8");
+  }
+  SECTION("time going backwards") {
+    replace_line(s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2");
+    refuse(3, s.a + ":6: column 't' (column 1): time 0.01 is not after the previous row's");
+  }
+  SECTION("grab out of range") {
+    replace_line(s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2");
+    refuse(3, s.a + ":2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'");
+  }
+  SECTION("a missing column") {
+    replace_line(s.a, 1, "time,hand_x,hand_y,hand_z,grab,gripper_x,gripper_y,gripper_z");
+    refuse(3, s.a + ":1: no column 't' (spec key 'columns.time'; the header has: time, hand_x");
+  }
+  SECTION("an empty file") {
+    write(s.a, "");
+    refuse(3, s.a + ": empty CSV file");
+  }
+  SECTION("an unknown spec key") {
+    write(s.spec, "columns:\n  tme: t\n");
+    refuse(2, s.spec + ": unknown config key 'columns.tme'");
+  }
+  SECTION("a bad unit") {
+    write(s.spec, "units:\n  length: inch\n");
+    refuse(2, s.spec + ": config key 'units.length'");
+  }
+  SECTION("a scene without objects") {
+    write(s.spec, "columns: {effector_position: [gripper_x, gripper_y, gripper_z], time: t}\nscene: {start: [0, 0, 0], goal: [1, 1, 0]}\n");
+    refuse(2, s.spec + ": key 'scene.objects': missing");
+  }
+  SECTION("a target outside the scene") {
+    std::ifstream in(s.spec);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    write(s.spec, text.replace(text.find("target: 1"), 9, "target: 7"));
+    refuse(2, s.spec + ": key 'scene.target': expected an object index in [0, 2], got '7'");
+  }
+  SECTION("an existing output survives a failed import") {
+    write(s.out, "precious");
+    replace_line(s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2");
+    const auto r = s.run();
+    CHECK(r.status == 3);
+    CHECK(testutil::read_file(s.out) == "precious");
+  }
+}
+
+TEST_CASE("the shipped CSV spec example loads", "[import]") {
+  const auto spec = data::load_csv_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/csv_pick_place.yaml");
+  CHECK(spec.units.length == "mm");
+  CHECK(spec.scene.objects.size() == 3);
+  CHECK(spec.columns.hand_velocity.empty());
+}
