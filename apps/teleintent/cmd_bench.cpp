@@ -14,6 +14,7 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/table.h"
 #include "teleintent/runtime/grasp_predictor.h"
+#include "teleintent/train/mdn_task.h"
 #include "teleintent/runtime/target_predictor.h"
 #include "teleintent/train/beta_lstm_task.h"
 #include "teleintent/train/blended_task.h"
@@ -65,16 +66,11 @@ Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Epis
   return l;
 }
 
-Latency python_reference(const BenchOptions& o, const train::BetaLstmRun& lstm, const train::BlendedRun& blend) {
+// Runs scripts/bench_reference.py with `args` and reads its JSON line.
+Latency python_reference(const BenchOptions& o, const std::string& args) {
   Latency l;
   l.name = "PyTorch-Python reference (same networks, random weights)";
-  const auto& m = lstm.cfg.model;
-  const std::string cmd = o.python + " scripts/bench_reference.py --features " + std::to_string(lstm.norm.dim()) +
-                          " --hidden " + std::to_string(m.hidden) + " --dense1 " + std::to_string(m.dense1) +
-                          " --dense2 " + std::to_string(m.dense2) + " --lookback " + std::to_string(lstm.cfg.data.lookback) +
-                          " --blend-in " + std::to_string(blend.dim) + " --blend1 " + std::to_string(blend.cfg.model.dense1) +
-                          " --blend2 " + std::to_string(blend.cfg.model.dense2) + " --objects " +
-                          std::to_string(lstm.num_objects) + " --steps " + std::to_string(o.steps) + " 2>&1";
+  const std::string cmd = o.python + " scripts/bench_reference.py " + args + " --steps " + std::to_string(o.steps) + " 2>&1";
   std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
   std::string text;
   char buf[512];
@@ -114,7 +110,13 @@ int run_bench(const BenchOptions& o) {
   res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
   const auto lstm = train::load_beta_lstm_run(fused.lstm_run());
   const auto blend = train::load_blended_run(o.run);
-  res.push_back(python_reference(o, lstm, blend));
+  const auto& m = lstm.cfg.model;
+  res.push_back(python_reference(
+      o, "--features " + std::to_string(lstm.norm.dim()) + " --hidden " + std::to_string(m.hidden) + " --dense1 " +
+             std::to_string(m.dense1) + " --dense2 " + std::to_string(m.dense2) + " --lookback " +
+             std::to_string(lstm.cfg.data.lookback) + " --blend-in " + std::to_string(blend.dim) + " --blend1 " +
+             std::to_string(blend.cfg.model.dense1) + " --blend2 " + std::to_string(blend.cfg.model.dense2) +
+             " --objects " + std::to_string(lstm.num_objects)));
   eval::Table t{"Target predictor: latency per step (look-back " + std::to_string(fused.lookback()) + ", " +
                     std::to_string(fused.num_objects()) + " objects, one thread)",
                 {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
@@ -146,13 +148,27 @@ int run_bench(const BenchOptions& o) {
         if (static_cast<int64_t>(us.size()) >= o.steps / 10) break;
       }
     std::sort(us.begin(), us.end());
+    const auto mdn = train::load_mdn_run(o.grasp_run);
+    const auto& ao = mdn.autoencoder.cfg.model;
+    const auto& mo = mdn.cfg.model;
+    const Latency py = python_reference(
+        o, "--grasp --image " + std::to_string(gp.image()) + " --c1 " + std::to_string(ao.c1) + " --c2 " +
+               std::to_string(ao.c2) + " --c3 " + std::to_string(ao.c3) + " --c4 " + std::to_string(ao.c4) +
+               " --feature " + std::to_string(ao.feature) + " --ae-hidden " + std::to_string(ao.hidden) + " --window " +
+               std::to_string(gp.window()) + " --hand-hidden " + std::to_string(mo.hand_hidden) + " --dense " +
+               std::to_string(mo.dense) + " --components " + std::to_string(mo.components));
+    const double p50 = us[us.size() / 2];
     eval::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
-                  {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)"},
+                  {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)", "p50 vs teleintent"},
                   {{"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(us.size()),
-                    eval::fmt(us[us.size() / 2], 1), eval::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
-                    eval::fmt(us.back(), 1)}},
-                  "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input + "."};
+                    eval::fmt(p50, 1), eval::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
+                    eval::fmt(us.back(), 1), "1.00x"},
+                   {py.name, std::to_string(py.steps), eval::fmt(py.p50, 1), eval::fmt(py.p99, 1), eval::fmt(py.max, 1),
+                    py.steps ? eval::fmt(py.p50 / p50, 2) + "x" : py.note}},
+                  "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input +
+                      "; the Python reference runs the same networks on random frames (no depth scaling from uint16 "
+                      "beyond /1000, no NaN checks)."};
     std::fputs(("\n" + g.markdown()).c_str(), stdout);
     js = "[" + js + ", " + g.json() + "]";
   }
