@@ -8,6 +8,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/sim/simulate.h"
+#include "teleintent/models/fused_lstm.h"
 #include "teleintent/train/beta_lstm_task.h"
 #include "teleintent/train/checkpoint.h"
 #include "test_util.h"
@@ -199,4 +200,46 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   CHECK(read() == 1);
   std::filesystem::remove(train::prev_path(p));
   CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
+}
+
+TEST_CASE("the fused LSTM matches torch::nn::LSTM in outputs and every gradient", "[train]") {
+  for (auto [B, L, F, H] : std::vector<std::array<int64_t, 4>>{{5, 4, 3, 6}, {3, 1, 2, 4}, {64, 7, 7, 100}}) {
+    INFO("B " << B << " L " << L << " F " << F << " H " << H);
+    torch::manual_seed(11);
+    torch::nn::LSTM lstm(torch::nn::LSTMOptions(F, H).batch_first(true));
+    const auto x0 = torch::randn({B, L, F});
+    const auto dy = torch::randn({B, L, H});
+    auto run = [&](bool fused, torch::Tensor& dx, std::vector<torch::Tensor>& dw) {
+      for (auto& p : lstm->parameters()) p.mutable_grad() = torch::Tensor();
+      auto x = x0.clone().requires_grad_(true);
+      auto y = fused ? teleintent::models::fused_lstm(lstm, x) : std::get<0>(lstm->forward(x));
+      (y * dy).sum().backward();
+      dx = x.grad().clone();
+      dw.clear();
+      for (auto& p : lstm->parameters()) dw.push_back(p.grad().clone());
+      return y.detach();
+    };
+    torch::Tensor dx_ref, dx_fused;
+    std::vector<torch::Tensor> dw_ref, dw_fused;
+    const auto y_ref = run(false, dx_ref, dw_ref);
+    const auto y_fused = run(true, dx_fused, dw_fused);
+    CHECK(y_fused.sizes() == y_ref.sizes());
+    CHECK((y_fused - y_ref).abs().max().item<double>() <= 1e-5);
+    CHECK((dx_fused - dx_ref).abs().max().item<double>() <= 1e-5);
+    REQUIRE(dw_fused.size() == 4);
+    for (size_t i = 0; i < dw_ref.size(); ++i) {
+      INFO("parameter " << i);
+      const double scale = std::max(1.0, dw_ref[i].abs().max().item<double>());
+      CHECK((dw_fused[i] - dw_ref[i]).abs().max().item<double>() <= 1e-5 * scale);
+    }
+    // data input (no gradient wanted): no input gradient, same weight gradients
+    for (auto& p : lstm->parameters()) p.mutable_grad() = torch::Tensor();
+    (teleintent::models::fused_lstm(lstm, x0) * dy).sum().backward();
+    CHECK((lstm->parameters()[0].grad() - dw_ref[0]).abs().max().item<double>() <= 1e-5 * std::max(1.0, dw_ref[0].abs().max().item<double>()));
+  }
+  // a NaN input stays visible (no fast-math)
+  torch::nn::LSTM lstm(torch::nn::LSTMOptions(2, 3).batch_first(true));
+  auto x = torch::zeros({1, 2, 2});
+  x[0][1][0] = std::nan("");
+  CHECK(torch::isnan(teleintent::models::fused_lstm(lstm, x)[0][1]).all().item<bool>());
 }

@@ -130,7 +130,8 @@ train::TrainSummary fit_lstm(const train::BetaLstmRunConfig& cfg, const data::Da
                              .hidden(cfg.model.hidden)
                              .dense1(cfg.model.dense1)
                              .dense2(cfg.model.dense2)
-                             .dropout(cfg.model.dropout));
+                             .dropout(cfg.model.dropout)
+                             .fused(cfg.model.fused_lstm));
   train::BetaLstmTask task(cfg, model, std::move(tr), std::move(va), norm, splits, K);
   train::Trainer trainer(cfg.train, task, dir, yaml, "beta_lstm");
   join(trainer, cfg.common.seed);

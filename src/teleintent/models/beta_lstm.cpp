@@ -1,5 +1,7 @@
 #include "teleintent/models/beta_lstm.h"
 
+#include "teleintent/models/fused_lstm.h"
+
 namespace teleintent::models {
 
 BetaLstmImpl::BetaLstmImpl(const BetaLstmOptions& o) : options(o) { reset(); }
@@ -17,11 +19,21 @@ void BetaLstmImpl::reset() {
 torch::Tensor BetaLstmImpl::forward(const torch::Tensor& x) {
   TORCH_CHECK(x.dim() == 3 && x.size(2) == options.input_size(), "BetaLstm expects (batch, seq, ",
               options.input_size(), "), got ", x.sizes());
-  auto h = std::get<0>(lstm->forward(x));      // (batch, seq, hidden)
+  auto h = options.fused() ? fused_lstm(lstm, x) : std::get<0>(lstm->forward(x));  // (batch, seq, hidden)
   h = drop(h);
   h = drop(torch::relu(fc1(h)));               // (batch, seq, dense1)
   h = torch::relu(fc2(h));                     // (batch, seq, dense2)
   return out(h);                               // (batch, seq, 2)
+}
+
+torch::Tensor BetaLstmImpl::forward_last(const torch::Tensor& x) {
+  TORCH_CHECK(x.dim() == 3 && x.size(2) == options.input_size() && x.size(1) > 0, "BetaLstm expects (batch, seq, ",
+              options.input_size(), "), got ", x.sizes());
+  auto h = options.fused() ? fused_lstm(lstm, x) : std::get<0>(lstm->forward(x));
+  h = drop(h.select(1, h.size(1) - 1));        // (batch, hidden)
+  h = drop(torch::relu(fc1(h)));
+  h = torch::relu(fc2(h));
+  return out(h);                               // (batch, 2)
 }
 
 BlendedMlpImpl::BlendedMlpImpl(const BlendedMlpOptions& o) : options(o) { reset(); }

@@ -13,6 +13,8 @@ struct BetaLstmOptions {
   TORCH_ARG(int64_t, dense1) = 50;
   TORCH_ARG(int64_t, dense2) = 20;
   TORCH_ARG(double, dropout) = 0.1;
+  // the written-out LSTM forward/backward (models/fused_lstm.h) instead of torch::nn::LSTM's
+  TORCH_ARG(bool, fused) = true;
 };
 
 class BetaLstmImpl : public torch::nn::Cloneable<BetaLstmImpl> {
@@ -21,6 +23,9 @@ class BetaLstmImpl : public torch::nn::Cloneable<BetaLstmImpl> {
   void reset() override;
   // x (batch, seq, features) -> raw Beta outputs at every step (batch, seq, 2).
   torch::Tensor forward(const torch::Tensor& x);
+  // Only the last step's outputs (batch, 2): look-back windows, whose loss
+  // and prediction use the window's last step; the dense head runs once.
+  torch::Tensor forward_last(const torch::Tensor& x);
 
   BetaLstmOptions options;
   torch::nn::LSTM lstm{nullptr};

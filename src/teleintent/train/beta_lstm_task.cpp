@@ -90,15 +90,15 @@ void BetaLstmTask::start_epoch(int64_t epoch) {
 
 torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
   const auto x = b.x.to(device_);
-  auto raw = model_->forward(x);  // (B, S, 2)
   const double k_max = cfg_.data.k_max;
   if (cfg_.data.lookback > 0) {
-    raw = raw.select(1, raw.size(1) - 1);  // (B, 2): the window's last step
+    const auto raw = model_->forward_last(x);  // (B, 2): the window's last step
     const auto h = dist::beta_head(raw, k_max);
     return dist::beta_loss(loss_, h, b.alpha.to(device_), b.beta.to(device_), b.m.to(device_), b.lo.to(device_),
                            b.hi.to(device_), k_max)
         .mean();
   }
+  const auto raw = model_->forward(x);  // (B, S, 2)
   const auto B = raw.size(0), S = raw.size(1);
   const auto h = dist::beta_head(raw.reshape({B * S, 2}), k_max);
   const auto l = dist::beta_loss(loss_, h, b.alpha.reshape(-1).to(device_), b.beta.reshape(-1).to(device_),
@@ -169,7 +169,8 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
                                      .hidden(m.hidden)
                                      .dense1(m.dense1)
                                      .dense2(m.dense2)
-                                     .dropout(m.dropout));
+                                     .dropout(m.dropout)
+                                     .fused(m.fused_lstm));
     ar.read("model", model);
     run.model->load(model);
   });
@@ -191,7 +192,7 @@ std::vector<BetaTrack> predict_beta(BetaLstmRun& run, const std::vector<Prepared
       for (int64_t t = 0; t < e.T; ++t) idx[t] = t;
       std::vector<PreparedEpisode> one{e};
       const TargetBatch b = make_window_batch(one, w, idx.data(), e.T, L);
-      raw = run.model->forward(b.x).select(1, L - 1);  // (T, 2)
+      raw = run.model->forward_last(b.x);  // (T, 2)
     } else {
       const auto x = torch::from_blob(const_cast<float*>(e.x.data()), {1, e.T, static_cast<int64_t>(e.x.size() / e.T)});
       raw = run.model->forward(x).squeeze(0);  // (T, 2)

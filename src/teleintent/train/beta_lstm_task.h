@@ -20,6 +20,7 @@ struct BetaLstmModelConfig {
   int64_t hidden = 100, dense1 = 50, dense2 = 20;
   double dropout = 0.1;
   std::string loss = "param";
+  bool fused_lstm = true;
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, {"beta_lstm"}, "model kind");
@@ -29,6 +30,8 @@ struct BetaLstmModelConfig {
     v("dropout", dropout, 0.0, 0.9, "dropout after the LSTM and the first dense layer");
     v.choice("loss", loss, {"param", "nll", "cell"},
              "param: regression of (alpha, beta) (thesis); nll: -log Beta(target); cell: -log P(target's cell)");
+    v("fused_lstm", fused_lstm,
+      "CPU: the written-out LSTM forward/backward (same results, faster); false = torch::nn::LSTM's");
   }
 };
 
