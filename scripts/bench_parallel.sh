@@ -4,7 +4,9 @@
 # (batch 512) on the default dataset, EPOCHS epochs in each of three set-ups,
 # run one after the other in this one invocation:
 #   1 rank x 1 thread, 1 rank x 2 threads (intra_op 2 with blas 1, and both
-#   2, which oversubscribes 2 cores), 2 ranks x 1 thread (--nproc 2).
+#   2, which oversubscribes 2 cores), 2 ranks x 1 thread (--nproc 2); and
+#   1 rank x 1 thread and 2 ranks x 1 thread again with torch::nn::LSTM
+#   (model.fused_lstm: false), whose steps cost 1.8x more compute.
 # Training samples per second are rows / train_seconds of each epoch
 # (metrics.csv; validation and checkpoints excluded). The four set-ups run in
 # turn, ROUNDS times (so that drift on the machine hits all of them alike);
@@ -34,6 +36,8 @@ for r in $(seq 1 "$ROUNDS"); do
   run "r$r-1rank_2threads" --set compute_threads.intra_op=2 --set compute_threads.blas=1
   run "r$r-1rank_2x2threads" --set compute_threads.intra_op=2 --set compute_threads.blas=2
   run "r$r-2ranks_1thread" --nproc 2
+  run "r$r-1rank_1thread_nnlstm" --set compute_threads.intra_op=1 --set compute_threads.blas=1 --set model.fused_lstm=false
+  run "r$r-2ranks_1thread_nnlstm" --nproc 2 --set model.fused_lstm=false
 done
 "$PY" - "$OUT" "$EPOCHS" "$ROUNDS" "$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" <<'PYEOF'
 import csv, statistics, sys, os, platform, datetime
@@ -42,7 +46,9 @@ med = statistics.median
 rows = []
 for name, label in [("1rank_1thread", "1 rank x 1 thread"), ("1rank_2threads", "1 rank x 2 threads (intra_op 2, blas 1)"),
                     ("1rank_2x2threads", "1 rank x 2 threads (intra_op 2, blas 2)"),
-                    ("2ranks_1thread", "2 ranks x 1 thread (--nproc 2)")]:
+                    ("2ranks_1thread", "2 ranks x 1 thread (--nproc 2)"),
+                    ("1rank_1thread_nnlstm", "1 rank x 1 thread, torch::nn::LSTM"),
+                    ("2ranks_1thread_nnlstm", "2 ranks x 1 thread, torch::nn::LSTM")]:
     rate, step, comm = [], [], []
     for r in range(1, rounds + 1):
         with open(os.path.join(out, "runs", f"r{r}-{name}", "metrics.csv")) as f:
@@ -59,10 +65,11 @@ lines = ["# Data-parallel training throughput", "",
          f"({os.cpu_count()} cores), {datetime.date.today()}. Beta-LSTM of configs/models/beta_lstm.yaml "
          f"(hidden 100, look-back 7, batch 512) on data/pick_place.h5. Each figure: median over {rounds} rounds "
          f"of the median over epochs 2..{epochs}; the range is over rounds.", "",
-         "| set-up | samples/s (median) | range over rounds | ratio to 1 rank x 1 thread | ms per step | all-reduce share |",
+         "| set-up | samples/s (median) | range over rounds | ratio to 1 rank x 1 thread (same LSTM) | ms per step | all-reduce share |",
          "|---|---|---|---|---|---|"]
-for label, rate, lo, hi, step, comm in rows:
-    lines.append(f"| {label} | {rate:.0f} | {lo:.0f}-{hi:.0f} | {rate / base:.2f}x | {1000 * step:.1f} | {100 * comm:.1f} % |")
+for k, (label, rate, lo, hi, step, comm) in enumerate(rows):
+    b = rows[4][1] if k >= 4 else base  # the torch::nn::LSTM rows against their own 1-rank run
+    lines.append(f"| {label} | {rate:.0f} | {lo:.0f}-{hi:.0f} | {rate / b:.2f}x | {1000 * step:.1f} | {100 * comm:.1f} % |")
 lines.append("")
 lines.append(f"2 ranks x 1 thread vs 1 rank x 2 threads (intra_op 2, blas 1): {rows[3][1] / rows[1][1]:.2f}x. "
              "The all-reduce share is the time a rank spends inside the gradient and metric all-reduces, "
