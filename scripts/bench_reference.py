@@ -17,6 +17,14 @@ import time
 import torch
 
 
+def report(times):
+    """Prints the JSON line `teleintent bench` reads: latency percentiles in microseconds."""
+    times.sort()
+    q = lambda f: times[min(len(times) - 1, int(f * len(times)))]
+    print(json.dumps({"p50_us": q(0.5), "p99_us": q(0.99), "max_us": times[-1], "steps": len(times),
+                      "torch": torch.__version__}))
+
+
 def main():
     ap = argparse.ArgumentParser()
     for k, v in [("features", 7), ("hidden", 100), ("dense1", 50), ("dense2", 20), ("lookback", 7),
@@ -59,10 +67,7 @@ def main():
             t1 = time.perf_counter_ns()
             if i >= 200:  # warm-up
                 times.append((t1 - t0) / 1000.0)
-    times.sort()
-    q = lambda f: times[min(len(times) - 1, int(f * len(times)))]
-    print(json.dumps({"p50_us": q(0.5), "p99_us": q(0.99), "max_us": times[-1], "steps": len(times),
-                      "torch": torch.__version__}))
+    report(times)
 
 
 def grasp(a):
@@ -105,10 +110,7 @@ def grasp(a):
             t1 = time.perf_counter_ns()
             if i >= 20:  # warm-up
                 times.append((t1 - t0) / 1000.0)
-    times.sort()
-    q = lambda f: times[min(len(times) - 1, int(f * len(times)))]
-    print(json.dumps({"p50_us": q(0.5), "p99_us": q(0.99), "max_us": times[-1], "steps": len(times),
-                      "torch": torch.__version__}))
+    report(times)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "teleintent/data/csv_import.h"
 #include "teleintent/data/h5_store.h"
@@ -255,30 +256,21 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     for (int n = 1; std::getline(in, l); ++n) all += (n == line ? text : l) + "\n";
     write(file, all);
   };
-  SECTION("a word where a number belongs") {
-    replace_line(s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2");
-    refuse(3, s.b + ":4: column 'hand_x' (column 2): expected a number, got 'abc'");
-  }
-  SECTION("NaN") {
-    replace_line(s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2");
-    refuse(3, s.a + ":3: column 'hand_x' (column 2): expected a finite number, got 'nan'");
-  }
-  SECTION("a short row") {
-    replace_line(s.a, 5, "0.07,0.1,0.2");
-    refuse(3, s.a + ":5: 3 fields, the header has 8");
-  }
-  SECTION("time going backwards") {
-    replace_line(s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2");
-    refuse(3, s.a + ":6: column 't' (column 1): time 0.01 is not after the previous row's");
-  }
-  SECTION("grab out of range") {
-    replace_line(s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2");
-    refuse(3, s.a + ":2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'");
-  }
-  SECTION("a missing column") {
-    replace_line(s.a, 1, "time,hand_x,hand_y,hand_z,grab,gripper_x,gripper_y,gripper_z");
-    refuse(3, s.a + ":1: no column 't' (spec key 'columns.time'; the header has: time, hand_x");
-  }
+  // one bad row (or header) each: file, line, replacement, expected message after "FILE:"
+  const std::vector<std::tuple<std::string, int, std::string, std::string>> rows = {
+      {s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a number, got 'abc'"},
+      {s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2", "3: column 'hand_x' (column 2): expected a finite number, got 'nan'"},
+      {s.a, 5, "0.07,0.1,0.2", "5: 3 fields, the header has 8"},
+      {s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2", "6: column 't' (column 1): time 0.01 is not after the previous row's"},
+      {s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2", "2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'"},
+      {s.a, 1, "time,hand_x,hand_y,hand_z,grab,gripper_x,gripper_y,gripper_z",
+       "1: no column 't' (spec key 'columns.time'; the header has: time, hand_x"},
+  };
+  for (const auto& [file, line, text, message] : rows)
+    DYNAMIC_SECTION("bad line " << line << " of " << fs::path(file).filename().string()) {
+      replace_line(file, line, text);
+      refuse(3, file + ":" + message);
+    }
   SECTION("an empty file") {
     write(s.a, "");
     refuse(3, s.a + ": empty CSV file");

@@ -311,28 +311,21 @@ TEST_CASE("a rank that dies, never joins or finds its port taken fails fast with
     CHECK(waited <= bound);
     CHECK_THAT(err, Catch::Contains("rank 0/2") && Catch::Contains("failed"));
   }
-  SECTION("a rank that never joins") {
+  // A rank started alone: it must give up within the bound, naming the cause.
+  auto alone = [&](int rank, const std::string& expected) {
     const auto t0 = std::chrono::steady_clock::now();
-    Background r0(rank_cmd(0, free_port(), p.t / "n", "", p.t / "err0"));
-    const int rc = r0.wait();
+    const std::string err_file = p.t / ("alone" + std::to_string(rank));
+    Background r(rank_cmd(rank, free_port(), p.t / "n", "", err_file));
+    const int rc = r.wait();
     const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const std::string err = testutil::read_file(p.t / "err0");
+    const std::string err = testutil::read_file(err_file);
     INFO(err);
     CHECK(rc == 5);
     CHECK(waited <= bound);
-    CHECK_THAT(err, Catch::Contains("not all 2 ranks joined within 4 s"));
-  }
-  SECTION("a rank whose rendezvous never answers") {
-    const auto t0 = std::chrono::steady_clock::now();
-    Background r1(rank_cmd(1, free_port(), p.t / "n", "", p.t / "err1"));
-    const int rc = r1.wait();
-    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const std::string err = testutil::read_file(p.t / "err1");
-    INFO(err);
-    CHECK(rc == 5);
-    CHECK(waited <= bound);
-    CHECK_THAT(err, Catch::Contains("cannot reach the rendezvous at 127.0.0.1:"));
-  }
+    CHECK_THAT(err, Catch::Contains(expected));
+  };
+  SECTION("a rank that never joins") { alone(0, "not all 2 ranks joined within 4 s"); }
+  SECTION("a rank whose rendezvous never answers") { alone(1, "cannot reach the rendezvous at 127.0.0.1:"); }
   SECTION("a port already in use") {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
