@@ -283,6 +283,7 @@ TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
   CHECK_THAT(r.err, Catch::Contains("of samples replayed in"));
 }
 
+#include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/train/mdn_task.h"
 
@@ -335,4 +336,83 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   CHECK(held.stale);
   CHECK(held.mean == mean0);
   CHECK(held.steps == 1);
+
+  SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
+    const auto& e = ds.episodes[0];
+    auto r = run_cli("predict --run " + mdn_dir + " --input " + (t / "g.h5") + " --episode " + e.name);
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    std::istringstream lines(r.out);
+    std::vector<std::string> out;
+    for (std::string l; std::getline(lines, l);) out.push_back(l);
+    REQUIRE(static_cast<int64_t>(out.size()) == e.num_samples());
+    // each line as the library computes it on the same frames
+    auto number_after = [](const std::string& l, const std::string& key) {
+      const auto k = l.find("\"" + key + "\": ");
+      REQUIRE(k != std::string::npos);
+      return std::atof(l.c_str() + k + key.size() + 4 + (l[k + key.size() + 4] == '[' ? 1 : 0));
+    };
+    gp.reset();
+    const int64_t px = e.grasp.height * e.grasp.width;
+    for (int64_t f = 0; f < e.num_samples(); ++f) {
+      const auto& p = gp.step(runtime::episode_sample(e, f), e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+      CHECK(number_after(out[f], "mean") == Approx(p.mean[0]).margin(1e-3));
+      CHECK_THAT(out[f], Catch::Contains(p.stale ? "\"stale\": true" : "\"stale\": false"));
+      // the mean lifted onto the scene's cylinders through the camera
+      CHECK(number_after(out[f], "segment") == baselines::segment_from_pixel(e, p.mean[0], p.mean[1]));
+    }
+    // stdin: scene with camera, frames as base64 little-endian uint16
+    auto b64 = [](const uint16_t* d, size_t n) {
+      const char* a = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+      std::string bytes;
+      for (size_t i = 0; i < n; ++i) bytes += char(d[i] & 0xff), bytes += char(d[i] >> 8);
+      std::string o;
+      for (size_t i = 0; i < bytes.size(); i += 3) {
+        const size_t m = std::min<size_t>(3, bytes.size() - i);
+        uint32_t x = 0;
+        for (size_t j = 0; j < 3; ++j) x = (x << 8) | (j < m ? uint8_t(bytes[i + j]) : 0);
+        for (size_t j = 0; j < 4; ++j) o += j <= m ? a[(x >> (18 - 6 * j)) & 63] : '=';
+      }
+      return o;
+    };
+    std::ostringstream in;
+    in << "{\"type\": \"scene\", \"objects\": [";
+    for (size_t k = 0; k < e.scene.objects.size(); ++k) {
+      const auto& c = e.scene.objects[k];
+      in << (k ? ", " : "") << "[" << c.x << ", " << c.y << ", " << c.z_base << ", " << c.radius << ", " << c.height << "]";
+    }
+    in.precision(9);
+    in << "], \"K\": [";
+    for (int j = 0; j < 9; ++j) in << (j ? ", " : "") << e.grasp.K[j];
+    in << "], \"T_world_cam\": [";
+    for (int j = 0; j < 16; ++j) in << (j ? ", " : "") << e.grasp.T_world_cam[j];
+    in << "]}\n";
+    for (int64_t f = 0; f < 3; ++f) {
+      const auto s = runtime::episode_sample(e, f);
+      in << "{\"type\": \"sample\", \"time\": " << s.time << ", \"velocity\": [" << s.velocity[0] << ", " << s.velocity[1]
+         << ", " << s.velocity[2] << "], \"position\": [" << s.position[0] << ", " << s.position[1] << ", " << s.position[2]
+         << "], \"palm_normal\": [" << s.palm_normal[0] << ", " << s.palm_normal[1] << ", " << s.palm_normal[2]
+         << "], \"tracked\": " << (s.tracked ? 1 : 0) << ", \"height\": " << e.grasp.height << ", \"width\": " << e.grasp.width
+         << ", \"depth\": \"" << b64(e.grasp.depth.data() + f * px, size_t(px)) << "\"}\n";
+    }
+    in << "{\"type\": \"sample\", \"time\": 9.0, \"velocity\": [0, 0, 0], \"position\": [0, 0, 0], \"palm_normal\": [0, 0, 1]}\n";
+    in << "{\"type\": \"missing\", \"time\": 9.5}\n";
+    in << "{\"type\": \"sample\", \"time\": 10.0, \"velocity\": [0, 0, 0], \"position\": [0, 0, 0], \"palm_normal\": [0, 0, 1], \"depth\": \"@@@@\"}\n";
+    testutil::write_file(t / "in.jsonl", in.str());
+    r = run_cli("predict --run " + mdn_dir + " --input - < " + (t / "in.jsonl"));
+    std::istringstream sl(r.out);
+    std::vector<std::string> so;
+    for (std::string l; std::getline(sl, l);) so.push_back(l);
+    INFO(r.out << r.err);
+    REQUIRE(so.size() == 7);
+    CHECK_THAT(so[0], Catch::Contains("\"camera\": true"));
+    for (int f = 0; f < 3; ++f) {
+      CHECK(number_after(so[1 + f], "mean") == Approx(number_after(out[f], "mean")).margin(2e-3));
+      CHECK(number_after(so[1 + f], "segment") == number_after(out[f], "segment"));
+    }
+    CHECK_THAT(so[4], Catch::Contains("\"stale\": true, \"reason\": \"missing\""));  // a sample without a frame
+    CHECK_THAT(so[5], Catch::Contains("\"stale\": true"));
+    CHECK_THAT(so[6], Catch::Contains("\"error\": \"line 7: sample: 'depth': expected base64"));
+    CHECK(r.status == 3);
+  }
 }

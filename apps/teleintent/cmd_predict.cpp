@@ -1,7 +1,8 @@
-// `teleintent predict`: run the trained target-intent models at run time,
-// one JSON line per sensor sample, from a recorded file (optionally at the
-// recorded rate) or from JSON lines on stdin (another process drives it;
-// protocol in docs/runtime.md).
+// `teleintent predict`: run trained models at run time, one JSON line per
+// sensor sample, from a recorded file (optionally at the recorded rate) or from
+// JSON lines on stdin (another process drives it; protocol in
+// docs/runtime.md). A blended_mlp run gives the target predictor (pick_place);
+// an lstm_mdn run gives the grasp predictor (grasp files; depth frames).
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
@@ -14,6 +15,8 @@
 #include "common.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/table.h"
+#include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/runtime/target_predictor.h"
 
 namespace teleintent::cli {
@@ -201,12 +204,256 @@ int serve_stdin(runtime::TargetPredictor& pr) {
   return 0;
 }
 
+// ---- grasp predictor ----
+
+// One grasp line into a fixed buffer; `segment` is the mixture mean's segment
+// (2 * object + 0 top | 1 side; -1 = a miss or no camera/scene known).
+void print_grasp_line(const std::string& episode, int64_t step, double time, const runtime::GraspPrediction& p,
+                      int segment, double latency_us) {
+  char buf[4096];
+  const auto room = [&](int n) { return n < static_cast<int>(sizeof buf) ? sizeof buf - static_cast<size_t>(n) : 0; };
+  int n = std::snprintf(buf, sizeof buf,
+                        "{\"episode\": \"%s\", \"step\": %lld, \"time\": %.6f, \"stale\": %s, \"reason\": \"%s\", "
+                        "\"mean\": [%.3f, %.3f], \"top\": [%.3f, %.3f], \"segment\": %d, \"palm\": [%.6f, %.6f, %.6f]",
+                        episode.c_str(), static_cast<long long>(step), time, p.stale ? "true" : "false",
+                        runtime::stale_reason_name(p.reason), p.mean[0], p.mean[1], p.top[0], p.top[1], segment,
+                        p.palm[0], p.palm[1], p.palm[2]);
+  const int K = p.mixture.components();
+  double wsum = 0, wmax = -1e300;
+  for (int k = 0; k < K; ++k) wmax = std::max(wmax, p.mixture.logits[k]);
+  for (int k = 0; k < K; ++k) wsum += std::exp(p.mixture.logits[k] - wmax);
+  if (room(n)) n += std::snprintf(buf + n, room(n), ", \"weights\": [");
+  for (int k = 0; k < K && room(n); ++k)
+    n += std::snprintf(buf + n, room(n), "%s%.6g", k ? ", " : "", std::exp(p.mixture.logits[k] - wmax) / wsum);
+  if (room(n)) n += std::snprintf(buf + n, room(n), "], \"means\": [");
+  for (int k = 0; k < K && room(n); ++k)
+    n += std::snprintf(buf + n, room(n), "%s[%.3f, %.3f]", k ? ", " : "", p.mixture.mean[2 * k], p.mixture.mean[2 * k + 1]);
+  if (room(n)) n += std::snprintf(buf + n, room(n), "], \"sd\": [");
+  for (int k = 0; k < K && room(n); ++k)
+    n += std::snprintf(buf + n, room(n), "%s[%.3f, %.3f]", k ? ", " : "", p.mixture.scale[2 * k], p.mixture.scale[2 * k + 1]);
+  if (room(n)) n += std::snprintf(buf + n, room(n), "], \"latency_us\": %.2f}\n", latency_us);
+  if (!room(n)) throw DataError("predict: output line longer than " + std::to_string(sizeof buf) + " bytes (episode name too long?)");
+  std::fputs(buf, stdout);
+}
+
+int grasp_segment(const data::Episode* camera, const runtime::GraspPrediction& p) {
+  if (!camera || p.steps == 0) return -1;
+  return baselines::segment_from_pixel(*camera, p.mean[0], p.mean[1]);
+}
+
+int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
+  const auto ds = data::read_dataset(o.input, true);
+  if (ds.info.scenario != data::Scenario::kGrasp)
+    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) +
+                    "'; the grasp predictor (an lstm_mdn run) replays grasp episodes");
+  std::vector<const data::Episode*> eps;
+  for (const auto& name : o.episodes) {
+    const data::Episode* found = nullptr;
+    for (const auto& e : ds.episodes)
+      if (e.name == name) found = &e;
+    if (!found) throw ConfigError("--episode: no episode '" + name + "' in " + o.input);
+    eps.push_back(found);
+  }
+  if (o.episodes.empty())
+    for (const auto& e : ds.episodes) eps.push_back(&e);
+  for (const auto* ep : eps) {
+    if (ep->grasp.height != gp.image() || ep->grasp.width != gp.image())
+      throw DataError(o.input + ": episode '" + ep->name + "': frames of " + std::to_string(ep->grasp.height) + "x" +
+                      std::to_string(ep->grasp.width) + ", the model was trained on " + std::to_string(gp.image()) + "x" +
+                      std::to_string(gp.image()));
+    const std::string name = eval::json_escape(ep->name);
+    gp.reset();
+    const auto start = Clock::now();
+    const double t0 = ep->time[0];
+    const int64_t px = ep->grasp.height * ep->grasp.width;
+    for (int64_t t = 0; t < ep->num_samples(); ++t) {
+      if (o.realtime)
+        std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                                                  std::chrono::duration<double>(ep->time[t] - t0)));
+      const auto s = runtime::episode_sample(*ep, t);
+      const auto c0 = Clock::now();
+      const auto& p = gp.step(s, ep->grasp.depth.data() + t * px, ep->grasp.height, ep->grasp.width);
+      const double us = us_since(c0);
+      print_grasp_line(name, t, s.time, p, grasp_segment(ep, p), us);
+    }
+    std::fflush(stdout);
+    if (o.realtime) {
+      const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+      const double dur = ep->time.back() - t0;
+      spdlog::info("{}: {:.3f} s of frames replayed in {:.3f} s ({:+.2f} %)", ep->name, dur, wall,
+                   dur > 0 ? 100.0 * (wall - dur) / dur : 0.0);
+    }
+  }
+  return 0;
+}
+
+// Standard base64 (RFC 4648, '=' padding) into `out`; false on a bad
+// character or length. Hand-written: a few lines, and no Debian package the
+// project already uses offers it.
+bool base64_decode(const std::string& in, std::vector<uint8_t>& out) {
+  static const auto table = [] {
+    std::array<int8_t, 256> t{};
+    t.fill(-1);
+    const char* a = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    for (int i = 0; i < 64; ++i) t[static_cast<uint8_t>(a[i])] = static_cast<int8_t>(i);
+    return t;
+  }();
+  out.clear();
+  if (in.size() % 4 != 0) return false;
+  for (size_t i = 0; i < in.size(); i += 4) {
+    int v[4];
+    int pad = 0;
+    for (int j = 0; j < 4; ++j) {
+      const char c = in[i + j];
+      if (c == '=' && i + 4 == in.size() && j >= 2) {
+        v[j] = 0, ++pad;
+        continue;
+      }
+      if (pad) return false;
+      v[j] = table[static_cast<uint8_t>(c)];
+      if (v[j] < 0) return false;
+    }
+    const uint32_t x = (uint32_t(v[0]) << 18) | (uint32_t(v[1]) << 12) | (uint32_t(v[2]) << 6) | uint32_t(v[3]);
+    out.push_back(uint8_t(x >> 16));
+    if (pad < 2) out.push_back(uint8_t(x >> 8));
+    if (pad < 1) out.push_back(uint8_t(x));
+  }
+  return true;
+}
+
+std::vector<float> floats(const YAML::Node& n, const char* key, size_t count) {
+  const YAML::Node v = n[key];
+  if (!v || !v.IsSequence() || v.size() != count)
+    throw DataError(std::string("'") + key + "': expected " + std::to_string(count) + " numbers");
+  std::vector<float> out;
+  for (const auto& x : v) out.push_back(x.as<float>());
+  return out;
+}
+
+int serve_grasp_stdin(runtime::GraspPredictor& gp) {
+  // The scene and camera (optional) only serve the segment of the prediction.
+  data::Episode camera;
+  bool have_camera = false, started = false;
+  int64_t step = 0, errors = 0, line_no = 0;
+  std::vector<uint8_t> bytes;
+  std::vector<uint16_t> depth(static_cast<size_t>(gp.image() * gp.image()));
+  for (std::string line; std::getline(std::cin, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      YAML::Node n;
+      try {
+        n = YAML::Load(line);
+      } catch (const YAML::Exception& e) {
+        throw DataError("not a JSON object: " + std::string(e.what()));
+      }
+      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
+      const auto type = n["type"].as<std::string>();
+      if (type == "scene") {
+        data::Episode e;
+        const YAML::Node obj = n["objects"];
+        if (!obj || !obj.IsSequence() || obj.size() == 0)
+          throw DataError("scene: 'objects': expected a list of [x, y, z_base, radius, height]");
+        for (const auto& c : obj) {
+          if (!c.IsSequence() || c.size() != 5) throw DataError("scene: 'objects': expected [x, y, z_base, radius, height]");
+          e.scene.objects.push_back({c[0].as<float>(), c[1].as<float>(), c[2].as<float>(), c[3].as<float>(), c[4].as<float>()});
+        }
+        have_camera = bool(n["K"]);
+        if (have_camera) {
+          const auto K = floats(n, "K", 9), T = floats(n, "T_world_cam", 16);
+          std::copy(K.begin(), K.end(), e.grasp.K.begin());
+          std::copy(T.begin(), T.end(), e.grasp.T_world_cam.begin());
+        }
+        camera = e;
+        gp.reset();
+        started = true;
+        step = 0;
+        std::printf("{\"ok\": \"scene\", \"objects\": %zu, \"camera\": %s}\n", e.scene.objects.size(),
+                    have_camera ? "true" : "false");
+      } else if (type == "reset") {
+        gp.reset();
+        started = true;
+        step = 0;
+        std::printf("{\"ok\": \"reset\"}\n");
+      } else if (type == "sample" || type == "missing") {
+        if (!started) throw DataError("sample before any scene or reset");
+        if (!n["time"]) throw DataError("sample: 'time' missing");
+        const double time = n["time"].as<double>();
+        const runtime::GraspPrediction* p;
+        Clock::time_point c0;
+        if (type == "missing") {
+          c0 = Clock::now();
+          p = &gp.missing(time);
+        } else {
+          runtime::HandSample s;
+          s.time = time;
+          s.velocity = vec3(n, "velocity");
+          s.position = vec3(n, "position");
+          s.palm_normal = vec3(n, "palm_normal");
+          if (const YAML::Node tr = n["tracked"]) {
+            bool b = true;
+            s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
+          }
+          const uint16_t* frame = nullptr;
+          int64_t h = 0, w = 0;
+          if (const YAML::Node d = n["depth"]) {
+            h = n["height"] ? n["height"].as<int64_t>() : gp.image();
+            w = n["width"] ? n["width"].as<int64_t>() : gp.image();
+            if (h != gp.image() || w != gp.image())
+              throw DataError("sample: depth of " + std::to_string(h) + "x" + std::to_string(w) + ", the model takes " +
+                              std::to_string(gp.image()) + "x" + std::to_string(gp.image()));
+            if (!base64_decode(d.as<std::string>(), bytes) || bytes.size() != 2 * depth.size())
+              throw DataError("sample: 'depth': expected base64 of " + std::to_string(h * w) +
+                              " little-endian uint16 millimetres (" + std::to_string(2 * depth.size()) + " bytes)");
+            for (size_t i = 0; i < depth.size(); ++i) depth[i] = uint16_t(bytes[2 * i] | (bytes[2 * i + 1] << 8));
+            frame = depth.data();
+          }
+          c0 = Clock::now();
+          p = &gp.step(s, frame, h, w);  // no frame: held, flagged missing
+        }
+        const double us = us_since(c0);
+        print_grasp_line("stdin", step++, time, *p, have_camera ? grasp_segment(&camera, *p) : -1, us);
+      } else {
+        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
+      }
+    } catch (const YAML::Exception& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
+                  eval::json_escape(e.what()).c_str());
+      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
+    } catch (const Error& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
+      spdlog::error("stdin line {}: {}", line_no, e.what());
+    }
+    std::fflush(stdout);
+  }
+  if (errors) throw DataError("stdin: " + std::to_string(errors) + " bad line(s), answered with {\"error\": ...}");
+  return 0;
+}
+
+// model.kind of a run folder's config.yaml ("" when unreadable).
+std::string run_kind(const std::string& dir) {
+  try {
+    const YAML::Node n = YAML::LoadFile(dir + "/config.yaml");
+    if (n["model"] && n["model"]["kind"]) return n["model"]["kind"].as<std::string>();
+  } catch (const YAML::Exception&) {
+  }
+  return "";
+}
+
 int run_predict(const PredictOptions& o) {
   logging::init("info");
   ThreadSettings ct;
   ct.intra_op = o.threads;
   ct.blas = o.threads;
   apply_thread_settings(ct);
+  if (run_kind(o.run) == "lstm_mdn") {
+    if (o.backend != "fused") spdlog::info("the grasp predictor has one path (libtorch modules); --backend is ignored");
+    runtime::GraspPredictor gp(o.run);
+    spdlog::info("grasp predictor: {} ({}x{} frames, window {})", o.run, gp.image(), gp.image(), gp.window());
+    return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);
+  }
   runtime::TargetPredictor pr(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
   spdlog::info("target predictor: {} (Beta-LSTM {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
                pr.lookback(), pr.num_objects(), o.backend);
@@ -218,10 +465,13 @@ int run_predict(const PredictOptions& o) {
 void register_predict(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("predict", "run the trained target-intent models sample by sample: one JSON line per step");
   auto o = std::make_shared<PredictOptions>();
-  cmd->add_option("-r,--run", o->run, "blended_mlp run folder (its Beta-LSTM run is found from it)")
+  cmd->add_option("-r,--run", o->run,
+                  "blended_mlp run folder (target predictor; its Beta-LSTM run is found from it) or lstm_mdn run folder "
+                  "(grasp predictor)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("-i,--input", o->input, "schema-v1 pick_place file to replay, or - for JSON lines on stdin")->required();
+  cmd->add_option("-i,--input", o->input, "schema-v1 file to replay (pick_place or grasp, as the run), or - for JSON lines on stdin")
+      ->required();
   cmd->add_option("-e,--episode", o->episodes, "replay only these episodes (repeatable; default all)");
   cmd->add_flag("--realtime", o->realtime, "replay at the recorded rate");
   cmd->add_option("--backend", o->backend, "fused (default) or libtorch (the modules' forward, for comparison)")
