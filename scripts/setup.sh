@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 
 PKGS=(
   build-essential cmake pkg-config ccache git
-  libtorch-dev libgloo-dev libopenblas0-pthread
+  libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev
   gnuplot-nox time
 )

@@ -337,6 +337,39 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   CHECK(held.mean == mean0);
   CHECK(held.steps == 1);
 
+  SECTION("the fused path matches the libtorch modules and allocates nothing per frame") {
+    runtime::GraspPredictor lt(mdn_dir, runtime::Backend::kLibtorch);
+    const auto& e = ds.episodes[0];
+    const int64_t px = e.grasp.height * e.grasp.width;
+    std::vector<runtime::HandSample> samples;
+    for (int64_t f = 0; f < 1050; ++f) {
+      samples.push_back(runtime::episode_sample(e, f % e.num_samples()));
+      samples.back().time = 0.01 * f, samples.back().tracked = true;
+    }
+    samples[700].velocity[1] = NAN;  // a held frame is allocation-free too
+    gp.reset();
+    lt.reset();
+    double mean_d = 0, palm_d = 0, scale_d = 0;
+    for (int64_t f = 0; f < 60; ++f) {
+      const uint16_t* d = e.grasp.depth.data() + (f % e.num_samples()) * px;
+      const auto& a = gp.step(samples[f], d, e.grasp.height, e.grasp.width);
+      const auto& b = lt.step(samples[f], d, e.grasp.height, e.grasp.width);
+      for (int j = 0; j < 2; ++j) mean_d = std::max(mean_d, std::abs(a.mean[j] - b.mean[j]));
+      for (int j = 0; j < 3; ++j) palm_d = std::max(palm_d, std::abs(a.palm[j] - b.palm[j]));
+      for (size_t j = 0; j < a.mixture.scale.size(); ++j)
+        scale_d = std::max(scale_d, std::abs(a.mixture.scale[j] - b.mixture.scale[j]));
+    }
+    CHECK(mean_d < 1e-3);  // pixels
+    CHECK(palm_d < 1e-5);
+    CHECK(scale_d < 1e-3);
+    g_news = 0;
+    g_counting = true;
+    for (int64_t f = 60; f < 1050; ++f)
+      gp.step(samples[f], e.grasp.depth.data() + (f % e.num_samples()) * px, e.grasp.height, e.grasp.width);
+    g_counting = false;
+    CHECK(g_news.load() == 0);
+    CHECK(gp.missing(20.0).steps == 1049);
+  }
   SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
     const auto& e = ds.episodes[0];
     auto r = run_cli("predict --run " + mdn_dir + " --input " + (t / "g.h5") + " --episode " + e.name);

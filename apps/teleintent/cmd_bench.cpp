@@ -132,22 +132,28 @@ int run_bench(const BenchOptions& o) {
   if (!o.grasp_run.empty()) {
     const auto gs = data::read_dataset(o.grasp_input, true);
     if (gs.info.scenario != data::Scenario::kGrasp) throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
-    runtime::GraspPredictor gp(o.grasp_run);
-    std::vector<double> us;
-    for (int pass = 0; static_cast<int64_t>(us.size()) < o.steps / 10; ++pass)
-      for (const auto& ep : gs.episodes) {
-        gp.reset();
-        const int64_t px = ep.grasp.height * ep.grasp.width;
-        for (int64_t f = 0; f < ep.num_samples(); ++f) {
-          auto s = runtime::episode_sample(ep, f);
-          const auto t0 = std::chrono::steady_clock::now();
-          gp.step(s, ep.grasp.depth.data() + f * px, ep.grasp.height, ep.grasp.width);
-          const double d = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
-          if (pass > 0 || &ep != &gs.episodes.front()) us.push_back(d);
+    // per-frame latency of one backend over the file's episodes (steps/10 frames after one warm-up episode)
+    auto time_grasp = [&](runtime::GraspPredictor& gp) {
+      std::vector<double> us;
+      for (int pass = 0; static_cast<int64_t>(us.size()) < o.steps / 10; ++pass)
+        for (const auto& ep : gs.episodes) {
+          gp.reset();
+          const int64_t px = ep.grasp.height * ep.grasp.width;
+          for (int64_t f = 0; f < ep.num_samples(); ++f) {
+            auto s = runtime::episode_sample(ep, f);
+            const auto t0 = std::chrono::steady_clock::now();
+            gp.step(s, ep.grasp.depth.data() + f * px, ep.grasp.height, ep.grasp.width);
+            const double d = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+            if (pass > 0 || &ep != &gs.episodes.front()) us.push_back(d);
+          }
+          if (static_cast<int64_t>(us.size()) >= o.steps / 10) break;
         }
-        if (static_cast<int64_t>(us.size()) >= o.steps / 10) break;
-      }
-    std::sort(us.begin(), us.end());
+      std::sort(us.begin(), us.end());
+      return us;
+    };
+    runtime::GraspPredictor gp(o.grasp_run, runtime::Backend::kFused), gl(o.grasp_run, runtime::Backend::kLibtorch);
+    const auto us = time_grasp(gp);
+    const auto ul = time_grasp(gl);
     const auto mdn = train::load_mdn_run(o.grasp_run);
     const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
@@ -160,10 +166,13 @@ int run_bench(const BenchOptions& o) {
     const double p50 = us[us.size() / 2];
     eval::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
-                  {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)", "p50 vs teleintent"},
-                  {{"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(us.size()),
+                  {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
+                  {{"fused (im2col + sgemm CNN, fused LSTMs and dense; no allocation)", std::to_string(us.size()),
                     eval::fmt(p50, 1), eval::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
                     eval::fmt(us.back(), 1), "1.00x"},
+                   {"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(ul.size()),
+                    eval::fmt(ul[ul.size() / 2], 1), eval::fmt(ul[std::min(ul.size() - 1, ul.size() * 99 / 100)], 1),
+                    eval::fmt(ul.back(), 1), eval::fmt(ul[ul.size() / 2] / p50, 2) + "x"},
                    {py.name, std::to_string(py.steps), eval::fmt(py.p50, 1), eval::fmt(py.p99, 1), eval::fmt(py.max, 1),
                     py.steps ? eval::fmt(py.p50 / p50, 2) + "x" : py.note}},
                   "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input +

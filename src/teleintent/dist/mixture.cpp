@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace teleintent::dist {
 
@@ -36,10 +37,17 @@ double Mixture2::log_density(double x, double y) const {
 }
 
 std::array<double, 2> Mixture2::mean_point() const {
-  const auto w = weights();
+  // softmax weights on the fly: allocation-free (the run-time grasp step calls this)
+  double mx = -std::numeric_limits<double>::infinity();
+  for (double l : logits) mx = std::max(mx, l);
+  double total = 0;
   std::array<double, 2> m{0, 0};
-  for (size_t k = 0; k < w.size(); ++k) m[0] += w[k] * mean[2 * k], m[1] += w[k] * mean[2 * k + 1];
-  return m;
+  for (size_t k = 0; k < logits.size(); ++k) {
+    const double w = std::exp(logits[k] - mx);
+    total += w;
+    m[0] += w * mean[2 * k], m[1] += w * mean[2 * k + 1];
+  }
+  return {m[0] / total, m[1] / total};
 }
 
 int Mixture2::top_component() const {

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <cblas.h>
+
 #include "teleintent/core/fast_math.h"
 
 namespace teleintent::runtime {
@@ -111,6 +113,49 @@ void FusedDense::forward(const float* x, float* y) const {
   for (int64_t j = 0; j < in_; ++j) axpy(y, w_t_.data() + j * out_, x[j], out_);
   if (relu_)
     for (int64_t i = 0; i < out_; ++i) y[i] = y[i] < 0.0f ? 0.0f : y[i];  // NaN stays NaN
+}
+
+FusedConv2d::FusedConv2d(int64_t in_c, int64_t out_c, int64_t k, int64_t stride, int64_t pad, int64_t h, int64_t w,
+                         const float* weight, const float* bias, bool relu)
+    : in_c_(in_c), out_c_(out_c), k_(k), stride_(stride), pad_(pad), h_(h), w_(w), relu_(relu) {
+  oh_ = (h + 2 * pad - k) / stride + 1;
+  ow_ = (w + 2 * pad - k) / stride + 1;
+  weight_.assign(weight, weight + out_c * in_c * k * k);
+  bias_.assign(bias, bias + out_c);
+  col_.assign(static_cast<size_t>(in_c * k * k * oh_ * ow_), 0.0f);
+}
+
+void FusedConv2d::forward(const float* x, float* y) {
+  const int64_t P = oh_ * ow_, K = in_c_ * k_ * k_;
+  // im2col: row (c, ki, kj), column (oy, ox); zero outside the image
+  for (int64_t c = 0; c < in_c_; ++c)
+    for (int64_t ki = 0; ki < k_; ++ki)
+      for (int64_t kj = 0; kj < k_; ++kj) {
+        float* row = col_.data() + ((c * k_ + ki) * k_ + kj) * P;
+        for (int64_t oy = 0; oy < oh_; ++oy) {
+          const int64_t iy = oy * stride_ - pad_ + ki;
+          float* out = row + oy * ow_;
+          if (iy < 0 || iy >= h_) {
+            std::fill(out, out + ow_, 0.0f);
+            continue;
+          }
+          const float* in = x + (c * h_ + iy) * w_;
+          for (int64_t ox = 0; ox < ow_; ++ox) {
+            const int64_t ix = ox * stride_ - pad_ + kj;
+            out[ox] = ix >= 0 && ix < w_ ? in[ix] : 0.0f;
+          }
+        }
+      }
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, static_cast<int>(out_c_), static_cast<int>(P), static_cast<int>(K),
+              1.0f, weight_.data(), static_cast<int>(K), col_.data(), static_cast<int>(P), 0.0f, y, static_cast<int>(P));
+  for (int64_t o = 0; o < out_c_; ++o) {
+    float* yo = y + o * P;
+    const float b = bias_[o];
+    for (int64_t p = 0; p < P; ++p) {
+      const float v = yo[p] + b;
+      yo[p] = relu_ ? (v > 0.0f ? v : (v != v ? v : 0.0f)) : v;
+    }
+  }
 }
 
 }  // namespace teleintent::runtime

@@ -64,4 +64,26 @@ class FusedDense {
   std::vector<float> b_;
 };
 
+// Conv2d on one image (PyTorch layout: weight (out, in, k, k), bias (out);
+// input (in, h, w) -> output (out, oh, ow)) as im2col plus one sgemm
+// (OpenBLAS through cblas), optional ReLU. The column buffer is allocated at
+// construction; forward allocates nothing. Hand-written because libtorch's CPU
+// convolution on one 100x100 frame costs several times its FLOPs in
+// dispatch, allocation and layout work (docs/performance.md).
+class FusedConv2d {
+ public:
+  FusedConv2d() = default;
+  FusedConv2d(int64_t in_c, int64_t out_c, int64_t k, int64_t stride, int64_t pad, int64_t h, int64_t w,
+              const float* weight, const float* bias, bool relu);
+  int64_t out_h() const { return oh_; }
+  int64_t out_w() const { return ow_; }
+  int64_t out_size() const { return out_c_ * oh_ * ow_; }
+  void forward(const float* x, float* y);
+
+ private:
+  int64_t in_c_ = 0, out_c_ = 0, k_ = 0, stride_ = 1, pad_ = 0, h_ = 0, w_ = 0, oh_ = 0, ow_ = 0;
+  bool relu_ = false;
+  std::vector<float> weight_, bias_, col_;
+};
+
 }  // namespace teleintent::runtime

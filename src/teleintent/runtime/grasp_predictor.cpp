@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "teleintent/core/error.h"
+#include "teleintent/runtime/fused.h"
 #include "teleintent/train/mdn_task.h"
 
 namespace teleintent::runtime {
@@ -19,6 +20,17 @@ struct GraspPredictor::Impl {
   double last_time = 0;
   data::Vec3 origin{};
   GraspPrediction pred;
+  Backend backend = Backend::kFused;
+  // fused path: layers and every buffer, sized at construction
+  std::vector<FusedConv2d> conv;
+  FusedDense efc, fc, mdn, palm;
+  FusedLstm enc_fwd, enc_bwd, hand_lstm;
+  std::vector<float> img, act[4], feat_ring, hand_ring, joint, z, raw, pn;
+  int K = 5;
+  double scale_floor = 0;
+
+  void build_fused();
+  void step_fused(const float* hrow);
 
   const GraspPrediction& hold(StaleReason r) {
     pred.stale = true;
@@ -27,8 +39,112 @@ struct GraspPredictor::Impl {
   }
 };
 
-GraspPredictor::GraspPredictor(const std::string& dir) : impl_(std::make_unique<Impl>()) {
+namespace {
+std::vector<float> values(const torch::Tensor& t) {
+  const auto c = t.detach().to(torch::kFloat32).contiguous();
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+FusedDense dense(const torch::nn::Linear& l, bool relu) {
+  const auto w = values(l->weight), b = values(l->bias);
+  return FusedDense(l->weight.size(1), l->weight.size(0), w.data(), b.data(), relu);
+}
+FusedLstm lstm_dir(const std::vector<torch::Tensor>& w, size_t first) {
+  const auto wih = values(w[first]), whh = values(w[first + 1]), bih = values(w[first + 2]), bhh = values(w[first + 3]);
+  return FusedLstm(w[first].size(1), w[first + 1].size(1), wih.data(), whh.data(), bih.data(), bhh.data(), 1);
+}
+}  // namespace
+
+void GraspPredictor::Impl::build_fused() {
+  auto& ae = run.autoencoder.model;
+  const torch::nn::Conv2d layers[4] = {ae->e1, ae->e2, ae->e3, ae->e4};
+  int64_t c = 1, h = H, w = W;
+  for (int l = 0; l < 4; ++l) {
+    const auto& o = layers[l]->options;
+    const auto wt = values(layers[l]->weight), bs = values(layers[l]->bias);
+    conv.emplace_back(c, o.out_channels(), o.kernel_size()->at(0), o.stride()->at(0),
+                      c10::get<torch::ExpandingArray<2>>(o.padding())->at(0), h, w, wt.data(), bs.data(), true);
+    act[l].assign(static_cast<size_t>(conv.back().out_size()), 0.0f);
+    c = o.out_channels(), h = conv.back().out_h(), w = conv.back().out_w();
+  }
+  efc = dense(ae->efc, true);
+  const auto ew = ae->enc_lstm->all_weights();  // forward then reverse direction
+  enc_fwd = lstm_dir(ew, 0);
+  enc_bwd = lstm_dir(ew, 4);
+  auto& m = run.model;
+  hand_lstm = lstm_dir(m->hand_lstm->all_weights(), 0);
+  fc = dense(m->fc, true);
+  mdn = dense(m->mdn, false);
+  palm = dense(m->palm, false);
+  K = static_cast<int>(run.cfg.model.components);
+  scale_floor = run.cfg.model.scale_floor;
+  img.assign(static_cast<size_t>(H * W), 0.0f);
+  feat_ring.assign(static_cast<size_t>(S * F), 0.0f);
+  hand_ring.assign(static_cast<size_t>(S * 9), 0.0f);
+  joint.assign(static_cast<size_t>(fc.in()), 0.0f);
+  z.assign(static_cast<size_t>(fc.out()), 0.0f);
+  raw.assign(static_cast<size_t>(5 * K), 0.0f);
+  pn.assign(3, 0.0f);
+  pred.mixture.logits.assign(K, 0.0);
+  pred.mixture.mean.assign(2 * K, 0.0);
+  pred.mixture.scale.assign(2 * K, 0.0);
+}
+
+// The new frame (in img) and hand row -> pred, with the buffers above only.
+void GraspPredictor::Impl::step_fused(const float* hrow) {
+  const float* x = img.data();
+  for (int l = 0; l < 4; ++l) {
+    conv[l].forward(x, act[l].data());
+    x = act[l].data();
+  }
+  float* feat_new = feat_ring.data() + (S - 1) * F;
+  float* hand_new = hand_ring.data() + (S - 1) * 9;
+  if (n == 0) {
+    efc.forward(x, feat_ring.data());
+    std::copy_n(hrow, 9, hand_ring.data());
+    for (int s = 1; s < S; ++s) {
+      std::copy_n(feat_ring.data(), F, feat_ring.data() + s * F);
+      std::copy_n(hrow, 9, hand_ring.data() + s * 9);
+    }
+  } else {
+    std::memmove(feat_ring.data(), feat_ring.data() + F, sizeof(float) * (S - 1) * F);
+    std::memmove(hand_ring.data(), hand_ring.data() + 9, sizeof(float) * (S - 1) * 9);
+    efc.forward(x, feat_new);
+    std::copy_n(hrow, 9, hand_new);
+  }
+  // encoder BiLSTM over the window: forward direction's last step, reverse direction's first
+  enc_fwd.reset_all();
+  enc_bwd.reset_all();
+  hand_lstm.reset_all();
+  for (int s = 0; s < S; ++s) {
+    enc_fwd.step(feat_ring.data() + s * F, 1);
+    enc_bwd.step(feat_ring.data() + (S - 1 - s) * F, 1);
+    hand_lstm.step(hand_ring.data() + s * 9, 1);
+  }
+  const int64_t He = enc_fwd.hidden(), Hh = hand_lstm.hidden();
+  std::copy_n(enc_fwd.h(0), He, joint.data());
+  std::copy_n(enc_bwd.h(0), He, joint.data() + He);
+  std::copy_n(hand_lstm.h(0), Hh, joint.data() + 2 * He);
+  fc.forward(joint.data(), z.data());
+  mdn.forward(z.data(), raw.data());
+  palm.forward(z.data(), pn.data());
+  const double norm = std::max(1e-6, std::sqrt(double(pn[0]) * pn[0] + double(pn[1]) * pn[1] + double(pn[2]) * pn[2]));
+  auto& m = pred.mixture;
+  for (int k = 0; k < K; ++k) {
+    m.logits[k] = raw[k];
+    m.mean[2 * k] = raw[K + 2 * k] * double(W);
+    m.mean[2 * k + 1] = raw[K + 2 * k + 1] * double(H);
+    for (int j = 0; j < 2; ++j) {
+      const double r = raw[3 * K + 2 * k + j];
+      const double sp = r > 20 ? r : std::log1p(std::exp(r));  // torch's softplus (threshold 20)
+      m.scale[2 * k + j] = (sp + scale_floor) * double(j == 0 ? W : H);
+    }
+  }
+  for (int j = 0; j < 3; ++j) pred.palm[j] = pn[j] / norm;
+}
+
+GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(std::make_unique<Impl>()) {
   auto& I = *impl_;
+  I.backend = backend;
   I.run = train::load_mdn_run(dir);
   I.S = I.run.window;
   I.H = I.W = I.run.autoencoder.model->options.image();
@@ -37,6 +153,7 @@ GraspPredictor::GraspPredictor(const std::string& dir) : impl_(std::make_unique<
   I.frame = torch::zeros({1, 1, 1, I.H, I.W});
   I.feats = torch::zeros({I.S, I.F});
   I.hand = torch::zeros({I.S, 9});
+  if (backend == Backend::kFused) I.build_fused();
 }
 
 GraspPredictor::~GraspPredictor() = default;
@@ -46,7 +163,10 @@ void GraspPredictor::reset() {
   auto& I = *impl_;
   I.n = 0;
   I.last_time = 0;
-  I.pred = GraspPrediction{};
+  auto& m = I.pred.mixture;
+  for (auto* v : {&m.logits, &m.mean, &m.scale}) std::fill(v->begin(), v->end(), 0.0);  // keeps their capacity
+  I.pred.time = 0, I.pred.mean = {}, I.pred.top = {}, I.pred.palm = {};
+  I.pred.stale = true, I.pred.reason = StaleReason::kNoSample, I.pred.steps = 0;
 }
 
 int GraspPredictor::window() const { return impl_->S; }
@@ -61,21 +181,36 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     return I.hold(StaleReason::kNan);
   if (!s.tracked) return I.hold(StaleReason::kUntracked);
   if (I.n > 0 && s.time <= I.last_time) return I.hold(StaleReason::kLate);
-  torch::NoGradGuard ng;
-  auto& ae = I.run.autoencoder.model;
-  // the new frame's CNN features only; the window's earlier ones are in the ring
-  float* fp = I.frame.data_ptr<float>();
   const float k = static_cast<float>(1.0 / (1000.0 * I.depth_scale));
-  for (int64_t p = 0; p < I.H * I.W; ++p) fp[p] = depth[p] * k;
-  const auto f = ae->frame_features(I.frame).reshape({I.F});
   if (I.n == 0) I.origin = s.position;
   const auto& v = s.velocity;
   const auto& q = s.position;
   const auto& nrm = s.palm_normal;
   const float raw[9] = {v[0], v[1], v[2], q[0] - I.origin[0], q[1] - I.origin[1], q[2] - I.origin[2], nrm[0], nrm[1], nrm[2]};
+  float hnorm[9];
+  for (int j = 0; j < 9; ++j) hnorm[j] = (raw[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
+  auto& P = I.pred;
+  if (I.backend == Backend::kFused) {
+    for (int64_t p = 0; p < I.H * I.W; ++p) I.img[p] = depth[p] * k;
+    I.step_fused(hnorm);
+    P.mean = P.mixture.mean_point();
+    const int top = P.mixture.top_component();
+    P.top = {P.mixture.mean[2 * top], P.mixture.mean[2 * top + 1]};
+    P.time = s.time;
+    P.stale = false;
+    P.reason = StaleReason::kNone;
+    I.last_time = s.time;
+    P.steps = ++I.n;
+    return P;
+  }
+  torch::NoGradGuard ng;
+  auto& ae = I.run.autoencoder.model;
+  // the new frame's CNN features only; the window's earlier ones are in the ring
+  float* fp = I.frame.data_ptr<float>();
+  for (int64_t p = 0; p < I.H * I.W; ++p) fp[p] = depth[p] * k;
+  const auto f = ae->frame_features(I.frame).reshape({I.F});
   const auto hrow = torch::empty({9});
-  float* hp = hrow.data_ptr<float>();
-  for (int j = 0; j < 9; ++j) hp[j] = (raw[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
+  std::copy_n(hnorm, 9, hrow.data_ptr<float>());
   if (I.n == 0) {
     I.feats.copy_(f.unsqueeze(0).expand({I.S, I.F}));
     I.hand.copy_(hrow.unsqueeze(0).expand({I.S, 9}));
@@ -92,7 +227,6 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     m.mean[2 * c] *= double(I.W), m.mean[2 * c + 1] *= double(I.H);
     m.scale[2 * c] *= double(I.W), m.scale[2 * c + 1] *= double(I.H);
   }
-  auto& P = I.pred;
   P.mixture = m;
   P.mean = m.mean_point();
   const int top = m.top_component();

@@ -8,8 +8,10 @@
 // training. Bad samples (NaN, untracked, late, missing, a frame of the wrong
 // size) are held and flagged stale like the target predictor's.
 //
-// This path calls the libtorch modules (the CNN dominates); unlike the target
-// predictor it allocates per step (tensors) and has no fused kernels yet.
+// Backend::kFused (default) runs the encoder CNN as im2col + sgemm and the
+// LSTMs and dense layers as the fused kernels of runtime/fused.h, from
+// buffers allocated at construction: a step allocates nothing. Backend::
+// kLibtorch calls the modules (allocating tensors), for comparison.
 #pragma once
 #include <memory>
 #include <string>
@@ -33,7 +35,7 @@ struct GraspPrediction {
 class GraspPredictor {
  public:
   // From an lstm_mdn run folder (its autoencoder run is found from it).
-  explicit GraspPredictor(const std::string& mdn_run_dir);
+  explicit GraspPredictor(const std::string& mdn_run_dir, Backend backend = Backend::kFused);
   ~GraspPredictor();
   GraspPredictor(GraspPredictor&&) noexcept;
 

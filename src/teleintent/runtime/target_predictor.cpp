@@ -222,6 +222,8 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   I.backend = backend;
   I.blend = train::load_blended_run(dir);
   I.lstm = train::load_beta_lstm_run(I.blend.lstm_run);
+  // the libtorch backend is the reference: torch::nn::LSTM's own forward
+  if (backend == Backend::kLibtorch) I.lstm.model->options.fused(false);
   I.lstm.model->eval();
   I.blend.model->eval();
   const auto& spec = I.lstm.cfg.data.features;
