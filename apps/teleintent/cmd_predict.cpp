@@ -449,9 +449,9 @@ int run_predict(const PredictOptions& o) {
   ct.blas = o.threads;
   apply_thread_settings(ct);
   if (run_kind(o.run) == "lstm_mdn") {
-    if (o.backend != "fused") spdlog::info("the grasp predictor has one path (libtorch modules); --backend is ignored");
-    runtime::GraspPredictor gp(o.run);
-    spdlog::info("grasp predictor: {} ({}x{} frames, window {})", o.run, gp.image(), gp.image(), gp.window());
+    runtime::GraspPredictor gp(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
+    spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
+                 o.backend);
     return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);
   }
   runtime::TargetPredictor pr(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
