@@ -11,14 +11,29 @@ namespace {
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
+// Per-thread buffers reused across steps: a training step frees and
+// reallocates the same multi-MB gate and state tensors, which glibc serves by
+// mmap (page faults and zeroing every step). A cached tensor is reused only
+// when nothing else holds it or its storage (the graph that saved it is gone).
+torch::Tensor workspace(int slot, at::IntArrayRef sizes) {
+  thread_local std::array<torch::Tensor, 8> cache;
+  auto& t = cache.at(slot);
+  if (t.defined() && t.use_count() == 1 && t.storage().use_count() == 1 && t.sizes() == sizes) return t;
+  t = torch::empty(sizes);
+  return t;
+}
+
 struct FusedLstmFunction : public torch::autograd::Function<FusedLstmFunction> {
   static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& x, const torch::Tensor& w_ih,
                                const torch::Tensor& w_hh, const torch::Tensor& b_ih, const torch::Tensor& b_hh) {
     const int64_t B = x.size(0), L = x.size(1), F = x.size(2), H = w_hh.size(1);
     // time-major copies: every step's rows are contiguous
-    const auto xt = x.transpose(0, 1).contiguous();                                    // (L, B, F)
-    auto G = torch::addmm(b_ih + b_hh, xt.view({L * B, F}), w_ih.t()).view({L, B, 4 * H});  // input projections
-    auto Hs = torch::empty({L, B, H}), Cs = torch::empty({L, B, H});
+    auto xt = workspace(0, {L, B, F});
+    xt.copy_(x.transpose(0, 1));  // time-major
+    auto G = workspace(1, {L, B, 4 * H});
+    auto G2 = G.view({L * B, 4 * H});
+    torch::addmm_out(G2, b_ih + b_hh, xt.view({L * B, F}), w_ih.t());  // input projections
+    auto Hs = workspace(2, {L, B, H}), Cs = workspace(3, {L, B, H});
     const auto w_hh_t = w_hh.t();
     for (int64_t t = 0; t < L; ++t) {
       auto Gt = G[t];
@@ -35,8 +50,8 @@ struct FusedLstmFunction : public torch::autograd::Function<FusedLstmFunction> {
     const auto &xt = saved[0], &w_ih = saved[1], &w_hh = saved[2], &G = saved[3], &Cs = saved[4], &Hs = saved[5];
     const int64_t L = xt.size(0), B = xt.size(1), F = xt.size(2), H = w_hh.size(1);
     const auto dY = grad_out[0].transpose(0, 1).contiguous();  // (L, B, H)
-    auto dG = torch::empty({L, B, 4 * H});
-    auto dh = torch::zeros({B, H}), dc = torch::zeros({B, H});
+    auto dG = workspace(4, {L, B, 4 * H});
+    auto dh = workspace(5, {B, H}).zero_(), dc = workspace(6, {B, H}).zero_();
     for (int64_t t = L - 1; t >= 0; --t) {
       dh.add_(dY[t]);
       lstm_gates_backward(G[t].data_ptr<float>(), t > 0 ? Cs[t - 1].data_ptr<float>() : nullptr, Cs[t].data_ptr<float>(),
