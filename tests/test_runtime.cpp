@@ -342,7 +342,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     const auto& e = ds.episodes[0];
     const int64_t px = e.grasp.height * e.grasp.width;
     std::vector<runtime::HandSample> samples;
-    for (int64_t f = 0; f < 1050; ++f) {
+    for (int64_t f = 0; f < 1060; ++f) {
       samples.push_back(runtime::episode_sample(e, f % e.num_samples()));
       samples.back().time = 0.01 * f, samples.back().tracked = true;
     }
@@ -364,11 +364,11 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(scale_d < 1e-3);
     g_news = 0;
     g_counting = true;
-    for (int64_t f = 60; f < 1050; ++f)
+    for (int64_t f = 60; f < 1060; ++f)  // 1000 frames after 60 of warm-up
       gp.step(samples[f], e.grasp.depth.data() + (f % e.num_samples()) * px, e.grasp.height, e.grasp.width);
     g_counting = false;
     CHECK(g_news.load() == 0);
-    CHECK(gp.missing(20.0).steps == 1049);
+    CHECK(gp.missing(20.0).steps == 1059);  // all but the NaN frame
   }
   SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
     const auto& e = ds.episodes[0];
