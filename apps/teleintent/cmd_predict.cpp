@@ -59,11 +59,8 @@ void print_line(const std::string& episode, int64_t step, double time, const run
 
 double us_since(Clock::time_point t0) { return std::chrono::duration<double, std::micro>(Clock::now() - t0).count(); }
 
-int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
-  const auto ds = data::read_dataset(o.input, false);
-  if (ds.info.scenario != data::Scenario::kPickPlace)
-    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) +
-                    "'; the target predictor replays pick_place episodes");
+// The episodes --episode names (all when none), checked against the file.
+std::vector<const data::Episode*> pick_episodes(const data::Dataset& ds, const PredictOptions& o) {
   std::vector<const data::Episode*> eps;
   for (const auto& name : o.episodes) {
     const data::Episode* found = nullptr;
@@ -74,27 +71,87 @@ int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
   }
   if (o.episodes.empty())
     for (const auto& e : ds.episodes) eps.push_back(&e);
-  for (const auto* ep : eps) {
+  return eps;
+}
+
+// Calls step(t) for every sample of `ep`, with --realtime at the recorded
+// times, and reports how far the replay drifted from the episode's duration.
+template <class Step>
+void replay_episode(const data::Episode& ep, bool realtime, Step step) {
+  const auto start = Clock::now();
+  const double t0 = ep.time[0];
+  for (int64_t t = 0; t < ep.num_samples(); ++t) {
+    if (realtime)
+      std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                                                std::chrono::duration<double>(ep.time[t] - t0)));
+    step(t);
+  }
+  std::fflush(stdout);
+  if (realtime) {
+    const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+    const double dur = ep.time.back() - t0;
+    spdlog::info("{}: {:.3f} s of samples replayed in {:.3f} s ({:+.2f} %)", ep.name, dur, wall,
+                 dur > 0 ? 100.0 * (wall - dur) / dur : 0.0);
+  }
+}
+
+// The stdin loop of both predictors: one JSON object per line, handle(node,
+// type) answers it; a bad line is answered with {"error": ...} and counted,
+// and the exit status is 3 when there was one.
+template <class Handle>
+int serve_lines(Handle handle) {
+  int64_t errors = 0, line_no = 0;
+  for (std::string line; std::getline(std::cin, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      YAML::Node n;
+      try {
+        n = YAML::Load(line);
+      } catch (const YAML::Exception& e) {
+        throw DataError("not a JSON object: " + std::string(e.what()));
+      }
+      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
+      const auto type = n["type"].as<std::string>();
+      if (type != "scene" && type != "reset" && type != "sample" && type != "missing")
+        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
+      handle(n, type);
+    } catch (const YAML::Exception& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
+                  eval::json_escape(e.what()).c_str());
+      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
+    } catch (const Error& e) {
+      ++errors;
+      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
+      spdlog::error("stdin line {}: {}", line_no, e.what());
+    }
+    std::fflush(stdout);
+  }
+  if (errors) throw DataError("stdin: " + std::to_string(errors) + " bad line(s), answered with {\"error\": ...}");
+  return 0;
+}
+
+// Reads --input and checks that it holds the scenario the predictor replays.
+data::Dataset read_input(const PredictOptions& o, data::Scenario want, const char* who) {
+  auto ds = data::read_dataset(o.input, want == data::Scenario::kGrasp);
+  if (ds.info.scenario != want)
+    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) + "'; " + who + " replays " +
+                    data::scenario_name(want) + " episodes");
+  return ds;
+}
+
+int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
+  const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
+  for (const auto* ep : pick_episodes(ds, o)) {
     const std::string name = eval::json_escape(ep->name);
     pr.reset(ep->scene);
-    const auto start = Clock::now();
-    const double t0 = ep->time[0];
-    for (int64_t t = 0; t < ep->num_samples(); ++t) {
-      if (o.realtime)
-        std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
-                                                  std::chrono::duration<double>(ep->time[t] - t0)));
+    replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
       const auto c0 = Clock::now();
       const auto& p = pr.step(s);
       print_line(name, t, s.time, p, us_since(c0));
-    }
-    std::fflush(stdout);
-    if (o.realtime) {
-      const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-      const double dur = ep->time.back() - t0;
-      spdlog::info("{}: {:.3f} s of samples replayed in {:.3f} s ({:+.2f} %)", ep->name, dur, wall,
-                   dur > 0 ? 100.0 * (wall - dur) / dur : 0.0);
-    }
+    });
   }
   return 0;
 }
@@ -104,6 +161,25 @@ data::Vec3 vec3(const YAML::Node& n, const char* key) {
   if (!v) return {NAN, NAN, NAN};  // a missing field makes the sample NaN (held, flagged)
   if (!v.IsSequence() || v.size() != 3) throw DataError(std::string("'") + key + "': expected [x, y, z]");
   return {v[0].as<float>(), v[1].as<float>(), v[2].as<float>()};
+}
+
+// The hand fields of a `sample` message. A field the sample lacks is NaN: the
+// predictor holds the step if its model uses that field.
+runtime::HandSample hand_sample(const YAML::Node& n, double time) {
+  runtime::HandSample s;
+  s.time = time;
+  s.grab = n["grab"] ? n["grab"].as<float>() : NAN;
+  s.yaw = n["yaw"] ? n["yaw"].as<float>() : NAN;
+  s.velocity = vec3(n, "velocity");
+  s.position = vec3(n, "position");
+  s.palm_normal = vec3(n, "palm_normal");
+  if (const YAML::Node tr = n["tracked"]) {
+    bool b = true;
+    s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
+  }
+  const auto e = vec3(n, "effector");
+  s.effector = {e[0], e[1], e[2]};
+  return s;
 }
 
 std::vector<data::Cylinder> cylinders(const YAML::Node& n, const char* key, bool required) {
@@ -126,82 +202,42 @@ std::vector<data::Cylinder> cylinders(const YAML::Node& n, const char* key, bool
 int serve_stdin(runtime::TargetPredictor& pr) {
   data::Scene scene;
   bool have_scene = false;
-  int64_t step = 0, errors = 0, line_no = 0;
-  for (std::string line; std::getline(std::cin, line);) {
-    ++line_no;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    try {
-      YAML::Node n;
-      try {
-        n = YAML::Load(line);
-      } catch (const YAML::Exception& e) {
-        throw DataError("not a JSON object: " + std::string(e.what()));
-      }
-      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
-      const auto type = n["type"].as<std::string>();
-      if (type == "scene") {
-        data::Scene s;
-        s.objects = cylinders(n, "objects", true);
-        s.obstacles = cylinders(n, "obstacles", false);
-        const YAML::Node l = n["line"], st = n["start"];
-        if (!l || !l.IsSequence() || l.size() != 2) throw DataError("scene: 'line': expected [[x, y], [x, y]]");
-        for (int k = 0; k < 2; ++k) s.line[k] = {l[k][0].as<float>(), l[k][1].as<float>(), 0.f};
-        s.has_line = true;
-        if (!st || !st.IsSequence() || st.size() < 2) throw DataError("scene: 'start': expected [x, y]");
-        s.start = {st[0].as<float>(), st[1].as<float>(), st.size() > 2 ? st[2].as<float>() : 0.f};
-        pr.reset(s);
-        scene = s;
-        have_scene = true;
-        step = 0;
-        std::printf("{\"ok\": \"scene\", \"objects\": %zu}\n", s.objects.size());
-      } else if (type == "reset") {
-        if (!have_scene) throw DataError("reset before any scene");
-        pr.reset(scene);
-        step = 0;
-        std::printf("{\"ok\": \"reset\"}\n");
-      } else if (type == "sample" || type == "missing") {
-        if (!have_scene) throw DataError("sample before any scene");
-        if (!n["time"]) throw DataError("sample: 'time' missing");
-        const double time = n["time"].as<double>();
-        const auto c0 = Clock::now();
-        const runtime::TargetPrediction* p;
-        if (type == "missing") {
-          p = &pr.missing(time);
-        } else {
-          runtime::HandSample s;
-          s.time = time;
-          // a field the sample lacks is NaN: the predictor holds the step if its model uses that field
-          s.grab = n["grab"] ? n["grab"].as<float>() : NAN;
-          s.yaw = n["yaw"] ? n["yaw"].as<float>() : NAN;
-          s.velocity = vec3(n, "velocity");
-          s.position = vec3(n, "position");
-          s.palm_normal = vec3(n, "palm_normal");
-          if (const YAML::Node tr = n["tracked"]) {
-            bool b = true;
-            s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
-          }
-          const auto e = vec3(n, "effector");
-          s.effector = {e[0], e[1], e[2]};
-          p = &pr.step(s);
-        }
-        print_line("stdin", step++, time, *p, us_since(c0));
+  int64_t step = 0;
+  return serve_lines([&](const YAML::Node& n, const std::string& type) {
+    if (type == "scene") {
+      data::Scene s;
+      s.objects = cylinders(n, "objects", true);
+      s.obstacles = cylinders(n, "obstacles", false);
+      const YAML::Node l = n["line"], st = n["start"];
+      if (!l || !l.IsSequence() || l.size() != 2) throw DataError("scene: 'line': expected [[x, y], [x, y]]");
+      for (int k = 0; k < 2; ++k) s.line[k] = {l[k][0].as<float>(), l[k][1].as<float>(), 0.f};
+      s.has_line = true;
+      if (!st || !st.IsSequence() || st.size() < 2) throw DataError("scene: 'start': expected [x, y]");
+      s.start = {st[0].as<float>(), st[1].as<float>(), st.size() > 2 ? st[2].as<float>() : 0.f};
+      pr.reset(s);
+      scene = s;
+      have_scene = true;
+      step = 0;
+      std::printf("{\"ok\": \"scene\", \"objects\": %zu}\n", s.objects.size());
+    } else if (type == "reset") {
+      if (!have_scene) throw DataError("reset before any scene");
+      pr.reset(scene);
+      step = 0;
+      std::printf("{\"ok\": \"reset\"}\n");
+    } else if (type == "sample" || type == "missing") {
+      if (!have_scene) throw DataError("sample before any scene");
+      if (!n["time"]) throw DataError("sample: 'time' missing");
+      const double time = n["time"].as<double>();
+      const auto c0 = Clock::now();
+      const runtime::TargetPrediction* p;
+      if (type == "missing") {
+        p = &pr.missing(time);
       } else {
-        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
+        p = &pr.step(hand_sample(n, time));
       }
-    } catch (const YAML::Exception& e) {
-      ++errors;
-      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
-                  eval::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
-    } catch (const Error& e) {
-      ++errors;
-      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: {}", line_no, e.what());
+      print_line("stdin", step++, time, *p, us_since(c0));
     }
-    std::fflush(stdout);
-  }
-  if (errors) throw DataError("stdin: " + std::to_string(errors) + " bad line(s), answered with {\"error\": ...}");
-  return 0;
+  });
 }
 
 // ---- grasp predictor ----
@@ -242,47 +278,22 @@ int grasp_segment(const data::Episode* camera, const runtime::GraspPrediction& p
 }
 
 int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
-  const auto ds = data::read_dataset(o.input, true);
-  if (ds.info.scenario != data::Scenario::kGrasp)
-    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) +
-                    "'; the grasp predictor (an lstm_mdn run) replays grasp episodes");
-  std::vector<const data::Episode*> eps;
-  for (const auto& name : o.episodes) {
-    const data::Episode* found = nullptr;
-    for (const auto& e : ds.episodes)
-      if (e.name == name) found = &e;
-    if (!found) throw ConfigError("--episode: no episode '" + name + "' in " + o.input);
-    eps.push_back(found);
-  }
-  if (o.episodes.empty())
-    for (const auto& e : ds.episodes) eps.push_back(&e);
-  for (const auto* ep : eps) {
+  const auto ds = read_input(o, data::Scenario::kGrasp, "the grasp predictor (an lstm_mdn run)");
+  for (const auto* ep : pick_episodes(ds, o)) {
     if (ep->grasp.height != gp.image() || ep->grasp.width != gp.image())
       throw DataError(o.input + ": episode '" + ep->name + "': frames of " + std::to_string(ep->grasp.height) + "x" +
                       std::to_string(ep->grasp.width) + ", the model was trained on " + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()));
     const std::string name = eval::json_escape(ep->name);
     gp.reset();
-    const auto start = Clock::now();
-    const double t0 = ep->time[0];
     const int64_t px = ep->grasp.height * ep->grasp.width;
-    for (int64_t t = 0; t < ep->num_samples(); ++t) {
-      if (o.realtime)
-        std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
-                                                  std::chrono::duration<double>(ep->time[t] - t0)));
+    replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
       const auto c0 = Clock::now();
       const auto& p = gp.step(s, ep->grasp.depth.data() + t * px, ep->grasp.height, ep->grasp.width);
       const double us = us_since(c0);
       print_grasp_line(name, t, s.time, p, grasp_segment(ep, p), us);
-    }
-    std::fflush(stdout);
-    if (o.realtime) {
-      const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-      const double dur = ep->time.back() - t0;
-      spdlog::info("{}: {:.3f} s of frames replayed in {:.3f} s ({:+.2f} %)", ep->name, dur, wall,
-                   dur > 0 ? 100.0 * (wall - dur) / dur : 0.0);
-    }
+    });
   }
   return 0;
 }
@@ -334,102 +345,68 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
   // The scene and camera (optional) only serve the segment of the prediction.
   data::Episode camera;
   bool have_camera = false, started = false;
-  int64_t step = 0, errors = 0, line_no = 0;
+  int64_t step = 0;
   std::vector<uint8_t> bytes;
   std::vector<uint16_t> depth(static_cast<size_t>(gp.image() * gp.image()));
-  for (std::string line; std::getline(std::cin, line);) {
-    ++line_no;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    try {
-      YAML::Node n;
-      try {
-        n = YAML::Load(line);
-      } catch (const YAML::Exception& e) {
-        throw DataError("not a JSON object: " + std::string(e.what()));
+  return serve_lines([&](const YAML::Node& n, const std::string& type) {
+    if (type == "scene") {
+      data::Episode e;
+      const YAML::Node obj = n["objects"];
+      if (!obj || !obj.IsSequence() || obj.size() == 0)
+        throw DataError("scene: 'objects': expected a list of [x, y, z_base, radius, height]");
+      for (const auto& c : obj) {
+        if (!c.IsSequence() || c.size() != 5) throw DataError("scene: 'objects': expected [x, y, z_base, radius, height]");
+        e.scene.objects.push_back({c[0].as<float>(), c[1].as<float>(), c[2].as<float>(), c[3].as<float>(), c[4].as<float>()});
       }
-      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
-      const auto type = n["type"].as<std::string>();
-      if (type == "scene") {
-        data::Episode e;
-        const YAML::Node obj = n["objects"];
-        if (!obj || !obj.IsSequence() || obj.size() == 0)
-          throw DataError("scene: 'objects': expected a list of [x, y, z_base, radius, height]");
-        for (const auto& c : obj) {
-          if (!c.IsSequence() || c.size() != 5) throw DataError("scene: 'objects': expected [x, y, z_base, radius, height]");
-          e.scene.objects.push_back({c[0].as<float>(), c[1].as<float>(), c[2].as<float>(), c[3].as<float>(), c[4].as<float>()});
-        }
-        have_camera = bool(n["K"]);
-        if (have_camera) {
-          const auto K = floats(n, "K", 9), T = floats(n, "T_world_cam", 16);
-          std::copy(K.begin(), K.end(), e.grasp.K.begin());
-          std::copy(T.begin(), T.end(), e.grasp.T_world_cam.begin());
-        }
-        camera = e;
-        gp.reset();
-        started = true;
-        step = 0;
-        std::printf("{\"ok\": \"scene\", \"objects\": %zu, \"camera\": %s}\n", e.scene.objects.size(),
-                    have_camera ? "true" : "false");
-      } else if (type == "reset") {
-        gp.reset();
-        started = true;
-        step = 0;
-        std::printf("{\"ok\": \"reset\"}\n");
-      } else if (type == "sample" || type == "missing") {
-        if (!started) throw DataError("sample before any scene or reset");
-        if (!n["time"]) throw DataError("sample: 'time' missing");
-        const double time = n["time"].as<double>();
-        const runtime::GraspPrediction* p;
-        Clock::time_point c0;
-        if (type == "missing") {
-          c0 = Clock::now();
-          p = &gp.missing(time);
-        } else {
-          runtime::HandSample s;
-          s.time = time;
-          s.velocity = vec3(n, "velocity");
-          s.position = vec3(n, "position");
-          s.palm_normal = vec3(n, "palm_normal");
-          if (const YAML::Node tr = n["tracked"]) {
-            bool b = true;
-            s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
-          }
-          const uint16_t* frame = nullptr;
-          int64_t h = 0, w = 0;
-          if (const YAML::Node d = n["depth"]) {
-            h = n["height"] ? n["height"].as<int64_t>() : gp.image();
-            w = n["width"] ? n["width"].as<int64_t>() : gp.image();
-            if (h != gp.image() || w != gp.image())
-              throw DataError("sample: depth of " + std::to_string(h) + "x" + std::to_string(w) + ", the model takes " +
-                              std::to_string(gp.image()) + "x" + std::to_string(gp.image()));
-            if (!base64_decode(d.as<std::string>(), bytes) || bytes.size() != 2 * depth.size())
-              throw DataError("sample: 'depth': expected base64 of " + std::to_string(h * w) +
-                              " little-endian uint16 millimetres (" + std::to_string(2 * depth.size()) + " bytes)");
-            for (size_t i = 0; i < depth.size(); ++i) depth[i] = uint16_t(bytes[2 * i] | (bytes[2 * i + 1] << 8));
-            frame = depth.data();
-          }
-          c0 = Clock::now();
-          p = &gp.step(s, frame, h, w);  // no frame: held, flagged missing
-        }
-        const double us = us_since(c0);
-        print_grasp_line("stdin", step++, time, *p, have_camera ? grasp_segment(&camera, *p) : -1, us);
+      have_camera = bool(n["K"]);
+      if (have_camera) {
+        const auto K = floats(n, "K", 9), T = floats(n, "T_world_cam", 16);
+        std::copy(K.begin(), K.end(), e.grasp.K.begin());
+        std::copy(T.begin(), T.end(), e.grasp.T_world_cam.begin());
+      }
+      camera = e;
+      gp.reset();
+      started = true;
+      step = 0;
+      std::printf("{\"ok\": \"scene\", \"objects\": %zu, \"camera\": %s}\n", e.scene.objects.size(),
+                  have_camera ? "true" : "false");
+    } else if (type == "reset") {
+      gp.reset();
+      started = true;
+      step = 0;
+      std::printf("{\"ok\": \"reset\"}\n");
+    } else if (type == "sample" || type == "missing") {
+      if (!started) throw DataError("sample before any scene or reset");
+      if (!n["time"]) throw DataError("sample: 'time' missing");
+      const double time = n["time"].as<double>();
+      const runtime::GraspPrediction* p;
+      Clock::time_point c0;
+      if (type == "missing") {
+        c0 = Clock::now();
+        p = &gp.missing(time);
       } else {
-        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
+        const runtime::HandSample s = hand_sample(n, time);
+        const uint16_t* frame = nullptr;
+        int64_t h = 0, w = 0;
+        if (const YAML::Node d = n["depth"]) {
+          h = n["height"] ? n["height"].as<int64_t>() : gp.image();
+          w = n["width"] ? n["width"].as<int64_t>() : gp.image();
+          if (h != gp.image() || w != gp.image())
+            throw DataError("sample: depth of " + std::to_string(h) + "x" + std::to_string(w) + ", the model takes " +
+                            std::to_string(gp.image()) + "x" + std::to_string(gp.image()));
+          if (!base64_decode(d.as<std::string>(), bytes) || bytes.size() != 2 * depth.size())
+            throw DataError("sample: 'depth': expected base64 of " + std::to_string(h * w) +
+                            " little-endian uint16 millimetres (" + std::to_string(2 * depth.size()) + " bytes)");
+          for (size_t i = 0; i < depth.size(); ++i) depth[i] = uint16_t(bytes[2 * i] | (bytes[2 * i + 1] << 8));
+          frame = depth.data();
+        }
+        c0 = Clock::now();
+        p = &gp.step(s, frame, h, w);  // no frame: held, flagged missing
       }
-    } catch (const YAML::Exception& e) {
-      ++errors;
-      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
-                  eval::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
-    } catch (const Error& e) {
-      ++errors;
-      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: {}", line_no, e.what());
+      const double us = us_since(c0);
+      print_grasp_line("stdin", step++, time, *p, have_camera ? grasp_segment(&camera, *p) : -1, us);
     }
-    std::fflush(stdout);
-  }
-  if (errors) throw DataError("stdin: " + std::to_string(errors) + " bad line(s), answered with {\"error\": ...}");
-  return 0;
+  });
 }
 
 // model.kind of a run folder's config.yaml ("" when unreadable).

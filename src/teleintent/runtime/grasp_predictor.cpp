@@ -37,6 +37,18 @@ struct GraspPredictor::Impl {
     pred.reason = r;
     return pred;
   }
+  // After pred.mixture and pred.palm are set: the point estimates and the step bookkeeping.
+  const GraspPrediction& finish(double time) {
+    pred.mean = pred.mixture.mean_point();
+    const int top = pred.mixture.top_component();
+    pred.top = {pred.mixture.mean[2 * top], pred.mixture.mean[2 * top + 1]};
+    pred.time = time;
+    pred.stale = false;
+    pred.reason = StaleReason::kNone;
+    last_time = time;
+    pred.steps = ++n;
+    return pred;
+  }
 };
 
 namespace {
@@ -193,15 +205,7 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   if (I.backend == Backend::kFused) {
     for (int64_t p = 0; p < I.H * I.W; ++p) I.img[p] = depth[p] * k;
     I.step_fused(hnorm);
-    P.mean = P.mixture.mean_point();
-    const int top = P.mixture.top_component();
-    P.top = {P.mixture.mean[2 * top], P.mixture.mean[2 * top + 1]};
-    P.time = s.time;
-    P.stale = false;
-    P.reason = StaleReason::kNone;
-    I.last_time = s.time;
-    P.steps = ++I.n;
-    return P;
+    return I.finish(s.time);
   }
   torch::NoGradGuard ng;
   auto& ae = I.run.autoencoder.model;
@@ -228,17 +232,9 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     m.scale[2 * c] *= double(I.W), m.scale[2 * c + 1] *= double(I.H);
   }
   P.mixture = m;
-  P.mean = m.mean_point();
-  const int top = m.top_component();
-  P.top = {m.mean[2 * top], m.mean[2 * top + 1]};
   const auto pc = palm.contiguous();
   for (int j = 0; j < 3; ++j) P.palm[j] = pc.data_ptr<float>()[j];
-  P.time = s.time;
-  P.stale = false;
-  P.reason = StaleReason::kNone;
-  I.last_time = s.time;
-  P.steps = ++I.n;
-  return P;
+  return I.finish(s.time);
 }
 
 }  // namespace teleintent::runtime
