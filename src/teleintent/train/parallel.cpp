@@ -120,6 +120,19 @@ std::pair<int64_t, int64_t> shard_range(int64_t n, int rank, int world) {
   return {n * rank / world, n * (rank + 1) / world};
 }
 
+namespace {
+// Waits for one collective; a dead or silent peer becomes a DistributedError naming the rank.
+void wait_for(const ParallelOptions& o, const char* what, c10::intrusive_ptr<c10d::Work>& work) {
+  try {
+    work->wait(to_ms(o.timeout_s));
+  } catch (const std::exception& e) {
+    throw DistributedError("rank " + std::to_string(o.rank) + "/" + std::to_string(o.world) + ": " + what +
+                           " failed (a peer rank died, or did not answer within " +
+                           std::to_string(static_cast<int>(o.timeout_s)) + " s): " + message_of(e));
+  }
+}
+}  // namespace
+
 struct DataParallel::Impl {
   c10::intrusive_ptr<c10d::Store> store;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> pg;
@@ -171,17 +184,6 @@ DataParallel::DataParallel(const ParallelOptions& o) : opt_(o), impl_(std::make_
 
 DataParallel::~DataParallel() = default;
 
-void DataParallel::wait(const char* what, void* work) {
-  auto& w = *static_cast<c10::intrusive_ptr<c10d::Work>*>(work);
-  try {
-    w->wait(to_ms(opt_.timeout_s));
-  } catch (const std::exception& e) {
-    throw DistributedError("rank " + std::to_string(opt_.rank) + "/" + std::to_string(opt_.world) + ": " + what +
-                           " failed (a peer rank died, or did not answer within " +
-                           std::to_string(static_cast<int>(opt_.timeout_s)) + " s): " + message_of(e));
-  }
-}
-
 void DataParallel::broadcast_module(torch::nn::Module& m) {
   torch::NoGradGuard ng;
   std::vector<torch::Tensor> ts;
@@ -194,7 +196,7 @@ void DataParallel::broadcast_module(torch::nn::Module& m) {
   c10d::BroadcastOptions bo;
   bo.rootRank = 0;
   auto w = impl_->pg->broadcast(one, bo);
-  wait("broadcast of the initial weights", &w);
+  wait_for(opt_, "broadcast of the initial weights", w);
   int64_t off = 0;
   for (auto& t : ts) {
     const int64_t n = t.numel();
@@ -249,7 +251,7 @@ double DataParallel::average_gradients(std::vector<torch::Tensor>& grads, double
     works.push_back(impl_->pg->allreduce(one));
     stats_.allreduce_bytes += bucket.numel() * 4;
   }
-  for (auto& wk : works) wait("gradient all-reduce", &wk);
+  for (auto& wk : works) wait_for(opt_, "gradient all-reduce", wk);
   const double total = tail[0];
   any_flag = tail[1] > 0.5f;
   if (total > 0) {
@@ -272,7 +274,7 @@ std::vector<double> DataParallel::sum(std::vector<double> v) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<torch::Tensor> one{torch::from_blob(v.data(), {static_cast<int64_t>(v.size())}, torch::kFloat64).clone()};
   auto w = impl_->pg->allreduce(one);
-  wait("metric all-reduce", &w);
+  wait_for(opt_, "metric all-reduce", w);
   std::copy_n(one[0].data_ptr<double>(), v.size(), v.begin());
   stats_.allreduce_calls += 1;
   stats_.allreduce_bytes += static_cast<int64_t>(v.size() * 8);
@@ -282,7 +284,7 @@ std::vector<double> DataParallel::sum(std::vector<double> v) {
 
 void DataParallel::barrier() {
   auto w = impl_->pg->barrier();
-  wait("barrier", &w);
+  wait_for(opt_, "barrier", w);
 }
 
 std::string DataParallel::share_string(const std::string& key, const std::string& value) {

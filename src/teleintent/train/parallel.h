@@ -86,7 +86,6 @@ class DataParallel {
 
  private:
   struct Impl;
-  void wait(const char* what, void* work);
   ParallelOptions opt_;
   std::unique_ptr<Impl> impl_;
   CommStats stats_;
