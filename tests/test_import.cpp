@@ -305,6 +305,6 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
 TEST_CASE("the shipped CSV spec example loads", "[import]") {
   const auto spec = data::load_csv_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/csv_pick_place.yaml");
   CHECK(spec.units.length == "mm");
-  CHECK(spec.scene.objects.size() == 3);
+  CHECK(spec.scenes.scene.objects.size() == 3);
   CHECK(spec.columns.hand_velocity.empty());
 }

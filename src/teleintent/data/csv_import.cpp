@@ -20,142 +20,6 @@ namespace teleintent::data {
 
 namespace {
 
-// ---- spec: the scene blocks (matrices the config Reader has no type for) ----
-
-std::string describe(const YAML::Node& n) {
-  if (!n.IsDefined() || n.IsNull()) return "nothing";
-  if (n.IsScalar()) return "'" + n.Scalar() + "'";
-  return n.IsSequence() ? "a list of " + std::to_string(n.size()) : "a mapping";
-}
-
-std::vector<double> numbers(const YAML::Node& n, size_t count, const std::string& where, const std::string& key,
-                            const std::string& what) {
-  const std::string expected = std::to_string(count) + " numbers (" + what + ")";
-  if (!n.IsSequence() || n.size() != count)
-    throw ConfigError(where + ": key '" + key + "': expected " + expected + ", got " + describe(n));
-  std::vector<double> v;
-  for (size_t i = 0; i < count; ++i) {
-    double x = 0;
-    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], x) || !std::isfinite(x))
-      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a finite number, got " +
-                        describe(n[i]));
-    v.push_back(x);
-  }
-  return v;
-}
-
-std::vector<Cylinder> cylinders(const YAML::Node& n, const std::string& where, const std::string& key, bool allow_empty) {
-  if (!n.IsDefined() || n.IsNull()) {
-    if (allow_empty) return {};
-    throw ConfigError(where + ": key '" + key + "': missing (a list of [x, y, z_base, radius, height])");
-  }
-  if (!n.IsSequence() || (!allow_empty && n.size() == 0))
-    throw ConfigError(where + ": key '" + key + "': expected a list of [x, y, z_base, radius, height], got " + describe(n));
-  std::vector<Cylinder> out;
-  for (size_t i = 0; i < n.size(); ++i) {
-    const auto v = numbers(n[i], 5, where, key + "[" + std::to_string(i) + "]", "x, y, z_base, radius, height");
-    if (v[3] <= 0 || v[4] <= 0)
-      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a positive radius and height");
-    out.push_back({float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4])});
-  }
-  return out;
-}
-
-Vec3 vec3(const YAML::Node& n, const std::string& where, const std::string& key) {
-  if (!n.IsDefined()) throw ConfigError(where + ": key '" + key + "': missing (x, y, z in metres)");
-  const auto v = numbers(n, 3, where, key, "x, y, z in metres");
-  return {float(v[0]), float(v[1]), float(v[2])};
-}
-
-const std::set<std::string> kSceneKeys = {"objects", "obstacles", "start", "goal", "line", "target", "group"};
-
-// A scene block; `target` and `group` are read into the outputs when present.
-Scene parse_scene(const YAML::Node& n, const std::string& where, const std::string& key, int64_t* target, bool* has_target,
-                  std::string* group, bool* has_group) {
-  if (!n.IsMap()) throw ConfigError(where + ": key '" + key + "': expected a mapping, got " + describe(n));
-  for (const auto& kv : n) {
-    const std::string k = kv.first.as<std::string>();
-    if (!kSceneKeys.count(k))
-      throw ConfigError(where + ": key '" + key + "." + k +
-                        "': unknown (expected objects, obstacles, start, goal, line, target, group)");
-  }
-  Scene s;
-  s.objects = cylinders(n["objects"], where, key + ".objects", false);
-  s.obstacles = cylinders(n["obstacles"], where, key + ".obstacles", true);
-  s.start = vec3(n["start"], where, key + ".start");
-  s.goal = vec3(n["goal"], where, key + ".goal");
-  s.has_line = true;
-  if (n["line"]) {
-    if (!n["line"].IsSequence() || n["line"].size() != 2)
-      throw ConfigError(where + ": key '" + key + ".line': expected two points [[x, y, z], [x, y, z]], got " +
-                        describe(n["line"]));
-    s.line[0] = vec3(n["line"][0], where, key + ".line[0]");
-    s.line[1] = vec3(n["line"][1], where, key + ".line[1]");
-  } else {
-    // The objects' line, extended half a spacing past the outer objects (BRIEF §2).
-    const auto& a = s.objects.front();
-    const auto& b = s.objects.back();
-    const double dx = b.x - a.x, dy = b.y - a.y, len = std::hypot(dx, dy);
-    if (s.objects.size() < 2 || len < 1e-6)
-      throw ConfigError(where + ": key '" + key + ".line': needed when the objects do not span a line");
-    const double half = 0.5 * len / double(s.objects.size() - 1);
-    const double ux = dx / len, uy = dy / len;
-    s.line[0] = {float(a.x - half * ux), float(a.y - half * uy), a.z_base};
-    s.line[1] = {float(b.x + half * ux), float(b.y + half * uy), b.z_base};
-  }
-  if (n["target"]) {
-    int64_t t = 0;
-    if (!n["target"].IsScalar() || !YAML::convert<int64_t>::decode(n["target"], t) || t < 0 ||
-        t >= int64_t(s.objects.size()))
-      throw ConfigError(where + ": key '" + key + ".target': expected an object index in [0, " +
-                        std::to_string(s.objects.size() - 1) + "], got " + describe(n["target"]));
-    if (target) *target = t, *has_target = true;
-  }
-  if (n["group"]) {
-    if (!n["group"].IsScalar() || n["group"].Scalar().empty())
-      throw ConfigError(where + ": key '" + key + ".group': expected a name, got " + describe(n["group"]));
-    if (group) *group = n["group"].Scalar(), *has_group = true;
-  }
-  return s;
-}
-
-void read_scene_blocks(YAML::Node root, const std::string& where, CsvImportSpec& spec) {
-  if (root["scene"]) {
-    bool ht = false, hg = false;
-    spec.scene = parse_scene(root["scene"], where, "scene", &spec.target, &ht, &spec.group, &hg);
-    spec.has_scene = true;
-  }
-  if (root["episodes"]) {
-    const YAML::Node eps = root["episodes"];
-    if (!eps.IsMap()) throw ConfigError(where + ": key 'episodes': expected a mapping of episode name -> scene keys");
-    for (const auto& kv : eps) {
-      CsvImportSpec::EpisodeOverride o;
-      o.name = kv.first.as<std::string>();
-      const std::string key = "episodes." + o.name;
-      const YAML::Node e = kv.second;
-      if (!e.IsMap()) throw ConfigError(where + ": key '" + key + "': expected a mapping, got " + describe(e));
-      if (e["objects"]) {
-        o.scene = parse_scene(e, where, key, &o.target, &o.has_target, &o.group, &o.has_group);
-        o.has_scene = true;
-      } else {
-        // only target and/or group
-        for (const auto& k : e)
-          if (k.first.as<std::string>() != "target" && k.first.as<std::string>() != "group")
-            throw ConfigError(where + ": key '" + key + "." + k.first.as<std::string>() +
-                              "': unknown without 'objects' (expected target, group, or a whole scene)");
-        int64_t t = 0;
-        if (e["target"]) {
-          if (!e["target"].IsScalar() || !YAML::convert<int64_t>::decode(e["target"], t) || t < 0)
-            throw ConfigError(where + ": key '" + key + ".target': expected an object index, got " + describe(e["target"]));
-          o.target = t, o.has_target = true;
-        }
-        if (e["group"]) o.group = e["group"].Scalar(), o.has_group = true;
-      }
-      spec.episodes.push_back(o);
-    }
-  }
-}
-
 // ---- CSV ----
 
 struct Table {
@@ -279,21 +143,6 @@ std::string at(const Table& t, size_t r, int c) {
   return t.file + ":" + std::to_string(t.line[r]) + ": column '" + t.header[c] + "' (column " + std::to_string(c + 1) + ")";
 }
 
-// Row-major R = Rz(yaw) Ry(pitch) Rx(roll).
-std::array<double, 9> rotation(const std::array<double, 3>& rpy_deg) {
-  const double r = rpy_deg[0] * M_PI / 180, p = rpy_deg[1] * M_PI / 180, y = rpy_deg[2] * M_PI / 180;
-  const double cr = std::cos(r), sr = std::sin(r), cp = std::cos(p), sp = std::sin(p), cy = std::cos(y), sy = std::sin(y);
-  return {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-          sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-          -sp,     cp * sr,                cp * cr};
-}
-
-Vec3 apply(const std::array<double, 9>& R, const std::array<double, 3>& v, const std::array<double, 3>& t) {
-  Vec3 o;
-  for (int i = 0; i < 3; ++i) o[i] = float(R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2] + t[i]);
-  return o;
-}
-
 }  // namespace
 
 CsvImportSpec load_csv_spec(const std::string& path) {
@@ -320,20 +169,7 @@ CsvImportSpec load_csv_spec(const std::string& path) {
     if (!v->empty() && v->size() != 3) fail(key, "expected [] or 3 column names (x, y, z), got " + std::to_string(v->size()));
   if (c.time.empty()) fail("columns.time", "expected a column name");
   if (c.hand_grab.empty()) fail("columns.hand_grab", "expected a column name");
-  read_scene_blocks(root, path, spec);
-  if (!spec.scene_file.empty()) {
-    fs::path side = spec.scene_file;
-    if (side.is_relative()) side = fs::path(path).parent_path() / side;
-    const YAML::Node s = config::load_file(side.string());
-    for (const auto& kv : s)
-      if (kv.first.as<std::string>() != "scene" && kv.first.as<std::string>() != "episodes")
-        throw ConfigError(side.string() + ": key '" + kv.first.as<std::string>() + "': unknown (expected scene, episodes)");
-    read_scene_blocks(s, side.string(), spec);
-  }
-  bool every_episode_has_scene = !spec.episodes.empty();
-  for (const auto& e : spec.episodes) every_episode_has_scene &= e.has_scene;
-  if (!spec.has_scene && !every_episode_has_scene)
-    throw ConfigError(path + ": key 'scene': missing (the scene: objects, obstacles, start, goal; in the spec or scene_file)");
+  spec.scenes.load(root, path, spec.scene_file);
   return spec;
 }
 
@@ -343,9 +179,6 @@ Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& fi
   const double ts = spec.units.time == "s" ? 1 : spec.units.time == "ms" ? 1e-3 : spec.units.time == "us" ? 1e-6 : 1e-9;
   const double ls = spec.units.length == "m" ? 1 : spec.units.length == "cm" ? 1e-2 : 1e-3;
   const double as = spec.units.angle == "rad" ? 1 : M_PI / 180;
-  const bool world = spec.hand.frame == "world";
-  const auto R = rotation(spec.hand.rpy_deg);
-  const std::array<double, 3> zero{0, 0, 0};
 
   Dataset ds;
   ds.info.scenario = Scenario::kPickPlace;
@@ -425,12 +258,11 @@ Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& fi
           out.push_back(out.back());
           return;
         }
-        out.push_back(transform ? apply(R, v, translate ? spec.hand.translation : zero)
-                                : Vec3{float(v[0]), float(v[1]), float(v[2])});
+        out.push_back(transform ? spec.hand.to_sensor(v, translate) : Vec3{float(v[0]), float(v[1]), float(v[2])});
       };
-      hand3(c.pos, ls, e.hand_position, {}, world, true);
-      hand3(c.vel, ls, e.hand_velocity, {}, world, false);
-      hand3(c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, world, false);
+      hand3(c.pos, ls, e.hand_position, {}, true, true);
+      hand3(c.vel, ls, e.hand_velocity, {}, true, false);
+      hand3(c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, true, false);
       auto hand1 = [&](int col, double scale, std::vector<float>& out, float fallback) {
         if (col < 0) return out.push_back(fallback);
         const double v = cell(t, r, col, !tracked);
@@ -477,17 +309,7 @@ Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& fi
     if (e.time.size() < 2) throw DataError(where + ": needs at least 2 rows, has " + std::to_string(e.time.size()));
     const double t0 = e.time[0];
     for (auto& t : e.time) t -= t0;
-    // the scene: the episode's own, else the spec's
-    const CsvImportSpec::EpisodeOverride* o = nullptr;
-    for (const auto& x : spec.episodes)
-      if (x.name == e.name) o = &x;
-    if (o && o->has_scene) e.scene = o->scene;
-    else if (spec.has_scene) e.scene = spec.scene;
-    else throw DataError(where + ": no scene (the spec has no 'scene' and 'episodes' has no entry for it)");
-    e.target = spec.target;
-    e.group = spec.group;
-    if (o && o->has_target) e.target = o->target;
-    if (o && o->has_group) e.group = o->group;
+    spec.scenes.assign(e, where);
     if (!extra[i].target_text.empty()) {
       char* end = nullptr;
       const long v = std::strtol(extra[i].target_text.c_str(), &end, 10);
@@ -500,16 +322,7 @@ Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& fi
     if (e.target >= int64_t(e.scene.objects.size()))
       throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
                       std::to_string(e.scene.objects.size()) + " objects)");
-    if (spec.columns.hand_velocity.empty()) {
-      // central differences (one-sided at the ends), as a Leap driver's velocity
-      const size_t T = e.time.size();
-      e.hand_velocity.assign(T, {});
-      for (size_t k = 0; k < T; ++k) {
-        const size_t a = k == 0 ? 0 : k - 1, b = k + 1 == T ? T - 1 : k + 1;
-        const double dt = e.time[b] - e.time[a];
-        for (int j = 0; j < 3; ++j) e.hand_velocity[k][j] = float((e.hand_position[b][j] - e.hand_position[a][j]) / dt);
-      }
-    }
+    if (spec.columns.hand_velocity.empty()) fill_central_velocity(e);
     derive_grab_labels(e);
     validate_shapes(e, Scenario::kPickPlace, where);
     validate_episode(e, Scenario::kPickPlace, where);
@@ -521,9 +334,9 @@ Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& fi
   // keep file order inside each split
   for (auto* v : {&ds.splits.train, &ds.splits.val, &ds.splits.test})
     std::sort(v->begin(), v->end(), [&](const std::string& a, const std::string& b) { return index[a] < index[b]; });
-  for (const auto& o : spec.episodes)
-    if (!index.count(o.name))
-      throw ConfigError("import csv: spec key 'episodes." + o.name + "': no such episode in the input files");
+  std::vector<std::string> names;
+  for (const auto& e : ds.episodes) names.push_back(e.name);
+  spec.scenes.check_used(names, "import csv");
   return ds;
 }
 

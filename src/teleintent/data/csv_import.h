@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "teleintent/data/episode.h"
+#include "teleintent/data/import_spec.h"
 
 namespace teleintent::data {
 
@@ -59,18 +60,7 @@ struct CsvUnits {
   }
 };
 
-struct CsvHandFrame {
-  std::string frame = "sensor";
-  std::array<double, 3> translation{0, 0, 0};
-  std::array<double, 3> rpy_deg{0, 0, 0};
-  template <class V>
-  void visit(V& v) {
-    v.choice("frame", frame, {"sensor", "world"},
-             "frame of the hand columns: sensor (stored as is) or world (mapped into the sensor frame)");
-    v.vec3("translation", translation, -100, 100, "world -> sensor: p_sensor = R p_world + translation (metres)");
-    v.vec3("rpy_deg", rpy_deg, -360, 360, "world -> sensor rotation R = Rz(yaw) Ry(pitch) Rx(roll), degrees");
-  }
-};
+using CsvHandFrame = HandFrameSpec;
 
 struct CsvImportSpec {
   double rate_hz = 60;
@@ -80,19 +70,7 @@ struct CsvImportSpec {
   CsvUnits units;
   CsvHandFrame hand;
   std::string scene_file;  // optional YAML with `scene` and/or `episodes` (overrides the spec's)
-  // Parsed by hand (matrices): the default scene and per-episode overrides.
-  Scene scene;
-  int64_t target = 0;
-  std::string group = "recorded";
-  struct EpisodeOverride {
-    std::string name;
-    bool has_scene = false, has_target = false, has_group = false;
-    Scene scene;
-    int64_t target = 0;
-    std::string group;
-  };
-  std::vector<EpisodeOverride> episodes;
-  bool has_scene = false;
+  SceneSpec scenes;  // parsed by hand (matrices): `scene`, `episodes`, scene_file
 
   template <class V>
   void visit(V& v) {
