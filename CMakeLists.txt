@@ -32,6 +32,25 @@ find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
+# ROS 1 (Debian's catkin-built packages: each config sets <pkg>_INCLUDE_DIRS
+# and <pkg>_LIBRARIES). Needs Python3_EXECUTABLE=/usr/bin/python3 (above).
+option(TELEINTENT_ROS "build rosbag import and the teleintent_ros node when ROS 1 is found" ON)
+set(TELEINTENT_HAVE_ROS OFF)
+if(TELEINTENT_ROS)
+  set(TELEINTENT_ROS_PACKAGES roscpp rosbag_storage topic_tools std_msgs geometry_msgs visualization_msgs)
+  set(TELEINTENT_HAVE_ROS ON)
+  foreach(pkg IN LISTS TELEINTENT_ROS_PACKAGES)
+    find_package(${pkg} CONFIG QUIET)
+    if(NOT ${pkg}_FOUND)
+      set(TELEINTENT_HAVE_ROS OFF)
+      message(STATUS "ROS package ${pkg} not found: no import rosbag, no teleintent_ros (scripts/setup.sh installs them)")
+      break()
+    endif()
+  endforeach()
+  find_program(ROSCORE_EXECUTABLE roscore)
+endif()
+message(STATUS "teleintent: ROS 1 support ${TELEINTENT_HAVE_ROS}")
+
 # Warnings; never -ffast-math (NaN detection must keep working).
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 

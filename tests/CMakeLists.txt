@@ -37,6 +37,13 @@ teleintent_test(train.pipeline     "[train]"      unit        120)
 teleintent_test(train.cli          "[train_cli]"  integration 600)
 teleintent_test(train.parallel     "[parallel]"   integration 600)
 teleintent_test(data.import       "[import]"     integration 300)
+if(TELEINTENT_HAVE_ROS)
+  # ROS 1: bag import (no master) and the node against roscore on 127.0.0.1.
+  target_sources(teleintent_tests PRIVATE test_rosbag.cpp)
+  target_link_libraries(teleintent_tests PRIVATE teleintent_ros_layer)
+  set_source_files_properties(test_rosbag.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+  teleintent_test(ros.bag_import   "[rosbag]"     integration 300)
+endif()
 # Only the torch-facing tests use the precompiled torch header.
 set_source_files_properties(test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp test_trajectory.cpp
   test_sim.cpp test_baseline.cpp test_cli.cpp test_import.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

@@ -12,11 +12,15 @@
 
 #include "teleintent/data/csv_import.h"
 #include "teleintent/data/h5_store.h"
+#include "import_util.h"
 #include "test_util.h"
 
 using namespace teleintent;
 using testutil::run_cli;
 using testutil::TempDir;
+using testutil::max_diff1;
+using testutil::max_diff3;
+using testutil::num;
 namespace fs = std::filesystem;
 
 namespace {
@@ -44,22 +48,6 @@ std::array<double, 3> to_world(const data::Vec3& s, bool translate) {
   return w;
 }
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(10);
-  o << v;
-  return o.str();
-}
-
-std::string yaml_cyl(const std::vector<data::Cylinder>& cs) {
-  std::string s = "[";
-  for (size_t i = 0; i < cs.size(); ++i)
-    s += std::string(i ? ", " : "") + "[" + num(cs[i].x) + ", " + num(cs[i].y) + ", " + num(cs[i].z_base) + ", " +
-         num(cs[i].radius) + ", " + num(cs[i].height) + "]";
-  return s + "]";
-}
-std::string yaml_v3(const data::Vec3& v) { return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]"; }
-
 const char* kSpec = R"(rate_hz: 60
 generator: csv round trip
 delimiter: ";"
@@ -85,9 +73,8 @@ scene_file: scenes.yaml
 // The dataset as one ';'-separated CSV (mm, ms, deg, hand in the world frame;
 // hand fields of untracked rows left empty) plus a scene file.
 void export_csv(const data::Dataset& ds, const std::string& dir) {
-  std::ostringstream csv, scenes;
+  std::ostringstream csv;
   csv << "episode;t_ms;hx;hy;hz;vx;vy;vz;nx;ny;nz;yaw;grab;tracked;ex;ey;ez;eyaw;target;group;split\n";
-  scenes << "episodes:\n";
   auto split = [&](const std::string& n) {
     for (const auto& s : ds.splits.train)
       if (s == n) return "train";
@@ -96,10 +83,6 @@ void export_csv(const data::Dataset& ds, const std::string& dir) {
     return "test";
   };
   for (const auto& e : ds.episodes) {
-    const auto& sc = e.scene;
-    scenes << "  " << e.name << ":\n    objects: " << yaml_cyl(sc.objects) << "\n    obstacles: " << yaml_cyl(sc.obstacles)
-           << "\n    start: " << yaml_v3(sc.start) << "\n    goal: " << yaml_v3(sc.goal) << "\n    line: ["
-           << yaml_v3(sc.line[0]) << ", " << yaml_v3(sc.line[1]) << "]\n";
     for (int64_t t = 0; t < e.num_samples(); ++t) {
       const bool tr = e.hand_tracked[t] != 0;
       const auto p = to_world(e.hand_position[t], true), v = to_world(e.hand_velocity[t], false),
@@ -114,22 +97,8 @@ void export_csv(const data::Dataset& ds, const std::string& dir) {
     }
   }
   write(dir + "/all.csv", csv.str());
-  write(dir + "/scenes.yaml", scenes.str());
+  write(dir + "/scenes.yaml", testutil::scenes_yaml(ds));
   write(dir + "/spec.yaml", kSpec);
-}
-
-double max_diff3(const std::vector<data::Vec3>& a, const std::vector<data::Vec3>& b) {
-  REQUIRE(a.size() == b.size());
-  double m = 0;
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int j = 0; j < 3; ++j) m = std::max(m, double(std::abs(a[i][j] - b[i][j])));
-  return m;
-}
-double max_diff1(const std::vector<float>& a, const std::vector<float>& b) {
-  REQUIRE(a.size() == b.size());
-  double m = 0;
-  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, double(std::abs(a[i] - b[i])));
-  return m;
 }
 
 // A hand-written two-episode file (one per CSV) for the error cases.

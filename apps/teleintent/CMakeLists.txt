@@ -6,3 +6,6 @@ target_link_libraries(teleintent PRIVATE teleintent_runtime teleintent_sweep tel
 set_target_properties(teleintent PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 set_source_files_properties(main.cpp common.cpp cmd_simulate.cpp cmd_inspect.cpp cmd_sweep.cpp cmd_reproduce.cpp cmd_import.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 target_precompile_headers(teleintent REUSE_FROM teleintent_torch_pch)
+if(TELEINTENT_HAVE_ROS)
+  target_link_libraries(teleintent PRIVATE teleintent_ros_layer)  # import rosbag
+endif()

@@ -16,3 +16,8 @@ add_subdirectory(train)
 add_subdirectory(eval)
 add_subdirectory(runtime)
 add_subdirectory(sweep)
+# ROS 1 bag import and the teleintent_ros node: built when Debian's ROS
+# packages are found (scripts/setup.sh installs them); -DTELEINTENT_ROS=OFF skips.
+if(TELEINTENT_HAVE_ROS)
+  add_subdirectory(ros)
+endif()

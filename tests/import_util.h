@@ -1,0 +1,61 @@
+// Helpers of the import tests (CSV and rosbag): numbers and scenes as YAML,
+// and the largest difference between two episodes' arrays.
+#pragma once
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "teleintent/data/episode.h"
+
+namespace testutil {
+
+using namespace teleintent;
+
+inline std::string num(double v) {
+  std::ostringstream o;
+  o.precision(10);
+  o << v;
+  return o.str();
+}
+
+inline std::string yaml_cyl(const std::vector<data::Cylinder>& cs) {
+  std::string s = "[";
+  for (size_t i = 0; i < cs.size(); ++i)
+    s += std::string(i ? ", " : "") + "[" + num(cs[i].x) + ", " + num(cs[i].y) + ", " + num(cs[i].z_base) + ", " +
+         num(cs[i].radius) + ", " + num(cs[i].height) + "]";
+  return s + "]";
+}
+inline std::string yaml_v3(const data::Vec3& v) { return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]"; }
+
+// `episodes:` with every episode's scene, as the importers' scene_file reads it.
+inline std::string scenes_yaml(const data::Dataset& ds) {
+  std::ostringstream scenes;
+  scenes << "episodes:\n";
+  for (const auto& e : ds.episodes) {
+    const auto& sc = e.scene;
+    scenes << "  " << e.name << ":\n    objects: " << yaml_cyl(sc.objects) << "\n    obstacles: " << yaml_cyl(sc.obstacles)
+           << "\n    start: " << yaml_v3(sc.start) << "\n    goal: " << yaml_v3(sc.goal) << "\n    line: ["
+           << yaml_v3(sc.line[0]) << ", " << yaml_v3(sc.line[1]) << "]\n    target: " << e.target << "\n    group: " << e.group
+           << "\n";
+  }
+  return scenes.str();
+}
+
+inline double max_diff3(const std::vector<data::Vec3>& a, const std::vector<data::Vec3>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    for (int j = 0; j < 3; ++j) m = std::max(m, double(std::abs(a[i][j] - b[i][j])));
+  return m;
+}
+inline double max_diff1(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, double(std::abs(a[i] - b[i])));
+  return m;
+}
+
+}  // namespace testutil

@@ -1,0 +1,406 @@
+// ROS 1 bag import (ros/bag_import.h) and the message decoder under it
+// (ros/msg_decode.h). Bags are written here with rosbag_storage (no master):
+// a simulated dataset as a Leap-style driver message (nested Hand[] with
+// geometry_msgs fields, written through topic_tools::ShapeShifter from raw
+// bytes, as a recorder stores an unknown type) plus a geometry_msgs/
+// PoseStamped effector; imported back it equals the dataset, and inspect and
+// train accept it. Also: the latest-at-or-before rule (no look-ahead),
+// max_age drops, and every refusal names the bag / key and leaves no output.
+#include <geometry_msgs/PoseStamped.h>
+#include <rosbag/bag.h>
+#include <std_msgs/Float32.h>
+#include <topic_tools/shape_shifter.h>
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "import_util.h"
+#include "teleintent/data/h5_store.h"
+#include "teleintent/ros/bag_import.h"
+#include "teleintent/ros/fields.h"
+#include "teleintent/ros/msg_decode.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using testutil::max_diff1;
+using testutil::max_diff3;
+using testutil::run_cli;
+using testutil::TempDir;
+using testutil::write_file;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kLeapType = "leapish_msgs/Human";
+const char* kLeapDefinition = R"(# A Leap-style driver message: every tracked hand of one frame
+Header header
+uint8 LEFT=0
+uint8 RIGHT=1  # a constant, skipped
+string device
+Hand[] hands
+================================================================================
+MSG: std_msgs/Header
+uint32 seq
+time stamp
+string frame_id
+================================================================================
+MSG: leapish_msgs/Hand
+string label
+int32 id
+geometry_msgs/Point palm_position
+float64[3] palm_velocity
+geometry_msgs/Vector3 palm_normal
+float32[] finger_lengths
+float32 grab_strength
+bool is_tracked
+float64 yaw
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+)";
+
+// Little-endian ROS 1 serialization, by hand (the test plays a driver whose
+// message headers teleintent was never built with).
+struct Bytes {
+  std::vector<uint8_t> b;
+  template <class T>
+  void put(T v) {
+    const size_t n = b.size();
+    b.resize(n + sizeof(T));
+    std::memcpy(b.data() + n, &v, sizeof(T));
+  }
+  void str(const std::string& s) {
+    put<uint32_t>(uint32_t(s.size()));
+    b.insert(b.end(), s.begin(), s.end());
+  }
+  void stamp(double t) {
+    const ::ros::Time r(t);
+    put<uint32_t>(r.sec), put<uint32_t>(r.nsec);
+  }
+};
+
+struct LeapHand {
+  std::array<double, 3> position{}, velocity{}, normal{};
+  float grab = 0;
+  bool tracked = true;
+  double yaw = 0;
+};
+
+std::vector<uint8_t> leap_message(double stamp, const std::vector<LeapHand>& hands) {
+  Bytes m;
+  m.put<uint32_t>(7), m.stamp(stamp), m.str("leap");
+  m.str("leap_motion_0");
+  m.put<uint32_t>(uint32_t(hands.size()));
+  for (size_t i = 0; i < hands.size(); ++i) {
+    const auto& h = hands[i];
+    m.str(i == 0 ? "right" : "left"), m.put<int32_t>(int32_t(40 + i));
+    for (double x : h.position) m.put<double>(x);
+    for (double x : h.velocity) m.put<double>(x);
+    for (double x : h.normal) m.put<double>(x);
+    m.put<uint32_t>(2), m.put<float>(0.07f), m.put<float>(0.08f);  // a variable array before the wanted fields
+    m.put<float>(h.grab), m.put<uint8_t>(h.tracked ? 1 : 0), m.put<double>(h.yaw);
+  }
+  return m.b;
+}
+
+void write_raw(rosbag::Bag& bag, const std::string& topic, double receipt, const std::vector<uint8_t>& bytes) {
+  topic_tools::ShapeShifter ss;
+  ss.morph("0123456789abcdef0123456789abcdef", kLeapType, kLeapDefinition, "");
+  ::ros::serialization::IStream in(const_cast<uint8_t*>(bytes.data()), uint32_t(bytes.size()));
+  ss.read(in);
+  bag.write(topic, ::ros::Time(receipt), ss);
+}
+
+geometry_msgs::PoseStamped pose(double stamp, double x, double y, double z, double yaw) {
+  geometry_msgs::PoseStamped p;
+  p.header.stamp = ::ros::Time(stamp);
+  p.header.frame_id = "world";
+  p.pose.position.x = x, p.pose.position.y = y, p.pose.position.z = z;
+  p.pose.orientation.z = std::sin(yaw / 2), p.pose.orientation.w = std::cos(yaw / 2);
+  return p;
+}
+
+const char* kSpec = R"(rate_hz: 60
+generator: rosbag round trip
+length: mm
+hand:
+  position: {topic: /leap/human, field: "hands[0].palm_position"}
+  velocity: {topic: /leap/human, field: "hands[0].palm_velocity"}
+  palm_normal: {topic: /leap/human, field: "hands[0].palm_normal"}
+  yaw: {topic: /leap/human, field: "hands[0].yaw"}
+  grab: {topic: /leap/human, field: "hands[0].grab_strength"}
+  tracked: {topic: /leap/human, field: "hands[0].is_tracked"}
+effector:
+  position: {topic: /gripper/pose, field: pose.position}
+  yaw: {topic: /gripper/pose, field: pose.orientation}
+scene_file: scenes.yaml
+)";
+
+// Episode e as a bag: the Leap message (mm) stamped at the sample time and
+// received 3 ms later, a second (left) hand present, and the effector pose
+// (mm, yaw as a quaternion) stamped at the same time.
+void export_bag(const data::Episode& e, const std::string& path) {
+  rosbag::Bag bag(path, rosbag::bagmode::Write);
+  for (int64_t t = 0; t < e.num_samples(); ++t) {
+    const double stamp = 1700000000.0 + e.time[t];
+    LeapHand h;
+    for (int j = 0; j < 3; ++j) {
+      h.position[j] = 1000.0 * e.hand_position[t][j];
+      h.velocity[j] = 1000.0 * e.hand_velocity[t][j];
+      h.normal[j] = e.hand_palm_normal[t][j];
+    }
+    h.grab = e.hand_grab[t], h.tracked = e.hand_tracked[t] != 0, h.yaw = e.hand_yaw[t];
+    LeapHand other = h;
+    other.position = {-1, -2, -3};
+    write_raw(bag, "/leap/human", stamp + 0.003, leap_message(stamp, {h, other}));
+    const auto& p = e.effector_position[t];
+    bag.write("/gripper/pose", ::ros::Time(stamp + 0.001),
+              pose(stamp, 1000.0 * p[0], 1000.0 * p[1], 1000.0 * p[2], e.effector_yaw[t]));
+  }
+}
+
+double angle_diff(double a, double b) { return std::abs(std::remainder(a - b, 2 * M_PI)); }
+
+}  // namespace
+
+TEST_CASE("the message decoder reads nested, array and constant-bearing definitions", "[rosbag]") {
+  const ros1::MsgSchema schema(kLeapType, kLeapDefinition);
+  CHECK(ros1::has_header_stamp(schema));
+  CHECK(schema.root().fields.size() == 3);  // header, device, hands (constants skipped)
+  LeapHand a, b;
+  a.position = {1.5, -2.25, 300};
+  a.velocity = {4, 5, 6};
+  a.grab = 0.25f;
+  a.yaw = -0.5;
+  b.position = {7, 8, 9};
+  b.tracked = false;
+  const auto msg = leap_message(12.75, {a, b});
+  std::vector<double> out;
+  ros1::FieldReader(schema, "header.stamp").read(msg.data(), msg.size(), out);
+  REQUIRE(out.size() == 1);
+  CHECK(out[0] == Approx(12.75).margin(1e-9));
+  ros1::FieldReader p0(schema, "hands[0].palm_position");
+  CHECK(p0.count() == 3);
+  p0.read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{1.5, -2.25, 300});
+  ros1::FieldReader(schema, "hands[1].palm_position").read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{7, 8, 9});
+  ros1::FieldReader(schema, "hands[0].palm_velocity").read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{4, 5, 6});
+  ros1::FieldReader(schema, "hands[0].grab_strength").read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{0.25});
+  ros1::FieldReader(schema, "hands[1].is_tracked").read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{0});
+  ros1::FieldReader(schema, "hands[1].yaw").read(msg.data(), msg.size(), out);
+  CHECK(out == std::vector<double>{0});
+  ros1::FieldReader(schema, "hands[1].finger_lengths").read(msg.data(), msg.size(), out);
+  REQUIRE(out.size() == 2);
+  CHECK(out[1] == Approx(0.08));
+  // Errors name the type, the path and what exists.
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[0].palm_pos"),
+                    Catch::Contains("leapish_msgs/Hand has no field 'palm_pos'") && Catch::Contains("palm_position"));
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[0].label"), Catch::Contains("not a number"));
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "device[0]"), Catch::Contains("not an array"));
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[0]"), Catch::Contains("not a message of numbers only"));
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[0].palm_velocity[3]"), Catch::Contains("index 3 past"));
+  // An index past the message's array, and a truncated buffer.
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[2].yaw").read(msg.data(), msg.size(), out),
+                    Catch::Contains("has 2 elements, index 2"));
+  CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[1].yaw").read(msg.data(), msg.size() - 4, out),
+                    Catch::Contains("message too short"));
+  CHECK_THROWS_WITH(ros1::MsgSchema("a/B", "Unknown thing\n"), Catch::Contains("does not carry"));
+  // geometry_msgs from the compiled-in definition: a quaternion leaf gives 4 values.
+  const ros1::MsgSchema ps("geometry_msgs/PoseStamped",
+                          ::ros::message_traits::Definition<geometry_msgs::PoseStamped>::value());
+  const auto p = pose(3.5, 1, 2, 3, 0.7);
+  std::vector<uint8_t> buf(::ros::serialization::serializationLength(p));
+  ::ros::serialization::OStream os(buf.data(), uint32_t(buf.size()));
+  ::ros::serialization::serialize(os, p);
+  ros1::FieldReader(ps, "pose.orientation").read(buf.data(), buf.size(), out);
+  REQUIRE(out.size() == 4);
+  CHECK(out[2] == Approx(std::sin(0.35)));
+  ros1::FieldReader(ps, "pose.position.y").read(buf.data(), buf.size(), out);
+  CHECK(out == std::vector<double>{2});
+}
+
+TEST_CASE("a bag export of a simulated dataset imports back to the same episodes", "[rosbag]") {
+  TempDir t;
+  const std::string src = t / "sim.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=12 --set sim.splits.test_per_group=1 --set run_folder=false --seed 5 --out " +
+                  src).status == 0);
+  const auto ds = data::read_dataset(src);
+  std::string bags;
+  for (const auto& e : ds.episodes) {
+    export_bag(e, t / (e.name + ".bag"));
+    bags += " " + (t / (e.name + ".bag"));
+  }
+  std::string spec = kSpec;
+  spec += "splits:\n";
+  for (const auto& [name, v] : {std::pair{"train", &ds.splits.train}, {"val", &ds.splits.val}, {"test", &ds.splits.test}}) {
+    spec += std::string("  ") + name + ": [";
+    for (size_t i = 0; i < v->size(); ++i) spec += (i ? ", " : "") + (*v)[i];
+    spec += "]\n";
+  }
+  write_file(t / "spec.yaml", spec);
+  write_file(t / "scenes.yaml", testutil::scenes_yaml(ds));
+  const auto r = run_cli("import rosbag --spec " + (t / "spec.yaml") + bags + " --out " + (t / "back.h5"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("imported        " + std::to_string(ds.episodes.size()) + " episodes"));
+  CHECK_THAT(r.out, Catch::Contains("dropped         0 of"));
+  const auto back = data::read_dataset(t / "back.h5");
+  CHECK(back.info.generator == "rosbag round trip");
+  REQUIRE(back.episodes.size() == ds.episodes.size());
+  int64_t untracked = 0;
+  for (size_t i = 0; i < ds.episodes.size(); ++i) {
+    const auto &a = ds.episodes[i], &b = back.episodes[i];
+    INFO(a.name);
+    CHECK(b.name == a.name);
+    CHECK(b.target == a.target);
+    CHECK(b.group == a.group);
+    REQUIRE(b.num_samples() == a.num_samples());
+    double dt = 0, dyaw = 0;
+    for (int64_t k = 0; k < a.num_samples(); ++k) {
+      dt = std::max(dt, std::abs(b.time[k] - a.time[k]));
+      dyaw = std::max(dyaw, angle_diff(b.effector_yaw[k], a.effector_yaw[k]));
+    }
+    CHECK(dt < 2e-6);  // ros::Time keeps nanoseconds of a 1.7e9 s stamp
+    CHECK(max_diff3(a.hand_position, b.hand_position) < 1e-6);
+    CHECK(max_diff3(a.hand_velocity, b.hand_velocity) < 1e-5);
+    CHECK(max_diff3(a.hand_palm_normal, b.hand_palm_normal) < 1e-6);
+    CHECK(max_diff3(a.effector_position, b.effector_position) < 1e-6);
+    CHECK(max_diff1(a.hand_yaw, b.hand_yaw) < 1e-6);
+    CHECK(max_diff1(a.hand_grab, b.hand_grab) < 1e-7);
+    CHECK(dyaw < 1e-5);
+    CHECK(b.hand_tracked == a.hand_tracked);
+    for (auto x : a.hand_tracked) untracked += x == 0;
+    CHECK(b.grab_step == a.grab_step);
+    CHECK(b.release_step == a.release_step);
+    CHECK(std::abs(b.scene.objects[1].y - a.scene.objects[1].y) < 1e-6);
+  }
+  CHECK(untracked > 0);
+  CHECK(back.splits.train == ds.splits.train);
+  CHECK(back.splits.test == ds.splits.test);
+  const auto ins = run_cli("inspect " + (t / "back.h5"));
+  INFO(ins.err);
+  CHECK(ins.status == 0);
+  CHECK_THAT(ins.out, Catch::Contains("valid"));
+  const auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") +
+                          " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3"
+                          " --set train.epochs=1 --run-dir " + (t / "run"));
+  INFO(tr.err);
+  CHECK(tr.status == 0);
+}
+
+namespace {
+// A 2 s hand-made bag: PoseStamped hand at 10 Hz (t = 0.0 .. 1.9), grab as
+// std_msgs/Float32 (no header: its record time counts) at `grab_times`,
+// effector at every sample time.
+void small_bag(const std::string& path, const std::vector<std::pair<double, float>>& grabs) {
+  rosbag::Bag bag(path, rosbag::bagmode::Write);
+  for (int i = 0; i < 20; ++i) {
+    const double t = 50 + 0.1 * i;
+    bag.write("/hand/pose", ::ros::Time(t), pose(t, 0.01 * i, 0.2, 0.0, 0));
+    bag.write("/effector/pose", ::ros::Time(t), pose(t, 0.5, 0.1 * i, 0.1, 0));
+  }
+  for (const auto& [t, g] : grabs) {
+    std_msgs::Float32 m;
+    m.data = g;
+    bag.write("/hand/grab", ::ros::Time(50 + t), m);
+  }
+}
+const char* kSmallSpec = R"(scene:
+  objects: [[0.3, 0.1, 0, 0.03, 0.1], [0.3, 0.2, 0, 0.03, 0.1], [0.3, 0.3, 0, 0.03, 0.1]]
+  start: [0, 0, 0.1]
+  goal: [0.5, 0.5, 0]
+  target: 2
+)";
+}  // namespace
+
+TEST_CASE("bag samples take the latest message at or before them and drop stale ones", "[rosbag]") {
+  TempDir t;
+  write_file(t / "spec.yaml", std::string(kSmallSpec) + "max_age: 0.25\n");
+  const auto spec = ros1::load_ros_spec(t / "spec.yaml");
+  // grab 0 from 0.0 s, 1 stamped 0.55 s (after sample 0.5, so sample 0.5 keeps 0 and 0.6 takes 1),
+  // then nothing after 1.0 s: samples past 1.0 + max_age 0.25 are dropped.
+  small_bag(t / "ep.bag", {{0.0, 0.f}, {0.3, 0.f}, {0.55, 1.f}, {0.8, 1.f}, {1.0, 1.f}});
+  std::vector<ros1::BagImportStats> st;
+  const auto ds = ros1::import_rosbag(spec, {t / "ep.bag"}, &st);
+  REQUIRE(ds.episodes.size() == 1);
+  const auto& e = ds.episodes[0];
+  CHECK(e.name == "ep");
+  CHECK(e.target == 2);
+  REQUIRE(e.num_samples() == 13);  // 0.0 .. 1.2
+  CHECK(st[0].dropped_stale == 7);
+  CHECK(st[0].stalest_field == "hand.grab");
+  CHECK(e.time[0] == 0);
+  CHECK(e.time[12] == Approx(1.2).margin(1e-6));
+  CHECK(e.hand_grab[5] == 0.f);  // t = 0.5: the 0.55 s message is not seen yet
+  CHECK(e.hand_grab[6] == 1.f);
+  CHECK(e.grab_step == 6);
+  CHECK(e.hand_position[3][0] == Approx(0.03f));
+  CHECK(e.hand_palm_normal[0] == data::Vec3{0, -1, 0});  // no palm_normal topic: palm_axis
+  CHECK(e.hand_velocity[3][0] == Approx(0.1f).margin(1e-4));  // central differences
+  CHECK(e.effector_position[4][1] == Approx(0.4f));
+  // A grab topic that starts late: the first samples are dropped.
+  small_bag(t / "late.bag", {{0.45, 0.f}, {0.7, 0.f}, {0.95, 0.f}, {1.2, 0.f}, {1.45, 0.f}, {1.7, 0.f}});
+  st.clear();
+  const auto late = ros1::import_rosbag(spec, {t / "late.bag"}, &st);
+  CHECK(late.episodes[0].num_samples() == 15);  // 0.5 .. 1.9
+  CHECK(st[0].dropped_stale == 5);
+}
+
+TEST_CASE("bad bags and specs are refused with the file and key, and leave no output", "[rosbag]") {
+  TempDir t;
+  write_file(t / "spec.yaml", kSmallSpec);
+  small_bag(t / "ep.bag", {{0.05, 0.f}, {0.15, 0.f}, {0.25, 0.f}, {1.05, 0.f}, {1.95, 0.f}});
+  write_file(t / "not.bag", "#ROSBAG V2.0\ngarbage that is not a bag record\n");
+  write_file(t / "old.h5", "keep me");
+  struct Case {
+    std::string spec_extra, bag, message;
+    int status;
+  };
+  const std::vector<Case> cases = {
+      {"", t / "not.bag", "not.bag: not a readable ROS 1 bag", 3},
+      {"hand: {grab: {topic: /hand/strength}}\n", t / "ep.bag", "no messages on topic '/hand/strength' (spec key hand.grab.topic", 3},
+      {"hand: {grab: {topic: /hand/grab, field: value}}\n", t / "ep.bag",
+       "spec key 'hand.grab.field': std_msgs/Float32: field path 'value': std_msgs/Float32 has no field 'value' (it has: data)", 3},
+      {"hand: {position: {topic: /hand/pose, field: pose.position.x}}\n", t / "ep.bag",
+       "spec key 'hand.position.field': 'pose.position.x' of geometry_msgs/PoseStamped is float64 (1 values); expected 3 numbers", 3},
+      {"hand: {grab: {topic: /effector/pose, field: pose.position.y}}\n", t / "ep.bag",
+       "expected a grab strength in [0, 1]", 3},
+      {"hand: {tracked: {topic: /hand/grab}}\nmax_age: 0.01\n", t / "ep.bag", "0 usable samples of 20", 3},
+      {"stamp: wall\n", t / "ep.bag", "key 'stamp'", 2},
+      {"hand: {palm_axis: [0, 0.5, 0]}\n", t / "ep.bag", "key 'hand.palm_axis': expected a unit vector", 2},
+      {"splits: {train: [nope]}\n", t / "ep.bag", "nope", 3},
+      {"hand: {pose: {}}\n", t / "ep.bag", "hand.pose", 2},
+  };
+  for (const auto& c : cases) {
+    INFO(c.spec_extra);
+    write_file(t / "bad.yaml", std::string(kSmallSpec) + c.spec_extra);
+    const auto r = run_cli("import rosbag --spec " + (t / "bad.yaml") + " " + c.bag + " --out " + (t / "old.h5"));
+    CHECK(r.status == c.status);
+    CHECK_THAT(r.err, Catch::Contains(c.message));
+    CHECK(testutil::read_file(t / "old.h5") == "keep me");
+  }
+  // The good spec works on the same bag.
+  const auto ok = run_cli("import rosbag --spec " + (t / "spec.yaml") + " " + (t / "ep.bag") + " --out " + (t / "new.h5"));
+  INFO(ok.err);
+  CHECK(ok.status == 0);
+  CHECK(fs::exists(t / "new.h5"));
+}
+
+TEST_CASE("the shipped rosbag spec example loads", "[rosbag]") {
+  const auto spec = ros1::load_ros_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/rosbag_pick_place.yaml");
+  CHECK(spec.hand.position.topic == "/leap_motion/hand");
+  CHECK(spec.scenes.scene.objects.size() == 3);
+}
