@@ -11,6 +11,9 @@ PKGS=(
   libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev
   gnuplot-nox time
+  # ROS 1 (import rosbag, the teleintent_ros node and its roscore test)
+  libroscpp-dev librosbag-storage-dev libtopic-tools-dev libstd-msgs-dev libgeometry-msgs-dev
+  libvisualization-msgs-dev python3-roslaunch
 )
 missing=()
 for p in "${PKGS[@]}"; do

@@ -19,6 +19,8 @@
 using namespace teleintent;
 using testutil::run_cli;
 using testutil::TempDir;
+using testutil::free_port;
+using testutil::Background;
 
 namespace {
 
@@ -70,35 +72,6 @@ int64_t last_step(const std::string& run) {
   const auto c1 = last.find(',');
   return std::stoll(last.substr(c1 + 1, last.find(',', c1 + 1) - c1 - 1));
 }
-
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
-  REQUIRE(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
-
-// A shell command in the background; wait() returns its exit status.
-struct Background {
-  pid_t pid;
-  explicit Background(const std::string& cmd) {
-    pid = ::fork();
-    if (pid == 0) {
-      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
-  }
-  int wait() const {
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  }
-};
 
 std::string cli() { return std::string("'") + TELEINTENT_CLI + "'"; }
 

@@ -1,5 +1,9 @@
-// Helpers shared by the tests: temporary folders and running the CLI.
+// Helpers shared by the tests: temporary folders, running the CLI, free
+// ports and background processes.
 #pragma once
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -69,5 +73,36 @@ inline std::string only_run(const std::string& runs_dir, const std::string& pref
 }
 
 inline std::string fixture(const std::string& rel) { return std::string(TELEINTENT_FIXTURES) + "/" + rel; }
+
+// A free TCP port on 127.0.0.1 (bound, read back, released).
+inline int free_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+  REQUIRE(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+// A shell command in the background; wait() returns its exit status.
+struct Background {
+  pid_t pid;
+  explicit Background(const std::string& cmd) {
+    pid = ::fork();
+    if (pid == 0) {
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+  }
+  void signal(int sig) const { ::kill(pid, sig); }
+  int wait() const {
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+};
 
 }  // namespace testutil

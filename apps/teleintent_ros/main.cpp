@@ -1,0 +1,48 @@
+// teleintent_ros: the run-time target predictor as a ROS 1 node (docs/ros.md).
+//   teleintent_ros --run experiments/runs/blended_mlp-... --spec configs/import/rosbag_pick_place.yaml
+// ROS remappings (topic:=other, __name:=...) are taken by ros::init first.
+#include <CLI/CLI.hpp>
+#include <ros/ros.h>
+
+#include <cstdio>
+
+#include "teleintent/core/error.h"
+#include "teleintent/core/threads.h"
+#include "teleintent/ros/node.h"
+
+int main(int argc, char** argv) {
+  using namespace teleintent;
+  ::ros::init(argc, argv, "teleintent");  // removes the ROS arguments from argv
+  CLI::App app{"teleintent_ros: object probabilities and RViz markers from live hand topics"};
+  ros1::NodeOptions o;
+  std::string backend = "fused";
+  app.add_option("--run", o.run_dir, "blended_mlp run folder (its Beta-LSTM run is found from it)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--spec", o.spec, "topic spec (YAML): topics, field paths, units, frame, scene")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str();
+  app.add_option("--sync-wait", o.sync_wait, "seconds a hand sample may wait for every companion field to reach its time")
+      ->check(CLI::Range(0.0, 60.0))
+      ->capture_default_str();
+  app.add_option("--backend", backend, "fused (default) or libtorch")->check(CLI::IsMember({"fused", "libtorch"}));
+  app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown");
+  app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  o.backend = backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused;
+  try {
+    apply_thread_settings(ThreadSettings{});  // one torch and one BLAS thread: a control loop's core
+    return ros1::run_node(o);
+  } catch (const Error& e) {
+    std::fprintf(stderr, "teleintent_ros: error: %s\n", e.what());
+    return e.exit_code();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "teleintent_ros: error: %s\n", e.what());
+    return 1;
+  }
+}

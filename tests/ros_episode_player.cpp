@@ -1,0 +1,88 @@
+// Test driver of the node integration test (test_ros_node.cpp): plays one
+// stored episode into the node's topics in lock-step - the gripper pose,
+// then the Leap-style hand message (one sample), then waits for the node's
+// <ns>/target answer - and writes every answer as a JSON line. After the
+// episode it sends one more hand sample without a gripper pose (older than
+// max_age by then), whose answer must come back flagged stale.
+//   ros_episode_player INPUT.h5 EPISODE OUT.jsonl   (ROS_MASTER_URI from the environment)
+#include <ros/ros.h>
+#include <std_msgs/Float32MultiArray.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "ros_test_util.h"
+#include "teleintent/data/h5_store.h"
+
+using namespace testutil::rosmsg;
+
+int main(int argc, char** argv) {
+  ::ros::init(argc, argv, "teleintent_player", ::ros::init_options::AnonymousName);
+  if (argc != 4) return std::fprintf(stderr, "usage: ros_episode_player INPUT.h5 EPISODE OUT.jsonl\n"), 2;
+  const auto ds = teleintent::data::read_dataset(argv[1]);
+  const teleintent::data::Episode* ep = nullptr;
+  for (const auto& e : ds.episodes)
+    if (e.name == argv[2]) ep = &e;
+  if (!ep) return std::fprintf(stderr, "no episode %s\n", argv[2]), 2;
+
+  ::ros::NodeHandle nh;
+  std::vector<std_msgs::Float32MultiArray> answers;
+  auto sub = nh.subscribe<std_msgs::Float32MultiArray>(
+      "/teleintent/target", 1000, [&](const std_msgs::Float32MultiArray::ConstPtr& m) { answers.push_back(*m); });
+  auto gripper = nh.advertise<geometry_msgs::PoseStamped>("/gripper/pose", 1000);
+  topic_tools::ShapeShifter shape = leap_shape(leap_message(0, {LeapHand{}}));
+  auto hand = shape.advertise(nh, "/leap/human", 1000);
+
+  auto wait_for = [&](auto cond, double seconds) {
+    const auto until = ::ros::WallTime::now() + ::ros::WallDuration(seconds);
+    while (!cond() && ::ros::ok() && ::ros::WallTime::now() < until) {
+      ::ros::spinOnce();
+      ::ros::WallDuration(0.0005).sleep();
+    }
+    return cond();
+  };
+  if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0; },
+                60))
+    return std::fprintf(stderr, "the node did not connect within 60 s\n"), 3;
+
+  const double t0 = 1000.0;  // stamps: t0 + episode time
+  auto send_hand = [&](int64_t t, double stamp) {
+    LeapHand h;
+    for (int j = 0; j < 3; ++j) {
+      h.position[j] = ep->hand_position[t][j];
+      h.velocity[j] = ep->hand_velocity[t][j];
+      h.normal[j] = ep->hand_palm_normal[t][j];
+    }
+    h.grab = ep->hand_grab[t], h.tracked = ep->hand_tracked[t] != 0, h.yaw = ep->hand_yaw[t];
+    hand.publish(leap_shape(leap_message(stamp, {h})));
+  };
+  for (int64_t t = 0; t < ep->num_samples(); ++t) {
+    const double stamp = t0 + ep->time[t];
+    const auto& p = ep->effector_position[t];
+    gripper.publish(pose(stamp, p[0], p[1], p[2], ep->effector_yaw[t]));
+    send_hand(t, stamp);
+    const size_t want = size_t(t + 1);
+    if (!wait_for([&] { return answers.size() >= want; }, 20))
+      return std::fprintf(stderr, "no answer to sample %lld within 20 s\n", (long long)t), 4;
+  }
+  // One more hand sample 1 s after the last gripper pose: stale (max_age 0.1 s).
+  send_hand(ep->num_samples() - 1, t0 + ep->time.back() + 1.0);
+  if (!wait_for([&] { return answers.size() > size_t(ep->num_samples()); }, 20))
+    return std::fprintf(stderr, "no answer to the stale sample\n"), 4;
+
+  std::ofstream out(argv[3]);
+  for (const auto& a : answers) {
+    const int off = int(a.layout.data_offset), K = int(a.layout.dim.at(1).size);
+    out << "{\"sample\": " << a.data[0] << ", \"time\": " << a.data[1] << ", \"stale\": " << a.data[2]
+        << ", \"reason\": " << a.data[3] << ", \"latency_ms\": " << a.data[4] << ", \"alpha\": " << a.data[5]
+        << ", \"beta\": " << a.data[6] << ", \"choice\": " << a.data[7];
+    const char* names[3] = {"p_lstm", "p_baseline", "p_blended"};
+    for (int m = 0; m < 3; ++m) {
+      out << ", \"" << names[m] << "\": [";
+      for (int k = 0; k < K; ++k) out << (k ? ", " : "") << a.data[size_t(off + m * K + k)];
+      out << "]";
+    }
+    out << "}\n";
+  }
+  return 0;
+}
