@@ -44,6 +44,17 @@ inline std::string scenes_yaml(const data::Dataset& ds) {
   return scenes.str();
 }
 
+// `splits:` of the dataset, as the rosbag spec reads it.
+inline std::string splits_yaml(const data::Dataset& ds) {
+  std::string s = "splits:\n";
+  for (const auto& [name, v] : {std::pair{"train", &ds.splits.train}, {"val", &ds.splits.val}, {"test", &ds.splits.test}}) {
+    s += std::string("  ") + name + ": [";
+    for (size_t i = 0; i < v->size(); ++i) s += (i ? ", " : "") + (*v)[i];
+    s += "]\n";
+  }
+  return s;
+}
+
 inline double max_diff3(const std::vector<data::Vec3>& a, const std::vector<data::Vec3>& b) {
   REQUIRE(a.size() == b.size());
   double m = 0;

@@ -1,14 +1,19 @@
 // Test driver of the node integration test (test_ros_node.cpp): plays one
-// stored episode into the node's topics in lock-step - the gripper pose,
-// then the Leap-style hand message (one sample), then waits for the node's
-// <ns>/target answer - and writes every answer as a JSON line. After the
-// episode it sends one more hand sample without a gripper pose (older than
-// max_age by then), whose answer must come back flagged stale.
+// stored episode into the node's topics in lock-step - the gripper pose
+// (and for a grasp file the camera info and the 16UC1 depth frame), then the
+// Leap-style hand message (one sample), then waits for the node's answer on
+// /teleintent/target (grasp: /teleintent/grasp) - and writes every answer
+// as a JSON line. After the episode it sends one more hand sample without a
+// gripper pose (older than max_age by then), whose answer must come back
+// flagged stale.
 //   ros_episode_player INPUT.h5 EPISODE OUT.jsonl   (ROS_MASTER_URI from the environment)
 #include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
 #include <std_msgs/Float32MultiArray.h>
 
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 
 #include "ros_test_util.h"
@@ -25,11 +30,18 @@ int main(int argc, char** argv) {
     if (e.name == argv[2]) ep = &e;
   if (!ep) return std::fprintf(stderr, "no episode %s\n", argv[2]), 2;
 
+  const bool grasp = ds.info.scenario == teleintent::data::Scenario::kGrasp;
   ::ros::NodeHandle nh;
   std::vector<std_msgs::Float32MultiArray> answers;
   auto sub = nh.subscribe<std_msgs::Float32MultiArray>(
-      "/teleintent/target", 1000, [&](const std_msgs::Float32MultiArray::ConstPtr& m) { answers.push_back(*m); });
+      grasp ? "/teleintent/grasp" : "/teleintent/target", 1000,
+      [&](const std_msgs::Float32MultiArray::ConstPtr& m) { answers.push_back(*m); });
   auto gripper = nh.advertise<geometry_msgs::PoseStamped>("/gripper/pose", 1000);
+  ::ros::Publisher image, info;
+  if (grasp) {
+    image = nh.advertise<sensor_msgs::Image>("/camera/depth/image_raw", 1000);
+    info = nh.advertise<sensor_msgs::CameraInfo>("/camera/depth/camera_info", 10);
+  }
   topic_tools::ShapeShifter shape = leap_shape(leap_message(0, {LeapHand{}}));
   auto hand = shape.advertise(nh, "/leap/human", 1000);
 
@@ -41,7 +53,8 @@ int main(int argc, char** argv) {
     }
     return cond();
   };
-  if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0; },
+  if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0 &&
+                             (!grasp || (image.getNumSubscribers() > 0 && info.getNumSubscribers() > 0)); },
                 60))
     return std::fprintf(stderr, "the node did not connect within 60 s\n"), 3;
 
@@ -60,6 +73,24 @@ int main(int argc, char** argv) {
     const double stamp = t0 + ep->time[t];
     const auto& p = ep->effector_position[t];
     gripper.publish(pose(stamp, p[0], p[1], p[2], ep->effector_yaw[t]));
+    if (grasp) {
+      // the stored frame as the native image: the spec's crop and image_size are its size (an identity)
+      const auto& g = ep->grasp;
+      sensor_msgs::CameraInfo ci;
+      ci.header.stamp = ::ros::Time(stamp);
+      ci.width = uint32_t(g.width), ci.height = uint32_t(g.height);
+      for (int i = 0; i < 9; ++i) ci.K[size_t(i)] = g.K[size_t(i)];
+      info.publish(ci);
+      sensor_msgs::Image im;
+      im.header.stamp = ::ros::Time(stamp);
+      im.width = uint32_t(g.width), im.height = uint32_t(g.height);
+      im.encoding = "16UC1";
+      im.step = uint32_t(2 * g.width);
+      const size_t px = size_t(g.width * g.height);
+      im.data.resize(2 * px);
+      std::memcpy(im.data.data(), g.depth.data() + size_t(t) * px, 2 * px);
+      image.publish(im);
+    }
     send_hand(t, stamp);
     const size_t want = size_t(t + 1);
     if (!wait_for([&] { return answers.size() >= want; }, 20))
@@ -71,7 +102,19 @@ int main(int argc, char** argv) {
     return std::fprintf(stderr, "no answer to the stale sample\n"), 4;
 
   std::ofstream out(argv[3]);
+  out.precision(9);  // float32 values as sent
   for (const auto& a : answers) {
+    if (grasp) {
+      // header [sample, time, stale, reason, latency_ms, mean_u, mean_v, top_u, top_v, palm xyz, segment]
+      const int off = int(a.layout.data_offset), M = int(a.layout.dim.at(0).size);
+      out << "{\"sample\": " << a.data[0] << ", \"time\": " << a.data[1] << ", \"stale\": " << a.data[2]
+          << ", \"reason\": " << a.data[3] << ", \"latency_ms\": " << a.data[4] << ", \"mean\": [" << a.data[5] << ", "
+          << a.data[6] << "], \"top\": [" << a.data[7] << ", " << a.data[8] << "], \"palm\": [" << a.data[9] << ", "
+          << a.data[10] << ", " << a.data[11] << "], \"segment\": " << a.data[12] << ", \"weights\": [";
+      for (int k = 0; k < M; ++k) out << (k ? ", " : "") << a.data[size_t(off + 5 * k)];
+      out << "]}\n";
+      continue;
+    }
     const int off = int(a.layout.data_offset), K = int(a.layout.dim.at(1).size);
     out << "{\"sample\": " << a.data[0] << ", \"time\": " << a.data[1] << ", \"stale\": " << a.data[2]
         << ", \"reason\": " << a.data[3] << ", \"latency_ms\": " << a.data[4] << ", \"alpha\": " << a.data[5]

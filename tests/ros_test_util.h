@@ -49,6 +49,21 @@ float64 y
 float64 z
 )";
 
+// Topic-spec lines mapping every hand field to hands[0] of /leap/human and the
+// effector to the /gripper/pose PoseStamped, scenes from scenes.yaml.
+inline const char* kLeapSpec = R"(hand:
+  position: {topic: /leap/human, field: "hands[0].palm_position"}
+  velocity: {topic: /leap/human, field: "hands[0].palm_velocity"}
+  palm_normal: {topic: /leap/human, field: "hands[0].palm_normal"}
+  yaw: {topic: /leap/human, field: "hands[0].yaw"}
+  grab: {topic: /leap/human, field: "hands[0].grab_strength"}
+  tracked: {topic: /leap/human, field: "hands[0].is_tracked"}
+effector:
+  position: {topic: /gripper/pose, field: pose.position}
+  yaw: {topic: /gripper/pose, field: pose.orientation}
+scene_file: scenes.yaml
+)";
+
 // Little-endian ROS 1 serialization, by hand (the test plays a driver whose
 // message headers teleintent was never built with).
 struct Bytes {

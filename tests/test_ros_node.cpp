@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "import_util.h"
+#include "ros_test_util.h"
 #include "teleintent/data/h5_store.h"
 #include "test_util.h"
 
@@ -65,6 +66,41 @@ bool port_open(int port) {
 
 }  // namespace
 
+// roscore on a free port, teleintent_ros on `run` with `spec`, and the
+// player on `episode` of `file`; returns the node's answers (JSON lines) and
+// the node's stats file.
+struct Session {
+  std::vector<std::string> answers;
+  std::string stats;
+};
+Session run_session(const TempDir& t, const std::string& run, const std::string& spec, const std::string& file,
+                    const std::string& episode) {
+  const int port = free_port();
+  const std::string env = "ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(port) +
+                          " ROS_IP=127.0.0.1 ROS_HOME=" + (t / "ros") + " ROS_LOG_DIR=" + (t / "ros/log") + " ";
+  Background master("exec env " + env + "roscore -p " + std::to_string(port) + " > " + (t / "roscore.log") + " 2>&1");
+  testutil::StopOnExit stop_master{master};
+  for (int i = 0; i < 300 && !port_open(port); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  REQUIRE(port_open(port));
+  const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string();
+  Background node("exec env " + env + "'" + bin + "/teleintent_ros' --run " + run + " --spec " + spec +
+                  " --sync-wait 2 --stats " + (t / "stats.json") + " > " + (t / "node.log") + " 2>&1");
+  testutil::StopOnExit stop_node{node};
+  const std::string player = "env " + env + "'" + TELEINTENT_ROS_PLAYER + "' " + file + " " + episode + " " +
+                             (t / "answers.jsonl") + " > " + (t / "player.log") + " 2>&1";
+  const int played = std::system(player.c_str());
+  node.signal(SIGINT);
+  const int node_status = node.wait();
+  INFO(testutil::read_file(t / "node.log"));
+  INFO(testutil::read_file(t / "player.log"));
+  REQUIRE(played == 0);
+  CHECK(node_status == 0);
+  Session out;
+  out.answers = lines_of(testutil::read_file(t / "answers.jsonl"));
+  out.stats = testutil::read_file(t / "stats.json");
+  return out;
+}
+
 TEST_CASE("the ROS node publishes what predict computes, and flags a stale sample", "[ros_node]") {
   TempDir t;
   const std::string file = t / "pp.h5", runs = t / "runs";
@@ -84,19 +120,7 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   for (const auto& e : ds.episodes)
     for (auto x : e.hand_tracked)
       if (!x) ep = &e;
-  testutil::write_file(t / "spec.yaml", std::string(R"(max_age: 0.1
-hand:
-  position: {topic: /leap/human, field: "hands[0].palm_position"}
-  velocity: {topic: /leap/human, field: "hands[0].palm_velocity"}
-  palm_normal: {topic: /leap/human, field: "hands[0].palm_normal"}
-  yaw: {topic: /leap/human, field: "hands[0].yaw"}
-  grab: {topic: /leap/human, field: "hands[0].grab_strength"}
-  tracked: {topic: /leap/human, field: "hands[0].is_tracked"}
-effector:
-  position: {topic: /gripper/pose, field: pose.position}
-  yaw: {topic: /gripper/pose, field: pose.orientation}
-scene_file: scenes.yaml
-)"));
+  testutil::write_file(t / "spec.yaml", std::string("max_age: 0.1\n") + testutil::rosmsg::kLeapSpec);
   // the node's default scene is this episode's
   data::Dataset one;
   one.episodes.push_back(*ep);
@@ -104,33 +128,8 @@ scene_file: scenes.yaml
   scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep->name)));
   testutil::write_file(t / "scenes.yaml", scenes);
 
-  const int port = free_port();
-  const std::string env = "ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(port) +
-                          " ROS_IP=127.0.0.1 ROS_HOME=" + (t / "ros") + " ROS_LOG_DIR=" + (t / "ros/log") + " ";
-  Background master("exec env " + env + "roscore -p " + std::to_string(port) + " > " + (t / "roscore.log") + " 2>&1");
-  struct Stop {
-    const Background& b;
-    ~Stop() {
-      b.signal(SIGINT);
-      b.wait();
-    }
-  } stop_master{master};
-  for (int i = 0; i < 300 && !port_open(port); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  REQUIRE(port_open(port));
-  const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string();
-  Background node("exec env " + env + "'" + bin + "/teleintent_ros' --run " + run + " --spec " + (t / "spec.yaml") +
-                  " --sync-wait 2 --stats " + (t / "stats.json") + " > " + (t / "node.log") + " 2>&1");
-  const std::string player = "env " + env + "'" + TELEINTENT_ROS_PLAYER + "' " + file + " " + ep->name + " " +
-                             (t / "answers.jsonl") + " > " + (t / "player.log") + " 2>&1";
-  const int played = std::system(player.c_str());
-  node.signal(SIGINT);
-  const int node_status = node.wait();
-  INFO(testutil::read_file(t / "node.log"));
-  INFO(testutil::read_file(t / "player.log"));
-  REQUIRE(played == 0);
-  CHECK(node_status == 0);
-
-  const auto answers = lines_of(testutil::read_file(t / "answers.jsonl"));
+  const auto session = run_session(t, run, t / "spec.yaml", file, ep->name);
+  const auto& answers = session.answers;
   const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep->name);
   INFO(pr.err);
   REQUIRE(pr.status == 0);
@@ -161,7 +160,7 @@ scene_file: scenes.yaml
   // The sample without a fresh gripper pose: the held prediction, flagged stale (reason 5 = missing).
   CHECK(json_numbers(answers.back(), "stale")[0] == 1);
   CHECK(json_numbers(answers.back(), "reason")[0] == 5);
-  const auto stats = testutil::read_file(t / "stats.json");
+  const auto& stats = session.stats;
   std::printf("teleintent_ros stats over %zu samples (receipt -> publish): %s", answers.size(), stats.c_str());
   INFO(stats);
   CHECK(json_numbers(stats, "samples")[0] == double(answers.size()));
@@ -169,4 +168,70 @@ scene_file: scenes.yaml
   REQUIRE(p50.size() == 1);
   CHECK(p50[0] > 0);
   CHECK(p50[0] < 2e6);
+}
+
+TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on topics) match predict", "[ros_node]") {
+  TempDir t;
+  const std::string file = t / "g.h5", runs = " --set runs_dir=" + (t / "runs");
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + file).status == 0);
+  REQUIRE(run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + file + runs +
+                  " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
+                  " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8").status == 0);
+  REQUIRE(run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs +
+                  " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16").status == 0);
+  const std::string run = testutil::only_run(t / "runs", "lstm_mdn-");
+  const auto ds = data::read_dataset(file, false);
+  const data::Episode* ep = &ds.episodes[0];
+  for (const auto& e : ds.episodes)
+    for (auto x : e.hand_tracked)
+      if (!x) ep = &e;
+  const auto& T = ep->grasp.T_world_cam;
+  std::string cam = "camera:\n  T_world_cam: [";
+  for (int i = 0; i < 16; ++i) cam += (i ? ", " : "") + testutil::num(T[size_t(i)]);
+  cam += "]\n";
+  testutil::write_file(t / "spec.yaml", std::string("scenario: grasp\nmax_age: 0.1\n") + testutil::rosmsg::kLeapSpec +
+                                            "depth: {crop: " + std::to_string(ep->grasp.width) +
+                                            ", image_size: " + std::to_string(ep->grasp.width) + "}\n" + cam);
+  data::Dataset one;
+  one.episodes.push_back(*ep);
+  std::string scenes = testutil::scenes_yaml(one);
+  scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep->name)));
+  testutil::write_file(t / "scenes.yaml", scenes);
+
+  const auto session = run_session(t, run, t / "spec.yaml", file, ep->name);
+  const auto& answers = session.answers;
+  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep->name);
+  INFO(pr.err);
+  REQUIRE(pr.status == 0);
+  const auto expected = lines_of(pr.out);
+  REQUIRE(expected.size() == size_t(ep->num_samples()));
+  REQUIRE(answers.size() == expected.size() + 1);
+  double dmean = 0, dpalm = 0, dw = 0;
+  int stale = 0;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    INFO("step " << i << ": node " << answers[i] << "\npredict " << expected[i]);
+    REQUIRE(json_numbers(answers[i], "sample")[0] == double(i));
+    CHECK(json_numbers(answers[i], "stale")[0] == json_numbers(expected[i], "stale")[0]);
+    stale += json_numbers(answers[i], "stale")[0] != 0;
+    CHECK(json_numbers(answers[i], "segment")[0] == json_numbers(expected[i], "segment")[0]);
+    for (const char* k : {"mean", "top"}) {
+      const auto a = json_numbers(answers[i], k), b = json_numbers(expected[i], k);
+      REQUIRE(a.size() == 2);
+      for (int j = 0; j < 2; ++j) dmean = std::max(dmean, std::abs(a[j] - b[j]));
+    }
+    const auto a = json_numbers(answers[i], "palm"), b = json_numbers(expected[i], "palm");
+    for (int j = 0; j < 3; ++j) dpalm = std::max(dpalm, std::abs(a[j] - b[j]));
+    const auto wa = json_numbers(answers[i], "weights"), wb = json_numbers(expected[i], "weights");
+    REQUIRE(wa.size() == wb.size());
+    for (size_t j = 0; j < wa.size(); ++j) dw = std::max(dw, std::abs(wa[j] - wb[j]));
+  }
+  CHECK(dmean < 2e-3);  // pixels; predict prints 3 decimals
+  CHECK(dpalm < 2e-6);
+  CHECK(dw < 2e-6);
+  CHECK(stale > 0);
+  CHECK(json_numbers(answers.back(), "stale")[0] == 1);
+  CHECK(json_numbers(answers.back(), "reason")[0] == 5);
+  std::printf("teleintent_ros grasp stats over %zu samples (receipt -> publish): %s", answers.size(), session.stats.c_str());
+  CHECK(json_numbers(session.stats, "samples")[0] == double(answers.size()));
 }

@@ -8,6 +8,8 @@
 // max_age drops, and every refusal names the bag / key and leaves no output.
 #include <geometry_msgs/PoseStamped.h>
 #include <rosbag/bag.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
 #include <std_msgs/Float32.h>
 #include <topic_tools/shape_shifter.h>
 
@@ -35,21 +37,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kSpec = R"(rate_hz: 60
-generator: rosbag round trip
-length: mm
-hand:
-  position: {topic: /leap/human, field: "hands[0].palm_position"}
-  velocity: {topic: /leap/human, field: "hands[0].palm_velocity"}
-  palm_normal: {topic: /leap/human, field: "hands[0].palm_normal"}
-  yaw: {topic: /leap/human, field: "hands[0].yaw"}
-  grab: {topic: /leap/human, field: "hands[0].grab_strength"}
-  tracked: {topic: /leap/human, field: "hands[0].is_tracked"}
-effector:
-  position: {topic: /gripper/pose, field: pose.position}
-  yaw: {topic: /gripper/pose, field: pose.orientation}
-scene_file: scenes.yaml
-)";
+const std::string kSpec = std::string("rate_hz: 60\ngenerator: rosbag round trip\nlength: mm\n") + kLeapSpec;
 
 // Episode e as a bag: the Leap message (mm) stamped at the sample time and
 // received 3 ms later, a second (left) hand present, and the effector pose
@@ -149,13 +137,7 @@ TEST_CASE("a bag export of a simulated dataset imports back to the same episodes
     export_bag(e, t / (e.name + ".bag"));
     bags += " " + (t / (e.name + ".bag"));
   }
-  std::string spec = kSpec;
-  spec += "splits:\n";
-  for (const auto& [name, v] : {std::pair{"train", &ds.splits.train}, {"val", &ds.splits.val}, {"test", &ds.splits.test}}) {
-    spec += std::string("  ") + name + ": [";
-    for (size_t i = 0; i < v->size(); ++i) spec += (i ? ", " : "") + (*v)[i];
-    spec += "]\n";
-  }
+  const std::string spec = kSpec + testutil::splits_yaml(ds);
   write_file(t / "spec.yaml", spec);
   write_file(t / "scenes.yaml", testutil::scenes_yaml(ds));
   const auto r = run_cli("import rosbag --spec " + (t / "spec.yaml") + bags + " --out " + (t / "back.h5"));
@@ -309,4 +291,162 @@ TEST_CASE("the shipped rosbag spec example loads", "[rosbag]") {
   const auto spec = ros1::load_ros_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/rosbag_pick_place.yaml");
   CHECK(spec.hand.position.topic == "/leap_motion/hand");
   CHECK(spec.scenes.scene.objects.size() == 3);
+}
+
+TEST_CASE("depth frames: the centred crop, the valid-minimum downsampling and the stored intrinsics", "[rosbag]") {
+  ros1::DepthTopics d;
+  d.crop = 4, d.image_size = 2;
+  // 6 x 4 image (width 6): crop columns 1..4, rows 0..3; each stored pixel is the minimum of 2 x 2 valid values
+  const std::vector<uint16_t> mm = {9, 1, 2, 3, 4, 9,   //
+                                    9, 5, 0, 0, 6, 9,   //
+                                    9, 0, 0, 7, 8, 9,   //
+                                    9, 0, 0, 5, 9, 9};
+  std::vector<uint8_t> bytes(mm.size() * 2);
+  std::memcpy(bytes.data(), mm.data(), bytes.size());
+  std::vector<uint16_t> out(4);
+  CHECK(ros1::depth_to_stored("16UC1", false, 6, 4, 12, bytes.data(), bytes.size(), d, out.data()).empty());
+  CHECK(out == std::vector<uint16_t>{1, 3, 0, 5});  // an all-invalid cell stays 0 (no return)
+  std::vector<float> m(mm.begin(), mm.end());
+  for (auto& x : m) x = x / 1000.f;
+  m[1] = NAN;  // NaN is no return
+  std::vector<uint8_t> fb(m.size() * 4);
+  std::memcpy(fb.data(), m.data(), fb.size());
+  CHECK(ros1::depth_to_stored("32FC1", false, 6, 4, 24, fb.data(), fb.size(), d, out.data()).empty());
+  CHECK(out == std::vector<uint16_t>{2, 3, 0, 5});
+  CHECK_THAT(ros1::depth_to_stored("rgb8", false, 6, 4, 18, bytes.data(), bytes.size(), d, out.data()),
+             Catch::Contains("expected 16UC1"));
+  CHECK_THAT(ros1::depth_to_stored("16UC1", false, 6, 4, 12, bytes.data(), 40, d, out.data()), Catch::Contains("short"));
+  CHECK_THAT(ros1::depth_to_stored("16UC1", false, 3, 3, 6, bytes.data(), bytes.size(), d, out.data()),
+             Catch::Contains("smaller than depth.crop"));
+  CHECK_THAT(ros1::depth_to_stored("16UC1", true, 6, 4, 12, bytes.data(), bytes.size(), d, out.data()),
+             Catch::Contains("big-endian"));
+  // The simulated camera's stored K is the native pinhole's under the 360 crop and 100 px image.
+  TempDir t;
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=1 --set sim.splits.test_scenes=0 "
+                  "--set sim.splits.val_scenes=0 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+  const auto ds = data::read_dataset(t / "g.h5", false);
+  const double f = 640 / (2 * std::tan(1.047 / 2));
+  const auto K = ros1::stored_intrinsics({f, 0, 320, 0, f, 240, 0, 0, 1}, 640, 480, ros1::DepthTopics{});
+  for (int i = 0; i < 9; ++i) CHECK(K[size_t(i)] == Approx(ds.episodes[0].grasp.K[size_t(i)]).margin(1e-4));
+  // The shipped grasp spec holds the simulator's default camera pose.
+  const auto spec = ros1::load_ros_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/rosbag_grasp.yaml");
+  CHECK(spec.grasp());
+  for (int i = 0; i < 16; ++i) CHECK(spec.T_world_cam[size_t(i)] == Approx(ds.episodes[0].grasp.T_world_cam[size_t(i)]).margin(1e-3));
+}
+
+namespace {
+// A grasp episode as a bag: the hand (sensor frame, Leap-style), the gripper,
+// and per sample the stored depth frame as a 16UC1 image with its camera info.
+void export_grasp_bag(const data::Episode& e, const std::string& path) {
+  rosbag::Bag bag(path, rosbag::bagmode::Write);
+  const auto& g = e.grasp;
+  const size_t px = size_t(g.width * g.height);
+  for (int64_t t = 0; t < e.num_samples(); ++t) {
+    const double stamp = 200.0 + e.time[t];
+    LeapHand h;
+    for (int j = 0; j < 3; ++j)
+      h.position[j] = e.hand_position[t][j], h.velocity[j] = e.hand_velocity[t][j], h.normal[j] = e.hand_palm_normal[t][j];
+    h.grab = e.hand_grab[t], h.tracked = e.hand_tracked[t] != 0, h.yaw = e.hand_yaw[t];
+    write_raw(bag, "/leap/human", stamp + 0.002, leap_message(stamp, {h}));
+    const auto& p = e.effector_position[t];
+    bag.write("/gripper/pose", ::ros::Time(stamp), pose(stamp, p[0], p[1], p[2], e.effector_yaw[t]));
+    sensor_msgs::CameraInfo ci;
+    ci.header.stamp = ::ros::Time(stamp);
+    ci.width = uint32_t(g.width), ci.height = uint32_t(g.height);
+    for (int i = 0; i < 9; ++i) ci.K[size_t(i)] = g.K[size_t(i)];
+    bag.write("/camera/depth/camera_info", ::ros::Time(stamp + 0.001), ci);
+    sensor_msgs::Image im;
+    im.header.stamp = ::ros::Time(stamp - 0.004);  // the frame a little before the hand sample
+    im.width = uint32_t(g.width), im.height = uint32_t(g.height);
+    im.encoding = "16UC1";
+    im.step = uint32_t(2 * g.width);
+    im.data.resize(2 * px);
+    std::memcpy(im.data.data(), g.depth.data() + size_t(t) * px, 2 * px);
+    bag.write("/camera/depth/image_raw", ::ros::Time(stamp + 0.001), im);
+  }
+}
+}  // namespace
+
+TEST_CASE("a grasp recording in bags imports with its depth frames and derived grasp labels", "[rosbag]") {
+  TempDir t;
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+  const auto ds = data::read_dataset(t / "g.h5");
+  std::string bags;
+  for (const auto& e : ds.episodes) {
+    export_grasp_bag(e, t / (e.name + ".bag"));
+    bags += " " + (t / (e.name + ".bag"));
+  }
+  const auto& T = ds.episodes[0].grasp.T_world_cam;
+  std::string spec = std::string("scenario: grasp\ngenerator: grasp bags\n") + kLeapSpec +
+                     // the simulated Leap: world = origin + (x, -z, y)_sensor, origin (0, 0.15, 0.05)
+                     "hand_frame: {frame: sensor, rpy_deg: [-90, 0, 0], translation: [0, -0.05, 0.15]}\n"
+                     "depth: {crop: 100, image_size: 100}\ncamera:\n  T_world_cam: [";
+  for (int i = 0; i < 16; ++i) spec += (i ? ", " : "") + testutil::num(T[size_t(i)]);
+  spec += "]\n" + testutil::splits_yaml(ds);
+  write_file(t / "spec.yaml", spec);
+  write_file(t / "scenes.yaml", testutil::scenes_yaml(ds));
+  const auto r = run_cli("import rosbag --spec " + (t / "spec.yaml") + bags + " --out " + (t / "back.h5"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto back = data::read_dataset(t / "back.h5");
+  CHECK(back.info.scenario == data::Scenario::kGrasp);
+  CHECK(back.splits.test == ds.splits.test);
+  REQUIRE(back.episodes.size() == ds.episodes.size());
+  int same_segment = 0;
+  std::vector<double> contact_err, step_err;
+  int64_t mask_px = 0, mask_same = 0;
+  for (size_t i = 0; i < ds.episodes.size(); ++i) {
+    const auto &a = ds.episodes[i], &b = back.episodes[i];
+    INFO(a.name);
+    REQUIRE(b.num_samples() == a.num_samples());
+    CHECK(b.grasp.depth == a.grasp.depth);  // each sample took the frame just before it
+    CHECK(b.grasp.height == a.grasp.height);
+    for (int k = 0; k < 9; ++k) CHECK(b.grasp.K[size_t(k)] == Approx(a.grasp.K[size_t(k)]).margin(1e-5));
+    CHECK(max_diff3(a.hand_position, b.hand_position) < 1e-6);
+    CHECK(b.hand_tracked == a.hand_tracked);
+    same_segment += b.grasp.segment == a.grasp.segment;
+    if (b.grasp.segment == a.grasp.segment) {
+      double d = 0;
+      for (int k = 0; k < 3; ++k) d += std::pow(b.grasp.contact_point[size_t(k)] - a.grasp.contact_point[size_t(k)], 2);
+      contact_err.push_back(std::sqrt(d));
+    }
+    step_err.push_back(std::abs(double(b.grasp.contact_step - a.grasp.contact_step)));
+    CHECK(b.target == b.grasp.segment / 2);
+    CHECK(b.grasp.grasp_type == (b.grasp.segment % 2 ? "side" : "top"));
+    for (size_t k = 0; k < a.grasp.mask.size(); ++k) mask_same += a.grasp.mask[k] == b.grasp.mask[k];
+    mask_px += int64_t(a.grasp.mask.size());
+  }
+  std::sort(contact_err.begin(), contact_err.end());
+  std::sort(step_err.begin(), step_err.end());
+  const double seg_rate = double(same_segment) / double(ds.episodes.size());
+  INFO("segment agreement " << seg_rate << ", median contact error " << contact_err[contact_err.size() / 2]
+                            << " m, median contact-step difference " << step_err[step_err.size() / 2]
+                            << ", mask agreement " << double(mask_same) / double(mask_px));
+  // Labels derived from the noisy hand (5 mm sensor bias, 2 deg normals) against the simulator's truth.
+  CHECK(seg_rate >= 0.9);
+  CHECK(contact_err[contact_err.size() / 2] < 0.015);
+  CHECK(step_err[step_err.size() / 2] <= 10);
+  CHECK(double(mask_same) / double(mask_px) > 0.98);
+  const auto ins = run_cli("inspect " + (t / "back.h5"));
+  INFO(ins.err);
+  CHECK(ins.status == 0);
+  const auto tr = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "back.h5") +
+                          " --set runs_dir=" + (t / "runs") + " --set train.epochs=1 --set train.batch_size=16"
+                          " --set data.stride=14 --set model.c1=4 --set model.c2=4 --set model.c3=8 --set model.c4=8"
+                          " --set model.feature=16 --set model.hidden=8");
+  INFO(tr.err);
+  CHECK(tr.status == 0);
+  // A depth topic the bag lacks, and a spec without the camera pose: refused by name.
+  std::string nodepth = spec;
+  nodepth.replace(nodepth.find("depth: {crop"), 8, "depth: {image: /kinect/depth, ");
+  write_file(t / "nodepth.yaml", nodepth);
+  const auto bad = run_cli("import rosbag --spec " + (t / "nodepth.yaml") + bags + " --out " + (t / "bad.h5"));
+  CHECK(bad.status == 3);
+  CHECK_THAT(bad.err, Catch::Contains("no messages on topic '/kinect/depth' (spec key depth.image)"));
+  CHECK_FALSE(fs::exists(t / "bad.h5"));
+  write_file(t / "nopose.yaml", spec.substr(0, spec.find("camera:")));
+  const auto nopose = run_cli("import rosbag --spec " + (t / "nopose.yaml") + bags + " --out " + (t / "bad.h5"));
+  CHECK(nopose.status == 2);
+  CHECK_THAT(nopose.err, Catch::Contains("key 'camera.T_world_cam': missing"));
 }

@@ -97,11 +97,24 @@ struct Background {
       ::_exit(127);
     }
   }
-  void signal(int sig) const { ::kill(pid, sig); }
+  void signal(int sig) const {
+    if (!reaped) ::kill(pid, sig);
+  }
   int wait() const {
     int st = 0;
     ::waitpid(pid, &st, 0);
+    reaped = true;
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+  mutable bool reaped = false;
+};
+
+// Interrupts and reaps a Background process at scope exit (also when a
+// REQUIRE fails), unless it was waited for already.
+struct StopOnExit {
+  const Background& b;
+  ~StopOnExit() {
+    if (!b.reaped) b.signal(SIGINT), b.wait();
   }
 };
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "common.h"
+#include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/table.h"
 #include "teleintent/baselines/grasp_ray.h"
@@ -409,23 +410,13 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
   });
 }
 
-// model.kind of a run folder's config.yaml ("" when unreadable).
-std::string run_kind(const std::string& dir) {
-  try {
-    const YAML::Node n = YAML::LoadFile(dir + "/config.yaml");
-    if (n["model"] && n["model"]["kind"]) return n["model"]["kind"].as<std::string>();
-  } catch (const YAML::Exception&) {
-  }
-  return "";
-}
-
 int run_predict(const PredictOptions& o) {
   logging::init("info");
   ThreadSettings ct;
   ct.intra_op = o.threads;
   ct.blas = o.threads;
   apply_thread_settings(ct);
-  if (run_kind(o.run) == "lstm_mdn") {
+  if (run_model_kind(o.run) == "lstm_mdn") {
     runtime::GraspPredictor gp(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
     spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
                  o.backend);

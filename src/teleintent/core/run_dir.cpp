@@ -1,5 +1,7 @@
 #include "teleintent/core/run_dir.h"
 
+#include <yaml-cpp/yaml.h>
+
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -83,4 +85,13 @@ std::string latest_run(const std::string& runs_dir, const std::string& prefix, c
                       " (train one first, or give the folder explicitly)");
   return best;
 }
+std::string run_model_kind(const std::string& dir) {
+  try {
+    const YAML::Node n = YAML::LoadFile(dir + "/config.yaml");
+    if (n["model"] && n["model"]["kind"]) return n["model"]["kind"].as<std::string>();
+  } catch (const YAML::Exception&) {
+  }
+  return "";
+}
+
 }  // namespace teleintent

@@ -31,5 +31,8 @@ std::string version_string();
 namespace teleintent {
 // The newest run folder RUNS_DIR/<prefix>-* that holds `must_contain`; throws
 // ConfigError naming the pattern when there is none.
+// model.kind of a run folder's config.yaml ("" when unreadable).
+std::string run_model_kind(const std::string& dir);
+
 std::string latest_run(const std::string& runs_dir, const std::string& prefix, const std::string& must_contain);
 }  // namespace teleintent

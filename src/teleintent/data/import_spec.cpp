@@ -170,6 +170,14 @@ Vec3 HandFrameSpec::to_sensor(const std::array<double, 3>& v, bool translate) co
   return o;
 }
 
+std::array<double, 3> HandFrameSpec::to_world(const Vec3& v, bool translate) const {
+  const auto R = rotation_rpy_deg(rpy_deg);
+  double d[3];
+  for (int i = 0; i < 3; ++i) d[i] = v[i] - (translate ? translation[i] : 0.0);
+  return {R[0] * d[0] + R[3] * d[1] + R[6] * d[2], R[1] * d[0] + R[4] * d[1] + R[7] * d[2],
+          R[2] * d[0] + R[5] * d[1] + R[8] * d[2]};
+}
+
 void SceneSpec::load(const YAML::Node& root, const std::string& path, const std::string& scene_file) {
   read_scene_blocks(root, path, *this);
   if (!scene_file.empty()) {

@@ -13,8 +13,11 @@
 
 namespace teleintent::data {
 
-// Frame of recorded hand positions and directions. World data are mapped into
-// the sensor frame: p_sensor = R p_world + translation, R = Rz Ry Rx.
+// Frame of recorded hand positions and directions, and the sensor's pose:
+// translation and rpy_deg give world -> sensor, p_sensor = R p_world + t,
+// R = Rz Ry Rx. frame: world data are mapped into the sensor frame; with
+// frame: sensor the data stay as they are and the pose serves world-frame
+// outputs (grasp labels from a bag, the ROS node's markers).
 struct HandFrameSpec {
   std::string frame = "sensor";
   std::array<double, 3> translation{0, 0, 0};
@@ -28,6 +31,8 @@ struct HandFrameSpec {
   }
   // Maps a position (translate) or a direction (no translation) into the sensor frame.
   Vec3 to_sensor(const std::array<double, 3>& v, bool translate) const;
+  // Sensor-frame data -> world, p_world = R^T (p_sensor - t) (directions: no t).
+  std::array<double, 3> to_world(const Vec3& v, bool translate) const;
 };
 
 // Row-major R = Rz(yaw) Ry(pitch) Rx(roll) of angles in degrees.

@@ -2,12 +2,15 @@
 
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <map>
 #include <set>
 
+#include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
 #include "teleintent/ros/fields.h"
 
@@ -22,6 +25,111 @@ struct Series {
   std::vector<double> time;
   std::vector<FieldValue> value;
 };
+
+// The grasp scenario's camera stream: stored frames in time order.
+struct DepthSeries {
+  std::vector<double> time;
+  std::vector<std::vector<uint16_t>> frame;
+  bool has_info = false;
+  std::array<float, 9> K{};  // of the stored image
+};
+
+DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string& file) {
+  DepthSeries d;
+  const auto& dt = spec.depth;
+  const size_t px = size_t(dt.image_size) * size_t(dt.image_size);
+  int width = -1, height = -1;
+  std::vector<std::string> topics{dt.image};
+  if (!dt.camera_info.empty()) topics.push_back(dt.camera_info);
+  std::vector<std::pair<double, size_t>> order;
+  std::vector<std::vector<uint16_t>> frames;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics))) {
+    const std::string where = file + ": topic '" + m.getTopic() + "' message at " + std::to_string(m.getTime().toSec()) + " s";
+    if (m.getTopic() == dt.camera_info) {
+      const auto info = m.instantiate<sensor_msgs::CameraInfo>();
+      if (!info) throw DataError(where + ": expected sensor_msgs/CameraInfo (spec key depth.camera_info), got " + m.getDataType());
+      if (!d.has_info) {
+        std::array<double, 9> K{};
+        for (int i = 0; i < 9; ++i) K[size_t(i)] = info->K[size_t(i)];
+        if (!(K[0] > 0 && K[4] > 0)) throw DataError(where + ": camera info without focal lengths (K[0], K[4] <= 0)");
+        d.K = stored_intrinsics(K, int(info->width), int(info->height), dt);
+        d.has_info = true;
+      }
+      continue;
+    }
+    const auto img = m.instantiate<sensor_msgs::Image>();
+    if (!img) throw DataError(where + ": expected sensor_msgs/Image (spec key depth.image), got " + m.getDataType());
+    if (width < 0) width = int(img->width), height = int(img->height);
+    if (int(img->width) != width || int(img->height) != height)
+      throw DataError(where + ": " + std::to_string(img->width) + "x" + std::to_string(img->height) +
+                      " image, earlier ones were " + std::to_string(width) + "x" + std::to_string(height));
+    std::vector<uint16_t> f(px);
+    const std::string err = depth_to_stored(img->encoding, img->is_bigendian != 0, int(img->width), int(img->height),
+                                            img->step, img->data.data(), img->data.size(), dt, f.data());
+    if (!err.empty()) throw DataError(where + ": " + err + " (spec key depth.image)");
+    const double t = spec.stamp == "header" && !img->header.stamp.isZero() ? img->header.stamp.toSec() : m.getTime().toSec();
+    order.emplace_back(t, frames.size());
+    frames.push_back(std::move(f));
+  }
+  if (frames.empty()) throw DataError(file + ": no messages on topic '" + dt.image + "' (spec key depth.image)");
+  if (!d.has_info) {
+    if (!dt.camera_info.empty() && !spec.has_camera_K)
+      throw DataError(file + ": no messages on topic '" + dt.camera_info + "' (spec key depth.camera_info) and no camera.K");
+    std::array<double, 9> K{};
+    for (int i = 0; i < 9; ++i) K[size_t(i)] = spec.K[size_t(i)];
+    d.K = stored_intrinsics(K, width, height, dt);
+  }
+  std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [t, i] : order) d.time.push_back(t), d.frame.push_back(std::move(frames[i]));
+  return d;
+}
+
+// Grasp labels from the hand at contact (the first sample with grab >= the
+// threshold): the palm ray - position along the palm normal, world frame -
+// hits the contact point and segment; the mask marks the stored pixels whose
+// camera ray hits an object.
+void derive_grasp_labels(const RosSpec& spec, data::Episode& e, const std::string& where) {
+  auto& g = e.grasp;
+  g.contact_step = -1;
+  for (int64_t k = 0; k < e.num_samples(); ++k)
+    if (e.hand_grab[size_t(k)] >= spec.contact.grab_threshold && e.hand_tracked[size_t(k)]) {
+      g.contact_step = k;
+      break;
+    }
+  if (g.contact_step < 0)
+    throw DataError(where + ": no tracked sample with grab >= " + std::to_string(spec.contact.grab_threshold) +
+                    " (spec key contact.grab_threshold): the recording has no grasp");
+  const size_t k = size_t(g.contact_step);
+  const auto palm = spec.hand_frame.to_world(e.hand_position[k], true);
+  auto n = spec.hand_frame.to_world(e.hand_palm_normal[k], false);
+  const double len = std::hypot(n[0], n[1], n[2]);
+  if (!(len > 1e-6)) throw DataError(where + ": zero palm normal at contact (sample " + std::to_string(k) + ")");
+  for (auto& x : n) x /= len;
+  const auto hit = baselines::ray_cylinders(palm, n, e.scene.objects);
+  if (hit.segment < 0)
+    throw DataError(where + ": the palm ray at contact (sample " + std::to_string(k) +
+                    ") hits no object of the scene (check the scene and hand_frame)");
+  const std::array<double, 3> c{palm[0] + hit.t * n[0], palm[1] + hit.t * n[1], palm[2] + hit.t * n[2]};
+  g.contact_point = {float(c[0]), float(c[1]), float(c[2])};
+  g.contact_palm_normal = {float(n[0]), float(n[1]), float(n[2])};
+  g.segment = hit.segment;
+  g.grasp_type = hit.segment % 2 == 0 ? "top" : "side";
+  e.target = hit.segment / 2;
+  // world -> camera (T_world_cam^-1) -> stored pixels
+  const auto& T = g.T_world_cam;
+  double pc[3];
+  for (int i = 0; i < 3; ++i)
+    pc[i] = T[0 + i] * (c[0] - T[3]) + T[4 + i] * (c[1] - T[7]) + T[8 + i] * (c[2] - T[11]);
+  if (!(pc[2] > 0)) throw DataError(where + ": the contact point is behind the camera (check camera.T_world_cam)");
+  g.contact_pixel = {float(g.K[0] * pc[0] / pc[2] + g.K[2]), float(g.K[4] * pc[1] / pc[2] + g.K[5])};
+  const int64_t N = g.height;
+  std::vector<uint8_t> mask(size_t(N * N));
+  for (int64_t i = 0; i < N; ++i)
+    for (int64_t j = 0; j < N; ++j)
+      mask[size_t(i * N + j)] = baselines::segment_from_pixel(e, double(j) + 0.5, double(i) + 0.5) >= 0 ? 1 : 0;
+  g.mask.clear();
+  for (int64_t t = 0; t < e.num_samples(); ++t) g.mask.insert(g.mask.end(), mask.begin(), mask.end());
+}
 
 data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
   rosbag::Bag bag;
@@ -87,6 +195,17 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
     s = std::move(o);
   }
 
+  DepthSeries depth;
+  if (spec.grasp()) {
+    try {
+      depth = read_depth(spec, bag, file);
+    } catch (const rosbag::BagException& ex) {
+      throw DataError(file + ": damaged ROS 1 bag (" + ex.what() + ")");
+    }
+  }
+  size_t depth_cursor = 0;
+  int64_t depth_stale = 0;
+
   data::Episode e;
   e.name = fs::path(file).stem().string();
   st.episode = e.name;
@@ -116,9 +235,17 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
       }
       latest[size_t(i)] = s.value[c - 1];
     }
+    if (spec.grasp()) {
+      while (depth_cursor < depth.time.size() && depth.time[depth_cursor] <= t) ++depth_cursor;
+      if (depth_cursor == 0 || t - depth.time[depth_cursor - 1] > spec.max_age) fresh = false, ++depth_stale;
+    }
     if (!fresh) {
       ++st.dropped_stale;
       continue;
+    }
+    if (spec.grasp()) {
+      const auto& f = depth.frame[depth_cursor - 1];
+      e.grasp.depth.insert(e.grasp.depth.end(), f.begin(), f.end());
     }
     last_time = t;
     const runtime::HandSample h = assemble(spec, latest, t);
@@ -139,6 +266,7 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
   int64_t worst = 0;
   for (int i = 0; i < kNumFields; ++i)
     if (stale_by[size_t(i)] > worst) worst = stale_by[size_t(i)], st.stalest_field = field_name(FieldId(i));
+  if (depth_stale > worst) st.stalest_field = "depth.image";
   if (e.num_samples() < 2)
     throw DataError(file + ": " + std::to_string(e.num_samples()) + " usable samples of " +
                     std::to_string(st.reference_messages) + " on '" + spec.hand.position.topic + "' (" +
@@ -148,6 +276,13 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
   const double t0 = e.time[0];
   for (auto& t : e.time) t -= t0;
   if (spec.hand.velocity.empty()) data::fill_central_velocity(e);
+  if (spec.grasp()) {
+    auto& g = e.grasp;
+    g.height = g.width = spec.depth.image_size;
+    g.K = depth.K;
+    g.T_world_cam = spec.T_world_cam;
+    g.has_images = true;
+  }
   return e;
 }
 
@@ -156,7 +291,8 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
 data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>& bags, std::vector<BagImportStats>* stats) {
   if (bags.empty()) throw ConfigError("import rosbag: no input bags");
   data::Dataset ds;
-  ds.info.scenario = data::Scenario::kPickPlace;
+  const auto scenario = spec.grasp() ? data::Scenario::kGrasp : data::Scenario::kPickPlace;
+  ds.info.scenario = scenario;
   ds.info.rate_hz = spec.rate_hz;
   ds.info.generator = spec.generator;
   std::vector<std::string> names;
@@ -170,9 +306,13 @@ data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>&
     if (e.target >= int64_t(e.scene.objects.size()))
       throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
                       std::to_string(e.scene.objects.size()) + " objects)");
+    if (spec.grasp()) {
+      e.scene.has_line = false;  // no object line in the grasp scenario
+      derive_grasp_labels(spec, e, where);
+    }
     data::derive_grab_labels(e);
-    data::validate_shapes(e, data::Scenario::kPickPlace, where);
-    data::validate_episode(e, data::Scenario::kPickPlace, where);
+    data::validate_shapes(e, scenario, where);
+    data::validate_episode(e, scenario, where);
     names.push_back(e.name);
     ds.episodes.push_back(std::move(e));
     if (stats) stats->push_back(st);

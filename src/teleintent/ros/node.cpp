@@ -1,6 +1,8 @@
 #include "teleintent/ros/node.h"
 
 #include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
 #include <std_msgs/Empty.h>
 #include <std_msgs/Float32MultiArray.h>
 #include <topic_tools/shape_shifter.h>
@@ -12,9 +14,13 @@
 #include <map>
 #include <set>
 
+#include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
 #include "teleintent/dist/beta.h"
 #include "teleintent/ros/fields.h"
+#include "teleintent/ros/topic_spec.h"
+#include "teleintent/runtime/grasp_predictor.h"
 
 namespace teleintent::ros1 {
 
@@ -25,7 +31,33 @@ std::array<float, 3> probability_colour(double p) {
 
 namespace {
 
-constexpr int kHeaderValues = 8;  // sample, time, stale, reason, latency_ms, alpha, beta, choice
+constexpr int kHeaderValues = 8;        // target: sample, time, stale, reason, latency_ms, alpha, beta, choice
+constexpr int kGraspHeaderValues = 13;  // grasp: sample, time, stale, reason, latency_ms, mean, top, palm, segment
+
+struct Frame {
+  double time;
+  std::vector<uint16_t> px;
+};
+
+// Row-major rotation -> quaternion (x, y, z, w).
+std::array<double, 4> quaternion(const double R[9]) {
+  const double tr = R[0] + R[4] + R[8];
+  std::array<double, 4> q{};
+  if (tr > 0) {
+    const double s = 2 * std::sqrt(tr + 1);
+    q = {(R[7] - R[5]) / s, (R[2] - R[6]) / s, (R[3] - R[1]) / s, 0.25 * s};
+  } else if (R[0] > R[4] && R[0] > R[8]) {
+    const double s = 2 * std::sqrt(1 + R[0] - R[4] - R[8]);
+    q = {0.25 * s, (R[1] + R[3]) / s, (R[2] + R[6]) / s, (R[7] - R[5]) / s};
+  } else if (R[4] > R[8]) {
+    const double s = 2 * std::sqrt(1 + R[4] - R[0] - R[8]);
+    q = {(R[1] + R[3]) / s, 0.25 * s, (R[5] + R[7]) / s, (R[2] - R[6]) / s};
+  } else {
+    const double s = 2 * std::sqrt(1 + R[8] - R[0] - R[4]);
+    q = {(R[2] + R[6]) / s, (R[5] + R[7]) / s, 0.25 * s, (R[3] - R[1]) / s};
+  }
+  return q;
+}
 
 struct Pending {
   double stamp;  // message time of the hand sample
@@ -35,16 +67,37 @@ struct Pending {
 
 class Node {
  public:
-  Node(const NodeOptions& o, ::ros::NodeHandle& nh)
-      : o_(o), spec_(load_ros_spec(o.spec)), predictor_(o.run_dir, o.backend) {
+  Node(const NodeOptions& o, ::ros::NodeHandle& nh) : o_(o), spec_(load_ros_spec(o.spec)) {
+    const std::string kind = run_model_kind(o.run_dir);
+    if (kind != "blended_mlp" && kind != "lstm_mdn")
+      throw ConfigError(o.run_dir + ": model.kind '" + kind + "', expected a blended_mlp (target) or lstm_mdn (grasp) run");
+    grasp_mode_ = kind == "lstm_mdn";
+    if (grasp_mode_ != spec_.grasp())
+      throw ConfigError(o.spec + ": key 'scenario': " + spec_.scenario + ", but " + o.run_dir + " is a " + kind +
+                        " run (expected scenario: " + (grasp_mode_ ? "grasp" : "pick_place") + ")");
     if (!spec_.scenes.has_scene) throw ConfigError(o.spec + ": key 'scene': the node needs a default scene");
     scene_ = spec_.scenes.scene;
-    if (int(scene_.objects.size()) != predictor_.num_objects())
-      throw ConfigError(o.spec + ": key 'scene.objects': " + std::to_string(scene_.objects.size()) + " objects, the model " +
-                        o.run_dir + " was trained on " + std::to_string(predictor_.num_objects()));
-    predictor_.reset(scene_);
-    R_ = data::rotation_rpy_deg(spec_.hand_frame.rpy_deg);
-    target_pub_ = nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/target", 100);
+    if (grasp_mode_) {
+      scene_.has_line = false;
+      grasp_ = std::make_unique<runtime::GraspPredictor>(o.run_dir, o.backend);
+      if (grasp_->image() != spec_.depth.image_size)
+        throw ConfigError(o.spec + ": key 'depth.image_size': " + std::to_string(spec_.depth.image_size) + ", the model " +
+                          o.run_dir + " was trained on " + std::to_string(grasp_->image()) + "x" +
+                          std::to_string(grasp_->image()) + " frames");
+      camera_.scene = scene_;
+      camera_.grasp.T_world_cam = spec_.T_world_cam;
+      const auto& T = spec_.T_world_cam;
+      const double R[9] = {T[0], T[1], T[2], T[4], T[5], T[6], T[8], T[9], T[10]};
+      cam_q_ = quaternion(R);
+    } else {
+      target_ = std::make_unique<runtime::TargetPredictor>(o.run_dir, o.backend);
+      if (int(scene_.objects.size()) != target_->num_objects())
+        throw ConfigError(o.spec + ": key 'scene.objects': " + std::to_string(scene_.objects.size()) + " objects, the model " +
+                          o.run_dir + " was trained on " + std::to_string(target_->num_objects()));
+    }
+    reset_models();
+    out_pub_ = grasp_mode_ ? nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/grasp", 100)
+                           : nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/target", 100);
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(o.ns + "/markers", 10);
     std::set<std::string> topics;
     for (const auto& f : spec_.fields()) topics.insert(f.field->topic);
@@ -53,11 +106,24 @@ class Node {
           [this, t](const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) { on_message(t, e); };
       subs_.push_back(nh.subscribe<topic_tools::ShapeShifter>(t, uint32_t(o.queue), cb));
     }
+    if (grasp_mode_) {
+      boost::function<void(const sensor_msgs::Image::ConstPtr&)> img = [this](const sensor_msgs::Image::ConstPtr& m) {
+        on_image(*m);
+      };
+      subs_.push_back(nh.subscribe<sensor_msgs::Image>(spec_.depth.image, uint32_t(o.queue), img));
+      if (!spec_.depth.camera_info.empty()) {
+        boost::function<void(const sensor_msgs::CameraInfo::ConstPtr&)> info =
+            [this](const sensor_msgs::CameraInfo::ConstPtr& m) { on_info(*m); };
+        subs_.push_back(nh.subscribe<sensor_msgs::CameraInfo>(spec_.depth.camera_info, 10, info));
+      }
+    }
     boost::function<void(const std_msgs::Empty::ConstPtr&)> reset = [this](const std_msgs::Empty::ConstPtr&) { on_reset(); };
     subs_.push_back(nh.subscribe<std_msgs::Empty>(o.ns + "/reset", 10, reset));
     timer_ = nh.createWallTimer(::ros::WallDuration(0.005), [this](const ::ros::WallTimerEvent&) { drain(); });
-    ROS_INFO("teleintent_ros: run %s, %zu objects, look-back %d, %zu input topics, publishing %s/target and %s/markers",
-             o.run_dir.c_str(), scene_.objects.size(), predictor_.lookback(), topics.size(), o.ns.c_str(), o.ns.c_str());
+    ROS_INFO("teleintent_ros: %s run %s, %zu objects, %zu input topics%s, publishing %s/%s and %s/markers",
+             kind.c_str(), o.run_dir.c_str(), scene_.objects.size(), topics.size(),
+             grasp_mode_ ? (" + " + spec_.depth.image).c_str() : "", o.ns.c_str(), grasp_mode_ ? "grasp" : "target",
+             o.ns.c_str());
   }
 
   void write_stats() const {
@@ -74,13 +140,57 @@ class Node {
   }
 
  private:
+  void reset_models() {
+    if (target_) target_->reset(scene_);
+    if (grasp_) grasp_->reset();
+  }
+
   void on_reset() {
-    predictor_.reset(scene_);
+    reset_models();
     pending_.clear();
     for (auto& h : history_) h.clear();
+    frames_.clear();
     t0_ = NAN;
     sample_ = 0;
+    has_prev_ = false;
     ROS_INFO("teleintent_ros: reset");
+  }
+
+  double message_time(const ::ros::Time& stamp) const {
+    return spec_.stamp == "header" && !stamp.isZero() ? stamp.toSec() : ::ros::Time::now().toSec();
+  }
+
+  void on_info(const sensor_msgs::CameraInfo& m) {
+    std::array<double, 9> K{};
+    for (int i = 0; i < 9; ++i) K[size_t(i)] = m.K[size_t(i)];
+    if (!(K[0] > 0 && K[4] > 0)) {
+      if (warned_.insert("camera_info").second) ROS_ERROR("teleintent_ros: %s: camera info without focal lengths", spec_.depth.camera_info.c_str());
+      return;
+    }
+    camera_.grasp.K = stored_intrinsics(K, int(m.width), int(m.height), spec_.depth);
+    have_K_ = true;
+  }
+
+  void on_image(const sensor_msgs::Image& m) {
+    const size_t px = size_t(spec_.depth.image_size) * size_t(spec_.depth.image_size);
+    Frame f{message_time(m.header.stamp), {}};
+    if (frames_.size() >= 8) f.px = std::move(frames_.front().px), frames_.pop_front();  // reuse a buffer
+    f.px.resize(px);
+    const std::string err = depth_to_stored(m.encoding, m.is_bigendian != 0, int(m.width), int(m.height), m.step,
+                                            m.data.data(), m.data.size(), spec_.depth, f.px.data());
+    if (!err.empty()) {
+      if (warned_.insert("image:" + err).second) ROS_ERROR("teleintent_ros: %s: %s", spec_.depth.image.c_str(), err.c_str());
+      return;
+    }
+    if (!have_K_ && spec_.has_camera_K && spec_.depth.camera_info.empty()) {
+      std::array<double, 9> K{};
+      for (int i = 0; i < 9; ++i) K[size_t(i)] = spec_.K[size_t(i)];
+      camera_.grasp.K = stored_intrinsics(K, int(m.width), int(m.height), spec_.depth);
+      have_K_ = true;
+    }
+    frames_.push_back(std::move(f));
+    for (size_t i = frames_.size() - 1; i > 0 && frames_[i - 1].time > frames_[i].time; --i) std::swap(frames_[i - 1], frames_[i]);
+    drain();
   }
 
   void on_message(const std::string& topic, const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) {
@@ -125,15 +235,26 @@ class Node {
     return nullptr;
   }
 
+  const Frame* frame_at_or_before(double t) const {
+    for (auto it = frames_.rbegin(); it != frames_.rend(); ++it)
+      if (it->time <= t) return &*it;
+    return nullptr;
+  }
+
+  bool companion(int i) const {
+    return i != kHandPosition && !spec_field(spec_, FieldId(i)).empty() &&
+           spec_field(spec_, FieldId(i)).topic != spec_.hand.position.topic;
+  }
+
   bool ready(const Pending& p) const {
     if (o_.sync_wait <= 0) return true;
     if ((::ros::Time::now() - p.receipt).toSec() >= o_.sync_wait) return true;
     for (int i = 0; i < kNumFields; ++i) {
-      if (i == kHandPosition || spec_field(spec_, FieldId(i)).empty()) continue;
-      if (spec_field(spec_, FieldId(i)).topic == spec_.hand.position.topic) continue;
+      if (!companion(i)) continue;
       const auto& h = history_[i];
       if (h.empty() || h.back().time < p.stamp) return false;
     }
+    if (grasp_mode_ && (frames_.empty() || frames_.back().time < p.stamp)) return false;
     return true;
   }
 
@@ -148,8 +269,7 @@ class Node {
     std::array<FieldValue, kNumFields> latest = p.own;
     bool fresh = true;
     for (int i = 0; i < kNumFields; ++i) {
-      if (spec_field(spec_, FieldId(i)).empty()) continue;
-      if (spec_field(spec_, FieldId(i)).topic == spec_.hand.position.topic) continue;
+      if (!companion(i)) continue;
       const FieldValue* v = at_or_before(i, p.stamp);
       if (!v || p.stamp - v->time > spec_.max_age) {
         fresh = false;
@@ -157,9 +277,13 @@ class Node {
       }
       latest[size_t(i)] = *v;
     }
+    const Frame* frame = nullptr;
+    if (grasp_mode_) {
+      frame = frame_at_or_before(p.stamp);
+      if (!frame || p.stamp - frame->time > spec_.max_age || !have_K_) fresh = false;
+    }
     if (std::isnan(t0_)) t0_ = p.stamp;
     const double t = p.stamp - t0_;  // the predictor sees time since the first sample (as a stored episode)
-    const runtime::TargetPrediction* pred = nullptr;
     runtime::HandSample s;
     if (fresh) {
       s = assemble(spec_, latest, t);
@@ -169,14 +293,38 @@ class Node {
           for (int j = 0; j < 3; ++j) s.velocity[j] = float((s.position[j] - prev_.position[j]) / (t - prev_.time));
         prev_ = s, has_prev_ = true;
       }
-      pred = &predictor_.step(s);
-    } else {
-      pred = &predictor_.missing(t);
     }
-    publish(*pred, p, fresh ? &s : nullptr);
+    if (grasp_mode_) {
+      const int64_t N = spec_.depth.image_size;
+      const auto& pr = fresh ? grasp_->step(s, frame->px.data(), N, N) : grasp_->missing(t);
+      publish_grasp(pr, p, fresh ? &s : nullptr, fresh ? frame : nullptr);
+    } else {
+      const auto& pr = fresh ? target_->step(s) : target_->missing(t);
+      publish_target(pr, p, fresh ? &s : nullptr);
+    }
   }
 
-  void publish(const runtime::TargetPrediction& pr, const Pending& p, const runtime::HandSample* s) {
+  void header(int values, const runtime::TargetPrediction* tp, const runtime::GraspPrediction* gp) {
+    const bool stale = tp ? tp->stale : gp->stale;
+    const auto reason = tp ? tp->reason : gp->reason;
+    msg_.layout.data_offset = uint32_t(values);
+    msg_.data[0] = float(sample_);
+    msg_.data[1] = float(tp ? tp->time : gp->time);
+    msg_.data[2] = stale ? 1.f : 0.f;
+    msg_.data[3] = float(int(reason));
+    stale_ += stale;
+  }
+
+  void send(const Pending& p) {
+    const double latency_us = (::ros::Time::now() - p.receipt).toSec() * 1e6;
+    msg_.data[4] = float(latency_us / 1000);
+    out_pub_.publish(msg_);
+    latency_us_.push_back(latency_us);
+    ++published_;
+    ++sample_;
+  }
+
+  void publish_target(const runtime::TargetPrediction& pr, const Pending& p, const runtime::HandSample* s) {
     const int K = pr.K;
     msg_.layout.dim.resize(2);
     msg_.layout.dim[0].label = "model";  // 0 Beta-LSTM, 1 goal-posterior baseline, 2 blended MLP
@@ -185,40 +333,84 @@ class Node {
     msg_.layout.dim[1].label = "object";
     msg_.layout.dim[1].size = uint32_t(K);
     msg_.layout.dim[1].stride = uint32_t(K);
-    msg_.layout.data_offset = kHeaderValues;
     msg_.data.resize(size_t(kHeaderValues + 3 * K));
+    header(kHeaderValues, &pr, nullptr);
     for (int k = 0; k < K; ++k) {
       msg_.data[size_t(kHeaderValues + k)] = float(pr.lstm_p[size_t(k)]);
       msg_.data[size_t(kHeaderValues + K + k)] = float(pr.baseline_p[size_t(k)]);
       msg_.data[size_t(kHeaderValues + 2 * K + k)] = float(pr.blended_p[size_t(k)]);
     }
-    msg_.data[0] = float(sample_);
-    msg_.data[1] = float(pr.time);
-    msg_.data[2] = pr.stale ? 1.f : 0.f;
-    msg_.data[3] = float(int(pr.reason));
     msg_.data[5] = float(pr.alpha);
     msg_.data[6] = float(pr.beta);
     msg_.data[7] = float(pr.choice);
-    const double latency_us = (::ros::Time::now() - p.receipt).toSec() * 1e6;
-    msg_.data[4] = float(latency_us / 1000);
-    target_pub_.publish(msg_);
-    latency_us_.push_back(latency_us);
-    ++published_;
-    stale_ += pr.stale;
-    ++sample_;
-    if (marker_pub_.getNumSubscribers() > 0) publish_markers(pr, s);
+    send(p);
+    if (marker_pub_.getNumSubscribers() > 0) {
+      std::vector<double> prob(pr.blended_p.begin(), pr.blended_p.begin() + K);
+      publish_markers(prob, &pr, nullptr, s, nullptr,
+                      pr.stale ? std::string("stale: ") + runtime::stale_reason_name(pr.reason) : "target " + std::to_string(pr.choice));
+    }
   }
 
-  // Sensor -> world (the inverse of hand_frame's world -> sensor map).
-  std::array<double, 3> to_world(const data::Vec3& v, bool translate) const {
-    if (spec_.hand_frame.frame != "world") return {v[0], v[1], v[2]};
-    double d[3];
-    for (int i = 0; i < 3; ++i) d[i] = v[i] - (translate ? spec_.hand_frame.translation[i] : 0.0);
-    return {R_[0] * d[0] + R_[3] * d[1] + R_[6] * d[2], R_[1] * d[0] + R_[4] * d[1] + R_[7] * d[2],
-            R_[2] * d[0] + R_[5] * d[1] + R_[8] * d[2]};
+  void publish_grasp(const runtime::GraspPrediction& pr, const Pending& p, const runtime::HandSample* s, const Frame* f) {
+    const int M = pr.mixture.components();
+    msg_.layout.dim.resize(2);
+    msg_.layout.dim[0].label = "component";
+    msg_.layout.dim[0].size = uint32_t(M);
+    msg_.layout.dim[0].stride = uint32_t(5 * M);
+    msg_.layout.dim[1].label = "weight,mu_u,mu_v,sd_u,sd_v";
+    msg_.layout.dim[1].size = 5;
+    msg_.layout.dim[1].stride = 5;
+    msg_.data.resize(size_t(kGraspHeaderValues + 5 * M));
+    header(kGraspHeaderValues, nullptr, &pr);
+    const int segment = pr.steps > 0 && have_K_ ? baselines::segment_from_pixel(camera_, pr.mean[0], pr.mean[1]) : -1;
+    const float head[8] = {float(pr.mean[0]), float(pr.mean[1]), float(pr.top[0]), float(pr.top[1]),
+                           float(pr.palm[0]), float(pr.palm[1]), float(pr.palm[2]), float(segment)};
+    for (int i = 0; i < 8; ++i) msg_.data[size_t(5 + i)] = head[i];
+    double wmax = -1e300, wsum = 0;
+    for (int k = 0; k < M; ++k) wmax = std::max(wmax, pr.mixture.logits[size_t(k)]);
+    for (int k = 0; k < M; ++k) wsum += std::exp(pr.mixture.logits[size_t(k)] - wmax);
+    for (int k = 0; k < M; ++k) {
+      float* c = &msg_.data[size_t(kGraspHeaderValues + 5 * k)];
+      c[0] = float(std::exp(pr.mixture.logits[size_t(k)] - wmax) / wsum);
+      c[1] = float(pr.mixture.mean[size_t(2 * k)]), c[2] = float(pr.mixture.mean[size_t(2 * k + 1)]);
+      c[3] = float(pr.mixture.scale[size_t(2 * k)]), c[4] = float(pr.mixture.scale[size_t(2 * k + 1)]);
+    }
+    send(p);
+    if (marker_pub_.getNumSubscribers() > 0) {
+      // objects: 1 for the object of the mean's segment
+      std::vector<double> prob(scene_.objects.size(), 0.0);
+      if (segment >= 0) prob[size_t(segment / 2)] = 1;
+      const std::string text = pr.stale ? std::string("stale: ") + runtime::stale_reason_name(pr.reason)
+                               : segment < 0 ? std::string("grasp: no object")
+                                             : "grasp: object " + std::to_string(segment / 2) + (segment % 2 ? " side" : " top");
+      publish_markers(prob, nullptr, &pr, s, f, text);
+    }
   }
 
-  void publish_markers(const runtime::TargetPrediction& pr, const runtime::HandSample* s) {
+  // Stored pixel (u, v) -> a world point on the objects (camera ray vs the
+  // cylinders), else at the frame's depth; false when neither exists.
+  bool lift(double u, double v, const Frame* f, std::array<double, 3>& w, double& z) const {
+    const auto& K = camera_.grasp.K;
+    const auto& T = camera_.grasp.T_world_cam;
+    const double dc[3] = {(u - K[2]) / K[0], (v - K[5]) / K[4], 1.0};
+    const std::array<double, 3> o{T[3], T[7], T[11]};
+    const std::array<double, 3> d{T[0] * dc[0] + T[1] * dc[1] + T[2] * dc[2], T[4] * dc[0] + T[5] * dc[1] + T[6] * dc[2],
+                                  T[8] * dc[0] + T[9] * dc[1] + T[10] * dc[2]};
+    const auto hit = baselines::ray_cylinders(o, d, scene_.objects);
+    if (hit.segment >= 0) {
+      z = hit.t;  // d has unit optical-axis component: t is the depth
+    } else {
+      const int64_t N = spec_.depth.image_size, i = int64_t(v), j = int64_t(u);
+      if (!f || i < 0 || j < 0 || i >= N || j >= N || f->px[size_t(i * N + j)] == 0) return false;
+      z = f->px[size_t(i * N + j)] / 1000.0;
+    }
+    for (int k = 0; k < 3; ++k) w[size_t(k)] = o[size_t(k)] + z * d[size_t(k)];
+    return true;
+  }
+
+  void publish_markers(const std::vector<double>& prob, const runtime::TargetPrediction* tp,
+                       const runtime::GraspPrediction* gp, const runtime::HandSample* s, const Frame* f,
+                       const std::string& text) {
     visualization_msgs::MarkerArray arr;
     const ::ros::Time now = ::ros::Time::now();
     auto base = [&](const char* ns, int id, int type) {
@@ -238,12 +430,13 @@ class Node {
       auto m = base("objects", int(k), visualization_msgs::Marker::CYLINDER);
       m.pose.position.x = c.x, m.pose.position.y = c.y, m.pose.position.z = c.z_base + 0.5 * c.height;
       m.scale.x = m.scale.y = 2 * c.radius, m.scale.z = c.height;
-      const auto col = probability_colour(pr.blended_p[k]);
+      const auto col = probability_colour(prob[k]);
       m.color.r = col[0], m.color.g = col[1], m.color.b = col[2];
+      m.color.a = gp ? 0.5f : 0.85f;
       arr.markers.push_back(m);
     }
-    if (scene_.has_line) {
-      // Beta(alpha, beta) density over the object line, drawn as height above it (0.1 m at the mode)
+    if (tp && scene_.has_line) {
+      // Beta(alpha, beta) density over the object line, drawn as height above it (0.1 m at the peak)
       auto m = base("beta_density", 0, visualization_msgs::Marker::LINE_STRIP);
       m.scale.x = 0.005;
       m.color.r = 1, m.color.g = 0.8f, m.color.b = 0.1f;
@@ -252,7 +445,7 @@ class Node {
       double top = 1e-12;
       for (int i = 0; i < n; ++i) {
         const double x = (i + 0.5) / n;
-        dens[size_t(i)] = std::exp(dist::beta_log_pdf(x, pr.alpha, pr.beta));
+        dens[size_t(i)] = std::exp(dist::beta_log_pdf(x, tp->alpha, tp->beta));
         if (std::isfinite(dens[size_t(i)])) top = std::max(top, dens[size_t(i)]);
       }
       const auto &a = scene_.line[0], &b = scene_.line[1];
@@ -265,9 +458,40 @@ class Node {
       }
       arr.markers.push_back(m);
     }
+    if (gp && gp->steps > 0 && have_K_) {
+      // each mixture component as a flat ellipse (+-1 sd) facing the camera, opacity by weight
+      const int M = gp->mixture.components();
+      double wmax = -1e300, wsum = 0;
+      for (int k = 0; k < M; ++k) wmax = std::max(wmax, gp->mixture.logits[size_t(k)]);
+      for (int k = 0; k < M; ++k) wsum += std::exp(gp->mixture.logits[size_t(k)] - wmax);
+      for (int k = 0; k < M; ++k) {
+        std::array<double, 3> w{};
+        double z = 0;
+        auto m = base("grasp_mixture", k, visualization_msgs::Marker::CYLINDER);
+        if (!lift(gp->mixture.mean[size_t(2 * k)], gp->mixture.mean[size_t(2 * k + 1)], f, w, z)) {
+          m.action = visualization_msgs::Marker::DELETE;
+          arr.markers.push_back(m);
+          continue;
+        }
+        m.pose.position.x = w[0], m.pose.position.y = w[1], m.pose.position.z = w[2];
+        m.pose.orientation.x = cam_q_[0], m.pose.orientation.y = cam_q_[1], m.pose.orientation.z = cam_q_[2];
+        m.pose.orientation.w = cam_q_[3];
+        const auto& K = camera_.grasp.K;
+        m.scale.x = 2 * gp->mixture.scale[size_t(2 * k)] * z / K[0];
+        m.scale.y = 2 * gp->mixture.scale[size_t(2 * k + 1)] * z / K[4];
+        m.scale.z = 0.002;
+        const double wk = std::exp(gp->mixture.logits[size_t(k)] - wmax) / wsum;
+        m.color.r = 1, m.color.g = 0.3f, m.color.b = 0.9f;
+        m.color.a = float(0.15 + 0.75 * wk);
+        arr.markers.push_back(m);
+      }
+    }
     if (s) {
       auto m = base("palm_normal", 0, visualization_msgs::Marker::ARROW);
-      const auto p = to_world(s->position, true), n = to_world(s->palm_normal, false);
+      const auto p = spec_.hand_frame.to_world(s->position, true);
+      // the grasp predictor's palm normal (world); else the measured one
+      const auto n = gp ? std::array<double, 3>{gp->palm[0], gp->palm[1], gp->palm[2]}
+                        : spec_.hand_frame.to_world(s->palm_normal, false);
       geometry_msgs::Point a, b;
       a.x = p[0], a.y = p[1], a.z = p[2];
       b.x = p[0] + 0.08 * n[0], b.y = p[1] + 0.08 * n[1], b.z = p[2] + 0.08 * n[2];
@@ -280,23 +504,27 @@ class Node {
     txt.pose.position.x = scene_.start[0], txt.pose.position.y = scene_.start[1], txt.pose.position.z = scene_.start[2] + 0.15;
     txt.scale.z = 0.03;
     txt.color.r = txt.color.g = txt.color.b = 1;
-    txt.text = pr.stale ? std::string("stale: ") + runtime::stale_reason_name(pr.reason)
-                        : "target " + std::to_string(pr.choice);
+    txt.text = text;
     arr.markers.push_back(txt);
     marker_pub_.publish(arr);
   }
 
   NodeOptions o_;
   RosSpec spec_;
-  runtime::TargetPredictor predictor_;
+  bool grasp_mode_ = false;
+  std::unique_ptr<runtime::TargetPredictor> target_;
+  std::unique_ptr<runtime::GraspPredictor> grasp_;
   data::Scene scene_;
-  std::array<double, 9> R_{};
-  ::ros::Publisher target_pub_, marker_pub_;
+  data::Episode camera_;  // scene, stored K and camera pose: segment_from_pixel
+  bool have_K_ = false;
+  std::array<double, 4> cam_q_{0, 0, 0, 1};
+  ::ros::Publisher out_pub_, marker_pub_;
   std::vector<::ros::Subscriber> subs_;
   ::ros::WallTimer timer_;
   std::map<std::string, TopicDecoder> decoders_;
   std::set<std::string> warned_;
   std::array<std::deque<FieldValue>, kNumFields> history_;
+  std::deque<Frame> frames_;
   std::deque<Pending> pending_;
   std::vector<uint8_t> buf_;
   std_msgs::Float32MultiArray msg_;
