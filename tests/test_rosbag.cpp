@@ -182,11 +182,18 @@ TEST_CASE("a bag export of a simulated dataset imports back to the same episodes
   INFO(ins.err);
   CHECK(ins.status == 0);
   CHECK_THAT(ins.out, Catch::Contains("valid"));
-  const auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") +
-                          " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3"
-                          " --set train.epochs=1 --run-dir " + (t / "run"));
+  // train (Beta-LSTM, blended MLP) and eval accept it
+  const std::string runs = " --set runs_dir=" + (t / "runs");
+  auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") + runs +
+                    " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3 --set train.epochs=1");
   INFO(tr.err);
-  CHECK(tr.status == 0);
+  REQUIRE(tr.status == 0);
+  tr = run_cli("train -q --config configs/models/blended_mlp.yaml" + runs + " --set train.epochs=1");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
+  INFO(ev.err);
+  CHECK(ev.status == 0);
 }
 
 namespace {
@@ -431,12 +438,20 @@ TEST_CASE("a grasp recording in bags imports with its depth frames and derived g
   const auto ins = run_cli("inspect " + (t / "back.h5"));
   INFO(ins.err);
   CHECK(ins.status == 0);
-  const auto tr = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "back.h5") +
-                          " --set runs_dir=" + (t / "runs") + " --set train.epochs=1 --set train.batch_size=16"
-                          " --set data.stride=14 --set model.c1=4 --set model.c2=4 --set model.c3=8 --set model.c4=8"
-                          " --set model.feature=16 --set model.hidden=8");
+  // train (autoencoder, LSTM-MDN) and eval accept it
+  const std::string runs = " --set runs_dir=" + (t / "runs");
+  auto tr = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "back.h5") + runs +
+                    " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
+                    " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8");
   INFO(tr.err);
-  CHECK(tr.status == 0);
+  REQUIRE(tr.status == 0);
+  tr = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=1 --set model.hand_hidden=8"
+               " --set model.dense=16");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  const auto ev = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
+  INFO(ev.err);
+  CHECK(ev.status == 0);
   // A depth topic the bag lacks, and a spec without the camera pose: refused by name.
   std::string nodepth = spec;
   nodepth.replace(nodepth.find("depth: {crop"), 8, "depth: {image: /kinect/depth, ");
