@@ -11,6 +11,10 @@
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
 #include <std_msgs/Float32MultiArray.h>
+#include <visualization_msgs/MarkerArray.h>
+
+#include <algorithm>
+#include <map>
 
 #include <cstdio>
 #include <cstring>
@@ -36,6 +40,24 @@ int main(int argc, char** argv) {
   auto sub = nh.subscribe<std_msgs::Float32MultiArray>(
       grasp ? "/teleintent/grasp" : "/teleintent/target", 1000,
       [&](const std_msgs::Float32MultiArray::ConstPtr& m) { answers.push_back(*m); });
+  // RViz markers: how many arrays carried each namespace, and the last array
+  std::map<std::string, int> ns_arrays;
+  size_t marker_arrays = 0;
+  int max_ellipses = 0;
+  visualization_msgs::MarkerArray last_markers;
+  auto markers = nh.subscribe<visualization_msgs::MarkerArray>(
+      "/teleintent/markers", 1000, [&](const visualization_msgs::MarkerArray::ConstPtr& m) {
+        std::map<std::string, int> seen;
+        int ellipses = 0;
+        for (const auto& x : m->markers) {
+          seen[x.ns] = 1;
+          ellipses += x.ns == "grasp_mixture" && x.action == visualization_msgs::Marker::ADD;
+        }
+        max_ellipses = std::max(max_ellipses, ellipses);
+        for (const auto& [ns, one] : seen) ns_arrays[ns] += one;
+        ++marker_arrays;
+        last_markers = *m;
+      });
   auto gripper = nh.advertise<geometry_msgs::PoseStamped>("/gripper/pose", 1000);
   ::ros::Publisher image, info;
   if (grasp) {
@@ -53,7 +75,7 @@ int main(int argc, char** argv) {
     }
     return cond();
   };
-  if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0 &&
+  if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0 && markers.getNumPublishers() > 0 &&
                              (!grasp || (image.getNumSubscribers() > 0 && info.getNumSubscribers() > 0)); },
                 60))
     return std::fprintf(stderr, "the node did not connect within 60 s\n"), 3;
@@ -101,6 +123,7 @@ int main(int argc, char** argv) {
   if (!wait_for([&] { return answers.size() > size_t(ep->num_samples()); }, 20))
     return std::fprintf(stderr, "no answer to the stale sample\n"), 4;
 
+  wait_for([&] { return marker_arrays >= answers.size(); }, 10);
   std::ofstream out(argv[3]);
   out.precision(9);  // float32 values as sent
   for (const auto& a : answers) {
@@ -127,5 +150,18 @@ int main(int argc, char** argv) {
     }
     out << "}\n";
   }
+  // the marker summary: arrays per namespace, and the last array's objects, curve, ellipses and text
+  out << "{\"markers\": " << marker_arrays;
+  for (const auto& [ns, n] : ns_arrays) out << ", \"arrays_" << ns << "\": " << n;
+  out << ", \"objects_r\": [";
+  int objects = 0, beta_points = 0;
+  std::string status;
+  for (const auto& m : last_markers.markers) {
+    if (m.ns == "objects") out << (objects++ ? ", " : "") << m.color.r;
+    if (m.ns == "beta_density") beta_points = int(m.points.size());
+    if (m.ns == "status") status = m.text;
+  }
+  out << "], \"beta_points\": " << beta_points << ", \"max_ellipses\": " << max_ellipses << ", \"status\": \"" << status
+      << "\"}\n";
   return 0;
 }

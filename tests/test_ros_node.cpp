@@ -71,6 +71,7 @@ bool port_open(int port) {
 // the node's stats file.
 struct Session {
   std::vector<std::string> answers;
+  std::string markers;  // the player's marker summary line
   std::string stats;
 };
 Session run_session(const TempDir& t, const std::string& run, const std::string& spec, const std::string& file,
@@ -97,6 +98,10 @@ Session run_session(const TempDir& t, const std::string& run, const std::string&
   CHECK(node_status == 0);
   Session out;
   out.answers = lines_of(testutil::read_file(t / "answers.jsonl"));
+  REQUIRE(!out.answers.empty());
+  REQUIRE(out.answers.back().rfind("{\"markers\"", 0) == 0);
+  out.markers = out.answers.back();
+  out.answers.pop_back();
   out.stats = testutil::read_file(t / "stats.json");
   return out;
 }
@@ -160,6 +165,18 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   // The sample without a fresh gripper pose: the held prediction, flagged stale (reason 5 = missing).
   CHECK(json_numbers(answers.back(), "stale")[0] == 1);
   CHECK(json_numbers(answers.back(), "reason")[0] == 5);
+  // RViz markers: one array per answer; objects coloured by the (held) blended probabilities
+  INFO(session.markers);
+  const double arrays = json_numbers(session.markers, "markers")[0];
+  CHECK(arrays == double(answers.size()));
+  CHECK(json_numbers(session.markers, "arrays_objects")[0] == arrays);
+  CHECK(json_numbers(session.markers, "arrays_beta_density")[0] == arrays);
+  CHECK(json_numbers(session.markers, "arrays_palm_normal")[0] == arrays - stale - 1);  // no arrow for a held prediction
+  CHECK(json_numbers(session.markers, "beta_points")[0] == 60);
+  const auto red = json_numbers(session.markers, "objects_r"), held = json_numbers(answers.back(), "p_blended");
+  REQUIRE(red.size() == held.size());
+  for (size_t k = 0; k < red.size(); ++k) CHECK(red[k] == Approx(held[k]).margin(1e-6));
+  CHECK_THAT(session.markers, Catch::Contains("\"status\": \"stale: missing\""));
   const auto& stats = session.stats;
   std::printf("teleintent_ros stats over %zu samples (receipt -> publish): %s", answers.size(), stats.c_str());
   INFO(stats);
@@ -232,6 +249,15 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   CHECK(stale > 0);
   CHECK(json_numbers(answers.back(), "stale")[0] == 1);
   CHECK(json_numbers(answers.back(), "reason")[0] == 5);
+  INFO(session.markers);
+  const double arrays = json_numbers(session.markers, "markers")[0];
+  CHECK(arrays == double(answers.size()));
+  CHECK(json_numbers(session.markers, "arrays_grasp_mixture")[0] == arrays);
+  // components are drawn where they lift onto an object or a valid depth (the tiny model's may fall off the image)
+  CHECK(json_numbers(session.markers, "max_ellipses")[0] >= 1);
+  CHECK(json_numbers(session.markers, "max_ellipses")[0] <= double(json_numbers(answers.back(), "weights").size()));
+  CHECK(json_numbers(session.markers, "arrays_palm_normal")[0] == arrays - stale - 1);
+  CHECK_THAT(session.markers, Catch::Contains("\"status\": \"stale: missing\""));
   std::printf("teleintent_ros grasp stats over %zu samples (receipt -> publish): %s", answers.size(), session.stats.c_str());
   CHECK(json_numbers(session.stats, "samples")[0] == double(answers.size()));
 }

@@ -297,10 +297,11 @@ class Node {
     if (grasp_mode_) {
       const int64_t N = spec_.depth.image_size;
       const auto& pr = fresh ? grasp_->step(s, frame->px.data(), N, N) : grasp_->missing(t);
-      publish_grasp(pr, p, fresh ? &s : nullptr, fresh ? frame : nullptr);
+      // markers: the palm arrow only for a fresh prediction; a held one lifts its ellipses with the latest frame
+      publish_grasp(pr, p, pr.stale ? nullptr : &s, fresh ? frame : frames_.empty() ? nullptr : &frames_.back());
     } else {
       const auto& pr = fresh ? target_->step(s) : target_->missing(t);
-      publish_target(pr, p, fresh ? &s : nullptr);
+      publish_target(pr, p, pr.stale ? nullptr : &s);
     }
   }
 
