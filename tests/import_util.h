@@ -55,6 +55,13 @@ inline std::string splits_yaml(const data::Dataset& ds) {
   return s;
 }
 
+// `camera:` with the pose T_world_cam (row-major 4x4).
+inline std::string camera_yaml(const std::array<float, 16>& T) {
+  std::string s = "camera:\n  T_world_cam: [";
+  for (int i = 0; i < 16; ++i) s += (i ? ", " : "") + num(T[size_t(i)]);
+  return s + "]\n";
+}
+
 inline double max_diff3(const std::vector<data::Vec3>& a, const std::vector<data::Vec3>& b) {
   REQUIRE(a.size() == b.size());
   double m = 0;

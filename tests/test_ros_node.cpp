@@ -106,6 +106,41 @@ Session run_session(const TempDir& t, const std::string& run, const std::string&
   return out;
 }
 
+// An episode with a tracking dropout (so stale answers are compared too).
+const data::Episode& with_dropout(const data::Dataset& ds) {
+  const data::Episode* ep = &ds.episodes[0];
+  for (const auto& e : ds.episodes)
+    for (auto x : e.hand_tracked)
+      if (!x) ep = &e;
+  return *ep;
+}
+
+// The node on `ep` (its scene as the spec's default scene) and `predict` on
+// the same episode: the answers (one per sample, plus the stale probe) and
+// predict's lines.
+struct Replay {
+  Session node;
+  std::vector<std::string> expected;
+};
+Replay replay_vs_predict(const TempDir& t, const std::string& run, const std::string& file, const data::Episode& ep,
+                         const std::string& spec) {
+  testutil::write_file(t / "spec.yaml", spec);
+  data::Dataset one;
+  one.episodes.push_back(ep);
+  std::string scenes = testutil::scenes_yaml(one);
+  scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep.name)));
+  testutil::write_file(t / "scenes.yaml", scenes);
+  Replay r;
+  r.node = run_session(t, run, t / "spec.yaml", file, ep.name);
+  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep.name);
+  INFO(pr.err);
+  REQUIRE(pr.status == 0);
+  r.expected = lines_of(pr.out);
+  REQUIRE(r.expected.size() == size_t(ep.num_samples()));
+  REQUIRE(r.node.answers.size() == r.expected.size() + 1);
+  return r;
+}
+
 TEST_CASE("the ROS node publishes what predict computes, and flags a stale sample", "[ros_node]") {
   TempDir t;
   const std::string file = t / "pp.h5", runs = t / "runs";
@@ -120,27 +155,11 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   REQUIRE(r.status == 0);
   const std::string run = testutil::only_run(runs, "blended_mlp-");
   const auto ds = data::read_dataset(file);
-  // an episode with a tracking dropout, so stale answers are compared too
-  const data::Episode* ep = &ds.episodes[0];
-  for (const auto& e : ds.episodes)
-    for (auto x : e.hand_tracked)
-      if (!x) ep = &e;
-  testutil::write_file(t / "spec.yaml", std::string("max_age: 0.1\n") + testutil::rosmsg::kLeapSpec);
-  // the node's default scene is this episode's
-  data::Dataset one;
-  one.episodes.push_back(*ep);
-  std::string scenes = testutil::scenes_yaml(one);
-  scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep->name)));
-  testutil::write_file(t / "scenes.yaml", scenes);
-
-  const auto session = run_session(t, run, t / "spec.yaml", file, ep->name);
+  const data::Episode* ep = &with_dropout(ds);
+  const auto rep = replay_vs_predict(t, run, file, *ep, std::string("max_age: 0.1\n") + testutil::rosmsg::kLeapSpec);
+  const auto& session = rep.node;
   const auto& answers = session.answers;
-  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep->name);
-  INFO(pr.err);
-  REQUIRE(pr.status == 0);
-  const auto expected = lines_of(pr.out);
-  REQUIRE(expected.size() == size_t(ep->num_samples()));
-  REQUIRE(answers.size() == expected.size() + 1);
+  const auto& expected = rep.expected;
   double dp = 0, dab = 0;
   int stale = 0;
   for (size_t i = 0; i < expected.size(); ++i) {
@@ -199,31 +218,14 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
                   " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16").status == 0);
   const std::string run = testutil::only_run(t / "runs", "lstm_mdn-");
   const auto ds = data::read_dataset(file, false);
-  const data::Episode* ep = &ds.episodes[0];
-  for (const auto& e : ds.episodes)
-    for (auto x : e.hand_tracked)
-      if (!x) ep = &e;
-  const auto& T = ep->grasp.T_world_cam;
-  std::string cam = "camera:\n  T_world_cam: [";
-  for (int i = 0; i < 16; ++i) cam += (i ? ", " : "") + testutil::num(T[size_t(i)]);
-  cam += "]\n";
-  testutil::write_file(t / "spec.yaml", std::string("scenario: grasp\nmax_age: 0.1\n") + testutil::rosmsg::kLeapSpec +
-                                            "depth: {crop: " + std::to_string(ep->grasp.width) +
-                                            ", image_size: " + std::to_string(ep->grasp.width) + "}\n" + cam);
-  data::Dataset one;
-  one.episodes.push_back(*ep);
-  std::string scenes = testutil::scenes_yaml(one);
-  scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep->name)));
-  testutil::write_file(t / "scenes.yaml", scenes);
-
-  const auto session = run_session(t, run, t / "spec.yaml", file, ep->name);
+  const data::Episode* ep = &with_dropout(ds);
+  const auto rep = replay_vs_predict(t, run, file, *ep,
+                                     std::string("scenario: grasp\nmax_age: 0.1\n") + testutil::rosmsg::kLeapSpec +
+                                         "depth: {crop: " + std::to_string(ep->grasp.width) + ", image_size: " +
+                                         std::to_string(ep->grasp.width) + "}\n" + testutil::camera_yaml(ep->grasp.T_world_cam));
+  const auto& session = rep.node;
   const auto& answers = session.answers;
-  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep->name);
-  INFO(pr.err);
-  REQUIRE(pr.status == 0);
-  const auto expected = lines_of(pr.out);
-  REQUIRE(expected.size() == size_t(ep->num_samples()));
-  REQUIRE(answers.size() == expected.size() + 1);
+  const auto& expected = rep.expected;
   double dmean = 0, dpalm = 0, dw = 0;
   int stale = 0;
   for (size_t i = 0; i < expected.size(); ++i) {

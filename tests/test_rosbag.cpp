@@ -388,9 +388,7 @@ TEST_CASE("a grasp recording in bags imports with its depth frames and derived g
   std::string spec = std::string("scenario: grasp\ngenerator: grasp bags\n") + kLeapSpec +
                      // the simulated Leap: world = origin + (x, -z, y)_sensor, origin (0, 0.15, 0.05)
                      "hand_frame: {frame: sensor, rpy_deg: [-90, 0, 0], translation: [0, -0.05, 0.15]}\n"
-                     "depth: {crop: 100, image_size: 100}\ncamera:\n  T_world_cam: [";
-  for (int i = 0; i < 16; ++i) spec += (i ? ", " : "") + testutil::num(T[size_t(i)]);
-  spec += "]\n" + testutil::splits_yaml(ds);
+                     "depth: {crop: 100, image_size: 100}\n" + testutil::camera_yaml(T) + testutil::splits_yaml(ds);
   write_file(t / "spec.yaml", spec);
   write_file(t / "scenes.yaml", testutil::scenes_yaml(ds));
   const auto r = run_cli("import rosbag --spec " + (t / "spec.yaml") + bags + " --out " + (t / "back.h5"));
