@@ -3,6 +3,7 @@
 #pragma once
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -74,6 +75,45 @@ inline double max_diff1(const std::vector<float>& a, const std::vector<float>& b
   double m = 0;
   for (size_t i = 0; i < a.size(); ++i) m = std::max(m, double(std::abs(a[i] - b[i])));
   return m;
+}
+
+// Largest differences an import round trip may show, per array.
+struct RoundTripTolerance {
+  double time, position, velocity, normal, yaw, grab;
+};
+
+// Checks that `b` (imported) is episode `a` (exported) within `tol`; returns
+// a's untracked sample count (dropouts must have been exercised).
+inline int64_t check_round_trip(const data::Episode& a, const data::Episode& b, const RoundTripTolerance& tol) {
+  INFO(a.name);
+  CHECK(b.name == a.name);
+  CHECK(b.target == a.target);
+  CHECK(b.group == a.group);
+  REQUIRE(b.num_samples() == a.num_samples());
+  double dt = 0, dyaw = 0;
+  for (int64_t k = 0; k < a.num_samples(); ++k) {
+    dt = std::max(dt, std::abs(b.time[size_t(k)] - a.time[size_t(k)]));
+    dyaw = std::max(dyaw, std::abs(std::remainder(double(b.effector_yaw[size_t(k)]) - a.effector_yaw[size_t(k)], 2 * M_PI)));
+  }
+  CHECK(dt < tol.time);
+  CHECK(max_diff3(a.hand_position, b.hand_position) < tol.position);
+  CHECK(max_diff3(a.hand_velocity, b.hand_velocity) < tol.velocity);
+  CHECK(max_diff3(a.hand_palm_normal, b.hand_palm_normal) < tol.normal);
+  CHECK(max_diff3(a.effector_position, b.effector_position) < tol.position);
+  CHECK(max_diff1(a.hand_yaw, b.hand_yaw) < tol.yaw);
+  CHECK(max_diff1(a.hand_grab, b.hand_grab) < tol.grab);
+  CHECK(dyaw < tol.yaw);
+  CHECK(b.hand_tracked == a.hand_tracked);
+  CHECK(b.grab_step == a.grab_step);
+  CHECK(b.release_step == a.release_step);
+  REQUIRE(b.scene.objects.size() == a.scene.objects.size());
+  for (size_t k = 0; k < a.scene.objects.size(); ++k) {
+    CHECK(std::abs(b.scene.objects[k].x - a.scene.objects[k].x) < 1e-6);
+    CHECK(std::abs(b.scene.objects[k].y - a.scene.objects[k].y) < 1e-6);
+  }
+  int64_t untracked = 0;
+  for (auto x : a.hand_tracked) untracked += x == 0;
+  return untracked;
 }
 
 }  // namespace testutil

@@ -18,8 +18,6 @@
 using namespace teleintent;
 using testutil::run_cli;
 using testutil::TempDir;
-using testutil::max_diff1;
-using testutil::max_diff3;
 using testutil::num;
 namespace fs = std::filesystem;
 
@@ -146,27 +144,8 @@ TEST_CASE("a CSV export of a simulated dataset imports back to the same episodes
   REQUIRE(back.episodes.size() == ds.episodes.size());
   int64_t untracked = 0;
   for (size_t i = 0; i < ds.episodes.size(); ++i) {
-    const auto &a = ds.episodes[i], &b = back.episodes[i];
-    INFO(a.name);
-    CHECK(b.name == a.name);
-    CHECK(b.target == a.target);
-    CHECK(b.group == a.group);
-    REQUIRE(b.num_samples() == a.num_samples());
-    for (int64_t k = 0; k < a.num_samples(); ++k) CHECK(std::abs(b.time[k] - a.time[k]) < 1e-7);
-    CHECK(max_diff3(a.hand_position, b.hand_position) < 1e-5);
-    CHECK(max_diff3(a.hand_velocity, b.hand_velocity) < 1e-5);
-    CHECK(max_diff3(a.hand_palm_normal, b.hand_palm_normal) < 1e-5);
-    CHECK(max_diff3(a.effector_position, b.effector_position) < 1e-5);
-    CHECK(max_diff1(a.hand_yaw, b.hand_yaw) < 1e-5);
-    CHECK(max_diff1(a.hand_grab, b.hand_grab) < 1e-6);
-    CHECK(max_diff1(a.effector_yaw, b.effector_yaw) < 1e-5);
-    CHECK(b.hand_tracked == a.hand_tracked);
-    for (auto x : a.hand_tracked) untracked += x == 0;
-    CHECK(b.grab_step == a.grab_step);
-    CHECK(b.release_step == a.release_step);
-    CHECK(b.scene.objects.size() == a.scene.objects.size());
-    CHECK(std::abs(b.scene.objects[0].x - a.scene.objects[0].x) < 1e-6);
-    CHECK(std::abs(b.scene.line[1][1] - a.scene.line[1][1]) < 1e-6);
+    untracked += testutil::check_round_trip(ds.episodes[i], back.episodes[i], {1e-7, 1e-5, 1e-5, 1e-5, 1e-5, 1e-6});
+    CHECK(std::abs(back.episodes[i].scene.line[1][1] - ds.episodes[i].scene.line[1][1]) < 1e-6);
   }
   CHECK(untracked > 0);  // the dropout rows (empty hand fields) were exercised
   CHECK(back.splits.train == ds.splits.train);

@@ -27,7 +27,6 @@
 #include "test_util.h"
 
 using namespace teleintent;
-using testutil::max_diff1;
 using testutil::max_diff3;
 using testutil::run_cli;
 using testutil::TempDir;
@@ -61,8 +60,6 @@ void export_bag(const data::Episode& e, const std::string& path) {
               pose(stamp, 1000.0 * p[0], 1000.0 * p[1], 1000.0 * p[2], e.effector_yaw[t]));
   }
 }
-
-double angle_diff(double a, double b) { return std::abs(std::remainder(a - b, 2 * M_PI)); }
 
 }  // namespace
 
@@ -149,32 +146,9 @@ TEST_CASE("a bag export of a simulated dataset imports back to the same episodes
   CHECK(back.info.generator == "rosbag round trip");
   REQUIRE(back.episodes.size() == ds.episodes.size());
   int64_t untracked = 0;
-  for (size_t i = 0; i < ds.episodes.size(); ++i) {
-    const auto &a = ds.episodes[i], &b = back.episodes[i];
-    INFO(a.name);
-    CHECK(b.name == a.name);
-    CHECK(b.target == a.target);
-    CHECK(b.group == a.group);
-    REQUIRE(b.num_samples() == a.num_samples());
-    double dt = 0, dyaw = 0;
-    for (int64_t k = 0; k < a.num_samples(); ++k) {
-      dt = std::max(dt, std::abs(b.time[k] - a.time[k]));
-      dyaw = std::max(dyaw, angle_diff(b.effector_yaw[k], a.effector_yaw[k]));
-    }
-    CHECK(dt < 2e-6);  // ros::Time keeps nanoseconds of a 1.7e9 s stamp
-    CHECK(max_diff3(a.hand_position, b.hand_position) < 1e-6);
-    CHECK(max_diff3(a.hand_velocity, b.hand_velocity) < 1e-5);
-    CHECK(max_diff3(a.hand_palm_normal, b.hand_palm_normal) < 1e-6);
-    CHECK(max_diff3(a.effector_position, b.effector_position) < 1e-6);
-    CHECK(max_diff1(a.hand_yaw, b.hand_yaw) < 1e-6);
-    CHECK(max_diff1(a.hand_grab, b.hand_grab) < 1e-7);
-    CHECK(dyaw < 1e-5);
-    CHECK(b.hand_tracked == a.hand_tracked);
-    for (auto x : a.hand_tracked) untracked += x == 0;
-    CHECK(b.grab_step == a.grab_step);
-    CHECK(b.release_step == a.release_step);
-    CHECK(std::abs(b.scene.objects[1].y - a.scene.objects[1].y) < 1e-6);
-  }
+  // times: ros::Time keeps nanoseconds of a 1.7e9 s stamp
+  for (size_t i = 0; i < ds.episodes.size(); ++i)
+    untracked += testutil::check_round_trip(ds.episodes[i], back.episodes[i], {2e-6, 1e-6, 1e-5, 1e-6, 1e-5, 1e-7});
   CHECK(untracked > 0);
   CHECK(back.splits.train == ds.splits.train);
   CHECK(back.splits.test == ds.splits.test);
