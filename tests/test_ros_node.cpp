@@ -85,7 +85,7 @@ Session run_session(const TempDir& t, const std::string& run, const std::string&
   REQUIRE(port_open(port));
   const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string();
   Background node("exec env " + env + "'" + bin + "/teleintent_ros' --run " + run + " --spec " + spec +
-                  " --sync-wait 2 --stats " + (t / "stats.json") + " > " + (t / "node.log") + " 2>&1");
+                  " --sync-wait 5 --stats " + (t / "stats.json") + " > " + (t / "node.log") + " 2>&1");
   testutil::StopOnExit stop_node{node};
   const std::string player = "env " + env + "'" + TELEINTENT_ROS_PLAYER + "' " + file + " " + episode + " " +
                              (t / "answers.jsonl") + " > " + (t / "player.log") + " 2>&1";
@@ -156,6 +156,31 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   const std::string run = testutil::only_run(runs, "blended_mlp-");
   const auto ds = data::read_dataset(file);
   const data::Episode* ep = &with_dropout(ds);
+
+  // Bad runs and specs fail at once with exit 2 and one line, before any ROS connection
+  // (the master URI points at a closed port: roscpp would wait for it forever).
+  {
+    const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string() + "/teleintent_ros";
+    testutil::write_file(t / "two.yaml", "scene:\n  objects: [[0.3, 0.1, 0, 0.03, 0.1], [0.3, 0.3, 0, 0.03, 0.1]]\n"
+                                         "  start: [0, 0, 0.1]\n  goal: [0.5, 0.5, 0]\n");
+    testutil::write_file(t / "badkey.yaml", "hand: {pose: {topic: /x}}\nscene:\n  objects: [[0.3, 0.1, 0, 0.03, 0.1], "
+                                            "[0.3, 0.3, 0, 0.03, 0.1]]\n  start: [0, 0, 0.1]\n  goal: [0.5, 0.5, 0]\n");
+    const std::vector<std::pair<std::string, std::string>> bad = {
+        {"--run " + (t / "runs") + " --spec " + (t / "two.yaml"), "expected a blended_mlp (target) or lstm_mdn (grasp) run"},
+        {"--run " + run + " --spec " + (t / "two.yaml"), "key 'scene.objects': 2 objects, the model"},
+        {"--run " + run + " --spec " + (t / "badkey.yaml"), "hand.pose"},
+        {"--run " + run + " --spec " + (t / "two.yaml") + " --sync-wait -1", "--sync-wait"},
+    };
+    for (const auto& [args, message] : bad) {
+      const std::string cmd = "env ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(free_port()) + " ROS_HOME=" +
+                              (t / "ros") + " timeout 60 '" + bin + "' " + args + " > " + (t / "bad.log") + " 2>&1";
+      const int st = std::system(cmd.c_str());
+      INFO(args << "\n" << testutil::read_file(t / "bad.log"));
+      CHECK(WEXITSTATUS(st) == 2);
+      CHECK_THAT(testutil::read_file(t / "bad.log"), Catch::Contains(message));
+    }
+  }
+
   const auto rep = replay_vs_predict(t, run, file, *ep, std::string("max_age: 0.1\n") + testutil::rosmsg::kLeapSpec);
   const auto& session = rep.node;
   const auto& answers = session.answers;

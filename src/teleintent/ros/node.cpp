@@ -67,7 +67,9 @@ struct Pending {
 
 class Node {
  public:
-  Node(const NodeOptions& o, ::ros::NodeHandle& nh) : o_(o), spec_(load_ros_spec(o.spec)) {
+  // Loads and checks everything before any ROS connection, so that a bad spec
+  // or run fails at once (roscpp blocks while the master is unreachable).
+  explicit Node(const NodeOptions& o) : o_(o), spec_(load_ros_spec(o.spec)) {
     const std::string kind = run_model_kind(o.run_dir);
     if (kind != "blended_mlp" && kind != "lstm_mdn")
       throw ConfigError(o.run_dir + ": model.kind '" + kind + "', expected a blended_mlp (target) or lstm_mdn (grasp) run");
@@ -96,6 +98,10 @@ class Node {
                           o.run_dir + " was trained on " + std::to_string(target_->num_objects()));
     }
     reset_models();
+  }
+
+  void connect(::ros::NodeHandle& nh) {
+    const auto& o = o_;
     out_pub_ = grasp_mode_ ? nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/grasp", 100)
                            : nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/target", 100);
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(o.ns + "/markers", 10);
@@ -121,7 +127,7 @@ class Node {
     subs_.push_back(nh.subscribe<std_msgs::Empty>(o.ns + "/reset", 10, reset));
     timer_ = nh.createWallTimer(::ros::WallDuration(0.005), [this](const ::ros::WallTimerEvent&) { drain(); });
     ROS_INFO("teleintent_ros: %s run %s, %zu objects, %zu input topics%s, publishing %s/%s and %s/markers",
-             kind.c_str(), o.run_dir.c_str(), scene_.objects.size(), topics.size(),
+             grasp_mode_ ? "lstm_mdn" : "blended_mlp", o.run_dir.c_str(), scene_.objects.size(), topics.size(),
              grasp_mode_ ? (" + " + spec_.depth.image).c_str() : "", o.ns.c_str(), grasp_mode_ ? "grasp" : "target",
              o.ns.c_str());
   }
@@ -161,6 +167,7 @@ class Node {
   }
 
   void on_info(const sensor_msgs::CameraInfo& m) {
+    const bool first = !have_K_;
     std::array<double, 9> K{};
     for (int i = 0; i < 9; ++i) K[size_t(i)] = m.K[size_t(i)];
     if (!(K[0] > 0 && K[4] > 0)) {
@@ -169,6 +176,7 @@ class Node {
     }
     camera_.grasp.K = stored_intrinsics(K, int(m.width), int(m.height), spec_.depth);
     have_K_ = true;
+    if (first) drain();  // samples may have waited for the intrinsics
   }
 
   void on_image(const sensor_msgs::Image& m) {
@@ -254,7 +262,7 @@ class Node {
       const auto& h = history_[i];
       if (h.empty() || h.back().time < p.stamp) return false;
     }
-    if (grasp_mode_ && (frames_.empty() || frames_.back().time < p.stamp)) return false;
+    if (grasp_mode_ && (frames_.empty() || frames_.back().time < p.stamp || !have_K_)) return false;
     return true;
   }
 
@@ -539,8 +547,9 @@ class Node {
 }  // namespace
 
 int run_node(const NodeOptions& o) {
+  Node node(o);
   ::ros::NodeHandle nh;
-  Node node(o, nh);
+  node.connect(nh);
   ::ros::spin();
   node.write_stats();
   return 0;
