@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "teleintent/data/episode.h"
+#include "test_util.h"
 
 namespace testutil {
 
@@ -75,6 +76,26 @@ inline double max_diff1(const std::vector<float>& a, const std::vector<float>& b
   double m = 0;
   for (size_t i = 0; i < a.size(); ++i) m = std::max(m, double(std::abs(a[i] - b[i])));
   return m;
+}
+
+// An imported pick_place file is accepted by the whole target pipeline:
+// inspect, tiny Beta-LSTM and blended MLP trainings into `runs_dir`, eval.
+inline void check_target_pipeline(const std::string& file, const std::string& runs_dir) {
+  const auto ins = run_cli("inspect " + file);
+  INFO(ins.err);
+  CHECK(ins.status == 0);
+  CHECK_THAT(ins.out, Catch::Contains("valid"));
+  const std::string runs = " --set runs_dir=" + runs_dir;
+  auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + file + runs +
+                    " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3 --set train.epochs=1");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  tr = run_cli("train -q --config configs/models/blended_mlp.yaml" + runs + " --set train.epochs=1");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
+  INFO(ev.err);
+  CHECK(ev.status == 0);
 }
 
 // Largest differences an import round trip may show, per array.

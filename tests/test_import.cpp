@@ -1,7 +1,7 @@
 // `teleintent import csv` (data/csv_import.h): a simulated dataset exported to
 // CSV (other units, the hand in a world frame, dropout rows left empty, one
 // scene per episode in a side file) imports back to the same episodes; the
-// result is accepted by inspect and train; bad rows and specs are refused
+// result is accepted by inspect, train and eval; bad rows and specs are refused
 // with file, line and column, and leave no output file.
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -151,16 +151,7 @@ TEST_CASE("a CSV export of a simulated dataset imports back to the same episodes
   CHECK(back.splits.train == ds.splits.train);
   CHECK(back.splits.val == ds.splits.val);
   CHECK(back.splits.test == ds.splits.test);
-  // inspect and train accept the imported file
-  const auto ins = run_cli("inspect " + (t / "back.h5"));
-  INFO(ins.err);
-  CHECK(ins.status == 0);
-  CHECK_THAT(ins.out, Catch::Contains("valid"));
-  const auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") +
-                          " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3"
-                          " --set train.epochs=1 --run-dir " + (t / "run"));
-  INFO(tr.err);
-  CHECK(tr.status == 0);
+  testutil::check_target_pipeline(t / "back.h5", t / "runs");  // inspect, train, eval
 }
 
 TEST_CASE("CSV defaults: one episode per file, derived velocity, the spec's scene and target", "[import]") {

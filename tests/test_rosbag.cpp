@@ -152,22 +152,7 @@ TEST_CASE("a bag export of a simulated dataset imports back to the same episodes
   CHECK(untracked > 0);
   CHECK(back.splits.train == ds.splits.train);
   CHECK(back.splits.test == ds.splits.test);
-  const auto ins = run_cli("inspect " + (t / "back.h5"));
-  INFO(ins.err);
-  CHECK(ins.status == 0);
-  CHECK_THAT(ins.out, Catch::Contains("valid"));
-  // train (Beta-LSTM, blended MLP) and eval accept it
-  const std::string runs = " --set runs_dir=" + (t / "runs");
-  auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + (t / "back.h5") + runs +
-                    " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3 --set train.epochs=1");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
-  tr = run_cli("train -q --config configs/models/blended_mlp.yaml" + runs + " --set train.epochs=1");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
-  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
-  INFO(ev.err);
-  CHECK(ev.status == 0);
+  testutil::check_target_pipeline(t / "back.h5", t / "runs");  // inspect, train, eval
 }
 
 namespace {
