@@ -59,6 +59,12 @@ std::array<double, 4> quaternion(const double R[9]) {
   return q;
 }
 
+// One subscribed topic and the decoder of its current message type.
+struct Slot {
+  std::string topic, md5;
+  std::unique_ptr<TopicDecoder> decoder;
+};
+
 struct Pending {
   double stamp;  // message time of the hand sample
   ::ros::Time receipt;
@@ -108,8 +114,10 @@ class Node {
     std::set<std::string> topics;
     for (const auto& f : spec_.fields()) topics.insert(f.field->topic);
     for (const auto& t : topics) {
+      Slot* slot = &slots_[t];  // map nodes stay put: the callback keeps the pointer
+      slot->topic = t;
       boost::function<void(const ::ros::MessageEvent<topic_tools::ShapeShifter const>&)> cb =
-          [this, t](const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) { on_message(t, e); };
+          [this, slot](const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) { on_message(*slot, e); };
       subs_.push_back(nh.subscribe<topic_tools::ShapeShifter>(t, uint32_t(o.queue), cb));
     }
     if (grasp_mode_) {
@@ -201,21 +209,23 @@ class Node {
     drain();
   }
 
-  void on_message(const std::string& topic, const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) {
+  void on_message(Slot& slot, const ::ros::MessageEvent<topic_tools::ShapeShifter const>& e) {
     const auto& m = *e.getConstMessage();
     const ::ros::Time receipt = e.getReceiptTime();
-    const std::string key = topic + "|" + m.getDataType() + "|" + m.getMD5Sum();
-    auto it = decoders_.find(key);
     try {
-      if (it == decoders_.end())
-        it = decoders_.emplace(key, TopicDecoder(spec_, topic, m.getDataType(), m.getMessageDefinition(), o_.spec)).first;
+      // The decoder is built from the first message's definition, again only when the type changes.
+      if (!slot.decoder || slot.md5 != m.getMD5Sum()) {
+        slot.decoder.reset();
+        slot.decoder = std::make_unique<TopicDecoder>(spec_, slot.topic, m.getDataType(), m.getMessageDefinition(), o_.spec);
+        slot.md5 = m.getMD5Sum();
+      }
       buf_.resize(m.size());
       ::ros::serialization::OStream out(buf_.data(), uint32_t(buf_.size()));
       m.write(out);
       std::array<FieldValue, kNumFields> v{};
-      const double t = it->second.decode(buf_.data(), buf_.size(), receipt.toSec(), v);
+      const double t = slot.decoder->decode(buf_.data(), buf_.size(), receipt.toSec(), v);
       bool reference = false;
-      for (FieldId id : it->second.fields()) {
+      for (FieldId id : slot.decoder->fields()) {
         if (id == kHandPosition) {
           reference = true;
           continue;
@@ -229,7 +239,8 @@ class Node {
       if (reference) pending_.push_back({t, receipt, v});
     } catch (const std::exception& ex) {
       // A message the spec cannot read: report once per topic and type, keep running.
-      if (warned_.insert(key).second) ROS_ERROR("teleintent_ros: topic %s (%s): %s", topic.c_str(), m.getDataType().c_str(), ex.what());
+      if (warned_.insert(slot.topic + "|" + m.getDataType() + "|" + m.getMD5Sum()).second)
+        ROS_ERROR("teleintent_ros: topic %s (%s): %s", slot.topic.c_str(), m.getDataType().c_str(), ex.what());
       return;
     }
     drain();
@@ -530,7 +541,7 @@ class Node {
   ::ros::Publisher out_pub_, marker_pub_;
   std::vector<::ros::Subscriber> subs_;
   ::ros::WallTimer timer_;
-  std::map<std::string, TopicDecoder> decoders_;
+  std::map<std::string, Slot> slots_;  // per subscribed topic
   std::set<std::string> warned_;
   std::array<std::deque<FieldValue>, kNumFields> history_;
   std::deque<Frame> frames_;
