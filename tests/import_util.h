@@ -85,15 +85,9 @@ inline void check_target_pipeline(const std::string& file, const std::string& ru
   INFO(ins.err);
   CHECK(ins.status == 0);
   CHECK_THAT(ins.out, Catch::Contains("valid"));
-  const std::string runs = " --set runs_dir=" + runs_dir;
-  auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + file + runs +
-                    " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3 --set train.epochs=1");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
-  tr = run_cli("train -q --config configs/models/blended_mlp.yaml" + runs + " --set train.epochs=1");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
-  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
+  train_tiny_target(file, runs_dir);
+  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs_dir +
+                          " --set eval.bootstrap=100 --set eval.plots=false");
   INFO(ev.err);
   CHECK(ev.status == 0);
 }

@@ -141,19 +141,21 @@ Replay replay_vs_predict(const TempDir& t, const std::string& run, const std::st
   return r;
 }
 
+// Compares the bookkeeping of answer i with predict's line: the sample
+// number, and the stale flag (returned, to count the compared stale steps).
+bool check_step(const std::string& answer, const std::string& expected, size_t i) {
+  REQUIRE(json_numbers(answer, "sample")[0] == double(i));
+  const bool stale = json_numbers(answer, "stale")[0] != 0;
+  CHECK(double(stale) == json_numbers(expected, "stale")[0]);
+  return stale;
+}
+
 TEST_CASE("the ROS node publishes what predict computes, and flags a stale sample", "[ros_node]") {
   TempDir t;
-  const std::string file = t / "pp.h5", runs = t / "runs";
+  const std::string file = t / "pp.h5";
   REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=1 --set run_folder=false --seed 11 --out " +
                   file).status == 0);
-  auto r = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + file + " --set runs_dir=" + runs +
-                   " --set train.epochs=1 --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3");
-  INFO(r.err);
-  REQUIRE(r.status == 0);
-  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=1");
-  INFO(r.err);
-  REQUIRE(r.status == 0);
-  const std::string run = testutil::only_run(runs, "blended_mlp-");
+  const std::string run = testutil::train_tiny_target(file, t / "runs");
   const auto ds = data::read_dataset(file);
   const data::Episode* ep = &with_dropout(ds);
 
@@ -189,9 +191,7 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   int stale = 0;
   for (size_t i = 0; i < expected.size(); ++i) {
     INFO("step " << i << ": node " << answers[i] << "\npredict " << expected[i]);
-    REQUIRE(json_numbers(answers[i], "sample")[0] == double(i));
-    CHECK(json_numbers(answers[i], "stale")[0] == json_numbers(expected[i], "stale")[0]);
-    stale += json_numbers(answers[i], "stale")[0] != 0;
+    stale += check_step(answers[i], expected[i], i);
     CHECK(json_numbers(answers[i], "choice")[0] == json_numbers(expected[i], "choice")[0]);
     for (const char* k : {"p_lstm", "p_baseline", "p_blended"}) {
       const auto a = json_numbers(answers[i], k), b = json_numbers(expected[i], k);
@@ -233,15 +233,10 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
 
 TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on topics) match predict", "[ros_node]") {
   TempDir t;
-  const std::string file = t / "g.h5", runs = " --set runs_dir=" + (t / "runs");
+  const std::string file = t / "g.h5";
   REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
                   "--set sim.splits.val_scenes=1 --set run_folder=false --out " + file).status == 0);
-  REQUIRE(run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + file + runs +
-                  " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
-                  " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8").status == 0);
-  REQUIRE(run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs +
-                  " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16").status == 0);
-  const std::string run = testutil::only_run(t / "runs", "lstm_mdn-");
+  const std::string run = testutil::train_tiny_grasp(file, t / "runs");
   const auto ds = data::read_dataset(file, false);
   const data::Episode* ep = &with_dropout(ds);
   const auto rep = replay_vs_predict(t, run, file, *ep,
@@ -255,9 +250,7 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   int stale = 0;
   for (size_t i = 0; i < expected.size(); ++i) {
     INFO("step " << i << ": node " << answers[i] << "\npredict " << expected[i]);
-    REQUIRE(json_numbers(answers[i], "sample")[0] == double(i));
-    CHECK(json_numbers(answers[i], "stale")[0] == json_numbers(expected[i], "stale")[0]);
-    stale += json_numbers(answers[i], "stale")[0] != 0;
+    stale += check_step(answers[i], expected[i], i);
     CHECK(json_numbers(answers[i], "segment")[0] == json_numbers(expected[i], "segment")[0]);
     for (const char* k : {"mean", "top"}) {
       const auto a = json_numbers(answers[i], k), b = json_numbers(expected[i], k);

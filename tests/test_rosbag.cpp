@@ -397,15 +397,7 @@ TEST_CASE("a grasp recording in bags imports with its depth frames and derived g
   CHECK(ins.status == 0);
   // train (autoencoder, LSTM-MDN) and eval accept it
   const std::string runs = " --set runs_dir=" + (t / "runs");
-  auto tr = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "back.h5") + runs +
-                    " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
-                    " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
-  tr = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=1 --set model.hand_hidden=8"
-               " --set model.dense=16");
-  INFO(tr.err);
-  REQUIRE(tr.status == 0);
+  testutil::train_tiny_grasp(t / "back.h5", t / "runs");
   const auto ev = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.bootstrap=100 --set eval.plots=false");
   INFO(ev.err);
   CHECK(ev.status == 0);

@@ -289,15 +289,9 @@ TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
 
 TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by frame", "[runtime]") {
   testutil::TempDir t;
-  const std::string runs = " --set runs_dir=" + (t / "runs");
   REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
                   "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
-  REQUIRE(run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") + runs +
-                  " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
-                  " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8").status == 0);
-  REQUIRE(run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs +
-                  " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16").status == 0);
-  const std::string mdn_dir = testutil::only_run(t / "runs", "lstm_mdn-");
+  const std::string mdn_dir = testutil::train_tiny_grasp(t / "g.h5", t / "runs");
   runtime::GraspPredictor gp(mdn_dir);
   CHECK(gp.window() == 7);
   auto run = train::load_mdn_run(mdn_dir);

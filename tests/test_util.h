@@ -118,4 +118,34 @@ struct StopOnExit {
   }
 };
 
+// Tiny trained target runs on `file` (a Beta-LSTM, then the blended MLP over
+// it) in `runs_dir`; returns the blended_mlp run folder.
+inline std::string train_tiny_target(const std::string& file, const std::string& runs_dir) {
+  const std::string runs = " --set runs_dir=" + runs_dir;
+  auto tr = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + file + runs +
+                    " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3 --set train.epochs=1");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  tr = run_cli("train -q --config configs/models/blended_mlp.yaml" + runs + " --set train.epochs=1");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  return only_run(runs_dir, "blended_mlp-");
+}
+
+// Tiny trained grasp runs on `file` (the autoencoder, then the LSTM-MDN on its
+// frozen encoder) in `runs_dir`; returns the lstm_mdn run folder.
+inline std::string train_tiny_grasp(const std::string& file, const std::string& runs_dir) {
+  const std::string runs = " --set runs_dir=" + runs_dir;
+  auto tr = run_cli("train -q --config configs/models/autoencoder.yaml --set data.file=" + file + runs +
+                    " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4 --set model.c2=4"
+                    " --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  tr = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=1 --set model.hand_hidden=8"
+               " --set model.dense=16");
+  INFO(tr.err);
+  REQUIRE(tr.status == 0);
+  return only_run(runs_dir, "lstm_mdn-");
+}
+
 }  // namespace testutil
