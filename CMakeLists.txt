@@ -37,12 +37,17 @@ find_package(Threads REQUIRED)
 option(TELEINTENT_ROS "build rosbag import and the teleintent_ros node when ROS 1 is found" ON)
 set(TELEINTENT_HAVE_ROS OFF)
 if(TELEINTENT_ROS)
-  set(TELEINTENT_ROS_PACKAGES roscpp rosbag_storage topic_tools std_msgs geometry_msgs visualization_msgs)
+  # Every ROS package whose headers the sources include (src/teleintent/ros,
+  # apps/teleintent_ros, tests): a missing one turns ROS off with a message
+  # instead of failing the build on a missing header.
+  set(TELEINTENT_ROS_PACKAGES roscpp rosbag_storage topic_tools std_msgs geometry_msgs
+    sensor_msgs visualization_msgs)
   set(TELEINTENT_HAVE_ROS ON)
   foreach(pkg IN LISTS TELEINTENT_ROS_PACKAGES)
     find_package(${pkg} CONFIG QUIET)
     if(NOT ${pkg}_FOUND)
       set(TELEINTENT_HAVE_ROS OFF)
+      set(TELEINTENT_ROS_MISSING ${pkg})
       message(STATUS "ROS package ${pkg} not found: no import rosbag, no teleintent_ros (scripts/setup.sh installs them)")
       break()
     endif()
@@ -50,6 +55,20 @@ if(TELEINTENT_ROS)
   find_program(ROSCORE_EXECUTABLE roscore)
 endif()
 message(STATUS "teleintent: ROS 1 support ${TELEINTENT_HAVE_ROS}")
+# In CI the ROS tests must not vanish silently: ROS off or no roscore is an error.
+if("$ENV{CI}" STREQUAL "true")
+  if(NOT TELEINTENT_HAVE_ROS)
+    if(TELEINTENT_ROS)
+      message(FATAL_ERROR "CI=true: ROS 1 support is off (package ${TELEINTENT_ROS_MISSING} not found); "
+        "scripts/setup.sh installs it")
+    else()
+      message(FATAL_ERROR "CI=true: configured with -DTELEINTENT_ROS=OFF; CI must build and test the ROS layer")
+    endif()
+  endif()
+  if(NOT ROSCORE_EXECUTABLE)
+    message(FATAL_ERROR "CI=true: roscore not found (package python3-roslaunch); the ROS node test would not run")
+  endif()
+endif()
 
 # Warnings; never -ffast-math (NaN detection must keep working).
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)

@@ -3,18 +3,38 @@
 # configures and builds a Release tree in build/ (override with BUILD_DIR).
 #   scripts/setup.sh            install + build
 #   scripts/setup.sh --deps     install only
+#   scripts/setup.sh --bench    also the benchmark/development packages (BENCH_PKGS), then build
+#   scripts/setup.sh --list     print the package lists (core+ROS, then bench), install nothing
+# Installs with --no-install-recommends: a package is here either because the
+# build or a command needs it, or it is reached through Depends of one that is
+# (scripts/check_deps.sh proves that on every CI run). docs/development.md
+# explains each group.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PKGS=(
+  # core: toolchain, libraries the build includes and links, programs the commands run
   build-essential cmake pkg-config ccache git
   libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev
   gnuplot-nox time
   # ROS 1 (import rosbag, the teleintent_ros node and its roscore test)
   libroscpp-dev librosbag-storage-dev libtopic-tools-dev libstd-msgs-dev libgeometry-msgs-dev
-  libvisualization-msgs-dev python3-roslaunch
+  libsensor-msgs-dev libvisualization-msgs-dev python3-roslaunch
 )
+# benchmarks and development only: the PyTorch-Python references of `bench`
+# and scripts/bench_*.sh, and the scripts that regenerate test fixtures and
+# reference values. Commands that need them skip those rows with a message.
+BENCH_PKGS=(
+  python3-torch python3-h5py python3-numpy python3-scipy
+)
+mode=${1:-}
+case "$mode" in
+  ""|--deps|--bench) ;;
+  --list) echo "${PKGS[*]}"; echo "${BENCH_PKGS[*]}"; exit 0 ;;
+  *) echo "setup.sh: unknown option '$mode' (expected --deps, --bench or --list)" >&2; exit 2 ;;
+esac
+[ "$mode" = "--bench" ] && PKGS+=("${BENCH_PKGS[@]}")
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -34,7 +54,7 @@ case "$blas" in
   *openblas*) ;;
   *) echo "[setup] warning: libblas.so.3 is $blas, not OpenBLAS (see update-alternatives --config libblas.so.3-x86_64-linux-gnu)" >&2 ;;
 esac
-[ "${1:-}" = "--deps" ] && exit 0
+[ "$mode" = "--deps" ] && exit 0
 
 BUILD_DIR=${BUILD_DIR:-build}
 JOBS=${JOBS:-$(nproc)}

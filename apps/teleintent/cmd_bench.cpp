@@ -82,7 +82,7 @@ Latency python_reference(const BenchOptions& o, const std::string& args) {
   l.p50 = num("p50_us"), l.p99 = num("p99_us"), l.max = num("max_us");
   l.steps = static_cast<int64_t>(num("steps"));
   if (!std::isfinite(l.p50)) {
-    l.note = "not measured: " + text.substr(0, text.find('\n')) + " (install python3-torch)";
+    l.note = "not measured: " + text.substr(0, text.find('\n')) + " (python3-torch missing: scripts/setup.sh --bench installs it)";
     l.steps = 0;
   }
   return l;
