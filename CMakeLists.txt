@@ -15,9 +15,13 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 # ccache when present: rebuilds of unchanged translation units (torch ones cost
 # seconds each) become cache hits.
 find_program(CCACHE_PROGRAM ccache)
+# Translation units that use the shared torch PCH are cacheable only with
+# this sloppiness (ccache manual, "Precompiled headers"); without it ccache
+# skips every one of them ("could not use precompiled header").
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
-  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(TELEINTENT_CCACHE env CCACHE_SLOPPINESS=pch_defines,time_macros "${CCACHE_PROGRAM}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${TELEINTENT_CCACHE})
+  set(CMAKE_C_COMPILER_LAUNCHER ${TELEINTENT_CCACHE})
 endif()
 
 # The pyenv python first on PATH breaks CMake helpers of some Debian packages.
