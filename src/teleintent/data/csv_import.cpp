@@ -173,171 +173,225 @@ CsvImportSpec load_csv_spec(const std::string& path) {
   return spec;
 }
 
-Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& files) {
-  if (files.empty()) throw ConfigError("import csv: no input files");
-  const char delim = spec.delimiter[0];
-  const double ts = spec.units.time == "s" ? 1 : spec.units.time == "ms" ? 1e-3 : spec.units.time == "us" ? 1e-6 : 1e-9;
-  const double ls = spec.units.length == "m" ? 1 : spec.units.length == "cm" ? 1e-2 : 1e-3;
-  const double as = spec.units.angle == "rad" ? 1 : M_PI / 180;
+namespace {
 
-  Dataset ds;
-  ds.info.scenario = Scenario::kPickPlace;
-  ds.info.rate_hz = spec.rate_hz;
-  ds.info.generator = spec.generator;
-  std::map<std::string, size_t> index;  // episode name -> position in ds.episodes
-  std::map<std::string, std::string> origin;  // episode name -> "file:line" of its first row
-  std::map<std::string, std::string> split_of;
+Cols find_columns(const Table& t, const CsvColumns& cn) {
+  Cols c;
+  c.time = find_column(t, cn.time, "time");
+  c.pos = find3(t, cn.hand_position, "hand_position");
+  c.vel = find3(t, cn.hand_velocity, "hand_velocity");
+  c.normal = find3(t, cn.hand_palm_normal, "hand_palm_normal");
+  c.yaw = find_column(t, cn.hand_yaw, "hand_yaw");
+  c.grab = find_column(t, cn.hand_grab, "hand_grab");
+  c.tracked = find_column(t, cn.hand_tracked, "hand_tracked");
+  c.effector = find3(t, cn.effector_position, "effector_position");
+  c.eyaw = find_column(t, cn.effector_yaw, "effector_yaw");
+  c.episode = find_column(t, cn.episode, "episode");
+  c.target = find_column(t, cn.target, "target");
+  c.group = find_column(t, cn.group, "group");
+  c.split = find_column(t, cn.split, "split");
+  return c;
+}
+
+// The import's state across files: episodes in first-row order, where each
+// starts, and the per-episode text columns checked to be constant.
+class CsvImporter {
+ public:
+  explicit CsvImporter(const CsvImportSpec& spec) : spec_(spec) {
+    const auto& u = spec.units;
+    ts_ = u.time == "s" ? 1 : u.time == "ms" ? 1e-3 : u.time == "us" ? 1e-6 : 1e-9;
+    ls_ = u.length == "m" ? 1 : u.length == "cm" ? 1e-2 : 1e-3;
+    as_ = u.angle == "rad" ? 1 : M_PI / 180;
+    ds_.info.scenario = Scenario::kPickPlace;
+    ds_.info.rate_hz = spec.rate_hz;
+    ds_.info.generator = spec.generator;
+  }
+  void add_file(const std::string& file) {
+    const Table t = read_table(file, spec_.delimiter[0]);
+    const Cols c = find_columns(t, spec_.columns);
+    const std::string stem = fs::path(file).stem().string();
+    std::string last_name;
+    for (size_t r = 0; r < t.rows.size(); ++r) add_row(file, t, c, r, stem, last_name);
+  }
+  Dataset finish();
+
+ private:
+  struct Row {
+    const Table& t;
+    size_t r;
+    bool tracked;
+  };
+  Episode& episode_of(const std::string& file, const Table& t, const Cols& c, size_t r, const std::string& stem,
+                      std::string& last_name);
+  void add_row(const std::string& file, const Table& t, const Cols& c, size_t r, const std::string& stem,
+               std::string& last_name);
+  void hand3(const Row& w, const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out, const Vec3& fallback,
+             bool transform, bool translate) const;
+  void hand1(const Row& w, int col, double scale, std::vector<float>& out, float fallback) const;
+  void constant(const Row& w, int col, std::string& seen, const char* what, const std::string& name) const;
+  void split_column(const Row& w, int col, const std::string& name);
+  void finish_episode(size_t i);
+
   struct Extra {
     std::string target_text, group_text;
   };
-  std::vector<Extra> extra;
+  const CsvImportSpec& spec_;
+  double ts_ = 1, ls_ = 1, as_ = 1;  // unit scales
+  Dataset ds_;
+  std::map<std::string, size_t> index_;        // episode name -> position in ds_.episodes
+  std::map<std::string, std::string> origin_;  // episode name -> "file:line" of its first row
+  std::map<std::string, std::string> split_of_;
+  std::vector<Extra> extra_;
+};
 
-  for (const auto& file : files) {
-    const Table t = read_table(file, delim);
-    const auto& cn = spec.columns;
-    Cols c;
-    c.time = find_column(t, cn.time, "time");
-    c.pos = find3(t, cn.hand_position, "hand_position");
-    c.vel = find3(t, cn.hand_velocity, "hand_velocity");
-    c.normal = find3(t, cn.hand_palm_normal, "hand_palm_normal");
-    c.yaw = find_column(t, cn.hand_yaw, "hand_yaw");
-    c.grab = find_column(t, cn.hand_grab, "hand_grab");
-    c.tracked = find_column(t, cn.hand_tracked, "hand_tracked");
-    c.effector = find3(t, cn.effector_position, "effector_position");
-    c.eyaw = find_column(t, cn.effector_yaw, "effector_yaw");
-    c.episode = find_column(t, cn.episode, "episode");
-    c.target = find_column(t, cn.target, "target");
-    c.group = find_column(t, cn.group, "group");
-    c.split = find_column(t, cn.split, "split");
-    const std::string stem = fs::path(file).stem().string();
-    std::string last_name;
-    for (size_t r = 0; r < t.rows.size(); ++r) {
-      const std::string name = c.episode >= 0 ? t.rows[r][c.episode] : stem;
-      if (name.empty()) throw DataError(at(t, r, c.episode) + ": empty episode name");
-      auto it = index.find(name);
-      if (it == index.end()) {
-        it = index.emplace(name, ds.episodes.size()).first;
-        Episode e;
-        e.name = name;
-        ds.episodes.push_back(std::move(e));
-        extra.push_back({});
-        origin[name] = file + ":" + std::to_string(t.line[r]);
-      } else if (name != last_name) {
-        throw DataError(file + ":" + std::to_string(t.line[r]) + ": rows of episode '" + name +
-                        "' are not contiguous (it also starts at " + origin[name] + ")");
-      }
-      last_name = name;
-      Episode& e = ds.episodes[it->second];
-      Extra& x = extra[it->second];
-      const bool tracked = c.tracked < 0 || [&] {
-        const double v = cell(t, r, c.tracked);
-        if (v != 0 && v != 1) throw DataError(at(t, r, c.tracked) + ": expected 0 or 1, got '" + t.rows[r][c.tracked] + "'");
-        return v == 1;
-      }();
-      const double time = cell(t, r, c.time) * ts;
-      if (!e.time.empty() && !(time > e.time.back() + (e.time.empty() ? 0 : 0)))
-        throw DataError(at(t, r, c.time) + ": time " + t.rows[r][c.time] + " is not after the previous row's (episode '" +
-                        name + "')");
-      e.time.push_back(time);
-      // hand fields: a dropout row (tracked 0) may leave them empty; they repeat the last row
-      auto hand3 = [&](const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out, const Vec3& fallback,
-                       bool transform, bool translate) {
-        if (cols[0] < 0) {
-          out.push_back(fallback);
-          return;
-        }
-        std::array<double, 3> v{};
-        bool missing = false;
-        for (int i = 0; i < 3; ++i) {
-          v[i] = cell(t, r, cols[i], !tracked) * scale;
-          missing |= std::isnan(v[i]);
-        }
-        if (missing) {
-          if (out.empty())
-            throw DataError(at(t, r, cols[0]) + ": an untracked first row needs values (nothing to repeat yet)");
-          out.push_back(out.back());
-          return;
-        }
-        out.push_back(transform ? spec.hand.to_sensor(v, translate) : Vec3{float(v[0]), float(v[1]), float(v[2])});
-      };
-      hand3(c.pos, ls, e.hand_position, {}, true, true);
-      hand3(c.vel, ls, e.hand_velocity, {}, true, false);
-      hand3(c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, true, false);
-      auto hand1 = [&](int col, double scale, std::vector<float>& out, float fallback) {
-        if (col < 0) return out.push_back(fallback);
-        const double v = cell(t, r, col, !tracked);
-        if (std::isnan(v)) {
-          if (out.empty()) throw DataError(at(t, r, col) + ": an untracked first row needs values (nothing to repeat yet)");
-          return out.push_back(out.back());
-        }
-        out.push_back(float(v * scale));
-      };
-      hand1(c.yaw, as, e.hand_yaw, 0.f);
-      hand1(c.grab, 1.0, e.hand_grab, 0.f);
-      if (e.hand_grab.back() < 0 || e.hand_grab.back() > 1)
-        throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + t.rows[r][c.grab] + "'");
-      e.hand_tracked.push_back(tracked ? 1 : 0);
-      std::array<double, 3> ep{};
-      for (int i = 0; i < 3; ++i) ep[i] = cell(t, r, c.effector[i]) * ls;
-      e.effector_position.push_back({float(ep[0]), float(ep[1]), float(ep[2])});
-      e.effector_yaw.push_back(c.eyaw >= 0 ? float(cell(t, r, c.eyaw) * as) : 0.f);
-      auto constant = [&](int col, std::string& seen, const char* what) {
-        if (col < 0) return;
-        const std::string& v = t.rows[r][col];
-        if (seen.empty()) seen = v;
-        else if (v != seen)
-          throw DataError(at(t, r, col) + ": " + what + " '" + v + "' differs from '" + seen + "' on earlier rows of episode '" +
-                          name + "' (expected one value per episode)");
-      };
-      constant(c.target, x.target_text, "target");
-      constant(c.group, x.group_text, "group");
-      if (c.split >= 0) {
-        const std::string& v = t.rows[r][c.split];
-        if (v != "train" && v != "val" && v != "test")
-          throw DataError(at(t, r, c.split) + ": expected train, val or test, got '" + v + "'");
-        auto [sit, fresh] = split_of.emplace(name, v);
-        if (!fresh && sit->second != v)
-          throw DataError(at(t, r, c.split) + ": split '" + v + "' differs from '" + sit->second +
-                          "' on earlier rows of episode '" + name + "'");
-      }
-    }
+// The episode row r belongs to (a new one on its first row); its rows must be contiguous.
+Episode& CsvImporter::episode_of(const std::string& file, const Table& t, const Cols& c, size_t r,
+                                 const std::string& stem, std::string& last_name) {
+  const std::string name = c.episode >= 0 ? t.rows[r][c.episode] : stem;
+  if (name.empty()) throw DataError(at(t, r, c.episode) + ": empty episode name");
+  auto it = index_.find(name);
+  if (it == index_.end()) {
+    it = index_.emplace(name, ds_.episodes.size()).first;
+    Episode e;
+    e.name = name;
+    ds_.episodes.push_back(std::move(e));
+    extra_.push_back({});
+    origin_[name] = file + ":" + std::to_string(t.line[r]);
+  } else if (name != last_name) {
+    throw DataError(file + ":" + std::to_string(t.line[r]) + ": rows of episode '" + name +
+                    "' are not contiguous (it also starts at " + origin_[name] + ")");
   }
+  last_name = name;
+  return ds_.episodes[it->second];
+}
 
-  for (size_t i = 0; i < ds.episodes.size(); ++i) {
-    Episode& e = ds.episodes[i];
-    const std::string where = origin[e.name] + ": episode '" + e.name + "'";
-    if (e.time.size() < 2) throw DataError(where + ": needs at least 2 rows, has " + std::to_string(e.time.size()));
-    const double t0 = e.time[0];
-    for (auto& t : e.time) t -= t0;
-    spec.scenes.assign(e, where);
-    if (!extra[i].target_text.empty()) {
-      char* end = nullptr;
-      const long v = std::strtol(extra[i].target_text.c_str(), &end, 10);
-      if (*end != '\0' || v < 0 || v >= long(e.scene.objects.size()))
-        throw DataError(where + ": column '" + spec.columns.target + "': expected an object index in [0, " +
-                        std::to_string(e.scene.objects.size() - 1) + "], got '" + extra[i].target_text + "'");
-      e.target = v;
-    }
-    if (!extra[i].group_text.empty()) e.group = extra[i].group_text;
-    if (e.target >= int64_t(e.scene.objects.size()))
-      throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
-                      std::to_string(e.scene.objects.size()) + " objects)");
-    if (spec.columns.hand_velocity.empty()) fill_central_velocity(e);
-    derive_grab_labels(e);
-    validate_shapes(e, Scenario::kPickPlace, where);
-    validate_episode(e, Scenario::kPickPlace, where);
+void CsvImporter::add_row(const std::string& file, const Table& t, const Cols& c, size_t r, const std::string& stem,
+                          std::string& last_name) {
+  Episode& e = episode_of(file, t, c, r, stem, last_name);
+  Extra& x = extra_[index_[e.name]];
+  const bool tracked = c.tracked < 0 || [&] {
+    const double v = cell(t, r, c.tracked);
+    if (v != 0 && v != 1) throw DataError(at(t, r, c.tracked) + ": expected 0 or 1, got '" + t.rows[r][c.tracked] + "'");
+    return v == 1;
+  }();
+  const Row w{t, r, tracked};
+  const double time = cell(t, r, c.time) * ts_;
+  if (!e.time.empty() && !(time > e.time.back()))
+    throw DataError(at(t, r, c.time) + ": time " + t.rows[r][c.time] + " is not after the previous row's (episode '" +
+                    e.name + "')");
+  e.time.push_back(time);
+  hand3(w, c.pos, ls_, e.hand_position, {}, true, true);
+  hand3(w, c.vel, ls_, e.hand_velocity, {}, true, false);
+  hand3(w, c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, true, false);
+  hand1(w, c.yaw, as_, e.hand_yaw, 0.f);
+  hand1(w, c.grab, 1.0, e.hand_grab, 0.f);
+  if (e.hand_grab.back() < 0 || e.hand_grab.back() > 1)
+    throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + t.rows[r][c.grab] + "'");
+  e.hand_tracked.push_back(tracked ? 1 : 0);
+  std::array<double, 3> ep{};
+  for (int i = 0; i < 3; ++i) ep[i] = cell(t, r, c.effector[i]) * ls_;
+  e.effector_position.push_back({float(ep[0]), float(ep[1]), float(ep[2])});
+  e.effector_yaw.push_back(c.eyaw >= 0 ? float(cell(t, r, c.eyaw) * as_) : 0.f);
+  constant(w, c.target, x.target_text, "target", e.name);
+  constant(w, c.group, x.group_text, "group", e.name);
+  split_column(w, c.split, e.name);
+}
+
+// Hand fields: a dropout row (tracked 0) may leave them empty; they repeat the last row.
+void CsvImporter::hand3(const Row& w, const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out,
+                        const Vec3& fallback, bool transform, bool translate) const {
+  if (cols[0] < 0) return out.push_back(fallback);
+  std::array<double, 3> v{};
+  bool missing = false;
+  for (int i = 0; i < 3; ++i) {
+    v[i] = cell(w.t, w.r, cols[i], !w.tracked) * scale;
+    missing |= std::isnan(v[i]);
   }
-  for (const auto& [name, split] : split_of) {
-    auto& v = split == "train" ? ds.splits.train : split == "val" ? ds.splits.val : ds.splits.test;
+  if (missing) {
+    if (out.empty()) throw DataError(at(w.t, w.r, cols[0]) + ": an untracked first row needs values (nothing to repeat yet)");
+    return out.push_back(out.back());
+  }
+  out.push_back(transform ? spec_.hand.to_sensor(v, translate) : Vec3{float(v[0]), float(v[1]), float(v[2])});
+}
+
+void CsvImporter::hand1(const Row& w, int col, double scale, std::vector<float>& out, float fallback) const {
+  if (col < 0) return out.push_back(fallback);
+  const double v = cell(w.t, w.r, col, !w.tracked);
+  if (std::isnan(v)) {
+    if (out.empty()) throw DataError(at(w.t, w.r, col) + ": an untracked first row needs values (nothing to repeat yet)");
+    return out.push_back(out.back());
+  }
+  out.push_back(float(v * scale));
+}
+
+void CsvImporter::constant(const Row& w, int col, std::string& seen, const char* what, const std::string& name) const {
+  if (col < 0) return;
+  const std::string& v = w.t.rows[w.r][col];
+  if (seen.empty()) seen = v;
+  else if (v != seen)
+    throw DataError(at(w.t, w.r, col) + ": " + what + " '" + v + "' differs from '" + seen + "' on earlier rows of episode '" +
+                    name + "' (expected one value per episode)");
+}
+
+void CsvImporter::split_column(const Row& w, int col, const std::string& name) {
+  if (col < 0) return;
+  const std::string& v = w.t.rows[w.r][col];
+  if (v != "train" && v != "val" && v != "test")
+    throw DataError(at(w.t, w.r, col) + ": expected train, val or test, got '" + v + "'");
+  auto [sit, fresh] = split_of_.emplace(name, v);
+  if (!fresh && sit->second != v)
+    throw DataError(at(w.t, w.r, col) + ": split '" + v + "' differs from '" + sit->second +
+                    "' on earlier rows of episode '" + name + "'");
+}
+
+// Times from 0, the scene, target and group, velocity and labels, validation.
+void CsvImporter::finish_episode(size_t i) {
+  Episode& e = ds_.episodes[i];
+  const std::string where = origin_[e.name] + ": episode '" + e.name + "'";
+  if (e.time.size() < 2) throw DataError(where + ": needs at least 2 rows, has " + std::to_string(e.time.size()));
+  const double t0 = e.time[0];
+  for (auto& t : e.time) t -= t0;
+  spec_.scenes.assign(e, where);
+  if (!extra_[i].target_text.empty()) {
+    char* end = nullptr;
+    const long v = std::strtol(extra_[i].target_text.c_str(), &end, 10);
+    if (*end != '\0' || v < 0 || v >= long(e.scene.objects.size()))
+      throw DataError(where + ": column '" + spec_.columns.target + "': expected an object index in [0, " +
+                      std::to_string(e.scene.objects.size() - 1) + "], got '" + extra_[i].target_text + "'");
+    e.target = v;
+  }
+  if (!extra_[i].group_text.empty()) e.group = extra_[i].group_text;
+  if (e.target >= int64_t(e.scene.objects.size()))
+    throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
+                    std::to_string(e.scene.objects.size()) + " objects)");
+  if (spec_.columns.hand_velocity.empty()) fill_central_velocity(e);
+  derive_grab_labels(e);
+  validate_shapes(e, Scenario::kPickPlace, where);
+  validate_episode(e, Scenario::kPickPlace, where);
+}
+
+Dataset CsvImporter::finish() {
+  for (size_t i = 0; i < ds_.episodes.size(); ++i) finish_episode(i);
+  for (const auto& [name, split] : split_of_) {
+    auto& v = split == "train" ? ds_.splits.train : split == "val" ? ds_.splits.val : ds_.splits.test;
     v.push_back(name);
   }
   // keep file order inside each split
-  for (auto* v : {&ds.splits.train, &ds.splits.val, &ds.splits.test})
-    std::sort(v->begin(), v->end(), [&](const std::string& a, const std::string& b) { return index[a] < index[b]; });
+  for (auto* v : {&ds_.splits.train, &ds_.splits.val, &ds_.splits.test})
+    std::sort(v->begin(), v->end(), [&](const std::string& a, const std::string& b) { return index_[a] < index_[b]; });
   std::vector<std::string> names;
-  for (const auto& e : ds.episodes) names.push_back(e.name);
-  spec.scenes.check_used(names, "import csv");
-  return ds;
+  for (const auto& e : ds_.episodes) names.push_back(e.name);
+  spec_.scenes.check_used(names, "import csv");
+  return std::move(ds_);
+}
+
+}  // namespace
+
+Dataset import_csv(const CsvImportSpec& spec, const std::vector<std::string>& files) {
+  if (files.empty()) throw ConfigError("import csv: no input files");
+  CsvImporter importer(spec);
+  for (const auto& file : files) importer.add_file(file);
+  return importer.finish();
 }
 
 }  // namespace teleintent::data

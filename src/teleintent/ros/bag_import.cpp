@@ -131,60 +131,52 @@ void derive_grasp_labels(const RosSpec& spec, data::Episode& e, const std::strin
   for (int64_t t = 0; t < e.num_samples(); ++t) g.mask.insert(g.mask.end(), mask.begin(), mask.end());
 }
 
-data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
-  rosbag::Bag bag;
-  try {
-    bag.open(file, rosbag::bagmode::Read);
-  } catch (const rosbag::BagException& e) {
-    throw DataError(file + ": not a readable ROS 1 bag (" + e.what() + ")");
-  }
+using FieldSeries = std::array<Series, kNumFields>;
+
+// Every message on the spec's topics, decoded into per-field time series; a
+// topic without messages is an error naming the spec keys and the bag's topics.
+FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string& file) {
   std::set<std::string> topics;
   for (int i = 0; i < kNumFields; ++i)
     if (!spec_field(spec, FieldId(i)).empty()) topics.insert(spec_field(spec, FieldId(i)).topic);
-
-  std::array<Series, kNumFields> series;
+  FieldSeries series;
   std::map<std::string, TopicDecoder> decoders;  // datatype + md5 + topic -> decoder
   std::array<FieldValue, kNumFields> scratch{};
   std::vector<uint8_t> buf;
-  try {
-    rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>(topics.begin(), topics.end())));
-    std::set<std::string> seen;
-    for (const rosbag::MessageInstance& m : view) {
-      const std::string key = m.getTopic() + "|" + m.getDataType() + "|" + m.getMD5Sum();
-      auto it = decoders.find(key);
-      if (it == decoders.end())
-        it = decoders.emplace(key, TopicDecoder(spec, m.getTopic(), m.getDataType(), m.getMessageDefinition(), file)).first;
-      seen.insert(m.getTopic());
-      buf.resize(m.size());
-      ::ros::serialization::OStream out(buf.data(), uint32_t(buf.size()));
-      m.write(out);
-      double t = 0;
-      try {
-        t = it->second.decode(buf.data(), buf.size(), m.getTime().toSec(), scratch);
-      } catch (const DecodeError& e) {
-        throw DataError(file + ": topic '" + m.getTopic() + "' message at " + std::to_string(m.getTime().toSec()) +
-                        " s: " + e.what());
-      }
-      for (FieldId id : it->second.fields()) {
-        series[id].time.push_back(t);
-        series[id].value.push_back(scratch[id]);
-      }
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>(topics.begin(), topics.end())));
+  std::set<std::string> seen;
+  for (const rosbag::MessageInstance& m : view) {
+    const std::string key = m.getTopic() + "|" + m.getDataType() + "|" + m.getMD5Sum();
+    auto it = decoders.find(key);
+    if (it == decoders.end())
+      it = decoders.emplace(key, TopicDecoder(spec, m.getTopic(), m.getDataType(), m.getMessageDefinition(), file)).first;
+    seen.insert(m.getTopic());
+    buf.resize(m.size());
+    ::ros::serialization::OStream out(buf.data(), uint32_t(buf.size()));
+    m.write(out);
+    double t = 0;
+    try {
+      t = it->second.decode(buf.data(), buf.size(), m.getTime().toSec(), scratch);
+    } catch (const DecodeError& e) {
+      throw DataError(file + ": topic '" + m.getTopic() + "' message at " + std::to_string(m.getTime().toSec()) +
+                      " s: " + e.what());
     }
-    for (const auto& t : topics)
-      if (!seen.count(t)) {
-        std::string have;
-        for (const auto* c : rosbag::View(bag).getConnections())
-          if (have.find(c->topic + " ") == std::string::npos) have += c->topic + " (" + c->datatype + ") ";
-        std::string key;
-        for (int i = 0; i < kNumFields; ++i)
-          if (spec_field(spec, FieldId(i)).topic == t) key += (key.empty() ? "" : ", ") + std::string(field_name(FieldId(i))) + ".topic";
-        throw DataError(file + ": no messages on topic '" + t + "' (spec key " + key + "; the bag has: " +
-                        (have.empty() ? "no topics" : have) + ")");
-      }
-  } catch (const rosbag::BagException& e) {
-    throw DataError(file + ": damaged ROS 1 bag (" + e.what() + ")");
+    for (FieldId id : it->second.fields()) {
+      series[id].time.push_back(t);
+      series[id].value.push_back(scratch[id]);
+    }
   }
-
+  for (const auto& t : topics)
+    if (!seen.count(t)) {
+      std::string have;
+      for (const auto* c : rosbag::View(bag).getConnections())
+        if (have.find(c->topic + " ") == std::string::npos) have += c->topic + " (" + c->datatype + ") ";
+      std::string key;
+      for (int i = 0; i < kNumFields; ++i)
+        if (spec_field(spec, FieldId(i)).topic == t) key += (key.empty() ? "" : ", ") + std::string(field_name(FieldId(i))) + ".topic";
+      throw DataError(file + ": no messages on topic '" + t + "' (spec key " + key + "; the bag has: " +
+                      (have.empty() ? "no topics" : have) + ")");
+    }
   // Each field's messages in time order (header stamps may arrive out of order).
   for (auto& s : series) {
     std::vector<size_t> idx(s.time.size());
@@ -194,25 +186,34 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
     for (size_t i : idx) o.time.push_back(s.time[i]), o.value.push_back(s.value[i]);
     s = std::move(o);
   }
+  return series;
+}
 
-  DepthSeries depth;
-  if (spec.grasp()) {
-    try {
-      depth = read_depth(spec, bag, file);
-    } catch (const rosbag::BagException& ex) {
-      throw DataError(file + ": damaged ROS 1 bag (" + ex.what() + ")");
-    }
-  }
-  size_t depth_cursor = 0;
-  int64_t depth_stale = 0;
+// Samples the fields at each hand.position message: every other field takes
+// its latest message at or before the sample time (no look-ahead); a sample
+// whose latest companion is older than max_age, or a repeated time, is dropped.
+class BagSampler {
+ public:
+  BagSampler(const RosSpec& spec, const FieldSeries& series, const DepthSeries& depth)
+      : spec_(spec), series_(series), depth_(depth) {}
+  void run(const std::string& file, data::Episode& e, BagImportStats& st);
 
-  data::Episode e;
-  e.name = fs::path(file).stem().string();
-  st.episode = e.name;
-  const Series& ref = series[kHandPosition];
+ private:
+  bool fresh_at(double t, std::array<FieldValue, kNumFields>& latest);
+  void append(const std::string& file, double t, const std::array<FieldValue, kNumFields>& latest, data::Episode& e);
+
+  const RosSpec& spec_;
+  const FieldSeries& series_;
+  const DepthSeries& depth_;
+  std::array<size_t, kNumFields> cursor_{};
+  std::array<int64_t, kNumFields> stale_by_{};
+  size_t depth_cursor_ = 0;
+  int64_t depth_stale_ = 0;
+};
+
+void BagSampler::run(const std::string& file, data::Episode& e, BagImportStats& st) {
+  const Series& ref = series_[kHandPosition];
   st.reference_messages = int64_t(ref.time.size());
-  std::array<size_t, kNumFields> cursor{};
-  std::array<int64_t, kNumFields> stale_by{};
   std::array<FieldValue, kNumFields> latest{};
   double last_time = -1e300;
   for (size_t r = 0; r < ref.time.size(); ++r) {
@@ -222,51 +223,83 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
       continue;
     }
     latest[kHandPosition] = ref.value[r];
-    bool fresh = true;
-    for (int i = 0; i < kNumFields; ++i) {
-      if (i == kHandPosition || spec_field(spec, FieldId(i)).empty()) continue;
-      const Series& s = series[i];
-      size_t& c = cursor[size_t(i)];
-      while (c < s.time.size() && s.time[c] <= t) ++c;  // latest at or before t: no look-ahead
-      if (c == 0 || t - s.time[c - 1] > spec.max_age) {
-        fresh = false;
-        ++stale_by[size_t(i)];
-        continue;
-      }
-      latest[size_t(i)] = s.value[c - 1];
-    }
-    if (spec.grasp()) {
-      while (depth_cursor < depth.time.size() && depth.time[depth_cursor] <= t) ++depth_cursor;
-      if (depth_cursor == 0 || t - depth.time[depth_cursor - 1] > spec.max_age) fresh = false, ++depth_stale;
-    }
-    if (!fresh) {
+    if (!fresh_at(t, latest)) {
       ++st.dropped_stale;
       continue;
     }
-    if (spec.grasp()) {
-      const auto& f = depth.frame[depth_cursor - 1];
-      e.grasp.depth.insert(e.grasp.depth.end(), f.begin(), f.end());
-    }
     last_time = t;
-    const runtime::HandSample h = assemble(spec, latest, t);
-    const std::string where = file + ": sample at " + std::to_string(t) + " s";
-    if (h.grab < 0 || h.grab > 1)
-      throw DataError(where + ": hand.grab is " + std::to_string(h.grab) + ", expected a grab strength in [0, 1]");
-    e.time.push_back(t);
-    e.hand_position.push_back(h.position);
-    e.hand_velocity.push_back(h.velocity);
-    e.hand_palm_normal.push_back(h.palm_normal);
-    e.hand_yaw.push_back(h.yaw);
-    e.hand_grab.push_back(h.grab);
-    e.hand_tracked.push_back(h.tracked ? 1 : 0);
-    e.effector_position.push_back({float(h.effector[0]), float(h.effector[1]), float(h.effector[2])});
-    e.effector_yaw.push_back(float(effector_yaw(spec, latest)));
+    append(file, t, latest, e);
   }
   st.samples = e.num_samples();
   int64_t worst = 0;
   for (int i = 0; i < kNumFields; ++i)
-    if (stale_by[size_t(i)] > worst) worst = stale_by[size_t(i)], st.stalest_field = field_name(FieldId(i));
-  if (depth_stale > worst) st.stalest_field = "depth.image";
+    if (stale_by_[size_t(i)] > worst) worst = stale_by_[size_t(i)], st.stalest_field = field_name(FieldId(i));
+  if (depth_stale_ > worst) st.stalest_field = "depth.image";
+}
+
+// Moves every field's cursor to its latest message at or before t; false
+// when one of them (or the depth image) is missing or older than max_age.
+bool BagSampler::fresh_at(double t, std::array<FieldValue, kNumFields>& latest) {
+  bool fresh = true;
+  for (int i = 0; i < kNumFields; ++i) {
+    if (i == kHandPosition || spec_field(spec_, FieldId(i)).empty()) continue;
+    const Series& s = series_[i];
+    size_t& c = cursor_[size_t(i)];
+    while (c < s.time.size() && s.time[c] <= t) ++c;  // latest at or before t: no look-ahead
+    if (c == 0 || t - s.time[c - 1] > spec_.max_age) {
+      fresh = false;
+      ++stale_by_[size_t(i)];
+      continue;
+    }
+    latest[size_t(i)] = s.value[c - 1];
+  }
+  if (spec_.grasp()) {
+    while (depth_cursor_ < depth_.time.size() && depth_.time[depth_cursor_] <= t) ++depth_cursor_;
+    if (depth_cursor_ == 0 || t - depth_.time[depth_cursor_ - 1] > spec_.max_age) fresh = false, ++depth_stale_;
+  }
+  return fresh;
+}
+
+void BagSampler::append(const std::string& file, double t, const std::array<FieldValue, kNumFields>& latest,
+                        data::Episode& e) {
+  if (spec_.grasp()) {
+    const auto& f = depth_.frame[depth_cursor_ - 1];
+    e.grasp.depth.insert(e.grasp.depth.end(), f.begin(), f.end());
+  }
+  const runtime::HandSample h = assemble(spec_, latest, t);
+  const std::string where = file + ": sample at " + std::to_string(t) + " s";
+  if (h.grab < 0 || h.grab > 1)
+    throw DataError(where + ": hand.grab is " + std::to_string(h.grab) + ", expected a grab strength in [0, 1]");
+  e.time.push_back(t);
+  e.hand_position.push_back(h.position);
+  e.hand_velocity.push_back(h.velocity);
+  e.hand_palm_normal.push_back(h.palm_normal);
+  e.hand_yaw.push_back(h.yaw);
+  e.hand_grab.push_back(h.grab);
+  e.hand_tracked.push_back(h.tracked ? 1 : 0);
+  e.effector_position.push_back({float(h.effector[0]), float(h.effector[1]), float(h.effector[2])});
+  e.effector_yaw.push_back(float(effector_yaw(spec_, latest)));
+}
+
+data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
+  rosbag::Bag bag;
+  try {
+    bag.open(file, rosbag::bagmode::Read);
+  } catch (const rosbag::BagException& e) {
+    throw DataError(file + ": not a readable ROS 1 bag (" + e.what() + ")");
+  }
+  FieldSeries series;
+  DepthSeries depth;
+  try {
+    series = read_series(spec, bag, file);
+    if (spec.grasp()) depth = read_depth(spec, bag, file);
+  } catch (const rosbag::BagException& e) {
+    throw DataError(file + ": damaged ROS 1 bag (" + e.what() + ")");
+  }
+  data::Episode e;
+  e.name = fs::path(file).stem().string();
+  st.episode = e.name;
+  BagSampler(spec, series, depth).run(file, e, st);
   if (e.num_samples() < 2)
     throw DataError(file + ": " + std::to_string(e.num_samples()) + " usable samples of " +
                     std::to_string(st.reference_messages) + " on '" + spec.hand.position.topic + "' (" +

@@ -142,6 +142,44 @@ class Operator {
   void set_route(V2 from, const ViaPlan& via, V2 goal);
   void start_next_leg(const MotionState& from);
   V2 estimated_position(size_t k) const;
+  V2 object_xy(int64_t i) const { return V2{objects_[i].x, objects_[i].y}; }
+
+  // What the steps of one episode share (run() and the steps below).
+  struct EpisodeState {
+    double h[3] = {0, 0, 0};  // true hand position, sensor frame
+    double yaw_offset = 0, wander_amp = 0, wander_period = 1, wander_phase = 0;
+    double period = 0, p_recover = 0;
+    int64_t target = 0, initial_target = 0;
+    V2 goal{}, p{};  // place goal; true gripper position (world xy)
+    Phase phase = Phase::kReach;
+    MotionState plan{};
+    double hes_t0 = -1, hes_t1 = -1, hes_rate = 1.0;  // hesitation
+    double switch_t = -1;                           // goal switch time (-1: none)
+    double phase_t0 = 0.0, phase_len = 0.0;
+    // sensor state: the last tracked reading
+    bool tracked = true;
+    data::Vec3 last_pos{}, last_vel{}, last_normal{};
+    float last_yaw = 0, last_grab = 0;
+    double grab_true = 0.0;
+    double heading = 0.0;  // smoothed heading of the hand motion (rad, 0 = forward)
+    double next_replan = 0.0;
+    double t = 0.0;
+  };
+  struct HandMotion {
+    double v[3] = {0, 0, 0};  // true hand velocity, sensor frame
+    double yaw = 0;
+    data::Vec3 normal{};
+  };
+  void draw_session(EpisodeState& s, PickPlaceTruth& tr);
+  void draw_task(EpisodeState& s, PickPlaceEpisode& out);
+  HandMotion hand_motion(EpisodeState& s, V2 v_des);
+  void measure(EpisodeState& s, size_t k, const HandMotion& m, PickPlaceEpisode& out);
+  double advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate);
+  void switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickPlaceEpisode& out);
+  void replan_from_observation(EpisodeState& s, V2 v_des, double dt);
+  void end_leg(EpisodeState& s, PickPlaceTruth& tr);
+  void update_phase(EpisodeState& s);
+  void finish(const EpisodeState& s, PickPlaceEpisode& out);
 
   const PickPlaceConfig& cfg_;
   Rng rng_;
@@ -254,224 +292,255 @@ V2 Operator::estimated_position(size_t k) const {
   return p;
 }
 
+// One episode, as docs/simulator.md tells it: draw the operator and the
+// session, draw the scene and task and plan the reach, then per sample: the
+// plan's commanded velocity -> the hand's motion -> the sensor's measurement
+// -> the gripper integrates the measured velocity -> goal switch, re-planning
+// from the observed state, leg ends (corrective submovements) and the phases
+// (grab, carry, release, hold). The steps share the episode's state `s`; the
+// random draws happen in the same order as the recipe lists them.
 PickPlaceEpisode Operator::run(int64_t index) {
-  const auto& sc = cfg_.scene;
-  const auto& op = cfg_.op;
-  const auto& se = cfg_.sensor;
   PickPlaceEpisode out;
-  auto& ep = out.episode;
-  auto& tr = out.truth;
   char name[32];
   std::snprintf(name, sizeof name, "ep_%06lld", static_cast<long long>(index));
-  ep.name = name;
+  out.episode.name = name;
+  EpisodeState s;
+  draw_session(s, out.truth);
+  draw_task(s, out);
+  for (size_t k = 0; s.phase != Phase::kDone && s.t < kMaxEpisodeS; ++k) {
+    const double rate = (s.phase == Phase::kReach && s.t >= s.hes_t0 && s.t < s.hes_t1) ? s.hes_rate : 1.0;
+    const MotionState cur = leg_.empty() ? MotionState{s.plan.p, {}, {}} : leg_[0].at(tau_, rate);
+    const V2 v_des = cur.v;  // commanded gripper velocity
+    const HandMotion hand = hand_motion(s, v_des);
+    measure(s, k, hand, out);
+    const double dt = advance(s, v_des, hand, rate);
+    if (s.phase == Phase::kReach && s.switch_t > 0 && s.t >= s.switch_t && !out.truth.switched)
+      switch_goal(s, k, v_des, dt, out);
+    if (s.t >= s.next_replan) replan_from_observation(s, v_des, dt);
+    if (!leg_.empty() && tau_ >= leg_[0].duration()) end_leg(s, out.truth);
+    update_phase(s);
+  }
+  if (out.truth.reach_end_s == 0.0) out.truth.reach_end_s = s.t;
+  finish(s, out);
+  return out;
+}
 
-  // Operator and session.
+void Operator::draw_session(EpisodeState& s, PickPlaceTruth& tr) {
+  const auto& op = cfg_.op;
   speed_factor_ = std::exp(rng_.normal(0.0, op.speed_factor_sigma));
   tr.speed_factor = speed_factor_;
-  double h[3] = {draw(rng_, op.hand_start_x), draw(rng_, op.hand_start_height), draw(rng_, op.hand_start_z)};
-  for (int i = 0; i < 3; ++i) tr.session_bias[i] = float(rng_.normal(0.0, se.bias_sd_m));
-  const double yaw_offset = rng_.normal(0.0, op.yaw_sd_deg * kDeg);
-  const double wander_amp = rng_.uniform(0.0, op.height_wander_m);
-  const double wander_period = rng_.uniform(2.0, 5.0);
-  const double wander_phase = rng_.uniform(0.0, 2 * kPi);
+  s.h[0] = draw(rng_, op.hand_start_x);
+  s.h[1] = draw(rng_, op.hand_start_height);
+  s.h[2] = draw(rng_, op.hand_start_z);
+  for (int i = 0; i < 3; ++i) tr.session_bias[i] = float(rng_.normal(0.0, cfg_.sensor.bias_sd_m));
+  s.yaw_offset = rng_.normal(0.0, op.yaw_sd_deg * kDeg);
+  s.wander_amp = rng_.uniform(0.0, op.height_wander_m);
+  s.wander_period = rng_.uniform(2.0, 5.0);
+  s.wander_phase = rng_.uniform(0.0, 2 * kPi);
+  s.period = 1.0 / cfg_.rate_hz;
+  s.p_recover = 1.0 / cfg_.sensor.mean_gap_frames;
+  s.next_replan = op.replan_period_s;
+}
 
-  // Scene and task.
-  int64_t target = rng_.uniform_int(0, sc.num_objects - 1);
-  const int64_t initial_target = target;
-  SceneDraw sd = draw_scene(sc, target, rng_);
-  ep.scene = sd.scene;
-  objects_ = ep.scene.objects;
-  obstacles_ = ep.scene.obstacles;
-  const V2 goal{ep.scene.goal[0], ep.scene.goal[1]};
-  auto object_xy = [&](int64_t i) { return V2{objects_[i].x, objects_[i].y}; };
-
-  // Events of the reach.
-  Phase phase = Phase::kReach;
-  MotionState plan{sd.start, {}, {}};
-  plan_movement(plan, object_xy(target), target, true);
+void Operator::draw_task(EpisodeState& s, PickPlaceEpisode& out) {
+  const auto& op = cfg_.op;
+  auto& tr = out.truth;
+  s.target = rng_.uniform_int(0, cfg_.scene.num_objects - 1);
+  s.initial_target = s.target;
+  const SceneDraw sd = draw_scene(cfg_.scene, s.target, rng_);
+  out.episode.scene = sd.scene;
+  objects_ = sd.scene.objects;
+  obstacles_ = sd.scene.obstacles;
+  const auto& scene = out.episode.scene;  // the stored (float) scene, as every later step sees it
+  s.goal = V2{scene.goal[0], scene.goal[1]};
+  s.p = sd.start;
+  s.plan = MotionState{sd.start, {}, {}};
+  plan_movement(s.plan, object_xy(s.target), s.target, true);
   tr.reach_planned_s = movement_T_;
   tr.reach_path_length = movement_L_;
   tr.via_points = first_vias_;
-  double hes_t0 = -1, hes_t1 = -1, hes_rate = 1.0;
   if (rng_.bernoulli(op.hesitation_prob)) {
-    hes_t0 = rng_.uniform(0.0, op.hesitation_window * movement_T_);
-    hes_t1 = hes_t0 + draw(rng_, op.hesitation_duration_s);
-    hes_rate = draw(rng_, op.hesitation_speed);
+    s.hes_t0 = rng_.uniform(0.0, op.hesitation_window * movement_T_);
+    s.hes_t1 = s.hes_t0 + draw(rng_, op.hesitation_duration_s);
+    s.hes_rate = draw(rng_, op.hesitation_speed);
     tr.hesitated = true;
   }
-  double switch_t = -1;
   if (cfg_.scene.num_objects > 1 && op.switch_hazard > 0) {
     const double ts = rng_.exponential(op.switch_hazard);
-    if (ts < op.switch_window * movement_T_) switch_t = std::max(ts, op.replan_period_s);
+    if (ts < op.switch_window * movement_T_) s.switch_t = std::max(ts, op.replan_period_s);
   }
-  double phase_t0 = 0.0, phase_len = 0.0;
+}
 
-  // Sensor state.
-  bool tracked = true;
-  data::Vec3 last_pos{}, last_vel{}, last_normal{};
-  float last_yaw = 0, last_grab = 0;
-  double grab_true = 0.0;
-  double heading = 0.0;  // smoothed heading of the hand motion (rad, 0 = forward)
-
-  double next_replan = op.replan_period_s;
-  V2 p = sd.start;  // true gripper position (world xy)
-  const double p_recover = 1.0 / se.mean_gap_frames;
-  const double period = 1.0 / cfg_.rate_hz;
-
-  double t = 0.0;
-  for (size_t k = 0; phase != Phase::kDone && t < kMaxEpisodeS; ++k) {
-    // -- plan -> commanded gripper velocity
-    const double rate = (phase == Phase::kReach && t >= hes_t0 && t < hes_t1) ? hes_rate : 1.0;
-    MotionState cur = leg_.empty() ? MotionState{plan.p, {}, {}} : leg_[0].at(tau_, rate);
-    const V2 v_des = cur.v;
-    // -- hand motion (sensor frame: x right, y up, z toward the operator)
-    const V2 u{v_des.x / op.gain, -v_des.y / op.gain};  // hand-plane command (x, z)
-    const double un = u.norm();
-    const double vx = u.x, vz = u.y;
-    const double vy = wander_amp * 2 * kPi / wander_period * std::cos(2 * kPi * t / wander_period + wander_phase);
-    if (un > 0.02) {
-      const double target_heading = std::atan2(vx, -vz);
-      heading += (target_heading - heading) * std::min(1.0, period / 0.2);
-    }
-    const double yaw_true = yaw_offset + op.yaw_follow * heading;
-    // palm faces down, tilted slightly into the motion
-    const double tilt = std::min(0.3, 0.5 * std::hypot(vx, vz));
-    data::Vec3 normal_true{float(std::sin(tilt) * (un > 1e-9 ? vx / std::hypot(vx, vz) : 0.0)), float(-std::cos(tilt)),
-                           float(std::sin(tilt) * (un > 1e-9 ? vz / std::hypot(vx, vz) : 0.0))};
-    // -- measurement
-    if (k > 0) tracked = tracked ? !rng_.bernoulli(se.p_loss) : rng_.bernoulli(p_recover);
-    const double height = h[1];
-    const double sigma = se.noise_base_m * (1.0 + std::max(0.0, height - se.noise_height_ref_m) / se.noise_height_scale_m);
-    if (tracked) {
-      for (int i = 0; i < 3; ++i) last_pos[i] = float(h[i] + tr.session_bias[i] + rng_.normal(0.0, sigma));
-      const double v3[3] = {vx, vy, vz};
-      for (int i = 0; i < 3; ++i) last_vel[i] = float(v3[i] + rng_.normal(0.0, se.velocity_noise_mps));
-      last_normal = random_rotation_noise(normal_true, se.angle_noise_deg * kDeg, rng_);
-      last_yaw = float(yaw_true + rng_.normal(0.0, se.angle_noise_deg * kDeg));
-      last_grab = float(std::clamp(grab_true + rng_.normal(0.0, op.grab_noise), 0.0, 1.0));
-    }
-    ep.time.push_back(t);
-    ep.hand_position.push_back(last_pos);
-    ep.hand_velocity.push_back(last_vel);
-    ep.hand_palm_normal.push_back(last_normal);
-    ep.hand_yaw.push_back(last_yaw);
-    ep.hand_grab.push_back(last_grab);
-    ep.hand_tracked.push_back(tracked ? 1 : 0);
-    ep.effector_position.push_back({float(p.x), float(p.y), float(sc.plane_height)});
-    ep.effector_yaw.push_back(last_yaw);
-    tr.hand_position.push_back({float(h[0]), float(h[1]), float(h[2])});
-    tr.hand_normal.push_back(normal_true);
-    if (phase == Phase::kReach && !tracked) ++tr.dropout_samples_in_reach;
-
-    // -- advance to the next sample
-    const double dt = period + rng_.uniform(-se.period_jitter_s, se.period_jitter_s);
-    hist_t_.push_back(t);
-    hist_p_.push_back(p);
-    hist_d_.push_back(v_des * dt);
-    if (tracked) p = p + V2{last_vel[0], -last_vel[2]} * (op.gain * dt);
-    h[0] += vx * dt;
-    h[1] += vy * dt;
-    h[2] += vz * dt;
-    t += dt;
-    if (!leg_.empty()) tau_ += rate * dt;
-    plan = leg_.empty() ? plan : leg_[0].at(tau_, 1.0);
-
-    // -- goal switch
-    if (phase == Phase::kReach && switch_t > 0 && t >= switch_t && !tr.switched) {
-      std::vector<int64_t> others;
-      for (int64_t i = 0; i < sc.num_objects; ++i)
-        if (i != target) others.push_back(i);
-      target = others[rng_.uniform_int(0, static_cast<int64_t>(others.size()) - 1)];
-      tr.switched = true;
-      ep.switch_step = static_cast<int64_t>(k) + 1;
-      MotionState from = plan;
-      from.p = estimated_position(hist_t_.size() - 1) + v_des * dt;
-      plan_movement(from, object_xy(target), target, false);
-    }
-    // -- re-planning from the observed state
-    if (t >= next_replan) {
-      next_replan += op.replan_period_s;
-      if (!leg_.empty() && leg_[0].duration() - tau_ >= op.replan_period_s) {
-        // Signal-dependent motor noise on the re-planned command u (the
-        // remaining displacement): aim at end + 0.1 |u| eps1 + 1 mm eps2
-        // (Harris & Wolpert 1998). Aiming off by delta equals starting from
-        // est - delta; the next re-plan aims at the true end again.
-        // Endpoint scatter is elongated along the movement (about 2:1,
-        // Gordon et al. 1994): full k along the track, k/2 across it.
-        const V2 est = estimated_position(hist_t_.size() - 1) + v_des * dt;
-        const V2 rem = leg_[0].end() - est;
-        const double un_rem = rem.norm();
-        const V2 along = un_rem > 1e-9 ? rem / un_rem : V2{1, 0};
-        const V2 across{-along.y, along.x};
-        const V2 delta = along * (op.noise_signal * un_rem * rng_.normal()) +
-                         across * (0.5 * op.noise_signal * un_rem * rng_.normal()) +
-                         V2{rng_.normal(), rng_.normal()} * op.noise_const_m;
-        MotionState here = plan;
-        here.p = est;
-        if (!reroute_if_blocked(here)) leg_[0].replan(tau_, est - delta);
-      }
-    }
-    // -- leg and phase transitions
-    if (!leg_.empty() && tau_ >= leg_[0].duration()) {
-      const MotionState end{leg_[0].end(), leg_[0].end_velocity(), {}};
-      if (!waypoints_.empty()) {
-        start_next_leg(end);
-      } else {
-        leg_.clear();
-        plan = {end.p, {}, {}};
-        const V2 est = estimated_position(hist_t_.size() - 1);
-        const double tol = op.correction_threshold *
-                           (phase == Phase::kReach ? objects_[target].radius : 0.03);
-        if ((est - movement_goal_).norm() > tol && corrections_in_movement_ < op.max_corrections) {
-          ++corrections_in_movement_;
-          ++tr.corrections;
-          leg_.emplace_back(MotionState{est, {}, {}}, movement_goal_, V2{}, draw(rng_, op.correction_duration_s), 1.0);
-          tau_ = 0.0;
-        } else if (phase == Phase::kReach) {
-          tr.reach_end_s = t;
-          phase = Phase::kGrab;
-          phase_t0 = t;
-          phase_len = draw(rng_, op.grab_duration_s);
-        } else if (phase == Phase::kCarry) {
-          phase = Phase::kRelease;
-          phase_t0 = t;
-          phase_len = draw(rng_, op.release_duration_s);
-        }
-      }
-    }
-    if (phase == Phase::kGrab) {
-      grab_true = smoothstep((t - phase_t0) / phase_len);
-      if (t - phase_t0 >= phase_len) {
-        grab_true = 1.0;
-        phase = Phase::kCarry;
-        MotionState from{estimated_position(hist_t_.size() - 1), {}, {}};
-        plan_movement(from, goal, target, false);
-      }
-    } else if (phase == Phase::kRelease) {
-      grab_true = 1.0 - smoothstep((t - phase_t0) / phase_len);
-      if (t - phase_t0 >= phase_len) {
-        grab_true = 0.0;
-        phase = Phase::kHold;
-        phase_t0 = t;
-        phase_len = draw(rng_, op.end_hold_s);
-      }
-    } else if (phase == Phase::kHold && t - phase_t0 >= phase_len) {
-      phase = Phase::kDone;
-    }
+// The hand's motion for a commanded gripper velocity (sensor frame: x right,
+// y up, z toward the operator), its yaw and palm normal.
+Operator::HandMotion Operator::hand_motion(EpisodeState& s, V2 v_des) {
+  const auto& op = cfg_.op;
+  HandMotion m;
+  const V2 u{v_des.x / op.gain, -v_des.y / op.gain};  // hand-plane command (x, z)
+  const double un = u.norm();
+  m.v[0] = u.x, m.v[2] = u.y;
+  m.v[1] = s.wander_amp * 2 * kPi / s.wander_period * std::cos(2 * kPi * s.t / s.wander_period + s.wander_phase);
+  const double vx = m.v[0], vz = m.v[2];
+  if (un > 0.02) {
+    const double target_heading = std::atan2(vx, -vz);
+    s.heading += (target_heading - s.heading) * std::min(1.0, s.period / 0.2);
   }
-  if (tr.reach_end_s == 0.0) tr.reach_end_s = t;
+  m.yaw = s.yaw_offset + op.yaw_follow * s.heading;
+  // palm faces down, tilted slightly into the motion
+  const double tilt = std::min(0.3, 0.5 * std::hypot(vx, vz));
+  m.normal = {float(std::sin(tilt) * (un > 1e-9 ? vx / std::hypot(vx, vz) : 0.0)), float(-std::cos(tilt)),
+              float(std::sin(tilt) * (un > 1e-9 ? vz / std::hypot(vx, vz) : 0.0))};
+  return m;
+}
 
-  ep.target = target;
-  ep.initial_target = initial_target;
+// The sensor's reading of sample k (tracking dropouts repeat the last
+// tracked values) and the episode's rows.
+void Operator::measure(EpisodeState& s, size_t k, const HandMotion& m, PickPlaceEpisode& out) {
+  const auto& se = cfg_.sensor;
+  auto& ep = out.episode;
+  auto& tr = out.truth;
+  if (k > 0) s.tracked = s.tracked ? !rng_.bernoulli(se.p_loss) : rng_.bernoulli(s.p_recover);
+  const double height = s.h[1];
+  const double sigma = se.noise_base_m * (1.0 + std::max(0.0, height - se.noise_height_ref_m) / se.noise_height_scale_m);
+  if (s.tracked) {
+    for (int i = 0; i < 3; ++i) s.last_pos[i] = float(s.h[i] + tr.session_bias[i] + rng_.normal(0.0, sigma));
+    for (int i = 0; i < 3; ++i) s.last_vel[i] = float(m.v[i] + rng_.normal(0.0, se.velocity_noise_mps));
+    s.last_normal = random_rotation_noise(m.normal, se.angle_noise_deg * kDeg, rng_);
+    s.last_yaw = float(m.yaw + rng_.normal(0.0, se.angle_noise_deg * kDeg));
+    s.last_grab = float(std::clamp(s.grab_true + rng_.normal(0.0, cfg_.op.grab_noise), 0.0, 1.0));
+  }
+  ep.time.push_back(s.t);
+  ep.hand_position.push_back(s.last_pos);
+  ep.hand_velocity.push_back(s.last_vel);
+  ep.hand_palm_normal.push_back(s.last_normal);
+  ep.hand_yaw.push_back(s.last_yaw);
+  ep.hand_grab.push_back(s.last_grab);
+  ep.hand_tracked.push_back(s.tracked ? 1 : 0);
+  ep.effector_position.push_back({float(s.p.x), float(s.p.y), float(cfg_.scene.plane_height)});
+  ep.effector_yaw.push_back(s.last_yaw);
+  tr.hand_position.push_back({float(s.h[0]), float(s.h[1]), float(s.h[2])});
+  tr.hand_normal.push_back(m.normal);
+  if (s.phase == Phase::kReach && !s.tracked) ++tr.dropout_samples_in_reach;
+}
+
+// Advances to the next sample: the gripper integrates the measured hand
+// velocity times the gain (only while tracked); returns the step dt.
+double Operator::advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate) {
+  const auto& se = cfg_.sensor;
+  const double dt = s.period + rng_.uniform(-se.period_jitter_s, se.period_jitter_s);
+  hist_t_.push_back(s.t);
+  hist_p_.push_back(s.p);
+  hist_d_.push_back(v_des * dt);
+  if (s.tracked) s.p = s.p + V2{s.last_vel[0], -s.last_vel[2]} * (cfg_.op.gain * dt);
+  for (int i = 0; i < 3; ++i) s.h[i] += m.v[i] * dt;
+  s.t += dt;
+  if (!leg_.empty()) tau_ += rate * dt;
+  s.plan = leg_.empty() ? s.plan : leg_[0].at(tau_, 1.0);
+  return dt;
+}
+
+void Operator::switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickPlaceEpisode& out) {
+  std::vector<int64_t> others;
+  for (int64_t i = 0; i < cfg_.scene.num_objects; ++i)
+    if (i != s.target) others.push_back(i);
+  s.target = others[rng_.uniform_int(0, static_cast<int64_t>(others.size()) - 1)];
+  out.truth.switched = true;
+  out.episode.switch_step = static_cast<int64_t>(k) + 1;
+  MotionState from = s.plan;
+  from.p = estimated_position(hist_t_.size() - 1) + v_des * dt;
+  plan_movement(from, object_xy(s.target), s.target, false);
+}
+
+void Operator::replan_from_observation(EpisodeState& s, V2 v_des, double dt) {
+  const auto& op = cfg_.op;
+  s.next_replan += op.replan_period_s;
+  if (leg_.empty() || leg_[0].duration() - tau_ < op.replan_period_s) return;
+  // Signal-dependent motor noise on the re-planned command u (the
+  // remaining displacement): aim at end + 0.1 |u| eps1 + 1 mm eps2
+  // (Harris & Wolpert 1998). Aiming off by delta equals starting from
+  // est - delta; the next re-plan aims at the true end again.
+  // Endpoint scatter is elongated along the movement (about 2:1,
+  // Gordon et al. 1994): full k along the track, k/2 across it.
+  const V2 est = estimated_position(hist_t_.size() - 1) + v_des * dt;
+  const V2 rem = leg_[0].end() - est;
+  const double un_rem = rem.norm();
+  const V2 along = un_rem > 1e-9 ? rem / un_rem : V2{1, 0};
+  const V2 across{-along.y, along.x};
+  const V2 delta = along * (op.noise_signal * un_rem * rng_.normal()) +
+                   across * (0.5 * op.noise_signal * un_rem * rng_.normal()) +
+                   V2{rng_.normal(), rng_.normal()} * op.noise_const_m;
+  MotionState here = s.plan;
+  here.p = est;
+  if (!reroute_if_blocked(here)) leg_[0].replan(tau_, est - delta);
+}
+
+// The active leg is done: the next leg, a corrective submovement when the
+// estimated endpoint misses (Meyer 1988), or the next phase.
+void Operator::end_leg(EpisodeState& s, PickPlaceTruth& tr) {
+  const auto& op = cfg_.op;
+  const MotionState end{leg_[0].end(), leg_[0].end_velocity(), {}};
+  if (!waypoints_.empty()) {
+    start_next_leg(end);
+    return;
+  }
+  leg_.clear();
+  s.plan = {end.p, {}, {}};
+  const V2 est = estimated_position(hist_t_.size() - 1);
+  const double tol = op.correction_threshold * (s.phase == Phase::kReach ? objects_[s.target].radius : 0.03);
+  if ((est - movement_goal_).norm() > tol && corrections_in_movement_ < op.max_corrections) {
+    ++corrections_in_movement_;
+    ++tr.corrections;
+    leg_.emplace_back(MotionState{est, {}, {}}, movement_goal_, V2{}, draw(rng_, op.correction_duration_s), 1.0);
+    tau_ = 0.0;
+  } else if (s.phase == Phase::kReach) {
+    tr.reach_end_s = s.t;
+    s.phase = Phase::kGrab;
+    s.phase_t0 = s.t;
+    s.phase_len = draw(rng_, op.grab_duration_s);
+  } else if (s.phase == Phase::kCarry) {
+    s.phase = Phase::kRelease;
+    s.phase_t0 = s.t;
+    s.phase_len = draw(rng_, op.release_duration_s);
+  }
+}
+
+// Grab -> carry (plan to the goal), release -> hold -> done.
+void Operator::update_phase(EpisodeState& s) {
+  const auto& op = cfg_.op;
+  const double since = s.t - s.phase_t0;
+  if (s.phase == Phase::kGrab) {
+    s.grab_true = smoothstep(since / s.phase_len);
+    if (since >= s.phase_len) {
+      s.grab_true = 1.0;
+      s.phase = Phase::kCarry;
+      MotionState from{estimated_position(hist_t_.size() - 1), {}, {}};
+      plan_movement(from, s.goal, s.target, false);
+    }
+  } else if (s.phase == Phase::kRelease) {
+    s.grab_true = 1.0 - smoothstep(since / s.phase_len);
+    if (since >= s.phase_len) {
+      s.grab_true = 0.0;
+      s.phase = Phase::kHold;
+      s.phase_t0 = s.t;
+      s.phase_len = draw(rng_, op.end_hold_s);
+    }
+  } else if (s.phase == Phase::kHold && since >= s.phase_len) {
+    s.phase = Phase::kDone;
+  }
+}
+
+// Labels and the trajectory group for the stratified test set (BRIEF §3).
+void Operator::finish(const EpisodeState& s, PickPlaceEpisode& out) {
+  auto& ep = out.episode;
+  ep.target = s.target;
+  ep.initial_target = s.initial_target;
   ep.labels_stored = true;
   data::derive_grab_labels(ep);
-  // Trajectory group for the stratified test set (BRIEF §3).
-  if (tr.switched) ep.group = "goal_switch";
+  if (out.truth.switched) ep.group = "goal_switch";
   else if (obstacles_.size() >= 2) ep.group = "two_obstacles";
   else if (first_side_ > 0) ep.group = "detour_left";
   else if (first_side_ < 0) ep.group = "detour_right";
   else ep.group = "direct";
-  return out;
 }
 
 }  // namespace

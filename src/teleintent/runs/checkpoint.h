@@ -1,0 +1,63 @@
+// Checkpoints: model, optimiser, epoch and step, RNG and sampler state, the
+// task's extras (normaliser, splits) and the resolved config, in one torch
+// archive written atomically: temporary file, fsync, then the current file is
+// kept as `<name>.prev.pt` and the new one renamed into place. A crash at any
+// point leaves a loadable checkpoint; a corrupt latest one falls back to the
+// previous with a warning.
+#pragma once
+#include <torch/serialize.h>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+namespace teleintent::runs {
+
+struct TrainState {
+  int64_t epoch = 0;        // last completed epoch
+  int64_t step = 0;         // optimiser steps so far
+  double best_val = 1e300;  // best validation loss
+  int64_t best_epoch = 0;
+  int64_t since_best = 0;   // epochs without improvement
+  int64_t since_lr_drop = 0;
+  double lr = 0.0;
+  double best_train_loss = 0.0;  // mean training loss of the best epoch
+};
+
+using ArchiveWriter = std::function<void(torch::serialize::OutputArchive&)>;
+using ArchiveReader = std::function<void(torch::serialize::InputArchive&)>;
+
+// Writes `path` (e.g. RUN/last.pt) atomically, keeping the previous file as RUN/last.prev.pt.
+void save_checkpoint(const std::string& path, const ArchiveWriter& write);
+// Loads `path`, or its `.prev.pt` with a warning when `path` is missing or corrupt.
+// Returns the file that was loaded; throws when neither loads.
+std::string load_checkpoint(const std::string& path, const ArchiveReader& read);
+
+std::string prev_path(const std::string& path);
+
+// The trainer state as every checkpoint stores it.
+void write_train_state(torch::serialize::OutputArchive& ar, const TrainState& s);
+void read_train_state(torch::serialize::InputArchive& ar, TrainState& s);
+
+// Reads the model-independent part of a checkpoint (for eval and inspection).
+struct CheckpointInfo {
+  std::string kind, config_yaml;
+  TrainState state;
+  int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
+};
+CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
+// Loads RUN/best.pt (falling back to best.prev.pt), checks that it holds a
+// `kind` model and hands the archive and its info to `read`; fills epochs_run.
+// Returns the checkpoint file used.
+std::string load_run_checkpoint(const std::string& run_dir, const std::string& kind, CheckpointInfo& info,
+                                const std::function<void(torch::serialize::InputArchive&)>& read);
+
+// Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.
+int64_t epochs_completed(const std::string& run_dir, int64_t fallback);
+
+// Test hook (TELEINTENT_TEST_KILL=<point>:<n>): SIGKILLs the process at
+// `point` when the counter equals n. Points: step, before_rename, after_rename.
+// With TELEINTENT_TEST_KILL_RANK=R only data-parallel rank R (env RANK) dies.
+void maybe_kill(const char* point, int64_t n);
+
+}  // namespace teleintent::runs
