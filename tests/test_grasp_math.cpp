@@ -163,11 +163,11 @@ TEST_CASE("frame windows index the stored frames with the configured stride", "[
   cfg.splits.val_scenes = 0;
   const auto ds = sim::simulate_grasp(cfg, 4, 2);
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto w7 = train::make_frame_windows(eps, 7, 7), w1 = train::make_frame_windows(eps, 7, 1);
+  const auto w7 = runs::make_frame_windows(eps, 7, 7), w1 = runs::make_frame_windows(eps, 7, 1);
   CHECK(w1.size() == size_t(eps[0]->num_samples() - 6 + eps[1]->num_samples() - 6));
   CHECK(w7.size() == size_t((eps[0]->num_samples() - 7) / 7 + 1 + (eps[1]->num_samples() - 7) / 7 + 1));
   const int64_t idx[2] = {0, 3};
-  const auto b = train::make_frame_batch(eps, w1, idx, 2, 7, 2.0);
+  const auto b = runs::make_frame_batch(eps, w1, idx, 2, 7, 2.0);
   CHECK(b.x.sizes() == torch::IntArrayRef({2, 7, 1, 100, 100}));
   const auto& g = eps[0]->grasp;
   // window 3 of episode 0 ends at frame 9: its first frame is frame 3
@@ -183,7 +183,7 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   const auto ds = sim::simulate_grasp(cfg, 6, 2);
   models::ConvBiLstmAutoencoder ae(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto m = train::prepare_mdn_episodes(ae, eps, 7, 2.0);
+  const auto m = runs::prepare_mdn_episodes(ae, eps, 7, 2.0);
   REQUIRE(m.size() == 2);
   CHECK(m[0].latent.size() == size_t(m[0].T * 16));
   CHECK(m[0].hand.size() == size_t(m[0].T * 9));
@@ -199,20 +199,20 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   cfg.splits.test_scenes = 0;
   cfg.splits.val_scenes = 0;
   const auto ds = sim::simulate_grasp(cfg, 6, 2);
-  train::AutoencoderRun ae;
+  runs::AutoencoderRun ae;
   ae.dir = t.path.string();
   ae.checkpoint = t / "best.pt";
   ae.cfg.model.hidden = 8;
   ae.model = models::ConvBiLstmAutoencoder(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   testutil::write_file(ae.checkpoint, "weights v1");
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto direct = train::prepare_mdn_episodes(ae.model, eps, 7, 2.0);
+  const auto direct = runs::prepare_mdn_episodes(ae.model, eps, 7, 2.0);
   bool hit = true;
-  const auto first = train::cached_mdn_episodes(ae, eps, &hit);
+  const auto first = runs::cached_mdn_episodes(ae, eps, &hit);
   CHECK_FALSE(hit);
-  const std::string path = train::mdn_cache_path(ae, eps);
+  const std::string path = runs::mdn_cache_path(ae, eps);
   REQUIRE(std::filesystem::exists(path));
-  const auto second = train::cached_mdn_episodes(ae, eps, &hit);
+  const auto second = runs::cached_mdn_episodes(ae, eps, &hit);
   CHECK(hit);
   REQUIRE(second.size() == 2);
   CHECK(second[1].latent == direct[1].latent);
@@ -220,20 +220,20 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   CHECK(first[0].target[1] == direct[0].target[1]);
   // other episodes or another checkpoint: another key
   std::vector<const data::Episode*> other{&ds.episodes[0], &ds.episodes[2]};
-  CHECK(train::mdn_cache_path(ae, other) != path);
+  CHECK(runs::mdn_cache_path(ae, other) != path);
   testutil::write_file(ae.checkpoint, "weights v2");
-  CHECK(train::mdn_cache_path(ae, eps) != path);
+  CHECK(runs::mdn_cache_path(ae, eps) != path);
   testutil::write_file(ae.checkpoint, "weights v1");
   // a damaged file (one flipped latent byte, then a truncated one) is recomputed and rewritten
   std::string bytes = testutil::read_file(path);
   bytes[40] ^= 0x5a;
   testutil::write_file(path, bytes);
-  const auto repaired = train::cached_mdn_episodes(ae, eps, &hit);
+  const auto repaired = runs::cached_mdn_episodes(ae, eps, &hit);
   CHECK_FALSE(hit);
   CHECK(repaired[0].latent == direct[0].latent);
   testutil::write_file(path, bytes.substr(0, 100));
-  train::cached_mdn_episodes(ae, eps, &hit);
+  runs::cached_mdn_episodes(ae, eps, &hit);
   CHECK_FALSE(hit);
-  train::cached_mdn_episodes(ae, eps, &hit);
+  runs::cached_mdn_episodes(ae, eps, &hit);
   CHECK(hit);
 }

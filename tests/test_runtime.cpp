@@ -118,8 +118,8 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
     runtime::TargetPredictor fused(tr.blended, runtime::Backend::kFused), lt(tr.blended, runtime::Backend::kLibtorch);
     CHECK(fused.lookback() == lookback);
     auto ds = data::read_dataset(tr.file, false);
-    auto blend = train::load_blended_run(tr.blended);
-    auto lstm = train::load_beta_lstm_run(blend.lstm_run);
+    auto blend = runs::load_blended_run(tr.blended);
+    auto lstm = runs::load_beta_lstm_run(blend.lstm_run);
     double raw_diff = 0, alpha_rel = 0, p_diff = 0;
     int64_t steps = 0;
     for (const auto& name : ds.splits.test) {
@@ -127,11 +127,11 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
       for (const auto& e : ds.episodes)
         if (e.name == name) ep = e;
       std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);  // every sample accepted, as offline
-      const auto prep = train::prepare_episodes({&ep}, lstm.cfg.data.features, lstm.norm, lstm.cfg.data.C, lstm.cfg.data.k_max);
-      const auto track = train::predict_beta(lstm, prep);
-      const auto in = train::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
+      const auto prep = runs::prepare_episodes({&ep}, lstm.cfg.data.features, lstm.norm, lstm.cfg.data.C, lstm.cfg.data.k_max);
+      const auto track = runs::predict_beta(lstm, prep);
+      const auto in = runs::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
                                           lstm.cfg.data.k_max);
-      const auto pb = train::predict_blended(blend, in);
+      const auto pb = runs::predict_blended(blend, in);
       fused.reset(ep.scene);
       lt.reset(ep.scene);
       for (int64_t t = 0; t < ep.num_samples(); ++t, ++steps) {
@@ -294,7 +294,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   const std::string mdn_dir = testutil::train_tiny_grasp(t / "g.h5", t / "runs");
   runtime::GraspPredictor gp(mdn_dir);
   CHECK(gp.window() == 7);
-  auto run = train::load_mdn_run(mdn_dir);
+  auto run = runs::load_mdn_run(mdn_dir);
   auto ds = data::read_dataset(t / "g.h5", true);
   double mean_diff = 0, palm_diff = 0;
   for (const auto& name : ds.splits.test) {
@@ -302,8 +302,8 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     for (const auto& e : ds.episodes)
       if (e.name == name) ep = e;
     std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);
-    const auto in = train::cached_mdn_episodes(run.autoencoder, {&ep});
-    const auto tr = train::predict_mdn(run, in[0]);
+    const auto in = runs::cached_mdn_episodes(run.autoencoder, {&ep});
+    const auto tr = runs::predict_mdn(run, in[0]);
     const auto head = dist::mdn_head(tr.raw, run.cfg.model.components, run.cfg.model.scale_floor);
     gp.reset();
     const int64_t px = ep.grasp.height * ep.grasp.width;

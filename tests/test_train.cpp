@@ -10,7 +10,7 @@
 #include "teleintent/sim/simulate.h"
 #include "teleintent/models/fused_lstm.h"
 #include "teleintent/train/beta_lstm_task.h"
-#include "teleintent/train/checkpoint.h"
+#include "teleintent/runs/checkpoint.h"
 #include "test_util.h"
 
 using namespace teleintent;
@@ -66,9 +66,9 @@ TEST_CASE("feature rows: relative position starts at zero, absolute is the repor
 
 TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {
   const auto& ds = small();
-  const auto tr = train::pick(ds, ds.splits.train);
-  const auto norm = train::fit_normalizer(tr, data::FeatureSpec{});
-  const auto prep = train::prepare_episodes(tr, data::FeatureSpec{}, norm, 1.0, 100.0);
+  const auto tr = runs::pick(ds, ds.splits.train);
+  const auto norm = runs::fit_normalizer(tr, data::FeatureSpec{});
+  const auto prep = runs::prepare_episodes(tr, data::FeatureSpec{}, norm, 1.0, 100.0);
   std::vector<double> s(7, 0), s2(7, 0);
   double n = 0;
   for (const auto& p : prep)
@@ -78,14 +78,14 @@ TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {
     CHECK(s[j] / n == Approx(0).margin(1e-4));
     CHECK(std::sqrt(s2[j] / n) == Approx(1).margin(1e-3));
   }
-  const auto other = train::fit_normalizer(train::pick(ds, ds.splits.test), data::FeatureSpec{});
+  const auto other = runs::fit_normalizer(runs::pick(ds, ds.splits.test), data::FeatureSpec{});
   CHECK(other.mean[1] != norm.mean[1]);
 }
 
 TEST_CASE("Beta targets follow the distance to the target", "[train]") {
   const auto eps = all_eps();
-  const auto norm = train::fit_normalizer(eps, data::FeatureSpec{});
-  const auto prep = train::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
+  const auto norm = runs::fit_normalizer(eps, data::FeatureSpec{});
+  const auto prep = runs::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
   for (const auto& p : prep) {
     CHECK(p.m == Approx(p.u[p.target]));
     CHECK(p.cell_lo < p.m);
@@ -98,15 +98,15 @@ TEST_CASE("Beta targets follow the distance to the target", "[train]") {
 
 TEST_CASE("windows index episodes and repeat the first sample before the start", "[train]") {
   const auto eps = all_eps();
-  const auto norm = train::fit_normalizer(eps, data::FeatureSpec{});
-  const auto prep = train::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
-  const auto w = train::make_windows(prep, "all");
+  const auto norm = runs::fit_normalizer(eps, data::FeatureSpec{});
+  const auto prep = runs::prepare_episodes(eps, data::FeatureSpec{}, norm, 1.0, 100.0);
+  const auto w = runs::make_windows(prep, "all");
   int64_t total = 0, reach = 0;
   for (const auto& p : prep) total += p.T, reach += p.reach_end;
   CHECK(static_cast<int64_t>(w.size()) == total);
-  CHECK(static_cast<int64_t>(train::make_windows(prep, "reach").size()) == reach);
+  CHECK(static_cast<int64_t>(runs::make_windows(prep, "reach").size()) == reach);
   const int64_t idx[2] = {1, 40};  // episode 0, t = 1 and t = 40
-  const auto b = train::make_window_batch(prep, w, idx, 2, 7);
+  const auto b = runs::make_window_batch(prep, w, idx, 2, 7);
   CHECK(b.x.sizes() == torch::IntArrayRef({2, 7, 7}));
   const auto& e = prep[0];
   for (int j = 0; j < 5; ++j) CHECK(b.x[0][j][2].item<float>() == e.x[0 * 7 + 2]);  // padded with sample 0
@@ -116,13 +116,13 @@ TEST_CASE("windows index episodes and repeat the first sample before the start",
   CHECK(b.x[1][0][4].item<float>() == e.x[34 * 7 + 4]);
   CHECK(b.alpha[1].item<float>() == e.alpha[40]);
   const int64_t eidx[2] = {0, 3};
-  const auto s = train::make_sequence_batch(prep, eidx, 2, "reach");
+  const auto s = runs::make_sequence_batch(prep, eidx, 2, "reach");
   CHECK(s.x.size(1) == std::max(prep[0].T, prep[3].T));
   CHECK(s.mask.sum().item<float>() == float(prep[0].reach_end + prep[3].reach_end));
 }
 
 TEST_CASE("the shuffle is a permutation seeded by (seed, epoch)", "[train]") {
-  const auto a = train::epoch_order(1000, 7, 1), b = train::epoch_order(1000, 7, 1), c = train::epoch_order(1000, 7, 2);
+  const auto a = runs::epoch_order(1000, 7, 1), b = runs::epoch_order(1000, 7, 1), c = runs::epoch_order(1000, 7, 2);
   CHECK(a == b);
   CHECK(a != c);
   CHECK(std::set<int64_t>(a.begin(), a.end()).size() == 1000);
@@ -138,17 +138,17 @@ TEST_CASE("the loader thread delivers batches in order and surfaces errors", "[t
 
 TEST_CASE("the LSTM never sees the blend split; splits come from the file", "[train]") {
   const auto& ds = small();
-  const auto s = train::make_target_splits(ds.splits, ds.episodes, 0.3, 1);
+  const auto s = runs::make_target_splits(ds.splits, ds.episodes, 0.3, 1);
   std::set<std::string> lstm(s.lstm_train.begin(), s.lstm_train.end());
   for (const auto& n : s.blend) CHECK(!lstm.count(n));
   CHECK(s.lstm_train.size() + s.blend.size() == ds.splits.train.size());
   CHECK(s.test == ds.splits.test);
-  CHECK_THROWS_WITH(train::make_target_splits({}, ds.episodes, 0.3, 1), Catch::Contains("no /splits"));
+  CHECK_THROWS_WITH(runs::make_target_splits({}, ds.episodes, 0.3, 1), Catch::Contains("no /splits"));
 }
 
 TEST_CASE("folds partition the names; out-of-fold splits give the LSTM the whole train split", "[train]") {
   const auto& ds = small();
-  const auto folds = train::make_folds(ds.splits.train, 3, 9);
+  const auto folds = runs::make_folds(ds.splits.train, 3, 9);
   std::set<std::string> seen;
   size_t n = 0;
   for (const auto& f : folds) {
@@ -158,7 +158,7 @@ TEST_CASE("folds partition the names; out-of-fold splits give the LSTM the whole
   }
   CHECK(n == ds.splits.train.size());
   CHECK(seen.size() == n);
-  const auto s = train::make_target_splits(ds.splits, ds.episodes, 0.3, 1, 3);
+  const auto s = runs::make_target_splits(ds.splits, ds.episodes, 0.3, 1, 3);
   CHECK(s.lstm_train.size() == ds.splits.train.size());
   CHECK(s.blend == s.lstm_train);
 }
@@ -179,14 +179,14 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   TempDir t;
   const std::string p = t / "last.pt";
   auto write = [&](int64_t v) {
-    train::save_checkpoint(p, [&](torch::serialize::OutputArchive& ar) { ar.write("v", c10::IValue(v)); });
+    runs::save_checkpoint(p, [&](torch::serialize::OutputArchive& ar) { ar.write("v", c10::IValue(v)); });
   };
   write(1);
   write(2);
-  CHECK(std::filesystem::exists(train::prev_path(p)));
+  CHECK(std::filesystem::exists(runs::prev_path(p)));
   auto read = [&] {
     int64_t v = -1;
-    train::load_checkpoint(p, [&](torch::serialize::InputArchive& ar) {
+    runs::load_checkpoint(p, [&](torch::serialize::InputArchive& ar) {
       c10::IValue x;
       ar.read("v", x);
       v = x.toInt();
@@ -198,7 +198,7 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   CHECK(read() == 1);  // warns and uses last.prev.pt
   std::filesystem::remove(p);
   CHECK(read() == 1);
-  std::filesystem::remove(train::prev_path(p));
+  std::filesystem::remove(runs::prev_path(p));
   CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
 }
 

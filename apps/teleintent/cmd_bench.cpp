@@ -108,8 +108,8 @@ int run_bench(const BenchOptions& o) {
   std::vector<Latency> res;
   res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
   res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
-  const auto lstm = train::load_beta_lstm_run(fused.lstm_run());
-  const auto blend = train::load_blended_run(o.run);
+  const auto lstm = runs::load_beta_lstm_run(fused.lstm_run());
+  const auto blend = runs::load_blended_run(o.run);
   const auto& m = lstm.cfg.model;
   res.push_back(python_reference(
       o, "--features " + std::to_string(lstm.norm.dim()) + " --hidden " + std::to_string(m.hidden) + " --dense1 " +
@@ -154,7 +154,7 @@ int run_bench(const BenchOptions& o) {
     runtime::GraspPredictor gp(o.grasp_run, runtime::Backend::kFused), gl(o.grasp_run, runtime::Backend::kLibtorch);
     const auto us = time_grasp(gp);
     const auto ul = time_grasp(gl);
-    const auto mdn = train::load_mdn_run(o.grasp_run);
+    const auto mdn = runs::load_mdn_run(o.grasp_run);
     const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
     const Latency py = python_reference(

@@ -14,6 +14,7 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/lstm_scores.h"
 #include "teleintent/train/autoencoder_task.h"
+#include "teleintent/train/beta_lstm_task.h"
 #include "teleintent/train/blended_task.h"
 #include "teleintent/train/mdn_task.h"
 #include "teleintent/train/parallel.h"
@@ -115,12 +116,12 @@ void report(const train::TrainSummary& s, const std::string& dir) {
 }
 
 // Trains one Beta-LSTM on `train_names` (early stopping on `val_names`) in `dir`.
-train::TrainSummary fit_lstm(const train::BetaLstmRunConfig& cfg, const data::Dataset& ds, const train::TargetSplits& splits,
+train::TrainSummary fit_lstm(const runs::BetaLstmRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
                              const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
-  const auto train_eps = train::pick(ds, splits.lstm_train);
-  const auto norm = train::fit_normalizer(train_eps, cfg.data.features);
-  auto tr = train::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
-  auto va = train::prepare_episodes(train::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
+  const auto train_eps = runs::pick(ds, splits.lstm_train);
+  const auto norm = runs::fit_normalizer(train_eps, cfg.data.features);
+  auto tr = runs::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
+  auto va = runs::prepare_episodes(runs::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
   spdlog::info("Beta-LSTM on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
                cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
@@ -138,20 +139,20 @@ train::TrainSummary fit_lstm(const train::BetaLstmRunConfig& cfg, const data::Da
   return trainer.fit(resume, !quiet);
 }
 
-int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
+int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   // Inputs first: a bad data file leaves no run folder behind.
   const auto ds = data::read_dataset(cfg.data.file, false);
   if (ds.info.scenario != data::Scenario::kPickPlace)
     throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
   const uint64_t seed = static_cast<uint64_t>(cfg.common.seed);
-  const auto splits = train::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
+  const auto splits = runs::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
   const std::string dir = open_run(cfg.common, yaml, resume);
   if (cfg.data.blend_folds >= 2 && !fs::exists(dir + "/oof_beta.pt")) {
     // k fold models, each predicting the fold it never trained on (BRIEF §4: out-of-fold outputs).
-    const auto folds = train::make_folds(splits.lstm_train, cfg.data.blend_folds, seed);
+    const auto folds = runs::make_folds(splits.lstm_train, cfg.data.blend_folds, seed);
     std::vector<std::string> names;
-    std::vector<train::BetaTrack> tracks;
+    std::vector<runs::BetaTrack> tracks;
     for (size_t f = 0; f < folds.size(); ++f) {
       const std::string fdir = dir + "/folds/fold_" + std::to_string(f);
       fs::create_directories(fdir);
@@ -165,13 +166,13 @@ int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resu
                    fs_splits.lstm_train.size(), folds[f].size());
       fit_lstm(cfg, ds, fs_splits, fdir, yaml, fold_resume, quiet);
       if (!is_main()) continue;  // rank 0 predicts and saves the held-out fold
-      auto run = train::load_beta_lstm_run(fdir);
-      const auto prep = train::prepare_episodes(train::pick(ds, folds[f]), cfg.data.features, run.norm, cfg.data.C, cfg.data.k_max);
-      const auto t = train::predict_beta(run, prep);
+      auto run = runs::load_beta_lstm_run(fdir);
+      const auto prep = runs::prepare_episodes(runs::pick(ds, folds[f]), cfg.data.features, run.norm, cfg.data.C, cfg.data.k_max);
+      const auto t = runs::predict_beta(run, prep);
       names.insert(names.end(), folds[f].begin(), folds[f].end());
       tracks.insert(tracks.end(), t.begin(), t.end());
     }
-    if (is_main()) train::save_oof_tracks(dir + "/oof_beta.pt", names, tracks);
+    if (is_main()) runs::save_oof_tracks(dir + "/oof_beta.pt", names, tracks);
     spdlog::info("out-of-fold LSTM outputs for {} episodes -> {}/oof_beta.pt", names.size(), dir);
   }
   const bool final_resume = !resume.empty() && (fs::exists(dir + "/last.pt") || fs::exists(dir + "/last.prev.pt"));
@@ -179,38 +180,38 @@ int train_beta_lstm(const train::BetaLstmRunConfig& cfg, const std::string& resu
   report(summary, dir);
   if (!is_main()) return 0;
   // Validation correct rates (all steps and reach only) for sweeps and Table 4.1.
-  auto run = train::load_beta_lstm_run(dir);
+  auto run = runs::load_beta_lstm_run(dir);
   const auto sc = eval::score_beta_lstm(run, ds, splits.val, seed);
-  write_file_atomic(dir + "/scores.json", eval::scores_json(sc, "val", summary));
+  write_file_atomic(dir + "/scores.json", eval::scores_json(sc, "val", summary.state, summary.seconds));
   std::printf("val correct     all steps %.1f %% [%.1f, %.1f], reach %.1f %% [%.1f, %.1f] (%lld episodes)\n",
               100 * sc.all.estimate, 100 * sc.all.lo, 100 * sc.all.hi, 100 * sc.reach.estimate, 100 * sc.reach.lo,
               100 * sc.reach.hi, (long long)sc.episodes);
   return 0;
 }
 
-int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
+int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   const std::string lstm_dir =
       cfg.blend.lstm_run == "latest" ? latest_run(cfg.common.runs_dir, "beta_lstm", "best.pt") : cfg.blend.lstm_run;
-  auto lstm = train::load_beta_lstm_run(lstm_dir);
+  auto lstm = runs::load_beta_lstm_run(lstm_dir);
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
   const std::string dir = open_run(cfg.common, yaml, resume);
   // The baseline's beta is fitted on the LSTM's training episodes; the blender
   // learns on the blend split, which the LSTM never saw.
-  const auto fit = baselines::fit_beta(train::pick(ds, lstm.splits.lstm_train));
+  const auto fit = baselines::fit_beta(runs::pick(ds, lstm.splits.lstm_train));
   spdlog::info("blended MLP over LSTM {}: baseline beta {:.3f} /m; {} blend / {} val episodes", lstm_dir, fit.beta,
                lstm.splits.blend.size(), lstm.splits.val.size());
   const double k_max = lstm.cfg.data.k_max;
   // Out-of-fold LSTM outputs when the LSTM run has them, else the LSTM on its held-out blend split.
   std::vector<std::string> oof_names;
-  std::vector<train::BetaTrack> oof_tracks;
-  const bool oof = train::load_oof_tracks(lstm_dir + "/oof_beta.pt", oof_names, oof_tracks);
+  std::vector<runs::BetaTrack> oof_tracks;
+  const bool oof = runs::load_oof_tracks(lstm_dir + "/oof_beta.pt", oof_names, oof_tracks);
   if (oof) spdlog::info("using out-of-fold LSTM outputs of {} episodes", oof_names.size());
   auto rows = [&](const std::vector<std::string>& names, std::vector<float>& x, std::vector<int64_t>& y, bool use_oof) {
-    const auto prep = train::prepare_episodes(train::pick(ds, names), lstm.cfg.data.features, lstm.norm,
+    const auto prep = runs::prepare_episodes(runs::pick(ds, names), lstm.cfg.data.features, lstm.norm,
                                               lstm.cfg.data.C, k_max);
-    std::vector<train::BetaTrack> tracks;
+    std::vector<runs::BetaTrack> tracks;
     if (use_oof) {
       for (const auto& n : names) {
         const auto it = std::find(oof_names.begin(), oof_names.end(), n);
@@ -218,11 +219,11 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
         tracks.push_back(oof_tracks[it - oof_names.begin()]);
       }
     } else {
-      tracks = train::predict_beta(lstm, prep);
+      tracks = runs::predict_beta(lstm, prep);
     }
     int64_t dim = 0;
     for (size_t i = 0; i < prep.size(); ++i) {
-      const auto in = train::blend_inputs(prep[i], tracks[i], fit.beta, cfg.blend.max_obstacles, k_max);
+      const auto in = runs::blend_inputs(prep[i], tracks[i], fit.beta, cfg.blend.max_obstacles, k_max);
       dim = in.dim;
       const int64_t end = cfg.blend.phase == "reach" ? std::max<int64_t>(1, prep[i].reach_end) : prep[i].T;
       x.insert(x.end(), in.x.begin(), in.x.begin() + end * in.dim);
@@ -248,7 +249,7 @@ int train_blended(const train::BlendedRunConfig& cfg, const std::string& resume,
   return 0;
 }
 
-int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string& resume, bool quiet) {
+int train_autoencoder(const runs::AutoencoderRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   const auto ds = data::read_dataset(cfg.data.file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
@@ -256,7 +257,7 @@ int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string&
   if (ds.splits.train.empty() || ds.splits.val.empty())
     throw DataError(cfg.data.file + ": needs non-empty train and val splits");
   const std::string dir = open_run(cfg.common, yaml, resume);
-  const auto tr = train::pick(ds, ds.splits.train), va = train::pick(ds, ds.splits.val);
+  const auto tr = runs::pick(ds, ds.splits.train), va = runs::pick(ds, ds.splits.val);
   const int64_t image = ds.episodes[0].grasp.height;
   spdlog::info("autoencoder on {}: {} train / {} val episodes, windows of {} frames every {}, {}x{} images, loss {}",
                cfg.data.file, tr.size(), va.size(), cfg.data.window, cfg.data.stride, image, image, cfg.model.loss);
@@ -269,20 +270,20 @@ int train_autoencoder(const train::AutoencoderRunConfig& cfg, const std::string&
   return 0;
 }
 
-int train_mdn(const train::MdnRunConfig& cfg, const std::string& resume, bool quiet) {
+int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   const std::string ae_dir = cfg.data.autoencoder_run == "latest"
                                  ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
                                  : cfg.data.autoencoder_run;
-  auto ae = train::load_autoencoder_run(ae_dir);
+  auto ae = runs::load_autoencoder_run(ae_dir);
   const std::string file = cfg.data.file.empty() ? ae.cfg.data.file : cfg.data.file;
   const auto ds = data::read_dataset(file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the LSTM-MDN needs grasp");
   const std::string dir = open_run(cfg.common, yaml, resume);
   const int window = ae.cfg.data.window;
-  auto tr = train::cached_mdn_episodes(ae, train::pick(ds, ds.splits.train));
-  auto va = train::cached_mdn_episodes(ae, train::pick(ds, ds.splits.val));
+  auto tr = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.train));
+  auto va = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.val));
   // hand-feature normalisation from the training episodes
   std::vector<double> s(9, 0), s2(9, 0);
   double n = 0;
@@ -314,10 +315,10 @@ int train_mdn(const train::MdnRunConfig& cfg, const std::string& resume, bool qu
 
 // Resolves the config of `kind` (throws ConfigError on a bad key or value).
 void validate(const YAML::Node& root, const std::string& kind) {
-  if (kind == "beta_lstm") config::resolve<train::BetaLstmRunConfig>(root);
-  else if (kind == "blended_mlp") config::resolve<train::BlendedRunConfig>(root);
-  else if (kind == "conv_bilstm_ae") config::resolve<train::AutoencoderRunConfig>(root);
-  else if (kind == "lstm_mdn") config::resolve<train::MdnRunConfig>(root);
+  if (kind == "beta_lstm") config::resolve<runs::BetaLstmRunConfig>(root);
+  else if (kind == "blended_mlp") config::resolve<runs::BlendedRunConfig>(root);
+  else if (kind == "conv_bilstm_ae") config::resolve<runs::AutoencoderRunConfig>(root);
+  else if (kind == "lstm_mdn") config::resolve<runs::MdnRunConfig>(root);
   else throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae|lstm_mdn, got '" + kind + "'");
 }
 
@@ -354,22 +355,22 @@ int run_train(const TrainOptions& o) {
     if (p.world > 1) g_parallel = std::make_shared<train::DataParallel>(p);
   }
   if (kind == "beta_lstm") {
-    const auto cfg = config::resolve<train::BetaLstmRunConfig>(root);
+    const auto cfg = config::resolve<runs::BetaLstmRunConfig>(root);
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_beta_lstm(cfg, o.resume, o.quiet);
   }
   if (kind == "blended_mlp") {
-    const auto cfg = config::resolve<train::BlendedRunConfig>(root);
+    const auto cfg = config::resolve<runs::BlendedRunConfig>(root);
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_blended(cfg, o.resume, o.quiet);
   }
   if (kind == "conv_bilstm_ae") {
-    const auto cfg = config::resolve<train::AutoencoderRunConfig>(root);
+    const auto cfg = config::resolve<runs::AutoencoderRunConfig>(root);
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_autoencoder(cfg, o.resume, o.quiet);
   }
   if (kind == "lstm_mdn") {
-    const auto cfg = config::resolve<train::MdnRunConfig>(root);
+    const auto cfg = config::resolve<runs::MdnRunConfig>(root);
     if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
     return train_mdn(cfg, o.resume, o.quiet);
   }

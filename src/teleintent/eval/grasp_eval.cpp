@@ -20,8 +20,9 @@
 #include "teleintent/dist/mixture.h"
 #include "teleintent/eval/table.h"
 #include "teleintent/eval/target_eval.h"
-#include "teleintent/train/mdn_task.h"
-#include "teleintent/train/target_data.h"
+#include "teleintent/runs/loss_total.h"
+#include "teleintent/runs/mdn_run.h"
+#include "teleintent/runs/target_data.h"
 
 namespace fs = std::filesystem;
 
@@ -163,7 +164,7 @@ std::array<double, 3> d3(const data::Vec3& v) { return {v[0], v[1], v[2]}; }
 GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out) {
   const auto& ec = cfg.eval;
   const std::string mdn_dir = resolve_run(ec.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
-  auto mdn = train::load_mdn_run(mdn_dir);
+  auto mdn = runs::load_mdn_run(mdn_dir);
   auto& ae = mdn.autoencoder;
   const std::string file = ec.file.empty() ? ae.cfg.data.file : ec.file;
   spdlog::info("scoring {} ({} split) with LSTM-MDN {} on the frozen encoder {}", file, ec.split, mdn_dir, ae.dir);
@@ -171,7 +172,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   if (ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the grasp evaluation needs grasp");
   const auto names = split_names(ds, ec.split, file);
-  const auto eps = train::pick(ds, names);
+  const auto eps = runs::pick(ds, names);
   if (eps.empty()) throw DataError(file + ": no episodes to score");
   for (const auto* e : eps)
     if (e->num_samples() < std::max(2, ae.cfg.data.window))
@@ -179,7 +180,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
                       " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   const int64_t H = eps[0]->grasp.height, W = eps[0]->grasp.width;
   const int64_t K = mdn.cfg.model.components;
-  auto inputs = train::cached_mdn_episodes(ae, eps);
+  auto inputs = runs::cached_mdn_episodes(ae, eps);
 
   // ---- per-step predictions ---------------------------------------------------
   std::vector<EpisodeEval> ev(eps.size());
@@ -191,7 +192,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
     x.e = &e;
     x.T = e.num_samples();
     x.tc = std::clamp<int64_t>(e.grasp.contact_step, 1, x.T - 1);
-    const auto tr = train::predict_mdn(mdn, inputs[i]);
+    const auto tr = runs::predict_mdn(mdn, inputs[i]);
     const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
     const auto target = torch::tensor({inputs[i].target[0], inputs[i].target[1]}).expand({x.T, 2});
     nll_sum += dist::mdn_nll(head, target).sum().item<double>();
@@ -283,11 +284,11 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   // Autoencoder test-set loss: its training loss on the scored episodes' windows (same stride).
   {
     torch::NoGradGuard ng;
-    const auto w = train::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
+    const auto w = runs::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
     std::vector<int64_t> idx(w.size());
     for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
-    const auto total = train::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
-      const auto b = train::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+    const auto total = runs::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
+      const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
       const auto logits = ae.model->forward(b.x);
       return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
                                          : torch::mse_loss(torch::sigmoid(logits), b.y))
@@ -298,12 +299,12 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   // LSTM-MDN train-set losses with dropout off (the checkpoint's training loss has dropout on).
   double train_nll = NAN, train_mse = NAN;
   if (!ds.splits.train.empty()) {
-    const auto train_eps = train::pick(ds, ds.splits.train);
-    const auto tin = train::cached_mdn_episodes(ae, train_eps);
+    const auto train_eps = runs::pick(ds, ds.splits.train);
+    const auto tin = runs::cached_mdn_episodes(ae, train_eps);
     double ns = 0, ms = 0;
     int64_t nr = 0;
     for (const auto& m : tin) {
-      const auto tr = train::predict_mdn(mdn, m);
+      const auto tr = runs::predict_mdn(mdn, m);
       const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
       ns += dist::mdn_nll(head, torch::tensor({m.target[0], m.target[1]}).expand({m.T, 2})).sum().item<double>();
       ms += (tr.palm - torch::tensor({m.palm[0], m.palm[1], m.palm[2]})).pow(2).sum(1).sum().item<double>();
@@ -441,9 +442,9 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
       torch::NoGradGuard ng;
       const int S = ae.cfg.data.window;
       const std::vector<const data::Episode*> one{x.e};
-      const std::vector<train::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
+      const std::vector<runs::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
       const int64_t i0 = 0;
-      const auto b = train::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
+      const auto b = runs::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
       const auto rec = torch::sigmoid(ae.model->forward(b.x)).contiguous();
       std::vector<cv::Mat> rows_img;
       for (int r = 0; r < 3; ++r) {

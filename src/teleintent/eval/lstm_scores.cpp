@@ -7,11 +7,11 @@
 
 namespace teleintent::eval {
 
-LstmScores score_beta_lstm(train::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
+LstmScores score_beta_lstm(runs::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
                            uint64_t seed) {
-  const auto prep = train::prepare_episodes(train::pick(ds, names), run.cfg.data.features, run.norm, run.cfg.data.C,
+  const auto prep = runs::prepare_episodes(runs::pick(ds, names), run.cfg.data.features, run.norm, run.cfg.data.C,
                                             run.cfg.data.k_max);
-  const auto tracks = train::predict_beta(run, prep);
+  const auto tracks = runs::predict_beta(run, prep);
   std::vector<double> all, reach;
   for (size_t i = 0; i < prep.size(); ++i) {
     const auto& e = prep[i];
@@ -33,14 +33,14 @@ LstmScores score_beta_lstm(train::BetaLstmRun& run, const data::Dataset& ds, con
   return s;
 }
 
-std::string scores_json(const LstmScores& s, const std::string& split, const train::TrainSummary& t) {
+std::string scores_json(const LstmScores& s, const std::string& split, const runs::TrainState& state, double train_seconds) {
   auto f = [](double v) { return fmt(v, 6); };
   return "{\"split\": \"" + split + "\", \"episodes\": " + std::to_string(s.episodes) +
          ",\n \"" + split + "_correct_all\": " + f(s.all.estimate) + ", \"" + split + "_correct_all_lo\": " + f(s.all.lo) +
          ", \"" + split + "_correct_all_hi\": " + f(s.all.hi) + ",\n \"" + split + "_correct_reach\": " + f(s.reach.estimate) +
          ", \"" + split + "_correct_reach_lo\": " + f(s.reach.lo) + ", \"" + split + "_correct_reach_hi\": " + f(s.reach.hi) +
-         ",\n \"best_val_loss\": " + f(t.state.best_val) + ", \"best_epoch\": " + std::to_string(t.state.best_epoch) +
-         ", \"epochs\": " + std::to_string(t.state.epoch) + ", \"train_seconds\": " + fmt(t.seconds, 2) + "}\n";
+         ",\n \"best_val_loss\": " + f(state.best_val) + ", \"best_epoch\": " + std::to_string(state.best_epoch) +
+         ", \"epochs\": " + std::to_string(state.epoch) + ", \"train_seconds\": " + fmt(train_seconds, 2) + "}\n";
 }
 
 }  // namespace teleintent::eval

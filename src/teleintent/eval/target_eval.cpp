@@ -7,13 +7,14 @@
 #include <filesystem>
 #include <sstream>
 
+#include "teleintent/dist/beta_loss.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/plot.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/beta.h"
 #include "teleintent/eval/table.h"
-#include "teleintent/train/blended_task.h"
+#include "teleintent/runs/blended_run.h"
 
 namespace fs = std::filesystem;
 
@@ -22,7 +23,7 @@ namespace teleintent::eval {
 namespace {
 
 struct EpisodeEval {
-  const train::PreparedEpisode* e;
+  const runs::PreparedEpisode* e;
   std::vector<double> p[3];  // (T, K) per method: lstm, baseline, blended
   int64_t R = 0;             // reach end (exclusive)
   std::vector<double> tau;   // per step, t / t_grab
@@ -65,8 +66,8 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   const auto& ec = cfg.eval;
   const std::string lstm_dir = resolve_run(ec.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
   const std::string blend_dir = resolve_run(ec.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
-  auto lstm = train::load_beta_lstm_run(lstm_dir);
-  auto blend = train::load_blended_run(blend_dir);
+  auto lstm = runs::load_beta_lstm_run(lstm_dir);
+  auto blend = runs::load_blended_run(blend_dir);
   std::error_code fec;
   if (!fs::equivalent(blend.lstm_run, lstm_dir, fec))
     spdlog::warn("the blended run {} was trained on LSTM {}, not on the evaluated {}", blend_dir, blend.lstm_run, lstm_dir);
@@ -75,9 +76,9 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   const data::Dataset ds = data::read_dataset(file, false);
   const auto names = split_names(ds, ec.split, file);
   const double k_max = lstm.cfg.data.k_max;
-  const auto prepared = train::prepare_episodes(train::pick(ds, names), lstm.cfg.data.features, lstm.norm,
+  const auto prepared = runs::prepare_episodes(runs::pick(ds, names), lstm.cfg.data.features, lstm.norm,
                                                 lstm.cfg.data.C, k_max);
-  const auto tracks = train::predict_beta(lstm, prepared);
+  const auto tracks = runs::predict_beta(lstm, prepared);
   const int K = static_cast<int>(prepared[0].u.size());
   std::vector<EpisodeEval> ev(prepared.size());
   double lstm_loss = 0, blend_loss = 0;
@@ -87,11 +88,11 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
     const auto& e = prepared[i];
     auto& x = ev[i];
     x.e = &e;
-    const auto in = train::blend_inputs(e, tracks[i], blend.baseline_beta, blend.cfg.blend.max_obstacles, k_max);
+    const auto in = runs::blend_inputs(e, tracks[i], blend.baseline_beta, blend.cfg.blend.max_obstacles, k_max);
     if (in.dim != blend.dim) throw DataError(file + ": the blended model expects " + std::to_string(blend.dim) + " inputs, this data gives " + std::to_string(in.dim));
     x.p[0] = in.lstm_p;
     x.p[1] = in.base_p;
-    x.p[2] = train::predict_blended(blend, in);
+    x.p[2] = runs::predict_blended(blend, in);
     x.R = std::max<int64_t>(1, e.reach_end);
     const auto& time = e.source->time;
     const double t_end = time[std::min<int64_t>(x.R, e.T - 1)] - time[0];

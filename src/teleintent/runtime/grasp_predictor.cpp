@@ -6,12 +6,12 @@
 
 #include "teleintent/core/error.h"
 #include "teleintent/runtime/fused.h"
-#include "teleintent/train/mdn_task.h"
+#include "teleintent/runs/mdn_run.h"
 
 namespace teleintent::runtime {
 
 struct GraspPredictor::Impl {
-  train::MdnRun run;
+  runs::MdnRun run;
   int S = 7;
   int64_t H = 0, W = 0, F = 0;
   double depth_scale = 2.0;
@@ -157,7 +157,7 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
 GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(std::make_unique<Impl>()) {
   auto& I = *impl_;
   I.backend = backend;
-  I.run = train::load_mdn_run(dir);
+  I.run = runs::load_mdn_run(dir);
   I.S = I.run.window;
   I.H = I.W = I.run.autoencoder.model->options.image();
   I.F = I.run.autoencoder.model->options.feature();

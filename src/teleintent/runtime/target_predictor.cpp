@@ -9,8 +9,8 @@
 #include "teleintent/core/error.h"
 #include "teleintent/dist/beta.h"
 #include "teleintent/runtime/fused.h"
-#include "teleintent/train/beta_lstm_task.h"
-#include "teleintent/train/blended_task.h"
+#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/blended_run.h"
 
 namespace teleintent::runtime {
 
@@ -60,8 +60,8 @@ bool finite3(const data::Vec3& v) { return std::isfinite(v[0]) && std::isfinite(
 
 struct TargetPredictor::Impl {
   Backend backend;
-  train::BetaLstmRun lstm;
-  train::BlendedRun blend;
+  runs::BetaLstmRun lstm;
+  runs::BlendedRun blend;
   std::vector<Feat> feats;
   bool xy = false;
   bool use_grab = false, use_vel = false, use_pos = false, use_yaw = false, use_palm = false;
@@ -220,8 +220,8 @@ struct TargetPredictor::Impl {
 TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl_(std::make_unique<Impl>()) {
   auto& I = *impl_;
   I.backend = backend;
-  I.blend = train::load_blended_run(dir);
-  I.lstm = train::load_beta_lstm_run(I.blend.lstm_run);
+  I.blend = runs::load_blended_run(dir);
+  I.lstm = runs::load_beta_lstm_run(I.blend.lstm_run);
   // the libtorch backend is the reference: torch::nn::LSTM's own forward
   if (backend == Backend::kLibtorch) I.lstm.model->options.fused(false);
   I.lstm.model->eval();

@@ -1,0 +1,78 @@
+#include "teleintent/runs/blended_run.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+
+#include "teleintent/core/config.h"
+#include "teleintent/dist/beta.h"
+
+namespace teleintent::runs {
+
+int64_t blend_input_dim(int K, int max_obstacles) { return K + 2 + K + K + 4 * max_obstacles + 2; }
+
+BlendInputs blend_inputs(const PreparedEpisode& e, const BetaTrack& beta, double baseline_beta, int max_obstacles,
+                         double k_max) {
+  const auto& ep = *e.source;
+  BlendInputs in;
+  in.T = e.T;
+  in.K = static_cast<int64_t>(e.u.size());
+  in.dim = blend_input_dim(static_cast<int>(in.K), max_obstacles);
+  in.x.reserve(in.T * in.dim);
+  baselines::GoalPosterior gp(baselines::episode_goals(ep), baseline_beta);
+  const auto path = baselines::episode_path(ep);
+  gp.reset(path[0]);
+  const double sx = ep.scene.start[0], sy = ep.scene.start[1];
+  for (int64_t t = 0; t < in.T; ++t) {
+    const auto lp = dist::cell_probabilities(beta.alpha[t], beta.beta[t], e.u);
+    const auto& bp = t == 0 ? gp.posterior() : gp.update(path[t]);
+    for (double p : lp) in.x.push_back(static_cast<float>(p)), in.lstm_p.push_back(p);
+    in.x.push_back(static_cast<float>(beta.alpha[t] / k_max));
+    in.x.push_back(static_cast<float>(beta.beta[t] / k_max));
+    for (double p : bp) in.x.push_back(static_cast<float>(p)), in.base_p.push_back(p);
+    for (double u : e.u) in.x.push_back(static_cast<float>(u));
+    for (int m = 0; m < max_obstacles; ++m) {
+      if (m < static_cast<int>(ep.scene.obstacles.size())) {
+        const auto& o = ep.scene.obstacles[m];
+        in.x.insert(in.x.end(), {static_cast<float>(o.x - sx), static_cast<float>(o.y - sy), o.radius, 1.f});
+      } else {
+        in.x.insert(in.x.end(), {0.f, 0.f, 0.f, 0.f});
+      }
+    }
+    in.x.push_back(static_cast<float>(path[t].x - sx));
+    in.x.push_back(static_cast<float>(path[t].y - sy));
+  }
+  return in;
+}
+
+BlendedRun load_blended_run(const std::string& run_dir) {
+  BlendedRun run;
+  run.dir = run_dir;
+  run.checkpoint = load_run_checkpoint(run_dir, "blended_mlp", run.info, [&](torch::serialize::InputArchive& ar) {
+    run.cfg = config::resolve<BlendedRunConfig>(YAML::Load(run.info.config_yaml));
+    torch::serialize::InputArchive extra, model;
+    ar.read("task", extra);
+    c10::IValue v;
+    extra.read("baseline_beta", v), run.baseline_beta = v.toDouble();
+    extra.read("input_dim", v), run.dim = v.toInt();
+    extra.read("lstm_run", v), run.lstm_run = v.toStringRef();
+    const int64_t K = run.dim - 4 * run.cfg.blend.max_obstacles - 4;
+    run.model = models::BlendedMlp(models::BlendedMlpOptions(run.dim, K / 3)
+                                       .dense1(run.cfg.model.dense1)
+                                       .dense2(run.cfg.model.dense2)
+                                       .dropout(run.cfg.model.dropout));
+    ar.read("model", model);
+    run.model->load(model);
+  });
+  run.model->eval();
+  return run;
+}
+
+std::vector<double> predict_blended(BlendedRun& run, const BlendInputs& in) {
+  torch::NoGradGuard ng;
+  const auto x = torch::from_blob(const_cast<float*>(in.x.data()), {in.T, in.dim});
+  const auto p = torch::softmax(run.model->forward(x), 1).to(torch::kDouble).contiguous();
+  return std::vector<double>(p.data_ptr<double>(), p.data_ptr<double>() + p.numel());
+}
+
+}  // namespace teleintent::runs

@@ -1,0 +1,83 @@
+// A trained blended model (thesis §3.2.4, BRIEF §4): its config, its
+// per-step inputs (LSTM prediction, goal posterior, scene), loading and
+// prediction. Training: train/blended_task.h.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "teleintent/baselines/goal_posterior.h"
+#include "teleintent/core/run_config.h"
+#include "teleintent/models/beta_lstm.h"
+#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/trainer_config.h"
+
+namespace teleintent::runs {
+
+struct BlendConfig {
+  std::string lstm_run = "latest";
+  std::string file;  // empty: the LSTM run's data file
+  std::string phase = "reach";
+  int max_obstacles = 2;
+  template <class V>
+  void visit(V& v) {
+    v("lstm_run", lstm_run, "Beta-LSTM run folder, or 'latest' (newest RUNS_DIR/beta_lstm-*)");
+    v("file", file, "data file; empty = the LSTM run's data.file");
+    v.choice("phase", phase, {"all", "reach"}, "steps used as training targets");
+    v("max_obstacles", max_obstacles, 0, 16, "obstacles (x, y, r, present) padded to this count");
+  }
+};
+
+struct BlendedModelConfig {
+  std::string kind = "blended_mlp";
+  int64_t dense1 = 50, dense2 = 20;
+  double dropout = 0.1;
+  template <class V>
+  void visit(V& v) {
+    v.choice("kind", kind, {"blended_mlp"}, "model kind");
+    v("dense1", dense1, 1, 4096, "first hidden layer (thesis Fig. 3.5, like Fig. 3.4: 50)");
+    v("dense2", dense2, 1, 4096, "second hidden layer (20)");
+    v("dropout", dropout, 0.0, 0.9, "dropout after the first hidden layer");
+  }
+};
+
+struct BlendedRunConfig {
+  RunCommon common{"blended_mlp"};
+  BlendConfig blend;
+  BlendedModelConfig model;
+  TrainerConfig train;
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("blend", blend);
+    v.section("model", model);
+    v.section("train", train);
+  }
+};
+
+// Per-step inputs of the blended model for one episode, and the two
+// predictions it blends (kept for evaluation).
+struct BlendInputs {
+  int64_t T = 0, dim = 0, K = 0;
+  std::vector<float> x;          // (T, dim)
+  std::vector<double> lstm_p;    // (T, K) Beta cell probabilities
+  std::vector<double> base_p;    // (T, K) goal posterior
+};
+int64_t blend_input_dim(int K, int max_obstacles);
+BlendInputs blend_inputs(const PreparedEpisode& e, const BetaTrack& beta, double baseline_beta, int max_obstacles,
+                         double k_max);
+
+struct BlendedRun {
+  std::string dir, checkpoint, lstm_run;
+  BlendedRunConfig cfg;
+  models::BlendedMlp model{nullptr};
+  double baseline_beta = 0;
+  int64_t dim = 0;
+  CheckpointInfo info;
+};
+BlendedRun load_blended_run(const std::string& run_dir);
+
+// Softmax probabilities (T, K) of the blended model for one episode's inputs.
+std::vector<double> predict_blended(BlendedRun& run, const BlendInputs& in);
+
+}  // namespace teleintent::runs

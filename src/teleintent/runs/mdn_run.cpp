@@ -1,0 +1,227 @@
+#include "teleintent/runs/mdn_run.h"
+
+#include <torch/torch.h>
+
+#include <spdlog/spdlog.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
+#include "teleintent/core/hash.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/dist/mixture.h"
+
+namespace teleintent::runs {
+
+namespace {
+// Hand features (velocity, position relative to the start, palm normal; sensor
+// frame) and labels of one episode, without the encoder latents.
+MdnEpisode mdn_inputs(const data::Episode& e) {
+  MdnEpisode m;
+  m.T = e.num_samples();
+  const auto& p0 = e.hand_position[0];
+  for (int64_t t = 0; t < m.T; ++t) {
+    const auto &v = e.hand_velocity[t], &p = e.hand_position[t], &n = e.hand_palm_normal[t];
+    m.hand.insert(m.hand.end(), {v[0], v[1], v[2], p[0] - p0[0], p[1] - p0[1], p[2] - p0[2], n[0], n[1], n[2]});
+  }
+  m.target[0] = static_cast<float>(e.grasp.contact_pixel[0] / e.grasp.width);
+  m.target[1] = static_cast<float>(e.grasp.contact_pixel[1] / e.grasp.height);
+  for (int k = 0; k < 3; ++k) m.palm[k] = e.grasp.contact_palm_normal[k];
+  return m;
+}
+}  // namespace
+
+std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
+                                             int window, double depth_scale_m) {
+  torch::NoGradGuard ng;
+  const bool was_training = ae->is_training();
+  ae->eval();
+  std::vector<MdnEpisode> out;
+  for (size_t i = 0; i < eps.size(); ++i) {
+    const auto& ep = *eps[i];
+    const auto& g = ep.grasp;
+    MdnEpisode m = mdn_inputs(ep);
+    // per-frame CNN features once, then the frozen BiLSTM over each window
+    std::vector<const data::Episode*> one{&ep};
+    std::vector<FrameWindow> fw;
+    std::vector<int64_t> idx;
+    for (int64_t f = 0; f < m.T; ++f) fw.push_back({0, static_cast<int32_t>(f)}), idx.push_back(f);
+    const auto frames = make_frame_batch(one, fw, idx.data(), m.T, 1, depth_scale_m).x;  // (T, 1, 1, H, W)
+    const auto feat = ae->frame_features(frames.view({1, m.T, 1, g.height, g.width})).squeeze(0);  // (T, F)
+    std::vector<torch::Tensor> wins;
+    for (int64_t t = 0; t < m.T; ++t) {
+      std::vector<int64_t> rows;
+      for (int s = 0; s < window; ++s) rows.push_back(std::max<int64_t>(0, t - (window - 1) + s));
+      wins.push_back(feat.index_select(0, torch::tensor(rows)));
+    }
+    const auto lat = ae->latent(torch::stack(wins)).contiguous();  // (T, latent)
+    m.latent.assign(lat.data_ptr<float>(), lat.data_ptr<float>() + lat.numel());
+    out.push_back(std::move(m));
+  }
+  if (was_training) ae->train();
+  return out;
+}
+
+namespace {
+
+constexpr char kCacheMagic[8] = {'T', 'I', 'F', 'C', 'A', 'C', 'H', '1'};
+
+uint64_t frames_key(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+  Hasher h;
+  h.add_value(static_cast<int64_t>(ae.cfg.data.window)).add_value(ae.cfg.data.depth_scale_m);
+  for (const auto* e : eps) {
+    h.add(e->name).add_value(e->num_samples()).add_value(e->grasp.height).add_value(e->grasp.width);
+    h.add(e->grasp.depth.data(), e->grasp.depth.size() * sizeof(uint16_t));
+  }
+  return h.value();
+}
+
+// Reads the latents into `out` (whose T are known); false when the file is
+// absent, foreign, truncated or its checksum does not match.
+bool read_cache(const std::string& path, std::vector<MdnEpisode>& out, int64_t L) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  char magic[8];
+  uint64_t n = 0, l = 0;
+  in.read(magic, 8).read(reinterpret_cast<char*>(&n), 8).read(reinterpret_cast<char*>(&l), 8);
+  if (!in || std::memcmp(magic, kCacheMagic, 8) != 0 || n != out.size() || int64_t(l) != L) return false;
+  Hasher h;
+  for (auto& m : out) {
+    uint64_t T = 0;
+    in.read(reinterpret_cast<char*>(&T), 8);
+    if (!in || int64_t(T) != m.T) return false;
+    m.latent.resize(size_t(T * L));
+    in.read(reinterpret_cast<char*>(m.latent.data()), std::streamsize(m.latent.size() * sizeof(float)));
+    if (!in) return false;
+    h.add(m.latent.data(), m.latent.size() * sizeof(float));
+  }
+  uint64_t sum = 0;
+  in.read(reinterpret_cast<char*>(&sum), 8);
+  return in && sum == h.value() && in.peek() == std::char_traits<char>::eof();
+}
+
+void write_cache(const std::string& path, const std::vector<MdnEpisode>& eps, int64_t L) {
+  std::string buf(kCacheMagic, 8);
+  auto put = [&](uint64_t v) { buf.append(reinterpret_cast<const char*>(&v), 8); };
+  put(eps.size());
+  put(static_cast<uint64_t>(L));
+  Hasher h;
+  for (const auto& m : eps) {
+    put(static_cast<uint64_t>(m.T));
+    buf.append(reinterpret_cast<const char*>(m.latent.data()), m.latent.size() * sizeof(float));
+    h.add(m.latent.data(), m.latent.size() * sizeof(float));
+  }
+  put(h.value());
+  write_file_atomic(path, buf);
+}
+
+}  // namespace
+
+std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+  const uint64_t ck = ae.checkpoint_hash ? ae.checkpoint_hash : file_hash(ae.checkpoint);
+  return (std::filesystem::path(ae.dir) / "feature_cache" / (hex64(ck) + "-" + hex64(frames_key(ae, eps)) + ".bin")).string();
+}
+
+std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, bool* hit) {
+  if (ae.checkpoint_hash && file_hash(ae.checkpoint) != ae.checkpoint_hash)
+    throw DataError(ae.checkpoint + ": changed since the encoder was loaded (a run still training?); rerun when it is done");
+  const std::string path = mdn_cache_path(ae, eps);
+  const int64_t L = 2 * ae.cfg.model.hidden;
+  // hand features and labels are cheap and computed every time; only the
+  // encoder output comes from the cache
+  std::vector<MdnEpisode> out;
+  out.reserve(eps.size());
+  for (const auto* e : eps) out.push_back(mdn_inputs(*e));
+  if (read_cache(path, out, L)) {
+    spdlog::info("encoder features of {} episodes from the cache {}", eps.size(), path);
+    if (hit) *hit = true;
+    return out;
+  }
+  if (hit) *hit = false;
+  if (std::filesystem::exists(path)) spdlog::warn("{}: damaged or foreign feature cache, recomputing", path);
+  spdlog::info("computing encoder features of {} episodes (frozen encoder {})", eps.size(), ae.checkpoint);
+  auto fresh = prepare_mdn_episodes(ae.model, eps, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+  try {
+    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+    write_cache(path, fresh, L);
+  } catch (const std::exception& ex) {
+    spdlog::warn("feature cache not written ({}); training goes on without it", ex.what());
+  }
+  return fresh;
+}
+
+MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
+                        const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
+                        const std::vector<float>& sd) {
+  const int64_t L = static_cast<int64_t>(eps[0].latent.size() / eps[0].T);
+  MdnBatch b{torch::empty({n, L}), torch::empty({n, window, 9}), torch::empty({n, 2}), torch::empty({n, 3})};
+  float *pl = b.latent.data_ptr<float>(), *ph = b.hand.data_ptr<float>(), *pt = b.target.data_ptr<float>(),
+        *pp = b.palm.data_ptr<float>();
+  for (int64_t i = 0; i < n; ++i) {
+    const auto& [e, t] = w[idx[i]];
+    const auto& m = eps[e];
+    std::copy_n(m.latent.data() + int64_t(t) * L, L, pl + i * L);
+    for (int s = 0; s < window; ++s) {
+      const int64_t k = std::max<int64_t>(0, t - (window - 1) + s);
+      for (int j = 0; j < 9; ++j) ph[(i * window + s) * 9 + j] = (m.hand[k * 9 + j] - mean[j]) / sd[j];
+    }
+    pt[2 * i] = m.target[0], pt[2 * i + 1] = m.target[1];
+    for (int j = 0; j < 3; ++j) pp[3 * i + j] = m.palm[j];
+  }
+  return b;
+}
+
+MdnRun load_mdn_run(const std::string& run_dir) {
+  MdnRun run;
+  run.dir = run_dir;
+  run.checkpoint = load_run_checkpoint(run_dir, "lstm_mdn", run.info, [&](torch::serialize::InputArchive& ar) {
+    run.cfg = config::resolve<MdnRunConfig>(YAML::Load(run.info.config_yaml));
+    torch::serialize::InputArchive extra, model;
+    ar.read("task", extra);
+    torch::Tensor mean, sd;
+    c10::IValue window, ae_run;
+    extra.read("hand_mean", mean);
+    extra.read("hand_std", sd);
+    extra.read("window", window);
+    extra.read("autoencoder_run", ae_run);
+    run.hand_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
+    run.hand_std.assign(sd.data_ptr<float>(), sd.data_ptr<float>() + sd.numel());
+    run.window = static_cast<int>(window.toInt());
+    const std::string ae_dir = ae_run.toStringRef();
+    if (!std::filesystem::is_directory(ae_dir))
+      throw DataError(run_dir + ": its autoencoder run " + ae_dir + " is gone (the LSTM-MDN needs its frozen encoder)");
+    run.autoencoder = load_autoencoder_run(ae_dir);
+    const auto& m = run.cfg.model;
+    run.model = models::LstmMdn(models::LstmMdnOptions(2 * run.autoencoder.cfg.model.hidden, 9)
+                                    .hand_hidden(m.hand_hidden)
+                                    .dense(m.dense)
+                                    .components(m.components)
+                                    .dropout(m.dropout));
+    ar.read("model", model);
+    run.model->load(model);
+  });
+  run.model->eval();
+  return run;
+}
+
+MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep) {
+  torch::NoGradGuard ng;
+  run.model->eval();
+  const std::vector<MdnEpisode> one{ep};  // copy: make_mdn_batch indexes a vector
+  std::vector<std::pair<int32_t, int32_t>> w;
+  std::vector<int64_t> idx;
+  for (int64_t t = 0; t < ep.T; ++t) w.push_back({0, int32_t(t)}), idx.push_back(t);
+  std::vector<torch::Tensor> raw, palm;
+  for (int64_t s = 0; s < ep.T; s += 512) {
+    const int64_t n = std::min<int64_t>(512, ep.T - s);
+    const auto b = make_mdn_batch(one, w, idx.data() + s, n, run.window, run.hand_mean, run.hand_std);
+    auto [r, p] = run.model->forward(b.latent, b.hand);
+    raw.push_back(r), palm.push_back(p);
+  }
+  return {torch::cat(raw).contiguous(), torch::cat(palm).contiguous()};
+}
+
+}  // namespace teleintent::runs

@@ -1,0 +1,123 @@
+// A trained LSTM-MDN run (thesis §3.3.2): its config, the per-episode inputs
+// (the frozen encoder's latents, through the feature cache, and the hand
+// features), batches of windows, loading RUN/best.pt with its autoencoder, and
+// per-step predictions. Training: train/mdn_task.h.
+#pragma once
+#include <torch/types.h>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "teleintent/core/run_config.h"
+#include "teleintent/data/episode.h"
+#include "teleintent/models/grasp_models.h"
+#include "teleintent/runs/autoencoder_run.h"
+#include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/trainer_config.h"
+
+namespace teleintent::runs {
+
+struct MdnDataConfig {
+  std::string autoencoder_run = "latest";
+  std::string file;  // empty: the autoencoder's data file
+  int stride = 1;
+  template <class V>
+  void visit(V& v) {
+    v("autoencoder_run", autoencoder_run, "autoencoder run folder, or 'latest' (newest RUNS_DIR/autoencoder-*)");
+    v("file", file, "grasp data file; empty = the autoencoder run's data.file");
+    v("stride", stride, 1, 1000, "step between training windows");
+  }
+};
+
+struct MdnModelConfig {
+  std::string kind = "lstm_mdn";
+  int64_t hand_hidden = 64, dense = 128, components = 5;
+  double dropout = 0.1, scale_floor = 0.005, palm_weight = 1.0;
+  template <class V>
+  void visit(V& v) {
+    v.choice("kind", kind, {"lstm_mdn"}, "model kind");
+    v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
+    v("dense", dense, 1, 4096, "dense layer after the concatenation");
+    v("components", components, 1, 64, "mixture components (thesis: 5)");
+    v("dropout", dropout, 0.0, 0.9, "dropout after the dense layer");
+    v("scale_floor", scale_floor, 1e-5, 1.0, "lower bound of the component sd, in image widths (0.005 = half a pixel)");
+    v("palm_weight", palm_weight, 0.0, 1e6, "weight of the palm-normal MSE in the loss");
+  }
+};
+
+struct MdnRunConfig {
+  RunCommon common{"lstm_mdn"};
+  MdnDataConfig data;
+  MdnModelConfig model;
+  TrainerConfig train;
+  MdnRunConfig() {
+    train.epochs = 60;
+    train.batch_size = 32;  // thesis Table 4.5
+    train.patience = 10;
+  }
+  template <class V>
+  void visit(V& v) {
+    common.visit(v);
+    v.section("data", data);
+    v.section("model", model);
+    v.section("train", train);
+  }
+};
+
+// Per episode: the frozen encoder's latent of every window end (T, latent) and
+// the raw hand features (T, 9) in the sensor frame.
+struct MdnEpisode {
+  int64_t T = 0;
+  std::vector<float> latent, hand;
+  float target[2];  // contact pixel / image size
+  float palm[3];    // palm normal at contact (world)
+};
+
+// Latents with the encoder frozen (eval mode, no grad); windows before the
+// start repeat the first frame.
+std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
+                                             int window, double depth_scale_m);
+
+// The same, through the on-disk encoder-feature cache (BRIEF §6): the latents
+// are stored in AE_RUN/feature_cache/<checkpoint hash>-<frames hash>.bin, the
+// key being the hash of the encoder checkpoint's bytes and of the episodes'
+// names, depth frames, window and depth scale, so a retrained encoder or other
+// data never reuse stale features. A missing, foreign or damaged cache file is
+// recomputed (and rewritten atomically); an unwritable run folder only warns.
+// `hit` (optional) tells whether the cache was used.
+std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
+                                            bool* hit = nullptr);
+// The cache file `cached_mdn_episodes` uses for these episodes.
+std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps);
+
+// One batch of windows (episode, end step): frozen latents (n, latent), the
+// last `window` hand-feature rows normalised with mean/sd (n, window, 9),
+// targets (n, 2) and palm normals (n, 3).
+struct MdnBatch {
+  torch::Tensor latent, hand, target, palm;
+};
+MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
+                        const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
+                        const std::vector<float>& sd);
+
+// A trained LSTM-MDN run (RUN/best.pt) in eval mode, with the frozen
+// autoencoder run it was trained on.
+struct MdnRun {
+  std::string dir, checkpoint;
+  MdnRunConfig cfg;
+  models::LstmMdn model{nullptr};
+  CheckpointInfo info;
+  int window = 7;
+  std::vector<float> hand_mean, hand_std;
+  AutoencoderRun autoencoder;
+};
+MdnRun load_mdn_run(const std::string& run_dir);
+
+// Per-step outputs over a whole episode (dropout off): raw MDN (T, 5K), palm (T, 3).
+struct MdnTrack {
+  torch::Tensor raw, palm;
+};
+MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep);
+
+}  // namespace teleintent::runs
