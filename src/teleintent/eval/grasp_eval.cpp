@@ -159,98 +159,104 @@ void write_png(const std::string& path, const cv::Mat& img) {
 
 std::array<double, 3> d3(const data::Vec3& v) { return {v[0], v[1], v[2]}; }
 
-}  // namespace
 
-GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out) {
-  const auto& ec = cfg.eval;
-  const std::string mdn_dir = resolve_run(ec.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
-  auto mdn = runs::load_mdn_run(mdn_dir);
-  auto& ae = mdn.autoencoder;
-  const std::string file = ec.file.empty() ? ae.cfg.data.file : ec.file;
-  spdlog::info("scoring {} ({} split) with LSTM-MDN {} on the frozen encoder {}", file, ec.split, mdn_dir, ae.dir);
-  const data::Dataset ds = data::read_dataset(file, true);
-  if (ds.info.scenario != data::Scenario::kGrasp)
-    throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the grasp evaluation needs grasp");
-  const auto names = split_names(ds, ec.split, file);
-  const auto eps = runs::pick(ds, names);
-  if (eps.empty()) throw DataError(file + ": no episodes to score");
-  for (const auto* e : eps)
-    if (e->num_samples() < std::max(2, ae.cfg.data.window))
-      throw DataError(file + ": episode '" + e->name + "' has " + std::to_string(e->num_samples()) +
-                      " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
-  const int64_t H = eps[0]->grasp.height, W = eps[0]->grasp.width;
-  const int64_t K = mdn.cfg.model.components;
-  auto inputs = runs::cached_mdn_episodes(ae, eps);
-
-  // ---- per-step predictions ---------------------------------------------------
-  std::vector<EpisodeEval> ev(eps.size());
+// The runs and data scored and each episode's per-step predictions.
+struct GraspScoring {
+  std::string mdn_dir, file;
+  runs::MdnRun mdn;
+  data::Dataset ds;
+  std::vector<const data::Episode*> eps;
+  int64_t H = 0, W = 0, K = 0;
+  std::vector<EpisodeEval> ev;
   double nll_sum = 0, mse_sum = 0;
   int64_t rows = 0;
-  for (size_t i = 0; i < eps.size(); ++i) {
-    const auto& e = *eps[i];
-    auto& x = ev[i];
-    x.e = &e;
-    x.T = e.num_samples();
-    x.tc = std::clamp<int64_t>(e.grasp.contact_step, 1, x.T - 1);
-    const auto tr = runs::predict_mdn(mdn, inputs[i]);
-    const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
-    const auto target = torch::tensor({inputs[i].target[0], inputs[i].target[1]}).expand({x.T, 2});
-    nll_sum += dist::mdn_nll(head, target).sum().item<double>();
-    const auto truth = torch::tensor({inputs[i].palm[0], inputs[i].palm[1], inputs[i].palm[2]});
-    mse_sum += (tr.palm - truth).pow(2).sum(1).sum().item<double>();
-    rows += x.T;
-    const auto ray = baselines::ray_baseline(e);
-    const float* pp = tr.palm.data_ptr<float>();
-    const double tn = std::sqrt(double(truth.pow(2).sum().item<float>()));
-    for (int64_t t = 0; t < x.T; ++t) {
-      const auto m = to_pixels(dist::to_mixture(head, t), double(W), double(H));
-      const auto mp = m.mean_point();
-      const int top = m.top_component();
-      x.seg[0].push_back(baselines::segment_from_pixel(e, mp[0], mp[1]));
-      x.seg[1].push_back(baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]));
-      x.seg[2].push_back(ray[t]);
-      const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
-      const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
-      const double dot = p[0] * inputs[i].palm[0] + p[1] * inputs[i].palm[1] + p[2] * inputs[i].palm[2];
-      x.cosine.push_back(pn > 0 && tn > 0 ? dot / (pn * tn) : 0.0);
-      x.palm.push_back(p);
-      x.mixture.push_back(m);
-    }
-  }
+};
 
-  // ---- scores -------------------------------------------------------------------
-  GraspEvalResult res;
-  res.episodes = static_cast<int64_t>(ev.size());
-  res.steps = rows;
-  res.test_nll = nll_sum / rows;
-  res.test_mse = mse_sum / rows;
-  const int nb = ec.bins;
-  const auto seed = static_cast<uint64_t>(cfg.common.seed);
-  // Mean over episodes of the per-episode mean of each bin (episodes without a step in a bin are skipped there).
-  auto curve = [&](const std::function<bool(const EpisodeEval&, int64_t, double&)>& step_value, bool before) {
-    std::vector<double> sum(nb, 0), n(nb, 0);
-    for (const auto& x : ev) {
-      std::vector<double> bs(nb, 0), bn(nb, 0);
-      const int64_t end = before ? x.tc : x.T;
-      const double denom = before ? double(x.tc) : double(std::max<int64_t>(1, x.T - 1));
-      for (int64_t t = 0; t < end; ++t) {
-        double v;
-        if (!step_value(x, t, v)) continue;
-        const int b = bin_of(t / denom, nb);
-        bs[b] += v, bn[b] += 1;
-      }
-      for (int b = 0; b < nb; ++b)
-        if (bn[b] > 0) sum[b] += bs[b] / bn[b], n[b] += 1;
+// One episode's per-step segments (mixture mean, top component, ray), palm cosine and mixture.
+void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const data::Episode& e, EpisodeEval& x) {
+  x.e = &e;
+  x.T = e.num_samples();
+  x.tc = std::clamp<int64_t>(e.grasp.contact_step, 1, x.T - 1);
+  const auto tr = runs::predict_mdn(s.mdn, in);
+  const auto head = dist::mdn_head(tr.raw, s.K, s.mdn.cfg.model.scale_floor);
+  const auto target = torch::tensor({in.target[0], in.target[1]}).expand({x.T, 2});
+  s.nll_sum += dist::mdn_nll(head, target).sum().item<double>();
+  const auto truth = torch::tensor({in.palm[0], in.palm[1], in.palm[2]});
+  s.mse_sum += (tr.palm - truth).pow(2).sum(1).sum().item<double>();
+  s.rows += x.T;
+  const auto ray = baselines::ray_baseline(e);
+  const float* pp = tr.palm.data_ptr<float>();
+  const double tn = std::sqrt(double(truth.pow(2).sum().item<float>()));
+  for (int64_t t = 0; t < x.T; ++t) {
+    const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
+    const auto mp = m.mean_point();
+    const int top = m.top_component();
+    x.seg[0].push_back(baselines::segment_from_pixel(e, mp[0], mp[1]));
+    x.seg[1].push_back(baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]));
+    x.seg[2].push_back(ray[t]);
+    const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
+    const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+    const double dot = p[0] * in.palm[0] + p[1] * in.palm[1] + p[2] * in.palm[2];
+    x.cosine.push_back(pn > 0 && tn > 0 ? dot / (pn * tn) : 0.0);
+    x.palm.push_back(p);
+    x.mixture.push_back(m);
+  }
+}
+
+void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
+  const auto& ec = cfg.eval;
+  s.mdn_dir = resolve_run(ec.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
+  s.mdn = runs::load_mdn_run(s.mdn_dir);
+  auto& ae = s.mdn.autoencoder;
+  s.file = ec.file.empty() ? ae.cfg.data.file : ec.file;
+  spdlog::info("scoring {} ({} split) with LSTM-MDN {} on the frozen encoder {}", s.file, ec.split, s.mdn_dir, ae.dir);
+  s.ds = data::read_dataset(s.file, true);
+  if (s.ds.info.scenario != data::Scenario::kGrasp)
+    throw DataError(s.file + ": scenario is '" + data::scenario_name(s.ds.info.scenario) +
+                    "', the grasp evaluation needs grasp");
+  s.eps = runs::pick(s.ds, split_names(s.ds, ec.split, s.file));
+  if (s.eps.empty()) throw DataError(s.file + ": no episodes to score");
+  for (const auto* e : s.eps)
+    if (e->num_samples() < std::max(2, ae.cfg.data.window))
+      throw DataError(s.file + ": episode '" + e->name + "' has " + std::to_string(e->num_samples()) +
+                      " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
+  s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
+  s.K = s.mdn.cfg.model.components;
+  const auto inputs = runs::cached_mdn_episodes(ae, s.eps);
+  s.ev.resize(s.eps.size());
+  for (size_t i = 0; i < s.eps.size(); ++i) predict_grasp_episode(s, inputs[i], *s.eps[i], s.ev[i]);
+}
+
+// Mean over episodes of the per-episode mean of each tau bin (episodes
+// without a step in a bin are skipped there); `before`: steps before contact.
+std::vector<double> bin_curve(const std::vector<EpisodeEval>& ev, int nb, bool before,
+                              const std::function<double(const EpisodeEval&, int64_t)>& step_value) {
+  std::vector<double> sum(nb, 0), n(nb, 0);
+  for (const auto& x : ev) {
+    std::vector<double> bs(nb, 0), bn(nb, 0);
+    const int64_t end = before ? x.tc : x.T;
+    const double denom = before ? double(x.tc) : double(std::max<int64_t>(1, x.T - 1));
+    for (int64_t t = 0; t < end; ++t) {
+      const int b = bin_of(t / denom, nb);
+      bs[b] += step_value(x, t), bn[b] += 1;
     }
-    std::vector<double> c(nb);
-    for (int b = 0; b < nb; ++b) c[b] = n[b] > 0 ? sum[b] / n[b] : NAN;
-    return c;
-  };
+    for (int b = 0; b < nb; ++b)
+      if (bn[b] > 0) sum[b] += bs[b] / bn[b], n[b] += 1;
+  }
+  std::vector<double> c(nb);
+  for (int b = 0; b < nb; ++b) c[b] = n[b] > 0 ? sum[b] / n[b] : NAN;
+  return c;
+}
+
+// Correct rates (all episode, before contact) per method and the palm cosine.
+void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEvalResult& res) {
+  const auto& ec = cfg.eval;
+  const auto seed = static_cast<uint64_t>(cfg.common.seed);
   for (int m = 0; m < 3; ++m) {
-    GraspMethodScore s;
-    s.method = kMethods[m];
+    GraspMethodScore sc;
+    sc.method = kMethods[m];
     std::vector<double> all, before;
-    for (const auto& x : ev) {
+    for (const auto& x : s.ev) {
       int64_t ok_all = 0, ok_before = 0;
       for (int64_t t = 0; t < x.T; ++t) {
         const bool ok = x.seg[m][t] == x.e->grasp.segment;
@@ -260,63 +266,57 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
       all.push_back(double(ok_all) / x.T);
       before.push_back(double(ok_before) / x.tc);
     }
-    s.all = stats::bootstrap_mean(all, seed, ec.bootstrap);
-    s.before = stats::bootstrap_mean(before, seed, ec.bootstrap);
-    auto correct = [m](const EpisodeEval& x, int64_t t, double& v) {
-      v = x.seg[m][t] == x.e->grasp.segment;
-      return true;
-    };
-    s.curve_all = curve(correct, false);
-    s.curve_before = curve(correct, true);
-    res.methods.push_back(s);
+    sc.all = stats::bootstrap_mean(all, seed, ec.bootstrap);
+    sc.before = stats::bootstrap_mean(before, seed, ec.bootstrap);
+    auto correct = [m](const EpisodeEval& x, int64_t t) { return double(x.seg[m][t] == x.e->grasp.segment); };
+    sc.curve_all = bin_curve(s.ev, ec.bins, false, correct);
+    sc.curve_before = bin_curve(s.ev, ec.bins, true, correct);
+    res.methods.push_back(sc);
   }
   std::vector<double> cos_ep;
-  for (const auto& x : ev) cos_ep.push_back(stats::mean(x.cosine));
+  for (const auto& x : s.ev) cos_ep.push_back(stats::mean(x.cosine));
   res.cosine = stats::bootstrap_mean(cos_ep, seed, ec.bootstrap);
   res.angle_deg = std::acos(std::clamp(res.cosine.estimate, -1.0, 1.0)) * 180.0 / M_PI;
-  res.cosine_curve = curve(
-      [](const EpisodeEval& x, int64_t t, double& v) {
-        v = x.cosine[t];
-        return true;
-      },
-      false);
+  res.cosine_curve = bin_curve(s.ev, ec.bins, false, [](const EpisodeEval& x, int64_t t) { return x.cosine[t]; });
+}
 
-  // Autoencoder test-set loss: its training loss on the scored episodes' windows (same stride).
-  {
-    torch::NoGradGuard ng;
-    const auto w = runs::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
-    std::vector<int64_t> idx(w.size());
-    for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
-    const auto total = runs::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
-      const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
-      const auto logits = ae.model->forward(b.x);
-      return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
-                                         : torch::mse_loss(torch::sigmoid(logits), b.y))
-          .item<double>();
-    });
-    res.ae_test_loss = total.weight > 0 ? total.sum / total.weight : NAN;
-  }
-  // LSTM-MDN train-set losses with dropout off (the checkpoint's training loss has dropout on).
-  double train_nll = NAN, train_mse = NAN;
-  if (!ds.splits.train.empty()) {
-    const auto train_eps = runs::pick(ds, ds.splits.train);
-    const auto tin = runs::cached_mdn_episodes(ae, train_eps);
-    double ns = 0, ms = 0;
-    int64_t nr = 0;
-    for (const auto& m : tin) {
-      const auto tr = runs::predict_mdn(mdn, m);
-      const auto head = dist::mdn_head(tr.raw, K, mdn.cfg.model.scale_floor);
-      ns += dist::mdn_nll(head, torch::tensor({m.target[0], m.target[1]}).expand({m.T, 2})).sum().item<double>();
-      ms += (tr.palm - torch::tensor({m.palm[0], m.palm[1], m.palm[2]})).pow(2).sum(1).sum().item<double>();
-      nr += m.T;
-    }
-    train_nll = ns / nr, train_mse = ms / nr;
-  }
+// Autoencoder test-set loss: its training loss on the scored episodes' windows (same stride).
+double autoencoder_test_loss(runs::AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+  torch::NoGradGuard ng;
+  const auto w = runs::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
+  std::vector<int64_t> idx(w.size());
+  for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
+  const auto total = runs::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
+    const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+    const auto logits = ae.model->forward(b.x);
+    return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
+                                       : torch::mse_loss(torch::sigmoid(logits), b.y))
+        .item<double>();
+  });
+  return total.weight > 0 ? total.sum / total.weight : NAN;
+}
 
-  // ---- tables ---------------------------------------------------------------------
-  auto written = [&](const std::string& name) {
-    for (const char* ext : {".md", ".csv", ".json"}) res.files.push_back(out + "/" + name + ext);
-  };
+// LSTM-MDN train-set NLL and MSE with dropout off (the checkpoint's training loss has dropout on).
+std::pair<double, double> mdn_train_losses(GraspScoring& s) {
+  if (s.ds.splits.train.empty()) return {NAN, NAN};
+  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train));
+  double ns = 0, ms = 0;
+  int64_t nr = 0;
+  for (const auto& m : tin) {
+    const auto tr = runs::predict_mdn(s.mdn, m);
+    const auto head = dist::mdn_head(tr.raw, s.K, s.mdn.cfg.model.scale_floor);
+    ns += dist::mdn_nll(head, torch::tensor({m.target[0], m.target[1]}).expand({m.T, 2})).sum().item<double>();
+    ms += (tr.palm - torch::tensor({m.palm[0], m.palm[1], m.palm[2]})).pow(2).sum(1).sum().item<double>();
+    nr += m.T;
+  }
+  return {ns / nr, ms / nr};
+}
+
+// Tables 4.4, 4.5, 4.6, the palm cosine and the Figs. 4.4/4.5 data, in report order.
+std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& res, const GraspEvalConfig& ec,
+                                std::pair<double, double> train_loss) {
+  const auto& ae = s.mdn.autoencoder;
+  const auto& mdn = s.mdn;
   const std::string n_eps = std::to_string(res.episodes) + " " + ec.split + " episodes";
   Table t44{"Table 4.4 - training results of the CNN-BiLSTM autoencoder",
             {"Model", "Epochs", "Best epoch", "Batch size", "Train set loss", "Validation loss", "Test set loss",
@@ -329,9 +329,6 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
                       std::to_string(ae.cfg.train.batch_size), fmt(ae.info.state.best_train_loss, 6),
                       fmt(ae.info.state.best_val, 6), fmt(res.ae_test_loss, 6), fmt(training_seconds(ae.dir), 1), "165",
                       "5.43E-05", "1.20E-04"});
-  t44.write(out, "table_4_4_autoencoder");
-  written("table_4_4_autoencoder");
-
   Table t45{"Table 4.5 - training results of the LSTM-MDN",
             {"Model", "Epochs", "Best epoch", "Batch size", "Train NLL", "Train MSE", "Test NLL", "Test MSE",
              "Training time (s)", "Thesis epochs", "Thesis train NLL / MSE", "Thesis test NLL / MSE"},
@@ -340,12 +337,9 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
             "normal (sum over x, y, z). Both per step with dropout off, train = the train split, test = the " + n_eps +
             ". The thesis's NLL has another scale (its pixel units are not given)."};
   t45.rows.push_back({"LSTM-MDN", std::to_string(mdn.info.epochs_run), std::to_string(mdn.info.state.best_epoch),
-                      std::to_string(mdn.cfg.train.batch_size), fmt(train_nll, 4), fmt(train_mse, 6), fmt(res.test_nll, 4),
-                      fmt(res.test_mse, 6), fmt(training_seconds(mdn.dir), 1), "45", "-0.6562 / 2.23E-04",
-                      "-0.2086 / 2.24E-04"});
-  t45.write(out, "table_4_5_lstm_mdn");
-  written("table_4_5_lstm_mdn");
-
+                      std::to_string(mdn.cfg.train.batch_size), fmt(train_loss.first, 4), fmt(train_loss.second, 6),
+                      fmt(res.test_nll, 4), fmt(res.test_mse, 6), fmt(training_seconds(mdn.dir), 1), "45",
+                      "-0.6562 / 2.23E-04", "-0.2086 / 2.24E-04"});
   Table t46{"Table 4.6 - correct rate of the point-of-grasp prediction (segment)",
             {"Method", "All episode (%)", "95% CI low", "95% CI high", "Before contact (%)", "95% CI low", "95% CI high",
              "Thesis all (%)", "Thesis before (%)"},
@@ -356,13 +350,10 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
             " of each episode's correct fraction; percentile bootstrap over episodes (" + std::to_string(ec.bootstrap) +
             " resamples). The ray baseline has no prediction until the hand moves (counted wrong)."};
   for (int m = 0; m < 3; ++m) {
-    const auto& s = res.methods[m];
-    t46.rows.push_back({kMethods[m], pct(s.all.estimate), pct(s.all.lo), pct(s.all.hi), pct(s.before.estimate),
-                        pct(s.before.lo), pct(s.before.hi), kThesisAll[m], kThesisBefore[m]});
+    const auto& r = res.methods[m];
+    t46.rows.push_back({kMethods[m], pct(r.all.estimate), pct(r.all.lo), pct(r.all.hi), pct(r.before.estimate),
+                        pct(r.before.lo), pct(r.before.hi), kThesisAll[m], kThesisBefore[m]});
   }
-  t46.write(out, "table_4_6_correct_rate");
-  written("table_4_6_correct_rate");
-
   Table tc{"Palm-normal cosine similarity (Fig. 4.5)",
            {"Mean cosine", "95% CI low", "95% CI high", "Angle (deg)", "Thesis cosine", "Thesis angle (deg)"},
            {},
@@ -370,158 +361,153 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
            "over the " + n_eps + "."};
   tc.rows.push_back({fmt(res.cosine.estimate, 4), fmt(res.cosine.lo, 4), fmt(res.cosine.hi, 4), fmt(res.angle_deg, 2),
                      "0.948", "18.55"});
-  tc.write(out, "table_palm_cosine");
-  written("table_palm_cosine");
-
   Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin",
             {"tau", "mean_all", "top_all", "ray_all", "mean_before", "top_before", "ray_before", "palm_cosine"},
             {},
             "All-episode columns and the cosine use tau = t / t_end; before-contact columns tau = t / t_contact."};
-  std::ostringstream dat;
-  for (int b = 0; b < nb; ++b) {
-    const double c = (b + 0.5) / nb;
-    std::vector<std::string> row{fmt(c, 3)};
-    dat << c;
-    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_all[b], 4)), dat << ' ' << res.methods[m].curve_all[b];
-    for (int m = 0; m < 3; ++m)
-      row.push_back(fmt(res.methods[m].curve_before[b], 4)), dat << ' ' << res.methods[m].curve_before[b];
+  for (int b = 0; b < ec.bins; ++b) {
+    std::vector<std::string> row{fmt((b + 0.5) / ec.bins, 3)};
+    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_all[b], 4));
+    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_before[b], 4));
     row.push_back(fmt(res.cosine_curve[b], 4));
-    dat << ' ' << res.cosine_curve[b] << '\n';
     cv_.rows.push_back(row);
   }
-  cv_.write(out, "fig_4_4_4_5_curves");
-  written("fig_4_4_4_5_curves");
+  return {t44, t45, t46, tc, cv_};
+}
 
-  // ---- figures ----------------------------------------------------------------------
-  std::string example;
-  if (ec.plots) {
-    write_file_atomic(out + "/fig_4_4.dat", dat.str());
-    const std::string head = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n"
-                             "set ylabel 'correct rate'\nset yrange [0:1.05]\n";
-    const std::string lines = "u 1:%d w lp lw 2 title 'network (mixture mean)', '' u 1:%d w lp lw 2 title 'network (top "
-                              "component)', '' u 1:%d w lp lw 2 title 'ray baseline'\n";
-    char buf[512];
-    std::snprintf(buf, sizeof buf, lines.c_str(), 2, 3, 4);
-    plot::render(out, "fig_4_4a_all_episode",
-                 head + "set output 'fig_4_4a_all_episode.png'\nset title 'Grasp-point correct rate, all episode time'\n"
-                        "set xlabel 'normalised time t / t_end'\nplot 'fig_4_4.dat' " + buf);
-    std::snprintf(buf, sizeof buf, lines.c_str(), 5, 6, 7);
-    plot::render(out, "fig_4_4b_before_contact",
-                 head + "set output 'fig_4_4b_before_contact.png'\nset title 'Grasp-point correct rate before contact'\n"
-                        "set xlabel 'normalised time t / t_contact'\nplot 'fig_4_4.dat' " + buf);
-    plot::render(out, "fig_4_5_palm_cosine",
-                 "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom left\n"
-                 "set output 'fig_4_5_palm_cosine.png'\nset title 'Cosine similarity of the palm-normal prediction'\n"
-                 "set xlabel 'normalised time t / t_end'\nset ylabel 'cosine similarity'\nset yrange [*:1.02]\n"
-                 "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin'" +
-                     (std::isfinite(res.cosine.estimate)
-                          ? ", " + fmt(res.cosine.estimate, 4) +
-                                " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
-                                fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n"
-                          : std::string("\n")));
-    for (const char* p : {"fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png", "fig_4_5_palm_cosine.png"})
-      res.files.push_back(out + "/" + p);
-
-    // example episode for Figs. 4.3, 4.6, 4.7
-    size_t ex = 0;
-    bool found = false;
-    for (size_t i = 0; i < ev.size() && !found; ++i) {
-      if (!ec.example_episode.empty()) found = ev[i].e->name == ec.example_episode;
-      else found = ev[i].seg[1][ev[i].tc - 1] == ev[i].e->grasp.segment;
-      if (found) ex = i;
-    }
-    if (!found && !ec.example_episode.empty())
-      throw ConfigError("config key 'eval.example_episode': '" + ec.example_episode + "' is not among the scored episodes");
-    const auto& x = ev[ex];
-    const auto& g = x.e->grasp;
-    example = x.e->name;
-    const int Hi = static_cast<int>(H), Wi = static_cast<int>(W);
-
-    // Fig. 4.3: input / truth / reconstruction of the window ending at contact
-    {
-      torch::NoGradGuard ng;
-      const int S = ae.cfg.data.window;
-      const std::vector<const data::Episode*> one{x.e};
-      const std::vector<runs::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
-      const int64_t i0 = 0;
-      const auto b = runs::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
-      const auto rec = torch::sigmoid(ae.model->forward(b.x)).contiguous();
-      std::vector<cv::Mat> rows_img;
-      for (int r = 0; r < 3; ++r) {
-        std::vector<cv::Mat> tiles;
-        for (int s = 0; s < S; ++s) {
-          const int64_t f = w[0].end - (S - 1) + s;
-          cv::Mat tile;
-          if (r == 0) tile = depth_tile(g, f);
-          else {
-            const auto src = r == 1 ? b.y : rec;
-            tile = gray_tile(src.data_ptr<float>() + s * H * W, Hi, Wi);
-          }
-          if (s == 0) label(tile, r == 0 ? "input depth" : r == 1 ? "ground truth" : "reconstruction", cv::Scalar(0, 200, 255));
-          cv::rectangle(tile, {0, 0}, {tile.cols - 1, tile.rows - 1}, cv::Scalar(80, 80, 80));
-          tiles.push_back(tile);
-        }
-        cv::Mat row;
-        cv::hconcat(tiles, row);
-        rows_img.push_back(row);
-      }
-      cv::Mat fig;
-      cv::vconcat(rows_img, fig);
-      write_png(out + "/fig_4_3_reconstruction.png", fig);
-    }
-    // Fig. 4.6: mixture over the depth frame, its density, palm normals (truth red, prediction blue)
-    {
-      const int64_t t = x.tc / 2;
-      const auto& m = x.mixture[t];
-      cv::Mat left = depth_tile(g, t);
-      draw_mixture(left, m, true);
-      const auto mp = m.mean_point();
-      cv::drawMarker(left, px(mp[0], mp[1]), cv::Scalar(0, 255, 255), cv::MARKER_CROSS, 14, 2);
-      cv::drawMarker(left, px(g.contact_pixel[0], g.contact_pixel[1]), cv::Scalar(0, 0, 255), cv::MARKER_TILTED_CROSS, 14, 2);
-      label(left, "mixture (green), mean (yellow), truth (red)");
-      const auto d = m.density_image(Hi, Wi);
-      const float mx = *std::max_element(d.begin(), d.end());
-      cv::Mat df(Hi, Wi, CV_32F, const_cast<float*>(d.data())), d8, mid;
-      cv::Mat(df / std::max(mx, 1e-20f)).convertTo(d8, CV_8U, 255.0);
-      cv::applyColorMap(d8, mid, cv::COLORMAP_VIRIDIS);
-      cv::resize(mid, mid, cv::Size(Wi * kScale, Hi * kScale), 0, 0, cv::INTER_LINEAR);
-      label(mid, "density");
-      cv::Mat right = depth_tile(g, t);
-      const auto cp = d3(g.contact_point);
-      arrow(right, g, cp, d3(g.contact_palm_normal), 0.08, cv::Scalar(0, 0, 255));
-      arrow(right, g, cp, x.palm[t], 0.08, cv::Scalar(255, 80, 0));
-      label(right, "palm normal: truth (red), prediction (blue)");
-      cv::Mat fig;
-      cv::hconcat(std::vector<cv::Mat>{left, mid, right}, fig);
-      write_png(out + "/fig_4_6_mdn_example.png", fig);
-    }
-    // Fig. 4.7: the density over four instants up to contact, predicted palm normal from the palm (cyan)
-    {
-      std::vector<cv::Mat> tiles;
-      for (double f : {0.25, 0.5, 0.75, 1.0}) {
-        const int64_t t = std::min<int64_t>(x.T - 1, static_cast<int64_t>(std::lround(f * x.tc)));
-        cv::Mat tile = depth_tile(g, t);
-        overlay_density(tile, x.mixture[t], Hi, Wi);
-        draw_mixture(tile, x.mixture[t], true);
-        arrow(tile, g, d3(x.e->effector_position[t]), x.palm[t], 0.08, cv::Scalar(255, 255, 0));
-        char buf[64];
-        std::snprintf(buf, sizeof buf, "t = %.2f s (%.0f%% of contact)", x.e->time[t] - x.e->time[0], 100 * f);
-        label(tile, buf);
-        tiles.push_back(tile);
-      }
-      cv::Mat fig;
-      cv::hconcat(tiles, fig);
-      write_png(out + "/fig_4_7_density_sequence.png", fig);
-    }
-    for (const char* p : {"fig_4_3_reconstruction.png", "fig_4_6_mdn_example.png", "fig_4_7_density_sequence.png"})
-      res.files.push_back(out + "/" + p);
+// Figs. 4.4a/b (correct rate per tau bin) and 4.5 (palm cosine).
+void plot_grasp_curves(const std::string& out, const GraspEvalResult& res, int nb) {
+  std::ostringstream dat;
+  for (int b = 0; b < nb; ++b) {
+    dat << (b + 0.5) / nb;
+    for (int m = 0; m < 3; ++m) dat << ' ' << res.methods[m].curve_all[b];
+    for (int m = 0; m < 3; ++m) dat << ' ' << res.methods[m].curve_before[b];
+    dat << ' ' << res.cosine_curve[b] << '\n';
   }
+  write_file_atomic(out + "/fig_4_4.dat", dat.str());
+  const std::string head = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n"
+                           "set ylabel 'correct rate'\nset yrange [0:1.05]\n";
+  const std::string lines = "u 1:%d w lp lw 2 title 'network (mixture mean)', '' u 1:%d w lp lw 2 title 'network (top "
+                            "component)', '' u 1:%d w lp lw 2 title 'ray baseline'\n";
+  char buf[512];
+  std::snprintf(buf, sizeof buf, lines.c_str(), 2, 3, 4);
+  plot::render(out, "fig_4_4a_all_episode",
+               head + "set output 'fig_4_4a_all_episode.png'\nset title 'Grasp-point correct rate, all episode time'\n"
+                      "set xlabel 'normalised time t / t_end'\nplot 'fig_4_4.dat' " + buf);
+  std::snprintf(buf, sizeof buf, lines.c_str(), 5, 6, 7);
+  plot::render(out, "fig_4_4b_before_contact",
+               head + "set output 'fig_4_4b_before_contact.png'\nset title 'Grasp-point correct rate before contact'\n"
+                      "set xlabel 'normalised time t / t_contact'\nplot 'fig_4_4.dat' " + buf);
+  plot::render(out, "fig_4_5_palm_cosine",
+               "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom left\n"
+               "set output 'fig_4_5_palm_cosine.png'\nset title 'Cosine similarity of the palm-normal prediction'\n"
+               "set xlabel 'normalised time t / t_end'\nset ylabel 'cosine similarity'\nset yrange [*:1.02]\n"
+               "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin'" +
+                   (std::isfinite(res.cosine.estimate)
+                        ? ", " + fmt(res.cosine.estimate, 4) +
+                              " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
+                              fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n"
+                        : std::string("\n")));
+}
 
-  // ---- report -------------------------------------------------------------------------
-  std::string md = "# Point-of-grasp prediction: evaluation\n\nData: `" + file + "` (" + ec.split + " split, " + n_eps +
-                   ", " + std::to_string(res.steps) + " steps).\nLSTM-MDN run: `" + mdn_dir + "`; autoencoder run: `" +
-                   ae.dir + "`; commit " + git_commit() + ".\n\n";
-  for (const Table* t : {&t44, &t45, &t46, &tc}) md += t->markdown() + "\n";
+// The example of Figs. 4.3, 4.6, 4.7: the named episode, else the first whose
+// top component is right just before contact.
+size_t grasp_example_index(const std::vector<EpisodeEval>& ev, const std::string& name) {
+  for (size_t i = 0; i < ev.size(); ++i) {
+    const bool found = !name.empty() ? ev[i].e->name == name : ev[i].seg[1][ev[i].tc - 1] == ev[i].e->grasp.segment;
+    if (found) return i;
+  }
+  if (!name.empty()) throw ConfigError("config key 'eval.example_episode': '" + name + "' is not among the scored episodes");
+  return 0;
+}
+
+// Fig. 4.3: input / truth / reconstruction of the window ending at contact.
+void fig_reconstruction(const std::string& out, runs::AutoencoderRun& ae, const EpisodeEval& x, int Hi, int Wi) {
+  torch::NoGradGuard ng;
+  const auto& g = x.e->grasp;
+  const int S = ae.cfg.data.window;
+  const std::vector<const data::Episode*> one{x.e};
+  const std::vector<runs::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
+  const int64_t i0 = 0;
+  const auto b = runs::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
+  const auto rec = torch::sigmoid(ae.model->forward(b.x)).contiguous();
+  std::vector<cv::Mat> rows_img;
+  for (int r = 0; r < 3; ++r) {
+    std::vector<cv::Mat> tiles;
+    for (int s = 0; s < S; ++s) {
+      const int64_t f = w[0].end - (S - 1) + s;
+      cv::Mat tile;
+      if (r == 0) tile = depth_tile(g, f);
+      else tile = gray_tile((r == 1 ? b.y : rec).data_ptr<float>() + s * int64_t(Hi) * Wi, Hi, Wi);
+      if (s == 0) label(tile, r == 0 ? "input depth" : r == 1 ? "ground truth" : "reconstruction", cv::Scalar(0, 200, 255));
+      cv::rectangle(tile, {0, 0}, {tile.cols - 1, tile.rows - 1}, cv::Scalar(80, 80, 80));
+      tiles.push_back(tile);
+    }
+    cv::Mat row;
+    cv::hconcat(tiles, row);
+    rows_img.push_back(row);
+  }
+  cv::Mat fig;
+  cv::vconcat(rows_img, fig);
+  write_png(out + "/fig_4_3_reconstruction.png", fig);
+}
+
+// Fig. 4.6: mixture over the depth frame, its density, palm normals (truth red, prediction blue).
+void fig_mdn_example(const std::string& out, const EpisodeEval& x, int Hi, int Wi) {
+  const auto& g = x.e->grasp;
+  const int64_t t = x.tc / 2;
+  const auto& m = x.mixture[t];
+  cv::Mat left = depth_tile(g, t);
+  draw_mixture(left, m, true);
+  const auto mp = m.mean_point();
+  cv::drawMarker(left, px(mp[0], mp[1]), cv::Scalar(0, 255, 255), cv::MARKER_CROSS, 14, 2);
+  cv::drawMarker(left, px(g.contact_pixel[0], g.contact_pixel[1]), cv::Scalar(0, 0, 255), cv::MARKER_TILTED_CROSS, 14, 2);
+  label(left, "mixture (green), mean (yellow), truth (red)");
+  const auto d = m.density_image(Hi, Wi);
+  const float mx = *std::max_element(d.begin(), d.end());
+  cv::Mat df(Hi, Wi, CV_32F, const_cast<float*>(d.data())), d8, mid;
+  cv::Mat(df / std::max(mx, 1e-20f)).convertTo(d8, CV_8U, 255.0);
+  cv::applyColorMap(d8, mid, cv::COLORMAP_VIRIDIS);
+  cv::resize(mid, mid, cv::Size(Wi * kScale, Hi * kScale), 0, 0, cv::INTER_LINEAR);
+  label(mid, "density");
+  cv::Mat right = depth_tile(g, t);
+  const auto cp = d3(g.contact_point);
+  arrow(right, g, cp, d3(g.contact_palm_normal), 0.08, cv::Scalar(0, 0, 255));
+  arrow(right, g, cp, x.palm[t], 0.08, cv::Scalar(255, 80, 0));
+  label(right, "palm normal: truth (red), prediction (blue)");
+  cv::Mat fig;
+  cv::hconcat(std::vector<cv::Mat>{left, mid, right}, fig);
+  write_png(out + "/fig_4_6_mdn_example.png", fig);
+}
+
+// Fig. 4.7: the density over four instants up to contact, predicted palm normal from the palm (cyan).
+void fig_density_sequence(const std::string& out, const EpisodeEval& x, int Hi, int Wi) {
+  const auto& g = x.e->grasp;
+  std::vector<cv::Mat> tiles;
+  for (double f : {0.25, 0.5, 0.75, 1.0}) {
+    const int64_t t = std::min<int64_t>(x.T - 1, static_cast<int64_t>(std::lround(f * x.tc)));
+    cv::Mat tile = depth_tile(g, t);
+    overlay_density(tile, x.mixture[t], Hi, Wi);
+    draw_mixture(tile, x.mixture[t], true);
+    arrow(tile, g, d3(x.e->effector_position[t]), x.palm[t], 0.08, cv::Scalar(255, 255, 0));
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "t = %.2f s (%.0f%% of contact)", x.e->time[t] - x.e->time[0], 100 * f);
+    label(tile, buf);
+    tiles.push_back(tile);
+  }
+  cv::Mat fig;
+  cv::hconcat(tiles, fig);
+  write_png(out + "/fig_4_7_density_sequence.png", fig);
+}
+
+// REPORT.md and results.json.
+void write_grasp_report(const std::string& out, const GraspScoring& s, const GraspEvalConfig& ec,
+                        const std::vector<Table>& tables, const std::string& example, GraspEvalResult& res) {
+  const std::string n_eps = std::to_string(res.episodes) + " " + ec.split + " episodes";
+  std::string md = "# Point-of-grasp prediction: evaluation\n\nData: `" + s.file + "` (" + ec.split + " split, " + n_eps +
+                   ", " + std::to_string(res.steps) + " steps).\nLSTM-MDN run: `" + s.mdn_dir + "`; autoencoder run: `" +
+                   s.mdn.autoencoder.dir + "`; commit " + git_commit() + ".\n\n";
+  for (size_t i = 0; i < 4; ++i) md += tables[i].markdown() + "\n";  // all but the curve data
   if (ec.plots)
     md += "### Figures (example episode " + example + ")\n\n![Fig. 4.3](fig_4_3_reconstruction.png)\n"
           "![Fig. 4.4a](fig_4_4a_all_episode.png)\n![Fig. 4.4b](fig_4_4b_before_contact.png)\n"
@@ -535,14 +521,48 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
                    fmt(res.cosine.estimate, 6) + ", \"palm_cosine_ci\": [" + fmt(res.cosine.lo, 6) + ", " +
                    fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) + ", \"methods\": {";
   for (int m = 0; m < 3; ++m) {
-    const auto& s = res.methods[m];
-    js += std::string(m ? ", " : "") + "\"" + kKeys[m] + "\": {\"all\": " + fmt(s.all.estimate, 6) + ", \"all_ci\": [" +
-          fmt(s.all.lo, 6) + ", " + fmt(s.all.hi, 6) + "], \"before_contact\": " + fmt(s.before.estimate, 6) +
-          ", \"before_contact_ci\": [" + fmt(s.before.lo, 6) + ", " + fmt(s.before.hi, 6) + "]}";
+    const auto& r = res.methods[m];
+    js += std::string(m ? ", " : "") + "\"" + kKeys[m] + "\": {\"all\": " + fmt(r.all.estimate, 6) + ", \"all_ci\": [" +
+          fmt(r.all.lo, 6) + ", " + fmt(r.all.hi, 6) + "], \"before_contact\": " + fmt(r.before.estimate, 6) +
+          ", \"before_contact_ci\": [" + fmt(r.before.lo, 6) + ", " + fmt(r.before.hi, 6) + "]}";
   }
   js += "}}\n";
   write_file_atomic(out + "/results.json", js);
   res.files.push_back(out + "/results.json");
+}
+
+}  // namespace
+
+// Load and predict, score, write the tables, the figures and the report.
+GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out) {
+  const auto& ec = cfg.eval;
+  GraspScoring s;
+  load_and_predict(cfg, s);
+  GraspEvalResult res;
+  res.episodes = static_cast<int64_t>(s.ev.size());
+  res.steps = s.rows;
+  res.test_nll = s.nll_sum / s.rows;
+  res.test_mse = s.mse_sum / s.rows;
+  score_grasp(s, cfg, res);
+  res.ae_test_loss = autoencoder_test_loss(s.mdn.autoencoder, s.eps);
+  const auto tables = grasp_tables(s, res, ec, mdn_train_losses(s));
+  res.files = write_tables(out, tables, {"table_4_4_autoencoder", "table_4_5_lstm_mdn",
+                                          "table_4_6_correct_rate", "table_palm_cosine", "fig_4_4_4_5_curves"});
+  std::string example;
+  if (ec.plots) {
+    plot_grasp_curves(out, res, ec.bins);
+    for (const char* p : {"fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png", "fig_4_5_palm_cosine.png"})
+      res.files.push_back(out + "/" + p);
+    const auto& x = s.ev[grasp_example_index(s.ev, ec.example_episode)];
+    example = x.e->name;
+    const int Hi = static_cast<int>(s.H), Wi = static_cast<int>(s.W);
+    fig_reconstruction(out, s.mdn.autoencoder, x, Hi, Wi);
+    fig_mdn_example(out, x, Hi, Wi);
+    fig_density_sequence(out, x, Hi, Wi);
+    for (const char* p : {"fig_4_3_reconstruction.png", "fig_4_6_mdn_example.png", "fig_4_7_density_sequence.png"})
+      res.files.push_back(out + "/" + p);
+  }
+  write_grasp_report(out, s, ec, tables, example, res);
   return res;
 }
 

@@ -84,4 +84,16 @@ void Table::write(const std::string& dir, const std::string& name) const {
   write_file_atomic(dir + "/" + name + ".json", json());
 }
 
+std::vector<std::string> write_tables(const std::string& dir, const std::vector<Table>& tables,
+                                      const std::vector<std::string>& names) {
+  if (tables.size() != names.size()) throw Error("write_tables: " + std::to_string(tables.size()) + " tables, " +
+                                                 std::to_string(names.size()) + " names");
+  std::vector<std::string> files;
+  for (size_t i = 0; i < tables.size(); ++i) {
+    tables[i].write(dir, names[i]);
+    for (const char* ext : {".md", ".csv", ".json"}) files.push_back(dir + "/" + names[i] + ext);
+  }
+  return files;
+}
+
 }  // namespace teleintent::eval

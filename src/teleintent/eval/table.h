@@ -18,6 +18,11 @@ struct Table {
   void write(const std::string& dir, const std::string& name) const;
 };
 
+// Writes each table as DIR/<name>.{md,csv,json} (names parallel to tables);
+// returns the files written, in order.
+std::vector<std::string> write_tables(const std::string& dir, const std::vector<Table>& tables,
+                                      const std::vector<std::string>& names);
+
 std::string fmt(double v, int decimals = 1);
 std::string pct(double v, int decimals = 1);  // 0.811 -> "81.1"
 std::string json_escape(const std::string& s);
