@@ -21,7 +21,7 @@ declare -A ALLOWED=(
   [train]="core data dist baselines models runs"
   [eval]="core data dist baselines models runs"
   [runtime]="core data dist baselines models runs"
-  [sweep]="core data eval"
+  [sweep]="core data"
   [ros]="core data dist baselines models runs runtime"
 )
 

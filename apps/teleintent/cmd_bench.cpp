@@ -12,7 +12,7 @@
 #include "common.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/train/mdn_task.h"
 #include "teleintent/runtime/target_predictor.h"
@@ -117,7 +117,7 @@ int run_bench(const BenchOptions& o) {
              std::to_string(lstm.cfg.data.lookback) + " --blend-in " + std::to_string(blend.dim) + " --blend1 " +
              std::to_string(blend.cfg.model.dense1) + " --blend2 " + std::to_string(blend.cfg.model.dense2) +
              " --objects " + std::to_string(lstm.num_objects)));
-  eval::Table t{"Target predictor: latency per step (look-back " + std::to_string(fused.lookback()) + ", " +
+  tables::Table t{"Target predictor: latency per step (look-back " + std::to_string(fused.lookback()) + ", " +
                     std::to_string(fused.num_objects()) + " objects, one thread)",
                 {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
                 {},
@@ -125,8 +125,8 @@ int run_bench(const BenchOptions& o) {
                 "the networks only). Command: teleintent bench --run " + o.run + " --input " + o.input + " --steps " +
                     std::to_string(o.steps) + "; commit " + git_commit() + "."};
   for (const auto& l : res)
-    t.rows.push_back({l.name, std::to_string(l.steps), eval::fmt(l.p50, 2), eval::fmt(l.p99, 2), eval::fmt(l.max, 1),
-                      l.steps ? eval::fmt(l.p50 / res[0].p50, 2) + "x" : l.note});
+    t.rows.push_back({l.name, std::to_string(l.steps), tables::fmt(l.p50, 2), tables::fmt(l.p99, 2), tables::fmt(l.max, 1),
+                      l.steps ? tables::fmt(l.p50 / res[0].p50, 2) + "x" : l.note});
   std::fputs(t.markdown().c_str(), stdout);
   std::string js = t.json();
   if (!o.grasp_run.empty()) {
@@ -164,17 +164,17 @@ int run_bench(const BenchOptions& o) {
                std::to_string(gp.window()) + " --hand-hidden " + std::to_string(mo.hand_hidden) + " --dense " +
                std::to_string(mo.dense) + " --components " + std::to_string(mo.components));
     const double p50 = us[us.size() / 2];
-    eval::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
+    tables::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
                   {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
                   {{"fused (im2col + sgemm CNN, fused LSTMs and dense; no allocation)", std::to_string(us.size()),
-                    eval::fmt(p50, 1), eval::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
-                    eval::fmt(us.back(), 1), "1.00x"},
+                    tables::fmt(p50, 1), tables::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
+                    tables::fmt(us.back(), 1), "1.00x"},
                    {"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(ul.size()),
-                    eval::fmt(ul[ul.size() / 2], 1), eval::fmt(ul[std::min(ul.size() - 1, ul.size() * 99 / 100)], 1),
-                    eval::fmt(ul.back(), 1), eval::fmt(ul[ul.size() / 2] / p50, 2) + "x"},
-                   {py.name, std::to_string(py.steps), eval::fmt(py.p50, 1), eval::fmt(py.p99, 1), eval::fmt(py.max, 1),
-                    py.steps ? eval::fmt(py.p50 / p50, 2) + "x" : py.note}},
+                    tables::fmt(ul[ul.size() / 2], 1), tables::fmt(ul[std::min(ul.size() - 1, ul.size() * 99 / 100)], 1),
+                    tables::fmt(ul.back(), 1), tables::fmt(ul[ul.size() / 2] / p50, 2) + "x"},
+                   {py.name, std::to_string(py.steps), tables::fmt(py.p50, 1), tables::fmt(py.p99, 1), tables::fmt(py.max, 1),
+                    py.steps ? tables::fmt(py.p50 / p50, 2) + "x" : py.note}},
                   "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input +
                       "; the Python reference runs the same networks on random frames (no depth scaling from uint16 "
                       "beyond /1000, no NaN checks)."};

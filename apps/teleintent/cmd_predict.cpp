@@ -15,7 +15,7 @@
 #include "common.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/runtime/target_predictor.h"
@@ -120,11 +120,11 @@ int serve_lines(Handle handle) {
     } catch (const YAML::Exception& e) {
       ++errors;
       std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
-                  eval::json_escape(e.what()).c_str());
+                  tables::json_escape(e.what()).c_str());
       spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
     } catch (const Error& e) {
       ++errors;
-      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), eval::json_escape(e.what()).c_str());
+      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), tables::json_escape(e.what()).c_str());
       spdlog::error("stdin line {}: {}", line_no, e.what());
     }
     std::fflush(stdout);
@@ -145,7 +145,7 @@ data::Dataset read_input(const PredictOptions& o, data::Scenario want, const cha
 int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
   for (const auto* ep : pick_episodes(ds, o)) {
-    const std::string name = eval::json_escape(ep->name);
+    const std::string name = tables::json_escape(ep->name);
     pr.reset(ep->scene);
     replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
@@ -285,7 +285,7 @@ int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
       throw DataError(o.input + ": episode '" + ep->name + "': frames of " + std::to_string(ep->grasp.height) + "x" +
                       std::to_string(ep->grasp.width) + ", the model was trained on " + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()));
-    const std::string name = eval::json_escape(ep->name);
+    const std::string name = tables::json_escape(ep->name);
     gp.reset();
     const int64_t px = ep->grasp.height * ep->grasp.width;
     replay_episode(*ep, o.realtime, [&](int64_t t) {

@@ -9,7 +9,8 @@ add_library(teleintent_core
   threads.cpp
   plot.cpp
   parallel.cpp
-  hash.cpp)
+  hash.cpp
+  table.cpp)
 target_include_directories(teleintent_core PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(teleintent_core
   PUBLIC yaml-cpp spdlog::spdlog Threads::Threads

@@ -18,7 +18,7 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/mixture.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 #include "teleintent/eval/target_eval.h"
 #include "teleintent/runs/loss_total.h"
 #include "teleintent/runs/mdn_run.h"
@@ -27,6 +27,8 @@
 namespace fs = std::filesystem;
 
 namespace teleintent::eval {
+
+using namespace teleintent::tables;
 
 namespace {
 

@@ -3,9 +3,11 @@
 #include <algorithm>
 
 #include "teleintent/dist/beta.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 
 namespace teleintent::eval {
+
+using namespace teleintent::tables;
 
 LstmScores score_beta_lstm(runs::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
                            uint64_t seed) {

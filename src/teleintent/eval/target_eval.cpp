@@ -13,12 +13,14 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/beta.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 #include "teleintent/runs/blended_run.h"
 
 namespace fs = std::filesystem;
 
 namespace teleintent::eval {
+
+using namespace teleintent::tables;
 
 namespace {
 

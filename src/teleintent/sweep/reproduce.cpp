@@ -21,7 +21,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 #include "teleintent/sweep/sweep.h"
 
 namespace fs = std::filesystem;
@@ -90,7 +90,7 @@ double yaml_number(const YAML::Node& n) {
   try {
     return n.as<double>();
   } catch (const YAML::Exception&) {
-    return NAN;  // "nan" as written by eval::fmt
+    return NAN;  // "nan" as written by tables::fmt
   }
 }
 
@@ -136,7 +136,7 @@ struct Claim {
   bool holds;
 };
 
-std::string pc(double v) { return eval::pct(v); }
+std::string pc(double v) { return tables::pct(v); }
 
 }  // namespace
 
@@ -267,13 +267,13 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
       {"Table 4.3", "Blending the LSTM with the baseline beats both", "86.6 % vs 81.1 / 72.7 %",
        pc(blend) + " % vs " + pc(lstm) + " / " + pc(base) + " %", blend > std::max(lstm, base)},
       {"Table 4.4", "The autoencoder reconstructs the object masks almost exactly (test MSE ~1e-4)", "1.20E-04",
-       eval::fmt(ae_loss, 6), ae_loss < 1e-3},
+       tables::fmt(ae_loss, 6), ae_loss < 1e-3},
       {"Table 4.6", "Over the whole episode the ray baseline beats the network", "58.1 vs 50.1 %",
        pc(ray_all) + " vs " + pc(mean_all) + " % (top component " + pc(top_all) + " %)", ray_all > mean_all},
       {"Table 4.6", "Before contact the network beats the ray baseline", "39.5 vs 36.9 %",
        pc(mean_b) + " vs " + pc(ray_b) + " % (top component " + pc(top_b) + " %)", mean_b > ray_b},
       {"Fig. 4.5", "The palm normal is predicted with a mean cosine similarity of ~0.95", "0.948 (18.55 deg)",
-       eval::fmt(cosine, 3) + " (" + eval::fmt(std::acos(std::clamp(cosine, -1.0, 1.0)) * 180 / M_PI, 1) + " deg)",
+       tables::fmt(cosine, 3) + " (" + tables::fmt(std::acos(std::clamp(cosine, -1.0, 1.0)) * 180 / M_PI, 1) + " deg)",
        cosine >= 0.93},
   };
 
@@ -287,10 +287,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
      << "`)\n- Commit: " << git_commit() << "\n- Written: " << now_utc() << "\n- Machine: " << machine()
      << "\n- Threads: " << p.threads << " per stage, sweep " << p.jobs << " workers x 1 thread"
      << "\n- Seed: each config's `seed` (1 unless the profile overrides it)\n- Wall time of all stages: "
-     << eval::fmt(total / 60, 1) << " min (skipped stages count their first run)\n\n";
+     << tables::fmt(total / 60, 1) << " min (skipped stages count their first run)\n\n";
   md << "## Stages\n\n| Stage | Command | Wall (s) | Peak RSS (MB) | Status | Commit |\n|---|---|---|---|---|---|\n";
   for (const auto& r : results)
-    md << "| " << r.stage << " | `" << r.command << "` | " << eval::fmt(r.seconds, 1) << " | " << eval::fmt(r.peak_rss_mb, 0)
+    md << "| " << r.stage << " | `" << r.command << "` | " << tables::fmt(r.seconds, 1) << " | " << tables::fmt(r.peak_rss_mb, 0)
        << " | " << r.status << " | " << r.commit << " |\n";
   md << "\nPeak RSS: the stage process's maximum resident set (wait4; for the sweep, its largest worker). Logs: `" << out
      << "/logs/`.\n\n";
@@ -319,7 +319,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
      << " files this report must contain; `teleintent reproduce --check " << out
      << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << grasp_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
-  std::string js = "{\"profile\": \"" + eval::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
+  std::string js = "{\"profile\": \"" + tables::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
   const auto files = manifest_files();
   for (size_t i = 0; i < files.size(); ++i) js += std::string(i ? ", " : "") + "\"" + files[i] + "\"";
   js += "]}\n";
@@ -392,9 +392,9 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
       throw Error("reproduce: stage " + st.name + " failed (exit " + std::to_string(r.rc) + "): " + last +
                       " (log: " + r.log + "; rerun to resume from this stage)", 1);
     }
-    write_file_atomic(rec, "{\"stage\": \"" + st.name + "\", \"command\": \"" + eval::json_escape(r.command) +
-                               "\", \"rc\": 0, \"seconds\": " + eval::fmt(r.seconds, 3) + ", \"peak_rss_mb\": " +
-                               eval::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\", \"config_hash\": \"" +
+    write_file_atomic(rec, "{\"stage\": \"" + st.name + "\", \"command\": \"" + tables::json_escape(r.command) +
+                               "\", \"rc\": 0, \"seconds\": " + tables::fmt(r.seconds, 3) + ", \"peak_rss_mb\": " +
+                               tables::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\", \"config_hash\": \"" +
                                hex64(file_hash(st.config)) + "\"}\n");
     results.push_back(r);
   }

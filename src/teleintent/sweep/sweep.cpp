@@ -20,7 +20,7 @@
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 
 extern char** environ;
 namespace fs = std::filesystem;
@@ -305,7 +305,7 @@ std::vector<PointResult> collect(const Spec& spec) {
     if (std::isnan(x) != std::isnan(y)) return !std::isnan(x);
     return x > y;
   });
-  eval::Table t;
+  tables::Table t;
   t.title = "Sweep " + spec.name + " (sorted by " + key + ")";
   t.header = {"Point", "Label"};
   for (const auto& m : spec.metrics) t.header.insert(t.header.end(), {m + " (%)", "95% CI"});
@@ -314,9 +314,9 @@ std::vector<PointResult> collect(const Spec& spec) {
   for (const auto& r : res) {
     std::vector<std::string> row{std::to_string(r.point.index), r.point.label};
     for (const auto& m : spec.metrics) {
-      row.push_back(eval::pct(value(r, m)));
+      row.push_back(tables::pct(value(r, m)));
       const double lo = value(r, m + "_lo"), hi = value(r, m + "_hi");
-      row.push_back(std::isnan(lo) ? "" : "[" + eval::pct(lo) + ", " + eval::pct(hi) + "]");
+      row.push_back(std::isnan(lo) ? "" : "[" + tables::pct(lo) + ", " + tables::pct(hi) + "]");
     }
     if (!spec.reference.empty()) {
       std::string ref;
@@ -326,7 +326,7 @@ std::vector<PointResult> collect(const Spec& spec) {
     }
     std::string ov;
     for (const auto& o : r.point.overrides) ov += (ov.empty() ? "" : " ") + o;
-    row.insert(row.end(), {eval::fmt(r.seconds, 0), r.status, ov});
+    row.insert(row.end(), {tables::fmt(r.seconds, 0), r.status, ov});
     t.rows.push_back(row);
   }
   t.note = "Each point: `teleintent train --config " + spec.base + "` plus its overrides, in " + spec.out +

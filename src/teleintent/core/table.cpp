@@ -1,11 +1,11 @@
-#include "teleintent/eval/table.h"
+#include "teleintent/core/table.h"
 
 #include <cmath>
 #include <cstdio>
 
 #include "teleintent/core/error.h"
 
-namespace teleintent::eval {
+namespace teleintent::tables {
 
 std::string fmt(double v, int decimals) {
   if (!std::isfinite(v)) return "nan";
@@ -96,4 +96,4 @@ std::vector<std::string> write_tables(const std::string& dir, const std::vector<
   return files;
 }
 
-}  // namespace teleintent::eval
+}  // namespace teleintent::tables

@@ -1,9 +1,10 @@
-// Result tables written side by side as Markdown, CSV and JSON (BRIEF §5).
+// Result tables written side by side as Markdown, CSV and JSON (BRIEF §5),
+// and the number formats of every report (eval, sweeps, reproduce, bench).
 #pragma once
 #include <string>
 #include <vector>
 
-namespace teleintent::eval {
+namespace teleintent::tables {
 
 struct Table {
   std::string title;
@@ -27,4 +28,4 @@ std::string fmt(double v, int decimals = 1);
 std::string pct(double v, int decimals = 1);  // 0.811 -> "81.1"
 std::string json_escape(const std::string& s);
 
-}  // namespace teleintent::eval
+}  // namespace teleintent::tables
