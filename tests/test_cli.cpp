@@ -103,6 +103,31 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 
+TEST_CASE("episode names never reach a shell or break a plot script", "[cli]") {
+  TempDir t;
+  REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=2 --set run_folder=false --out " +
+                  (t / "pp.h5")).status == 0);
+  auto ds = teleintent::data::read_dataset(t / "pp.h5", false);
+  const std::vector<std::string> names{"z'; touch PWNED; echo '", "a\nsystem('touch PWNED2')\n#"};
+  for (size_t i = 0; i < names.size(); ++i) {
+    for (auto* v : {&ds.splits.train, &ds.splits.val, &ds.splits.test})
+      for (auto& n : *v)
+        if (n == ds.episodes[i].name) n = names[i];
+    ds.episodes[i].name = names[i];
+  }
+  teleintent::data::write_dataset(t / "hostile.h5", ds);
+  const auto r = run_cli("inspect " + (t / "hostile.h5") + " --plot " + (t / "plots") + " --plot-episodes 2", t.path.string());
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  int pngs = 0;
+  for (auto& e : fs::recursive_directory_iterator(t.path)) {
+    CHECK(e.path().filename().string().find("PWNED") == std::string::npos);
+    pngs += e.path().extension() == ".png" && fs::file_size(e.path()) > 1000;
+  }
+  CHECK(pngs == 2);
+  CHECK_FALSE(fs::exists(fs::path(TELEINTENT_SOURCE_DIR) / "PWNED"));
+}
+
 TEST_CASE("simulate and inspect the grasp scenario with depth frames", "[cli]") {
   TempDir t;
   auto r = run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "

@@ -5,6 +5,8 @@
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
+#include "teleintent/core/plot.h"
+#include "teleintent/core/process.h"
 #include "teleintent/core/progress.h"
 #include "teleintent/core/rng.h"
 #include "teleintent/core/run_dir.h"
@@ -138,4 +140,33 @@ TEST_CASE("content hashes are deterministic, sensitive to every byte and to the 
   testutil::write_file(t / "f", s);
   CHECK(teleintent::file_hash(t / "f") == h0);  // one block: the same as hashing the bytes
   CHECK_THROWS_AS(teleintent::file_hash(t / "missing"), teleintent::IoError);
+}
+
+TEST_CASE("external programs get their arguments as they are, without a shell", "[core]") {
+  using namespace teleintent;
+  ProcessOptions o;
+  o.capture = true;
+  const std::string nasty = "a'b\"; echo INJECTED `id` $(id)\nsecond line";
+  const auto r = run_process({"printf", "%s", nasty}, o);
+  CHECK(r.status == 0);
+  CHECK(r.out == nasty);
+  CHECK(run_process({"false"}).status == 1);
+  CHECK(run_process({"/nonexistent/program"}).status == -1);
+  CHECK(program_available("printf"));
+  CHECK_FALSE(program_available("no-such-program-teleintent"));
+  testutil::TempDir t;
+  o.cwd = t.path.string();
+  CHECK(run_process({"pwd"}, o).out == std::filesystem::canonical(t.path).string() + "\n");
+}
+
+TEST_CASE("names from data become safe file names and gnuplot text", "[core]") {
+  using namespace teleintent;
+  CHECK(plot::file_name("ep_000001") == "ep_000001");
+  const std::string bad = plot::file_name("z'; touch PWNED; echo '");
+  CHECK(bad.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.") == std::string::npos);
+  CHECK(bad != plot::file_name("z__ touch PWNED_ echo _"));  // the hash keeps changed names apart
+  CHECK(plot::file_name("..")[0] != '.');
+  CHECK(plot::file_name("").size() > 0);
+  CHECK(plot::text("it's") == "it''s");
+  CHECK(plot::text("a\nb`id`") == "a b id ");
 }

@@ -8,8 +8,10 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <sstream>
 
 #include "common.h"
+#include "teleintent/core/process.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
@@ -70,11 +72,16 @@ Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Epis
 Latency python_reference(const BenchOptions& o, const std::string& args) {
   Latency l;
   l.name = "PyTorch-Python reference (same networks, random weights)";
-  const std::string cmd = o.python + " scripts/bench_reference.py " + args + " --steps " + std::to_string(o.steps) + " 2>&1";
-  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
-  std::string text;
-  char buf[512];
-  while (p && std::fgets(buf, sizeof buf, p.get())) text += buf;
+  // No shell: the interpreter and the script's flags as an argument vector
+  // (`args` holds only our own flags and numbers, split at spaces).
+  std::vector<std::string> argv{o.python, "scripts/bench_reference.py"};
+  std::istringstream tokens(args);
+  for (std::string a; tokens >> a;) argv.push_back(a);
+  argv.insert(argv.end(), {"--steps", std::to_string(o.steps)});
+  ProcessOptions po;
+  po.capture = po.merge_stderr = true;
+  const ProcessResult pr = run_process(argv, po);
+  const std::string text = pr.status == -1 && pr.out.empty() ? o.python + ": cannot run" : pr.out;
   auto num = [&](const std::string& key) {
     const auto k = text.find("\"" + key + "\": ");
     return k == std::string::npos ? NAN : std::atof(text.c_str() + k + key.size() + 4);

@@ -10,6 +10,7 @@ add_library(teleintent_core
   plot.cpp
   parallel.cpp
   hash.cpp
+  process.cpp
   table.cpp)
 target_include_directories(teleintent_core PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(teleintent_core

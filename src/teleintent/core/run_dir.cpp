@@ -7,27 +7,27 @@
 #include <filesystem>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/process.h"
 
 namespace fs = std::filesystem;
 
 namespace teleintent {
 
-static std::string run_command(const std::string& cmd) {
-  std::string out;
-  if (FILE* p = ::popen(cmd.c_str(), "r")) {
-    char buf[256];
-    while (std::fgets(buf, sizeof buf, p)) out += buf;
-    if (::pclose(p) != 0) return "";
-  }
-  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
-  return out;
+// The trimmed stdout of a program (no shell), or "" when it fails.
+static std::string program_output(const std::vector<std::string>& argv) {
+  ProcessOptions o;
+  o.capture = true;
+  ProcessResult r = run_process(argv, o);
+  if (r.status != 0) return "";
+  while (!r.out.empty() && (r.out.back() == '\n' || r.out.back() == ' ')) r.out.pop_back();
+  return r.out;
 }
 
 std::string git_commit() {
   const std::string src = TELEINTENT_SOURCE_DIR;
-  std::string sha = run_command("git -C '" + src + "' rev-parse --short=12 HEAD 2>/dev/null");
+  std::string sha = program_output({"git", "-C", src, "rev-parse", "--short=12", "HEAD"});
   if (sha.empty()) return TELEINTENT_GIT_COMMIT;
-  const std::string dirty = run_command("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null");
+  const std::string dirty = program_output({"git", "-C", src, "status", "--porcelain", "--untracked-files=no"});
   return dirty.empty() ? sha : sha + "-dirty";
 }
 

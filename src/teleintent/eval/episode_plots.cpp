@@ -30,7 +30,7 @@ std::string cylinders(const std::vector<data::Cylinder>& c) {
 }
 
 std::string plot_one(const data::Episode& ep, const std::string& dir) {
-  const std::string base = "episode_" + ep.name;
+  const std::string base = "episode_" + plot::file_name(ep.name);
   std::ostringstream traj, speed;
   const int64_t T = ep.num_samples();
   for (int64_t t = 0; t < T; ++t) {
@@ -52,10 +52,10 @@ std::string plot_one(const data::Episode& ep, const std::string& dir) {
   write_text(dir + "/" + base + "_points.dat", pts.str());
   const double t_grab = ep.grab_step >= 0 ? ep.time[ep.grab_step] : -1;
   std::ostringstream gp;
-  gp << "# Episode " << ep.name << " (group " << ep.group << ", target " << ep.target << ")\n"
+  gp << "# Episode " << plot::text(ep.name) << " (group " << plot::text(ep.group) << ", target " << ep.target << ")\n"
      << "set terminal pngcairo size 1400,600 font ',11' noenhanced\n"
      << "set output '" << base << ".png'\n"
-     << "set multiplot layout 1,2 title 'episode " << ep.name << " - " << ep.group << "'\n"
+     << "set multiplot layout 1,2 title 'episode " << plot::text(ep.name) << " - " << plot::text(ep.group) << "'\n"
      << "set size ratio -1\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset key bottom right\nset grid\n"
      << "plot '" << base << "_obstacles.dat' using 1:2:3 with circles fs solid 0.6 lc rgb '#3060d0' title 'obstacles', \\\n"
      << "     '" << base << "_objects.dat' using 1:2:3 with circles fs solid 0.6 lc rgb '#d03030' title 'objects', \\\n"
@@ -112,8 +112,8 @@ std::string plot_grasp_frames(const data::Episode& ep, const std::string& dir) {
   tiles.push_back(mcol);
   cv::Mat row;
   cv::hconcat(tiles, row);
-  const std::string path = (fs::path(dir) / ("frames_" + ep.name + ".png")).string();
-  const std::string tmp = (fs::path(dir) / (".frames_" + ep.name + ".tmp.png")).string();
+  const std::string path = (fs::path(dir) / ("frames_" + plot::file_name(ep.name) + ".png")).string();
+  const std::string tmp = (fs::path(dir) / (".frames_" + plot::file_name(ep.name) + ".tmp.png")).string();
   if (!cv::imwrite(tmp, row)) throw IoError(path + ": cannot write image");
   fs::rename(tmp, path);
   return path;

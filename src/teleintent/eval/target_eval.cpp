@@ -335,7 +335,7 @@ void plot_example(const std::string& out, const EpisodeEval& x, int K) {
   write_file_atomic(out + "/fig_4_2_obstacles.dat", obst.str());
   plot::render(out, "fig_4_2_episode",
                "set terminal pngcairo size 1400,600 font ',11' noenhanced\nset output 'fig_4_2_episode.png'\n"
-               "set multiplot layout 1,2 title 'Prediction over time, episode " + x.e->name + " (" + x.e->group +
+               "set multiplot layout 1,2 title 'Prediction over time, episode " + plot::text(x.e->name) + " (" + plot::text(x.e->group) +
                    ", target " + std::to_string(x.e->target) + ")'\n"
                    "set size ratio -1\nset grid\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset cbrange [-0.5:" +
                    std::to_string(K - 0.5) + "]\nset cblabel 'blended prediction'\nset palette maxcolors " +
@@ -366,7 +366,7 @@ void plot_beta_density(const std::string& out, const EpisodeEval& x, const runs:
            << (k == x.e->target ? 3 : 1) << " lc rgb '" << (k == x.e->target ? "#e0a000" : "#d03030") << "'\n";
   plot::render(out, "fig_3_3_beta_density",
                "set terminal pngcairo size 1200,500 font ',11' noenhanced\nset output 'fig_3_3_beta_density.png'\n"
-               "set multiplot layout 1,2 title 'Beta density over the object line, episode " + x.e->name +
+               "set multiplot layout 1,2 title 'Beta density over the object line, episode " + plot::text(x.e->name) +
                    " (objects: vertical lines, target thick)'\nset grid\nset xlabel 'line coordinate u'\n"
                    "set ylabel 'density'\nset xrange [0:1]\n" + arrows.str() +
                    "set title sprintf('early: tau = %.2f, alpha %.1f, beta %.1f', " + fmt(x.tau[t_early], 3) + ", " +

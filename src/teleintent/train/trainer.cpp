@@ -9,15 +9,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "teleintent/core/progress.h"
 #include "teleintent/core/rng.h"
 #include "teleintent/train/parallel.h"
-
-namespace fs = std::filesystem;
 
 namespace teleintent::train {
 

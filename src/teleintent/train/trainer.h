@@ -2,7 +2,8 @@
 // early stopping on the validation loss, gradient clipping, per-epoch metrics
 // (metrics.csv and the log), a progress bar, best and last checkpoints, a
 // `device` key, --resume, and a NaN/Inf guard. Model specifics live in a
-// TrainTask; stopping rules are callbacks that can ask to stop.
+// TrainTask; everything beyond the optimiser step is a callback
+// (train/callbacks.h), and a callback can ask to stop.
 //
 // Data-parallel training (train/parallel.h): with `parallel` set, every rank
 // trains on its slice of each global batch (TrainTask::set_shard), gradients
