@@ -183,13 +183,64 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   const auto ds = sim::simulate_grasp(cfg, 6, 2);
   models::ConvBiLstmAutoencoder ae(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto m = runs::prepare_mdn_episodes(ae, eps, 7, 2.0);
+  const auto m = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kRelative, 7, 2.0);
   REQUIRE(m.size() == 2);
   CHECK(m[0].latent.size() == size_t(m[0].T * 16));
+  CHECK(m[0].hand_dim == 9);
   CHECK(m[0].hand.size() == size_t(m[0].T * 9));
   CHECK(m[0].target[0] == Approx(ds.episodes[0].grasp.contact_pixel[0] / 100.0));
   CHECK(m[1].palm[0] == ds.episodes[1].grasp.contact_palm_normal[0]);
   CHECK(m[0].hand[3] == 0.f);  // relative position starts at zero
+  const auto c = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kCamera, 7, 2.0);
+  CHECK(c[0].hand_dim == 11);
+  CHECK(c[0].hand.size() == size_t(c[0].T * 11));
+  CHECK(c[0].latent == m[0].latent);
+}
+
+TEST_CASE("camera hand features locate the hand; the thesis's relative ones cannot", "[grasp_math]") {
+  sim::GraspConfig cfg;
+  cfg.scenes = 1;
+  cfg.splits.test_scenes = 0;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 3, 2);
+  const data::Episode& e = ds.episodes[0];
+  const auto cam = data::grasp_camera(e);
+  const int64_t c = e.grasp.contact_step;
+  REQUIRE(c > 0);
+  auto row = [&](const data::Episode& ep, data::GraspHandSet set, int64_t t) {
+    std::vector<float> r(size_t(data::grasp_hand_dim(set)));
+    const auto& q = ep.effector_position[t];
+    data::grasp_hand_row(set, {ep.hand_velocity[t], ep.hand_position[t], ep.hand_palm_normal[t], {q[0], q[1], q[2]}},
+                         ep.hand_position[0], cam, r.data());
+    return r;
+  };
+  // at contact the hand's projected pixel is near the labelled contact pixel (the hand is
+  // a few cm from the surface point it grasps)
+  const auto at = row(e, data::GraspHandSet::kCamera, c);
+  CHECK(std::abs(at[9] * e.grasp.width - e.grasp.contact_pixel[0]) < 12.0);
+  CHECK(std::abs(at[10] * e.grasp.height - e.grasp.contact_pixel[1]) < 12.0);
+  // the projection inverts segment_from_pixel's camera model: the camera-frame point
+  // (x, y, z) maps back to the effector
+  const auto& T = cam.T_world_cam;
+  for (int i = 0; i < 3; ++i)
+    CHECK(T[4 * i] * at[6] + T[4 * i + 1] * at[7] + T[4 * i + 2] * at[8] + T[4 * i + 3] ==
+          Approx(e.effector_position[c][i]).margin(1e-5));
+  // the same episode with the whole hand track shifted 5 cm along world x: the grasp
+  // pixel (the label) is the same, the relative inputs are the same, the camera inputs move
+  data::Episode s = e;
+  for (auto& p : s.effector_position) p[0] += 0.05f;
+  for (auto& p : s.hand_position) p[0] += 0.05f;  // sensor x = world x (sim/grasp.cpp)
+  for (int64_t t : {int64_t(0), c / 2, c}) {
+    const auto rs = row(s, data::GraspHandSet::kRelative, t), re = row(e, data::GraspHandSet::kRelative, t);
+    for (size_t j = 0; j < rs.size(); ++j) CHECK(rs[j] == Approx(re[j]).margin(1e-6));  // float rounding of the shift
+    const auto a = row(e, data::GraspHandSet::kCamera, t), b = row(s, data::GraspHandSet::kCamera, t);
+    for (int j = 0; j < 6; ++j) CHECK(a[j] == b[j]);  // velocity and normal
+    double moved = 0;
+    for (int j = 6; j < 9; ++j) moved += (b[j] - a[j]) * (b[j] - a[j]);
+    CHECK(std::sqrt(moved) == Approx(0.05).margin(1e-5));  // a rigid transform keeps the 5 cm
+    CHECK(std::abs(b[9] - a[9]) + std::abs(b[10] - a[10]) > 0.02);  // and the pixel moves
+  }
+  CHECK_THROWS_WITH(data::grasp_hand_set("absolute"), Catch::Contains("data.hand_features") && Catch::Contains("relative|camera"));
 }
 
 TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, and survives damage", "[grasp_math]") {
@@ -206,13 +257,14 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   ae.model = models::ConvBiLstmAutoencoder(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   testutil::write_file(ae.checkpoint, "weights v1");
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto direct = runs::prepare_mdn_episodes(ae.model, eps, 7, 2.0);
+  const auto hs = data::GraspHandSet::kCamera;
+  const auto direct = runs::prepare_mdn_episodes(ae.model, eps, hs, 7, 2.0);
   bool hit = true;
-  const auto first = runs::cached_mdn_episodes(ae, eps, &hit);
+  const auto first = runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK_FALSE(hit);
   const std::string path = runs::mdn_cache_path(ae, eps);
   REQUIRE(std::filesystem::exists(path));
-  const auto second = runs::cached_mdn_episodes(ae, eps, &hit);
+  const auto second = runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK(hit);
   REQUIRE(second.size() == 2);
   CHECK(second[1].latent == direct[1].latent);
@@ -228,12 +280,12 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   std::string bytes = testutil::read_file(path);
   bytes[40] ^= 0x5a;
   testutil::write_file(path, bytes);
-  const auto repaired = runs::cached_mdn_episodes(ae, eps, &hit);
+  const auto repaired = runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK_FALSE(hit);
   CHECK(repaired[0].latent == direct[0].latent);
   testutil::write_file(path, bytes.substr(0, 100));
-  runs::cached_mdn_episodes(ae, eps, &hit);
+  runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK_FALSE(hit);
-  runs::cached_mdn_episodes(ae, eps, &hit);
+  runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK(hit);
 }

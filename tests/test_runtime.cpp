@@ -192,7 +192,7 @@ TEST_CASE("bad samples are held and flagged stale, and the models recover", "[ru
   CHECK_FALSE(first.stale);
   auto bad = runtime::episode_sample(ep, 1);
   bad.tracked = true;
-  bad.position[0] = NAN;
+  bad.velocity[0] = NAN;  // hand_velocity is in every shipped feature set
   auto held = pr.step(bad);
   CHECK(held.stale);
   CHECK(held.reason == runtime::StaleReason::kNan);
@@ -296,13 +296,21 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   CHECK(gp.window() == 7);
   auto run = runs::load_mdn_run(mdn_dir);
   auto ds = data::read_dataset(t / "g.h5", true);
+  // the default hand features need the camera: without it every frame is held
+  REQUIRE(gp.needs_camera());
+  CHECK(gp.step(runtime::episode_sample(ds.episodes[0], 0), ds.episodes[0].grasp.depth.data(), gp.image(), gp.image()).reason ==
+        runtime::StaleReason::kNoCamera);
+  auto zero_k = data::grasp_camera(ds.episodes[0]);
+  zero_k.K.fill(0.f);
+  CHECK_THROWS_WITH(gp.set_camera(zero_k), Catch::Contains("fx, fy > 0"));
+  gp.set_camera(data::grasp_camera(ds.episodes[0]));  // one fixed camera for all episodes
   double mean_diff = 0, palm_diff = 0;
   for (const auto& name : ds.splits.test) {
     data::Episode ep;
     for (const auto& e : ds.episodes)
       if (e.name == name) ep = e;
     std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);
-    const auto in = runs::cached_mdn_episodes(run.autoencoder, {&ep});
+    const auto in = runs::cached_mdn_episodes(run.autoencoder, {&ep}, run.cfg.data.hand_set());
     const auto tr = runs::predict_mdn(run, in[0]);
     const auto head = dist::mdn_head(tr.raw, run.cfg.model.components, run.cfg.model.scale_floor);
     gp.reset();
@@ -325,6 +333,9 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   auto bad = runtime::episode_sample(ep, 1);
   bad.velocity[0] = NAN;
   CHECK(gp.step(bad, ep.grasp.depth.data(), ep.grasp.height, ep.grasp.width).reason == runtime::StaleReason::kNan);
+  auto no_hand = runtime::episode_sample(ep, 1);
+  no_hand.effector[2] = NAN;  // the camera features need the effector
+  CHECK(gp.step(no_hand, ep.grasp.depth.data(), ep.grasp.height, ep.grasp.width).reason == runtime::StaleReason::kNan);
   CHECK(gp.step(runtime::episode_sample(ep, 1), ep.grasp.depth.data(), 50, 50).reason == runtime::StaleReason::kMissing);
   const auto& held = gp.missing(ep.time[2]);
   CHECK(held.stale);
@@ -333,6 +344,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
 
   SECTION("the fused path matches the libtorch modules and allocates nothing per frame") {
     runtime::GraspPredictor lt(mdn_dir, runtime::Backend::kLibtorch);
+    lt.set_camera(data::grasp_camera(ds.episodes[0]));
     const auto& e = ds.episodes[0];
     const int64_t px = e.grasp.height * e.grasp.width;
     std::vector<runtime::HandSample> samples;
@@ -419,6 +431,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
       in << "{\"type\": \"sample\", \"time\": " << s.time << ", \"velocity\": [" << s.velocity[0] << ", " << s.velocity[1]
          << ", " << s.velocity[2] << "], \"position\": [" << s.position[0] << ", " << s.position[1] << ", " << s.position[2]
          << "], \"palm_normal\": [" << s.palm_normal[0] << ", " << s.palm_normal[1] << ", " << s.palm_normal[2]
+         << "], \"effector\": [" << s.effector[0] << ", " << s.effector[1] << ", " << s.effector[2]
          << "], \"tracked\": " << (s.tracked ? 1 : 0) << ", \"height\": " << e.grasp.height << ", \"width\": " << e.grasp.width
          << ", \"depth\": \"" << b64(e.grasp.depth.data() + f * px, size_t(px)) << "\"}\n";
     }
@@ -441,5 +454,10 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK_THAT(so[5], Catch::Contains("\"stale\": true"));
     CHECK_THAT(so[6], Catch::Contains("\"error\": \"line 7: sample: 'depth': expected base64"));
     CHECK(r.status == 3);
+    // a camera-feature run cannot place the hand without the camera
+    testutil::write_file(t / "nocam.jsonl", "{\"type\": \"scene\", \"objects\": [[0, 0.5, 0, 0.03, 0.1]]}\n");
+    r = run_cli("predict --run " + mdn_dir + " --input - < " + (t / "nocam.jsonl"));
+    CHECK_THAT(r.out, Catch::Contains("'K' and 'T_world_cam' missing"));
+    CHECK(r.status != 0);
   }
 }

@@ -3,7 +3,9 @@
 #include <catch2/catch.hpp>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <filesystem>
+#include <type_traits>
 #include <set>
 
 #include "teleintent/core/config.h"
@@ -62,6 +64,45 @@ TEST_CASE("feature rows: relative position starts at zero, absolute is the repor
   CHECK(rows[t * F + 1] == Approx(ep.hand_position[t][1] - ep.hand_position[0][1]));
   CHECK(rows[t * F + 6] == ep.hand_grab[t]);
   CHECK(rows[t * F + 8] == ep.scene.objects[0].x);
+}
+
+TEST_CASE("line-frame features are the same for a rotated, shifted and scaled scene", "[train]") {
+  const auto& ep = small().episodes[3];
+  data::FeatureSpec f;
+  f.names = {"effector_line", "effector_velocity_line", "objects_line"};
+  REQUIRE(f.dim(3) == 2 + 2 + 9);
+  CHECK(f.columns(3)[0] == "effector_line_u");
+  std::vector<float> a, b;
+  data::extract_features(ep, f, a);
+  // the whole world turned by 0.7 rad, scaled by 1.5 and moved by (2, -1)
+  const double c = std::cos(0.7), s = std::sin(0.7), k = 1.5;
+  auto move = [&](auto& x, auto& y) {
+    const double nx = k * (c * x - s * y) + 2.0, ny = k * (s * x + c * y) - 1.0;
+    x = static_cast<std::remove_reference_t<decltype(x)>>(nx), y = static_cast<std::remove_reference_t<decltype(y)>>(ny);
+  };
+  data::Episode m = ep;
+  for (auto& o : m.scene.objects) move(o.x, o.y);
+  for (auto& e : m.scene.line) move(e[0], e[1]);
+  for (auto& e : m.effector_position) move(e[0], e[1]);
+  data::extract_features(m, f, b);
+  REQUIRE(a.size() == b.size());
+  for (size_t i = 0; i < a.size(); ++i) CHECK(a[i] == Approx(b[i]).margin(2e-4));
+  // the values mean what they say: u of the line's far end is 1, an object's du is its u minus the effector's
+  const int F = f.dim(3);
+  const double dx = ep.scene.line[1][0] - ep.scene.line[0][0], dy = ep.scene.line[1][1] - ep.scene.line[0][1];
+  const double u0 = ((ep.effector_position[0][0] - ep.scene.line[0][0]) * dx + (ep.effector_position[0][1] - ep.scene.line[0][1]) * dy) /
+                    (dx * dx + dy * dy);
+  CHECK(a[0] == Approx(u0).margin(1e-5));
+  CHECK(a[2] == 0.f);  // no velocity at the first sample
+  CHECK(a[3] == 0.f);
+  const int64_t t = 40;
+  const double dt = ep.time[t] - ep.time[t - 1];
+  CHECK(a[t * F + 2] == Approx((a[t * F] - a[(t - 1) * F]) / dt).margin(1e-3));
+  // a scene without an object line cannot give line features
+  data::Episode noline = ep;
+  noline.scene.has_line = false;
+  std::vector<float> r;
+  CHECK_THROWS_WITH(data::extract_features(noline, f, r), Catch::Contains("object line"));
 }
 
 TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {
@@ -242,4 +283,39 @@ TEST_CASE("the fused LSTM matches torch::nn::LSTM in outputs and every gradient"
   auto x = torch::zeros({1, 2, 2});
   x[0][1][0] = std::nan("");
   CHECK(torch::isnan(teleintent::models::fused_lstm(lstm, x)[0][1]).all().item<bool>());
+}
+
+#include "teleintent/runs/blended_run.h"
+
+TEST_CASE("the residual blender at initialisation is the baseline; the thesis's MLP is not", "[train]") {
+  const int64_t K = 3, dim = teleintent::runs::blend_input_dim(3, 2);
+  torch::manual_seed(3);
+  auto x = torch::rand({64, dim});
+  // baseline posterior columns (after K cell probabilities and alpha, beta): a softmax, with some tiny entries
+  auto base = torch::softmax(8 * torch::randn({64, K}), 1);
+  base[0] = torch::tensor({1.0f - 2e-7f, 1e-7f, 1e-7f});
+  x.narrow(1, K + 2, K).copy_(base);
+  teleintent::runs::BlendedModelConfig mc;
+  REQUIRE(mc.residual);  // the default
+  auto m = teleintent::runs::make_blended_model(mc, dim, K);
+  m->eval();
+  const auto p = torch::softmax(m->forward(x), 1);
+  CHECK((p - base).abs().max().item<float>() < 1e-6f);
+  // a wrong offset or size is an error, not a silent read of other columns
+  CHECK_THROWS(teleintent::models::BlendedMlp(teleintent::models::BlendedMlpOptions(dim, K).residual(true).baseline_offset(dim - 1)));
+  mc.residual = false;
+  auto plain = teleintent::runs::make_blended_model(mc, dim, K);
+  plain->eval();
+  CHECK((torch::softmax(plain->forward(x), 1) - base).abs().max().item<float>() > 0.05f);
+  // the correction learns: one gradient step on the baseline's wrong rows moves the output off it
+  m->train();
+  torch::optim::Adam opt(m->parameters(), 1e-2);
+  const auto y = torch::full({64}, 1, torch::kLong);
+  for (int i = 0; i < 20; ++i) {
+    opt.zero_grad();
+    torch::nll_loss(torch::log_softmax(m->forward(x), 1), y).backward();
+    opt.step();
+  }
+  m->eval();
+  CHECK(torch::softmax(m->forward(x), 1).select(1, 1).mean().item<float>() > base.select(1, 1).mean().item<float>() + 0.05f);
 }

@@ -61,6 +61,8 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   for (const char* f : {"best.pt", "last.pt", "metrics.csv", "config.yaml", "command.txt", "git_commit.txt", "log.txt"})
     CHECK(fs::exists(lstm + "/" + f));
   CHECK_THAT(testutil::read_file(lstm + "/metrics.csv"), Catch::StartsWith("epoch,step,train_loss,val_loss"));
+  // --threads 1 (the default) and the pools it sets, in the run's log
+  CHECK_THAT(testutil::read_file(lstm + "/log.txt"), Catch::Contains("compute threads: torch intra-op 1, OpenBLAS 1"));
   r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs +
               " --set train.epochs=2 --set train.batch_size=256");
   INFO(r.err);
@@ -84,6 +86,21 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   INFO(r.err);
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("episodes        1 "));
+}
+
+TEST_CASE("--threads N reaches training's torch pool; compute_threads overrides it", "[train_cli]") {
+  Quick q;
+  auto r = run_cli(q.lstm_args(q.runs("a")) + " --set train.epochs=1 --threads 2");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(testutil::read_file(testutil::only_run(q.runs("a"), "beta_lstm-") + "/log.txt"),
+             Catch::Contains("compute threads: torch intra-op 2, OpenBLAS 1"));
+  r = run_cli(q.lstm_args(q.runs("b")) + " --set train.epochs=1 --threads 2 --set compute_threads.intra_op=1"
+              " --set compute_threads.blas=2");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(testutil::read_file(testutil::only_run(q.runs("b"), "beta_lstm-") + "/log.txt"),
+             Catch::Contains("compute threads: torch intra-op 1, OpenBLAS 2"));
 }
 
 TEST_CASE("a stateful (lookback 0) LSTM trains on whole prefixes and evaluates", "[train_cli]") {

@@ -145,6 +145,7 @@ int run_bench(const BenchOptions& o) {
       for (int pass = 0; static_cast<int64_t>(us.size()) < o.steps / 10; ++pass)
         for (const auto& ep : gs.episodes) {
           gp.reset();
+          if (gp.needs_camera()) gp.set_camera(data::grasp_camera(ep));
           const int64_t px = ep.grasp.height * ep.grasp.width;
           for (int64_t f = 0; f < ep.num_samples(); ++f) {
             auto s = runtime::episode_sample(ep, f);

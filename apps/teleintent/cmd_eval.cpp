@@ -18,7 +18,7 @@ template <class Cfg>
 RunInfo open_eval_run(const Cfg& cfg) {
   if (!cfg.eval.file.empty()) data::EpisodeReader check(cfg.eval.file);
   logging::init(cfg.common.log_level);
-  apply_thread_settings(cfg.common.compute);
+  apply_thread_settings(cfg.common.compute_settings());
   auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());
   logging::add_file(run.dir + "/log.txt");
   return run;

@@ -287,6 +287,7 @@ int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
                       std::to_string(gp.image()));
     const std::string name = tables::json_escape(ep->name);
     gp.reset();
+    if (gp.needs_camera()) gp.set_camera(data::grasp_camera(*ep));
     const int64_t px = ep->grasp.height * ep->grasp.width;
     replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
@@ -343,7 +344,8 @@ std::vector<float> floats(const YAML::Node& n, const char* key, size_t count) {
 }
 
 int serve_grasp_stdin(runtime::GraspPredictor& gp) {
-  // The scene and camera (optional) only serve the segment of the prediction.
+  // The scene and camera serve the segment of the prediction; a run on camera
+  // hand features (the default) also needs the camera for its inputs.
   data::Episode camera;
   bool have_camera = false, started = false;
   int64_t step = 0;
@@ -364,6 +366,10 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
         const auto K = floats(n, "K", 9), T = floats(n, "T_world_cam", 16);
         std::copy(K.begin(), K.end(), e.grasp.K.begin());
         std::copy(T.begin(), T.end(), e.grasp.T_world_cam.begin());
+        e.grasp.width = e.grasp.height = gp.image();
+        if (gp.needs_camera()) gp.set_camera(data::grasp_camera(e));
+      } else if (gp.needs_camera()) {
+        throw DataError("scene: 'K' and 'T_world_cam' missing; this run's hand features (camera) need the camera");
       }
       camera = e;
       gp.reset();
@@ -414,7 +420,7 @@ int run_predict(const PredictOptions& o) {
   logging::init("info");
   ThreadSettings ct;
   ct.intra_op = o.threads;
-  ct.blas = o.threads;
+  ct.blas = 1;  // one meaning of --threads N everywhere: the torch pool (core/run_config.h)
   apply_thread_settings(ct);
   if (run_model_kind(o.run) == "lstm_mdn") {
     runtime::GraspPredictor gp(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);

@@ -52,7 +52,7 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
   }
   const auto& c = cfg.common;
   logging::init(c.log_level);
-  apply_thread_settings(c.compute);
+  apply_thread_settings(c.compute_settings());
   if (c.run_folder) {
     const RunInfo run = create_run_dir(c.runs_dir, c.name, config::to_yaml(cfg), argv_copy());
     logging::add_file(run.dir + "/log.txt");

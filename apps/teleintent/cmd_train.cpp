@@ -58,7 +58,7 @@ std::string model_kind(const YAML::Node& root) {
 std::string open_run(const RunCommon& c, const std::string& yaml, const std::string& resume) {
   // Ranks other than 0 only warn, and use the folder rank 0 made.
   logging::init(is_main() ? c.log_level : "warn");
-  ThreadSettings threads = c.compute;
+  ThreadSettings threads = c.compute_settings();
   if (const char* pin = std::getenv("TELEINTENT_RANK_THREADS")) threads.intra_op = threads.blas = std::max(1, std::atoi(pin));
   apply_thread_settings(threads);
   const std::string key = "run_dir_" + std::to_string(g_open_runs++);
@@ -79,6 +79,7 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   }
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
+  spdlog::info("compute threads: torch intra-op {}, OpenBLAS {}", torch_threads(), blas_threads());
   if (g_parallel) {
     const auto& p = g_parallel->options();
     spdlog::info("data-parallel rank 0 of {} ({}-style environment), rendezvous {}:{}, timeout {} s, buckets of {} MB", p.world,
@@ -237,10 +238,7 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   rows(lstm.splits.val, vx, vy, false);
   const int64_t K = lstm.num_objects;
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
-  models::BlendedMlp model(models::BlendedMlpOptions(dim, K)
-                               .dense1(cfg.model.dense1)
-                               .dense2(cfg.model.dense2)
-                               .dropout(cfg.model.dropout));
+  models::BlendedMlp model = runs::make_blended_model(cfg.model, dim, K);
   train::BlendedTask task(cfg, model, std::move(tx), std::move(ty), std::move(vx), std::move(vy), dim, fit.beta,
                           fs::absolute(lstm_dir).lexically_normal().string());
   train::Trainer trainer(cfg.train, task, dir, yaml, "blended_mlp");
@@ -282,25 +280,15 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the LSTM-MDN needs grasp");
   const std::string dir = open_run(cfg.common, yaml, resume);
   const int window = ae.cfg.data.window;
-  auto tr = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.train));
-  auto va = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.val));
-  // hand-feature normalisation from the training episodes
-  std::vector<double> s(9, 0), s2(9, 0);
-  double n = 0;
-  for (const auto& e : tr)
-    for (int64_t t = 0; t < e.T; ++t, n += 1)
-      for (int j = 0; j < 9; ++j) s[j] += e.hand[t * 9 + j], s2[j] += double(e.hand[t * 9 + j]) * e.hand[t * 9 + j];
-  std::vector<float> mean(9), sd(9);
-  for (int j = 0; j < 9; ++j) {
-    mean[j] = float(s[j] / n);
-    const double var = s2[j] / n - mean[j] * double(mean[j]);
-    sd[j] = float(var > 1e-12 ? std::sqrt(var) : 1.0);
-  }
+  const auto hand = cfg.data.hand_set();
+  auto tr = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.train), hand);
+  auto va = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.val), hand);
+  const auto [mean, sd] = runs::hand_moments(tr);  // from the training episodes only
   const int64_t latent = 2 * ae.cfg.model.hidden;
   spdlog::info("LSTM-MDN over frozen encoder {}: {} train / {} val episodes, latent {}, {} components", ae_dir, tr.size(),
                va.size(), latent, cfg.model.components);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
-  models::LstmMdn model(models::LstmMdnOptions(latent, 9)
+  models::LstmMdn model(models::LstmMdnOptions(latent, data::grasp_hand_dim(hand))
                             .hand_hidden(cfg.model.hand_hidden)
                             .dense(cfg.model.dense)
                             .components(cfg.model.components)

@@ -1,10 +1,14 @@
 # Beta-LSTM of the target-object task (thesis §3.2.2, Fig. 3.4, Table 4.2).
 # teleintent train --config configs/models/beta_lstm.yaml
+# The thesis's recipe: --set model.loss=param
+#   --set 'data.features=[grab, hand_velocity, hand_position_rel]'
 name: beta_lstm
 seed: 1
 data:
   file: data/pick_place.h5
-  features: [grab, hand_velocity, hand_position_rel]   # the thesis's 7 features
+  # scene-aware features in the object line's frame (docs/models.md); the
+  # thesis's 7: [grab, hand_velocity, hand_position_rel]
+  features: [grab, hand_velocity, effector_line, effector_velocity_line, objects_line]
   axes: xyz
   lookback: 7              # thesis look-back; 0 = whole prefix (stateful)
   phase: all
@@ -15,7 +19,7 @@ model:
   dense1: 50
   dense2: 20
   dropout: 0.1
-  loss: param              # param (thesis) | nll | cell
+  loss: nll                # nll (Beta NLL at the target's u) | param (thesis) | cell
 train:
   epochs: 150
   batch_size: 512          # thesis

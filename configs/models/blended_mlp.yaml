@@ -11,6 +11,7 @@ model:
   dense1: 50
   dense2: 20
   dropout: 0.1
+  residual: true           # log(baseline posterior) + a correction that starts at 0; false = the thesis's MLP
 train:
   epochs: 150
   batch_size: 512          # thesis

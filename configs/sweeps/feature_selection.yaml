@@ -15,6 +15,9 @@ points:
     set: {data.features: [grab, hand_velocity, hand_position_rel, object_positions]}
   - label: "7 relative unknown"
     set: {data.features: [grab, hand_velocity, hand_position_rel]}
+  # beyond the thesis: the effector and the objects in the object line's frame
+  - label: "line frame (scene-aware)"
+    set: {data.features: [grab, hand_velocity, effector_line, effector_velocity_line, objects_line]}
 metrics: [val_correct_all, val_correct_reach]
 reference_title: "Thesis Table 4.1 (%)"
 reference:

@@ -1,12 +1,12 @@
 name: "simulate"  # run name (run folder prefix)
 seed: 1  # seed of all randomness; same seed, same bytes
-threads: 1  # worker threads (results identical for any count)
+threads: 1  # worker threads, and the torch intra-op pool unless compute_threads.intra_op is set
 log_level: info  # console and log file level
 runs_dir: "experiments/runs"  # folder of run folders
 run_folder: true  # write a run folder (config, command line, commit, log)
 compute_threads:
-  intra_op: 1  # torch intra-op threads (torch::set_num_threads)
-  blas: 1  # OpenBLAS threads (openblas_set_num_threads); keep intra_op*blas <= cores
+  intra_op: 0  # torch intra-op threads (torch::set_num_threads); 0 = the top-level `threads`
+  blas: 0  # OpenBLAS threads (openblas_set_num_threads); 0 = 1; keep intra_op*blas <= cores
 out: "data/pick_place.h5"  # output HDF5 file (written atomically)
 gzip_level: 4  # gzip level of image datasets
 sim:

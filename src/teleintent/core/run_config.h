@@ -15,14 +15,19 @@ struct RunCommon {
   std::string log_level = "info";
   std::string runs_dir = "experiments/runs";
   bool run_folder = true;
-  ThreadSettings compute;
+  ThreadSettings compute{0, 0};  // 0: follow `threads` (see compute_settings)
 
   explicit RunCommon(std::string default_name = "run") : name(std::move(default_name)) {}
+  // The compute pools a command applies: `threads` (--threads N) is the torch
+  // intra-op pool unless compute_threads.intra_op is set, and OpenBLAS gets one
+  // thread unless compute_threads.blas is set (both pools at 2 threads on 2
+  // cores oversubscribe: BRIEF §6).
+  ThreadSettings compute_settings() const { return {compute.intra_op ? compute.intra_op : threads, compute.blas ? compute.blas : 1}; }
   template <class V>
   void visit(V& v) {
     v("name", name, "run name (run folder prefix)");
     v("seed", seed, 0, INT64_MAX, "seed of all randomness; same seed, same bytes");
-    v("threads", threads, 1, 256, "worker threads (results identical for any count)");
+    v("threads", threads, 1, 256, "worker threads, and the torch intra-op pool unless compute_threads.intra_op is set");
     v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");
     v("runs_dir", runs_dir, "folder of run folders");
     v("run_folder", run_folder, "write a run folder (config, command line, commit, log)");

@@ -1,6 +1,7 @@
 #include "teleintent/core/threads.h"
 
 #include <ATen/Parallel.h>
+#include <algorithm>
 #include <dlfcn.h>
 #include <spdlog/spdlog.h>
 
@@ -12,9 +13,9 @@ using SetFn = void (*)(int);
 using GetFn = int (*)();
 
 void apply_thread_settings(const ThreadSettings& s) {
-  at::set_num_threads(s.intra_op);
+  at::set_num_threads(std::max(1, s.intra_op));  // 0 (a config's "follow threads") is never applied as 0
   if (auto set = reinterpret_cast<SetFn>(::dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) {
-    set(s.blas);
+    set(std::max(1, s.blas));
   } else {
     spdlog::debug("OpenBLAS not loaded; blas thread setting has no effect");
   }

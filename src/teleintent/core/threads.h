@@ -6,12 +6,12 @@
 namespace teleintent {
 
 struct ThreadSettings {
-  int intra_op = 1;  // torch intra-op (OpenMP) threads
-  int blas = 1;      // OpenBLAS threads
+  int intra_op = 1;  // torch intra-op (OpenMP) threads; 0 in a config: the command's `threads`
+  int blas = 1;      // OpenBLAS threads; 0 in a config: 1
   template <class V>
   void visit(V& v) {
-    v("intra_op", intra_op, 1, 256, "torch intra-op threads (torch::set_num_threads)");
-    v("blas", blas, 1, 256, "OpenBLAS threads (openblas_set_num_threads); keep intra_op*blas <= cores");
+    v("intra_op", intra_op, 0, 256, "torch intra-op threads (torch::set_num_threads); 0 = the top-level `threads`");
+    v("blas", blas, 0, 256, "OpenBLAS threads (openblas_set_num_threads); 0 = 1; keep intra_op*blas <= cores");
   }
 };
 

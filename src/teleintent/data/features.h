@@ -10,9 +10,18 @@
 //   tracked            1   1 when the sensor tracked the hand
 //   object_positions  2K   the K objects' world x, y
 //   palm_normal        3   palm normal (sensor frame)
+// Scene-aware (beyond the thesis; pick_place scenes with an object line, in
+// the line's frame: u along it from line[0] (0) to line[1] (1), v across it
+// (left of line[0] -> line[1] positive), both in line lengths, so that a
+// shifted, rotated or scaled scene gives the same values):
+//   effector_line           2  the effector's (u, v)
+//   effector_velocity_line  2  its (du/dt, dv/dt) by backward differences (0 at the first sample)
+//   objects_line           3K  per object in line order: (u_k - u, v_k - v, distance), line lengths
 // The thesis sets: 7 = grab + hand_velocity + hand_position_rel (xyz);
 // 13 = those + object_positions (K = 3).
 #pragma once
+#include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -28,7 +37,7 @@ struct FeatureSpec {
   void visit(V& v) {
     v.list("features", names,
            {"grab", "hand_velocity", "hand_position_abs", "hand_position_rel", "hand_yaw", "tracked",
-            "object_positions", "palm_normal"},
+            "object_positions", "palm_normal", "effector_line", "effector_velocity_line", "objects_line"},
            "input features in order (thesis: grab, hand_velocity, hand_position_rel = 7 with xyz)");
     v.require(!names.empty(), "features", "at least one feature");
     v.choice("axes", axes, {"xy", "xyz"}, "hand axes: xy = the sensor's horizontal plane (x, z), xyz = all");
@@ -37,8 +46,49 @@ struct FeatureSpec {
   std::vector<std::string> columns(int num_objects) const;
 };
 
+// One sample's fields, as a stored episode or the run-time predictor has them.
+struct FeatureSample {
+  double time = 0;
+  float grab = 0, yaw = 0;
+  Vec3 velocity{}, position{}, palm_normal{};
+  bool tracked = true;
+  std::array<double, 3> effector{};
+};
+
+// The one per-sample feature mapping of training, evaluation and the run-time
+// predictor: compiled once from a spec, reset per episode, one row per sample
+// (no allocation). It keeps the episode's first hand position and the previous
+// effector sample.
+class FeatureExtractor {
+ public:
+  enum class Kind {
+    kGrab, kHandVelocity, kHandPositionAbs, kHandPositionRel, kHandYaw, kTracked, kObjectPositions, kPalmNormal,
+    kEffectorLine, kEffectorVelocityLine, kObjectsLine
+  };
+  FeatureExtractor(const FeatureSpec& spec, int num_objects);  // ConfigError on an unknown name
+  int dim() const { return dim_; }
+  bool uses(Kind k) const;
+  // Throws DataError when the scene lacks what the features need (objects, the line).
+  void reset(const Scene& scene);
+  void row(const FeatureSample& s, float* out);
+
+ private:
+  std::vector<Kind> kinds_;
+  bool xy_ = false;
+  int K_ = 0, dim_ = 0;
+  Scene scene_;
+  std::vector<int> line_order_;
+  double ax_ = 0, ay_ = 0, dx_ = 1, dy_ = 0, len2_ = 1;
+  int64_t n_ = 0;
+  Vec3 origin_{};
+  double prev_t_ = 0, prev_u_ = 0, prev_v_ = 0;
+  void line_uv(double x, double y, double& u, double& v) const;
+};
+
 // Appends the T x F feature rows of `ep` (row-major float) to `out`.
 void extract_features(const Episode& ep, const FeatureSpec& spec, std::vector<float>& out);
+// Sample t of a stored episode.
+FeatureSample episode_feature_sample(const Episode& ep, int64_t t);
 
 // Per-feature standardisation, fitted on training samples only and saved with the model.
 struct Normalizer {

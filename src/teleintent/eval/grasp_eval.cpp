@@ -224,7 +224,7 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
                       " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
   s.K = s.mdn.cfg.model.components;
-  const auto inputs = runs::cached_mdn_episodes(ae, s.eps);
+  const auto inputs = runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set());
   s.ev.resize(s.eps.size());
   for (size_t i = 0; i < s.eps.size(); ++i) predict_grasp_episode(s, inputs[i], *s.eps[i], s.ev[i]);
 }
@@ -301,7 +301,7 @@ double autoencoder_test_loss(runs::AutoencoderRun& ae, const std::vector<const d
 // LSTM-MDN train-set NLL and MSE with dropout off (the checkpoint's training loss has dropout on).
 std::pair<double, double> mdn_train_losses(GraspScoring& s) {
   if (s.ds.splits.train.empty()) return {NAN, NAN};
-  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train));
+  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train), s.mdn.cfg.data.hand_set());
   double ns = 0, ms = 0;
   int64_t nr = 0;
   for (const auto& m : tin) {

@@ -43,6 +43,14 @@ void BlendedMlpImpl::reset() {
   fc2 = register_module("fc2", torch::nn::Linear(options.dense1(), options.dense2()));
   out = register_module("out", torch::nn::Linear(options.dense2(), options.num_objects()));
   drop = register_module("drop", torch::nn::Dropout(options.dropout()));
+  TORCH_CHECK(!options.residual() || options.baseline_offset() + options.num_objects() <= options.input_size(),
+              "BlendedMlp: baseline columns ", options.baseline_offset(), "+", options.num_objects(), " outside the input of ",
+              options.input_size());
+  if (options.residual()) {
+    torch::NoGradGuard ng;
+    out->weight.zero_();
+    out->bias.zero_();
+  }
 }
 
 torch::Tensor BlendedMlpImpl::forward(const torch::Tensor& x) {
@@ -50,7 +58,10 @@ torch::Tensor BlendedMlpImpl::forward(const torch::Tensor& x) {
               "), got ", x.sizes());
   auto h = drop(torch::relu(fc1(x)));  // (batch, dense1)
   h = torch::relu(fc2(h));             // (batch, dense2)
-  return out(h);                       // (batch, objects)
+  if (!options.residual()) return out(h);  // (batch, objects)
+  // log of the baseline posterior, floored so that a zero stays finite
+  const auto base = x.narrow(1, options.baseline_offset(), options.num_objects()).clamp_min(kBaselineFloor).log();
+  return base + out(h);
 }
 
 }  // namespace teleintent::models

@@ -37,7 +37,8 @@ TORCH_MODULE(BetaLstm);
 // The blended model (thesis Fig. 3.5): an MLP over [LSTM object
 // probabilities, alpha, beta, baseline posterior, objects' line coordinates,
 // obstacles (x, y, r, present) padded, effector xy relative to the start]
-// -> logits over the objects.
+// -> logits over the objects (with `residual`, a correction added to the
+// baseline's log-posterior).
 struct BlendedMlpOptions {
   BlendedMlpOptions(int64_t input_size, int64_t num_objects) : input_size_(input_size), num_objects_(num_objects) {}
   TORCH_ARG(int64_t, input_size);
@@ -45,10 +46,16 @@ struct BlendedMlpOptions {
   TORCH_ARG(int64_t, dense1) = 50;
   TORCH_ARG(int64_t, dense2) = 20;
   TORCH_ARG(double, dropout) = 0.1;
+  // Residual blender: logits = log(baseline posterior) + MLP(x), the MLP's last
+  // layer initialised at zero, so that an untrained blender is the baseline
+  // (the baseline posterior is x[:, baseline_offset : baseline_offset + K]).
+  TORCH_ARG(bool, residual) = false;
+  TORCH_ARG(int64_t, baseline_offset) = 0;
 };
 
 class BlendedMlpImpl : public torch::nn::Cloneable<BlendedMlpImpl> {
  public:
+  static constexpr float kBaselineFloor = 1e-8f;
   explicit BlendedMlpImpl(const BlendedMlpOptions& options);
   void reset() override;
   // x (batch, input_size) -> logits (batch, num_objects).

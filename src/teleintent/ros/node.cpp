@@ -174,6 +174,13 @@ class Node {
     return spec_.stamp == "header" && !stamp.isZero() ? stamp.toSec() : ::ros::Time::now().toSec();
   }
 
+  // The stored-image camera to a grasp predictor on camera hand features.
+  void give_camera() {
+    if (!grasp_ || !grasp_->needs_camera()) return;
+    camera_.grasp.width = camera_.grasp.height = spec_.depth.image_size;
+    grasp_->set_camera(data::grasp_camera(camera_));
+  }
+
   void on_info(const sensor_msgs::CameraInfo& m) {
     const bool first = !have_K_;
     std::array<double, 9> K{};
@@ -184,6 +191,7 @@ class Node {
     }
     camera_.grasp.K = stored_intrinsics(K, int(m.width), int(m.height), spec_.depth);
     have_K_ = true;
+    give_camera();
     if (first) drain();  // samples may have waited for the intrinsics
   }
 
@@ -203,6 +211,7 @@ class Node {
       for (int i = 0; i < 9; ++i) K[size_t(i)] = spec_.K[size_t(i)];
       camera_.grasp.K = stored_intrinsics(K, int(m.width), int(m.height), spec_.depth);
       have_K_ = true;
+      give_camera();
     }
     frames_.push_back(std::move(f));
     for (size_t i = frames_.size() - 1; i > 0 && frames_[i - 1].time > frames_[i].time; --i) std::swap(frames_[i - 1], frames_[i]);

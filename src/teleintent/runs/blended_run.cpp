@@ -45,11 +45,23 @@ BlendInputs blend_inputs(const PreparedEpisode& e, const BetaTrack& beta, double
   return in;
 }
 
+models::BlendedMlp make_blended_model(const BlendedModelConfig& m, int64_t dim, int64_t K) {
+  return models::BlendedMlp(models::BlendedMlpOptions(dim, K)
+                                .dense1(m.dense1)
+                                .dense2(m.dense2)
+                                .dropout(m.dropout)
+                                .residual(m.residual)
+                                .baseline_offset(K + 2));
+}
+
 BlendedRun load_blended_run(const std::string& run_dir) {
   BlendedRun run;
   run.dir = run_dir;
   run.checkpoint = load_run_checkpoint(run_dir, "blended_mlp", run.info, [&](torch::serialize::InputArchive& ar) {
-    run.cfg = config::resolve<BlendedRunConfig>(YAML::Load(run.info.config_yaml));
+    YAML::Node stored = YAML::Load(run.info.config_yaml);
+    // runs from before model.residual existed are the thesis's plain MLP
+    if (stored["model"] && !stored["model"]["residual"]) stored["model"]["residual"] = false;
+    run.cfg = config::resolve<BlendedRunConfig>(stored);
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
     c10::IValue v;
@@ -57,10 +69,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     extra.read("input_dim", v), run.dim = v.toInt();
     extra.read("lstm_run", v), run.lstm_run = v.toStringRef();
     const int64_t K = run.dim - 4 * run.cfg.blend.max_obstacles - 4;
-    run.model = models::BlendedMlp(models::BlendedMlpOptions(run.dim, K / 3)
-                                       .dense1(run.cfg.model.dense1)
-                                       .dense2(run.cfg.model.dense2)
-                                       .dropout(run.cfg.model.dropout));
+    run.model = make_blended_model(run.cfg.model, run.dim, K / 3);
     ar.read("model", model);
     run.model->load(model);
   });

@@ -32,9 +32,13 @@ struct BlendedModelConfig {
   std::string kind = "blended_mlp";
   int64_t dense1 = 50, dense2 = 20;
   double dropout = 0.1;
+  bool residual = true;
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, {"blended_mlp"}, "model kind");
+    v("residual", residual,
+      "true: logits = log(baseline posterior) + MLP correction initialised at zero (never starts below the baseline); "
+      "false: the thesis's MLP from scratch");
     v("dense1", dense1, 1, 4096, "first hidden layer (thesis Fig. 3.5, like Fig. 3.4: 50)");
     v("dense2", dense2, 1, 4096, "second hidden layer (20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the first hidden layer");
@@ -76,6 +80,10 @@ struct BlendedRun {
   CheckpointInfo info;
 };
 BlendedRun load_blended_run(const std::string& run_dir);
+
+// The model a run config describes, for `dim` inputs over K objects (the
+// baseline posterior's columns follow the K LSTM cell probabilities and alpha, beta).
+models::BlendedMlp make_blended_model(const BlendedModelConfig& m, int64_t dim, int64_t K);
 
 // Softmax probabilities (T, K) of the blended model for one episode's inputs.
 std::vector<double> predict_blended(BlendedRun& run, const BlendInputs& in);

@@ -4,6 +4,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -17,15 +18,18 @@
 namespace teleintent::runs {
 
 namespace {
-// Hand features (velocity, position relative to the start, palm normal; sensor
-// frame) and labels of one episode, without the encoder latents.
-MdnEpisode mdn_inputs(const data::Episode& e) {
+// Hand features (data/grasp_hand.h) and labels of one episode, without the
+// encoder latents.
+MdnEpisode mdn_inputs(const data::Episode& e, data::GraspHandSet set) {
   MdnEpisode m;
   m.T = e.num_samples();
-  const auto& p0 = e.hand_position[0];
+  m.hand_dim = data::grasp_hand_dim(set);
+  m.hand.resize(size_t(m.T * m.hand_dim));
+  const auto cam = data::grasp_camera(e);
   for (int64_t t = 0; t < m.T; ++t) {
-    const auto &v = e.hand_velocity[t], &p = e.hand_position[t], &n = e.hand_palm_normal[t];
-    m.hand.insert(m.hand.end(), {v[0], v[1], v[2], p[0] - p0[0], p[1] - p0[1], p[2] - p0[2], n[0], n[1], n[2]});
+    const auto& q = e.effector_position[t];
+    const data::GraspHandSample s{e.hand_velocity[t], e.hand_position[t], e.hand_palm_normal[t], {q[0], q[1], q[2]}};
+    data::grasp_hand_row(set, s, e.hand_position[0], cam, m.hand.data() + t * m.hand_dim);
   }
   m.target[0] = static_cast<float>(e.grasp.contact_pixel[0] / e.grasp.width);
   m.target[1] = static_cast<float>(e.grasp.contact_pixel[1] / e.grasp.height);
@@ -35,7 +39,7 @@ MdnEpisode mdn_inputs(const data::Episode& e) {
 }  // namespace
 
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             int window, double depth_scale_m) {
+                                             data::GraspHandSet hand, int window, double depth_scale_m) {
   torch::NoGradGuard ng;
   const bool was_training = ae->is_training();
   ae->eval();
@@ -43,7 +47,7 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
   for (size_t i = 0; i < eps.size(); ++i) {
     const auto& ep = *eps[i];
     const auto& g = ep.grasp;
-    MdnEpisode m = mdn_inputs(ep);
+    MdnEpisode m = mdn_inputs(ep, hand);
     // per-frame CNN features once, then the frozen BiLSTM over each window
     std::vector<const data::Episode*> one{&ep};
     std::vector<FrameWindow> fw;
@@ -125,7 +129,8 @@ std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const dat
   return (std::filesystem::path(ae.dir) / "feature_cache" / (hex64(ck) + "-" + hex64(frames_key(ae, eps)) + ".bin")).string();
 }
 
-std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, bool* hit) {
+std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
+                                            data::GraspHandSet hand, bool* hit) {
   if (ae.checkpoint_hash && file_hash(ae.checkpoint) != ae.checkpoint_hash)
     throw DataError(ae.checkpoint + ": changed since the encoder was loaded (a run still training?); rerun when it is done");
   const std::string path = mdn_cache_path(ae, eps);
@@ -134,7 +139,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   // encoder output comes from the cache
   std::vector<MdnEpisode> out;
   out.reserve(eps.size());
-  for (const auto* e : eps) out.push_back(mdn_inputs(*e));
+  for (const auto* e : eps) out.push_back(mdn_inputs(*e, hand));
   if (read_cache(path, out, L)) {
     spdlog::info("encoder features of {} episodes from the cache {}", eps.size(), path);
     if (hit) *hit = true;
@@ -143,7 +148,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   if (hit) *hit = false;
   if (std::filesystem::exists(path)) spdlog::warn("{}: damaged or foreign feature cache, recomputing", path);
   spdlog::info("computing encoder features of {} episodes (frozen encoder {})", eps.size(), ae.checkpoint);
-  auto fresh = prepare_mdn_episodes(ae.model, eps, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+  auto fresh = prepare_mdn_episodes(ae.model, eps, hand, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
   try {
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     write_cache(path, fresh, L);
@@ -157,7 +162,8 @@ MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<st
                         const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
                         const std::vector<float>& sd) {
   const int64_t L = static_cast<int64_t>(eps[0].latent.size() / eps[0].T);
-  MdnBatch b{torch::empty({n, L}), torch::empty({n, window, 9}), torch::empty({n, 2}), torch::empty({n, 3})};
+  const int D = eps[0].hand_dim;
+  MdnBatch b{torch::empty({n, L}), torch::empty({n, window, D}), torch::empty({n, 2}), torch::empty({n, 3})};
   float *pl = b.latent.data_ptr<float>(), *ph = b.hand.data_ptr<float>(), *pt = b.target.data_ptr<float>(),
         *pp = b.palm.data_ptr<float>();
   for (int64_t i = 0; i < n; ++i) {
@@ -166,7 +172,7 @@ MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<st
     std::copy_n(m.latent.data() + int64_t(t) * L, L, pl + i * L);
     for (int s = 0; s < window; ++s) {
       const int64_t k = std::max<int64_t>(0, t - (window - 1) + s);
-      for (int j = 0; j < 9; ++j) ph[(i * window + s) * 9 + j] = (m.hand[k * 9 + j] - mean[j]) / sd[j];
+      for (int j = 0; j < D; ++j) ph[(i * window + s) * D + j] = (m.hand[k * D + j] - mean[j]) / sd[j];
     }
     pt[2 * i] = m.target[0], pt[2 * i + 1] = m.target[1];
     for (int j = 0; j < 3; ++j) pp[3 * i + j] = m.palm[j];
@@ -178,7 +184,10 @@ MdnRun load_mdn_run(const std::string& run_dir) {
   MdnRun run;
   run.dir = run_dir;
   run.checkpoint = load_run_checkpoint(run_dir, "lstm_mdn", run.info, [&](torch::serialize::InputArchive& ar) {
-    run.cfg = config::resolve<MdnRunConfig>(YAML::Load(run.info.config_yaml));
+    YAML::Node stored = YAML::Load(run.info.config_yaml);
+    // runs from before data.hand_features existed were trained on the thesis's inputs
+    if (stored["data"] && !stored["data"]["hand_features"]) stored["data"]["hand_features"] = "relative";
+    run.cfg = config::resolve<MdnRunConfig>(stored);
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
     torch::Tensor mean, sd;
@@ -195,7 +204,11 @@ MdnRun load_mdn_run(const std::string& run_dir) {
       throw DataError(run_dir + ": its autoencoder run " + ae_dir + " is gone (the LSTM-MDN needs its frozen encoder)");
     run.autoencoder = load_autoencoder_run(ae_dir);
     const auto& m = run.cfg.model;
-    run.model = models::LstmMdn(models::LstmMdnOptions(2 * run.autoencoder.cfg.model.hidden, 9)
+    const int D = data::grasp_hand_dim(run.cfg.data.hand_set());
+    if (static_cast<int>(run.hand_mean.size()) != D || static_cast<int>(run.hand_std.size()) != D)
+      throw DataError(run_dir + ": hand_mean/hand_std of " + std::to_string(run.hand_mean.size()) + " features, data.hand_features '" +
+                      run.cfg.data.hand_features + "' has " + std::to_string(D));
+    run.model = models::LstmMdn(models::LstmMdnOptions(2 * run.autoencoder.cfg.model.hidden, D)
                                     .hand_hidden(m.hand_hidden)
                                     .dense(m.dense)
                                     .components(m.components)
@@ -205,6 +218,25 @@ MdnRun load_mdn_run(const std::string& run_dir) {
   });
   run.model->eval();
   return run;
+}
+
+std::pair<std::vector<float>, std::vector<float>> hand_moments(const std::vector<MdnEpisode>& eps) {
+  const int D = eps.empty() ? 0 : eps[0].hand_dim;
+  std::vector<double> s(D, 0), s2(D, 0);
+  double n = 0;
+  for (const auto& e : eps)
+    for (int64_t t = 0; t < e.T; ++t, n += 1)
+      for (int j = 0; j < D; ++j) {
+        const double x = e.hand[t * D + j];
+        s[j] += x, s2[j] += x * x;
+      }
+  std::vector<float> mean(D), sd(D);
+  for (int j = 0; j < D; ++j) {
+    const double mu = n > 0 ? s[j] / n : 0.0, var = n > 0 ? s2[j] / n - mu * mu : 0.0;
+    mean[j] = float(mu);
+    sd[j] = float(var > 1e-12 ? std::sqrt(var) : 1.0);
+  }
+  return {mean, sd};
 }
 
 MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep) {

@@ -11,6 +11,7 @@
 
 #include "teleintent/core/run_config.h"
 #include "teleintent/data/episode.h"
+#include "teleintent/data/grasp_hand.h"
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/runs/autoencoder_run.h"
 #include "teleintent/runs/checkpoint.h"
@@ -22,12 +23,17 @@ struct MdnDataConfig {
   std::string autoencoder_run = "latest";
   std::string file;  // empty: the autoencoder's data file
   int stride = 1;
+  std::string hand_features = "camera";
   template <class V>
   void visit(V& v) {
     v("autoencoder_run", autoencoder_run, "autoencoder run folder, or 'latest' (newest RUNS_DIR/autoencoder-*)");
     v("file", file, "grasp data file; empty = the autoencoder run's data.file");
     v("stride", stride, 1, 1000, "step between training windows");
+    v.choice("hand_features", hand_features, {"camera", "relative"},
+             "hand inputs (data/grasp_hand.h): camera = the hand in the camera frame and its image pixel; relative = "
+             "the thesis's position minus the first sample");
   }
+  data::GraspHandSet hand_set() const { return data::grasp_hand_set(hand_features); }
 };
 
 struct MdnModelConfig {
@@ -66,9 +72,10 @@ struct MdnRunConfig {
 };
 
 // Per episode: the frozen encoder's latent of every window end (T, latent) and
-// the raw hand features (T, 9) in the sensor frame.
+// the raw hand features (T, hand_dim) of data/grasp_hand.h.
 struct MdnEpisode {
   int64_t T = 0;
+  int hand_dim = 0;
   std::vector<float> latent, hand;
   float target[2];  // contact pixel / image size
   float palm[3];    // palm normal at contact (world)
@@ -77,7 +84,7 @@ struct MdnEpisode {
 // Latents with the encoder frozen (eval mode, no grad); windows before the
 // start repeat the first frame.
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             int window, double depth_scale_m);
+                                             data::GraspHandSet hand, int window, double depth_scale_m);
 
 // The same, through the on-disk encoder-feature cache (BRIEF §6): the latents
 // are stored in AE_RUN/feature_cache/<checkpoint hash>-<frames hash>.bin, the
@@ -87,12 +94,12 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
 // recomputed (and rewritten atomically); an unwritable run folder only warns.
 // `hit` (optional) tells whether the cache was used.
 std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
-                                            bool* hit = nullptr);
+                                            data::GraspHandSet hand, bool* hit = nullptr);
 // The cache file `cached_mdn_episodes` uses for these episodes.
 std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps);
 
 // One batch of windows (episode, end step): frozen latents (n, latent), the
-// last `window` hand-feature rows normalised with mean/sd (n, window, 9),
+// last `window` hand-feature rows normalised with mean/sd (n, window, hand_dim),
 // targets (n, 2) and palm normals (n, 3).
 struct MdnBatch {
   torch::Tensor latent, hand, target, palm;
@@ -113,6 +120,9 @@ struct MdnRun {
   AutoencoderRun autoencoder;
 };
 MdnRun load_mdn_run(const std::string& run_dir);
+
+// Per-feature mean and sd of the hand rows of `eps` (sd 1 where constant).
+std::pair<std::vector<float>, std::vector<float>> hand_moments(const std::vector<MdnEpisode>& eps);
 
 // Per-step outputs over a whole episode (dropout off): raw MDN (T, 5K), palm (T, 3).
 struct MdnTrack {

@@ -15,7 +15,11 @@ struct GraspPredictor::Impl {
   int S = 7;
   int64_t H = 0, W = 0, F = 0;
   double depth_scale = 2.0;
-  torch::Tensor frame, feats, hand;  // (1,1,1,H,W), (S, F) ring, (S, 9) ring
+  torch::Tensor frame, feats, hand;  // (1,1,1,H,W), (S, F) ring, (S, D) ring
+  data::GraspHandSet hand_set = data::GraspHandSet::kCamera;
+  int D = 11;  // hand features per sample (data/grasp_hand.h)
+  data::GraspCamera camera;
+  bool have_camera = false;
   int64_t n = 0;
   double last_time = 0;
   data::Vec3 origin{};
@@ -91,7 +95,7 @@ void GraspPredictor::Impl::build_fused() {
   scale_floor = run.cfg.model.scale_floor;
   img.assign(static_cast<size_t>(H * W), 0.0f);
   feat_ring.assign(static_cast<size_t>(S * F), 0.0f);
-  hand_ring.assign(static_cast<size_t>(S * 9), 0.0f);
+  hand_ring.assign(static_cast<size_t>(S * D), 0.0f);
   joint.assign(static_cast<size_t>(fc.in()), 0.0f);
   z.assign(static_cast<size_t>(fc.out()), 0.0f);
   raw.assign(static_cast<size_t>(5 * K), 0.0f);
@@ -109,19 +113,19 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
     x = act[l].data();
   }
   float* feat_new = feat_ring.data() + (S - 1) * F;
-  float* hand_new = hand_ring.data() + (S - 1) * 9;
+  float* hand_new = hand_ring.data() + (S - 1) * D;
   if (n == 0) {
     efc.forward(x, feat_ring.data());
-    std::copy_n(hrow, 9, hand_ring.data());
+    std::copy_n(hrow, D, hand_ring.data());
     for (int s = 1; s < S; ++s) {
       std::copy_n(feat_ring.data(), F, feat_ring.data() + s * F);
-      std::copy_n(hrow, 9, hand_ring.data() + s * 9);
+      std::copy_n(hrow, D, hand_ring.data() + s * D);
     }
   } else {
     std::memmove(feat_ring.data(), feat_ring.data() + F, sizeof(float) * (S - 1) * F);
-    std::memmove(hand_ring.data(), hand_ring.data() + 9, sizeof(float) * (S - 1) * 9);
+    std::memmove(hand_ring.data(), hand_ring.data() + D, sizeof(float) * (S - 1) * D);
     efc.forward(x, feat_new);
-    std::copy_n(hrow, 9, hand_new);
+    std::copy_n(hrow, D, hand_new);
   }
   // encoder BiLSTM over the window: forward direction's last step, reverse direction's first
   enc_fwd.reset_all();
@@ -130,7 +134,7 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
   for (int s = 0; s < S; ++s) {
     enc_fwd.step(feat_ring.data() + s * F, 1);
     enc_bwd.step(feat_ring.data() + (S - 1 - s) * F, 1);
-    hand_lstm.step(hand_ring.data() + s * 9, 1);
+    hand_lstm.step(hand_ring.data() + s * D, 1);
   }
   const int64_t He = enc_fwd.hidden(), Hh = hand_lstm.hidden();
   std::copy_n(enc_fwd.h(0), He, joint.data());
@@ -164,7 +168,9 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.depth_scale = I.run.autoencoder.cfg.data.depth_scale_m;
   I.frame = torch::zeros({1, 1, 1, I.H, I.W});
   I.feats = torch::zeros({I.S, I.F});
-  I.hand = torch::zeros({I.S, 9});
+  I.hand_set = I.run.cfg.data.hand_set();
+  I.D = data::grasp_hand_dim(I.hand_set);
+  I.hand = torch::zeros({I.S, I.D});
   if (backend == Backend::kFused) I.build_fused();
 }
 
@@ -184,6 +190,22 @@ void GraspPredictor::reset() {
 int GraspPredictor::window() const { return impl_->S; }
 int64_t GraspPredictor::image() const { return impl_->H; }
 const GraspPrediction& GraspPredictor::missing(double) { return impl_->hold(StaleReason::kMissing); }
+bool GraspPredictor::needs_camera() const { return data::grasp_hand_needs_camera(impl_->hand_set); }
+
+void GraspPredictor::set_camera(const data::GraspCamera& cam) {
+  auto finite = [](const auto& a) {
+    for (float x : a)
+      if (!std::isfinite(x)) return false;
+    return true;
+  };
+  if (!finite(cam.K) || !finite(cam.T_world_cam) || cam.K[0] <= 0 || cam.K[4] <= 0 || cam.K[8] != 1.0f)
+    throw DataError("grasp predictor: camera K must be finite with fx, fy > 0 and K[2][2] = 1; T_world_cam finite");
+  if (cam.width != impl_->W || cam.height != impl_->H)
+    throw DataError("grasp predictor: camera of " + std::to_string(cam.width) + "x" + std::to_string(cam.height) +
+                    ", the model takes " + std::to_string(impl_->W) + "x" + std::to_string(impl_->H) + " frames");
+  impl_->camera = cam;
+  impl_->have_camera = true;
+}
 
 const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t* depth, int64_t height, int64_t width) {
   auto& I = *impl_;
@@ -193,14 +215,16 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     return I.hold(StaleReason::kNan);
   if (!s.tracked) return I.hold(StaleReason::kUntracked);
   if (I.n > 0 && s.time <= I.last_time) return I.hold(StaleReason::kLate);
+  if (data::grasp_hand_needs_camera(I.hand_set)) {
+    if (!I.have_camera) return I.hold(StaleReason::kNoCamera);
+    if (!std::isfinite(s.effector[0]) || !std::isfinite(s.effector[1]) || !std::isfinite(s.effector[2]))
+      return I.hold(StaleReason::kNan);
+  }
   const float k = static_cast<float>(1.0 / (1000.0 * I.depth_scale));
   if (I.n == 0) I.origin = s.position;
-  const auto& v = s.velocity;
-  const auto& q = s.position;
-  const auto& nrm = s.palm_normal;
-  const float raw[9] = {v[0], v[1], v[2], q[0] - I.origin[0], q[1] - I.origin[1], q[2] - I.origin[2], nrm[0], nrm[1], nrm[2]};
-  float hnorm[9];
-  for (int j = 0; j < 9; ++j) hnorm[j] = (raw[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
+  float hnorm[16];  // grasp_hand_dim <= 16
+  data::grasp_hand_row(I.hand_set, {s.velocity, s.position, s.palm_normal, s.effector}, I.origin, I.camera, hnorm);
+  for (int j = 0; j < I.D; ++j) hnorm[j] = (hnorm[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
   auto& P = I.pred;
   if (I.backend == Backend::kFused) {
     for (int64_t p = 0; p < I.H * I.W; ++p) I.img[p] = depth[p] * k;
@@ -213,11 +237,11 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   float* fp = I.frame.data_ptr<float>();
   for (int64_t p = 0; p < I.H * I.W; ++p) fp[p] = depth[p] * k;
   const auto f = ae->frame_features(I.frame).reshape({I.F});
-  const auto hrow = torch::empty({9});
-  std::copy_n(hnorm, 9, hrow.data_ptr<float>());
+  const auto hrow = torch::empty({I.D});
+  std::copy_n(hnorm, I.D, hrow.data_ptr<float>());
   if (I.n == 0) {
     I.feats.copy_(f.unsqueeze(0).expand({I.S, I.F}));
-    I.hand.copy_(hrow.unsqueeze(0).expand({I.S, 9}));
+    I.hand.copy_(hrow.unsqueeze(0).expand({I.S, I.D}));
   } else {
     I.feats = torch::cat({I.feats.narrow(0, 1, I.S - 1), f.unsqueeze(0)});
     I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});

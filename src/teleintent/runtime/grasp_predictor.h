@@ -6,7 +6,8 @@
 // stored-pixel coordinates, its mean and top component, and the unit palm
 // normal. Windows before the start repeat the first frame and sample, as in
 // training. Bad samples (NaN, untracked, late, missing, a frame of the wrong
-// size) are held and flagged stale like the target predictor's.
+// size, no camera for a camera-feature run) are held and flagged stale like the
+// target predictor's.
 //
 // Backend::kFused (default) runs the encoder CNN as im2col + sgemm and the
 // LSTMs and dense layers as the fused kernels of runtime/fused.h, from
@@ -17,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "teleintent/data/grasp_hand.h"
 #include "teleintent/dist/mixture.h"
 #include "teleintent/runtime/target_predictor.h"
 
@@ -43,6 +45,12 @@ class GraspPredictor {
   // depth: H x W millimetres (0 = no return), row-major, as stored.
   const GraspPrediction& step(const HandSample& s, const uint16_t* depth, int64_t height, int64_t width);
   const GraspPrediction& missing(double time);
+  // Runs trained on camera hand features (data.hand_features: camera, the
+  // default) need the camera: until set_camera, step() holds with
+  // StaleReason::kNoCamera. Throws DataError on a non-finite or singular K or a
+  // size other than the model's frames.
+  bool needs_camera() const;
+  void set_camera(const data::GraspCamera& camera);
   int window() const;
   int64_t image() const;
 

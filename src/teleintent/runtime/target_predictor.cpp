@@ -22,6 +22,7 @@ const char* stale_reason_name(StaleReason r) {
     case StaleReason::kNan: return "nan";
     case StaleReason::kLate: return "late";
     case StaleReason::kMissing: return "missing";
+    case StaleReason::kNoCamera: return "no camera";
   }
   return "";
 }
@@ -41,7 +42,6 @@ HandSample episode_sample(const data::Episode& ep, int64_t t) {
 
 namespace {
 
-enum class Feat { kGrab, kVel, kPosAbs, kPosRel, kYaw, kTracked, kObjects, kPalm };
 
 torch::Tensor param(torch::nn::Module& m, const std::string& name) {
   for (const auto& p : m.named_parameters())
@@ -62,8 +62,7 @@ struct TargetPredictor::Impl {
   Backend backend;
   runs::BetaLstmRun lstm;
   runs::BlendedRun blend;
-  std::vector<Feat> feats;
-  bool xy = false;
+  std::unique_ptr<data::FeatureExtractor> fx;  // the training features (data/features.h)
   bool use_grab = false, use_vel = false, use_pos = false, use_yaw = false, use_palm = false;
   int K = 0, L = 0, F = 0, max_obs = 0;
   double k_max = 100;
@@ -79,37 +78,11 @@ struct TargetPredictor::Impl {
   std::vector<float> obstacle_feats;
   double sx = 0, sy = 0;
   std::unique_ptr<baselines::GoalPosterior> gp;
-  data::Vec3 origin{};
   int64_t n = 0;
   double last_time = 0;
   TargetPrediction pred;
   bool has_scene = false;
 
-  void features(const HandSample& s, const data::Scene& scene, float* o) const {
-    auto push = [&](const data::Vec3& v) {
-      *o++ = v[0];
-      if (xy) {
-        *o++ = v[2];
-      } else {
-        *o++ = v[1];
-        *o++ = v[2];
-      }
-    };
-    for (Feat f : feats) switch (f) {
-        case Feat::kGrab: *o++ = s.grab; break;
-        case Feat::kVel: push(s.velocity); break;
-        case Feat::kPosAbs: push(s.position); break;
-        case Feat::kPosRel: push({s.position[0] - origin[0], s.position[1] - origin[1], s.position[2] - origin[2]}); break;
-        case Feat::kYaw: *o++ = s.yaw; break;
-        case Feat::kTracked: *o++ = s.tracked ? 1.f : 0.f; break;
-        case Feat::kObjects:
-          for (const auto& ob : scene.objects) *o++ = ob.x, *o++ = ob.y;
-          break;
-        case Feat::kPalm:
-          for (float v : s.palm_normal) *o++ = v;
-          break;
-      }
-  }
   data::Scene scene;
 
   void lstm_forward_fused() {
@@ -158,6 +131,9 @@ struct TargetPredictor::Impl {
       b1.forward(bin.data(), bh1.data());
       b2.forward(bh1.data(), bh2.data());
       b3.forward(bh2.data(), blog.data());
+      if (blend.model->options.residual())  // as BlendedMlpImpl::forward, in float
+        for (int k = 0; k < K; ++k)
+          blog[k] += std::log(std::max(bin[size_t(K + 2 + k)], models::BlendedMlpImpl::kBaselineFloor));
     } else {
       torch::NoGradGuard ng;
       const auto y = blend.model->forward(torch::from_blob(bin.data(), {1, static_cast<int64_t>(bin.size())})).contiguous();
@@ -181,8 +157,7 @@ struct TargetPredictor::Impl {
   }
 
   const TargetPrediction& accept(const HandSample& s) {
-    if (n == 0) origin = s.position;
-    features(s, scene, x.data());
+    fx->row({s.time, s.grab, s.yaw, s.velocity, s.position, s.palm_normal, s.tracked, s.effector}, x.data());
     for (int j = 0; j < F; ++j) x[j] = (x[j] - lstm.norm.mean[j]) / lstm.norm.stdev[j];
     if (backend == Backend::kFused) lstm_forward_fused();
     else lstm_forward_torch();
@@ -227,23 +202,13 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   I.lstm.model->eval();
   I.blend.model->eval();
   const auto& spec = I.lstm.cfg.data.features;
-  I.xy = spec.axes == "xy";
-  for (const auto& nm : spec.names)
-    I.feats.push_back(nm == "grab" ? Feat::kGrab
-                      : nm == "hand_velocity" ? Feat::kVel
-                      : nm == "hand_position_abs" ? Feat::kPosAbs
-                      : nm == "hand_position_rel" ? Feat::kPosRel
-                      : nm == "hand_yaw" ? Feat::kYaw
-                      : nm == "tracked" ? Feat::kTracked
-                      : nm == "object_positions" ? Feat::kObjects
-                                                 : Feat::kPalm);
-  for (Feat f : I.feats) {
-    I.use_grab |= f == Feat::kGrab;
-    I.use_vel |= f == Feat::kVel;
-    I.use_pos |= f == Feat::kPosAbs || f == Feat::kPosRel;
-    I.use_yaw |= f == Feat::kYaw;
-    I.use_palm |= f == Feat::kPalm;
-  }
+  I.fx = std::make_unique<data::FeatureExtractor>(spec, I.lstm.num_objects);
+  using FK = data::FeatureExtractor::Kind;
+  I.use_grab = I.fx->uses(FK::kGrab);
+  I.use_vel = I.fx->uses(FK::kHandVelocity);
+  I.use_pos = I.fx->uses(FK::kHandPositionAbs) || I.fx->uses(FK::kHandPositionRel);
+  I.use_yaw = I.fx->uses(FK::kHandYaw);
+  I.use_palm = I.fx->uses(FK::kPalmNormal);
   I.K = I.lstm.num_objects;
   if (I.K > kMaxObjects) throw DataError(dir + ": " + std::to_string(I.K) + " objects; the run-time predictor supports up to 8");
   I.F = I.lstm.norm.dim();
@@ -286,6 +251,7 @@ void TargetPredictor::reset(const data::Scene& scene) {
                     std::to_string(I.K));
   if (!scene.has_line) throw DataError("runtime: the scene has no object line (a pick_place scene is needed)");
   I.scene = scene;
+  I.fx->reset(scene);
   I.u.clear();
   for (const auto& o : scene.objects) {
     const auto& a = scene.line[0];

@@ -31,7 +31,7 @@ struct HandSample {
   std::array<double, 3> effector{};  // world (the gripper); x, y drive the baseline
 };
 
-enum class StaleReason { kNone, kNoSample, kUntracked, kNan, kLate, kMissing };
+enum class StaleReason { kNone, kNoSample, kUntracked, kNan, kLate, kMissing, kNoCamera };
 const char* stale_reason_name(StaleReason r);
 
 struct TargetPrediction {

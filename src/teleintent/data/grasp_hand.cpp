@@ -1,0 +1,43 @@
+#include "teleintent/data/grasp_hand.h"
+
+#include <algorithm>
+
+#include "teleintent/core/error.h"
+
+namespace teleintent::data {
+
+GraspHandSet grasp_hand_set(const std::string& name, const std::string& key) {
+  if (name == "relative") return GraspHandSet::kRelative;
+  if (name == "camera") return GraspHandSet::kCamera;
+  throw ConfigError("config key '" + key + "': expected one of relative|camera, got '" + name + "'");
+}
+
+int grasp_hand_dim(GraspHandSet set) { return set == GraspHandSet::kRelative ? 9 : 11; }
+
+bool grasp_hand_needs_camera(GraspHandSet set) { return set == GraspHandSet::kCamera; }
+
+GraspCamera grasp_camera(const Episode& ep) { return {ep.grasp.K, ep.grasp.T_world_cam, ep.grasp.width, ep.grasp.height}; }
+
+void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& origin, const GraspCamera& cam, float* out) {
+  const auto &v = s.velocity, &p = s.position, &n = s.palm_normal;
+  if (set == GraspHandSet::kRelative) {
+    const float row[9] = {v[0], v[1], v[2], p[0] - origin[0], p[1] - origin[1], p[2] - origin[2], n[0], n[1], n[2]};
+    std::copy_n(row, 9, out);
+    return;
+  }
+  // camera frame: c = R^T (w - t), T_world_cam = [R t] row-major (camera -> world)
+  const auto& T = cam.T_world_cam;
+  const double d[3] = {s.effector[0] - T[3], s.effector[1] - T[7], s.effector[2] - T[11]};
+  double c[3];
+  for (int i = 0; i < 3; ++i) c[i] = T[i] * d[0] + T[4 + i] * d[1] + T[8 + i] * d[2];
+  // a hand at or behind the image plane projects as if 5 cm in front of it
+  const double z = std::max(c[2], 0.05);
+  const auto& K = cam.K;
+  const double u = (K[0] * c[0] + K[1] * c[1]) / z + K[2], w = K[4] * c[1] / z + K[5];
+  const float row[11] = {v[0],          v[1],          v[2],          n[0],
+                         n[1],          n[2],          float(c[0]),   float(c[1]),
+                         float(c[2]),   float(u / double(cam.width)), float(w / double(cam.height))};
+  std::copy_n(row, 11, out);
+}
+
+}  // namespace teleintent::data

@@ -1,0 +1,46 @@
+// Per-sample hand inputs of the LSTM-MDN (thesis §3.3.2), one definition for
+// training (runs/mdn_run.cpp) and the run-time grasp predictor
+// (runtime/grasp_predictor.cpp). Named sets (docs/grasp.md):
+//   relative  9  velocity, position minus the episode's first sample, palm
+//                normal (sensor frame): the thesis's inputs. They cannot tell
+//                where the hand is when its start varies (BRIEF §3: +-8 cm, 15-30
+//                cm high), and in scenario B the grasp pixel depends on exactly
+//                that.
+//   camera   11  velocity and palm normal (sensor frame), the hand (effector,
+//                world) in the camera frame (m) and its projection into the
+//                stored image (u / width, v / height: the units of the MDN's
+//                target), through camera/K and camera/T_world_cam. Default.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "teleintent/data/episode.h"
+
+namespace teleintent::data {
+
+enum class GraspHandSet { kRelative, kCamera };
+
+// "relative" | "camera"; anything else throws ConfigError naming `key`.
+GraspHandSet grasp_hand_set(const std::string& name, const std::string& key = "data.hand_features");
+int grasp_hand_dim(GraspHandSet set);
+// Whether the set needs the camera (K, T_world_cam, image size).
+bool grasp_hand_needs_camera(GraspHandSet set);
+
+struct GraspCamera {
+  std::array<float, 9> K{};
+  std::array<float, 16> T_world_cam{};
+  int64_t width = 0, height = 0;
+};
+GraspCamera grasp_camera(const Episode& ep);
+
+struct GraspHandSample {
+  Vec3 velocity{}, position{}, palm_normal{};  // sensor frame
+  std::array<double, 3> effector{};            // world
+};
+
+// Writes grasp_hand_dim(set) floats to `out`; `origin` is the episode's first
+// sensor position (relative set), `cam` the camera (camera set).
+void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& origin, const GraspCamera& cam, float* out);
+
+}  // namespace teleintent::data
