@@ -376,6 +376,36 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(g_news.load() == 0);
     CHECK(gp.missing(20.0).steps == 1059);  // all but the NaN frame
   }
+  SECTION("a hand-only model (model.encoder: false) ignores the frames, offline and at run time") {
+    auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "hand") +
+                      " --set data.autoencoder_run=" + run.autoencoder.dir +
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false");
+    INFO(tr.err);
+    REQUIRE(tr.status == 0);
+    const std::string hand_dir = testutil::only_run(t / "hand", "lstm_mdn-");
+    auto hr = runs::load_mdn_run(hand_dir);
+    CHECK(hr.model->fc->weight.size(1) == 8);  // the hand LSTM only
+    const auto& e = ds.episodes[0];
+    const auto in = runs::cached_mdn_episodes(hr.autoencoder, {&e}, hr.cfg.data.hand_set());
+    const auto off = runs::predict_mdn(hr, in[0]);
+    const auto head = dist::mdn_head(off.raw, hr.cfg.model.components, hr.cfg.model.scale_floor);
+    runtime::GraspPredictor hf(hand_dir), hl(hand_dir, runtime::Backend::kLibtorch);
+    hf.set_camera(data::grasp_camera(e));
+    hl.set_camera(data::grasp_camera(e));
+    const int64_t px = e.grasp.height * e.grasp.width;
+    const std::vector<uint16_t> blank(size_t(px), 0);
+    double d = 0;
+    for (int64_t f = 0; f < std::min<int64_t>(40, e.num_samples()); ++f) {
+      auto smp = runtime::episode_sample(e, f);
+      smp.tracked = true;
+      const auto& a = hf.step(smp, blank.data(), e.grasp.height, e.grasp.width);  // frames do not matter
+      const auto& b = hl.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+      if (e.hand_tracked[f] == 0) continue;
+      const auto m = dist::to_mixture(head, f).mean_point();
+      d = std::max({d, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(b.mean[1] - m[1] * e.grasp.height)});
+    }
+    CHECK(d < 1e-3);
+  }
   SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
     const auto& e = ds.episodes[0];
     auto r = run_cli("predict --run " + mdn_dir + " --input " + (t / "g.h5") + " --episode " + e.name);

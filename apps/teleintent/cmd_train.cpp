@@ -284,7 +284,7 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   auto tr = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.train), hand);
   auto va = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.val), hand);
   const auto [mean, sd] = runs::hand_moments(tr);  // from the training episodes only
-  const int64_t latent = 2 * ae.cfg.model.hidden;
+  const int64_t latent = runs::mdn_latent_size(cfg.model, ae);
   spdlog::info("LSTM-MDN over frozen encoder {}: {} train / {} val episodes, latent {}, {} components", ae_dir, tr.size(),
                va.size(), latent, cfg.model.components);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));

@@ -4,6 +4,10 @@
 #   --set 'data.features=[grab, hand_velocity, hand_position_rel]'
 name: beta_lstm
 seed: 1
+# The fused LSTM's small matrix products gain nothing from a second torch
+# thread (12 quick-profile epochs: 28.9 s on 1 thread, 30.9 s on 2), so this
+# model keeps one even under --threads 2 (docs/configuration.md).
+compute_threads: {intra_op: 1}
 data:
   file: data/pick_place.h5
   # scene-aware features in the object line's frame (docs/models.md); the

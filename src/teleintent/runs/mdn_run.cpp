@@ -208,7 +208,7 @@ MdnRun load_mdn_run(const std::string& run_dir) {
     if (static_cast<int>(run.hand_mean.size()) != D || static_cast<int>(run.hand_std.size()) != D)
       throw DataError(run_dir + ": hand_mean/hand_std of " + std::to_string(run.hand_mean.size()) + " features, data.hand_features '" +
                       run.cfg.data.hand_features + "' has " + std::to_string(D));
-    run.model = models::LstmMdn(models::LstmMdnOptions(2 * run.autoencoder.cfg.model.hidden, D)
+    run.model = models::LstmMdn(models::LstmMdnOptions(mdn_latent_size(run.cfg.model, run.autoencoder), D)
                                     .hand_hidden(m.hand_hidden)
                                     .dense(m.dense)
                                     .components(m.components)
@@ -239,6 +239,12 @@ std::pair<std::vector<float>, std::vector<float>> hand_moments(const std::vector
   return {mean, sd};
 }
 
+torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent) {
+  return m.encoder ? latent : latent.narrow(1, 0, 0);
+}
+
+int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae) { return m.encoder ? 2 * ae.cfg.model.hidden : 0; }
+
 MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep) {
   torch::NoGradGuard ng;
   run.model->eval();
@@ -250,7 +256,7 @@ MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep) {
   for (int64_t s = 0; s < ep.T; s += 512) {
     const int64_t n = std::min<int64_t>(512, ep.T - s);
     const auto b = make_mdn_batch(one, w, idx.data() + s, n, run.window, run.hand_mean, run.hand_std);
-    auto [r, p] = run.model->forward(b.latent, b.hand);
+    auto [r, p] = run.model->forward(mdn_latent(run.cfg.model, b.latent), b.hand);
     raw.push_back(r), palm.push_back(p);
   }
   return {torch::cat(raw).contiguous(), torch::cat(palm).contiguous()};

@@ -40,9 +40,11 @@ struct MdnModelConfig {
   std::string kind = "lstm_mdn";
   int64_t hand_hidden = 64, dense = 128, components = 5;
   double dropout = 0.1, scale_floor = 0.005, palm_weight = 1.0;
+  bool encoder = true;
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, {"lstm_mdn"}, "model kind");
+    v("encoder", encoder, "false: the hand-only ablation (Table 4.6 rows): the MDN does not see the frozen encoder's latent");
     v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
     v("dense", dense, 1, 4096, "dense layer after the concatenation");
     v("components", components, 1, 64, "mixture components (thesis: 5)");
@@ -129,5 +131,11 @@ struct MdnTrack {
   torch::Tensor raw, palm;
 };
 MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep);
+
+// The latent the model takes: the encoder's (n, latent), or (n, 0) for a
+// hand-only model (model.encoder: false).
+torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent);
+// Latent size of the model: the encoder's 2 * hidden, or 0 (hand-only).
+int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae);
 
 }  // namespace teleintent::runs

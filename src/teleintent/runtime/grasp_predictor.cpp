@@ -107,15 +107,16 @@ void GraspPredictor::Impl::build_fused() {
 
 // The new frame (in img) and hand row -> pred, with the buffers above only.
 void GraspPredictor::Impl::step_fused(const float* hrow) {
+  const bool encoder = run.cfg.model.encoder;  // false: a hand-only model, the frames are not used
   const float* x = img.data();
-  for (int l = 0; l < 4; ++l) {
+  for (int l = 0; l < 4 && encoder; ++l) {
     conv[l].forward(x, act[l].data());
     x = act[l].data();
   }
   float* feat_new = feat_ring.data() + (S - 1) * F;
   float* hand_new = hand_ring.data() + (S - 1) * D;
   if (n == 0) {
-    efc.forward(x, feat_ring.data());
+    if (encoder) efc.forward(x, feat_ring.data());
     std::copy_n(hrow, D, hand_ring.data());
     for (int s = 1; s < S; ++s) {
       std::copy_n(feat_ring.data(), F, feat_ring.data() + s * F);
@@ -124,7 +125,7 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
   } else {
     std::memmove(feat_ring.data(), feat_ring.data() + F, sizeof(float) * (S - 1) * F);
     std::memmove(hand_ring.data(), hand_ring.data() + D, sizeof(float) * (S - 1) * D);
-    efc.forward(x, feat_new);
+    if (encoder) efc.forward(x, feat_new);
     std::copy_n(hrow, D, hand_new);
   }
   // encoder BiLSTM over the window: forward direction's last step, reverse direction's first
@@ -132,13 +133,17 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
   enc_bwd.reset_all();
   hand_lstm.reset_all();
   for (int s = 0; s < S; ++s) {
-    enc_fwd.step(feat_ring.data() + s * F, 1);
-    enc_bwd.step(feat_ring.data() + (S - 1 - s) * F, 1);
+    if (encoder) {
+      enc_fwd.step(feat_ring.data() + s * F, 1);
+      enc_bwd.step(feat_ring.data() + (S - 1 - s) * F, 1);
+    }
     hand_lstm.step(hand_ring.data() + s * D, 1);
   }
-  const int64_t He = enc_fwd.hidden(), Hh = hand_lstm.hidden();
-  std::copy_n(enc_fwd.h(0), He, joint.data());
-  std::copy_n(enc_bwd.h(0), He, joint.data() + He);
+  const int64_t He = encoder ? enc_fwd.hidden() : 0, Hh = hand_lstm.hidden();
+  if (encoder) {
+    std::copy_n(enc_fwd.h(0), He, joint.data());
+    std::copy_n(enc_bwd.h(0), He, joint.data() + He);
+  }
   std::copy_n(hand_lstm.h(0), Hh, joint.data() + 2 * He);
   fc.forward(joint.data(), z.data());
   mdn.forward(z.data(), raw.data());
@@ -246,7 +251,7 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     I.feats = torch::cat({I.feats.narrow(0, 1, I.S - 1), f.unsqueeze(0)});
     I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});
   }
-  const auto lat = ae->latent(I.feats.unsqueeze(0));  // (1, latent)
+  const auto lat = I.run.cfg.model.encoder ? ae->latent(I.feats.unsqueeze(0)) : torch::empty({1, 0});  // (1, latent)
   I.run.model->eval();
   const auto [mraw, palm] = I.run.model->forward(lat, I.hand.unsqueeze(0));
   const auto head = dist::mdn_head(mraw, I.run.cfg.model.components, I.run.cfg.model.scale_floor);
