@@ -77,6 +77,10 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
                         "fig_4_1a_correct_rate.png", "fig_4_1b_target_probability.png", "fig_4_2_episode.png",
                         "fig_3_3_beta_density.png", "reliability.png", "fig_4_1a_correct_rate.gp", "fig_4_1.dat"})
     CHECK(fs::exists(ev + "/" + f));
+  // paired differences over the same episodes, on stdout and as a table
+  CHECK_THAT(r.out, Catch::Contains("Blended model - Baseline method") && Catch::Contains("(paired over episodes)"));
+  CHECK_THAT(testutil::read_file(ev + "/table_paired_differences.md"),
+             Catch::Contains("| Blended model - Baseline method |") && Catch::Contains("| LSTM model - Baseline method |"));
   const auto table = testutil::read_file(ev + "/table_4_3_correct_rate.md");
   CHECK_THAT(table, Catch::Contains("| Baseline method |") && Catch::Contains("72.7"));
   CHECK_THAT(testutil::read_file(ev + "/table_4_2_training.md"), Catch::Contains("| LSTM model | 3 |"));

@@ -68,6 +68,9 @@ int run_eval(const CommonOptions& o) {
                 s.method.c_str(), 100 * s.correct.estimate, 100 * s.correct.lo, 100 * s.correct.hi, thesis[m], s.nll,
                 s.brier, s.ece);
   }
+  for (const auto& d : r.paired)
+    std::printf("%-16s %+.1f points [95 %% CI %+.1f, %+.1f] (paired over episodes)\n", (d.a + " - " + d.b).c_str(),
+                100 * d.diff.estimate, 100 * d.diff.lo, 100 * d.diff.hi);
   std::printf("report          %s/REPORT.md (%zu files)\n", run.dir.c_str(), r.files.size());
   return 0;
 }

@@ -188,6 +188,7 @@ MethodScore score_method(const std::vector<EpisodeEval>& ev, int m, int K, const
       if (bn[b] > 0) bin_sum[b] += bc[b] / bn[b], bin_p[b] += bp[b] / bn[b], bin_eps[b] += 1;
   }
   s.correct = stats::bootstrap_mean(rates, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
+  s.episode_rates = rates;
   s.nll = nll / n;
   s.brier = brier / n;
   s.ece = rel.ece(n);
@@ -200,6 +201,17 @@ MethodScore score_method(const std::vector<EpisodeEval>& ev, int m, int K, const
   }
   steps = static_cast<int64_t>(n);
   return s;
+}
+
+// Blended - baseline, LSTM - baseline and blended - LSTM over the same episodes.
+std::vector<PairedDifference> paired_differences(const std::vector<MethodScore>& m, const TargetEvalRunConfig& cfg) {
+  std::vector<PairedDifference> out;
+  for (const auto& [a, b] : {std::pair<int, int>{2, 1}, {0, 1}, {2, 0}}) {
+    std::vector<double> d(m[a].episode_rates.size());
+    for (size_t i = 0; i < d.size(); ++i) d[i] = m[a].episode_rates[i] - m[b].episode_rates[i];
+    out.push_back({m[a].method, m[b].method, stats::bootstrap_mean(d, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap)});
+  }
+  return out;
 }
 
 // Tables 4.2 and 4.3, calibration, earliness and the Fig. 4.1 data, written
@@ -244,6 +256,15 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
     cal.rows.push_back({kMethods[m].name, fmt(r.nll, 4), fmt(r.brier, 4), fmt(r.ece, 4)});
     ear.rows.push_back({kMethods[m].name, fmt(r.earliness_mean, 3), fmt(r.earliness_median, 3), pct(r.final_correct)});
   }
+  Table paired{"Paired differences of the correct rate (beyond the thesis)",
+               {"Comparison", "Difference (points)", "95% CI low", "95% CI high"},
+               {},
+               "Mean over the same " + std::to_string(res.episodes) + " " + ec.split +
+                   " episodes of the per-episode difference of the reach-phase correct rate; percentile bootstrap "
+                   "over episodes (" + std::to_string(ec.bootstrap) + " resamples). A lower bound above 0 means the "
+                   "first method is better on these episodes."};
+  for (const auto& d : res.paired)
+    paired.rows.push_back({d.a + " - " + d.b, pct(d.diff.estimate), pct(d.diff.lo), pct(d.diff.hi)});
   Table curve{"Figure 4.1 data - correct rate and P(intended object) per normalised-time bin", {"tau"}, {}, ""};
   for (const auto& m : kMethods) curve.header.push_back(std::string(m.key) + "_correct");
   for (const auto& m : kMethods) curve.header.push_back(std::string(m.key) + "_p");
@@ -253,7 +274,7 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
     for (const auto& r : res.methods) row.push_back(fmt(r.curve_p[b], 4));
     curve.rows.push_back(row);
   }
-  return {t42, t43, cal, ear, curve};
+  return {t42, t43, cal, ear, paired, curve};
 }
 
 const char* kPlotHead = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n";
@@ -384,7 +405,7 @@ void write_target_report(const std::string& out, const TargetScoring& s, const T
                    std::to_string(res.episodes) + " episodes, " + std::to_string(res.steps) +
                    " reach-phase steps).\nLSTM run: `" + s.lstm_dir + "`; blended run: `" + s.blend_dir +
                    "`; commit " + git_commit() + ".\n\n";
-  for (size_t i = 0; i < 4; ++i) md += tables[i].markdown() + "\n";  // all but the curve data
+  for (size_t i = 0; i + 1 < tables.size(); ++i) md += tables[i].markdown() + "\n";  // all but the curve data
   if (ec.plots)
     md += "### Figures\n\n![Fig. 4.1a](fig_4_1a_correct_rate.png)\n![Fig. 4.1b](fig_4_1b_target_probability.png)\n"
           "![Fig. 4.2](fig_4_2_episode.png)\n![Fig. 3.3](fig_3_3_beta_density.png)\n![Reliability](reliability.png)\n";
@@ -417,9 +438,10 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   std::vector<ReliabilityMeter> rel(kMethods.size(), ReliabilityMeter(ec.calibration_bins));
   for (size_t m = 0; m < kMethods.size(); ++m)
     res.methods.push_back(score_method(s.ev, static_cast<int>(m), s.K, cfg, rel[m], res.steps));
+  res.paired = paired_differences(res.methods, cfg);
   const auto tables = target_tables(s, res, ec);
-  res.files = write_tables(out, tables, {"table_4_2_training", "table_4_3_correct_rate",
-                                          "table_calibration", "table_earliness", "fig_4_1_curves"});
+  res.files = write_tables(out, tables, {"table_4_2_training", "table_4_3_correct_rate", "table_calibration",
+                                          "table_earliness", "table_paired_differences", "fig_4_1_curves"});
   if (ec.plots) {
     plot_curves(out, res, ec.bins);
     plot_reliability(out, rel);

@@ -54,10 +54,19 @@ struct MethodScore {
   double nll = 0, brier = 0, ece = 0;
   double earliness_mean = 0, earliness_median = 0, final_correct = 0;
   std::vector<double> curve, curve_p;  // per tau bin: correct rate, P(intended)
+  std::vector<double> episode_rates;   // per episode: reach-phase correct fraction
+};
+
+// A paired comparison over the same episodes: the mean per-episode difference
+// of the correct rate (a - b), with a percentile bootstrap over episodes.
+struct PairedDifference {
+  std::string a, b;
+  stats::Interval diff;
 };
 
 struct TargetEvalResult {
   std::vector<MethodScore> methods;  // lstm, baseline, blended
+  std::vector<PairedDifference> paired;  // blended - baseline, lstm - baseline, blended - lstm
   int64_t episodes = 0, steps = 0;
   double baseline_beta = 0;
   std::vector<std::string> files;  // everything written
