@@ -94,11 +94,18 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
 
 TEST_CASE("--threads N reaches training's torch pool; compute_threads overrides it", "[train_cli]") {
   Quick q;
-  auto r = run_cli(q.lstm_args(q.runs("a")) + " --set train.epochs=1 --threads 2");
+  // compute_threads.intra_op 0 (the built-in default) follows --threads
+  auto r = run_cli(q.lstm_args(q.runs("a")) + " --set train.epochs=1 --threads 2 --set compute_threads.intra_op=0");
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(testutil::read_file(testutil::only_run(q.runs("a"), "beta_lstm-") + "/log.txt"),
              Catch::Contains("compute threads: torch intra-op 2, OpenBLAS 1"));
+  // the shipped Beta-LSTM config pins one torch thread (measured faster), whatever --threads says
+  r = run_cli(q.lstm_args(q.runs("c")) + " --set train.epochs=1 --threads 2");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(testutil::read_file(testutil::only_run(q.runs("c"), "beta_lstm-") + "/log.txt"),
+             Catch::Contains("compute threads: torch intra-op 1, OpenBLAS 1"));
   r = run_cli(q.lstm_args(q.runs("b")) + " --set train.epochs=1 --threads 2 --set compute_threads.intra_op=1"
               " --set compute_threads.blas=2");
   INFO(r.err);

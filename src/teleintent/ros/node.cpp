@@ -178,7 +178,11 @@ class Node {
   void give_camera() {
     if (!grasp_ || !grasp_->needs_camera()) return;
     camera_.grasp.width = camera_.grasp.height = spec_.depth.image_size;
-    grasp_->set_camera(data::grasp_camera(camera_));
+    try {
+      grasp_->set_camera(data::grasp_camera(camera_));
+    } catch (const std::exception& e) {  // a callback must not throw into roscpp; frames stay held ("no camera")
+      if (warned_.insert(std::string("set_camera:") + e.what()).second) ROS_ERROR("teleintent_ros: %s", e.what());
+    }
   }
 
   void on_info(const sensor_msgs::CameraInfo& m) {
