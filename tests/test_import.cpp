@@ -241,6 +241,18 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
   }
 }
 
+TEST_CASE("import refuses --out naming one of its inputs, which stays as it was", "[import]") {
+  Small s;
+  const std::string before = testutil::read_file(s.b);
+  const auto r = run_cli("import csv --spec " + s.spec + " " + s.a + " " + s.b + " --out " + s.b);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--out " + s.b + " is the input"));
+  CHECK(testutil::read_file(s.b) == before);
+  const auto spec_before = testutil::read_file(s.spec);
+  CHECK(run_cli("import csv --spec " + s.spec + " " + s.a + " --out " + s.spec).status == 2);
+  CHECK(testutil::read_file(s.spec) == spec_before);
+}
+
 TEST_CASE("the shipped CSV spec example loads", "[import]") {
   const auto spec = data::load_csv_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/csv_pick_place.yaml");
   CHECK(spec.units.length == "mm");

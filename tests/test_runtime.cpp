@@ -183,6 +183,9 @@ TEST_CASE("bad samples are held and flagged stale, and the models recover", "[ru
   const auto ds = data::read_dataset(tr.file, false);
   const auto& ep = ds.episodes[1];
   CHECK_THROWS_AS(pr.step(runtime::episode_sample(ep, 0)), Error);  // no scene yet
+  auto flat = ep.scene;  // a degenerate object line would give NaN probabilities
+  flat.line[1] = flat.line[0];
+  CHECK_THROWS_WITH(pr.reset(flat), Catch::Contains("two distinct, finite ends"));
   pr.reset(ep.scene);
   CHECK(pr.last().stale);
   CHECK(pr.last().reason == runtime::StaleReason::kNoSample);

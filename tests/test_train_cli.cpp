@@ -181,6 +181,20 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
               " --set runs_dir=" + q.runs("g"));
   CHECK(r.status == 3);
   CHECK_THAT(r.err, Catch::Contains("needs pick_place"));
+  // values that each pass their own range but not together, and names that would leave runs_dir
+  const std::string lstm = "train --config configs/models/beta_lstm.yaml --set data.file=" + q.data + nowhere;
+  r = run_cli(lstm + " --set train.lr=1e-4 --set train.min_lr=1e-3");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'train.min_lr'") && Catch::Contains("at most train.lr"));
+  r = run_cli(lstm + " --set 'data.features=[grab, grab]'");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'data.features'") && Catch::Contains("'grab' twice"));
+  for (const char* bad : {"../../x", "a/b", "..", "'\"\"'"}) {  // the last: the empty string
+    r = run_cli(lstm + " --set name=" + bad);
+    INFO(bad);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains("config key 'name'") && Catch::Contains("no path"));
+  }
   // none of the failures above left a run folder
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }

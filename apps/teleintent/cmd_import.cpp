@@ -6,6 +6,8 @@
 // name), so a bad row leaves no file behind.
 #include <spdlog/spdlog.h>
 
+#include <filesystem>
+
 #include "common.h"
 #include "teleintent/data/csv_import.h"
 #include "teleintent/data/h5_store.h"
@@ -23,12 +25,24 @@ struct ImportOptions {
   bool print_spec = false;
 };
 
+// --out naming one of the inputs (or the spec) would replace it with HDF5.
+void refuse_input_as_output(const char* cmd, const ImportOptions& o) {
+  std::vector<std::string> ins = o.inputs;
+  ins.push_back(o.spec);
+  for (const auto& in : ins) {
+    std::error_code ec;
+    if (std::filesystem::exists(o.out, ec) && std::filesystem::equivalent(in, o.out, ec))
+      throw ConfigError(std::string(cmd) + ": --out " + o.out + " is the input " + in + "; write the HDF5 file elsewhere");
+  }
+}
+
 int run_import_csv(const ImportOptions& o) {
   logging::init("info");
   const auto spec = data::load_csv_spec(o.spec);
   if (o.print_spec) return std::fputs(config::to_yaml(spec).c_str(), stdout), 0;
   if (o.inputs.empty()) throw ConfigError("import csv: expected one or more CSV files after the options");
   if (o.out.empty()) throw ConfigError("import csv: --out FILE.h5 is required");
+  refuse_input_as_output("import csv", o);
   const auto ds = data::import_csv(spec, o.inputs);
   data::write_dataset(o.out, ds);
   int64_t samples = 0;
@@ -48,6 +62,7 @@ int run_import_rosbag(const ImportOptions& o) {
   if (o.print_spec) return std::fputs(config::to_yaml(spec).c_str(), stdout), 0;
   if (o.inputs.empty()) throw ConfigError("import rosbag: expected one or more bag files after the options");
   if (o.out.empty()) throw ConfigError("import rosbag: --out FILE.h5 is required");
+  refuse_input_as_output("import rosbag", o);
   std::vector<ros1::BagImportStats> stats;
   const auto ds = ros1::import_rosbag(spec, o.inputs, &stats);
   data::write_dataset(o.out, ds);

@@ -1,12 +1,23 @@
 // Keys every result-producing command shares (name, seed, threads, logging,
 // run folder), visited at the top level of each command's config.
 #pragma once
+#include <cctype>
 #include <cstdint>
 #include <string>
 
 #include "teleintent/core/threads.h"
 
 namespace teleintent {
+
+// A run name becomes a folder name under runs_dir: it must not be empty,
+// hold a path separator or be "." / "..", so that no run folder is written
+// outside runs_dir.
+inline bool valid_run_name(const std::string& n) {
+  if (n.empty() || n == "." || n == "..") return false;
+  for (char c : n)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) return false;
+  return true;
+}
 
 struct RunCommon {
   std::string name;
@@ -26,6 +37,7 @@ struct RunCommon {
   template <class V>
   void visit(V& v) {
     v("name", name, "run name (run folder prefix)");
+    v.require(valid_run_name(name), "name", "a run name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..)");
     v("seed", seed, 0, INT64_MAX, "seed of all randomness; same seed, same bytes");
     v("threads", threads, 1, 256, "worker threads, and the torch intra-op pool unless compute_threads.intra_op is set");
     v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");

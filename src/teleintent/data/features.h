@@ -40,6 +40,8 @@ struct FeatureSpec {
             "object_positions", "palm_normal", "effector_line", "effector_velocity_line", "objects_line"},
            "input features in order (thesis: grab, hand_velocity, hand_position_rel = 7 with xyz)");
     v.require(!names.empty(), "features", "at least one feature");
+    for (size_t i = 0; i < names.size(); ++i)
+      for (size_t j = 0; j < i; ++j) v.require(names[i] != names[j], "features", "each feature once ('" + names[i] + "' twice)");
     v.choice("axes", axes, {"xy", "xyz"}, "hand axes: xy = the sensor's horizontal plane (x, z), xyz = all");
   }
   int dim(int num_objects) const;

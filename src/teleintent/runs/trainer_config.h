@@ -30,6 +30,7 @@ struct TrainerConfig {
     v("lr_factor", lr_factor, 0.01, 1.0, "plateau: factor per reduction");
     v("lr_patience", lr_patience, 1, 10000, "plateau: epochs without improvement before a reduction");
     v("min_lr", min_lr, 0.0, 1.0, "lower bound of the learning rate");
+    v.require(min_lr <= lr, "min_lr", "at most train.lr (" + std::to_string(lr) + ")");
     v("patience", patience, 1, 100000, "early stopping: epochs without validation improvement");
     v("grad_clip", grad_clip, 0.0, 1e6, "clip the gradient norm to this (0 = off)");
     v.choice("device", device, {"auto", "cpu", "cuda"}, "auto = cuda when this libtorch has it, else cpu");

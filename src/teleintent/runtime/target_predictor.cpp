@@ -250,6 +250,11 @@ void TargetPredictor::reset(const data::Scene& scene) {
     throw DataError("runtime: the scene has " + std::to_string(scene.objects.size()) + " objects, the model was trained on " +
                     std::to_string(I.K));
   if (!scene.has_line) throw DataError("runtime: the scene has no object line (a pick_place scene is needed)");
+  {
+    const double dx = scene.line[1][0] - scene.line[0][0], dy = scene.line[1][1] - scene.line[0][1];
+    if (!(dx * dx + dy * dy > 1e-12))  // also false for NaN ends
+      throw DataError("runtime: the scene's object line needs two distinct, finite ends");
+  }
   I.scene = scene;
   I.fx->reset(scene);
   I.u.clear();
