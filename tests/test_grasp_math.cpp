@@ -33,6 +33,17 @@ std::vector<std::vector<double>> rows(const std::string& path) {
 }
 }  // namespace
 
+namespace {
+// The episodes of one scene setting (seed `seed`), all in the train split.
+data::Dataset one_scene(uint64_t seed) {
+  sim::GraspConfig cfg;
+  cfg.scenes = 1;
+  cfg.splits.test_scenes = 0;
+  cfg.splits.val_scenes = 0;
+  return sim::simulate_grasp(cfg, seed, 2);
+}
+}  // namespace
+
 TEST_CASE("mixture log-density and mean match torch.distributions", "[grasp_math]") {
   const auto ref = rows(testutil::fixture("reference/mixture_torch.csv"));
   REQUIRE(ref.size() == 120);
@@ -176,11 +187,7 @@ TEST_CASE("frame windows index the stored frames with the configured stride", "[
 }
 
 TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features, normalised targets", "[grasp_math]") {
-  sim::GraspConfig cfg;
-  cfg.scenes = 1;
-  cfg.splits.test_scenes = 0;
-  cfg.splits.val_scenes = 0;
-  const auto ds = sim::simulate_grasp(cfg, 6, 2);
+  const auto ds = one_scene(6);
   models::ConvBiLstmAutoencoder ae(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
   const auto m = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kRelative, 7, 2.0);
@@ -198,11 +205,7 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
 }
 
 TEST_CASE("camera hand features locate the hand; the thesis's relative ones cannot", "[grasp_math]") {
-  sim::GraspConfig cfg;
-  cfg.scenes = 1;
-  cfg.splits.test_scenes = 0;
-  cfg.splits.val_scenes = 0;
-  const auto ds = sim::simulate_grasp(cfg, 3, 2);
+  const auto ds = one_scene(3);
   const data::Episode& e = ds.episodes[0];
   const auto cam = data::grasp_camera(e);
   const int64_t c = e.grasp.contact_step;
@@ -245,11 +248,7 @@ TEST_CASE("camera hand features locate the hand; the thesis's relative ones cann
 
 TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, and survives damage", "[grasp_math]") {
   testutil::TempDir t;
-  sim::GraspConfig cfg;
-  cfg.scenes = 1;
-  cfg.splits.test_scenes = 0;
-  cfg.splits.val_scenes = 0;
-  const auto ds = sim::simulate_grasp(cfg, 6, 2);
+  const auto ds = one_scene(6);
   runs::AutoencoderRun ae;
   ae.dir = t.path.string();
   ae.checkpoint = t / "best.pt";

@@ -70,9 +70,11 @@ void FeatureExtractor::reset(const Scene& scene) {
       throw DataError("features: effector_line / objects_line need the scene's object line (scene/line with two distinct ends)");
     std::vector<double> u(scene.objects.size()), v(scene.objects.size());
     for (size_t k = 0; k < u.size(); ++k) line_uv(scene.objects[k].x, scene.objects[k].y, u[k], v[k]);
-    line_order_.resize(u.size());
-    for (size_t k = 0; k < u.size(); ++k) line_order_[k] = static_cast<int>(k);
-    std::stable_sort(line_order_.begin(), line_order_.end(), [&](int a, int b) { return u[a] < u[b]; });
+    std::vector<int> order(u.size());
+    for (size_t k = 0; k < u.size(); ++k) order[k] = static_cast<int>(k);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return u[a] < u[b]; });
+    obj_u_.clear(), obj_v_.clear();
+    for (int j : order) obj_u_.push_back(u[j]), obj_v_.push_back(v[j]);
   }
   n_ = 0;
 }
@@ -116,10 +118,9 @@ void FeatureExtractor::row(const FeatureSample& s, float* o) {
         break;
       }
       case Kind::kObjectsLine:
-        for (int j : line_order_) {
-          double uk = 0, vk = 0;
-          line_uv(scene_.objects[j].x, scene_.objects[j].y, uk, vk);
-          *o++ = float(uk - u), *o++ = float(vk - v), *o++ = float(std::hypot(uk - u, vk - v));
+        for (size_t j = 0; j < obj_u_.size(); ++j) {
+          const double du = obj_u_[j] - u, dv = obj_v_[j] - v;
+          *o++ = float(du), *o++ = float(dv), *o++ = float(std::hypot(du, dv));
         }
         break;
     }

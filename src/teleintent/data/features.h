@@ -79,7 +79,7 @@ class FeatureExtractor {
   bool xy_ = false;
   int K_ = 0, dim_ = 0;
   Scene scene_;
-  std::vector<int> line_order_;
+  std::vector<double> obj_u_, obj_v_;  // the objects' (u, v) in line order, at reset
   double ax_ = 0, ay_ = 0, dx_ = 1, dy_ = 0, len2_ = 1;
   int64_t n_ = 0;
   Vec3 origin_{};

@@ -27,18 +27,7 @@ const char* stale_reason_name(StaleReason r) {
   return "";
 }
 
-HandSample episode_sample(const data::Episode& ep, int64_t t) {
-  HandSample s;
-  s.time = ep.time[t];
-  s.grab = ep.hand_grab[t];
-  s.yaw = ep.hand_yaw[t];
-  s.velocity = ep.hand_velocity[t];
-  s.position = ep.hand_position[t];
-  s.palm_normal = ep.hand_palm_normal[t];
-  s.tracked = ep.hand_tracked[t] != 0;
-  for (int k = 0; k < 3; ++k) s.effector[k] = ep.effector_position[t][k];
-  return s;
-}
+HandSample episode_sample(const data::Episode& ep, int64_t t) { return data::episode_feature_sample(ep, t); }
 
 namespace {
 
@@ -157,7 +146,7 @@ struct TargetPredictor::Impl {
   }
 
   const TargetPrediction& accept(const HandSample& s) {
-    fx->row({s.time, s.grab, s.yaw, s.velocity, s.position, s.palm_normal, s.tracked, s.effector}, x.data());
+    fx->row(s, x.data());
     for (int j = 0; j < F; ++j) x[j] = (x[j] - lstm.norm.mean[j]) / lstm.norm.stdev[j];
     if (backend == Backend::kFused) lstm_forward_fused();
     else lstm_forward_torch();

@@ -18,18 +18,16 @@
 #include <vector>
 
 #include "teleintent/data/episode.h"
+#include "teleintent/data/features.h"
 
 namespace teleintent::runtime {
 
 constexpr int kMaxObjects = 8;
 
-struct HandSample {
-  double time = 0;
-  float grab = 0, yaw = 0;
-  data::Vec3 velocity{}, position{}, palm_normal{};  // sensor frame
-  bool tracked = true;
-  std::array<double, 3> effector{};  // world (the gripper); x, y drive the baseline
-};
+// One sample as the predictors take it: hand fields in the sensor frame, the
+// effector (the gripper, world; x, y drive the baseline). The same struct the
+// feature extractor reads, so the run time maps nothing itself.
+using HandSample = data::FeatureSample;
 
 enum class StaleReason { kNone, kNoSample, kUntracked, kNan, kLate, kMissing, kNoCamera };
 const char* stale_reason_name(StaleReason r);
