@@ -31,7 +31,7 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   INFO(r.err);
   REQUIRE(r.status == 0);
   const std::string ae = testutil::only_run(t / "runs", "autoencoder-");
-  r = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=3 --set model.hand_hidden=8"
+  r = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set model.encoder=true --set train.epochs=3 --set model.hand_hidden=8"
               " --set model.dense=16");
   INFO(r.err);
   REQUIRE(r.status == 0);

@@ -10,6 +10,7 @@
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/dist/mixture.h"
 #include "teleintent/models/grasp_models.h"
+#include "teleintent/sim/depth_camera.h"
 #include "teleintent/sim/simulate.h"
 #include "teleintent/train/autoencoder_task.h"
 #include "teleintent/train/mdn_task.h"
@@ -154,6 +155,123 @@ TEST_CASE("the CNN-BiLSTM autoencoder maps 7 frames of 100x100 to 7 masks and ca
   CHECK(last < 0.7 * first);
 }
 
+TEST_CASE("the shipped autoencoder decodes the window's last mask and overfits one batch", "[grasp_math]") {
+  torch::manual_seed(3);
+  const runs::AutoencoderModelConfig mc;  // the shipped options: space-to-depth, BatchNorm, coordinates, last mask
+  models::ConvBiLstmAutoencoder ae(mc.options(100));
+  const auto x = torch::rand({2, 7, 1, 100, 100});
+  CHECK(ae->forward(x).sizes() == torch::IntArrayRef({2, 1, 1, 100, 100}));
+  CHECK(ae->latent(ae->frame_features(x)).sizes() == torch::IntArrayRef({2, 128}));
+  // micro-batches of frames give the same features as one pass
+  ae->eval();
+  auto chunked = mc;
+  chunked.frame_chunk = 3;
+  models::ConvBiLstmAutoencoder ae3(chunked.options(100));
+  {
+    torch::NoGradGuard ng;
+    const auto src = ae->named_parameters(), bufs = ae->named_buffers();
+    for (auto& q : ae3->named_parameters()) q.value().copy_(src[q.key()]);
+    for (auto& q : ae3->named_buffers()) q.value().copy_(bufs[q.key()]);
+  }
+  ae3->eval();
+  CHECK((ae3->frame_features(x) - ae->frame_features(x)).abs().max().item<float>() < 1e-5);
+  ae->train();
+  // one batch of real windows from two scenes: the MSE must fall below the
+  // batch's mean mask's, which is what an input-blind model reaches (the first
+  // net sat there)
+  sim::GraspConfig cfg;
+  cfg.scenes = 2;
+  cfg.splits.test_scenes = 1;
+  cfg.splits.val_scenes = 0;
+  const auto ds = sim::simulate_grasp(cfg, 4, 2);
+  std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes.back()};
+  const auto w = runs::make_frame_windows(eps, 7, 25);
+  std::vector<int64_t> idx;
+  for (int64_t i = 0; i < static_cast<int64_t>(w.size()) && idx.size() < 8; i += 2) idx.push_back(i);
+  const auto b = runs::make_frame_batch(eps, w, idx.data(), static_cast<int64_t>(idx.size()), 7, runs::FrameDataConfig{});
+  const auto y = runs::decoded_targets(b, 1);
+  const double mean_mse = (y - y.mean(0, true)).pow(2).mean().item<double>();
+  REQUIRE(mean_mse > 0.005);
+  torch::optim::Adam opt(ae->parameters(), 3e-3);
+  for (int i = 0; i < 150; ++i) {
+    auto loss = runs::mask_loss("bce", ae->forward(b.x), y);
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+  }
+  ae->eval();
+  torch::NoGradGuard ng;
+  const double mse = runs::mask_loss("mse", ae->forward(b.x), y).item<double>();
+  INFO("mse " << mse << " mean-mask mse " << mean_mse << " mask share " << y.mean().item<double>());
+  CHECK(mse < 0.75 * mean_mse);  // measured: 0.019 against 0.028 after 150 steps
+}
+
+TEST_CASE("the table input is the height above the empty table along each pixel's ray", "[grasp_math]") {
+  const auto ds = one_scene(5);
+  const auto& ep = ds.episodes[0];
+  const auto cam = data::grasp_camera(ep);
+  // the table depth of a pixel is the camera depth of the table point it sees
+  sim::DepthCamera dc(sim::CameraConfig{});
+  const auto table = data::table_plane_depth(cam);
+  for (const auto& p : {std::array<double, 3>{0.0, 0.6, 0.0}, {0.15, 0.45, 0.0}, {-0.2, 0.75, 0.0}}) {
+    double u, v, z;
+    REQUIRE(dc.project(p, u, v, z));
+    const int64_t i = static_cast<int64_t>(v), j = static_cast<int64_t>(u);
+    CHECK(table[i * cam.width + j] == Approx(z).margin(0.006));  // within the pixel's footprint
+  }
+  // objects stand out from a zero background; no return stays 0
+  const runs::FrameInput in(runs::FrameDataConfig{}, cam);
+  const int64_t px = cam.width * cam.height, f = ep.num_samples() - 1;
+  std::vector<float> x(px);
+  in(ep.grasp.depth.data() + f * px, x.data());
+  std::vector<float> on, off;
+  for (int64_t p = 0; p < px; ++p) (ep.grasp.mask[f * px + p] ? on : off).push_back(x[p]);
+  std::sort(on.begin(), on.end());
+  std::sort(off.begin(), off.end());
+  REQUIRE(on.size() > 50);
+  CHECK(on[on.size() / 2] > 0.5);                     // a cylinder of 5-20 cm is 0.5-2 (units of 10 cm)
+  CHECK(std::abs(off[off.size() / 2]) < 0.02);        // the table, to 2 mm
+  CHECK(std::abs(off[off.size() / 10]) < 0.05);
+  std::vector<uint16_t> none(px, 0);
+  in(none.data(), x.data());
+  CHECK(*std::max_element(x.begin(), x.end()) == 0.0f);
+  CHECK(*std::min_element(x.begin(), x.end()) == 0.0f);
+}
+
+TEST_CASE("autoencoder augmentation moves frames and masks together and mirrors exactly", "[grasp_math]") {
+  const auto ds = one_scene(7);
+  std::vector<const data::Episode*> eps{&ds.episodes[0]};
+  const auto w = runs::make_frame_windows(eps, 7, 7);
+  std::vector<int64_t> idx(std::min<size_t>(w.size(), 12));
+  for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int64_t>(i);
+  auto b = runs::make_frame_batch(eps, w, idx.data(), static_cast<int64_t>(idx.size()), 7, runs::FrameDataConfig{});
+  b.x = b.y.clone();  // frames equal to the masks: any transform must keep them equal
+  const auto before = b.y.clone();
+  runs::FrameDataConfig c;
+  c.flip = true;
+  c.shift_px = 0;
+  runs::augment_frame_batch(b, c, 1, 0, idx.data());
+  CHECK(torch::equal(b.x, b.y));
+  int flipped = 0;
+  for (int64_t i = 0; i < b.y.size(0); ++i) {
+    const bool same = torch::equal(b.y[i], before[i]), mirrored = torch::equal(b.y[i], before[i].flip({-1}));
+    CHECK((same || mirrored));
+    flipped += mirrored && !same;
+  }
+  CHECK(flipped > 0);
+  CHECK(flipped < b.y.size(0));
+  c.flip = false;
+  c.shift_px = 5;
+  auto s = b;
+  s.x = b.x.clone(), s.y = b.y.clone();
+  runs::augment_frame_batch(s, c, 1, 1, idx.data());
+  CHECK(torch::equal(s.x, s.y));
+  CHECK_FALSE(torch::equal(s.y, b.y));
+  // a shift moves mass by whole pixels: the mask keeps its pixels unless they leave the image
+  CHECK(s.y.sum().item<double>() <= b.y.sum().item<double>());
+  CHECK(s.y.sum().item<double>() > 0.8 * b.y.sum().item<double>());
+}
+
 TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal", "[grasp_math]") {
   models::LstmMdn m(models::LstmMdnOptions(128, 9));
   const auto [raw, palm] = m->forward(torch::randn({4, 128}), torch::randn({4, 7, 9}));
@@ -178,7 +296,9 @@ TEST_CASE("frame windows index the stored frames with the configured stride", "[
   CHECK(w1.size() == size_t(eps[0]->num_samples() - 6 + eps[1]->num_samples() - 6));
   CHECK(w7.size() == size_t((eps[0]->num_samples() - 7) / 7 + 1 + (eps[1]->num_samples() - 7) / 7 + 1));
   const int64_t idx[2] = {0, 3};
-  const auto b = runs::make_frame_batch(eps, w1, idx, 2, 7, 2.0);
+  runs::FrameDataConfig depth_in;
+  depth_in.input = "depth";
+  const auto b = runs::make_frame_batch(eps, w1, idx, 2, 7, depth_in);
   CHECK(b.x.sizes() == torch::IntArrayRef({2, 7, 1, 100, 100}));
   const auto& g = eps[0]->grasp;
   // window 3 of episode 0 ends at frame 9: its first frame is frame 3
@@ -190,7 +310,7 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   const auto ds = one_scene(6);
   models::ConvBiLstmAutoencoder ae(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8));
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
-  const auto m = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kRelative, 7, 2.0);
+  const auto m = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kRelative, 7, runs::FrameDataConfig{});
   REQUIRE(m.size() == 2);
   CHECK(m[0].latent.size() == size_t(m[0].T * 16));
   CHECK(m[0].hand_dim == 9);
@@ -198,7 +318,7 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   CHECK(m[0].target[0] == Approx(ds.episodes[0].grasp.contact_pixel[0] / 100.0));
   CHECK(m[1].palm[0] == ds.episodes[1].grasp.contact_palm_normal[0]);
   CHECK(m[0].hand[3] == 0.f);  // relative position starts at zero
-  const auto c = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kCamera, 7, 2.0);
+  const auto c = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kCamera, 7, runs::FrameDataConfig{});
   CHECK(c[0].hand_dim == 11);
   CHECK(c[0].hand.size() == size_t(c[0].T * 11));
   CHECK(c[0].latent == m[0].latent);
@@ -257,7 +377,7 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   testutil::write_file(ae.checkpoint, "weights v1");
   std::vector<const data::Episode*> eps{&ds.episodes[0], &ds.episodes[1]};
   const auto hs = data::GraspHandSet::kCamera;
-  const auto direct = runs::prepare_mdn_episodes(ae.model, eps, hs, 7, 2.0);
+  const auto direct = runs::prepare_mdn_episodes(ae.model, eps, hs, 7, ae.cfg.data);
   bool hit = true;
   const auto first = runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK_FALSE(hit);

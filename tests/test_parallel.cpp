@@ -206,6 +206,9 @@ TEST_CASE("2 ranks train the same weights as 1 rank (Beta-LSTM, blended MLP) and
   }
 }
 
+// BatchNorm normalises over each rank's share of the batch (there is no
+// synchronised BatchNorm), so the equality holds for the net without it
+// (docs/training.md); the shipped net is trained on 2 ranks in the grasp tests too.
 TEST_CASE("2 ranks train the same autoencoder and LSTM-MDN as 1 rank", "[parallel]") {
   TempDir t;
   REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
@@ -213,7 +216,7 @@ TEST_CASE("2 ranks train the same autoencoder and LSTM-MDN as 1 rank", "[paralle
   const std::string ae = "train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") +
                          " --set train.epochs=1 --set train.batch_size=8 --set data.stride=14 --set model.c1=4"
                          " --set model.c2=4 --set model.c3=8 --set model.c4=8 --set model.feature=16"
-                         " --set model.hidden=8 --dist-timeout 30";
+                         " --set model.hidden=8 --set model.batch_norm=false --dist-timeout 30";
   auto r = run_cli(ae + " --run-dir " + (t / "ae1"));
   INFO(r.err);
   REQUIRE(r.status == 0);
@@ -221,7 +224,7 @@ TEST_CASE("2 ranks train the same autoencoder and LSTM-MDN as 1 rank", "[paralle
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(max_abs_diff(t / "ae1/last.pt", t / "ae2/last.pt") <= 1e-5);
-  const std::string mdn = "train -q --config configs/models/lstm_mdn.yaml --set data.autoencoder_run=" + (t / "ae1") +
+  const std::string mdn = "train -q --config configs/models/lstm_mdn.yaml --set model.encoder=true --set data.autoencoder_run=" + (t / "ae1") +
                           " --set train.epochs=2 --set train.batch_size=32 --set model.hand_hidden=8 --set model.dense=16"
                           " --set model.dropout=0 --dist-timeout 30";
   r = run_cli(mdn + " --run-dir " + (t / "m1"));

@@ -229,7 +229,7 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
   CHECK(fs::exists(dir + "/best.pt"));
   CHECK_THAT(testutil::read_file(dir + "/metrics.csv"), Catch::Contains("\n1,"));
   // the LSTM-MDN trains on the frozen encoder of that run
-  const auto m = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "runs") +
+  const auto m = run_cli("train -q --config configs/models/lstm_mdn.yaml --set model.encoder=true --set runs_dir=" + (t / "runs") +
                          " --set train.epochs=2 --set model.hand_hidden=8 --set model.dense=16");
   INFO(m.err);
   REQUIRE(m.status == 0);

@@ -1,6 +1,7 @@
 # LSTM-MDN of the point-of-grasp task (thesis §3.3.2, Fig. 3.7, Table 4.5):
-# frozen autoencoder encoder + hand LSTM -> 5-component MDN over the contact
-# pixel + palm-normal head.
+# hand LSTM (+ the frozen autoencoder encoder's latent with model.encoder:
+# true, the thesis's net) -> 5-component MDN over the contact pixel +
+# palm-normal head.
 # teleintent train --config configs/models/lstm_mdn.yaml
 name: lstm_mdn
 seed: 1
@@ -9,6 +10,8 @@ data:
   stride: 1
 model:
   kind: lstm_mdn
+  encoder: false            # hand only: with the thesis's frozen encoder latent (true) the MDN memorises
+                            # the training scenes (docs/grasp.md; Table 4.6 ablation in the reproduction)
   components: 5             # thesis
   palm_weight: 1.0
 train:

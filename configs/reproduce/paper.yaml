@@ -1,5 +1,5 @@
 # The thesis's dataset sizes and architectures, with training lengths a 2-core
-# CPU finishes in about an hour. Its report is committed under
+# CPU finishes in about half an hour. Its report is committed under
 # experiments/reproduce/paper/.
 #   teleintent reproduce --profile paper
 name: paper
@@ -8,15 +8,15 @@ description: >-
   grasp episodes of 100x100 depth frames) and the thesis's architectures
   (Beta-LSTM 100-50-20, blended MLP, CNN-BiLSTM autoencoder at the lean widths
   of docs/models.md, LSTM-MDN with 5 components), every training shortened to
-  what this 2-core CPU finishes in about an hour.
+  what this 2-core CPU finishes in about half an hour.
 out: experiments/reproduce/paper
 threads: 2
 jobs: 2
 shortened:
   - "Beta-LSTM and blended MLP: early stopping on the validation loss (patience 15, at most 150 epochs) instead of the thesis's fixed 279 / 278 epochs; the blended MLP is trained on the 30 % of training episodes held out from the LSTM (hold-out blending), not out-of-fold."
-  - "Autoencoder: 4 epochs instead of 165, over non-overlapping 7-frame windows (stride 7: every frame once per epoch instead of in 7 window positions), because one epoch costs about 8 minutes on 2 threads; its masks are therefore far from the thesis's MSE of 1.2e-4."
+  - "Autoencoder: at most 25 epochs (early stopping, patience 5) instead of 165, over non-overlapping 7-frame windows (stride 7: every frame once per epoch instead of in 7 window positions), at half the lean net's widths (docs/grasp.md), about 40 s per epoch on 2 threads."
   - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, early stopping (patience 10, at most 60 epochs; thesis 45)."
   - "Table 4.1 sweep: the Beta-LSTM defaults per point (early stopping), 2 workers with one thread each."
 stages:
   train_autoencoder:
-    set: {train.epochs: 4}
+    set: {train.epochs: 25}

@@ -1,11 +1,11 @@
 # The README's main job: every table and figure of the thesis, regenerated in
-# about 10 minutes on a 2-core CPU.
+# about 5 minutes on a 2-core CPU.
 #   teleintent reproduce --profile quick        (report: experiments/reproduce/quick/REPORT.md)
 name: quick
 description: >-
   Quick profile: the full default pick-and-place dataset (467 episodes), a
   96-episode grasp dataset and short trainings, so that every table and figure
-  exists after about 10 minutes; the numbers are not the converged ones (see the
+  exists after about 5 minutes; the numbers are not the converged ones (see the
   paper profile).
 out: experiments/reproduce/quick
 threads: 2
@@ -13,7 +13,7 @@ jobs: 2
 shortened:
   - "Grasp dataset: 12 scene settings (96 episodes, test 16, val 16) instead of 60 (480): the autoencoder is the costliest stage."
   - "Beta-LSTM: at most 12 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
-  - "Autoencoder: 2 epochs (thesis: 165) of a half-width net (convolutions 8/16/32/32 instead of 16/32/64/64)."
+  - "Autoencoder: 8 epochs (thesis: 165)."
   - "LSTM-MDN: at most 15 epochs (thesis: 45)."
   - "Table 4.1 sweep: 6 epochs per point."
 stages:
@@ -24,7 +24,7 @@ stages:
   train_blended_mlp:
     set: {train.epochs: 30}
   train_autoencoder:
-    set: {train.epochs: 2, model.c1: 8, model.c2: 16, model.c3: 32, model.c4: 32}
+    set: {train.epochs: 8}
   train_lstm_mdn:
     set: {train.epochs: 15}
   sweep_feature_selection:

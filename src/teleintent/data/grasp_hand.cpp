@@ -18,6 +18,22 @@ bool grasp_hand_needs_camera(GraspHandSet set) { return set == GraspHandSet::kCa
 
 GraspCamera grasp_camera(const Episode& ep) { return {ep.grasp.K, ep.grasp.T_world_cam, ep.grasp.width, ep.grasp.height}; }
 
+std::vector<float> table_plane_depth(const GraspCamera& cam) {
+  const auto& K = cam.K;  // row-major [fx s cx; 0 fy cy; 0 0 1]
+  const auto& T = cam.T_world_cam;
+  std::vector<float> out(static_cast<size_t>(cam.width * cam.height), 0.0f);
+  for (int64_t i = 0; i < cam.height; ++i)
+    for (int64_t j = 0; j < cam.width; ++j) {
+      // camera ray with z = 1 through the pixel centre, so its length parameter is the optical depth
+      const double y = (i + 0.5 - K[5]) / K[4];
+      const double x = (j + 0.5 - K[2] - K[1] * y) / K[0];
+      const double dz = T[8] * x + T[9] * y + T[10];  // world z of the ray direction
+      const double t = dz < 0 ? -T[11] / dz : -1.0;    // camera height T[11] above the table
+      if (t > 0) out[static_cast<size_t>(i * cam.width + j)] = static_cast<float>(t);
+    }
+  return out;
+}
+
 void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& origin, const GraspCamera& cam, float* out) {
   const auto &v = s.velocity, &p = s.position, &n = s.palm_normal;
   if (set == GraspHandSet::kRelative) {

@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "teleintent/data/episode.h"
 
@@ -33,6 +34,11 @@ struct GraspCamera {
   int64_t width = 0, height = 0;
 };
 GraspCamera grasp_camera(const Episode& ep);
+
+// Depth (m, along the optical axis) at which each stored pixel's centre ray
+// meets the table plane z = 0 of the world frame, row-major height x width;
+// 0 where the ray does not reach it (parallel to it or pointing away).
+std::vector<float> table_plane_depth(const GraspCamera& cam);
 
 struct GraspHandSample {
   Vec3 velocity{}, position{}, palm_normal{};  // sensor frame

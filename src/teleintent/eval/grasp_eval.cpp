@@ -282,20 +282,41 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
   res.cosine_curve = bin_curve(s.ev, ec.bins, false, [](const EpisodeEval& x, int64_t t) { return x.cosine[t]; });
 }
 
-// Autoencoder test-set loss: its training loss on the scored episodes' windows (same stride).
-double autoencoder_test_loss(runs::AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+// Autoencoder scores on the scored episodes' windows (same stride as training):
+// its training loss, the thesis's MSE of the sigmoid masks, and the MSE of the
+// mean-mask predictor (the per-pixel average of the training split's masks),
+// which an autoencoder that ignores its input would match.
+AutoencoderScores autoencoder_scores(runs::AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
+                                     const std::vector<const data::Episode*>& train) {
   torch::NoGradGuard ng;
+  AutoencoderScores r;
+  const int64_t px = eps.empty() ? 0 : eps[0]->grasp.height * eps[0]->grasp.width;
+  std::vector<double> mean(static_cast<size_t>(px), 0.0);
+  int64_t frames = 0;
+  for (const auto* e : train) {
+    if (e->grasp.height * e->grasp.width != px) continue;
+    for (size_t i = 0; i < e->grasp.mask.size(); ++i) mean[i % px] += e->grasp.mask[i];
+    frames += e->num_samples();
+  }
+  for (auto& m : mean) m = frames ? m / frames : NAN;
+  const auto mean_t = torch::tensor(std::vector<float>(mean.begin(), mean.end())).view({1, 1, 1, eps[0]->grasp.height, -1});
   const auto w = runs::make_frame_windows(eps, ae.cfg.data.window, ae.cfg.data.stride);
   std::vector<int64_t> idx(w.size());
   for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
+  double mse = 0, mean_mse = 0;
   const auto total = runs::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
-    const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+    const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data);
     const auto logits = ae.model->forward(b.x);
-    return (ae.cfg.model.loss == "bce" ? torch::nn::functional::binary_cross_entropy_with_logits(logits, b.y)
-                                       : torch::mse_loss(torch::sigmoid(logits), b.y))
-        .item<double>();
+    const auto y = runs::decoded_targets(b, logits.size(1));
+    mse += torch::mse_loss(torch::sigmoid(logits), y).item<double>() * n;
+    mean_mse += (y - mean_t).pow(2).mean().item<double>() * n;
+    return runs::mask_loss(ae.cfg.model.loss, logits, y).item<double>();
   });
-  return total.weight > 0 ? total.sum / total.weight : NAN;
+  if (total.weight <= 0) return r;
+  r.loss = total.sum / total.weight;
+  r.mse = mse / total.weight;
+  r.mean_mask_mse = mean_mse / total.weight;
+  return r;
 }
 
 // LSTM-MDN train-set NLL and MSE with dropout off (the checkpoint's training loss has dropout on).
@@ -322,15 +343,18 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
   const std::string n_eps = std::to_string(res.episodes) + " " + ec.split + " episodes";
   Table t44{"Table 4.4 - training results of the CNN-BiLSTM autoencoder",
             {"Model", "Epochs", "Best epoch", "Batch size", "Train set loss", "Validation loss", "Test set loss",
-             "Training time (s)", "Thesis epochs", "Thesis train loss", "Thesis test loss"},
+             "Test MSE", "Training time (s)", "Thesis epochs", "Thesis train loss", "Thesis test loss"},
             {},
             "Loss: " + ae.cfg.model.loss + " of the sigmoid masks per pixel. Train set loss: mean training loss of the best "
-            "epoch; validation loss: early-stopping set; test set loss: the " + n_eps + ", windows of " +
-            std::to_string(ae.cfg.data.window) + " every " + std::to_string(ae.cfg.data.stride) + " frames."};
+            "epoch; validation loss: early-stopping set; test set loss and MSE (the thesis's loss): the " + n_eps +
+            ", windows of " + std::to_string(ae.cfg.data.window) + " every " + std::to_string(ae.cfg.data.stride) +
+            " frames. Mean-mask predictor: the training split's per-pixel mean mask, whatever the input; an "
+            "autoencoder that has learned nothing matches its MSE."};
   t44.rows.push_back({"Autoencoder", std::to_string(ae.info.epochs_run), std::to_string(ae.info.state.best_epoch),
                       std::to_string(ae.cfg.train.batch_size), fmt(ae.info.state.best_train_loss, 6),
-                      fmt(ae.info.state.best_val, 6), fmt(res.ae_test_loss, 6), fmt(training_seconds(ae.dir), 1), "165",
-                      "5.43E-05", "1.20E-04"});
+                      fmt(ae.info.state.best_val, 6), fmt(res.ae.loss, 6), fmt(res.ae.mse, 6),
+                      fmt(training_seconds(ae.dir), 1), "165", "5.43E-05", "1.20E-04"});
+  t44.rows.push_back({"Mean-mask predictor", "-", "-", "-", "-", "-", "-", fmt(res.ae.mean_mask_mse, 6), "-", "-", "-", "-"});
   Table t45{"Table 4.5 - training results of the LSTM-MDN",
             {"Model", "Epochs", "Best epoch", "Batch size", "Train NLL", "Train MSE", "Test NLL", "Test MSE",
              "Training time (s)", "Thesis epochs", "Thesis train NLL / MSE", "Thesis test NLL / MSE"},
@@ -431,7 +455,7 @@ void fig_reconstruction(const std::string& out, runs::AutoencoderRun& ae, const 
   const std::vector<const data::Episode*> one{x.e};
   const std::vector<runs::FrameWindow> w{{0, static_cast<int32_t>(std::clamp<int64_t>(x.tc, S - 1, x.T - 1))}};
   const int64_t i0 = 0;
-  const auto b = runs::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data.depth_scale_m);
+  const auto b = runs::make_frame_batch(one, w, &i0, 1, S, ae.cfg.data);
   const auto rec = torch::sigmoid(ae.model->forward(b.x)).contiguous();
   std::vector<cv::Mat> rows_img;
   for (int r = 0; r < 3; ++r) {
@@ -439,8 +463,10 @@ void fig_reconstruction(const std::string& out, runs::AutoencoderRun& ae, const 
     for (int s = 0; s < S; ++s) {
       const int64_t f = w[0].end - (S - 1) + s;
       cv::Mat tile;
+      const int64_t So = rec.size(1), sr = s - (S - So);  // decode_last: only the last mask is reconstructed
       if (r == 0) tile = depth_tile(g, f);
-      else tile = gray_tile((r == 1 ? b.y : rec).data_ptr<float>() + s * int64_t(Hi) * Wi, Hi, Wi);
+      else if (r == 2 && sr < 0) tile = cv::Mat::zeros(Hi * kScale, Wi * kScale, CV_8UC3);
+      else tile = gray_tile((r == 1 ? b.y : rec).data_ptr<float>() + (r == 1 ? s : sr) * int64_t(Hi) * Wi, Hi, Wi);
       if (s == 0) label(tile, r == 0 ? "input depth" : r == 1 ? "ground truth" : "reconstruction", cv::Scalar(0, 200, 255));
       cv::rectangle(tile, {0, 0}, {tile.cols - 1, tile.rows - 1}, cv::Scalar(80, 80, 80));
       tiles.push_back(tile);
@@ -519,7 +545,8 @@ void write_grasp_report(const std::string& out, const GraspScoring& s, const Gra
   res.files.push_back(out + "/REPORT.md");
   std::string js = "{\"episodes\": " + std::to_string(res.episodes) + ", \"steps\": " + std::to_string(res.steps) +
                    ", \"test_nll\": " + fmt(res.test_nll, 6) + ", \"test_mse\": " + fmt(res.test_mse, 6) +
-                   ", \"autoencoder_test_loss\": " + fmt(res.ae_test_loss, 8) + ", \"palm_cosine\": " +
+                   ", \"autoencoder_test_loss\": " + fmt(res.ae.loss, 8) + ", \"autoencoder_test_mse\": " + fmt(res.ae.mse, 8) +
+                   ", \"mean_mask_test_mse\": " + fmt(res.ae.mean_mask_mse, 8) + ", \"palm_cosine\": " +
                    fmt(res.cosine.estimate, 6) + ", \"palm_cosine_ci\": [" + fmt(res.cosine.lo, 6) + ", " +
                    fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) + ", \"methods\": {";
   for (int m = 0; m < 3; ++m) {
@@ -546,7 +573,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   res.test_nll = s.nll_sum / s.rows;
   res.test_mse = s.mse_sum / s.rows;
   score_grasp(s, cfg, res);
-  res.ae_test_loss = autoencoder_test_loss(s.mdn.autoencoder, s.eps);
+  res.ae = autoencoder_scores(s.mdn.autoencoder, s.eps, runs::pick(s.ds, s.ds.splits.train));
   const auto tables = grasp_tables(s, res, ec, mdn_train_losses(s));
   res.files = write_tables(out, tables, {"table_4_4_autoencoder", "table_4_5_lstm_mdn",
                                           "table_4_6_correct_rate", "table_palm_cosine", "fig_4_4_4_5_curves"});

@@ -5,6 +5,7 @@
 // the palm-normal cosine similarity, and the tables (4.4, 4.5, 4.6) and
 // figures (4.3 - 4.7) of the thesis.
 #pragma once
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,7 @@ struct GraspEvalConfig {
   template <class V>
   void visit(V& v) {
     v.choice("task", task, {"grasp"}, "evaluation task (target = pick_place models, grasp = point-of-grasp models)");
-    v("mdn_run", mdn_run, "LSTM-MDN run folder, or 'latest'; its frozen autoencoder run is found from it");
+    v("mdn_run", mdn_run, "LSTM-MDN run folder, 'latest' (newest lstm_mdn-*) or 'latest:NAME' (newest NAME-*); its frozen autoencoder run is found from it");
     v("file", file, "grasp data file to score; empty = the autoencoder run's data.file");
     v.choice("split", split, {"test", "val", "all"}, "episodes scored: the file's test split (BRIEF §5), val, or all");
     v("bins", bins, 2, 1000, "normalised-time bins of the curves (thesis: 20 of 5 %)");
@@ -51,13 +52,21 @@ struct GraspMethodScore {
   std::vector<double> curve_all, curve_before;  // per tau bin
 };
 
+// Table 4.4's test-set figures of the autoencoder.
+struct AutoencoderScores {
+  double loss = NAN;           // its training loss (model.loss)
+  double mse = NAN;            // MSE of the sigmoid masks (the thesis's loss)
+  double mean_mask_mse = NAN;  // MSE of the training split's mean mask: what an input-blind model scores
+};
+
 struct GraspEvalResult {
   std::vector<GraspMethodScore> methods;  // mixture mean, top component, ray baseline
   stats::Interval cosine;                 // mean palm-normal cosine similarity
   double angle_deg = 0;                   // acos(mean cosine)
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;
-  double test_nll = 0, test_mse = 0, ae_test_loss = 0;
+  double test_nll = 0, test_mse = 0;
+  AutoencoderScores ae;
   std::vector<std::string> files;
 };
 

@@ -10,6 +10,7 @@
 #include "teleintent/dist/beta_loss.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/plot.h"
+#include "teleintent/core/run_config.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/beta.h"
@@ -40,11 +41,15 @@ int64_t argmax_row(const std::vector<double>& p, int64_t t, int64_t K) {
 
 std::string resolve_run(const std::string& v, const std::string& runs_dir, const std::string& prefix,
                         const std::string& key) {
-  if (v != "latest") {
-    if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + key + "': no such run folder '" + v + "'");
-    return v;
+  if (v == "latest") return latest_run(runs_dir, prefix, "best.pt");
+  if (v.rfind("latest:", 0) == 0) {  // latest:NAME, the newest NAME-* run (a run trained with --set name=NAME)
+    const std::string name = v.substr(7);
+    if (!valid_run_name(name))
+      throw ConfigError("config key 'eval." + key + "': '" + v + "' (expected latest:NAME with a run name of letters, digits, '.', '_', '-')");
+    return latest_run(runs_dir, name, "best.pt");
   }
-  return latest_run(runs_dir, prefix, "best.pt");
+  if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + key + "': no such run folder '" + v + "'");
+  return v;
 }
 
 std::vector<std::string> split_names(const data::Dataset& ds, const std::string& split, const std::string& file) {

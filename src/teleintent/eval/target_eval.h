@@ -73,7 +73,7 @@ struct TargetEvalResult {
 };
 
 // A run folder given in config key eval.<key>: 'latest' = the newest
-// RUNS_DIR/<prefix>-* holding best.pt. Throws ConfigError naming the key when
+// RUNS_DIR/<prefix>-* holding best.pt, 'latest:NAME' the newest NAME-*. Throws ConfigError naming the key when
 // there is none.
 std::string resolve_run(const std::string& value, const std::string& runs_dir, const std::string& prefix,
                         const std::string& key);

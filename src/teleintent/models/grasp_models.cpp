@@ -8,18 +8,22 @@ ConvBiLstmAutoencoderImpl::ConvBiLstmAutoencoderImpl(const ConvBiLstmAutoencoder
 
 void ConvBiLstmAutoencoderImpl::reset() {
   const auto& o = options;
-  e1 = register_module("e1", nn::Conv2d(nn::Conv2dOptions(1, o.c1(), 5).stride(2).padding(2)));
+  const bool s2d = o.space_to_depth();
+  TORCH_CHECK(!s2d || o.image() % 2 == 0, "ConvBiLstmAutoencoder: space_to_depth needs an even image size, got ", o.image());
+  if (s2d)
+    e1 = register_module("e1", nn::Conv2d(nn::Conv2dOptions(4, o.c1(), 3).stride(1).padding(1)));
+  else
+    e1 = register_module("e1", nn::Conv2d(nn::Conv2dOptions(1, o.c1(), 5).stride(2).padding(2)));
   e2 = register_module("e2", nn::Conv2d(nn::Conv2dOptions(o.c1(), o.c2(), 3).stride(2).padding(1)));
   e3 = register_module("e3", nn::Conv2d(nn::Conv2dOptions(o.c2(), o.c3(), 3).stride(2).padding(1)));
   e4 = register_module("e4", nn::Conv2d(nn::Conv2dOptions(o.c3(), o.c4(), 3).stride(2).padding(1)));
-  // spatial size after the four stride-2 convolutions
-  int64_t s = o.image();
-  s = (s + 2 * 2 - 5) / 2 + 1;
-  int64_t s1 = s;
+  // spatial size after the first layer (half the image either way) and the three stride-2 convolutions
+  int64_t s = s2d ? o.image() / 2 : (o.image() + 2 * 2 - 5) / 2 + 1;
+  const int64_t s1 = s;
   s = (s + 2 - 3) / 2 + 1;
-  int64_t s2 = s;
+  const int64_t s2 = s;
   s = (s + 2 - 3) / 2 + 1;
-  int64_t s3 = s;
+  const int64_t s3 = s;
   s = (s + 2 - 3) / 2 + 1;
   grid_ = s;
   const int64_t flat = o.c4() * s * s;
@@ -29,10 +33,46 @@ void ConvBiLstmAutoencoderImpl::reset() {
   dfc = register_module("dfc", nn::Linear(2 * o.hidden(), flat));
   // mirrored decoder; output_padding restores the exact encoder sizes
   auto op = [](int64_t in, int64_t out, int64_t k, int64_t p) { return out - ((in - 1) * 2 - 2 * p + k); };
-  d1 = register_module("d1", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c4(), o.c3(), 3).stride(2).padding(1).output_padding(op(s, s3, 3, 1))));
+  const int64_t cc = o.coords() ? 2 : 0;
+  d1 = register_module("d1", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c4() + cc, o.c3(), 3).stride(2).padding(1).output_padding(op(s, s3, 3, 1))));
   d2 = register_module("d2", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c3(), o.c2(), 3).stride(2).padding(1).output_padding(op(s3, s2, 3, 1))));
-  d3 = register_module("d3", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c2(), o.c1(), 3).stride(2).padding(1).output_padding(op(s2, s1, 3, 1))));
-  d4 = register_module("d4", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c1(), 1, 5).stride(2).padding(2).output_padding(op(s1, o.image(), 5, 2))));
+  d3 = register_module("d3", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c2() + cc, o.c1(), 3).stride(2).padding(1).output_padding(op(s2, s1, 3, 1))));
+  if (s2d)
+    d4s = register_module("d4", nn::Conv2d(nn::Conv2dOptions(o.c1(), 4, 3).stride(1).padding(1)));
+  else
+    d4 = register_module("d4", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c1(), 1, 5).stride(2).padding(2).output_padding(op(s1, o.image(), 5, 2))));
+  if (o.batch_norm()) {
+    auto bn = [&](const char* name, int64_t c) { return register_module(name, nn::BatchNorm2d(c)); };
+    be1 = bn("be1", o.c1()), be2 = bn("be2", o.c2()), be3 = bn("be3", o.c3()), be4 = bn("be4", o.c4());
+    bd1 = bn("bd1", o.c3()), bd2 = bn("bd2", o.c2()), bd3 = bn("bd3", o.c1());
+  }
+}
+
+namespace {
+// conv -> BatchNorm (when there is one) -> ReLU
+template <class Conv>
+torch::Tensor layer(Conv& conv, nn::BatchNorm2d& bn, const torch::Tensor& x) {
+  auto y = conv(x);
+  if (bn) y = bn(y);
+  return torch::relu(y);
+}
+// x (N, C, H, W) with 2 channels appended: x and y coordinates in [-1, 1]
+torch::Tensor with_coords(const torch::Tensor& x) {
+  const auto N = x.size(0), H = x.size(2), W = x.size(3);
+  const auto yy = torch::linspace(-1, 1, H, x.options()).view({1, 1, H, 1}).expand({N, 1, H, W});
+  const auto xx = torch::linspace(-1, 1, W, x.options()).view({1, 1, 1, W}).expand({N, 1, H, W});
+  return torch::cat({x, yy, xx}, 1);
+}
+}  // namespace
+
+torch::Tensor ConvBiLstmAutoencoderImpl::cnn(torch::Tensor x) {
+  if (options.space_to_depth()) x = torch::pixel_unshuffle(x, 2);  // (N, 4, H/2, W/2)
+  x = layer(e1, be1, x);                                             // (N, c1, 50, 50)
+  x = layer(e2, be2, x);                                             // (N, c2, 25, 25)
+  x = layer(e3, be3, x);                                             // (N, c3, 13, 13)
+  x = layer(e4, be4, x);                                             // (N, c4, 7, 7)
+  x = efc(x.flatten(1));                                             // (N, feature)
+  return options.feature_relu() ? torch::relu(x) : x;
 }
 
 torch::Tensor ConvBiLstmAutoencoderImpl::frame_features(const torch::Tensor& frames) {
@@ -40,13 +80,14 @@ torch::Tensor ConvBiLstmAutoencoderImpl::frame_features(const torch::Tensor& fra
               "ConvBiLstmAutoencoder expects frames (batch, seq, 1, ", options.image(), ", ", options.image(), "), got ",
               frames.sizes());
   const auto B = frames.size(0), S = frames.size(1);
-  auto x = frames.reshape({B * S, 1, options.image(), options.image()});  // (B*S, 1, H, W)
-  x = torch::relu(e1(x));                                                 // (B*S, c1, 50, 50)
-  x = torch::relu(e2(x));                                                 // (B*S, c2, 25, 25)
-  x = torch::relu(e3(x));                                                 // (B*S, c3, 13, 13)
-  x = torch::relu(e4(x));                                                 // (B*S, c4, 7, 7)
-  x = torch::relu(efc(x.flatten(1)));                                     // (B*S, feature)
-  return x.reshape({B, S, options.feature()});
+  const auto x = frames.reshape({B * S, 1, options.image(), options.image()});  // (B*S, 1, H, W)
+  // Micro-batches: libtorch's CPU convolutions on a few channels at high
+  // resolution run several times faster on 64 frames than on 448 at once.
+  const int64_t chunk = options.frame_chunk();
+  if (chunk <= 0 || B * S <= chunk) return cnn(x).reshape({B, S, options.feature()});
+  std::vector<torch::Tensor> parts;
+  for (const auto& c : x.split(chunk)) parts.push_back(cnn(c));
+  return torch::cat(parts).reshape({B, S, options.feature()});
 }
 
 torch::Tensor ConvBiLstmAutoencoderImpl::latent(const torch::Tensor& features) {
@@ -59,12 +100,17 @@ torch::Tensor ConvBiLstmAutoencoderImpl::latent(const torch::Tensor& features) {
 torch::Tensor ConvBiLstmAutoencoderImpl::decode(const torch::Tensor& z, int64_t S) {
   const auto B = z.size(0);
   auto h = std::get<0>(dec_lstm->forward(z.unsqueeze(1).expand({B, S, z.size(1)}).contiguous()));  // (B, S, 2H)
-  auto x = torch::relu(dfc(h)).reshape({B * S, options.c4(), grid_, grid_});                       // (B*S, c4, 7, 7)
-  x = torch::relu(d1(x));                                                                           // (B*S, c3, 13, 13)
-  x = torch::relu(d2(x));                                                                           // (B*S, c2, 25, 25)
-  x = torch::relu(d3(x));                                                                           // (B*S, c1, 50, 50)
-  x = d4(x);                                                                                        // (B*S, 1, 100, 100)
-  return x.reshape({B, S, 1, options.image(), options.image()});
+  const int64_t So = decoded_steps(S);
+  if (So != S) h = h.narrow(1, S - 1, 1);                                                          // (B, 1, 2H)
+  const auto& o = options;
+  auto x = torch::relu(dfc(h)).reshape({B * So, o.c4(), grid_, grid_});                            // (B*So, c4, 7, 7)
+  if (o.coords()) x = with_coords(x);
+  x = layer(d1, bd1, x);                                                                            // (B*So, c3, 13, 13)
+  x = layer(d2, bd2, x);                                                                            // (B*So, c2, 25, 25)
+  if (o.coords()) x = with_coords(x);
+  x = layer(d3, bd3, x);                                                                            // (B*So, c1, 50, 50)
+  x = o.space_to_depth() ? torch::pixel_shuffle(d4s(x), 2) : d4(x);                                // (B*So, 1, 100, 100)
+  return x.reshape({B, So, 1, o.image(), o.image()});
 }
 
 torch::Tensor ConvBiLstmAutoencoderImpl::forward(const torch::Tensor& frames) {

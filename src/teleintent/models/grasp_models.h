@@ -27,6 +27,19 @@ struct ConvBiLstmAutoencoderOptions {
   TORCH_ARG(int64_t, c4) = 64;
   TORCH_ARG(int64_t, feature) = 128;  // per-frame feature after the CNN
   TORCH_ARG(int64_t, hidden) = 64;    // BiLSTM units per direction; latent = 2 * hidden
+  // The defaults below are the first (thesis-literal) net, which old runs were
+  // trained with; configs/models/autoencoder.yaml turns them on (docs/grasp.md).
+  // space_to_depth: the first layer is a 3x3 convolution on the 2x2
+  // space-to-depth image (4 channels at half resolution) in place of a 5x5
+  // stride-2 convolution on 1 channel, and the last is a 3x3 convolution to 4
+  // channels followed by depth-to-space: few-channel full-resolution layers
+  // were most of the step time (BRIEF §6). The image size must be even.
+  TORCH_ARG(bool, space_to_depth) = false;
+  TORCH_ARG(bool, batch_norm) = false;    // BatchNorm after every convolution (the plain net sat at the mean mask)
+  TORCH_ARG(bool, coords) = false;        // 2 coordinate channels (x, y in [-1, 1]) into d1 and d3 (CoordConv)
+  TORCH_ARG(bool, feature_relu) = true;   // ReLU on the per-frame feature (false: linear, no dead units)
+  TORCH_ARG(bool, decode_last) = false;   // decode only the window's last mask (all 7 targets are one mask)
+  TORCH_ARG(int64_t, frame_chunk) = 0;    // run the CNN over this many frames at a time (0 = all at once)
 };
 
 class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoencoderImpl> {
@@ -37,10 +50,11 @@ class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoenco
   torch::Tensor frame_features(const torch::Tensor& frames);
   // per-frame features (B, S, feature) -> latent (B, 2*hidden)
   torch::Tensor latent(const torch::Tensor& features);
-  // latent (B, 2*hidden), S -> mask logits (B, S, 1, H, W)
+  // latent (B, 2*hidden), S -> mask logits (B, S, 1, H, W); (B, 1, 1, H, W), the last, with decode_last
   torch::Tensor decode(const torch::Tensor& z, int64_t S);
-  // frames (B, S, 1, H, W) -> mask logits (B, S, 1, H, W)
+  // frames (B, S, 1, H, W) -> mask logits, as decode()
   torch::Tensor forward(const torch::Tensor& frames);
+  int64_t decoded_steps(int64_t S) const { return options.decode_last() ? 1 : S; }
   int64_t grid() const { return grid_; }
 
   ConvBiLstmAutoencoderOptions options;
@@ -48,6 +62,11 @@ class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoenco
   torch::nn::Linear efc{nullptr}, dfc{nullptr};
   torch::nn::LSTM enc_lstm{nullptr}, dec_lstm{nullptr};
   torch::nn::ConvTranspose2d d1{nullptr}, d2{nullptr}, d3{nullptr}, d4{nullptr};
+  torch::nn::Conv2d d4s{nullptr};  // the last layer with space_to_depth (then depth-to-space)
+  // BatchNorm after e1..e4 and d1..d3 (batch_norm only)
+  torch::nn::BatchNorm2d be1{nullptr}, be2{nullptr}, be3{nullptr}, be4{nullptr}, bd1{nullptr}, bd2{nullptr}, bd3{nullptr};
+  // the per-frame CNN, up to the feature (B*S frames, 1, H, W) -> (B*S, feature)
+  torch::Tensor cnn(torch::Tensor x);
 
  private:
   int64_t grid_ = 7;

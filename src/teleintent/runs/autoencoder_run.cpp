@@ -4,6 +4,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/hash.h"
+#include "teleintent/core/rng.h"
 
 namespace teleintent::runs {
 
@@ -15,8 +16,30 @@ std::vector<FrameWindow> make_frame_windows(const std::vector<const data::Episod
   return w;
 }
 
+FrameInput::FrameInput(const FrameDataConfig& c, const data::GraspCamera& cam)
+    : table_(needs_camera(c)), px_(cam.width * cam.height) {
+  if (!table_) {
+    k_ = static_cast<float>(1.0 / (1000.0 * c.depth_scale_m));
+    return;
+  }
+  k_ = static_cast<float>(1.0 / (1000.0 * c.height_scale_m));
+  table_mm_ = data::table_plane_depth(cam);
+  for (auto& t : table_mm_) t *= 1000.0f;
+}
+
+void FrameInput::operator()(const uint16_t* depth, float* out) const {
+  if (!table_) {
+    for (int64_t p = 0; p < px_; ++p) out[p] = depth[p] * k_;
+    return;
+  }
+  for (int64_t p = 0; p < px_; ++p) {
+    const float t = table_mm_[p];
+    out[p] = depth[p] != 0 && t > 0 ? (t - depth[p]) * k_ : 0.0f;
+  }
+}
+
 FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
-                            const int64_t* idx, int64_t n, int window, double depth_scale_m) {
+                            const int64_t* idx, int64_t n, int window, const FrameDataConfig& input) {
   const auto& g0 = eps[0]->grasp;
   const int64_t H = g0.height, W = g0.width, px = H * W;
   FrameBatch b;
@@ -24,28 +47,79 @@ FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const 
   b.y = torch::empty({n, window, 1, H, W});
   float* x = b.x.data_ptr<float>();
   float* y = b.y.data_ptr<float>();
-  const float k = static_cast<float>(1.0 / (1000.0 * depth_scale_m));
+  FrameInput in;
+  int32_t in_episode = -1;  // the episode `in` was made for (the table depth is per camera)
   for (int64_t i = 0; i < n; ++i) {
     const FrameWindow& fw = w[idx[i]];
     const auto& g = eps[fw.episode]->grasp;
+    if (fw.episode != in_episode) in = FrameInput(input, data::grasp_camera(*eps[fw.episode])), in_episode = fw.episode;
     for (int s = 0; s < window; ++s) {
       const int64_t f = fw.end - (window - 1) + s;
-      const uint16_t* d = g.depth.data() + f * px;
       const uint8_t* m = g.mask.data() + f * px;
-      float* xo = x + (i * window + s) * px;
+      in(g.depth.data() + f * px, x + (i * window + s) * px);
       float* yo = y + (i * window + s) * px;
-      for (int64_t p = 0; p < px; ++p) xo[p] = d[p] * k, yo[p] = m[p];
+      for (int64_t p = 0; p < px; ++p) yo[p] = m[p];
     }
   }
   b.rows = n;
   return b;
 }
 
+torch::Tensor decoded_targets(const FrameBatch& b, int64_t So) {
+  const int64_t S = b.y.size(1);
+  return So == S ? b.y : b.y.narrow(1, S - So, So);
+}
+
+torch::Tensor mask_loss(const std::string& loss, const torch::Tensor& logits, const torch::Tensor& y) {
+  if (loss == "mse") return torch::mse_loss(torch::sigmoid(logits), y);
+  const auto bce = torch::nn::functional::binary_cross_entropy_with_logits(logits, y);
+  if (loss == "bce") return bce;
+  // soft Dice per mask, 1 - (2 |p y| + 1) / (|p| + |y| + 1), averaged
+  const auto p = torch::sigmoid(logits).flatten(2), t = y.flatten(2);
+  const auto dice = 1 - (2 * (p * t).sum(2) + 1) / (p.sum(2) + t.sum(2) + 1);
+  return bce + dice.mean();
+}
+
+namespace {
+// plane (H, W) -> mirrored and/or shifted by (dx, dy) in place, zeros shifted in
+void move_plane(float* p, float* tmp, int64_t H, int64_t W, bool flip, int dx, int dy) {
+  for (int64_t i = 0; i < H; ++i)
+    for (int64_t j = 0; j < W; ++j) {
+      const int64_t si = i - dy, sj0 = j - dx;
+      const int64_t sj = flip ? W - 1 - sj0 : sj0;
+      tmp[i * W + j] = si >= 0 && si < H && sj0 >= 0 && sj0 < W ? p[si * W + sj] : 0.0f;
+    }
+  std::copy_n(tmp, H * W, p);
+}
+}  // namespace
+
+void augment_frame_batch(FrameBatch& b, const FrameDataConfig& c, uint64_t seed, int64_t epoch, const int64_t* window) {
+  if (!c.flip && c.shift_px == 0) return;
+  const int64_t n = b.x.size(0), S = b.x.size(1), H = b.x.size(3), W = b.x.size(4);
+  std::vector<float> tmp(static_cast<size_t>(H * W));
+  for (int64_t i = 0; i < n; ++i) {
+    Rng rng(seed ^ (0xA06A0000ull + static_cast<uint64_t>(epoch) * 0x9E3779B97F4A7C15ull), static_cast<uint64_t>(window[i]));
+    const bool flip = c.flip && rng.uniform() < 0.5;
+    const int dx = c.shift_px ? static_cast<int>(rng.uniform_int(-c.shift_px, c.shift_px)) : 0;
+    const int dy = c.shift_px ? static_cast<int>(rng.uniform_int(-c.shift_px, c.shift_px)) : 0;
+    if (!flip && dx == 0 && dy == 0) continue;
+    for (auto* t : {&b.x, &b.y})
+      for (int64_t s = 0; s < S; ++s) move_plane(t->data_ptr<float>() + (i * S + s) * H * W, tmp.data(), H, W, flip, dx, dy);
+  }
+}
+
 AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
   AutoencoderRun run;
   run.dir = run_dir;
   run.checkpoint = load_run_checkpoint(run_dir, "conv_bilstm_ae", run.info, [&](torch::serialize::InputArchive& ar) {
-    run.cfg = config::resolve<AutoencoderRunConfig>(YAML::Load(run.info.config_yaml));
+    YAML::Node stored = YAML::Load(run.info.config_yaml);
+    // runs from before these keys existed were trained with the first net on raw depth
+    if (stored["model"] && !stored["model"]["space_to_depth"])
+      for (const char* k : {"space_to_depth", "batch_norm", "coords", "decode_last"}) stored["model"][k] = false;
+    if (stored["model"] && !stored["model"]["feature_relu"]) stored["model"]["feature_relu"] = true;
+    if (stored["model"] && !stored["model"]["frame_chunk"]) stored["model"]["frame_chunk"] = 0;
+    if (stored["data"] && !stored["data"]["input"]) stored["data"]["input"] = "depth";
+    run.cfg = config::resolve<AutoencoderRunConfig>(stored);
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
     c10::IValue v;

@@ -39,7 +39,7 @@ MdnEpisode mdn_inputs(const data::Episode& e, data::GraspHandSet set) {
 }  // namespace
 
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             data::GraspHandSet hand, int window, double depth_scale_m) {
+                                             data::GraspHandSet hand, int window, const FrameDataConfig& input) {
   torch::NoGradGuard ng;
   const bool was_training = ae->is_training();
   ae->eval();
@@ -53,7 +53,7 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
     std::vector<FrameWindow> fw;
     std::vector<int64_t> idx;
     for (int64_t f = 0; f < m.T; ++f) fw.push_back({0, static_cast<int32_t>(f)}), idx.push_back(f);
-    const auto frames = make_frame_batch(one, fw, idx.data(), m.T, 1, depth_scale_m).x;  // (T, 1, 1, H, W)
+    const auto frames = make_frame_batch(one, fw, idx.data(), m.T, 1, input).x;  // (T, 1, 1, H, W)
     const auto feat = ae->frame_features(frames.view({1, m.T, 1, g.height, g.width})).squeeze(0);  // (T, F)
     std::vector<torch::Tensor> wins;
     for (int64_t t = 0; t < m.T; ++t) {
@@ -76,6 +76,7 @@ constexpr char kCacheMagic[8] = {'T', 'I', 'F', 'C', 'A', 'C', 'H', '1'};
 uint64_t frames_key(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
   Hasher h;
   h.add_value(static_cast<int64_t>(ae.cfg.data.window)).add_value(ae.cfg.data.depth_scale_m);
+  h.add(ae.cfg.data.input).add_value(ae.cfg.data.height_scale_m);
   for (const auto* e : eps) {
     h.add(e->name).add_value(e->num_samples()).add_value(e->grasp.height).add_value(e->grasp.width);
     h.add(e->grasp.depth.data(), e->grasp.depth.size() * sizeof(uint16_t));
@@ -148,7 +149,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   if (hit) *hit = false;
   if (std::filesystem::exists(path)) spdlog::warn("{}: damaged or foreign feature cache, recomputing", path);
   spdlog::info("computing encoder features of {} episodes (frozen encoder {})", eps.size(), ae.checkpoint);
-  auto fresh = prepare_mdn_episodes(ae.model, eps, hand, ae.cfg.data.window, ae.cfg.data.depth_scale_m);
+  auto fresh = prepare_mdn_episodes(ae.model, eps, hand, ae.cfg.data.window, ae.cfg.data);
   try {
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     write_cache(path, fresh, L);

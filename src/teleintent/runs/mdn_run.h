@@ -86,7 +86,7 @@ struct MdnEpisode {
 // Latents with the encoder frozen (eval mode, no grad); windows before the
 // start repeat the first frame.
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             data::GraspHandSet hand, int window, double depth_scale_m);
+                                             data::GraspHandSet hand, int window, const FrameDataConfig& input);
 
 // The same, through the on-disk encoder-feature cache (BRIEF §6): the latents
 // are stored in AE_RUN/feature_cache/<checkpoint hash>-<frames hash>.bin, the

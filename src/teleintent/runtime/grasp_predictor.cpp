@@ -14,7 +14,8 @@ struct GraspPredictor::Impl {
   runs::MdnRun run;
   int S = 7;
   int64_t H = 0, W = 0, F = 0;
-  double depth_scale = 2.0;
+  runs::FrameInput input;  // depth frame -> the autoencoder's input image (table input: per camera)
+  bool input_needs_camera = false;
   torch::Tensor frame, feats, hand;  // (1,1,1,H,W), (S, F) ring, (S, D) ring
   data::GraspHandSet hand_set = data::GraspHandSet::kCamera;
   int D = 11;  // hand features per sample (data/grasp_hand.h)
@@ -29,7 +30,7 @@ struct GraspPredictor::Impl {
   std::vector<FusedConv2d> conv;
   FusedDense efc, fc, mdn, palm;
   FusedLstm enc_fwd, enc_bwd, hand_lstm;
-  std::vector<float> img, act[4], feat_ring, hand_ring, joint, z, raw, pn;
+  std::vector<float> img, img4, act[4], feat_ring, hand_ring, joint, z, raw, pn;
   int K = 5;
   double scale_floor = 0;
 
@@ -68,21 +69,33 @@ FusedLstm lstm_dir(const std::vector<torch::Tensor>& w, size_t first) {
   const auto wih = values(w[first]), whh = values(w[first + 1]), bih = values(w[first + 2]), bhh = values(w[first + 3]);
   return FusedLstm(w[first].size(1), w[first + 1].size(1), wih.data(), whh.data(), bih.data(), bhh.data(), 1);
 }
+
+// Conv weights and bias with the eval-mode BatchNorm after it folded in:
+// w' = w g / sqrt(var + eps), b' = (b - mean) g / sqrt(var + eps) + beta.
+std::pair<std::vector<float>, std::vector<float>> folded(const torch::nn::Conv2d& c, const torch::nn::BatchNorm2d& bn) {
+  if (!bn) return {values(c->weight), values(c->bias)};
+  const auto s = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+  const auto w = c->weight * s.view({-1, 1, 1, 1});
+  const auto b = (c->bias - bn->running_mean) * s + bn->bias;
+  return {values(w), values(b)};
+}
 }  // namespace
 
 void GraspPredictor::Impl::build_fused() {
   auto& ae = run.autoencoder.model;
   const torch::nn::Conv2d layers[4] = {ae->e1, ae->e2, ae->e3, ae->e4};
-  int64_t c = 1, h = H, w = W;
+  const torch::nn::BatchNorm2d norms[4] = {ae->be1, ae->be2, ae->be3, ae->be4};
+  const bool s2d = ae->options.space_to_depth();
+  int64_t c = s2d ? 4 : 1, h = s2d ? H / 2 : H, w = s2d ? W / 2 : W;
   for (int l = 0; l < 4; ++l) {
     const auto& o = layers[l]->options;
-    const auto wt = values(layers[l]->weight), bs = values(layers[l]->bias);
+    const auto [wt, bs] = folded(layers[l], norms[l]);
     conv.emplace_back(c, o.out_channels(), o.kernel_size()->at(0), o.stride()->at(0),
                       c10::get<torch::ExpandingArray<2>>(o.padding())->at(0), h, w, wt.data(), bs.data(), true);
     act[l].assign(static_cast<size_t>(conv.back().out_size()), 0.0f);
     c = o.out_channels(), h = conv.back().out_h(), w = conv.back().out_w();
   }
-  efc = dense(ae->efc, true);
+  efc = dense(ae->efc, ae->options.feature_relu());
   const auto ew = ae->enc_lstm->all_weights();  // forward then reverse direction
   enc_fwd = lstm_dir(ew, 0);
   enc_bwd = lstm_dir(ew, 4);
@@ -94,6 +107,7 @@ void GraspPredictor::Impl::build_fused() {
   K = static_cast<int>(run.cfg.model.components);
   scale_floor = run.cfg.model.scale_floor;
   img.assign(static_cast<size_t>(H * W), 0.0f);
+  if (s2d) img4.assign(static_cast<size_t>(H * W), 0.0f);
   feat_ring.assign(static_cast<size_t>(S * F), 0.0f);
   hand_ring.assign(static_cast<size_t>(S * D), 0.0f);
   joint.assign(static_cast<size_t>(fc.in()), 0.0f);
@@ -109,6 +123,14 @@ void GraspPredictor::Impl::build_fused() {
 void GraspPredictor::Impl::step_fused(const float* hrow) {
   const bool encoder = run.cfg.model.encoder;  // false: a hand-only model, the frames are not used
   const float* x = img.data();
+  if (encoder && !img4.empty()) {  // space-to-depth: channel 2 i + j holds the pixels (2 y + i, 2 x + j)
+    const int64_t h2 = H / 2, w2 = W / 2;
+    for (int64_t i = 0; i < 2; ++i)
+      for (int64_t j = 0; j < 2; ++j)
+        for (int64_t y = 0; y < h2; ++y)
+          for (int64_t xx = 0; xx < w2; ++xx) img4[((2 * i + j) * h2 + y) * w2 + xx] = img[(2 * y + i) * W + 2 * xx + j];
+    x = img4.data();
+  }
   for (int l = 0; l < 4 && encoder; ++l) {
     conv[l].forward(x, act[l].data());
     x = act[l].data();
@@ -170,7 +192,9 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.S = I.run.window;
   I.H = I.W = I.run.autoencoder.model->options.image();
   I.F = I.run.autoencoder.model->options.feature();
-  I.depth_scale = I.run.autoencoder.cfg.data.depth_scale_m;
+  const auto& fd = I.run.autoencoder.cfg.data;
+  I.input_needs_camera = I.run.cfg.model.encoder && runs::FrameInput::needs_camera(fd);
+  if (!I.input_needs_camera) I.input = runs::FrameInput(fd, {{}, {}, I.W, I.H});
   I.frame = torch::zeros({1, 1, 1, I.H, I.W});
   I.feats = torch::zeros({I.S, I.F});
   I.hand_set = I.run.cfg.data.hand_set();
@@ -195,7 +219,9 @@ void GraspPredictor::reset() {
 int GraspPredictor::window() const { return impl_->S; }
 int64_t GraspPredictor::image() const { return impl_->H; }
 const GraspPrediction& GraspPredictor::missing(double) { return impl_->hold(StaleReason::kMissing); }
-bool GraspPredictor::needs_camera() const { return data::grasp_hand_needs_camera(impl_->hand_set); }
+bool GraspPredictor::needs_camera() const {
+  return data::grasp_hand_needs_camera(impl_->hand_set) || impl_->input_needs_camera;
+}
 
 void GraspPredictor::set_camera(const data::GraspCamera& cam) {
   auto finite = [](const auto& a) {
@@ -209,6 +235,7 @@ void GraspPredictor::set_camera(const data::GraspCamera& cam) {
     throw DataError("grasp predictor: camera of " + std::to_string(cam.width) + "x" + std::to_string(cam.height) +
                     ", the model takes " + std::to_string(impl_->W) + "x" + std::to_string(impl_->H) + " frames");
   impl_->camera = cam;
+  if (impl_->input_needs_camera) impl_->input = runs::FrameInput(impl_->run.autoencoder.cfg.data, cam);
   impl_->have_camera = true;
 }
 
@@ -220,19 +247,19 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     return I.hold(StaleReason::kNan);
   if (!s.tracked) return I.hold(StaleReason::kUntracked);
   if (I.n > 0 && s.time <= I.last_time) return I.hold(StaleReason::kLate);
+  if (I.input_needs_camera && !I.have_camera) return I.hold(StaleReason::kNoCamera);
   if (data::grasp_hand_needs_camera(I.hand_set)) {
     if (!I.have_camera) return I.hold(StaleReason::kNoCamera);
     if (!std::isfinite(s.effector[0]) || !std::isfinite(s.effector[1]) || !std::isfinite(s.effector[2]))
       return I.hold(StaleReason::kNan);
   }
-  const float k = static_cast<float>(1.0 / (1000.0 * I.depth_scale));
   if (I.n == 0) I.origin = s.position;
   float hnorm[16];  // grasp_hand_dim <= 16
   data::grasp_hand_row(I.hand_set, {s.velocity, s.position, s.palm_normal, s.effector}, I.origin, I.camera, hnorm);
   for (int j = 0; j < I.D; ++j) hnorm[j] = (hnorm[j] - I.run.hand_mean[j]) / I.run.hand_std[j];
   auto& P = I.pred;
   if (I.backend == Backend::kFused) {
-    for (int64_t p = 0; p < I.H * I.W; ++p) I.img[p] = depth[p] * k;
+    I.input(depth, I.img.data());
     I.step_fused(hnorm);
     return I.finish(s.time);
   }
@@ -240,7 +267,7 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   auto& ae = I.run.autoencoder.model;
   // the new frame's CNN features only; the window's earlier ones are in the ring
   float* fp = I.frame.data_ptr<float>();
-  for (int64_t p = 0; p < I.H * I.W; ++p) fp[p] = depth[p] * k;
+  I.input(depth, fp);
   const auto f = ae->frame_features(I.frame).reshape({I.F});
   const auto hrow = torch::empty({I.D});
   std::copy_n(hnorm, I.D, hrow.data_ptr<float>());

@@ -46,7 +46,9 @@ class GraspPredictor {
   const GraspPrediction& step(const HandSample& s, const uint16_t* depth, int64_t height, int64_t width);
   const GraspPrediction& missing(double time);
   // Runs trained on camera hand features (data.hand_features: camera, the
-  // default) need the camera: until set_camera, step() holds with
+  // default) or on an autoencoder with the table input (data.input: table,
+  // the default; the table depth of each pixel comes from the camera) need
+  // the camera: until set_camera, step() holds with
   // StaleReason::kNoCamera. Throws DataError on a non-finite or singular K or a
   // size other than the model's frames.
   bool needs_camera() const;

@@ -51,13 +51,16 @@ const std::vector<std::string> kGraspTables{"table_4_4_autoencoder", "table_4_5_
 const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a_all_episode", "fig_4_4b_before_contact",
                                              "fig_4_5_palm_cosine",    "fig_4_6_mdn_example",  "fig_4_7_density_sequence"};
 const std::string kSweepTable = "table_4_1_feature_selection";
+const std::string kAblationTable = "table_4_6_ablation";
+const std::string kWithEncoder = "lstm_mdn_encoder";
 
 std::vector<std::string> manifest_files() {
   std::vector<std::string> f{"REPORT.md"};
   for (const auto* list : {&kTargetTables, &kGraspTables})
     for (const auto& t : *list)
       for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
-  for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kSweepTable + ext);
+  for (const auto* t : {&kSweepTable, &kAblationTable})
+    for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + *t + ext);
   for (const auto* list : {&kTargetFigures, &kGraspFigures})
     for (const auto& p : *list) f.push_back("figures/" + p + ".png");
   for (const auto& s : stages()) f.push_back("stages/" + s.name + ".json");
@@ -78,10 +81,20 @@ std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
     if (st.name == "simulate_grasp") a.insert(a.end(), {"--set", "out=" + gr});
     if (st.name == "train_beta_lstm") a.insert(a.end(), {"--set", "data.file=" + pp});
     if (st.name == "train_autoencoder") a.insert(a.end(), {"--set", "data.file=" + gr});
+    // Table 4.6 ablation: the same LSTM-MDN with the thesis's scene encoder, scored the same way
+    if (st.name == "train_lstm_mdn_encoder") a.insert(a.end(), {"--set", "name=" + kWithEncoder, "--set", "model.encoder=true"});
+    if (st.name == "eval_grasp_encoder")
+      a.insert(a.end(), {"--set", "name=eval_" + kWithEncoder, "--set", "eval.mdn_run=latest:" + kWithEncoder, "--set", "eval.plots=false"});
   }
-  const auto it = p.set.find(st.name);
-  if (it != p.set.end())
-    for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
+  // the ablation stages take the profile's settings of the stages they mirror, then their own
+  for (const std::string& name : {st.name == "train_lstm_mdn_encoder" ? std::string("train_lstm_mdn")
+                                  : st.name == "eval_grasp_encoder"    ? std::string("eval_grasp")
+                                                                        : std::string(),
+                                  st.name}) {
+    const auto it = p.set.find(name);
+    if (it != p.set.end())
+      for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
+  }
   return a;
 }
 
@@ -150,6 +163,8 @@ const std::vector<Stage>& stages() {
       {"train_autoencoder", "train", "configs/models/autoencoder.yaml"},
       {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
       {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
+      {"train_lstm_mdn_encoder", "train", "configs/models/lstm_mdn.yaml"},
+      {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml"},
       {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml"},
   };
   return s;
@@ -216,6 +231,28 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
 
 namespace {
 
+// Table 4.6 ablation: the ray, the hand-only LSTM-MDN and the LSTM-MDN with the
+// scene encoder, from the two grasp evaluations (same episodes, same scoring).
+tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with_encoder) {
+  tables::Table t{"Table 4.6 ablation - what the scene encoder adds (segment correct rate, %)",
+                  {"Model", "All episode", "95 % CI", "Before contact", "95 % CI"},
+                  {},
+                  "Mixture mean of each LSTM-MDN on the same episodes. Hand only: the shipped configs/models/lstm_mdn.yaml "
+                  "(model.encoder: false; the network of Table 4.6 above). + encoder: the same recipe with the thesis's "
+                  "frozen autoencoder latent (model.encoder: true). Intervals: bootstrap over episodes. The encoder "
+                  "would earn its place if '+ encoder' were ahead of 'hand only' before contact."};
+  auto row = [&](const std::string& name, const YAML::Node& m) {
+    auto ci = [&](const char* k) {
+      return "[" + pc(yaml_number(m[k][0])) + ", " + pc(yaml_number(m[k][1])) + "]";
+    };
+    t.rows.push_back({name, pc(yaml_number(m["all"])), ci("all_ci"), pc(yaml_number(m["before_contact"])), ci("before_contact_ci")});
+  };
+  row("ray baseline", hand_only["methods"]["ray_baseline"]);
+  row("LSTM-MDN, hand only (shipped)", hand_only["methods"]["mixture_mean"]);
+  row("LSTM-MDN + encoder (thesis)", with_encoder["methods"]["mixture_mean"]);
+  return t;
+}
+
 void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string& out = p.out;
   fs::create_directories(out + "/tables");
@@ -237,6 +274,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   // ---- claims --------------------------------------------------------------
   const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
   const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
+  const std::string encoder_dir = latest_run(runs, "eval_" + kWithEncoder, "results.json");
+  ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
                blend = yaml_number(tj["blended"]["correct_rate"]);
   const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
@@ -253,7 +292,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const double mean_all = yaml_number(gm["mixture_mean"]["all"]), ray_all = yaml_number(gm["ray_baseline"]["all"]);
   const double mean_b = yaml_number(gm["mixture_mean"]["before_contact"]), ray_b = yaml_number(gm["ray_baseline"]["before_contact"]);
   const double top_all = yaml_number(gm["top_component"]["all"]), top_b = yaml_number(gm["top_component"]["before_contact"]);
-  const double cosine = yaml_number(gj["palm_cosine"]), ae_loss = yaml_number(gj["autoencoder_test_loss"]);
+  const double cosine = yaml_number(gj["palm_cosine"]), ae_loss = yaml_number(gj["autoencoder_test_mse"]),
+               mean_mask = yaml_number(gj["mean_mask_test_mse"]);
   std::vector<Claim> claims{
       {"Table 4.1", "Relative hand position beats absolute hand position", "98.3 / 98.6 vs 83.4 / 84.1 %",
        pc(r13) + " / " + pc(r7) + " vs " + pc(a13) + " / " + pc(a7) + " %", std::min(r13, r7) > std::max(a13, a7)},
@@ -267,7 +307,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
       {"Table 4.3", "Blending the LSTM with the baseline beats both", "86.6 % vs 81.1 / 72.7 %",
        pc(blend) + " % vs " + pc(lstm) + " / " + pc(base) + " %", blend > std::max(lstm, base)},
       {"Table 4.4", "The autoencoder reconstructs the object masks almost exactly (test MSE ~1e-4)", "1.20E-04",
-       tables::fmt(ae_loss, 6), ae_loss < 1e-3},
+       tables::fmt(ae_loss, 6) + " (mean-mask predictor " + tables::fmt(mean_mask, 6) + ")", ae_loss < 1e-3},
       {"Table 4.6", "Over the whole episode the ray baseline beats the network", "58.1 vs 50.1 %",
        pc(ray_all) + " vs " + pc(mean_all) + " % (top component " + pc(top_all) + " %)", ray_all > mean_all},
       {"Table 4.6", "Before contact the network beats the ray baseline", "39.5 vs 36.9 %",
@@ -314,10 +354,11 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   for (const auto& f : kTargetFigures) md << "![" << f << "](figures/" << f << ".png)\n";
   md << "\n## Point-of-grasp prediction (thesis §4.2)\n\n";
   for (const auto& t : kGraspTables) include(t);
+  include(kAblationTable);
   for (const auto& f : kGraspFigures) md << "![" << f << "](figures/" << f << ".png)\n";
   md << "\n## Files\n\n`manifest.json` lists the " << manifest_files().size()
      << " files this report must contain; `teleintent reproduce --check " << out
-     << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << grasp_dir << "`.\n";
+     << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << grasp_dir << "`, `" << encoder_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
   std::string js = "{\"profile\": \"" + tables::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
   const auto files = manifest_files();

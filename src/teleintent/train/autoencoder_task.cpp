@@ -21,19 +21,18 @@ int64_t AutoencoderTask::batches_per_epoch() const {
 void AutoencoderTask::start_epoch(int64_t epoch) {
   order_ = epoch_order(static_cast<int64_t>(train_w_.size()), static_cast<uint64_t>(cfg_.common.seed), epoch);
   loader_.start(
-      [this](int64_t b) {
+      [this, epoch](int64_t b) {
         const auto [first, end] = batch_slice(b, static_cast<int64_t>(train_w_.size()), cfg_.train.batch_size);
-        return make_frame_batch(train_, train_w_, order_.data() + first, end - first, cfg_.data.window,
-                                cfg_.data.depth_scale_m);
+        auto batch = make_frame_batch(train_, train_w_, order_.data() + first, end - first, cfg_.data.window, cfg_.data);
+        augment_frame_batch(batch, cfg_.data, static_cast<uint64_t>(cfg_.common.seed), epoch, order_.data() + first);
+        return batch;
       },
       batches_per_epoch());
 }
 
 torch::Tensor AutoencoderTask::batch_loss(const FrameBatch& b) {
   const auto logits = model_->forward(b.x.to(device_));
-  const auto y = b.y.to(device_);
-  if (cfg_.model.loss == "bce") return torch::nn::functional::binary_cross_entropy_with_logits(logits, y);
-  return torch::mse_loss(torch::sigmoid(logits), y);
+  return mask_loss(cfg_.model.loss, logits, decoded_targets(b, logits.size(1)).to(device_));
 }
 
 BatchLoss AutoencoderTask::next_loss() {
@@ -49,7 +48,7 @@ LossTotal AutoencoderTask::validation_total() {
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
   const auto [first, end] = shard(n);
   return batched_loss_total(first, end, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
-    return batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data.depth_scale_m))
+    return batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data))
         .item<double>();
   });
 }
