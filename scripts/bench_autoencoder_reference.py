@@ -135,7 +135,7 @@ def main():
     for i in range(a.steps):
         t = time.perf_counter()
         logits = model(x)
-        loss = torch.mse_loss(torch.sigmoid(logits), y) if a.first_net else F.binary_cross_entropy_with_logits(logits, y)
+        loss = F.mse_loss(torch.sigmoid(logits), y) if a.first_net else F.binary_cross_entropy_with_logits(logits, y)
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -51,7 +51,7 @@ struct AutoencoderModelConfig {
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, {"conv_bilstm_ae"}, "model kind");
-    v("c1", c1, 1, 1024, "channels of the 1st convolution (8: half BRIEF §6's lean net, which was 2.9x slower per step for the same loss)");
+    v("c1", c1, 1, 1024, "channels of the 1st convolution (8: half BRIEF §6's lean net, which was 2.9x slower per epoch for about the same loss)");
     v("c2", c2, 1, 1024, "2nd convolution (16; lean net 32)");
     v("c3", c3, 1, 1024, "3rd convolution (32; lean net 64)");
     v("c4", c4, 1, 1024, "4th convolution (32; lean net 64)");
