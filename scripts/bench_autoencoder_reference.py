@@ -26,6 +26,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from bench_train_reference import gemm_rate  # the same sgemm-rate measurement as the Beta-LSTM bench
+
 
 class AE(nn.Module):
     def __init__(self, c, first_net):
@@ -106,16 +108,6 @@ def step_flops(model, batch, window):
     return 3 * total[0]
 
 
-def gemm_rate(m, k, n, reps=20):
-    a, b = torch.randn(m, k), torch.randn(k, n)
-    for _ in range(3):
-        torch.mm(a, b)
-    t = time.perf_counter()
-    for _ in range(reps):
-        torch.mm(a, b)
-    return 2.0 * m * k * n * reps / (time.perf_counter() - t)
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=12)
@@ -144,7 +136,7 @@ def main():
     med = times[len(times) // 2]
     flops = step_flops(model, B, S)
     # sgemm at an im2col-like shape of the encoder's middle layers (64 frames x 25x25 pixels, 16x9 -> 32)
-    rate = gemm_rate(64 * 625, 144, 32)
+    rate = gemm_rate(64 * 625, 144, 32, 20)
     print(json.dumps({"channels": c, "first_net": a.first_net, "threads": a.threads, "median_step_s": med,
                       "step_gflop": flops / 1e9, "achieved_gflops": flops / med / 1e9, "sgemm_gflops": rate / 1e9,
                       "flop_bound_s": flops / rate}))
