@@ -2,6 +2,8 @@
 // its manifest and --check, resumption, and the error paths.
 #include <catch2/catch.hpp>
 
+#include "teleintent/sim/operator_style.h"
+#include "teleintent/sweep/reproduce.h"
 #include "test_util.h"
 
 using testutil::run_cli;
@@ -17,6 +19,7 @@ std::string tiny_profile(const std::string& out) {
          "threads: 1\n"
          "jobs: 2\n"
          "shortened: [\"everything\"]\n"
+         "transfer_styles: [tremor]\n"
          "stages:\n"
          "  simulate_pick_place: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n"
          "  simulate_grasp: {set: {sim.scenes: 3, sim.splits.test_scenes: 1, sim.splits.val_scenes: 1}}\n"
@@ -27,7 +30,8 @@ std::string tiny_profile(const std::string& out) {
          " model.c3: 8, model.c4: 8, model.feature: 16, model.hidden: 8}}\n"
          "  train_lstm_mdn: {set: {train.epochs: 2, model.hand_hidden: 8, model.dense: 16}}\n"
          "  eval_grasp: {set: {eval.bootstrap: 200}}\n"
-         "  sweep_feature_selection: {set: {set.train.epochs: 1, set.model.hidden: 8, set.model.dense1: 8, set.model.dense2: 4}}\n";
+         "  sweep_feature_selection: {set: {set.train.epochs: 1, set.model.hidden: 8, set.model.dense1: 8, set.model.dense2: 4}}\n"
+         "  simulate_zoo: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n";
 }
 }  // namespace
 
@@ -42,8 +46,13 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     CHECK_THAT(r.out, Catch::Contains(stage));
   const std::string md = testutil::read_file(out + "/REPORT.md");
   for (const char* s : {"## Stages", "## Claims of the thesis", "Table 4.1", "Table 4.3", "Table 4.6", "Peak RSS",
-                        "figures/fig_4_6_mdn_example.png", "everything", "Machine:"})
+                        "figures/fig_4_6_mdn_example.png", "everything", "Machine:", "Correct rate per operator style",
+                        "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor"})
     CHECK_THAT(md, Catch::Contains(s));
+  // the profile's transfer_styles picks the transfer stages: only tremor's ran
+  CHECK(fs::exists(out + "/stages/transfer_train_blended_mlp_tremor.json"));
+  CHECK_FALSE(fs::exists(out + "/stages/transfer_eval_curved.json"));
+  CHECK_THAT(md, Catch::Contains("sim.operator.styles=[default, cautious, fast, curved, delayed, drift]"));
   CHECK(fs::file_size(out + "/figures/fig_4_1a_correct_rate.png") > 1000);
   CHECK(fs::exists(out + "/tables/table_4_1_feature_selection.csv"));
   r = run_cli("reproduce --check " + out);
@@ -103,6 +112,11 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   r = run_cli("reproduce --config " + (t / "bad_threads.yaml"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("key 'threads': expected an integer"));
+  testutil::write_file(t / "bad_style.yaml", "transfer_styles: [default, sleepy]\n");
+  r = run_cli("reproduce --config " + (t / "bad_style.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("key 'transfer_styles': expected operator styles"));
+  CHECK_THAT(r.err, Catch::Contains("got 'sleepy'"));
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
   // a stage that fails stops the run, names itself and its log, and leaves no report
@@ -115,4 +129,17 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK_THAT(r.err, Catch::Contains("logs/simulate_pick_place.log"));
   CHECK_FALSE(fs::exists(out + "/REPORT.md"));
   CHECK_FALSE(fs::exists(out + "/stages/simulate_pick_place.json"));
+}
+
+TEST_CASE("the transfer stages cover every operator style of the simulator", "[reproduce]") {
+  CHECK(teleintent::sweep::transfer_styles() == teleintent::sim::operator_styles());
+  teleintent::sweep::Profile p;
+  p.styles = {"fast"};
+  int transfer = 0;
+  for (const auto& st : teleintent::sweep::profile_stages(p))
+    if (!st.style.empty()) {
+      CHECK(st.style == "fast");
+      ++transfer;
+    }
+  CHECK(transfer == 4);
 }

@@ -8,6 +8,8 @@
 
 #include "teleintent/core/stats.h"
 #include "teleintent/data/h5_store.h"
+#include "teleintent/core/error.h"
+#include "teleintent/sim/operator_style.h"
 #include "teleintent/sim/simulate.h"
 #include "test_util.h"
 
@@ -233,3 +235,104 @@ TEST_CASE("the same seed gives byte-identical files for any thread count", "[sim
   CHECK(a != testutil::read_file(t / "c.h5"));
 }
 
+
+namespace {
+
+// Documented statistics of an operator style (docs/simulator.md, Operator
+// styles), each a median over episodes of the reach (start until grab >= 0.5).
+struct StyleStats {
+  double mean_speed = 0;   // m/s, effector path length / reach time
+  double pause_share = 0;  // mean over episodes: fraction of the reach slower than 5 cm/s, from the first motion until 5 cm from the target
+  double curvature = 0;    // effector path length / straight start-object distance
+  double jitter = 0;       // mm, mean |second difference| of the effector position
+  double onset = 0;        // s, first time the effector is 1 cm from its start
+  double start_spread = 0; // m, largest |measured hand start x| over the episodes (bias and noise included)
+};
+
+StyleStats style_stats(const std::string& style) {
+  sim::PickPlaceConfig cfg;
+  cfg.episodes = 60;
+  cfg.splits.test_per_group = 2;
+  cfg.op.style = style;
+  const auto ds = sim::simulate_pick_place(cfg, 5, 2).dataset;
+  std::vector<double> speed, pause, curv, jit, onset;
+  StyleStats s;
+  for (const auto& ep : ds.episodes) {
+    const int64_t n = ep.grab_step;
+    REQUIRE(n > 10);
+    const auto& p = ep.effector_position;
+    const auto& o = ep.scene.objects[ep.target];
+    double len = 0, slow = 0, moving = 0, j = 0, t_on = -1;
+    for (int64_t k = 1; k < n; ++k) {
+      const double d = xy_dist(p[k], p[k - 1][0], p[k - 1][1]);
+      len += d;
+      if (t_on < 0 && xy_dist(p[k], p[0][0], p[0][1]) > 0.01) t_on = ep.time[k];
+      if (t_on >= 0 && xy_dist(p[k], o.x, o.y) > 0.05) {
+        moving += 1;
+        slow += d / (ep.time[k] - ep.time[k - 1]) < 0.05;
+      }
+      if (k + 1 < n) j += std::hypot(p[k + 1][0] - 2 * p[k][0] + p[k - 1][0], p[k + 1][1] - 2 * p[k][1] + p[k - 1][1]);
+    }
+    speed.push_back(len / ep.time[n - 1]);
+    pause.push_back(moving > 0 ? slow / moving : 0);
+    if (ep.switch_step < 0) curv.push_back(len / xy_dist(p[0], o.x, o.y));
+    jit.push_back(1000 * j / (n - 2));
+    onset.push_back(t_on);
+    s.start_spread = std::max(s.start_spread, double(std::abs(ep.hand_position[0][0])));
+    CHECK(ep.operator_style == (style == "default" ? "" : style));
+  }
+  s.mean_speed = stats::quantile(speed, 0.5);
+  s.pause_share = stats::mean(pause);  // mean: pauses happen in the episodes that pass an obstacle
+  s.curvature = stats::quantile(curv, 0.5);
+  s.jitter = stats::quantile(jit, 0.5);
+  s.onset = stats::quantile(onset, 0.5);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("operator styles differ from the default operator in their documented statistics", "[sim][styles]") {
+  std::map<std::string, StyleStats> st;
+  for (const auto& name : sim::operator_styles()) {
+    st[name] = style_stats(name);
+    const auto& s = st[name];
+    WARN(name << ": speed " << s.mean_speed << " pause " << s.pause_share << " curvature " << s.curvature << " jitter "
+              << s.jitter << " onset " << s.onset << " spread " << s.start_spread);
+  }
+  const auto& d = st["default"];
+  CHECK(st["fast"].mean_speed > 1.3 * d.mean_speed);
+  CHECK(st["cautious"].mean_speed < d.mean_speed / 1.3);
+  CHECK(st["cautious"].pause_share > d.pause_share + 0.05);
+  CHECK(st["curved"].curvature > d.curvature + 0.03);
+  CHECK(st["tremor"].jitter > 2 * d.jitter);
+  CHECK(st["delayed"].onset > d.onset + 0.25);
+  CHECK(st["drift"].start_spread > 0.12);
+  CHECK(d.start_spread < 0.1);
+}
+
+TEST_CASE("style mixed draws a recorded style per episode, identical to that style's own episode", "[sim][styles]") {
+  TempDir t;
+  sim::PickPlaceConfig cfg;
+  cfg.episodes = 30;
+  cfg.splits.test_per_group = 2;
+  cfg.op.style = "mixed";
+  const auto mixed = sim::simulate_pick_place(cfg, 4, 1).dataset;
+  data::write_dataset(t / "a.h5", mixed);
+  data::write_dataset(t / "b.h5", sim::simulate_pick_place(cfg, 4, 3).dataset);
+  CHECK(testutil::read_file(t / "a.h5") == testutil::read_file(t / "b.h5"));
+  const auto back = data::read_dataset(t / "a.h5");
+  std::set<std::string> seen;
+  for (size_t i = 0; i < mixed.episodes.size(); ++i) {
+    const auto& ep = mixed.episodes[i];
+    seen.insert(ep.operator_style);
+    CHECK(back.episodes[i].operator_style == ep.operator_style);
+    sim::PickPlaceConfig one = cfg;
+    one.op.style = ep.operator_style;
+    const auto alone = sim::simulate_pick_place_episode(one, 4, static_cast<int64_t>(i)).episode;
+    CHECK(alone.hand_position == ep.hand_position);
+  }
+  CHECK(seen.size() >= 5);
+  cfg.op.styles = {"fast"};
+  for (const auto& ep : sim::simulate_pick_place(cfg, 4, 2).dataset.episodes) CHECK(ep.operator_style == "fast");
+  CHECK_THROWS_AS(sim::apply_operator_style(cfg.op, "mixed"), ConfigError);
+}

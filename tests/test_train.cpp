@@ -121,6 +121,13 @@ TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {
   }
   const auto other = runs::fit_normalizer(runs::pick(ds, ds.splits.test), data::FeatureSpec{});
   CHECK(other.mean[1] != norm.mean[1]);
+  // data.normalize: false keeps the raw features (the identity of the same width)
+  const auto raw = runs::fit_normalizer(tr, data::FeatureSpec{}, false);
+  REQUIRE(raw.dim() == 7);
+  const auto same = runs::prepare_episodes(tr, data::FeatureSpec{}, raw, 1.0, 100.0);
+  std::vector<float> x;
+  data::extract_features(*tr[0], data::FeatureSpec{}, x);
+  CHECK(same[0].x == x);
 }
 
 TEST_CASE("Beta targets follow the distance to the target", "[train]") {

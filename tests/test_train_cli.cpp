@@ -90,6 +90,11 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   INFO(r.err);
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("episodes        1 "));
+  // eval.styles on a file that records no operator styles: one line naming the key
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
+              " --set 'eval.styles=[fast]' --set name=eval_styles");
+  CHECK(r.status != 0);
+  CHECK_THAT(r.err, Catch::Contains("no scored episode has an operator_style in eval.styles"));
 }
 
 TEST_CASE("--threads N reaches training's torch pool; compute_threads overrides it", "[train_cli]") {

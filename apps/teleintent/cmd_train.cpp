@@ -120,7 +120,7 @@ void report(const train::TrainSummary& s, const std::string& dir) {
 train::TrainSummary fit_lstm(const runs::BetaLstmRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
                              const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
   const auto train_eps = runs::pick(ds, splits.lstm_train);
-  const auto norm = runs::fit_normalizer(train_eps, cfg.data.features);
+  const auto norm = runs::fit_normalizer(train_eps, cfg.data.features, cfg.data.normalize);
   auto tr = runs::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   auto va = runs::prepare_episodes(runs::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
@@ -192,8 +192,7 @@ int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resum
 
 int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
-  const std::string lstm_dir =
-      cfg.blend.lstm_run == "latest" ? latest_run(cfg.common.runs_dir, "beta_lstm", "best.pt") : cfg.blend.lstm_run;
+  const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, "beta_lstm", "blend.lstm_run");
   auto lstm = runs::load_beta_lstm_run(lstm_dir);
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);

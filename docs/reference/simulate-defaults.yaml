@@ -32,6 +32,8 @@ sim:
     plane_height: 0.1  # m, fixed gripper height (thesis §3.1)
     gripper_radius: 0.03  # m, gripper footprint for obstacle clearance
   operator:
+    style: default  # operator style applied on top of the keys below (docs/simulator.md, Operator styles); mixed = one of `styles` per episode
+    styles: [default, cautious, fast, curved, tremor, delayed, drift]  # styles that style 'mixed' draws from, uniformly per episode
     duration_base_s: 0.2  # s, leg duration = (base + per_m * path length) * speed factor
     duration_per_m: 2  # s/m, see duration_base_s
     leg_duration_s: [1.5, 4]  # s, clamp of a leg's duration (BRIEF §3: 1.5-4 s with a Leap-style sensor, Bachmann 2015)
@@ -65,6 +67,14 @@ sim:
     height_wander_m: 0.01  # m, amplitude of slow vertical hand drift
     yaw_sd_deg: 5  # deg, per-episode offset of the palm yaw
     yaw_follow: 0.3  # fraction of the heading change the palm yaw follows
+    pause_near_obstacle_m: 0  # m, pause once per obstacle when the gripper comes this close to its mean clearance circle (r_obs + r_gripper + via_margin_mean; 0 = never; style cautious)
+    pause_speed: [0, 0.15]  # speed factor while pausing
+    pause_duration_s: [0.3, 0.8]  # s
+    curve_offset_m: [0, 0]  # m, sideways bow of each movement's first leg through an extra via point (0 = straight; style curved)
+    tremor_amp_m: 0  # m, amplitude of a sinusoidal hand tremor per axis (0 = none; style tremor)
+    tremor_hz: [5, 8]  # Hz, tremor frequency, drawn per episode
+    start_delay_s: [0, 0]  # s, reaction time before the reach starts (style delayed)
+    height_drift_mps: 0  # m/s, bound of a linear hand height drift drawn per episode (style drift)
   sensor:
     bias_sd_m: 0.005  # m, per-session position bias N(0, sd) (Weichert 2013)
     noise_base_m: 0.0005  # m, position noise sd near the sensor (Guna 2014)

@@ -8,6 +8,7 @@
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/process.h"
+#include "teleintent/core/run_config.h"
 
 namespace fs = std::filesystem;
 
@@ -92,6 +93,19 @@ std::string run_model_kind(const std::string& dir) {
   } catch (const YAML::Exception&) {
   }
   return "";
+}
+
+std::string resolve_run_folder(const std::string& v, const std::string& runs_dir, const std::string& prefix,
+                               const std::string& key) {
+  if (v == "latest") return latest_run(runs_dir, prefix, "best.pt");
+  if (v.rfind("latest:", 0) == 0) {
+    const std::string name = v.substr(7);
+    if (!valid_run_name(name))
+      throw ConfigError("config key '" + key + "': '" + v + "' (expected latest:NAME with a run name of letters, digits, '.', '_', '-')");
+    return latest_run(runs_dir, name, "best.pt");
+  }
+  if (!fs::is_directory(v)) throw ConfigError("config key '" + key + "': no such run folder '" + v + "'");
+  return v;
 }
 
 }  // namespace teleintent

@@ -29,10 +29,17 @@ std::string version_string();
 }  // namespace teleintent
 
 namespace teleintent {
-// The newest run folder RUNS_DIR/<prefix>-* that holds `must_contain`; throws
-// ConfigError naming the pattern when there is none.
 // model.kind of a run folder's config.yaml ("" when unreadable).
 std::string run_model_kind(const std::string& dir);
 
+// The newest run folder RUNS_DIR/<prefix>-* that holds `must_contain`; throws
+// ConfigError naming the pattern when there is none.
 std::string latest_run(const std::string& runs_dir, const std::string& prefix, const std::string& must_contain);
+
+// A run folder given in config key `key`: 'latest' = the newest
+// RUNS_DIR/<prefix>-* holding best.pt, 'latest:NAME' the newest NAME-* (a run
+// trained with --set name=NAME), else a folder that must exist. Throws
+// ConfigError naming the key.
+std::string resolve_run_folder(const std::string& value, const std::string& runs_dir, const std::string& prefix,
+                               const std::string& key);
 }  // namespace teleintent

@@ -57,6 +57,7 @@ struct Episode {
   std::string group;
   int64_t initial_target = -1;  // optional; -1 = absent (then equal to target)
   int64_t switch_step = -1;     // optional; -1 = no goal switch
+  std::string operator_style;   // optional; the simulated operator's style (empty = not recorded)
   bool complete = true;
 
   std::vector<double> time;            // (T)

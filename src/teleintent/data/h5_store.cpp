@@ -330,6 +330,7 @@ Episode EpisodeReader::read(const std::string& name, bool with_images) const {
     ep.group = read_str_attr(g, "group", where);
     if (g.attrExists("initial_target")) ep.initial_target = read_int_attr(g, "initial_target", where);
     if (g.attrExists("switch_step")) ep.switch_step = read_int_attr(g, "switch_step", where);
+    if (g.attrExists("operator_style")) ep.operator_style = read_str_attr(g, "operator_style", where);
 
     ep.time = read_float<double>(g, "time", {T}, where, true);
     ep.hand_position = read_vec3(g, "hand/position", T, where);
@@ -547,6 +548,7 @@ void write_episode(H5::Group& eps, const Episode& ep, Scenario sc, const WriteOp
   attr_str(g, "group", ep.group);
   attr_i64(g, "initial_target", ep.initial_target >= 0 ? ep.initial_target : ep.target);
   attr_i64(g, "switch_step", ep.switch_step);
+  if (!ep.operator_style.empty()) attr_str(g, "operator_style", ep.operator_style);
   if (sc == Scenario::kGrasp) attr_str(g, "grasp_type", ep.grasp.grasp_type);
   const auto F32 = H5::PredType::IEEE_F32LE;
   const auto NF = H5::PredType::NATIVE_FLOAT;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "teleintent/dist/beta_loss.h"
@@ -41,15 +42,7 @@ int64_t argmax_row(const std::vector<double>& p, int64_t t, int64_t K) {
 
 std::string resolve_run(const std::string& v, const std::string& runs_dir, const std::string& prefix,
                         const std::string& key) {
-  if (v == "latest") return latest_run(runs_dir, prefix, "best.pt");
-  if (v.rfind("latest:", 0) == 0) {  // latest:NAME, the newest NAME-* run (a run trained with --set name=NAME)
-    const std::string name = v.substr(7);
-    if (!valid_run_name(name))
-      throw ConfigError("config key 'eval." + key + "': '" + v + "' (expected latest:NAME with a run name of letters, digits, '.', '_', '-')");
-    return latest_run(runs_dir, name, "best.pt");
-  }
-  if (!fs::is_directory(v)) throw ConfigError("config key 'eval." + key + "': no such run folder '" + v + "'");
-  return v;
+  return resolve_run_folder(v, runs_dir, prefix, "eval." + key);
 }
 
 std::vector<std::string> split_names(const data::Dataset& ds, const std::string& split, const std::string& file) {
@@ -61,6 +54,23 @@ std::vector<std::string> split_names(const data::Dataset& ds, const std::string&
   names = split == "test" ? ds.splits.test : ds.splits.val;
   if (names.empty()) throw DataError(file + ": has no '" + split + "' split (set eval.split: all to score every episode)");
   return names;
+}
+
+std::vector<std::string> style_names(const data::Dataset& ds, const std::vector<std::string>& names,
+                                     const std::vector<std::string>& styles, const std::string& file) {
+  if (styles.empty()) return names;
+  std::map<std::string, const data::Episode*> by_name;
+  for (const auto& e : ds.episodes) by_name[e.name] = &e;
+  std::vector<std::string> out;
+  for (const auto& n : names) {
+    const auto it = by_name.find(n);
+    if (it != by_name.end() && std::find(styles.begin(), styles.end(), it->second->operator_style) != styles.end())
+      out.push_back(n);
+  }
+  if (out.empty())
+    throw DataError(file + ": no scored episode has an operator_style in eval.styles (simulate with sim.operator.style, "
+                           "or leave eval.styles empty)");
+  return out;
 }
 
 namespace {
@@ -109,7 +119,7 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
   spdlog::info("scoring {} on {} ({} split) with LSTM {} and blended {}", s.file, ec.split, ec.split, s.lstm_dir,
                s.blend_dir);
   s.ds = data::read_dataset(s.file, false);
-  const auto names = split_names(s.ds, ec.split, s.file);
+  const auto names = style_names(s.ds, split_names(s.ds, ec.split, s.file), ec.styles, s.file);
   const auto& lc = s.lstm.cfg.data;
   s.prepared = runs::prepare_episodes(runs::pick(s.ds, names), lc.features, s.lstm.norm, lc.C, lc.k_max);
   s.tracks = runs::predict_beta(s.lstm, s.prepared);
@@ -217,6 +227,45 @@ std::vector<PairedDifference> paired_differences(const std::vector<MethodScore>&
     out.push_back({m[a].method, m[b].method, stats::bootstrap_mean(d, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap)});
   }
   return out;
+}
+
+// Per operator style (episodes that record one): each method's mean
+// correct rate and the paired blended - baseline difference with its bootstrap
+// interval. Empty unless the episodes record two styles or more.
+std::vector<StyleScore> style_scores(const TargetScoring& s, const std::vector<MethodScore>& m, const TargetEvalRunConfig& cfg) {
+  std::map<std::string, std::vector<size_t>> by_style;
+  for (size_t i = 0; i < s.ev.size(); ++i)
+    if (!s.ev[i].e->source->operator_style.empty()) by_style[s.ev[i].e->source->operator_style].push_back(i);
+  std::vector<StyleScore> out;
+  if (by_style.size() < 2) return out;
+  for (const auto& [style, idx] : by_style) {
+    StyleScore sc;
+    sc.style = style;
+    sc.episodes = static_cast<int64_t>(idx.size());
+    std::vector<double> d;
+    for (size_t i : idx) {
+      for (int k = 0; k < 3; ++k) sc.rate[k] += m[k].episode_rates[i] / idx.size();
+      d.push_back(m[2].episode_rates[i] - m[1].episode_rates[i]);
+    }
+    sc.blended_minus_baseline = stats::bootstrap_mean(d, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
+    out.push_back(sc);
+  }
+  return out;
+}
+
+Table style_table(const TargetEvalResult& res, const TargetEvalConfig& ec) {
+  Table t{"Correct rate per operator style (beyond the thesis)",
+          {"Style", "Episodes", "LSTM model (%)", "Baseline method (%)", "Blended model (%)", "Blended - baseline (points)",
+           "95% CI low", "95% CI high"},
+          {},
+          "Reach-phase correct rate as in Table 4.3, over the episodes (split '" + ec.split +
+              "') of each simulated operator style (episode attribute operator_style, docs/simulator.md); "
+              "paired bootstrap over the style's episodes."};
+  for (const auto& sc : res.styles)
+    t.rows.push_back({sc.style, std::to_string(sc.episodes), pct(sc.rate[0]), pct(sc.rate[1]), pct(sc.rate[2]),
+                      pct(sc.blended_minus_baseline.estimate), pct(sc.blended_minus_baseline.lo),
+                      pct(sc.blended_minus_baseline.hi)});
+  return t;
 }
 
 // Tables 4.2 and 4.3, calibration, earliness and the Fig. 4.1 data, written
@@ -425,7 +474,27 @@ void write_target_report(const std::string& out, const TargetScoring& s, const T
           fmt(r.nll, 6) + ", \"brier\": " + fmt(r.brier, 6) + ", \"ece\": " + fmt(r.ece, 6) +
           ", \"earliness_mean\": " + fmt(r.earliness_mean, 6) + "}";
   }
-  js += "}}\n";
+  js += "}, \"paired\": {";
+  for (size_t i = 0; i < res.paired.size(); ++i) {
+    const auto& d = res.paired[i];
+    static const char* keys[] = {"blended_minus_baseline", "lstm_minus_baseline", "blended_minus_lstm"};
+    js += std::string(i ? ", " : "") + "\"" + keys[i] + "\": {\"estimate\": " + fmt(d.diff.estimate, 6) +
+          ", \"ci_low\": " + fmt(d.diff.lo, 6) + ", \"ci_high\": " + fmt(d.diff.hi, 6) + "}";
+  }
+  js += "}";
+  if (!res.styles.empty()) {
+    js += ", \"per_style\": {";
+    for (size_t i = 0; i < res.styles.size(); ++i) {
+      const auto& sc = res.styles[i];
+      js += std::string(i ? ", " : "") + "\"" + sc.style + "\": {\"episodes\": " + std::to_string(sc.episodes) +
+            ", \"lstm\": " + fmt(sc.rate[0], 6) + ", \"baseline\": " + fmt(sc.rate[1], 6) + ", \"blended\": " +
+            fmt(sc.rate[2], 6) + ", \"blended_minus_baseline\": " + fmt(sc.blended_minus_baseline.estimate, 6) +
+            ", \"ci_low\": " + fmt(sc.blended_minus_baseline.lo, 6) + ", \"ci_high\": " +
+            fmt(sc.blended_minus_baseline.hi, 6) + "}";
+    }
+    js += "}";
+  }
+  js += "}\n";
   write_file_atomic(out + "/results.json", js);
   res.files.push_back(out + "/results.json");
 }
@@ -444,9 +513,15 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   for (size_t m = 0; m < kMethods.size(); ++m)
     res.methods.push_back(score_method(s.ev, static_cast<int>(m), s.K, cfg, rel[m], res.steps));
   res.paired = paired_differences(res.methods, cfg);
-  const auto tables = target_tables(s, res, ec);
-  res.files = write_tables(out, tables, {"table_4_2_training", "table_4_3_correct_rate", "table_calibration",
-                                          "table_earliness", "table_paired_differences", "fig_4_1_curves"});
+  res.styles = style_scores(s, res.methods, cfg);
+  auto tables = target_tables(s, res, ec);
+  std::vector<std::string> names{"table_4_2_training", "table_4_3_correct_rate", "table_calibration",
+                                 "table_earliness", "table_paired_differences", "fig_4_1_curves"};
+  if (!res.styles.empty()) {  // before the curve data, which the report leaves out
+    tables.insert(tables.end() - 1, style_table(res, ec));
+    names.insert(names.end() - 1, "table_per_style");
+  }
+  res.files = write_tables(out, tables, names);
   if (ec.plots) {
     plot_curves(out, res, ec.bins);
     plot_reliability(out, rel);

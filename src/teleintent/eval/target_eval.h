@@ -23,6 +23,7 @@ struct TargetEvalConfig {
   int calibration_bins = 10;
   bool plots = true;
   std::string example_episode;
+  std::vector<std::string> styles;
   template <class V>
   void visit(V& v) {
     v.choice("task", task, {"target"}, "evaluation task (target = pick_place models, grasp = point-of-grasp models)");
@@ -35,6 +36,8 @@ struct TargetEvalConfig {
     v("calibration_bins", calibration_bins, 2, 100, "confidence bins of the ECE and reliability diagram");
     v("plots", plots, "draw the figures (gnuplot)");
     v("example_episode", example_episode, "episode of Fig. 4.2 (empty: the one where LSTM and baseline disagree most)");
+    v.list("styles", styles, {"default", "cautious", "fast", "curved", "tremor", "delayed", "drift"},
+           "score only episodes of these simulated operator styles (attribute operator_style); empty = every episode");
   }
 };
 
@@ -64,9 +67,18 @@ struct PairedDifference {
   stats::Interval diff;
 };
 
+// The methods' correct rates on the episodes of one operator style.
+struct StyleScore {
+  std::string style;
+  int64_t episodes = 0;
+  double rate[3] = {0, 0, 0};          // lstm, baseline, blended
+  stats::Interval blended_minus_baseline;
+};
+
 struct TargetEvalResult {
   std::vector<MethodScore> methods;  // lstm, baseline, blended
   std::vector<PairedDifference> paired;  // blended - baseline, lstm - baseline, blended - lstm
+  std::vector<StyleScore> styles;        // per operator style, when the episodes record two or more
   int64_t episodes = 0, steps = 0;
   double baseline_beta = 0;
   std::vector<std::string> files;  // everything written
@@ -81,6 +93,10 @@ std::string resolve_run(const std::string& value, const std::string& runs_dir, c
 // Episode names of `split` (test | val | all) of a data file; throws DataError
 // naming the file when the split is empty.
 std::vector<std::string> split_names(const data::Dataset& ds, const std::string& split, const std::string& file);
+// The names among `names` whose episode has one of `styles` (empty: all);
+// throws DataError naming the file and eval.styles when none is left.
+std::vector<std::string> style_names(const data::Dataset& ds, const std::vector<std::string>& names,
+                                     const std::vector<std::string>& styles, const std::string& file);
 
 // Scores and writes every table and figure into `out_dir`.
 TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::string& out_dir);

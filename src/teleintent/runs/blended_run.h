@@ -21,7 +21,7 @@ struct BlendConfig {
   int max_obstacles = 2;
   template <class V>
   void visit(V& v) {
-    v("lstm_run", lstm_run, "Beta-LSTM run folder, or 'latest' (newest RUNS_DIR/beta_lstm-*)");
+    v("lstm_run", lstm_run, "Beta-LSTM run folder, 'latest' (newest RUNS_DIR/beta_lstm-*) or 'latest:NAME' (newest NAME-*)");
     v("file", file, "data file; empty = the LSTM run's data.file");
     v.choice("phase", phase, {"all", "reach"}, "steps used as training targets");
     v("max_obstacles", max_obstacles, 0, 16, "obstacles (x, y, r, present) padded to this count");

@@ -17,8 +17,13 @@ double line_coordinate(const data::Episode& ep, double x, double y) {
   return ((x - a[0]) * dx + (y - a[1]) * dy) / (dx * dx + dy * dy);
 }
 
-data::Normalizer fit_normalizer(const std::vector<const data::Episode*>& eps, const data::FeatureSpec& spec) {
+data::Normalizer fit_normalizer(const std::vector<const data::Episode*>& eps, const data::FeatureSpec& spec,
+                                bool standardise) {
   if (eps.empty()) throw Error("no training episodes to fit the feature normaliser on");
+  if (!standardise) {
+    const int dim = spec.dim(static_cast<int>(eps[0]->scene.objects.size()));
+    return data::Normalizer{std::vector<float>(dim, 0.f), std::vector<float>(dim, 1.f)};
+  }
   std::vector<std::vector<float>> rows(eps.size());
   std::vector<const std::vector<float>*> ptrs;
   for (size_t i = 0; i < eps.size(); ++i) {

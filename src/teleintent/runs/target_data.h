@@ -19,6 +19,7 @@ struct TargetDataConfig {
   std::string phase = "all";
   double blend_fraction = 0.3;
   int blend_folds = 0;
+  bool normalize = true;
   double C = 1.0;
   double k_max = 100.0;
 
@@ -34,6 +35,7 @@ struct TargetDataConfig {
       "0: use the blend_fraction hold-out; k >= 2: k fold models give out-of-fold LSTM outputs on the whole train "
       "split for the blended model, and the final LSTM trains on all of it");
     v.require(blend_folds != 1, "blend_folds", "0 or at least 2 folds");
+    v("normalize", normalize, "standardise every feature with the mean and sd of the LSTM's training rows (false: raw features)");
     v("C", C, 1e-3, 100.0, "Beta target: k = clamp(C / distance, 2 + eps, k_max) (thesis eq. 3.1), C in metres");
     v("k_max", k_max, 3.0, 10000.0, "upper bound of alpha + beta");
   }
@@ -59,8 +61,10 @@ double line_coordinate(const data::Episode& ep, double x, double y);
 std::vector<PreparedEpisode> prepare_episodes(const std::vector<const data::Episode*>& eps, const data::FeatureSpec& spec,
                                               const data::Normalizer& norm, double C, double k_max);
 
-// Normaliser fitted on the feature rows of `eps`.
-data::Normalizer fit_normalizer(const std::vector<const data::Episode*>& eps, const data::FeatureSpec& spec);
+// Normaliser fitted on the feature rows of `eps`; with standardise = false the
+// identity (mean 0, sd 1) of the same width.
+data::Normalizer fit_normalizer(const std::vector<const data::Episode*>& eps, const data::FeatureSpec& spec,
+                                bool standardise = true);
 
 struct Window {
   int32_t episode;  // index into the prepared episodes

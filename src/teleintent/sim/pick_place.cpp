@@ -6,6 +6,7 @@
 #include <deque>
 
 #include "teleintent/core/rng.h"
+#include "teleintent/sim/operator_style.h"
 #include "teleintent/sim/trajectory.h"
 
 namespace teleintent::sim {
@@ -164,6 +165,12 @@ class Operator {
     double heading = 0.0;  // smoothed heading of the hand motion (rad, 0 = forward)
     double next_replan = 0.0;
     double t = 0.0;
+    // style mechanisms (all off for the default operator, sim/operator_style.h)
+    double start_delay = 0.0;                   // no motion before this time
+    double tremor_hz = 0.0, tremor_phase[3] = {0, 0, 0};
+    double drift_v = 0.0;                       // m/s, linear height drift
+    double pause_t1 = -1, pause_rate = 1.0;     // pause near an obstacle until pause_t1
+    std::vector<bool> paused_at;                // obstacles already paused at
   };
   struct HandMotion {
     double v[3] = {0, 0, 0};  // true hand velocity, sensor frame
@@ -180,6 +187,8 @@ class Operator {
   void end_leg(EpisodeState& s, PickPlaceTruth& tr);
   void update_phase(EpisodeState& s);
   void finish(const EpisodeState& s, PickPlaceEpisode& out);
+  double plan_rate(EpisodeState& s);
+  void add_curve(V2 from, ViaPlan& via, V2 to);
 
   const PickPlaceConfig& cfg_;
   Rng rng_;
@@ -218,6 +227,7 @@ void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_obj
   const auto& o = cfg_.op;
   circles_ = clearance_circles(exclude_object);
   ViaPlan via = plan_via_points(from.p, to, circles_, o.via_offset_factor, o.via_side_beta, rng_);
+  if (o.curve_offset_m[1] > 0) add_curve(from.p, via, to);
   if (first_reach) {
     first_side_ = via.first_side;
     first_vias_ = static_cast<int>(via.points.size());
@@ -228,6 +238,21 @@ void Operator::plan_movement(const MotionState& from, V2 to, int64_t exclude_obj
   movement_first_leg_ = true;
   corrections_in_movement_ = 0;
   start_next_leg(from);
+}
+
+// Style curved: an extra via point beside the middle of the movement's first
+// segment, so the path bows sideways (skipped when it would fall inside a
+// clearance circle or the segment is too short to bend).
+void Operator::add_curve(V2 from, ViaPlan& via, V2 to) {
+  const V2 first = via.points.empty() ? to : via.points.front();
+  const double offset = draw(rng_, cfg_.op.curve_offset_m) * (rng_.bernoulli(0.5) ? 1.0 : -1.0);
+  const V2 d = first - from;
+  const double L = d.norm();
+  if (L < 0.1) return;
+  const V2 bow = from + d * 0.5 + V2{-d.y / L, d.x / L} * offset;
+  for (const auto& c : circles_)
+    if ((bow - c.c).norm() < c.r) return;
+  via.points.insert(via.points.begin(), bow);
 }
 
 void Operator::set_route(V2 from, const ViaPlan& via, V2 goal) {
@@ -308,7 +333,7 @@ PickPlaceEpisode Operator::run(int64_t index) {
   draw_session(s, out.truth);
   draw_task(s, out);
   for (size_t k = 0; s.phase != Phase::kDone && s.t < kMaxEpisodeS; ++k) {
-    const double rate = (s.phase == Phase::kReach && s.t >= s.hes_t0 && s.t < s.hes_t1) ? s.hes_rate : 1.0;
+    const double rate = plan_rate(s);
     const MotionState cur = leg_.empty() ? MotionState{s.plan.p, {}, {}} : leg_[0].at(tau_, rate);
     const V2 v_des = cur.v;  // commanded gripper velocity
     const HandMotion hand = hand_motion(s, v_des);
@@ -323,6 +348,27 @@ PickPlaceEpisode Operator::run(int64_t index) {
   if (out.truth.reach_end_s == 0.0) out.truth.reach_end_s = s.t;
   finish(s, out);
   return out;
+}
+
+// Speed of the plan clock: 1, the hesitation's rate, 0 before a reaction
+// time, and a pause's rate near an obstacle (the last two only in styles).
+double Operator::plan_rate(EpisodeState& s) {
+  const auto& op = cfg_.op;
+  double rate = (s.phase == Phase::kReach && s.t >= s.hes_t0 && s.t < s.hes_t1) ? s.hes_rate : 1.0;
+  if (s.t < s.start_delay) return 0.0;
+  if (op.pause_near_obstacle_m > 0 && (s.phase == Phase::kReach || s.phase == Phase::kCarry)) {
+    for (size_t j = 0; j < obstacles_.size(); ++j) {
+      const auto& ob = obstacles_[j];
+      const double gap = (s.p - V2{ob.x, ob.y}).norm() - ob.radius - cfg_.scene.gripper_radius;
+      if (!s.paused_at[j] && gap < op.via_margin_mean + op.pause_near_obstacle_m) {  // near its mean clearance circle
+        s.paused_at[j] = true;
+        s.pause_t1 = s.t + draw(rng_, op.pause_duration_s);
+        s.pause_rate = draw(rng_, op.pause_speed);
+      }
+    }
+    if (s.t < s.pause_t1) rate = std::min(rate, s.pause_rate);
+  }
+  return rate;
 }
 
 void Operator::draw_session(EpisodeState& s, PickPlaceTruth& tr) {
@@ -340,6 +386,14 @@ void Operator::draw_session(EpisodeState& s, PickPlaceTruth& tr) {
   s.period = 1.0 / cfg_.rate_hz;
   s.p_recover = 1.0 / cfg_.sensor.mean_gap_frames;
   s.next_replan = op.replan_period_s;
+  // style mechanisms: no draws when off, so the default operator is unchanged
+  if (op.start_delay_s[1] > 0) s.start_delay = draw(rng_, op.start_delay_s);
+  tr.reach_start_s = s.start_delay;
+  if (op.tremor_amp_m > 0) {
+    s.tremor_hz = draw(rng_, op.tremor_hz);
+    for (double& ph : s.tremor_phase) ph = rng_.uniform(0.0, 2 * kPi);
+  }
+  if (op.height_drift_mps > 0) s.drift_v = rng_.uniform(-op.height_drift_mps, op.height_drift_mps);
 }
 
 void Operator::draw_task(EpisodeState& s, PickPlaceEpisode& out) {
@@ -351,6 +405,7 @@ void Operator::draw_task(EpisodeState& s, PickPlaceEpisode& out) {
   out.episode.scene = sd.scene;
   objects_ = sd.scene.objects;
   obstacles_ = sd.scene.obstacles;
+  s.paused_at.assign(obstacles_.size(), false);
   const auto& scene = out.episode.scene;  // the stored (float) scene, as every later step sees it
   s.goal = V2{scene.goal[0], scene.goal[1]};
   s.p = sd.start;
@@ -360,14 +415,14 @@ void Operator::draw_task(EpisodeState& s, PickPlaceEpisode& out) {
   tr.reach_path_length = movement_L_;
   tr.via_points = first_vias_;
   if (rng_.bernoulli(op.hesitation_prob)) {
-    s.hes_t0 = rng_.uniform(0.0, op.hesitation_window * movement_T_);
+    s.hes_t0 = s.start_delay + rng_.uniform(0.0, op.hesitation_window * movement_T_);
     s.hes_t1 = s.hes_t0 + draw(rng_, op.hesitation_duration_s);
     s.hes_rate = draw(rng_, op.hesitation_speed);
     tr.hesitated = true;
   }
   if (cfg_.scene.num_objects > 1 && op.switch_hazard > 0) {
     const double ts = rng_.exponential(op.switch_hazard);
-    if (ts < op.switch_window * movement_T_) s.switch_t = std::max(ts, op.replan_period_s);
+    if (ts < op.switch_window * movement_T_) s.switch_t = s.start_delay + std::max(ts, op.replan_period_s);
   }
 }
 
@@ -380,6 +435,11 @@ Operator::HandMotion Operator::hand_motion(EpisodeState& s, V2 v_des) {
   const double un = u.norm();
   m.v[0] = u.x, m.v[2] = u.y;
   m.v[1] = s.wander_amp * 2 * kPi / s.wander_period * std::cos(2 * kPi * s.t / s.wander_period + s.wander_phase);
+  m.v[1] += s.drift_v;
+  if (op.tremor_amp_m > 0) {  // style tremor: the hand oscillates, the sensor reads it, the gripper follows
+    const double w = 2 * kPi * s.tremor_hz;
+    for (int i = 0; i < 3; ++i) m.v[i] += op.tremor_amp_m * w * std::cos(w * s.t + s.tremor_phase[i]);
+  }
   const double vx = m.v[0], vz = m.v[2];
   if (un > 0.02) {
     const double target_heading = std::atan2(vx, -vz);
@@ -546,8 +606,17 @@ void Operator::finish(const EpisodeState& s, PickPlaceEpisode& out) {
 }  // namespace
 
 PickPlaceEpisode simulate_pick_place_episode(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) {
-  Operator op(cfg, seed, index);
-  return op.run(index);
+  if (cfg.op.style == "default") {
+    Operator op(cfg, seed, index);
+    return op.run(index);
+  }
+  PickPlaceConfig styled = cfg;
+  const std::string style = episode_operator_style(cfg.op, seed, index);
+  styled.op = apply_operator_style(cfg.op, style);
+  Operator op(styled, seed, index);
+  PickPlaceEpisode out = op.run(index);
+  out.episode.operator_style = style;
+  return out;
 }
 
 }  // namespace teleintent::sim

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace teleintent::sim {
 
@@ -87,9 +88,26 @@ struct OperatorConfig {
   double height_wander_m = 0.01;
   double yaw_sd_deg = 5.0;
   double yaw_follow = 0.3;
+  // Operator styles (sim/operator_style.h) and the mechanisms only they switch on.
+  std::string style = "default";
+  std::vector<std::string> styles{"default", "cautious", "fast", "curved", "tremor", "delayed", "drift"};
+  double pause_near_obstacle_m = 0.0;
+  Range pause_speed{0.0, 0.15};
+  Range pause_duration_s{0.3, 0.8};
+  Range curve_offset_m{0.0, 0.0};
+  double tremor_amp_m = 0.0;
+  Range tremor_hz{5.0, 8.0};
+  Range start_delay_s{0.0, 0.0};
+  double height_drift_mps = 0.0;
 
   template <class V>
   void visit(V& v) {
+    v.choice("style", style, {"default", "cautious", "fast", "curved", "tremor", "delayed", "drift", "mixed"},
+             "operator style applied on top of the keys below (docs/simulator.md, Operator styles); mixed = one of "
+             "`styles` per episode");
+    v.list("styles", styles, {"default", "cautious", "fast", "curved", "tremor", "delayed", "drift"},
+           "styles that style 'mixed' draws from, uniformly per episode");
+    v.require(style != "mixed" || !styles.empty(), "styles", "at least one style for style 'mixed'");
     v("duration_base_s", duration_base_s, 0.0, 10.0, "s, leg duration = (base + per_m * path length) * speed factor");
     v("duration_per_m", duration_per_m, 0.0, 50.0, "s/m, see duration_base_s");
     v.range("leg_duration_s", leg_duration_s, 0.1, 20.0, "s, clamp of a leg's duration (BRIEF §3: 1.5-4 s with a Leap-style sensor, Bachmann 2015)");
@@ -123,6 +141,16 @@ struct OperatorConfig {
     v("height_wander_m", height_wander_m, 0.0, 0.1, "m, amplitude of slow vertical hand drift");
     v("yaw_sd_deg", yaw_sd_deg, 0.0, 45.0, "deg, per-episode offset of the palm yaw");
     v("yaw_follow", yaw_follow, 0.0, 1.0, "fraction of the heading change the palm yaw follows");
+    v("pause_near_obstacle_m", pause_near_obstacle_m, 0.0, 0.5,
+      "m, pause once per obstacle when the gripper comes this close to its mean clearance circle (r_obs + r_gripper + via_margin_mean; 0 = never; style cautious)");
+    v.range("pause_speed", pause_speed, 0.0, 1.0, "speed factor while pausing");
+    v.range("pause_duration_s", pause_duration_s, 0.0, 5.0, "s");
+    v.range("curve_offset_m", curve_offset_m, 0.0, 0.5,
+            "m, sideways bow of each movement's first leg through an extra via point (0 = straight; style curved)");
+    v("tremor_amp_m", tremor_amp_m, 0.0, 0.05, "m, amplitude of a sinusoidal hand tremor per axis (0 = none; style tremor)");
+    v.range("tremor_hz", tremor_hz, 0.5, 30.0, "Hz, tremor frequency, drawn per episode");
+    v.range("start_delay_s", start_delay_s, 0.0, 5.0, "s, reaction time before the reach starts (style delayed)");
+    v("height_drift_mps", height_drift_mps, 0.0, 0.5, "m/s, bound of a linear hand height drift drawn per episode (style drift)");
   }
 };
 

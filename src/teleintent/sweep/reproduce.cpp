@@ -53,46 +53,42 @@ const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a
 const std::string kSweepTable = "table_4_1_feature_selection";
 const std::string kAblationTable = "table_4_6_ablation";
 const std::string kWithEncoder = "lstm_mdn_encoder";
+const std::string kStyleTable = "table_per_style";
+const std::string kTransferTable = "table_transfer_styles";
 
-std::vector<std::string> manifest_files() {
+std::vector<std::string> manifest_files(const Profile& p) {
   std::vector<std::string> f{"REPORT.md"};
   for (const auto* list : {&kTargetTables, &kGraspTables})
     for (const auto& t : *list)
       for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
-  for (const auto* t : {&kSweepTable, &kAblationTable})
+  for (const auto* t : {&kSweepTable, &kAblationTable, &kStyleTable})
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + *t + ext);
+  if (!p.styles.empty())
+    for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kTransferTable + ext);
   for (const auto* list : {&kTargetFigures, &kGraspFigures})
-    for (const auto& p : *list) f.push_back("figures/" + p + ".png");
-  for (const auto& s : stages()) f.push_back("stages/" + s.name + ".json");
+    for (const auto& fig : *list) f.push_back("figures/" + fig + ".png");
+  for (const auto& s : profile_stages(p)) f.push_back("stages/" + s.name + ".json");
   return f;
 }
 
+std::string with_out(std::string s, const std::string& out) {
+  for (size_t at; (at = s.find("{out}")) != std::string::npos;) s.replace(at, 5, out);
+  return s;
+}
+
 std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
-  const std::string runs = p.out + "/runs", pp = p.out + "/data/pick_place.h5", gr = p.out + "/data/grasp.h5";
-  const std::string T = std::to_string(p.threads);
   std::vector<std::string> a{st.command};
-  if (st.command == "sweep") {
+  if (st.command == "sweep")
     a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "out=" + p.out + "/sweeps/feature_selection",
-                       "--set", "set.data.file=" + pp});
-  } else {
-    a.insert(a.end(), {"--config", st.config, "--threads", T, "--set", "runs_dir=" + runs});
-    if (st.command != "eval") a.push_back("-q");
-    if (st.name == "simulate_pick_place") a.insert(a.end(), {"--set", "out=" + pp});
-    if (st.name == "simulate_grasp") a.insert(a.end(), {"--set", "out=" + gr});
-    if (st.name == "train_beta_lstm") a.insert(a.end(), {"--set", "data.file=" + pp});
-    if (st.name == "train_autoencoder") a.insert(a.end(), {"--set", "data.file=" + gr});
-    // Table 4.6 ablation: the same LSTM-MDN with the thesis's scene encoder, scored the same way
-    if (st.name == "train_lstm_mdn_encoder") a.insert(a.end(), {"--set", "name=" + kWithEncoder, "--set", "model.encoder=true"});
-    if (st.name == "eval_grasp_encoder")
-      a.insert(a.end(), {"--set", "name=eval_" + kWithEncoder, "--set", "eval.mdn_run=latest:" + kWithEncoder, "--set", "eval.plots=false"});
-  }
-  // the ablation stages take the profile's settings of the stages they mirror, then their own
-  for (const std::string& name : {st.name == "train_lstm_mdn_encoder" ? std::string("train_lstm_mdn")
-                                  : st.name == "eval_grasp_encoder"    ? std::string("eval_grasp")
-                                                                        : std::string(),
-                                  st.name}) {
+                       "--set", "set.data.file=" + p.out + "/data/pick_place.h5"});
+  else
+    a.insert(a.end(), {"--config", st.config, "--threads", std::to_string(p.threads), "--set", "runs_dir=" + p.out + "/runs"});
+  if (st.command != "eval" && st.command != "sweep") a.push_back("-q");
+  for (const auto& o : st.set) a.insert(a.end(), {"--set", with_out(o, p.out)});
+  // the profile's settings of the mirrored stage, then the stage's own
+  for (const std::string& name : {st.mirror, st.name}) {
     const auto it = p.set.find(name);
-    if (it != p.set.end())
+    if (!name.empty() && it != p.set.end())
       for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
   }
   return a;
@@ -153,21 +149,75 @@ std::string pc(double v) { return tables::pct(v); }
 
 }  // namespace
 
-const std::vector<Stage>& stages() {
-  static const std::vector<Stage> s{
-      {"simulate_pick_place", "simulate", "configs/sim/pick_place.yaml"},
-      {"simulate_grasp", "simulate", "configs/sim/grasp.yaml"},
-      {"train_beta_lstm", "train", "configs/models/beta_lstm.yaml"},
-      {"train_blended_mlp", "train", "configs/models/blended_mlp.yaml"},
-      {"eval_target", "eval", "configs/eval/pick_place.yaml"},
-      {"train_autoencoder", "train", "configs/models/autoencoder.yaml"},
-      {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
-      {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
-      {"train_lstm_mdn_encoder", "train", "configs/models/lstm_mdn.yaml"},
-      {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml"},
-      {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml"},
-  };
+const std::vector<std::string>& transfer_styles() {
+  static const std::vector<std::string> s{"default", "cautious", "fast", "curved", "tremor", "delayed", "drift"};
   return s;
+}
+
+namespace {
+
+const char* kZoo = "configs/sim/pick_place_zoo.yaml";
+const char* kBetaLstm = "configs/models/beta_lstm.yaml";
+const char* kBlended = "configs/models/blended_mlp.yaml";
+const char* kEvalTarget = "configs/eval/pick_place.yaml";
+
+// Leave one style out: a zoo training set without `style` (its own seed, so
+// other scenes than the scored zoo file), the shipped LSTM and blender
+// recipes trained on it, scored on the zoo file's episodes of `style`.
+void add_transfer_stages(std::vector<Stage>& s, const std::string& style) {
+  std::string others;
+  for (const auto& o : transfer_styles())
+    if (o != style) others += (others.empty() ? "" : ", ") + o;
+  const std::string data = "{out}/data/zoo_without_" + style + ".h5";
+  const std::string lstm = "beta_lstm_without_" + style, blend = "blended_mlp_without_" + style;
+  s.push_back({"transfer_simulate_" + style, "simulate", kZoo,
+               {"out=" + data, "seed=3", "sim.episodes=467", "sim.operator.styles=[" + others + "]"}, "simulate_zoo", style});
+  s.push_back({"transfer_train_beta_lstm_" + style, "train", kBetaLstm, {"name=" + lstm, "data.file=" + data},
+               "train_beta_lstm", style});
+  s.push_back({"transfer_train_blended_mlp_" + style, "train", kBlended, {"name=" + blend, "blend.lstm_run=latest:" + lstm},
+               "train_blended_mlp", style});
+  s.push_back({"transfer_eval_" + style, "eval", kEvalTarget,
+               {"name=eval_without_" + style, "eval.lstm_run=latest:" + lstm, "eval.blended_run=latest:" + blend,
+                "eval.file={out}/data/pick_place_zoo.h5", "eval.split=all", "eval.styles=[" + style + "]", "eval.plots=false"},
+               "eval_target", style});
+}
+
+}  // namespace
+
+const std::vector<Stage>& stages() {
+  static const std::vector<Stage> s = [] {
+    std::vector<Stage> v{
+        {"simulate_pick_place", "simulate", "configs/sim/pick_place.yaml", {"out={out}/data/pick_place.h5"}},
+        {"simulate_grasp", "simulate", "configs/sim/grasp.yaml", {"out={out}/data/grasp.h5"}},
+        {"train_beta_lstm", "train", kBetaLstm, {"data.file={out}/data/pick_place.h5"}},
+        {"train_blended_mlp", "train", kBlended},
+        {"eval_target", "eval", kEvalTarget},
+        {"train_autoencoder", "train", "configs/models/autoencoder.yaml", {"data.file={out}/data/grasp.h5"}},
+        {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
+        {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
+        // Table 4.6 ablation: the same LSTM-MDN with the thesis's scene encoder, scored the same way
+        {"train_lstm_mdn_encoder", "train", "configs/models/lstm_mdn.yaml", {"name=" + kWithEncoder, "model.encoder=true"},
+         "train_lstm_mdn"},
+        {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml",
+         {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false"}, "eval_grasp"},
+        {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml"},
+        // the operator zoo: the shipped models per style, then leave one style out
+        {"simulate_zoo", "simulate", kZoo, {"out={out}/data/pick_place_zoo.h5"}},
+        {"eval_target_zoo", "eval", kEvalTarget,
+         {"name=eval_pick_place_zoo", "eval.file={out}/data/pick_place_zoo.h5", "eval.split=all", "eval.plots=false"},
+         "eval_target"},
+    };
+    for (const auto& style : transfer_styles()) add_transfer_stages(v, style);
+    return v;
+  }();
+  return s;
+}
+
+std::vector<Stage> profile_stages(const Profile& p) {
+  std::vector<Stage> out;
+  for (const auto& st : stages())
+    if (st.style.empty() || std::find(p.styles.begin(), p.styles.end(), st.style) != p.styles.end()) out.push_back(st);
+  return out;
 }
 
 std::string profile_file(const std::string& name) { return "configs/reproduce/" + name + ".yaml"; }
@@ -178,11 +228,11 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   for (const auto& o : overrides) config::apply_override(root, o);
   Profile p;
   p.file = path;
-  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened", "stages"};
+  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened", "transfer_styles", "stages"};
   for (const auto& kv : root) {
     const auto k = kv.first.as<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end())
-      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, stages)");
+      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, transfer_styles, stages)");
   }
   auto str = [&](const char* k, const std::string& def) {
     if (!root[k]) return def;
@@ -208,6 +258,18 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   if (root["shortened"]) {
     if (!root["shortened"].IsSequence()) bad(path, "shortened", "expected a list of sentences");
     for (const auto& s : root["shortened"]) p.shortened.push_back(s.Scalar());
+  }
+  if (root["transfer_styles"]) {
+    const YAML::Node& ts = root["transfer_styles"];
+    if (!ts.IsSequence()) bad(path, "transfer_styles", "expected a list of operator styles (default, cautious, ...; [] = none)");
+    p.styles.clear();
+    for (const auto& s : ts) {
+      const auto& all = transfer_styles();
+      if (!s.IsScalar() || std::find(all.begin(), all.end(), s.Scalar()) == all.end())
+        bad(path, "transfer_styles", "expected operator styles (default, cautious, fast, curved, tremor, delayed, drift), got '" +
+                                         (s.IsScalar() ? s.Scalar() : std::string("a non-scalar")) + "'");
+      p.styles.push_back(s.Scalar());
+    }
   }
   if (root["stages"]) {
     if (!root["stages"].IsMap()) bad(path, "stages", "expected a mapping of stage names to {set: {dotted.key: value}}");
@@ -253,6 +315,30 @@ tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with
   return t;
 }
 
+// Leave-one-style-out transfer: per held-out style, the models trained without
+// it and the shipped models (trained on the default operator only), scored on
+// the zoo file's episodes of that style.
+tables::Table transfer_table(const Profile& p, const std::string& runs, const YAML::Node& zoo) {
+  tables::Table t{"Transfer to an operator style never seen in training (leave one style out; reach-phase correct rate, %)",
+                  {"Held-out style", "Episodes", "LSTM model", "Baseline method", "Blended model", "Blended - baseline",
+                   "95 % CI", "Shipped blended (default operator only)", "Shipped blended - baseline"},
+                  {},
+                  "Each row: configs/models/beta_lstm.yaml and blended_mlp.yaml as shipped, trained on 467 zoo episodes "
+                  "of the six other styles (configs/sim/pick_place_zoo.yaml, seed 3), scored on every episode of the "
+                  "held-out style in the zoo file (seed 2, other scenes); paired bootstrap over those episodes. The "
+                  "shipped columns: the models of Table 4.3 (default operator only) on the same episodes."};
+  for (const auto& s : p.styles) {
+    const YAML::Node r = YAML::LoadFile(latest_run(runs, "eval_without_" + s, "results.json") + "/results.json");
+    const YAML::Node m = r["methods"], d = r["paired"]["blended_minus_baseline"], z = zoo["per_style"][s];
+    const double base = yaml_number(m["baseline"]["correct_rate"]);
+    t.rows.push_back({s, tables::fmt(yaml_number(r["episodes"]), 0), pc(yaml_number(m["lstm"]["correct_rate"])), pc(base),
+                      pc(yaml_number(m["blended"]["correct_rate"])), pc(yaml_number(d["estimate"])),
+                      "[" + pc(yaml_number(d["ci_low"])) + ", " + pc(yaml_number(d["ci_high"])) + "]",
+                      pc(yaml_number(z["blended"])), pc(yaml_number(z["blended_minus_baseline"]))});
+  }
+  return t;
+}
+
 void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string& out = p.out;
   fs::create_directories(out + "/tables");
@@ -276,6 +362,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
   const std::string encoder_dir = latest_run(runs, "eval_" + kWithEncoder, "results.json");
   ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
+  const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
+  copy_outputs(zoo_dir, out, {kStyleTable}, {});
+  if (!p.styles.empty())
+    transfer_table(p, runs, YAML::LoadFile(zoo_dir + "/results.json")).write(out + "/tables", kTransferTable);
   const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
                blend = yaml_number(tj["blended"]["correct_rate"]);
   const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
@@ -352,16 +442,21 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   include(kSweepTable);
   for (const auto& t : kTargetTables) include(t);
   for (const auto& f : kTargetFigures) md << "![" << f << "](figures/" << f << ".png)\n";
+  md << "\n## Other operators (beyond the thesis)\n\nThe shipped models on the operator zoo (configs/sim/pick_place_zoo.yaml: "
+        "seven simulated operator styles, docs/simulator.md), and trained without each style in turn.\n\n";
+  include(kStyleTable);
+  if (!p.styles.empty()) include(kTransferTable);
   md << "\n## Point-of-grasp prediction (thesis §4.2)\n\n";
   for (const auto& t : kGraspTables) include(t);
   include(kAblationTable);
   for (const auto& f : kGraspFigures) md << "![" << f << "](figures/" << f << ".png)\n";
-  md << "\n## Files\n\n`manifest.json` lists the " << manifest_files().size()
+  md << "\n## Files\n\n`manifest.json` lists the " << manifest_files(p).size()
      << " files this report must contain; `teleintent reproduce --check " << out
-     << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << grasp_dir << "`, `" << encoder_dir << "`.\n";
+     << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << zoo_dir << "`, `"
+     << grasp_dir << "`, `" << encoder_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
   std::string js = "{\"profile\": \"" + tables::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
-  const auto files = manifest_files();
+  const auto files = manifest_files(p);
   for (size_t i = 0; i < files.size(); ++i) js += std::string(i ? ", " : "") + "\"" + files[i] + "\"";
   js += "]}\n";
   write_file_atomic(out + "/manifest.json", js);
@@ -370,7 +465,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
 }  // namespace
 
 std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, bool fresh) {
-  for (const auto& st : stages())
+  const auto run_stages = profile_stages(p);
+  for (const auto& st : run_stages)
     if (!fs::exists(st.config))
       throw ConfigError(st.config + ": missing (run reproduce from the repository root, where configs/ is)");
   if (fresh && fs::exists(p.out + "/stages"))  // only a reproduce folder, and only what reproduce writes
@@ -378,10 +474,10 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
       fs::remove_all(p.out + "/" + sub);
   for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
   std::vector<StageResult> results;
-  const size_t n = stages().size();
+  const size_t n = run_stages.size();
   bool reran = false;  // once a stage runs, every later one runs too (it reads the earlier one's outputs)
   for (size_t i = 0; i < n; ++i) {
-    const Stage& st = stages()[i];
+    const Stage& st = run_stages[i];
     StageResult r;
     r.stage = st.name;
     const auto args = stage_args(st, p);

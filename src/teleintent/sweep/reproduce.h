@@ -21,18 +21,29 @@ struct Stage {
   std::string name;     // e.g. train_beta_lstm
   std::string command;  // simulate | train | eval | sweep
   std::string config;   // base config, relative to the repository root
+  std::vector<std::string> set;  // the stage's own KEY=VALUE overrides; "{out}" stands for the profile's output folder
+  std::string mirror;   // a stage whose profile settings this one takes first (ablation and transfer stages)
+  std::string style;    // transfer stages: the operator style left out of training
 };
+// Every stage, the transfer stages of all styles included.
 const std::vector<Stage>& stages();
+// The operator styles of the transfer (leave-one-style-out) stages:
+// sim::operator_styles(), which a test keeps equal.
+const std::vector<std::string>& transfer_styles();
 
 struct Profile {
   std::string file, name, description, out;
   int threads = 2;  // compute threads of every stage but the sweep
   int jobs = 2;     // sweep workers (one thread each)
   std::vector<std::string> shortened;                   // what the profile shortens compared with the thesis, and why
+  std::vector<std::string> styles = transfer_styles();  // styles of the transfer table (profile key transfer_styles)
   std::map<std::string, std::vector<std::string>> set;  // stage -> KEY=VALUE overrides
 };
 // configs/reproduce/<name>.yaml for a profile name.
 std::string profile_file(const std::string& name);
+// The stages a profile runs: every stage but the transfer stages of styles
+// it leaves out of `styles`.
+std::vector<Stage> profile_stages(const Profile& p);
 // Parses a profile (errors name the file and key) and applies --set overrides
 // (dotted keys of the profile file, e.g. stages.train_beta_lstm.train.epochs=3).
 Profile load_profile(const std::string& path, const std::vector<std::string>& overrides);
