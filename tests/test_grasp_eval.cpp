@@ -65,6 +65,17 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK(cosine >= -1.0);
   CHECK(cosine <= 1.0);
   CHECK(json_number(js, "palm_angle_deg") == Approx(std::acos(cosine) * 180 / M_PI).margin(1e-3));
+  const double current = json_number(js, "palm_cosine_current");
+  CHECK(current >= -1.0);
+  CHECK(current <= 1.0);
+  CHECK_THAT(testutil::read_file(ev + "/table_palm_cosine.md"), Catch::Contains("| Current palm normal |"));
+  // the paired difference over the same episodes is the difference of the two means
+  const auto methods = js.substr(js.find("\"methods\""));
+  const auto tail = js.substr(js.find("\"mean_minus_ray\""));
+  const double mean_all = json_number(methods.substr(methods.find("mixture_mean")), "all");
+  const double ray_all = json_number(methods.substr(methods.find("ray_baseline")), "all");
+  CHECK(json_number(tail, "all") == Approx(mean_all - ray_all).margin(2e-6));
+  CHECK(fs::exists(ev + "/table_paired_network_ray.csv"));
   const std::string t46 = testutil::read_file(ev + "/table_4_6_correct_rate.csv");
   CHECK_THAT(t46, Catch::Contains("Network (mixture mean)"));
   CHECK_THAT(t46, Catch::Contains("Network (top component)"));

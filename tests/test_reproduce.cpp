@@ -31,7 +31,8 @@ std::string tiny_profile(const std::string& out) {
          "  train_lstm_mdn: {set: {train.epochs: 2, model.hand_hidden: 8, model.dense: 16}}\n"
          "  eval_grasp: {set: {eval.bootstrap: 200}}\n"
          "  sweep_feature_selection: {set: {set.train.epochs: 1, set.model.hidden: 8, set.model.dense1: 8, set.model.dense2: 4}}\n"
-         "  simulate_zoo: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n";
+         "  simulate_zoo: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n"
+         "  transfer_train_beta_lstm: {set: {train.patience: 3}}\n";
 }
 }  // namespace
 
@@ -47,12 +48,15 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   const std::string md = testutil::read_file(out + "/REPORT.md");
   for (const char* s : {"## Stages", "## Claims of the thesis", "Table 4.1", "Table 4.3", "Table 4.6", "Peak RSS",
                         "figures/fig_4_6_mdn_example.png", "everything", "Machine:", "Correct rate per operator style",
-                        "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor"})
+                        "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor",
+                        "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |"})
     CHECK_THAT(md, Catch::Contains(s));
   // the profile's transfer_styles picks the transfer stages: only tremor's ran
   CHECK(fs::exists(out + "/stages/transfer_train_blended_mlp_tremor.json"));
   CHECK_FALSE(fs::exists(out + "/stages/transfer_eval_curved.json"));
   CHECK_THAT(md, Catch::Contains("sim.operator.styles=[default, cautious, fast, curved, delayed, drift]"));
+  // a profile setting of every transfer stage of a kind (transfer_train_beta_lstm) reaches tremor's
+  CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_without_tremor") && Catch::Contains("train.patience=3"));
   CHECK(fs::file_size(out + "/figures/fig_4_1a_correct_rate.png") > 1000);
   CHECK(fs::exists(out + "/tables/table_4_1_feature_selection.csv"));
   r = run_cli("reproduce --check " + out);

@@ -23,7 +23,8 @@ model:
   dense1: 50
   dense2: 20
   dropout: 0.1
-  loss: nll                # nll (Beta NLL at the target's u) | param (thesis) | cell
+  loss: cell               # cell (-log P(target's cell)) | nll (Beta NLL at the target's u) | param (thesis)
+                           # cell: +5.5 points reach correct rate over nll on the default test split (docs/models.md)
 train:
   epochs: 150
   batch_size: 512          # thesis

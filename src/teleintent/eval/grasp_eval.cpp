@@ -43,6 +43,7 @@ struct EpisodeEval {
   int64_t T = 0, tc = 0;                 // steps, contact step (>= 1)
   std::vector<int> seg[3];               // per step: mixture mean, top component, ray baseline
   std::vector<double> cosine;            // per step: palm-normal cosine similarity
+  std::vector<double> cosine_current;    // per step: the same for the measured palm normal (baseline)
   std::vector<dist::Mixture2> mixture;   // per step, in stored-pixel coordinates
   std::vector<std::array<double, 3>> palm;
 };
@@ -174,6 +175,17 @@ struct GraspScoring {
   int64_t rows = 0;
 };
 
+// Cosine between a direction and a unit vector `truth` (0 for a zero vector).
+double cosine_to(const std::array<double, 3>& p, const float truth[3]) {
+  const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+  const double tn = std::sqrt(double(truth[0]) * truth[0] + double(truth[1]) * truth[1] + double(truth[2]) * truth[2]);
+  return pn > 0 && tn > 0 ? (p[0] * truth[0] + p[1] * truth[1] + p[2] * truth[2]) / (pn * tn) : 0.0;
+}
+
+// The measured palm normal (sensor frame: x right, y up, z toward the
+// operator; BRIEF §2) as a world direction (z up, the operator at -y).
+std::array<double, 3> sensor_dir_to_world(const data::Vec3& n) { return {n[0], -double(n[2]), n[1]}; }
+
 // One episode's per-step segments (mixture mean, top component, ray), palm cosine and mixture.
 void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const data::Episode& e, EpisodeEval& x) {
   x.e = &e;
@@ -188,7 +200,6 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   s.rows += x.T;
   const auto ray = baselines::ray_baseline(e);
   const float* pp = tr.palm.data_ptr<float>();
-  const double tn = std::sqrt(double(truth.pow(2).sum().item<float>()));
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
     const auto mp = m.mean_point();
@@ -197,9 +208,8 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
     x.seg[1].push_back(baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]));
     x.seg[2].push_back(ray[t]);
     const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
-    const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
-    const double dot = p[0] * in.palm[0] + p[1] * in.palm[1] + p[2] * in.palm[2];
-    x.cosine.push_back(pn > 0 && tn > 0 ? dot / (pn * tn) : 0.0);
+    x.cosine.push_back(cosine_to(p, in.palm));
+    x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), in.palm));
     x.palm.push_back(p);
     x.mixture.push_back(m);
   }
@@ -270,14 +280,22 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
     }
     sc.all = stats::bootstrap_mean(all, seed, ec.bootstrap);
     sc.before = stats::bootstrap_mean(before, seed, ec.bootstrap);
+    sc.episode_all = all, sc.episode_before = before;
     auto correct = [m](const EpisodeEval& x, int64_t t) { return double(x.seg[m][t] == x.e->grasp.segment); };
     sc.curve_all = bin_curve(s.ev, ec.bins, false, correct);
     sc.curve_before = bin_curve(s.ev, ec.bins, true, correct);
     res.methods.push_back(sc);
   }
-  std::vector<double> cos_ep;
-  for (const auto& x : s.ev) cos_ep.push_back(stats::mean(x.cosine));
+  std::vector<double> cos_ep, cur_ep, d_all, d_before;
+  for (const auto& x : s.ev) cos_ep.push_back(stats::mean(x.cosine)), cur_ep.push_back(stats::mean(x.cosine_current));
   res.cosine = stats::bootstrap_mean(cos_ep, seed, ec.bootstrap);
+  res.cosine_current = stats::bootstrap_mean(cur_ep, seed, ec.bootstrap);
+  const auto& mm = res.methods[0];
+  const auto& ray = res.methods[2];
+  for (size_t i = 0; i < mm.episode_all.size(); ++i)
+    d_all.push_back(mm.episode_all[i] - ray.episode_all[i]), d_before.push_back(mm.episode_before[i] - ray.episode_before[i]);
+  res.mean_minus_ray_all = stats::bootstrap_mean(d_all, seed, ec.bootstrap);
+  res.mean_minus_ray_before = stats::bootstrap_mean(d_before, seed, ec.bootstrap);
   res.angle_deg = std::acos(std::clamp(res.cosine.estimate, -1.0, 1.0)) * 180.0 / M_PI;
   res.cosine_curve = bin_curve(s.ev, ec.bins, false, [](const EpisodeEval& x, int64_t t) { return x.cosine[t]; });
 }
@@ -381,12 +399,25 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
                         pct(r.before.lo), pct(r.before.hi), kThesisAll[m], kThesisBefore[m]});
   }
   Table tc{"Palm-normal cosine similarity (Fig. 4.5)",
-           {"Mean cosine", "95% CI low", "95% CI high", "Angle (deg)", "Thesis cosine", "Thesis angle (deg)"},
+           {"Predictor", "Mean cosine", "95% CI low", "95% CI high", "Angle (deg)", "Thesis cosine", "Thesis angle (deg)"},
            {},
            "Cosine between the predicted palm normal and the palm normal at contact, every step, mean per episode then "
-           "over the " + n_eps + "."};
-  tc.rows.push_back({fmt(res.cosine.estimate, 4), fmt(res.cosine.lo, 4), fmt(res.cosine.hi, 4), fmt(res.angle_deg, 2),
-                     "0.948", "18.55"});
+           "over the " + n_eps + ". Current palm normal (a baseline beyond the thesis): the measured palm normal of the "
+           "step, sensor axes to world (x, -z, y), as the prediction."};
+  auto deg = [](double c) { return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / M_PI; };
+  tc.rows.push_back({"LSTM-MDN", fmt(res.cosine.estimate, 4), fmt(res.cosine.lo, 4), fmt(res.cosine.hi, 4),
+                     fmt(res.angle_deg, 2), "0.948", "18.55"});
+  tc.rows.push_back({"Current palm normal", fmt(res.cosine_current.estimate, 4), fmt(res.cosine_current.lo, 4),
+                     fmt(res.cosine_current.hi, 4), fmt(deg(res.cosine_current.estimate), 2), "-", "-"});
+  Table tp{"Network - ray baseline, paired over episodes (segment correct rate, points)",
+           {"Comparison", "All episode", "95% CI low", "95% CI high", "Before contact", "95% CI low", "95% CI high"},
+           {},
+           "Mean over the same " + n_eps + " of the per-episode difference (mixture mean - ray); percentile bootstrap "
+           "over episodes. A lower bound above 0 means the network is better on these episodes."};
+  const auto& da = res.mean_minus_ray_all;
+  const auto& db = res.mean_minus_ray_before;
+  tp.rows.push_back({"Network (mixture mean) - ray baseline", pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate),
+                     pct(db.lo), pct(db.hi)});
   Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin",
             {"tau", "mean_all", "top_all", "ray_all", "mean_before", "top_before", "ray_before", "palm_cosine"},
             {},
@@ -398,7 +429,7 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
     row.push_back(fmt(res.cosine_curve[b], 4));
     cv_.rows.push_back(row);
   }
-  return {t44, t45, t46, tc, cv_};
+  return {t44, t45, t46, tp, tc, cv_};
 }
 
 // Figs. 4.4a/b (correct rate per tau bin) and 4.5 (palm cosine).
@@ -535,7 +566,7 @@ void write_grasp_report(const std::string& out, const GraspScoring& s, const Gra
   std::string md = "# Point-of-grasp prediction: evaluation\n\nData: `" + s.file + "` (" + ec.split + " split, " + n_eps +
                    ", " + std::to_string(res.steps) + " steps).\nLSTM-MDN run: `" + s.mdn_dir + "`; autoencoder run: `" +
                    s.mdn.autoencoder.dir + "`; commit " + git_commit() + ".\n\n";
-  for (size_t i = 0; i < 4; ++i) md += tables[i].markdown() + "\n";  // all but the curve data
+  for (size_t i = 0; i + 1 < tables.size(); ++i) md += tables[i].markdown() + "\n";  // all but the curve data
   if (ec.plots)
     md += "### Figures (example episode " + example + ")\n\n![Fig. 4.3](fig_4_3_reconstruction.png)\n"
           "![Fig. 4.4a](fig_4_4a_all_episode.png)\n![Fig. 4.4b](fig_4_4b_before_contact.png)\n"
@@ -548,14 +579,18 @@ void write_grasp_report(const std::string& out, const GraspScoring& s, const Gra
                    ", \"autoencoder_test_loss\": " + fmt(res.ae.loss, 8) + ", \"autoencoder_test_mse\": " + fmt(res.ae.mse, 8) +
                    ", \"mean_mask_test_mse\": " + fmt(res.ae.mean_mask_mse, 8) + ", \"palm_cosine\": " +
                    fmt(res.cosine.estimate, 6) + ", \"palm_cosine_ci\": [" + fmt(res.cosine.lo, 6) + ", " +
-                   fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) + ", \"methods\": {";
+                   fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) +
+                   ", \"palm_cosine_current\": " + fmt(res.cosine_current.estimate, 6) + ", \"methods\": {";
   for (int m = 0; m < 3; ++m) {
     const auto& r = res.methods[m];
     js += std::string(m ? ", " : "") + "\"" + kKeys[m] + "\": {\"all\": " + fmt(r.all.estimate, 6) + ", \"all_ci\": [" +
           fmt(r.all.lo, 6) + ", " + fmt(r.all.hi, 6) + "], \"before_contact\": " + fmt(r.before.estimate, 6) +
           ", \"before_contact_ci\": [" + fmt(r.before.lo, 6) + ", " + fmt(r.before.hi, 6) + "]}";
   }
-  js += "}}\n";
+  js += "}, \"mean_minus_ray\": {\"all\": " + fmt(res.mean_minus_ray_all.estimate, 6) + ", \"all_ci\": [" +
+        fmt(res.mean_minus_ray_all.lo, 6) + ", " + fmt(res.mean_minus_ray_all.hi, 6) + "], \"before_contact\": " +
+        fmt(res.mean_minus_ray_before.estimate, 6) + ", \"before_contact_ci\": [" + fmt(res.mean_minus_ray_before.lo, 6) +
+        ", " + fmt(res.mean_minus_ray_before.hi, 6) + "]}}\n";
   write_file_atomic(out + "/results.json", js);
   res.files.push_back(out + "/results.json");
 }
@@ -576,7 +611,8 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   res.ae = autoencoder_scores(s.mdn.autoencoder, s.eps, runs::pick(s.ds, s.ds.splits.train));
   const auto tables = grasp_tables(s, res, ec, mdn_train_losses(s));
   res.files = write_tables(out, tables, {"table_4_4_autoencoder", "table_4_5_lstm_mdn",
-                                          "table_4_6_correct_rate", "table_palm_cosine", "fig_4_4_4_5_curves"});
+                                          "table_4_6_correct_rate", "table_paired_network_ray", "table_palm_cosine",
+                                          "fig_4_4_4_5_curves"});
   std::string example;
   if (ec.plots) {
     plot_grasp_curves(out, res, ec.bins);

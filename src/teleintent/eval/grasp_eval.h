@@ -50,6 +50,7 @@ struct GraspMethodScore {
   std::string method;
   stats::Interval all, before;            // mean per-episode correct rate
   std::vector<double> curve_all, curve_before;  // per tau bin
+  std::vector<double> episode_all, episode_before;  // per episode, for paired differences
 };
 
 // Table 4.4's test-set figures of the autoencoder.
@@ -63,6 +64,8 @@ struct GraspEvalResult {
   std::vector<GraspMethodScore> methods;  // mixture mean, top component, ray baseline
   stats::Interval cosine;                 // mean palm-normal cosine similarity
   double angle_deg = 0;                   // acos(mean cosine)
+  stats::Interval cosine_current;         // the baseline: the current measured palm normal, in the world frame
+  stats::Interval mean_minus_ray_all, mean_minus_ray_before;  // paired over episodes: mixture mean - ray
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;
   double test_nll = 0, test_mse = 0;

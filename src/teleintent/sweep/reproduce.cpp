@@ -47,10 +47,11 @@ const std::vector<std::string> kTargetTables{"table_4_2_training", "table_4_3_co
 const std::vector<std::string> kTargetFigures{"fig_4_1a_correct_rate", "fig_4_1b_target_probability", "fig_4_2_episode",
                                               "fig_3_3_beta_density", "reliability"};
 const std::vector<std::string> kGraspTables{"table_4_4_autoencoder", "table_4_5_lstm_mdn", "table_4_6_correct_rate",
-                                            "table_palm_cosine", "fig_4_4_4_5_curves"};
+                                            "table_paired_network_ray", "table_palm_cosine", "fig_4_4_4_5_curves"};
 const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a_all_episode", "fig_4_4b_before_contact",
                                              "fig_4_5_palm_cosine",    "fig_4_6_mdn_example",  "fig_4_7_density_sequence"};
 const std::string kSweepTable = "table_4_1_feature_selection";
+const std::string kRecipeTable = "table_recipe_ablation";
 const std::string kAblationTable = "table_4_6_ablation";
 const std::string kWithEncoder = "lstm_mdn_encoder";
 const std::string kStyleTable = "table_per_style";
@@ -61,7 +62,7 @@ std::vector<std::string> manifest_files(const Profile& p) {
   for (const auto* list : {&kTargetTables, &kGraspTables})
     for (const auto& t : *list)
       for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
-  for (const auto* t : {&kSweepTable, &kAblationTable, &kStyleTable})
+  for (const auto* t : {&kSweepTable, &kRecipeTable, &kAblationTable, &kStyleTable})
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + *t + ext);
   if (!p.styles.empty())
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kTransferTable + ext);
@@ -79,14 +80,15 @@ std::string with_out(std::string s, const std::string& out) {
 std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
   std::vector<std::string> a{st.command};
   if (st.command == "sweep")
-    a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "out=" + p.out + "/sweeps/feature_selection",
-                       "--set", "set.data.file=" + p.out + "/data/pick_place.h5"});
+    a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "set.data.file=" + p.out + "/data/pick_place.h5"});
   else
     a.insert(a.end(), {"--config", st.config, "--threads", std::to_string(p.threads), "--set", "runs_dir=" + p.out + "/runs"});
   if (st.command != "eval" && st.command != "sweep") a.push_back("-q");
   for (const auto& o : st.set) a.insert(a.end(), {"--set", with_out(o, p.out)});
-  // the profile's settings of the mirrored stage, then the stage's own
-  for (const std::string& name : {st.mirror, st.name}) {
+  // the profile's settings of the mirrored stage, of all transfer stages of
+  // this kind (e.g. transfer_train_beta_lstm), then the stage's own
+  const std::string kind = st.style.empty() ? "" : st.name.substr(0, st.name.size() - st.style.size() - 1);
+  for (const std::string& name : {st.mirror, kind, st.name}) {
     const auto it = p.set.find(name);
     if (!name.empty() && it != p.set.end())
       for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
@@ -200,7 +202,9 @@ const std::vector<Stage>& stages() {
          "train_lstm_mdn"},
         {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml",
          {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false"}, "eval_grasp"},
-        {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml"},
+        {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"}},
+        // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
+        {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, "sweep_feature_selection"},
         // the operator zoo: the shipped models per style, then leave one style out
         {"simulate_zoo", "simulate", kZoo, {"out={out}/data/pick_place_zoo.h5"}},
         {"eval_target_zoo", "eval", kEvalTarget,
@@ -275,7 +279,9 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
     if (!root["stages"].IsMap()) bad(path, "stages", "expected a mapping of stage names to {set: {dotted.key: value}}");
     for (const auto& kv : root["stages"]) {
       const auto name = kv.first.as<std::string>();
-      const bool found = std::any_of(stages().begin(), stages().end(), [&](const Stage& s) { return s.name == name; });
+      const bool found = std::any_of(stages().begin(), stages().end(), [&](const Stage& s) {
+        return s.name == name || (!s.style.empty() && s.name == name + "_" + s.style);  // transfer_train_beta_lstm: every style's
+      });
       if (!found) {
         std::string names;
         for (const auto& s : stages()) names += (names.empty() ? "" : ", ") + s.name;
@@ -339,6 +345,45 @@ tables::Table transfer_table(const Profile& p, const std::string& runs, const YA
   return t;
 }
 
+// Re-collects (idempotent) the sweep configs/sweeps/<name>.yaml that stage
+// `stage` ran, with the profile's settings of that stage.
+std::vector<PointResult> collect_sweep(const Profile& p, const std::string& name, const std::string& stage) {
+  std::vector<std::string> set{"out=" + p.out + "/sweeps/" + name, "set.data.file=" + p.out + "/data/pick_place.h5"};
+  for (const std::string& s : {std::string("sweep_feature_selection"), stage})
+    if (auto it = p.set.find(s); it != p.set.end()) set.insert(set.end(), it->second.begin(), it->second.end());
+  return collect(load("configs/sweeps/" + name + ".yaml", set));
+}
+
+double point_value(const std::vector<PointResult>& points, const std::string& label, const std::string& metric) {
+  for (const auto& r : points)
+    if (r.point.label == label)
+      for (const auto& [k, v] : r.values)
+        if (k == metric) return v;
+  return NAN;
+}
+
+// The recipe ablation: the shipped recipe (the Table 4.1 sweep's line-frame
+// point) and one factor changed per row, with the change in points.
+tables::Table recipe_table(const std::vector<PointResult>& fs, const std::vector<PointResult>& recipe) {
+  tables::Table t{"Beta-LSTM recipe ablation - one factor at a time (validation correct rate, %)",
+                  {"Recipe", "Reach", "Change (points)", "All steps", "Change (points)"},
+                  {},
+                  "configs/sweeps/recipe.yaml: configs/models/beta_lstm.yaml with one key changed per row (the Table 4.1 "
+                  "sweep's settings), per-step correct rate on the validation split. Shipped: the Table 4.1 sweep's "
+                  "'line frame (scene-aware)' point; thesis features: its '7 relative unknown' point."};
+  const std::string shipped = "line frame (scene-aware)";
+  const double r0 = point_value(fs, shipped, "val_correct_reach"), a0 = point_value(fs, shipped, "val_correct_all");
+  auto row = [&](const std::string& name, double r, double a) {
+    t.rows.push_back({name, pc(r), pc(r - r0), pc(a), pc(a - a0)});
+  };
+  row("shipped", r0, a0);
+  for (const auto& p : recipe) row(p.point.label, point_value(recipe, p.point.label, "val_correct_reach"),
+                                   point_value(recipe, p.point.label, "val_correct_all"));
+  row("thesis 7 features", point_value(fs, "7 relative unknown", "val_correct_reach"),
+      point_value(fs, "7 relative unknown", "val_correct_all"));
+  return t;
+}
+
 void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string& out = p.out;
   fs::create_directories(out + "/tables");
@@ -348,14 +393,12 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string grasp_dir = latest_run(runs, "eval_grasp", "REPORT.md");
   copy_outputs(target_dir, out, kTargetTables, kTargetFigures);
   copy_outputs(grasp_dir, out, kGraspTables, kGraspFigures);
-  // the sweep: re-collect (idempotent) for its numbers, copy its table
-  std::vector<std::string> sweep_set{"out=" + out + "/sweeps/feature_selection", "set.data.file=" + out + "/data/pick_place.h5"};
-  if (auto it = p.set.find("sweep_feature_selection"); it != p.set.end())
-    sweep_set.insert(sweep_set.end(), it->second.begin(), it->second.end());
-  const auto spec = load("configs/sweeps/feature_selection.yaml", sweep_set);
-  const auto points = collect(spec);
+  // the sweeps: re-collected for their numbers; Table 4.1 copied, the recipe ablation built
+  const auto points = collect_sweep(p, "feature_selection", "sweep_feature_selection");
   for (const char* ext : {".md", ".csv", ".json"})
-    fs::copy_file(spec.out + "/results" + ext, out + "/tables/" + kSweepTable + ext, fs::copy_options::overwrite_existing);
+    fs::copy_file(out + "/sweeps/feature_selection/results" + ext, out + "/tables/" + kSweepTable + ext,
+                  fs::copy_options::overwrite_existing);
+  recipe_table(points, collect_sweep(p, "recipe", "sweep_recipe")).write(out + "/tables", kRecipeTable);
 
   // ---- claims --------------------------------------------------------------
   const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
@@ -369,13 +412,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
                blend = yaml_number(tj["blended"]["correct_rate"]);
   const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
-  auto point = [&](const std::string& label) {
-    for (const auto& r : points)
-      if (r.point.label == label)
-        for (const auto& [k, v] : r.values)
-          if (k == "val_correct_all") return v;
-    return double(NAN);
-  };
+  auto point = [&](const std::string& label) { return point_value(points, label, "val_correct_all"); };
   const double r13 = point("13 relative known"), r7 = point("7 relative unknown"), a13 = point("13 absolute known"),
                a7 = point("7 absolute unknown");
   const YAML::Node gm = gj["methods"];
@@ -440,6 +477,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   auto include = [&](const std::string& t) { md << read_text(out + "/tables/" + t + ".md") << "\n"; };
   md << "## Target-object prediction (thesis §4.1)\n\n";
   include(kSweepTable);
+  include(kRecipeTable);
   for (const auto& t : kTargetTables) include(t);
   for (const auto& f : kTargetFigures) md << "![" << f << "](figures/" << f << ".png)\n";
   md << "\n## Other operators (beyond the thesis)\n\nThe shipped models on the operator zoo (configs/sim/pick_place_zoo.yaml: "
