@@ -1,6 +1,7 @@
 // The command line as a user meets it: exit codes, one-line errors, outputs.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "teleintent/data/h5_store.h"
@@ -164,4 +165,43 @@ TEST_CASE("the documented default config is the one the binary resolves", "[cli]
   const auto g = run_cli("simulate --set sim.scenario=grasp --print-config");
   REQUIRE(g.status == 0);
   CHECK(g.out == testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/docs/reference/simulate-grasp-defaults.yaml"));
+}
+
+TEST_CASE("SIGTERM while a file is written leaves the old file and no temporary, exit 143", "[cli]") {
+  TempDir t;
+  const std::string out = t / "keep.h5";
+  testutil::write_file(out, "precious");
+  const auto r = run_cli("simulate --config configs/sim/pick_place.yaml --set sim.episodes=10 --set sim.splits.test_per_group=1"
+                         " --set run_folder=false -q --out " + out,
+                         TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_SIGNAL=h5_write");
+  CHECK(r.status == 143);
+  CHECK(testutil::read_file(out) == "precious");
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(t.path)) {
+    ++files;
+    CHECK(e.path().filename() == "keep.h5");
+  }
+  CHECK(files == 1);
+}
+
+TEST_CASE("a write that runs out of space fails with one line, keeps the old file and leaves no temporary", "[cli]") {
+  TempDir t;
+  const std::string out = t / "keep.h5";
+  testutil::write_file(out, "precious");
+  // ulimit -f: the file-size limit stands in for a full disk (EFBIG instead of ENOSPC), as CI can run it
+  const auto r = run_cli("simulate --config configs/sim/pick_place.yaml --set sim.episodes=40 --set sim.splits.test_per_group=2"
+                         " --set run_folder=false -q --out " + out,
+                         TELEINTENT_SOURCE_DIR, "ulimit -f 200 &&");
+  CHECK(r.status != 0);
+  CHECK(r.status < 128);  // an error, not a crash or a signal
+  INFO(r.err);
+  CHECK_THAT(r.err, Catch::Contains(out));
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') <= 2);
+  CHECK(testutil::read_file(out) == "precious");
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(t.path)) {
+    ++files;
+    CHECK(e.path().filename() == "keep.h5");
+  }
+  CHECK(files == 1);
 }

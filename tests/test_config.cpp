@@ -81,6 +81,7 @@ TEST_CASE("unknown keys, wrong types and out-of-range values name key, value and
   CHECK(error_of(yaml("episodes: 0")) == "config key 'episodes': expected an integer in [1, 1000], got '0'");
   CHECK(error_of(yaml("inner: {gain: 20}")) == "config key 'inner.gain': expected a number in [0.1, 10], got '20'");
   CHECK(error_of(yaml("inner: {gain: .nan}")) == "config key 'inner.gain': expected a number in [0.1, 10], got '.nan'");
+  CHECK(error_of(yaml("inner: {gain: 0x4}")) == "config key 'inner.gain': expected a number in [0.1, 10], got '0x4'");
   CHECK(error_of(yaml("flag: maybe")) == "config key 'flag': expected true or false, got 'maybe'");
   CHECK(error_of(yaml("mode: medium")) == "config key 'mode': expected one of fast|slow, got 'medium'");
   CHECK_THAT(error_of(yaml("inner: {span: [0.5, 0.2]}")), Catch::Contains("config key 'inner.span'") &&

@@ -169,6 +169,9 @@ TEST_CASE("reading a missing path or a folder is an I/O error naming it", "[h5]"
   TempDir t;
   CHECK_THROWS_WITH(data::EpisodeReader(t / "nope.h5"), t / "nope.h5" + ": no such file");
   CHECK_THROWS_WITH(data::EpisodeReader(t.path.string()), Catch::Contains("not a regular file"));
+  std::filesystem::create_symlink(t / "loop_b.h5", t / "loop_a.h5");
+  std::filesystem::create_symlink(t / "loop_a.h5", t / "loop_b.h5");
+  CHECK_THROWS_WITH(data::EpisodeReader(t / "loop_a.h5"), t / "loop_a.h5" + ": cannot open: Too many levels of symbolic links");
 }
 
 TEST_CASE("grab labels are derived from the grab strength when not stored", "[h5]") {
@@ -183,4 +186,32 @@ TEST_CASE("grab labels are derived from the grab strength when not stored", "[h5
   data::derive_grab_labels(ep);
   CHECK(ep.grab_step == -1);
   CHECK(ep.reach_end() == 7);
+}
+
+TEST_CASE("grasp cameras and labels outside their ranges are refused, naming the dataset", "[h5]") {
+  const auto good = small_grasp().episodes[0];
+  REQUIRE_NOTHROW(data::validate_episode(good, data::Scenario::kGrasp, "f.h5: episode 'g0'"));
+  auto refused = [&](auto change, const char* what) {
+    data::Episode ep = good;
+    change(ep.grasp);
+    CHECK_THROWS_WITH(data::validate_episode(ep, data::Scenario::kGrasp, "f.h5: episode 'g0'"),
+                      Catch::Contains("f.h5: episode 'g0'") && Catch::Contains(what));
+  };
+  refused([](data::GraspData& g) { g.K.fill(0.f); }, "dataset 'camera/K': expected pinhole intrinsics");
+  refused([](data::GraspData& g) { g.K[4] = -50.f; }, "camera/K");
+  refused([](data::GraspData& g) { g.T_world_cam[0] = 2.f; }, "dataset 'camera/T_world_cam': expected a rigid transform");
+  refused([](data::GraspData& g) { g.T_world_cam[0] = -1.f; }, "camera/T_world_cam");  // a reflection, det -1
+  refused([](data::GraspData& g) { g.T_world_cam[15] = 0.f; }, "camera/T_world_cam");
+  refused([](data::GraspData& g) { g.contact_pixel = {1e9f, -5.f}; }, "dataset 'label/contact_pixel'");
+  refused([](data::GraspData& g) { g.contact_palm_normal = {0.f, 0.f, 0.f}; }, "dataset 'label/palm_normal': expected a unit vector");
+}
+
+TEST_CASE("episode times far from the episode start are refused", "[h5]") {
+  auto ds = small_pick_place(1);
+  auto& ep = ds.episodes[0];
+  REQUIRE_NOTHROW(data::validate_episode(ep, data::Scenario::kPickPlace, "f.h5: episode 'e'"));
+  for (auto& t : ep.time) t += 1e300;
+  ep.time.back() *= 2;  // still increasing
+  CHECK_THROWS_WITH(data::validate_episode(ep, data::Scenario::kPickPlace, "f.h5: episode 'e'"),
+                    Catch::StartsWith("f.h5: episode 'e': dataset 'time': expected seconds from the episode start"));
 }

@@ -197,7 +197,8 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
   };
   // one bad row (or header) each: file, line, replacement, expected message after "FILE:"
   const std::vector<std::tuple<std::string, int, std::string, std::string>> rows = {
-      {s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a number, got 'abc'"},
+      {s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got 'abc'"},
+      {s.b, 4, "0.05,0x10,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got '0x10'"},
       {s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2", "3: column 'hand_x' (column 2): expected a finite number, got 'nan'"},
       {s.a, 5, "0.07,0.1,0.2", "5: 3 fields, the header has 8"},
       {s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2", "6: column 't' (column 1): time 0.01 is not after the previous row's"},

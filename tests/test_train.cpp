@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <type_traits>
 #include <set>
+#include <sstream>
 
 #include "teleintent/core/config.h"
 #include "teleintent/sim/simulate.h"
@@ -325,4 +326,33 @@ TEST_CASE("the residual blender at initialisation is the baseline; the thesis's 
   }
   m->eval();
   CHECK(torch::softmax(m->forward(x), 1).select(1, 1).mean().item<float>() > base.select(1, 1).mean().item<float>() + 0.05f);
+}
+
+TEST_CASE("a checkpoint of another architecture or with absurd weights is refused when loaded", "[train]") {
+  auto archive_of = [](torch::nn::Module& m) {
+    torch::serialize::OutputArchive out;
+    m.save(out);
+    std::ostringstream os;
+    out.save_to(os);
+    return os.str();
+  };
+  auto load_into = [](torch::nn::Module& m, const std::string& bytes) {
+    torch::serialize::InputArchive in;
+    std::istringstream is(bytes);
+    in.load_from(is);
+    runs::load_module_checked(m, in);
+  };
+  models::BetaLstm small(models::BetaLstmOptions(7).hidden(8));
+  models::BetaLstm same(models::BetaLstmOptions(7).hidden(8));
+  load_into(*same, archive_of(*small));
+  CHECK(torch::equal(same->fc1->weight, small->fc1->weight));
+  models::BetaLstm big(models::BetaLstmOptions(7).hidden(32));
+  CHECK_THROWS_WITH(load_into(*big, archive_of(*small)), Catch::Contains("' has shape [") && Catch::Contains("expects [") &&
+                                                             Catch::Contains("(a checkpoint of another architecture)"));
+  {
+    torch::NoGradGuard ng;
+    small->fc2->weight[0][0] = 1e30;
+  }
+  CHECK_THROWS_WITH(load_into(*same, archive_of(*small)), Catch::Contains("holds 1000000015047466219876688855040") &&
+                                                             Catch::Contains("a damaged checkpoint"));
 }

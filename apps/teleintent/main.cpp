@@ -6,10 +6,13 @@
 #include "common.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
+#include "teleintent/core/signals.h"
+#include "teleintent/data/h5_store.h"
 
 int main(int argc, char** argv) {
   using namespace teleintent;
   cli::set_argv(argc, argv);
+  install_signal_cleanup();  // SIGINT / SIGTERM: remove temporary files, exit 130 / 143
   CLI::App app{"teleintent: predict a teleoperator's intent (target object, point of grasp) from hand motion"};
   app.set_version_flag("--version", version_string());
   app.require_subcommand(1, 1);
@@ -35,13 +38,20 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "teleintent: error: %s (see teleintent --help)\n", e.what());
     return kExitUsage;
   }
+  int rc = kExitFailure;
   try {
-    return run ? run() : kExitUsage;
+    rc = run ? run() : kExitUsage;
   } catch (const Error& e) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
-    return e.exit_code();
+    rc = e.exit_code();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
-    return kExitFailure;
   }
+  if (data::hdf5_write_failed()) {
+    // libhdf5 1.10 crashes in its exit handler (H5F__close_cb) on a file whose
+    // write failed; the temporary file is already gone, so skip the handlers.
+    std::fflush(nullptr);
+    std::_Exit(rc);
+  }
+  return rc;
 }

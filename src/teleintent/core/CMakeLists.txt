@@ -11,7 +11,8 @@ add_library(teleintent_core
   parallel.cpp
   hash.cpp
   process.cpp
-  table.cpp)
+  table.cpp
+  signals.cpp)
 target_include_directories(teleintent_core PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(teleintent_core
   PUBLIC yaml-cpp spdlog::spdlog Threads::Threads

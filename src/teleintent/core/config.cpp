@@ -92,7 +92,8 @@ std::string Reader::scalar(const char* key, const YAML::Node& n, const std::stri
 }
 
 static bool parse_double(const std::string& s, double& out) {
-  if (s.empty()) return false;
+  // decimal (or .inf / .nan words, which the range check then refuses); not hexadecimal
+  if (s.empty() || s.find_first_of("xXpP") != std::string::npos) return false;
   const char* b = s.c_str();
   char* e = nullptr;
   errno = 0;

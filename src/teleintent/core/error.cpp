@@ -1,4 +1,5 @@
 #include "teleintent/core/error.h"
+#include "teleintent/core/signals.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -11,6 +12,7 @@ namespace teleintent {
 
 void write_file_atomic(const std::string& path, const std::string& contents) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const TempFileGuard guard(tmp);
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (fd < 0) throw IoError(path + ": cannot create temporary file: " + std::strerror(errno));
   size_t off = 0;

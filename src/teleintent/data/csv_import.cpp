@@ -128,10 +128,14 @@ double cell(const Table& t, size_t r, int c, bool allow_missing = false) {
     if (allow_missing) return NAN;
     throw DataError(where() + ": expected a number, got an empty field");
   }
+  // decimal only: strtod also reads hexadecimal ("0x10" = 16), which no recorder writes
+  const bool decimal = s.find_first_not_of("0123456789+-.eE") == std::string::npos;
+  const bool nan_word = s == "nan" || s == "NaN" || s == "NAN";
   char* end = nullptr;
   errno = 0;
   const double v = std::strtod(s.c_str(), &end);
-  if (end == s.c_str() || *end != '\0') throw DataError(where() + ": expected a number, got '" + s + "'");
+  if ((!decimal && !nan_word) || end == s.c_str() || *end != '\0')
+    throw DataError(where() + ": expected a decimal number, got '" + s + "'");
   if (!std::isfinite(v)) {
     if (allow_missing && std::isnan(v)) return NAN;
     throw DataError(where() + ": expected a finite number, got '" + s + "'");

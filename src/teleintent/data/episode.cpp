@@ -1,5 +1,6 @@
 #include "teleintent/data/episode.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <unordered_set>
@@ -80,11 +81,51 @@ void validate_shapes(const Episode& ep, Scenario scenario, const std::string& wh
   }
 }
 
+namespace {
+
+// A grasp episode's camera and labels beyond finiteness: K a pinhole
+// intrinsics matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0;
+// T_world_cam a rigid transform (orthonormal rotation, det +1, last row
+// 0 0 0 1); the contact pixel inside the image (1 px margin); the palm normal
+// a unit vector.
+void check_grasp_geometry(const GraspData& g, const std::string& where) {
+  const auto& K = g.K;
+  if (!(K[0] > 0 && K[4] > 0) || K[3] != 0 || K[6] != 0 || K[7] != 0 || std::abs(K[8] - 1) > 1e-6)
+    fail(where, "camera/K", "expected pinhole intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0");
+  const auto& T = g.T_world_cam;
+  double worst = std::abs(T[12]) + std::abs(T[13]) + std::abs(T[14]) + std::abs(T[15] - 1);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      double dot = 0;
+      for (int k = 0; k < 3; ++k) dot += double(T[4 * k + i]) * T[4 * k + j];  // columns i, j of R
+      worst = std::max(worst, std::abs(dot - (i == j)));
+    }
+  const double det = T[0] * (T[5] * T[10] - T[6] * T[9]) - T[1] * (T[4] * T[10] - T[6] * T[8]) +
+                     T[2] * (T[4] * T[9] - T[5] * T[8]);
+  if (worst > 1e-3 || det < 0)
+    fail(where, "camera/T_world_cam", "expected a rigid transform (orthonormal rotation with det +1, last row 0 0 0 1)");
+  const auto& px = g.contact_pixel;
+  if (px[0] < -1 || px[0] > g.width + 1 || px[1] < -1 || px[1] > g.height + 1)
+    fail(where, "label/contact_pixel", "(" + std::to_string(px[0]) + ", " + std::to_string(px[1]) + ") outside the " +
+                                           std::to_string(g.width) + "x" + std::to_string(g.height) + " image");
+  const auto& n = g.contact_palm_normal;
+  if (std::abs(std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]) - 1) > 0.01)
+    fail(where, "label/palm_normal", "expected a unit vector");
+}
+
+}  // namespace
+
 void validate_episode(const Episode& ep, Scenario scenario, const std::string& where) {
   validate_shapes(ep, scenario, where);
   const int64_t T = ep.num_samples();
   if (!ep.complete) throw DataError(where + ": episode is incomplete (complete=0): it was not fully written");
   check_finite(where, "time", ep.time.data(), ep.time.size());
+  // seconds from the episode start (BRIEF §2): 1e6 s is 11 days; 1e300 would pass the
+  // ordering check and then print 300-digit times in --realtime
+  for (int64_t t = 0; t < T; ++t)
+    if (std::abs(ep.time[t]) > 1e6)
+      fail(where, "time", "expected seconds from the episode start (|t| <= 1e6), got " + std::to_string(ep.time[t]) +
+                              " at sample " + std::to_string(t));
   for (int64_t t = 1; t < T; ++t)
     if (!(ep.time[t] > ep.time[t - 1]))
       fail(where, "time", "time not strictly increasing at sample " + std::to_string(t));
@@ -134,6 +175,7 @@ void validate_episode(const Episode& ep, Scenario scenario, const std::string& w
     check_finite(where, "label/contact_point", g.contact_point.data(), 3);
     check_finite(where, "label/contact_pixel", g.contact_pixel.data(), 2);
     check_finite(where, "label/palm_normal", g.contact_palm_normal.data(), 3);
+    check_grasp_geometry(g, where);
     if (g.segment < 0 || g.segment >= 2 * K)
       fail(where, "label/segment", "segment " + std::to_string(g.segment) + " outside [0," + std::to_string(2 * K) + ")");
     if (g.contact_step < 0 || g.contact_step >= T)

@@ -5,14 +5,17 @@
 #include <zlib.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <iostream>
 #include <set>
 #include <sstream>
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/parallel.h"
+#include "teleintent/core/signals.h"
 
 namespace fs = std::filesystem;
 
@@ -268,7 +271,8 @@ EpisodeReader::EpisodeReader(EpisodeReader&&) noexcept = default;
 
 EpisodeReader::EpisodeReader(const std::string& path) : path_(path) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw IoError(path + ": no such file");
+  if (!fs::exists(path, ec))  // a symlink loop or a permission problem is not "no such file"
+    throw IoError(path + (ec && ec != std::errc::no_such_file_or_directory ? ": cannot open: " + ec.message() : ": no such file"));
   if (!fs::is_regular_file(path, ec)) throw IoError(path + ": not a regular file");
   if (fs::file_size(path, ec) == 0) throw DataError(path + ": empty file, expected an HDF5 episode file");
   const htri_t is = H5Fis_hdf5(path.c_str());
@@ -425,6 +429,8 @@ struct PList {
   ~PList() { H5Pclose(id); }
 };
 
+std::atomic<bool> g_write_failed{false};
+
 H5::Group create_group(hid_t loc, const std::string& name) {
   PList gcpl(H5P_GROUP_CREATE);
   hid_t g = H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, gcpl.id, H5P_DEFAULT);
@@ -464,6 +470,7 @@ void write_ds(H5::Group& g, const std::string& name, const H5::PredType& file_t,
   H5::DSetCreatPropList props(dcpl.id);
   H5::DataSet ds = g.createDataSet(name, file_t, sp, props);
   if (!empty) ds.write(data, mem_t);
+  ds.close();  // throws when the data cannot reach the file (a full disk), unlike the destructor
 }
 
 // One (1, H, W) chunk per frame, deflated exactly as HDF5's gzip filter does
@@ -516,6 +523,7 @@ void write_frames(H5::Group& g, const std::string& name, const H5::PredType& fil
     if (H5Dwrite_chunk(ds.getId(), H5P_DEFAULT, 0, offset, c.size(), c.data()) < 0)
       throw IoError("cannot write a chunk of '" + name + "'");
   }
+  ds.close();
 }
 
 void write_str_list(H5::Group& g, const std::string& name, const std::vector<std::string>& v) {
@@ -528,6 +536,7 @@ void write_str_list(H5::Group& g, const std::string& name, const std::vector<std
   std::vector<const char*> ptrs;
   for (const auto& s : v) ptrs.push_back(s.c_str());
   if (n) ds.write(ptrs.data(), t);
+  ds.close();
 }
 
 void write_cyl(H5::Group& g, const std::string& name, const std::vector<Cylinder>& c) {
@@ -627,10 +636,23 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
   std::error_code ec;
   fs::create_directories(dir, ec);
   const std::string tmp = (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
+  const TempFileGuard guard(tmp);
+  // The HDF5 C++ objects report a failed close from their destructors on
+  // std::cerr (hundreds of lines on a full disk); the failure itself is thrown
+  // by the explicit closes, so those lines are dropped while writing.
+  std::ostringstream hdf5_noise;
+  struct CerrSwap {
+    std::streambuf* old;
+    explicit CerrSwap(std::streambuf* b) : old(std::cerr.rdbuf(b)) {}
+    ~CerrSwap() { std::cerr.rdbuf(old); }
+  } swap(hdf5_noise.rdbuf());
   try {
     H5::FileCreatPropList fcpl;
     H5Pset_obj_track_times(fcpl.getId(), false);
-    H5::H5File f(tmp, H5F_ACC_TRUNC, fcpl);
+    H5::FileAccPropList fapl;
+    H5Pset_fclose_degree(fapl.getId(), H5F_CLOSE_SEMI);  // closing with objects still open is an error, not deferred
+    H5::H5File f(tmp, H5F_ACC_TRUNC, fcpl, fapl);
+    maybe_signal("h5_write");
     H5::Group root = f.openGroup("/");
     attr_str(root, "schema", kSchemaName);
     attr_i64(root, "schema_version", kSchemaVersion);
@@ -658,11 +680,16 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
       write_str_list(sp, "val", ds.splits.val);
       write_str_list(sp, "test", ds.splits.test);
     }
-    f.close();
+    if (H5Fflush(f.getId(), H5F_SCOPE_GLOBAL) < 0) throw IoError(path + ": HDF5 flush failed (disk full?)");
+    eps.close();
+    root.close();
+    f.close();  // H5F_CLOSE_SEMI: throws when a failed close left an object open
   } catch (const H5::Exception& e) {
+    g_write_failed = true;
     fs::remove(tmp, ec);
     throw IoError(path + ": HDF5 write failed (" + e.getDetailMsg() + ")");
   } catch (...) {
+    g_write_failed = true;
     fs::remove(tmp, ec);
     throw;
   }
@@ -673,5 +700,7 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
     throw IoError(path + ": cannot move the finished file into place: " + ec.message());
   }
 }
+
+bool hdf5_write_failed() { return g_write_failed; }
 
 }  // namespace teleintent::data

@@ -51,5 +51,9 @@ struct WriteOptions {
 
 // Validates the whole dataset, then writes it atomically to `path`.
 void write_dataset(const std::string& path, const Dataset& ds, const WriteOptions& opt = {});
+// Whether a write_dataset of this process failed inside HDF5 (e.g. a full
+// disk): the library is then left with a half-closed file that crashes its
+// exit handler, so the CLI ends with _Exit.
+bool hdf5_write_failed();
 
 }  // namespace teleintent::data

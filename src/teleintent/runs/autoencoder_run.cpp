@@ -126,7 +126,7 @@ AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
     extra.read("image", v);
     run.model = models::ConvBiLstmAutoencoder(run.cfg.model.options(v.toInt()));
     ar.read("model", model);
-    run.model->load(model);
+    load_module_checked(*run.model, model);
   });
   run.model->eval();
   for (auto& p : run.model->parameters()) p.set_requires_grad(false);  // frozen

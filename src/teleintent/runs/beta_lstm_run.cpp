@@ -79,7 +79,7 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
                                      .dropout(m.dropout)
                                      .fused(m.fused_lstm));
     ar.read("model", model);
-    run.model->load(model);
+    load_module_checked(*run.model, model);
   });
   run.model->eval();
   return run;

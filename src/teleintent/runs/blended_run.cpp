@@ -71,7 +71,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     const int64_t K = run.dim - 4 * run.cfg.blend.max_obstacles - 4;
     run.model = make_blended_model(run.cfg.model, run.dim, K / 3);
     ar.read("model", model);
-    run.model->load(model);
+    load_module_checked(*run.model, model);
   });
   run.model->eval();
   return run;

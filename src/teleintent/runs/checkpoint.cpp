@@ -4,12 +4,14 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/signals.h"
 
 namespace fs = std::filesystem;
 
@@ -18,6 +20,36 @@ namespace teleintent::runs {
 std::string prev_path(const std::string& path) {
   const fs::path p(path);
   return (p.parent_path() / (p.stem().string() + ".prev" + p.extension().string())).string();
+}
+
+namespace {
+std::string shape_text(c10::IntArrayRef s) {
+  std::string out = "[";
+  for (size_t i = 0; i < s.size(); ++i) out += (i ? ", " : "") + std::to_string(s[i]);
+  return out + "]";
+}
+}  // namespace
+
+void load_module_checked(torch::nn::Module& m, torch::serialize::InputArchive& ar) {
+  std::vector<std::pair<std::string, std::vector<int64_t>>> expected;
+  for (const auto& p : m.named_parameters()) expected.emplace_back(p.key(), p.value().sizes().vec());
+  for (const auto& b : m.named_buffers()) expected.emplace_back(b.key(), b.value().sizes().vec());
+  m.load(ar);
+  size_t i = 0;
+  auto check = [&](const std::string& name, const torch::Tensor& t) {
+    const auto& want = expected[i++].second;
+    if (t.sizes().vec() != want)
+      throw DataError("checkpoint tensor '" + name + "' has shape " + shape_text(t.sizes()) + ", the config's " +
+                      m.name() + " expects " + shape_text(want) + " (a checkpoint of another architecture)");
+    if (t.is_floating_point() && t.numel() > 0) {
+      const double worst = t.detach().abs().max().item<double>();
+      if (!std::isfinite(worst) || worst > 1e6)
+        throw DataError("checkpoint tensor '" + name + "' holds " + std::to_string(worst) +
+                        " (expected finite values with |v| <= 1e6: a damaged checkpoint)");
+    }
+  };
+  for (const auto& p : m.named_parameters()) check(p.key(), p.value());
+  for (const auto& b : m.named_buffers()) check(b.key(), b.value());
 }
 
 void maybe_kill(const char* point, int64_t n) {
@@ -45,6 +77,7 @@ void fsync_file(const std::string& p) {
 void save_checkpoint(const std::string& path, const ArchiveWriter& write) {
   const fs::path p(path);
   const std::string tmp = (p.parent_path() / ("." + p.filename().string() + ".tmp")).string();
+  const TempFileGuard guard(tmp);
   torch::serialize::OutputArchive ar;
   write(ar);
   try {

@@ -5,6 +5,7 @@
 // point leaves a loadable checkpoint; a corrupt latest one falls back to the
 // previous with a warning.
 #pragma once
+#include <torch/nn/module.h>
 #include <torch/serialize.h>
 
 #include <cstdint>
@@ -34,6 +35,15 @@ void save_checkpoint(const std::string& path, const ArchiveWriter& write);
 std::string load_checkpoint(const std::string& path, const ArchiveReader& read);
 
 std::string prev_path(const std::string& path);
+
+// Loads `m`'s parameters and buffers from `ar` and refuses a checkpoint that
+// is not this architecture: torch's Module::load replaces each tensor
+// whatever its shape, so a checkpoint of another size would load silently.
+// Every tensor must keep the name and shape the config's model has, and every
+// floating value must be finite and |v| <= 1e6 (no trained weight of these
+// models comes near; a damaged or edited checkpoint does). Throws DataError
+// naming the tensor.
+void load_module_checked(torch::nn::Module& m, torch::serialize::InputArchive& ar);
 
 // The trainer state as every checkpoint stores it.
 void write_train_state(torch::serialize::OutputArchive& ar, const TrainState& s);

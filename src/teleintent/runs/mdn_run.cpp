@@ -215,7 +215,7 @@ MdnRun load_mdn_run(const std::string& run_dir) {
                                     .components(m.components)
                                     .dropout(m.dropout));
     ar.read("model", model);
-    run.model->load(model);
+    load_module_checked(*run.model, model);
   });
   run.model->eval();
   return run;

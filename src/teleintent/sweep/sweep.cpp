@@ -19,6 +19,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/signals.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
 
@@ -218,6 +219,7 @@ pid_t spawn_process(const std::string& binary, const std::vector<std::string>& a
   const int rc = posix_spawn(&pid, binary.c_str(), &fa, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0) throw IoError(binary + ": cannot start a worker process: " + std::strerror(rc));
+  register_child(pid);  // SIGINT / SIGTERM reach the workers too
   return pid;
 }
 
@@ -264,6 +266,7 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
     int status = 0;
     const pid_t pid = ::waitpid(-1, &status, 0);
     if (pid < 0) break;
+    unregister_child(pid);
     auto it = running.find(pid);
     if (it == running.end()) continue;
     const Point& p = *it->second.p;

@@ -16,6 +16,8 @@
 #include <cstring>
 #include <thread>
 
+#include "teleintent/core/signals.h"
+
 extern char** environ;
 
 namespace teleintent::train {
@@ -351,6 +353,7 @@ int launch_local_ranks(const std::vector<std::string>& argv, int nproc, int port
       ::_exit(127);
     }
     pids[r] = pid;
+    register_child(pid);  // SIGINT / SIGTERM reach the ranks, which clean up their own temporary files
   }
   std::fprintf(stderr, "launched %d ranks on 127.0.0.1:%d (1 intra-op and 1 BLAS thread each)\n", nproc, port);
   int first_rc = 0, running = nproc;
@@ -361,6 +364,7 @@ int launch_local_ranks(const std::vector<std::string>& argv, int nproc, int port
     int status = 0;
     const pid_t pid = ::waitpid(-1, &status, WNOHANG);
     if (pid > 0) {
+      unregister_child(pid);
       for (int r = 0; r < nproc; ++r) {
         if (pids[r] != pid) continue;
         rcs[r] = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);

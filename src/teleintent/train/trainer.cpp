@@ -87,7 +87,7 @@ void Trainer::read_checkpoint(const std::string& path, TrainState& s, torch::opt
     ar.read("model", model);
     ar.read("optimizer", optim);
     ar.read("task", extra);
-    task_.module().load(model);
+    runs::load_module_checked(task_.module(), model);
     opt.load(optim);
     task_.load_extra(extra);
     auto gen = at::detail::getDefaultCPUGenerator();
