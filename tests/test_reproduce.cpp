@@ -20,6 +20,7 @@ std::string tiny_profile(const std::string& out) {
          "jobs: 2\n"
          "shortened: [\"everything\"]\n"
          "transfer_styles: [tremor]\n"
+         "reference_lstm: " + out + "_reference.json\n"
          "stages:\n"
          "  simulate_pick_place: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n"
          "  simulate_grasp: {set: {sim.scenes: 3, sim.splits.test_scenes: 1, sim.splits.val_scenes: 1}}\n"
@@ -40,6 +41,10 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   TempDir t;
   const std::string out = t / "rep";
   testutil::write_file(t / "tiny.yaml", tiny_profile(out));
+  // what scripts/reference_beta_lstm.py writes, with made-up rates
+  testutil::write_file(out + "_reference.json",
+                       "{\"train_file\": \"a.h5\", \"score_file\": \"b.h5\", \"test\": {\"episodes\": 10, \"correct_rate\": 0.5},"
+                       " \"per_style\": {\"tremor\": {\"episodes\": 7, \"correct_rate\": 0.25}}}\n");
   auto r = run_cli("reproduce --config " + (t / "tiny.yaml"));
   INFO(r.err);
   REQUIRE(r.status == 0);
@@ -49,8 +54,11 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   for (const char* s : {"## Stages", "## Claims of the thesis", "Table 4.1", "Table 4.3", "Table 4.6", "Peak RSS",
                         "figures/fig_4_6_mdn_example.png", "everything", "Machine:", "Correct rate per operator style",
                         "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor",
-                        "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |"})
+                        "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |",
+                        "Shipped Beta-LSTM against a plain PyTorch reference", "| default test split | 10 |",
+                        "| zoo: tremor | 7 |"})
     CHECK_THAT(md, Catch::Contains(s));
+  CHECK_THAT(testutil::read_file(out + "/tables/table_reference_lstm.csv"), Catch::Contains(",25.0,"));
   // the profile's transfer_styles picks the transfer stages: only tremor's ran
   CHECK(fs::exists(out + "/stages/transfer_train_blended_mlp_tremor.json"));
   CHECK_FALSE(fs::exists(out + "/stages/transfer_eval_curved.json"));

@@ -10,6 +10,10 @@ description: >-
   of docs/models.md, LSTM-MDN with 5 components), every training shortened to
   what this 2-core CPU finishes in about half an hour.
 out: experiments/reproduce/paper
+# the plain PyTorch Beta-LSTM of issue 15 on this profile's data, written by
+#   /usr/bin/python3 scripts/reference_beta_lstm.py --train experiments/reproduce/paper/data/pick_place.h5 \
+#     --score experiments/reproduce/paper/data/pick_place_zoo.h5 --out experiments/reference/beta_lstm_paper.json
+reference_lstm: experiments/reference/beta_lstm_paper.json
 threads: 2
 jobs: 2
 shortened:

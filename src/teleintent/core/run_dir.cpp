@@ -28,7 +28,10 @@ std::string git_commit() {
   const std::string src = TELEINTENT_SOURCE_DIR;
   std::string sha = program_output({"git", "-C", src, "rev-parse", "--short=12", "HEAD"});
   if (sha.empty()) return TELEINTENT_GIT_COMMIT;
-  const std::string dirty = program_output({"git", "-C", src, "status", "--porcelain", "--untracked-files=no"});
+  // Committed outputs under experiments/ (reports a fresh reproduction
+  // rewrites while it runs) do not make the code dirty.
+  const std::string dirty = program_output(
+      {"git", "-C", src, "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)experiments"});
   return dirty.empty() ? sha : sha + "-dirty";
 }
 

@@ -19,6 +19,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/signals.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
@@ -56,6 +57,7 @@ const std::string kAblationTable = "table_4_6_ablation";
 const std::string kWithEncoder = "lstm_mdn_encoder";
 const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
+const std::string kReferenceTable = "table_reference_lstm";
 
 std::vector<std::string> manifest_files(const Profile& p) {
   std::vector<std::string> f{"REPORT.md"};
@@ -66,6 +68,8 @@ std::vector<std::string> manifest_files(const Profile& p) {
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + *t + ext);
   if (!p.styles.empty())
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kTransferTable + ext);
+  if (!p.reference_lstm.empty() && fs::exists(p.reference_lstm))
+    for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kReferenceTable + ext);
   for (const auto* list : {&kTargetFigures, &kGraspFigures})
     for (const auto& fig : *list) f.push_back("figures/" + fig + ".png");
   for (const auto& s : profile_stages(p)) f.push_back("stages/" + s.name + ".json");
@@ -232,11 +236,13 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   for (const auto& o : overrides) config::apply_override(root, o);
   Profile p;
   p.file = path;
-  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened", "transfer_styles", "stages"};
+  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened",
+                                              "transfer_styles", "reference_lstm", "stages"};
   for (const auto& kv : root) {
     const auto k = kv.first.as<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end())
-      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, transfer_styles, stages)");
+      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, transfer_styles, "
+                   "reference_lstm, stages)");
   }
   auto str = [&](const char* k, const std::string& def) {
     if (!root[k]) return def;
@@ -259,6 +265,7 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   p.out = str("out", "experiments/reproduce/" + p.name);
   p.threads = count("threads", 2);
   p.jobs = count("jobs", 2);
+  p.reference_lstm = str("reference_lstm", "");
   if (root["shortened"]) {
     if (!root["shortened"].IsSequence()) bad(path, "shortened", "expected a list of sentences");
     for (const auto& s : root["shortened"]) p.shortened.push_back(s.Scalar());
@@ -384,6 +391,43 @@ tables::Table recipe_table(const std::vector<PointResult>& fs, const std::vector
   return t;
 }
 
+// The shipped Beta-LSTM (trained on the default operator) against the plain
+// PyTorch reference of issue 15 trained on the same file, on the test split
+// and on each operator style of the zoo file (styles never seen in training).
+tables::Table reference_table(const Profile& p, const YAML::Node& target, const YAML::Node& zoo) {
+  const YAML::Node ref = YAML::LoadFile(p.reference_lstm);
+  tables::Table t{"Shipped Beta-LSTM against a plain PyTorch reference (reach-phase correct rate, %)",
+                  {"Data", "Episodes", "Shipped LSTM", "Reference LSTM", "Shipped - reference (points)"},
+                  {},
+                  "Reference: scripts/reference_beta_lstm.py (" + p.reference_lstm + "; the thesis's 7 features, look-back "
+                  "7, LSTM 100-50-20-2 with the m/k head, Beta NLL, Adam 1e-3, batch 512, early stopping on validation "
+                  "NLL, every training episode), trained on " + ref["train_file"].as<std::string>("?") + " and scored on " +
+                  ref["score_file"].as<std::string>("?") + ". Both trained on the default operator only; the zoo rows "
+                  "other than 'default' are operators neither has seen."};
+  auto row = [&](const std::string& name, double n, double shipped, double r) {
+    t.rows.push_back({name, tables::fmt(n, 0), pc(shipped), pc(r), pc(shipped - r)});
+  };
+  row("default test split", yaml_number(ref["test"]["episodes"]), yaml_number(target["lstm"]["correct_rate"]),
+      yaml_number(ref["test"]["correct_rate"]));
+  for (const auto& s : transfer_styles()) {
+    const YAML::Node z = zoo["per_style"][s], r = ref["per_style"][s];
+    if (z && r) row("zoo: " + s, yaml_number(r["episodes"]), yaml_number(z["lstm"]), yaml_number(r["correct_rate"]));
+  }
+  return t;
+}
+
+// The tables of "Other operators": per style (copied from the zoo
+// evaluation), the transfer table and, when its JSON exists, the reference
+// comparison. Returns whether the reference table was written.
+bool other_operator_tables(const Profile& p, const std::string& zoo_dir, const YAML::Node& target) {
+  copy_outputs(zoo_dir, p.out, {kStyleTable}, {});
+  const YAML::Node zoo = YAML::LoadFile(zoo_dir + "/results.json");
+  if (!p.styles.empty()) transfer_table(p, p.out + "/runs", zoo).write(p.out + "/tables", kTransferTable);
+  const bool have_reference = !p.reference_lstm.empty() && fs::exists(p.reference_lstm);
+  if (have_reference) reference_table(p, target, zoo).write(p.out + "/tables", kReferenceTable);
+  return have_reference;
+}
+
 void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string& out = p.out;
   fs::create_directories(out + "/tables");
@@ -406,9 +450,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const std::string encoder_dir = latest_run(runs, "eval_" + kWithEncoder, "results.json");
   ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
-  copy_outputs(zoo_dir, out, {kStyleTable}, {});
-  if (!p.styles.empty())
-    transfer_table(p, runs, YAML::LoadFile(zoo_dir + "/results.json")).write(out + "/tables", kTransferTable);
+  const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
                blend = yaml_number(tj["blended"]["correct_rate"]);
   const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
@@ -484,6 +526,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
         "seven simulated operator styles, docs/simulator.md), and trained without each style in turn.\n\n";
   include(kStyleTable);
   if (!p.styles.empty()) include(kTransferTable);
+  if (have_reference) include(kReferenceTable);
+  else if (!p.reference_lstm.empty())
+    md << "The comparison with the plain PyTorch reference needs " << p.reference_lstm
+       << ", which scripts/reference_beta_lstm.py writes (python3-torch; docs/reproduce.md).\n\n";
   md << "\n## Point-of-grasp prediction (thesis §4.2)\n\n";
   for (const auto& t : kGraspTables) include(t);
   include(kAblationTable);
@@ -552,6 +598,7 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     pid_t w;
     while ((w = ::wait4(pid, &status, 0, &ru)) < 0 && errno == EINTR) {
     }
+    unregister_child(pid);
     if (w < 0) throw IoError("reproduce: lost the stage process of " + st.name + ": " + std::strerror(errno));
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.peak_rss_mb = ru.ru_maxrss / 1024.0;

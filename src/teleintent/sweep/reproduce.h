@@ -37,6 +37,7 @@ struct Profile {
   int jobs = 2;     // sweep workers (one thread each)
   std::vector<std::string> shortened;                   // what the profile shortens compared with the thesis, and why
   std::vector<std::string> styles = transfer_styles();  // styles of the transfer table (profile key transfer_styles)
+  std::string reference_lstm;  // JSON of scripts/reference_beta_lstm.py on this profile's data (profile key reference_lstm)
   std::map<std::string, std::vector<std::string>> set;  // stage -> KEY=VALUE overrides
 };
 // configs/reproduce/<name>.yaml for a profile name.
