@@ -167,15 +167,18 @@ TEST_CASE("the documented default config is the one the binary resolves", "[cli]
   CHECK(g.out == testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/docs/reference/simulate-grasp-defaults.yaml"));
 }
 
-TEST_CASE("SIGTERM while a file is written leaves the old file and no temporary, exit 143", "[cli]") {
-  TempDir t;
-  const std::string out = t / "keep.h5";
-  testutil::write_file(out, "precious");
-  const auto r = run_cli("simulate --config configs/sim/pick_place.yaml --set sim.episodes=10 --set sim.splits.test_per_group=1"
-                         " --set run_folder=false -q --out " + out,
-                         TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_SIGNAL=h5_write");
-  CHECK(r.status == 143);
-  CHECK(testutil::read_file(out) == "precious");
+namespace {
+// `simulate --out DIR/keep.h5` over an existing "precious" file, interrupted by
+// `env` (a test signal or a file-size limit); afterwards the file must be the
+// old one and the only file in DIR.
+testutil::CliResult simulate_over_existing(const TempDir& t, int episodes, const std::string& env) {
+  testutil::write_file(t / "keep.h5", "precious");
+  return run_cli("simulate --config configs/sim/pick_place.yaml --set sim.episodes=" + std::to_string(episodes) +
+                     " --set sim.splits.test_per_group=1 --set run_folder=false -q --out " + (t / "keep.h5"),
+                 TELEINTENT_SOURCE_DIR, env);
+}
+void check_old_file_alone(const TempDir& t) {
+  CHECK(testutil::read_file(t / "keep.h5") == "precious");
   size_t files = 0;
   for (auto& e : std::filesystem::directory_iterator(t.path)) {
     ++files;
@@ -183,25 +186,23 @@ TEST_CASE("SIGTERM while a file is written leaves the old file and no temporary,
   }
   CHECK(files == 1);
 }
+}  // namespace
+
+TEST_CASE("SIGTERM while a file is written leaves the old file and no temporary, exit 143", "[cli]") {
+  TempDir t;
+  const auto r = simulate_over_existing(t, 10, "TELEINTENT_TEST_SIGNAL=h5_write");
+  CHECK(r.status == 143);
+  check_old_file_alone(t);
+}
 
 TEST_CASE("a write that runs out of space fails with one line, keeps the old file and leaves no temporary", "[cli]") {
   TempDir t;
-  const std::string out = t / "keep.h5";
-  testutil::write_file(out, "precious");
   // ulimit -f: the file-size limit stands in for a full disk (EFBIG instead of ENOSPC), as CI can run it
-  const auto r = run_cli("simulate --config configs/sim/pick_place.yaml --set sim.episodes=40 --set sim.splits.test_per_group=2"
-                         " --set run_folder=false -q --out " + out,
-                         TELEINTENT_SOURCE_DIR, "ulimit -f 200 &&");
+  const auto r = simulate_over_existing(t, 40, "ulimit -f 200 &&");
   CHECK(r.status != 0);
   CHECK(r.status < 128);  // an error, not a crash or a signal
   INFO(r.err);
-  CHECK_THAT(r.err, Catch::Contains(out));
+  CHECK_THAT(r.err, Catch::Contains(t / "keep.h5"));
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') <= 2);
-  CHECK(testutil::read_file(out) == "precious");
-  size_t files = 0;
-  for (auto& e : std::filesystem::directory_iterator(t.path)) {
-    ++files;
-    CHECK(e.path().filename() == "keep.h5");
-  }
-  CHECK(files == 1);
+  check_old_file_alone(t);
 }
