@@ -21,9 +21,9 @@ struct Stage {
   std::string name;     // e.g. train_beta_lstm
   std::string command;  // simulate | train | eval | sweep
   std::string config;   // base config, relative to the repository root
-  std::vector<std::string> set;  // the stage's own KEY=VALUE overrides; "{out}" stands for the profile's output folder
-  std::string mirror;   // a stage whose profile settings this one takes first (ablation and transfer stages)
-  std::string style;    // transfer stages: the operator style left out of training
+  std::vector<std::string> set = {};  // the stage's own KEY=VALUE overrides; "{out}" stands for the profile's output folder
+  std::string mirror = {};  // a stage whose profile settings this one takes first (ablation and transfer stages)
+  std::string style = {};   // transfer stages: the operator style left out of training
 };
 // Every stage, the transfer stages of all styles included.
 const std::vector<Stage>& stages();
