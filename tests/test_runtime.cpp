@@ -12,7 +12,7 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/runtime/fused.h"
 #include "teleintent/runtime/target_predictor.h"
-#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/beta_seq_task.h"
 #include "teleintent/train/blended_task.h"
 #include "test_util.h"
 
@@ -35,32 +35,35 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Tiny trained runs (Beta-LSTM with look-back `lookback` + blended MLP) on a
-// 60-episode file, made once per look-back for all test cases.
+// Tiny trained runs (a sequence model of `kind`, configs/models/KIND.yaml,
+// with look-back `lookback` + blended MLP) on a 60-episode file, made once per
+// kind and look-back for all test cases.
 struct Trained {
   std::string file, blended;
 };
-const Trained& trained(int lookback) {
+const Trained& trained(int lookback, const std::string& kind = "beta_lstm") {
   static testutil::TempDir dir;
-  static std::map<int, Trained> made;
-  auto it = made.find(lookback);
+  static std::map<std::string, Trained> made;
+  const std::string key = kind + std::to_string(lookback);
+  auto it = made.find(key);
   if (it != made.end()) return it->second;
   Trained t;
   t.file = dir / "pp.h5";
   if (!fs::exists(t.file))
     REQUIRE(run_cli("simulate -q --set sim.episodes=60 --set sim.splits.test_per_group=2 --set run_folder=false --out " +
                     t.file).status == 0);
-  const std::string runs = dir / ("runs" + std::to_string(lookback));
-  auto r = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + t.file + " --set runs_dir=" + runs +
+  const std::string runs = dir / ("runs_" + key);
+  auto r = run_cli("train -q --config configs/models/" + kind + ".yaml --set data.file=" + t.file + " --set runs_dir=" + runs +
                    " --set train.epochs=2 --set model.hidden=24 --set model.dense1=12 --set model.dense2=6"
                    " --set data.lookback=" + std::to_string(lookback));
   INFO(r.err);
   REQUIRE(r.status == 0);
-  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=2");
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=2" +
+              " --set blend.lstm_run=latest:" + kind);
   INFO(r.err);
   REQUIRE(r.status == 0);
   t.blended = testutil::only_run(runs, "blended_mlp-");
-  return made[lookback] = t;
+  return made[key] = t;
 }
 
 }  // namespace
@@ -119,7 +122,7 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
     CHECK(fused.lookback() == lookback);
     auto ds = data::read_dataset(tr.file, false);
     auto blend = runs::load_blended_run(tr.blended);
-    auto lstm = runs::load_beta_lstm_run(blend.lstm_run);
+    auto lstm = runs::load_beta_seq_run(blend.lstm_run);
     double raw_diff = 0, alpha_rel = 0, p_diff = 0;
     int64_t steps = 0;
     for (const auto& name : ds.splits.test) {
@@ -153,6 +156,45 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
     CHECK(raw_diff <= 1e-5);   // fused vs libtorch forward
     CHECK(alpha_rel <= 1e-5);  // vs the offline Beta track
     CHECK(p_diff <= 1e-5);     // cell and blended probabilities vs the offline evaluation
+  }
+}
+
+TEST_CASE("a Beta-GRU run predicts at run time through libtorch as the offline evaluation does", "[runtime]") {
+  for (int lookback : {7, 0}) {  // windows, and the recurrent state carried over the whole prefix
+    INFO("look-back " << lookback);
+    const auto& tr = trained(lookback, "beta_gru");
+    CHECK(runtime::default_backend(tr.blended) == runtime::Backend::kLibtorch);
+    CHECK_THROWS_WITH(runtime::TargetPredictor(tr.blended, runtime::Backend::kFused),
+                      Catch::Contains("a beta_gru run has no fused run-time path"));
+    runtime::TargetPredictor lt(tr.blended, runtime::Backend::kLibtorch);
+    auto ds = data::read_dataset(tr.file, false);
+    auto blend = runs::load_blended_run(tr.blended);
+    auto gru = runs::load_beta_seq_run(blend.lstm_run);
+    REQUIRE(gru.kind->name == "beta_gru");
+    double alpha_rel = 0, p_diff = 0;
+    int64_t steps = 0;
+    for (const auto& name : ds.splits.test) {
+      data::Episode ep;
+      for (const auto& e : ds.episodes)
+        if (e.name == name) ep = e;
+      std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);
+      const auto prep = runs::prepare_episodes({&ep}, gru.cfg.data.features, gru.norm, gru.cfg.data.C, gru.cfg.data.k_max);
+      const auto track = runs::predict_beta(gru, prep);
+      const auto in = runs::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
+                                          gru.cfg.data.k_max);
+      const auto pb = runs::predict_blended(blend, in);
+      lt.reset(ep.scene);
+      for (int64_t t = 0; t < ep.num_samples(); ++t, ++steps) {
+        const auto& a = lt.step(runtime::episode_sample(ep, t));
+        REQUIRE_FALSE(a.stale);
+        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track[0].alpha[t]) / track[0].alpha[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track[0].beta[t]) / track[0].beta[t]);
+        for (int k = 0; k < a.K; ++k) p_diff = std::max(p_diff, std::abs(a.blended_p[k] - pb[t * a.K + k]));
+      }
+    }
+    CHECK(steps > 1000);
+    CHECK(alpha_rel <= 1e-5);
+    CHECK(p_diff <= 1e-5);
   }
 }
 

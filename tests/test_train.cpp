@@ -11,8 +11,10 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/sim/simulate.h"
+#include "teleintent/models/beta_gru.h"
+#include "teleintent/models/beta_lstm.h"
 #include "teleintent/models/fused_lstm.h"
-#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/beta_seq_task.h"
 #include "teleintent/runs/checkpoint.h"
 #include "test_util.h"
 
@@ -222,6 +224,57 @@ TEST_CASE("the modules have the thesis shapes", "[train]") {
   CHECK_THROWS_WITH(m->forward(torch::randn({4, 7, 5})), Catch::Contains("BetaLstm expects (batch, seq, 7)"));
   models::BlendedMlp b(models::BlendedMlpOptions(21, 3));
   CHECK(b->forward(torch::randn({5, 21})).sizes() == torch::IntArrayRef({5, 3}));
+}
+
+TEST_CASE("the Beta-GRU matches PyTorch and its three forwards agree", "[train]") {
+  // Reference: torch 1.13 (python3-torch), GRU(3, 4) -> Linear(4, 5) -> ReLU -> Linear(5, 3) -> ReLU -> Linear(3, 2),
+  // parameter i (in registration order) element j = 0.5 sin(0.37 j + i), x[k] = cos(0.5 k) for x (2, 4, 3).
+  const float ref[] = {7.9802847e-01f, 7.3084563e-02f,  7.2972596e-01f, -1.5522931e-02f, 7.3258507e-01f, -2.4587248e-02f,
+                       7.5142837e-01f, 2.3643166e-02f,  7.9883909e-01f, 7.3178306e-02f,  7.4981642e-01f, 2.0733975e-02f,
+                       7.3437119e-01f, -2.3121551e-02f, 7.3960352e-01f, 2.3028776e-03f};
+  auto m = std::make_shared<models::BetaGruImpl>(models::BetaGruOptions(3).hidden(4).dense1(5).dense2(3).dropout(0.3));
+  m->eval();
+  torch::NoGradGuard ng;
+  int i = 0;
+  for (auto& p : m->parameters()) {
+    const auto v = torch::arange(p.numel(), torch::kFloat).mul(0.37).add(i++).sin().mul(0.5);
+    p.copy_(v.reshape(p.sizes()));
+  }
+  CHECK(i == 10);
+  const auto x = torch::arange(24, torch::kFloat).mul(0.5).cos().reshape({2, 4, 3});
+  const auto y = m->forward(x);
+  REQUIRE(y.sizes() == torch::IntArrayRef({2, 4, 2}));
+  for (int k = 0; k < 16; ++k) CHECK(y.flatten()[k].item<float>() == Approx(ref[k]).margin(1e-6));
+  // the last step alone, and step by step with the state carried (run time, look-back 0)
+  CHECK(torch::allclose(m->forward_last(x), y.select(1, 3), 1e-6, 1e-6));
+  std::vector<torch::Tensor> state;
+  for (int t = 0; t < 4; ++t) CHECK(torch::allclose(m->forward_step(x.slice(0, 0, 1).slice(1, t, t + 1), state), y[0][t], 1e-6, 1e-6));
+  CHECK_THROWS_WITH(m->forward(torch::randn({2, 4, 5})), Catch::Contains("BetaGru expects (batch, seq, 3)"));
+  // the Beta-LSTM's step-by-step forward agrees with its sequence forward too
+  models::BetaLstm l(models::BetaLstmOptions(3).hidden(4));
+  l->eval();
+  const auto yl = l->forward(x);
+  state.clear();
+  for (int t = 0; t < 4; ++t) CHECK(torch::allclose(l->forward_step(x.slice(0, 1, 2).slice(1, t, t + 1), state), yl[1][t], 1e-5, 1e-6));
+}
+
+TEST_CASE("model kinds come from one registry: sequence kinds build, other names are refused", "[train]") {
+  CHECK(runs::model_kind_names(runs::ModelTask::kTargetSequence) == std::vector<std::string>{"beta_lstm", "beta_gru"});
+  for (const auto& k : runs::model_kinds()) {
+    INFO(k.name);
+    CHECK(&runs::find_model_kind(k.name, "x") == &k);
+    CHECK(static_cast<bool>(k.build_sequence) == (k.task == runs::ModelTask::kTargetSequence));
+  }
+  YAML::Node root = YAML::Load("model: {kind: beta_gru, hidden: 12}");
+  const auto cfg = config::resolve<runs::BetaSeqRunConfig>(root);
+  const auto net = runs::find_model_kind(cfg.model.kind, "x").build_sequence(cfg.model, 9);
+  REQUIRE(std::dynamic_pointer_cast<models::BetaGruImpl>(net));
+  CHECK(net->input_size() == 9);
+  CHECK(std::dynamic_pointer_cast<models::BetaGruImpl>(net)->gru->options.hidden_size() == 12);
+  CHECK_THROWS_WITH(config::resolve<runs::BetaSeqRunConfig>(YAML::Load("model: {kind: blended_mlp}")),
+                    Catch::Contains("config key 'model.kind': expected one of beta_lstm|beta_gru, got 'blended_mlp'"));
+  CHECK_THROWS_WITH(runs::find_model_kind("transformer", "config key 'model.kind'"),
+                    Catch::Contains("expected one of beta_lstm|beta_gru|blended_mlp|conv_bilstm_ae|lstm_mdn"));
 }
 
 TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]") {

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "teleintent/data/h5_store.h"
 #include "teleintent/models/beta_lstm.h"
 #include "test_util.h"
 
@@ -95,6 +96,47 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
               " --set 'eval.styles=[fast]' --set name=eval_styles");
   CHECK(r.status != 0);
   CHECK_THAT(r.err, Catch::Contains("no scored episode has an operator_style in eval.styles"));
+}
+
+TEST_CASE("a second sequence kind, the Beta-GRU, trains, blends, evaluates and predicts through the CLI", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("runs");
+  auto r = run_cli("train -q --config configs/models/beta_gru.yaml --set data.file=" + q.data + " --set runs_dir=" + runs +
+                   " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set data.lookback=3"
+                   " --set train.epochs=2 --set train.batch_size=64");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("beta_gru on " + q.data));
+  const std::string gru = testutil::only_run(runs, "beta_gru-");
+  CHECK_THAT(testutil::read_file(gru + "/config.yaml"), Catch::Contains("kind: beta_gru"));
+  CHECK_THAT(testutil::read_file(gru + "/scores.json"), Catch::Contains("\"val_correct_reach\": "));
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs +
+              " --set blend.lstm_run=latest:beta_gru --set train.epochs=1");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string blend = testutil::only_run(runs, "blended_mlp-");
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs +
+              " --set eval.lstm_run=latest:beta_gru --set eval.bootstrap=100");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string ev = testutil::only_run(runs, "eval_pick_place-");
+  CHECK_THAT(testutil::read_file(ev + "/table_4_3_correct_rate.md"), Catch::Contains("| GRU model |"));
+  CHECK_THAT(testutil::read_file(ev + "/table_4_2_training.md"), Catch::Contains("| GRU model | 2 |"));
+  // predict: the default backend is libtorch for a GRU; fused is refused with one line
+  const std::string first = teleintent::data::read_dataset(q.data, false).episodes[0].name;
+  r = run_cli("predict --run " + blend + " --input " + q.data + " --episode " + first);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("libtorch backend"));
+  CHECK_THAT(r.out, Catch::StartsWith("{\"episode\": \"" + first + "\", \"step\": 0,"));
+  CHECK_THAT(r.out, Catch::Contains("\"p_lstm\": [") && Catch::Contains("\"p_blended\": ["));
+  r = run_cli("predict --backend fused --run " + blend + " --input " + q.data);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("a beta_gru run has no fused run-time path"));
+  // a sequence run is not a predictor: one line naming the kinds predict takes
+  r = run_cli("predict --run " + gru + " --input " + q.data);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("a beta_gru run; predict takes a blended_mlp run (target) or a lstm_mdn run (grasp)"));
 }
 
 TEST_CASE("--threads N reaches training's torch pool; compute_threads overrides it", "[train_cli]") {

@@ -16,10 +16,10 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
 #include "teleintent/runtime/grasp_predictor.h"
-#include "teleintent/train/mdn_task.h"
+#include "teleintent/runs/mdn_run.h"
 #include "teleintent/runtime/target_predictor.h"
-#include "teleintent/train/beta_lstm_task.h"
-#include "teleintent/train/blended_task.h"
+#include "teleintent/runs/beta_seq_run.h"
+#include "teleintent/runs/blended_run.h"
 
 namespace teleintent::cli {
 
@@ -110,25 +110,30 @@ int run_bench(const BenchOptions& o) {
         if (e.name == n) v.push_back(&e);
     return v;
   }();
-  runtime::TargetPredictor fused(o.run, runtime::Backend::kFused), torch_path(o.run, runtime::Backend::kLibtorch);
+  const auto blend = runs::load_blended_run(o.run);
+  const auto lstm = runs::load_beta_seq_run(blend.lstm_run);
+  const bool has_fused = lstm.kind->fused_runtime;  // runs/model_kinds.h
+  runtime::TargetPredictor torch_path(o.run, runtime::Backend::kLibtorch);
   spdlog::info("timing {} steps per path on {} episodes of {}, one thread", o.steps, eps.size(), o.input);
   std::vector<Latency> res;
-  res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
+  if (has_fused) {
+    runtime::TargetPredictor fused(o.run, runtime::Backend::kFused);
+    res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
+  }
   res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
-  const auto lstm = runs::load_beta_lstm_run(fused.lstm_run());
-  const auto blend = runs::load_blended_run(o.run);
   const auto& m = lstm.cfg.model;
-  res.push_back(python_reference(
-      o, "--features " + std::to_string(lstm.norm.dim()) + " --hidden " + std::to_string(m.hidden) + " --dense1 " +
-             std::to_string(m.dense1) + " --dense2 " + std::to_string(m.dense2) + " --lookback " +
-             std::to_string(lstm.cfg.data.lookback) + " --blend-in " + std::to_string(blend.dim) + " --blend1 " +
-             std::to_string(blend.cfg.model.dense1) + " --blend2 " + std::to_string(blend.cfg.model.dense2) +
-             " --objects " + std::to_string(lstm.num_objects)));
-  tables::Table t{"Target predictor: latency per step (look-back " + std::to_string(fused.lookback()) + ", " +
-                    std::to_string(fused.num_objects()) + " objects, one thread)",
-                {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
+  if (has_fused)  // the reference script writes the Beta-LSTM
+    res.push_back(python_reference(
+        o, "--features " + std::to_string(lstm.norm.dim()) + " --hidden " + std::to_string(m.hidden) + " --dense1 " +
+               std::to_string(m.dense1) + " --dense2 " + std::to_string(m.dense2) + " --lookback " +
+               std::to_string(lstm.cfg.data.lookback) + " --blend-in " + std::to_string(blend.dim) + " --blend1 " +
+               std::to_string(blend.cfg.model.dense1) + " --blend2 " + std::to_string(blend.cfg.model.dense2) +
+               " --objects " + std::to_string(lstm.num_objects)));
+  tables::Table t{"Target predictor: latency per step (look-back " + std::to_string(torch_path.lookback()) + ", " +
+                    std::to_string(torch_path.num_objects()) + " objects, one thread)",
+                {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", has_fused ? "p50 vs fused" : "p50 vs libtorch"},
                 {},
-                "Full step: Beta-LSTM, Beta cell probabilities, goal posterior and blended MLP (the Python reference: "
+                "Full step: " + (has_fused ? std::string("Beta-LSTM") : lstm.kind->name) + ", Beta cell probabilities, goal posterior and blended MLP (the Python reference: "
                 "the networks only). Command: teleintent bench --run " + o.run + " --input " + o.input + " --steps " +
                     std::to_string(o.steps) + "; commit " + git_commit() + "."};
   for (const auto& l : res)

@@ -17,6 +17,7 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
 #include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/runtime/target_predictor.h"
 
@@ -25,7 +26,7 @@ namespace teleintent::cli {
 namespace {
 
 struct PredictOptions {
-  std::string run, input, backend = "fused";
+  std::string run, input, backend = "auto";
   std::vector<std::string> episodes;
   bool realtime = false;
   int threads = 1;
@@ -422,15 +423,24 @@ int run_predict(const PredictOptions& o) {
   ct.intra_op = o.threads;
   ct.blas = 1;  // one meaning of --threads N everywhere: the torch pool (core/run_config.h)
   apply_thread_settings(ct);
-  if (run_model_kind(o.run) == "lstm_mdn") {
-    runtime::GraspPredictor gp(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
+  const std::string name = run_model_kind(o.run);
+  const runs::ModelKind* kind = runs::lookup_model_kind(name);
+  if (!kind || (kind->task != runs::ModelTask::kTargetBlend && kind->task != runs::ModelTask::kGraspMdn))
+    throw ConfigError("--run " + o.run + ": a " + (name.empty() ? std::string("non-run folder (no model.kind)") : name + " run") +
+                      "; predict takes a " +
+                      runs::kind_list(runs::ModelTask::kTargetBlend) + " run (target) or a " +
+                      runs::kind_list(runs::ModelTask::kGraspMdn) + " run (grasp)");
+  const runtime::Backend backend = runtime::parse_backend(o.backend, o.run);
+  const char* backend_name = backend == runtime::Backend::kFused ? "fused" : "libtorch";
+  if (kind->task == runs::ModelTask::kGraspMdn) {
+    runtime::GraspPredictor gp(o.run, backend);
     spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
-                 o.backend);
+                 backend_name);
     return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);
   }
-  runtime::TargetPredictor pr(o.run, o.backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused);
-  spdlog::info("target predictor: {} (Beta-LSTM {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
-               pr.lookback(), pr.num_objects(), o.backend);
+  runtime::TargetPredictor pr(o.run, backend);
+  spdlog::info("target predictor: {} (sequence run {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
+               pr.lookback(), pr.num_objects(), backend_name);
   return o.input == "-" ? serve_stdin(pr) : replay_file(pr, o);
 }
 
@@ -448,8 +458,9 @@ void register_predict(CLI::App& app, Runner& run) {
       ->required();
   cmd->add_option("-e,--episode", o->episodes, "replay only these episodes (repeatable; default all)");
   cmd->add_flag("--realtime", o->realtime, "replay at the recorded rate");
-  cmd->add_option("--backend", o->backend, "fused (default) or libtorch (the modules' forward, for comparison)")
-      ->check(CLI::IsMember({"fused", "libtorch"}));
+  cmd->add_option("--backend", o->backend,
+                  "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
+      ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
   cmd->callback([&run, o] { run = [o] { return run_predict(*o); }; });
 }

@@ -1,5 +1,5 @@
-// `teleintent train`: train a model (beta_lstm | blended_mlp | conv_bilstm_ae |
-// lstm_mdn) into a run folder; `--resume RUN_DIR` continues an interrupted run
+// `teleintent train`: train a model (any kind of runs/model_kinds.h: beta_lstm,
+// beta_gru, blended_mlp, conv_bilstm_ae, lstm_mdn) into a run folder; `--resume RUN_DIR` continues an interrupted run
 // from its last checkpoint. Data-parallel: `--nproc N` launches N local ranks;
 // a process started by torchrun or srun (RANK/WORLD_SIZE or SLURM_* set) joins
 // its group (train/parallel.h).
@@ -14,7 +14,8 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/lstm_scores.h"
 #include "teleintent/train/autoencoder_task.h"
-#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/runs/model_kinds.h"
+#include "teleintent/train/beta_seq_task.h"
 #include "teleintent/train/blended_task.h"
 #include "teleintent/train/mdn_task.h"
 #include "teleintent/train/parallel.h"
@@ -47,11 +48,12 @@ void join(train::Trainer& t, int64_t seed) {
   if (g_parallel) t.set_parallel(g_parallel, static_cast<uint64_t>(seed));
 }
 
+// model.kind as written (the registry checks it); the default kind when absent.
 std::string model_kind(const YAML::Node& root) {
   const YAML::Node& r = root;
   if (r["model"] && r["model"].IsMap() && r["model"]["kind"] && r["model"]["kind"].IsScalar())
     return r["model"]["kind"].Scalar();
-  return "beta_lstm";
+  return runs::BetaSeqModelConfig{}.kind;  // the default config is a Beta-LSTM
 }
 
 // Creates the run folder (fresh runs) or reuses it (--resume), and starts logging.
@@ -116,36 +118,32 @@ void report(const train::TrainSummary& s, const std::string& dir) {
                 s.seconds, s.seconds > 0 ? 100 * s.comm_seconds / s.seconds : 0.0);
 }
 
-// Trains one Beta-LSTM on `train_names` (early stopping on `val_names`) in `dir`.
-train::TrainSummary fit_lstm(const runs::BetaLstmRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
+// Trains one sequence model (model.kind) on `train_names` (early stopping on `val_names`) in `dir`.
+train::TrainSummary fit_lstm(const runs::BetaSeqRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
                              const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
   const auto train_eps = runs::pick(ds, splits.lstm_train);
   const auto norm = runs::fit_normalizer(train_eps, cfg.data.features, cfg.data.normalize);
   auto tr = runs::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   auto va = runs::prepare_episodes(runs::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
-  spdlog::info("Beta-LSTM on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
-               cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
+  spdlog::info("{} on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
+               cfg.model.kind, cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
                cfg.data.lookback, cfg.model.loss, dir);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
-  models::BetaLstm model(models::BetaLstmOptions(norm.dim())
-                             .hidden(cfg.model.hidden)
-                             .dense1(cfg.model.dense1)
-                             .dense2(cfg.model.dense2)
-                             .dropout(cfg.model.dropout)
-                             .fused(cfg.model.fused_lstm));
-  train::BetaLstmTask task(cfg, model, std::move(tr), std::move(va), norm, splits, K);
-  train::Trainer trainer(cfg.train, task, dir, yaml, "beta_lstm");
+  const auto& kind = runs::find_model_kind(cfg.model.kind, "config key 'model.kind'");
+  train::BetaSeqTask task(cfg, kind.build_sequence(cfg.model, norm.dim()), std::move(tr), std::move(va), norm, splits, K);
+  train::Trainer trainer(cfg.train, task, dir, yaml, kind.name);
   join(trainer, cfg.common.seed);
   return trainer.fit(resume, !quiet);
 }
 
-int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resume, bool quiet) {
+int train_beta_seq(const runs::BetaSeqRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   // Inputs first: a bad data file leaves no run folder behind.
   const auto ds = data::read_dataset(cfg.data.file, false);
   if (ds.info.scenario != data::Scenario::kPickPlace)
-    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the Beta-LSTM needs pick_place");
+    throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', " + cfg.model.kind +
+                    " needs pick_place");
   const uint64_t seed = static_cast<uint64_t>(cfg.common.seed);
   const auto splits = runs::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
   const std::string dir = open_run(cfg.common, yaml, resume);
@@ -167,7 +165,7 @@ int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resum
                    fs_splits.lstm_train.size(), folds[f].size());
       fit_lstm(cfg, ds, fs_splits, fdir, yaml, fold_resume, quiet);
       if (!is_main()) continue;  // rank 0 predicts and saves the held-out fold
-      auto run = runs::load_beta_lstm_run(fdir);
+      auto run = runs::load_beta_seq_run(fdir);
       const auto prep = runs::prepare_episodes(runs::pick(ds, folds[f]), cfg.data.features, run.norm, cfg.data.C, cfg.data.k_max);
       const auto t = runs::predict_beta(run, prep);
       names.insert(names.end(), folds[f].begin(), folds[f].end());
@@ -181,7 +179,7 @@ int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resum
   report(summary, dir);
   if (!is_main()) return 0;
   // Validation correct rates (all steps and reach only) for sweeps and Table 4.1.
-  auto run = runs::load_beta_lstm_run(dir);
+  auto run = runs::load_beta_seq_run(dir);
   const auto sc = eval::score_beta_lstm(run, ds, splits.val, seed);
   write_file_atomic(dir + "/scores.json", eval::scores_json(sc, "val", summary.state, summary.seconds));
   std::printf("val correct     all steps %.1f %% [%.1f, %.1f], reach %.1f %% [%.1f, %.1f] (%lld episodes)\n",
@@ -192,8 +190,9 @@ int train_beta_lstm(const runs::BetaLstmRunConfig& cfg, const std::string& resum
 
 int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
-  const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, "beta_lstm", "blend.lstm_run");
-  auto lstm = runs::load_beta_lstm_run(lstm_dir);
+  const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, runs::BetaSeqRunConfig{}.common.name,
+                                                  "blend.lstm_run");
+  auto lstm = runs::load_beta_seq_run(lstm_dir);
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
   const std::string dir = open_run(cfg.common, yaml, resume);
@@ -300,13 +299,26 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   return 0;
 }
 
-// Resolves the config of `kind` (throws ConfigError on a bad key or value).
-void validate(const YAML::Node& root, const std::string& kind) {
-  if (kind == "beta_lstm") config::resolve<runs::BetaLstmRunConfig>(root);
-  else if (kind == "blended_mlp") config::resolve<runs::BlendedRunConfig>(root);
-  else if (kind == "conv_bilstm_ae") config::resolve<runs::AutoencoderRunConfig>(root);
-  else if (kind == "lstm_mdn") config::resolve<runs::MdnRunConfig>(root);
-  else throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae|lstm_mdn, got '" + kind + "'");
+// Resolves the config of the kind's task (a ConfigError on a bad key or value)
+// and, unless `check_only`, prints it (--print-config) or trains it.
+template <class Config, class Train>
+int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, Train train) {
+  const auto cfg = config::resolve<Config>(root);
+  if (check_only) return 0;
+  if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+  return train(cfg, o.resume, o.quiet);
+}
+
+// The trainer of each task (runs/model_kinds.h): kinds are told apart by the registry, not here.
+int dispatch(const YAML::Node& root, const TrainOptions& o, bool check_only) {
+  using runs::ModelTask;
+  switch (runs::find_model_kind(model_kind(root), "config key 'model.kind'").task) {
+    case ModelTask::kTargetSequence: return with_config<runs::BetaSeqRunConfig>(root, o, check_only, train_beta_seq);
+    case ModelTask::kTargetBlend: return with_config<runs::BlendedRunConfig>(root, o, check_only, train_blended);
+    case ModelTask::kGraspEncoder: return with_config<runs::AutoencoderRunConfig>(root, o, check_only, train_autoencoder);
+    case ModelTask::kGraspMdn: return with_config<runs::MdnRunConfig>(root, o, check_only, train_mdn);
+  }
+  return 1;
 }
 
 int run_train(const TrainOptions& o) {
@@ -320,10 +332,9 @@ int run_train(const TrainOptions& o) {
     root = o.common.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.common.config);
     for (const auto& s : overrides(o.common)) config::apply_override(root, s);
   }
-  const std::string kind = model_kind(root);
   if (o.nproc > 1 && !o.common.print_config) {
     // Check the config here (one error, not N), then start the ranks.
-    validate(root, kind);
+    dispatch(root, o, true);
     std::vector<std::string> args;
     const auto& argv = argv_copy();
     for (size_t i = 0; i < argv.size(); ++i) {
@@ -341,33 +352,13 @@ int run_train(const TrainOptions& o) {
     p.bucket_mb = o.bucket_mb;
     if (p.world > 1) g_parallel = std::make_shared<train::DataParallel>(p);
   }
-  if (kind == "beta_lstm") {
-    const auto cfg = config::resolve<runs::BetaLstmRunConfig>(root);
-    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-    return train_beta_lstm(cfg, o.resume, o.quiet);
-  }
-  if (kind == "blended_mlp") {
-    const auto cfg = config::resolve<runs::BlendedRunConfig>(root);
-    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-    return train_blended(cfg, o.resume, o.quiet);
-  }
-  if (kind == "conv_bilstm_ae") {
-    const auto cfg = config::resolve<runs::AutoencoderRunConfig>(root);
-    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-    return train_autoencoder(cfg, o.resume, o.quiet);
-  }
-  if (kind == "lstm_mdn") {
-    const auto cfg = config::resolve<runs::MdnRunConfig>(root);
-    if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-    return train_mdn(cfg, o.resume, o.quiet);
-  }
-  throw ConfigError("config key 'model.kind': expected one of beta_lstm|blended_mlp|conv_bilstm_ae|lstm_mdn, got '" + kind + "'");
+  return dispatch(root, o, false);
 }
 
 }  // namespace
 
 void register_train(CLI::App& app, Runner& run) {
-  auto* cmd = app.add_subcommand("train", "train a model (model.kind: beta_lstm | blended_mlp | conv_bilstm_ae | lstm_mdn) into a run folder");
+  auto* cmd = app.add_subcommand("train", "train a model (model.kind: " + runs::kind_list() + ") into a run folder");
   auto o = std::make_shared<TrainOptions>();
   add_common_options(cmd, o->common);
   cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")

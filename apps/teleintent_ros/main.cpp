@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
   ::ros::init(argc, argv, "teleintent");  // removes the ROS arguments from argv
   CLI::App app{"teleintent_ros: object probabilities and RViz markers from live hand topics"};
   ros1::NodeOptions o;
-  std::string backend = "fused";
+  std::string backend = "auto";
   app.add_option("--run", o.run_dir, "blended_mlp run folder (its Beta-LSTM run is found from it)")
       ->required()
       ->check(CLI::ExistingDirectory);
@@ -26,7 +26,8 @@ int main(int argc, char** argv) {
   app.add_option("--sync-wait", o.sync_wait, "seconds a hand sample may wait for every companion field to reach its time")
       ->check(CLI::Range(0.0, 60.0))
       ->capture_default_str();
-  app.add_option("--backend", backend, "fused (default) or libtorch")->check(CLI::IsMember({"fused", "libtorch"}));
+  app.add_option("--backend", backend, "auto (default: fused where the run's kind has it), fused or libtorch")
+      ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown");
   app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
   try {
@@ -34,8 +35,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  o.backend = backend == "libtorch" ? runtime::Backend::kLibtorch : runtime::Backend::kFused;
   try {
+    o.backend = runtime::parse_backend(backend, o.run_dir);
     apply_thread_settings(ThreadSettings{});  // one torch and one BLAS thread: a control loop's core
     return ros1::run_node(o);
   } catch (const Error& e) {

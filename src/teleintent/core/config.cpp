@@ -171,6 +171,16 @@ void Reader::choice(const char* key, std::string& v, std::initializer_list<const
   fail(key, "one of " + list, v);
 }
 
+void Reader::choice(const char* key, std::string& v, const std::vector<std::string>& choices, const char* doc) {
+  (*this)(key, v, doc);
+  std::string list;
+  for (const auto& c : choices) {
+    if (v == c) return;
+    list += (list.empty() ? "" : "|") + c;
+  }
+  fail(key, "one of " + list, v);
+}
+
 void Reader::range(const char* key, std::array<double, 2>& v, double lo, double hi, const char* doc) {
   visited_.insert(key);
   YAML::Node n = child(key);
@@ -280,6 +290,7 @@ void Writer::operator()(const char* key, std::string& v, const char* doc) {
 void Writer::choice(const char* key, std::string& v, std::initializer_list<const char*>, const char* doc) {
   emit(key, v, doc);
 }
+void Writer::choice(const char* key, std::string& v, const std::vector<std::string>&, const char* doc) { emit(key, v, doc); }
 void Writer::range(const char* key, std::array<double, 2>& v, double, double, const char* doc) {
   out_ << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << format_number(v[0])
        << format_number(v[1]) << YAML::EndSeq;

@@ -49,6 +49,8 @@ class Reader {
   void operator()(const char* key, std::string& v, const char* doc);
   void choice(const char* key, std::string& v, std::initializer_list<const char*> choices,
               const char* doc);
+  // The same with choices known only at run time (e.g. a registry's names).
+  void choice(const char* key, std::string& v, const std::vector<std::string>& choices, const char* doc);
   // A closed interval [a, b] written as a two-element list, lo <= a <= b <= hi.
   void range(const char* key, std::array<double, 2>& v, double lo, double hi, const char* doc);
   // A list of names, each one of `choices` (empty choices: any non-empty string).
@@ -88,6 +90,7 @@ class Writer {
   void operator()(const char* key, bool& v, const char* doc);
   void operator()(const char* key, std::string& v, const char* doc);
   void choice(const char* key, std::string& v, std::initializer_list<const char*>, const char* doc);
+  void choice(const char* key, std::string& v, const std::vector<std::string>&, const char* doc);
   void range(const char* key, std::array<double, 2>& v, double, double, const char* doc);
   void list(const char* key, std::vector<std::string>& v, std::initializer_list<const char*>, const char* doc);
   void ints(const char* key, std::vector<int64_t>& v, int64_t, int64_t, const char* doc);

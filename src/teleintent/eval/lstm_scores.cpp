@@ -9,7 +9,7 @@ namespace teleintent::eval {
 
 using namespace teleintent::tables;
 
-LstmScores score_beta_lstm(runs::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
+LstmScores score_beta_lstm(runs::BetaSeqRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
                            uint64_t seed) {
   const auto prep = runs::prepare_episodes(runs::pick(ds, names), run.cfg.data.features, run.norm, run.cfg.data.C,
                                             run.cfg.data.k_max);

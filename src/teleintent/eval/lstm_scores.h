@@ -9,7 +9,7 @@
 
 #include "teleintent/core/stats.h"
 #include "teleintent/data/episode.h"
-#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/beta_seq_run.h"
 
 namespace teleintent::eval {
 
@@ -18,7 +18,7 @@ struct LstmScores {
   int64_t episodes = 0;
 };
 
-LstmScores score_beta_lstm(runs::BetaLstmRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
+LstmScores score_beta_lstm(runs::BetaSeqRun& run, const data::Dataset& ds, const std::vector<std::string>& names,
                            uint64_t seed);
 // {"val_correct_all": ..., "val_correct_all_lo": ..., ...} plus the training
 // state (best validation loss and epoch, epochs run) and its wall time.

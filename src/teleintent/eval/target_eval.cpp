@@ -87,7 +87,7 @@ const std::vector<Method> kMethods = {
 // The runs and data scored, and each episode's per-method probabilities.
 struct TargetScoring {
   std::string lstm_dir, blend_dir, file;
-  runs::BetaLstmRun lstm;
+  runs::BetaSeqRun lstm;
   runs::BlendedRun blend;
   data::Dataset ds;
   std::vector<runs::PreparedEpisode> prepared;
@@ -109,7 +109,7 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
   const auto& ec = cfg.eval;
   s.lstm_dir = resolve_run(ec.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
   s.blend_dir = resolve_run(ec.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
-  s.lstm = runs::load_beta_lstm_run(s.lstm_dir);
+  s.lstm = runs::load_beta_seq_run(s.lstm_dir);
   s.blend = runs::load_blended_run(s.blend_dir);
   std::error_code fec;
   if (!fs::equivalent(s.blend.lstm_run, s.lstm_dir, fec))
@@ -255,7 +255,8 @@ std::vector<StyleScore> style_scores(const TargetScoring& s, const std::vector<M
 
 Table style_table(const TargetEvalResult& res, const TargetEvalConfig& ec) {
   Table t{"Correct rate per operator style (beyond the thesis)",
-          {"Style", "Episodes", "LSTM model (%)", "Baseline method (%)", "Blended model (%)", "Blended - baseline (points)",
+          {"Style", "Episodes", res.methods[0].method + " (%)", "Baseline method (%)", "Blended model (%)",
+           "Blended - baseline (points)",
            "95% CI low", "95% CI high"},
           {},
           "Reach-phase correct rate as in Table 4.3, over the episodes (split '" + ec.split +
@@ -280,7 +281,7 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
             "Train set loss: mean training loss (dropout on) of the best epoch; test set loss: the same loss on the " +
                 std::to_string(res.episodes) + " " + ec.split + " episodes with dropout off. LSTM loss: '" +
                 lstm.cfg.model.loss + "'; blended: cross-entropy. Loss scales differ from the thesis's Keras losses."};
-  t42.rows.push_back({"LSTM model", std::to_string(lstm.info.epochs_run), std::to_string(lstm.info.state.best_epoch),
+  t42.rows.push_back({res.methods[0].method, std::to_string(lstm.info.epochs_run), std::to_string(lstm.info.state.best_epoch),
                       std::to_string(lstm.cfg.train.batch_size), fmt(lstm.info.state.best_train_loss, 4),
                       fmt(s.lstm_loss, 4), "279", "0.0997", "0.0805"});
   t42.rows.push_back({"Blended model", std::to_string(blend.info.epochs_run), std::to_string(blend.info.state.best_epoch),
@@ -305,10 +306,10 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
             "(1 = not correct at the end, 0 = correct throughout)."};
   for (size_t m = 0; m < kMethods.size(); ++m) {
     const auto& r = res.methods[m];
-    t43.rows.push_back({kMethods[m].name, pct(r.correct.estimate), pct(r.correct.lo), pct(r.correct.hi),
+    t43.rows.push_back({r.method, pct(r.correct.estimate), pct(r.correct.lo), pct(r.correct.hi),
                         fmt(kMethods[m].thesis_rate)});
-    cal.rows.push_back({kMethods[m].name, fmt(r.nll, 4), fmt(r.brier, 4), fmt(r.ece, 4)});
-    ear.rows.push_back({kMethods[m].name, fmt(r.earliness_mean, 3), fmt(r.earliness_median, 3), pct(r.final_correct)});
+    cal.rows.push_back({r.method, fmt(r.nll, 4), fmt(r.brier, 4), fmt(r.ece, 4)});
+    ear.rows.push_back({r.method, fmt(r.earliness_mean, 3), fmt(r.earliness_median, 3), pct(r.final_correct)});
   }
   Table paired{"Paired differences of the correct rate (beyond the thesis)",
                {"Comparison", "Difference (points)", "95% CI low", "95% CI high"},
@@ -512,6 +513,7 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   std::vector<ReliabilityMeter> rel(kMethods.size(), ReliabilityMeter(ec.calibration_bins));
   for (size_t m = 0; m < kMethods.size(); ++m)
     res.methods.push_back(score_method(s.ev, static_cast<int>(m), s.K, cfg, rel[m], res.steps));
+  res.methods[0].method = s.lstm.kind->label;  // the sequence model's kind (runs/model_kinds.h)
   res.paired = paired_differences(res.methods, cfg);
   res.styles = style_scores(s, res.methods, cfg);
   auto tables = target_tables(s, res, ec);

@@ -4,9 +4,7 @@
 
 namespace teleintent::models {
 
-BetaLstmImpl::BetaLstmImpl(const BetaLstmOptions& o) : options(o) { reset(); }
-
-void BetaLstmImpl::reset() {
+BetaLstmImpl::BetaLstmImpl(const BetaLstmOptions& o) : options(o) {
   TORCH_CHECK(options.input_size() > 0, "BetaLstm: input_size must be positive, got ", options.input_size());
   lstm = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(options.input_size(), options.hidden())
                                                      .batch_first(true)));
@@ -34,6 +32,15 @@ torch::Tensor BetaLstmImpl::forward_last(const torch::Tensor& x) {
   h = drop(torch::relu(fc1(h)));
   h = torch::relu(fc2(h));
   return out(h);                               // (batch, 2)
+}
+
+torch::Tensor BetaLstmImpl::forward_step(const torch::Tensor& x, std::vector<torch::Tensor>& state) {
+  TORCH_CHECK(x.dim() == 3 && x.size(0) == 1 && x.size(1) == 1 && x.size(2) == options.input_size(),
+              "BetaLstm::forward_step expects (1, 1, ", options.input_size(), "), got ", x.sizes());
+  if (state.empty()) state = {torch::zeros({1, 1, options.hidden()}), torch::zeros({1, 1, options.hidden()})};
+  auto [o, st] = lstm->forward(x, std::make_tuple(state[0], state[1]));
+  state[0] = std::get<0>(st), state[1] = std::get<1>(st);
+  return out(torch::relu(fc2(drop(torch::relu(fc1(drop(o))))))).reshape({2});
 }
 
 BlendedMlpImpl::BlendedMlpImpl(const BlendedMlpOptions& o) : options(o) { reset(); }

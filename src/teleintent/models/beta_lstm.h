@@ -4,6 +4,8 @@
 #pragma once
 #include <torch/nn.h>
 
+#include "teleintent/models/beta_sequence.h"
+
 namespace teleintent::models {
 
 struct BetaLstmOptions {
@@ -17,15 +19,17 @@ struct BetaLstmOptions {
   TORCH_ARG(bool, fused) = true;
 };
 
-class BetaLstmImpl : public torch::nn::Cloneable<BetaLstmImpl> {
+class BetaLstmImpl : public BetaSequenceImpl {
  public:
   explicit BetaLstmImpl(const BetaLstmOptions& options);
-  void reset() override;
   // x (batch, seq, features) -> raw Beta outputs at every step (batch, seq, 2).
-  torch::Tensor forward(const torch::Tensor& x);
+  torch::Tensor forward(const torch::Tensor& x) override;
   // Only the last step's outputs (batch, 2): look-back windows, whose loss
   // and prediction use the window's last step; the dense head runs once.
-  torch::Tensor forward_last(const torch::Tensor& x);
+  torch::Tensor forward_last(const torch::Tensor& x) override;
+  // One step with carried (h, c), torch::nn::LSTM's own forward.
+  torch::Tensor forward_step(const torch::Tensor& x, std::vector<torch::Tensor>& state) override;
+  int64_t input_size() const override { return options.input_size(); }
 
   BetaLstmOptions options;
   torch::nn::LSTM lstm{nullptr};

@@ -20,6 +20,7 @@
 #include "teleintent/dist/beta.h"
 #include "teleintent/ros/fields.h"
 #include "teleintent/ros/topic_spec.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runtime/grasp_predictor.h"
 
 namespace teleintent::ros1 {
@@ -76,10 +77,13 @@ class Node {
   // Loads and checks everything before any ROS connection, so that a bad spec
   // or run fails at once (roscpp blocks while the master is unreachable).
   explicit Node(const NodeOptions& o) : o_(o), spec_(load_ros_spec(o.spec)) {
+    using runs::ModelTask;
     const std::string kind = run_model_kind(o.run_dir);
-    if (kind != "blended_mlp" && kind != "lstm_mdn")
-      throw ConfigError(o.run_dir + ": model.kind '" + kind + "', expected a blended_mlp (target) or lstm_mdn (grasp) run");
-    grasp_mode_ = kind == "lstm_mdn";
+    const runs::ModelKind* k = runs::lookup_model_kind(kind);
+    if (!k || (k->task != ModelTask::kTargetBlend && k->task != ModelTask::kGraspMdn))
+      throw ConfigError(o.run_dir + ": model.kind '" + kind + "', expected a " + runs::kind_list(ModelTask::kTargetBlend) +
+                        " (target) or " + runs::kind_list(ModelTask::kGraspMdn) + " (grasp) run");
+    grasp_mode_ = k->task == ModelTask::kGraspMdn;
     if (grasp_mode_ != spec_.grasp())
       throw ConfigError(o.spec + ": key 'scenario': " + spec_.scenario + ", but " + o.run_dir + " is a " + kind +
                         " run (expected scenario: " + (grasp_mode_ ? "grasp" : "pick_place") + ")");
@@ -135,7 +139,7 @@ class Node {
     subs_.push_back(nh.subscribe<std_msgs::Empty>(o.ns + "/reset", 10, reset));
     timer_ = nh.createWallTimer(::ros::WallDuration(0.005), [this](const ::ros::WallTimerEvent&) { drain(); });
     ROS_INFO("teleintent_ros: %s run %s, %zu objects, %zu input topics%s, publishing %s/%s and %s/markers",
-             grasp_mode_ ? "lstm_mdn" : "blended_mlp", o.run_dir.c_str(), scene_.objects.size(), topics.size(),
+             run_model_kind(o.run_dir).c_str(), o.run_dir.c_str(), scene_.objects.size(), topics.size(),
              grasp_mode_ ? (" + " + spec_.depth.image).c_str() : "", o.ns.c_str(), grasp_mode_ ? "grasp" : "target",
              o.ns.c_str());
   }

@@ -111,7 +111,7 @@ void augment_frame_batch(FrameBatch& b, const FrameDataConfig& c, uint64_t seed,
 AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
   AutoencoderRun run;
   run.dir = run_dir;
-  run.checkpoint = load_run_checkpoint(run_dir, "conv_bilstm_ae", run.info, [&](torch::serialize::InputArchive& ar) {
+  run.checkpoint = load_run_checkpoint(run_dir, ModelTask::kGraspEncoder, run.info, [&](torch::serialize::InputArchive& ar) {
     YAML::Node stored = YAML::Load(run.info.config_yaml);
     // runs from before these keys existed were trained with the first net on raw depth
     if (stored["model"] && !stored["model"]["space_to_depth"])

@@ -14,6 +14,7 @@
 #include "teleintent/data/grasp_hand.h"
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runs/trainer_config.h"
 
 namespace teleintent::runs {
@@ -50,7 +51,7 @@ struct AutoencoderModelConfig {
   std::string loss = "bce";
   template <class V>
   void visit(V& v) {
-    v.choice("kind", kind, {"conv_bilstm_ae"}, "model kind");
+    v.choice("kind", kind, model_kind_names(ModelTask::kGraspEncoder), "model kind (runs/model_kinds.h)");
     v("c1", c1, 1, 1024, "channels of the 1st convolution (8: half BRIEF §6's lean net, which was 2.9x slower per epoch for about the same loss)");
     v("c2", c2, 1, 1024, "2nd convolution (16; lean net 32)");
     v("c3", c3, 1, 1024, "3rd convolution (32; lean net 64)");

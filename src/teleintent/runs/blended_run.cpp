@@ -57,7 +57,7 @@ models::BlendedMlp make_blended_model(const BlendedModelConfig& m, int64_t dim, 
 BlendedRun load_blended_run(const std::string& run_dir) {
   BlendedRun run;
   run.dir = run_dir;
-  run.checkpoint = load_run_checkpoint(run_dir, "blended_mlp", run.info, [&](torch::serialize::InputArchive& ar) {
+  run.checkpoint = load_run_checkpoint(run_dir, ModelTask::kTargetBlend, run.info, [&](torch::serialize::InputArchive& ar) {
     YAML::Node stored = YAML::Load(run.info.config_yaml);
     // runs from before model.residual existed are the thesis's plain MLP
     if (stored["model"] && !stored["model"]["residual"]) stored["model"]["residual"] = false;

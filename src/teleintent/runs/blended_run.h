@@ -8,8 +8,9 @@
 #include "teleintent/baselines/goal_posterior.h"
 #include "teleintent/core/run_config.h"
 #include "teleintent/models/beta_lstm.h"
-#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/beta_seq_run.h"
 #include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runs/trainer_config.h"
 
 namespace teleintent::runs {
@@ -35,7 +36,7 @@ struct BlendedModelConfig {
   bool residual = true;
   template <class V>
   void visit(V& v) {
-    v.choice("kind", kind, {"blended_mlp"}, "model kind");
+    v.choice("kind", kind, model_kind_names(ModelTask::kTargetBlend), "model kind (runs/model_kinds.h)");
     v("residual", residual,
       "true: logits = log(baseline posterior) + MLP correction initialised at zero (never starts below the baseline); "
       "false: the thesis's MLP from scratch");

@@ -164,12 +164,15 @@ int64_t epochs_completed(const std::string& run_dir, int64_t fallback) {
   return e;
 }
 
-std::string load_run_checkpoint(const std::string& run_dir, const std::string& kind, CheckpointInfo& info,
+std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, CheckpointInfo& info,
                                 const std::function<void(torch::serialize::InputArchive&)>& read) {
   const std::string used = load_checkpoint(run_dir + "/best.pt", [&](torch::serialize::InputArchive& ar) {
     info = read_checkpoint_info(ar);
-    if (info.kind != kind)
-      throw DataError(run_dir + ": checkpoint holds a '" + info.kind + "' model, expected " + kind);
+    bool ok = false;
+    for (const auto& k : model_kinds()) ok |= k.name == info.kind && k.task == task;
+    if (!ok)
+      throw DataError(run_dir + ": checkpoint holds a '" + info.kind + "' model, expected a " + task_name(task) + " (" +
+                      kind_list(task) + ")");
     read(ar);
   });
   info.epochs_run = epochs_completed(run_dir, info.state.epoch);

@@ -12,6 +12,8 @@
 #include <functional>
 #include <string>
 
+#include "teleintent/runs/model_kinds.h"
+
 namespace teleintent::runs {
 
 struct TrainState {
@@ -59,7 +61,7 @@ CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
 // Loads RUN/best.pt (falling back to best.prev.pt), checks that it holds a
 // `kind` model and hands the archive and its info to `read`; fills epochs_run.
 // Returns the checkpoint file used.
-std::string load_run_checkpoint(const std::string& run_dir, const std::string& kind, CheckpointInfo& info,
+std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, CheckpointInfo& info,
                                 const std::function<void(torch::serialize::InputArchive&)>& read);
 
 // Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.

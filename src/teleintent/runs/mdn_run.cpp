@@ -184,7 +184,7 @@ MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<st
 MdnRun load_mdn_run(const std::string& run_dir) {
   MdnRun run;
   run.dir = run_dir;
-  run.checkpoint = load_run_checkpoint(run_dir, "lstm_mdn", run.info, [&](torch::serialize::InputArchive& ar) {
+  run.checkpoint = load_run_checkpoint(run_dir, ModelTask::kGraspMdn, run.info, [&](torch::serialize::InputArchive& ar) {
     YAML::Node stored = YAML::Load(run.info.config_yaml);
     // runs from before data.hand_features existed were trained on the thesis's inputs
     if (stored["data"] && !stored["data"]["hand_features"]) stored["data"]["hand_features"] = "relative";

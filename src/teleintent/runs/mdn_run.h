@@ -15,6 +15,7 @@
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/runs/autoencoder_run.h"
 #include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runs/trainer_config.h"
 
 namespace teleintent::runs {
@@ -43,7 +44,7 @@ struct MdnModelConfig {
   bool encoder = true;
   template <class V>
   void visit(V& v) {
-    v.choice("kind", kind, {"lstm_mdn"}, "model kind");
+    v.choice("kind", kind, model_kind_names(ModelTask::kGraspMdn), "model kind (runs/model_kinds.h)");
     v("encoder", encoder, "false: the hand-only ablation (Table 4.6 rows): the MDN does not see the frozen encoder's latent");
     v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
     v("dense", dense, 1, 4096, "dense layer after the concatenation");

@@ -7,9 +7,11 @@
 
 #include "teleintent/baselines/goal_posterior.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
 #include "teleintent/dist/beta.h"
+#include "teleintent/models/beta_lstm.h"
 #include "teleintent/runtime/fused.h"
-#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/beta_seq_run.h"
 #include "teleintent/runs/blended_run.h"
 
 namespace teleintent::runtime {
@@ -49,7 +51,7 @@ bool finite3(const data::Vec3& v) { return std::isfinite(v[0]) && std::isfinite(
 
 struct TargetPredictor::Impl {
   Backend backend;
-  runs::BetaLstmRun lstm;
+  runs::BetaSeqRun lstm;
   runs::BlendedRun blend;
   std::unique_ptr<data::FeatureExtractor> fx;  // the training features (data/features.h)
   bool use_grab = false, use_vel = false, use_pos = false, use_yaw = false, use_palm = false;
@@ -61,7 +63,7 @@ struct TargetPredictor::Impl {
   // buffers (sized at load)
   std::vector<float> x, x0, d1, d2, raw, bin, bh1, bh2, blog;
   std::vector<float> ring;  // libtorch path: the last L rows
-  torch::Tensor h0, c0;     // libtorch path, look-back 0
+  std::vector<torch::Tensor> state;  // libtorch path, look-back 0: the recurrent state
   // scene (sized at reset)
   std::vector<double> u, lo, hi;
   std::vector<float> obstacle_feats;
@@ -95,13 +97,10 @@ struct TargetPredictor::Impl {
 
   void lstm_forward_torch() {
     torch::NoGradGuard ng;
-    auto& m = lstm.model;
+    auto& m = *lstm.model;
     torch::Tensor y;
     if (L == 0) {
-      const auto xt = torch::from_blob(x.data(), {1, 1, F});
-      auto [o, st] = m->lstm->forward(xt, std::make_tuple(h0, c0));
-      h0 = std::get<0>(st), c0 = std::get<1>(st);
-      y = m->out(torch::relu(m->fc2(torch::relu(m->fc1(o))))).reshape({2});
+      y = m.forward_step(torch::from_blob(x.data(), {1, 1, F}), state);
     } else {
       if (n == 0)
         for (int r = 0; r < L; ++r) std::copy(x.begin(), x.end(), ring.begin() + r * F);
@@ -109,10 +108,24 @@ struct TargetPredictor::Impl {
         std::copy(ring.begin() + F, ring.end(), ring.begin());
         std::copy(x.begin(), x.end(), ring.end() - F);
       }
-      y = m->forward(torch::from_blob(ring.data(), {1, L, F})).select(1, L - 1).reshape({2});
+      y = m.forward_last(torch::from_blob(ring.data(), {1, L, F})).reshape({2});
     }
     const auto yc = y.contiguous();
     raw[0] = yc.data_ptr<float>()[0], raw[1] = yc.data_ptr<float>()[1];
+  }
+
+  // The fused path's copies of the Beta-LSTM's weights and its buffers.
+  void load_fused(models::BetaLstmImpl& m) {
+    const auto wih = param(*m.lstm, "weight_ih_l0"), whh = param(*m.lstm, "weight_hh_l0"),
+               bih = param(*m.lstm, "bias_ih_l0"), bhh = param(*m.lstm, "bias_hh_l0");
+    flstm = FusedLstm(F, whh.size(1), wih.data_ptr<float>(), whh.data_ptr<float>(), bih.data_ptr<float>(),
+                      bhh.data_ptr<float>(), std::max(1, L));
+    flstm.reset_all();
+    fc1 = dense_of(m.fc1, true);
+    fc2 = dense_of(m.fc2, true);
+    out = dense_of(m.out, false);
+    d1.resize(fc1.out());
+    d2.resize(fc2.out());
   }
 
   void blended_forward() {
@@ -185,9 +198,13 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   auto& I = *impl_;
   I.backend = backend;
   I.blend = runs::load_blended_run(dir);
-  I.lstm = runs::load_beta_lstm_run(I.blend.lstm_run);
+  I.lstm = runs::load_beta_seq_run(I.blend.lstm_run);
+  auto* beta_lstm = dynamic_cast<models::BetaLstmImpl*>(I.lstm.model.get());
+  if (backend == Backend::kFused && !(I.lstm.kind->fused_runtime && beta_lstm))
+    throw ConfigError(I.blend.lstm_run + ": a " + I.lstm.kind->name +
+                      " run has no fused run-time path; use the libtorch backend (--backend libtorch or auto)");
   // the libtorch backend is the reference: torch::nn::LSTM's own forward
-  if (backend == Backend::kLibtorch) I.lstm.model->options.fused(false);
+  if (backend == Backend::kLibtorch && beta_lstm) beta_lstm->options.fused(false);
   I.lstm.model->eval();
   I.blend.model->eval();
   const auto& spec = I.lstm.cfg.data.features;
@@ -204,30 +221,17 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   I.L = I.lstm.cfg.data.lookback;
   I.k_max = I.lstm.cfg.data.k_max;
   I.max_obs = I.blend.cfg.blend.max_obstacles;
-  auto& m = *I.lstm.model;
-  const auto wih = param(*m.lstm, "weight_ih_l0"), whh = param(*m.lstm, "weight_hh_l0"), bih = param(*m.lstm, "bias_ih_l0"),
-             bhh = param(*m.lstm, "bias_hh_l0");
-  const int64_t H = whh.size(1);
-  I.flstm = FusedLstm(I.F, H, wih.data_ptr<float>(), whh.data_ptr<float>(), bih.data_ptr<float>(), bhh.data_ptr<float>(),
-                      std::max(1, I.L));
-  I.flstm.reset_all();
-  I.fc1 = dense_of(m.fc1, true);
-  I.fc2 = dense_of(m.fc2, true);
-  I.out = dense_of(m.out, false);
+  if (backend == Backend::kFused) I.load_fused(*beta_lstm);
   I.b1 = dense_of(I.blend.model->fc1, true);
   I.b2 = dense_of(I.blend.model->fc2, true);
   I.b3 = dense_of(I.blend.model->out, false);
   I.x.resize(I.F);
-  I.d1.resize(I.fc1.out());
-  I.d2.resize(I.fc2.out());
   I.raw.resize(2);
   I.bin.resize(static_cast<size_t>(I.blend.dim));
   I.bh1.resize(I.b1.out());
   I.bh2.resize(I.b2.out());
   I.blog.resize(I.b3.out());
   I.ring.resize(static_cast<size_t>(std::max(1, I.L) * I.F));
-  I.h0 = torch::zeros({1, 1, H});
-  I.c0 = torch::zeros({1, 1, H});
 }
 
 TargetPredictor::~TargetPredictor() = default;
@@ -269,8 +273,7 @@ void TargetPredictor::reset(const data::Scene& scene) {
   for (const auto& o : scene.objects) goals.push_back({o.x, o.y});
   I.gp = std::make_unique<baselines::GoalPosterior>(goals, I.blend.baseline_beta);
   I.flstm.reset_all();
-  I.h0.zero_();
-  I.c0.zero_();
+  I.state.clear();
   I.n = 0;
   I.last_time = 0;
   I.pred = TargetPrediction{};
@@ -298,5 +301,18 @@ int TargetPredictor::num_objects() const { return impl_->K; }
 int TargetPredictor::lookback() const { return impl_->L; }
 Backend TargetPredictor::backend() const { return impl_->backend; }
 const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_run; }
+
+Backend default_backend(const std::string& run_dir) {
+  if (run_model_kind(run_dir) != runs::BlendedModelConfig{}.kind) return Backend::kFused;
+  const auto seq = runs::load_blended_run(run_dir).lstm_run;
+  return runs::run_kind(seq, runs::ModelTask::kTargetSequence).fused_runtime ? Backend::kFused : Backend::kLibtorch;
+}
+
+Backend parse_backend(const std::string& name, const std::string& run_dir) {
+  if (name == "fused") return Backend::kFused;
+  if (name == "libtorch") return Backend::kLibtorch;
+  if (name == "auto") return default_backend(run_dir);
+  throw ConfigError("--backend: expected auto|fused|libtorch, got '" + name + "'");
+}
 
 }  // namespace teleintent::runtime

@@ -45,6 +45,11 @@ struct TargetPrediction {
 };
 
 enum class Backend { kFused, kLibtorch };
+// The fused backend where the run's networks have it (every kind but the Beta
+// sequence kinds without a fused path, runs/model_kinds.h), else libtorch.
+Backend default_backend(const std::string& run_dir);
+// "auto" | "fused" | "libtorch" (the CLI's --backend) for `run_dir`.
+Backend parse_backend(const std::string& name, const std::string& run_dir);
 
 class TargetPredictor {
  public:

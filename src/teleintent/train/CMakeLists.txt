@@ -1,4 +1,4 @@
-add_library(teleintent_train trainer.cpp callbacks.cpp beta_lstm_task.cpp
+add_library(teleintent_train trainer.cpp callbacks.cpp beta_seq_task.cpp
   blended_task.cpp autoencoder_task.cpp mdn_task.cpp parallel.cpp)
 target_link_libraries(teleintent_train PUBLIC teleintent_runs teleintent_models teleintent_dist teleintent_baselines teleintent_data
   teleintent_core torch)

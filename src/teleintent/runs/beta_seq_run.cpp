@@ -1,4 +1,4 @@
-#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/beta_seq_run.h"
 
 #include <torch/torch.h>
 
@@ -52,11 +52,12 @@ bool load_oof_tracks(const std::string& path, std::vector<std::string>& names, s
   return true;
 }
 
-BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
-  BetaLstmRun run;
+BetaSeqRun load_beta_seq_run(const std::string& run_dir) {
+  BetaSeqRun run;
   run.dir = run_dir;
-  run.checkpoint = load_run_checkpoint(run_dir, "beta_lstm", run.info, [&](torch::serialize::InputArchive& ar) {
-    run.cfg = config::resolve<BetaLstmRunConfig>(YAML::Load(run.info.config_yaml));
+  run.checkpoint = load_run_checkpoint(run_dir, ModelTask::kTargetSequence, run.info, [&](torch::serialize::InputArchive& ar) {
+    run.kind = &find_model_kind(run.info.kind, run_dir + "/best.pt");
+    run.cfg = config::resolve<BetaSeqRunConfig>(YAML::Load(run.info.config_yaml));
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);
     torch::Tensor mean, stdev;
@@ -71,13 +72,7 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
     run.splits.blend = read_string_list(extra, "split_blend");
     run.splits.val = read_string_list(extra, "split_val");
     run.splits.test = read_string_list(extra, "split_test");
-    const auto& m = run.cfg.model;
-    run.model = models::BetaLstm(models::BetaLstmOptions(run.norm.dim())
-                                     .hidden(m.hidden)
-                                     .dense1(m.dense1)
-                                     .dense2(m.dense2)
-                                     .dropout(m.dropout)
-                                     .fused(m.fused_lstm));
+    run.model = run.kind->build_sequence(run.cfg.model, run.norm.dim());
     ar.read("model", model);
     load_module_checked(*run.model, model);
   });
@@ -85,7 +80,7 @@ BetaLstmRun load_beta_lstm_run(const std::string& run_dir) {
   return run;
 }
 
-std::vector<BetaTrack> predict_beta(BetaLstmRun& run, const std::vector<PreparedEpisode>& eps) {
+std::vector<BetaTrack> predict_beta(BetaSeqRun& run, const std::vector<PreparedEpisode>& eps) {
   torch::NoGradGuard ng;
   run.model->eval();
   std::vector<BetaTrack> out;

@@ -1,21 +1,22 @@
-// Training of the Beta-LSTM (thesis §3.2.2): its TrainTask. The run config,
-// loading a trained run and predictions live in runs/beta_lstm_run.h.
+// Training of a Beta sequence model (thesis §3.2.2; the Beta-LSTM, the Beta-GRU,
+// any kind of task kTargetSequence): its TrainTask. The run config,
+// loading a trained run and predictions live in runs/beta_seq_run.h.
 #pragma once
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "teleintent/dist/beta_loss.h"
-#include "teleintent/runs/beta_lstm_run.h"
+#include "teleintent/runs/beta_seq_run.h"
 #include "teleintent/runs/target_batches.h"
 #include "teleintent/train/prefetch.h"
 #include "teleintent/train/trainer.h"
 
 namespace teleintent::train {
 
-class BetaLstmTask : public TrainTask {
+class BetaSeqTask : public TrainTask {
  public:
-  BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model, std::vector<PreparedEpisode> train,
+  BetaSeqTask(const BetaSeqRunConfig& cfg, models::BetaSequence model, std::vector<PreparedEpisode> train,
                std::vector<PreparedEpisode> val, data::Normalizer norm, TargetSplits splits, int num_objects);
   torch::nn::Module& module() override { return *model_; }
   int64_t batches_per_epoch() const override;
@@ -31,8 +32,8 @@ class BetaLstmTask : public TrainTask {
   int64_t rows_per_batch() const;  // windows, or episodes for whole prefixes
   TargetBatch make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
                          const int64_t* index, int64_t n) const;
-  BetaLstmRunConfig cfg_;
-  models::BetaLstm model_;
+  BetaSeqRunConfig cfg_;
+  models::BetaSequence model_;
   std::vector<PreparedEpisode> train_, val_;
   std::vector<Window> train_windows_, val_windows_;
   data::Normalizer norm_;

@@ -1,6 +1,8 @@
-// A trained Beta-LSTM run (thesis §3.2.2): its resolved config, loading
-// RUN/best.pt, and per-step predictions as at run time; the out-of-fold tracks
-// of a k-fold run. Training (train/beta_lstm_task.h) writes what this reads.
+// A trained Beta sequence-model run (thesis §3.2.2; model.kind beta_lstm or
+// any other target sequence kind of runs/model_kinds.h): its resolved config,
+// loading RUN/best.pt, and per-step predictions as at run time; the
+// out-of-fold tracks of a k-fold run. Training (train/beta_seq_task.h) writes
+// what this reads.
 #pragma once
 #include <torch/serialize.h>
 
@@ -8,14 +10,15 @@
 #include <vector>
 
 #include "teleintent/core/run_config.h"
-#include "teleintent/models/beta_lstm.h"
+#include "teleintent/models/beta_sequence.h"
 #include "teleintent/runs/checkpoint.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/runs/target_data.h"
 #include "teleintent/runs/trainer_config.h"
 
 namespace teleintent::runs {
 
-struct BetaLstmModelConfig {
+struct BetaSeqModelConfig {
   std::string kind = "beta_lstm";
   int64_t hidden = 100, dense1 = 50, dense2 = 20;
   double dropout = 0.1;
@@ -23,22 +26,22 @@ struct BetaLstmModelConfig {
   bool fused_lstm = true;
   template <class V>
   void visit(V& v) {
-    v.choice("kind", kind, {"beta_lstm"}, "model kind");
-    v("hidden", hidden, 1, 4096, "LSTM units (thesis Fig. 3.4: 100)");
+    v.choice("kind", kind, model_kind_names(ModelTask::kTargetSequence), "model kind (runs/model_kinds.h)");
+    v("hidden", hidden, 1, 4096, "recurrent units (thesis Fig. 3.4: LSTM(100))");
     v("dense1", dense1, 1, 4096, "first dense layer (thesis: 50)");
     v("dense2", dense2, 1, 4096, "second dense layer (thesis: 20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the LSTM and the first dense layer");
     v.choice("loss", loss, {"param", "nll", "cell"},
              "param: regression of (alpha, beta) (thesis); nll: -log Beta(target); cell: -log P(target's cell)");
     v("fused_lstm", fused_lstm,
-      "CPU: the written-out LSTM forward/backward (same results, faster); false = torch::nn::LSTM's");
+      "beta_lstm only: the written-out LSTM forward/backward on CPU (same results, faster); false = torch::nn::LSTM's");
   }
 };
 
-struct BetaLstmRunConfig {
+struct BetaSeqRunConfig {
   RunCommon common{"beta_lstm"};
   TargetDataConfig data;
-  BetaLstmModelConfig model;
+  BetaSeqModelConfig model;
   TrainerConfig train;
   template <class V>
   void visit(V& v) {
@@ -49,25 +52,26 @@ struct BetaLstmRunConfig {
   }
 };
 
-// A trained Beta-LSTM run, ready for inference.
-struct BetaLstmRun {
+// A trained sequence-model run, ready for inference.
+struct BetaSeqRun {
   std::string dir, checkpoint;
-  BetaLstmRunConfig cfg;
-  models::BetaLstm model{nullptr};
+  BetaSeqRunConfig cfg;
+  const ModelKind* kind = nullptr;
+  models::BetaSequence model;
   data::Normalizer norm;
   TargetSplits splits;
   int num_objects = 0;
   CheckpointInfo info;
 };
-// Loads RUN/best.pt (falling back to best.prev.pt).
-BetaLstmRun load_beta_lstm_run(const std::string& run_dir);
+// Loads RUN/best.pt (falling back to best.prev.pt); a run of another task is a ConfigError.
+BetaSeqRun load_beta_seq_run(const std::string& run_dir);
 
 // Per-step Beta parameters of an episode, as at run time: window t sees
 // samples [t-L+1, t] (lookback L), or the whole prefix (lookback 0).
 struct BetaTrack {
   std::vector<float> alpha, beta;
 };
-std::vector<BetaTrack> predict_beta(BetaLstmRun& run, const std::vector<PreparedEpisode>& eps);
+std::vector<BetaTrack> predict_beta(BetaSeqRun& run, const std::vector<PreparedEpisode>& eps);
 
 // Out-of-fold Beta tracks of a k-fold run (RUN/oof_beta.pt): per episode name.
 void save_oof_tracks(const std::string& path, const std::vector<std::string>& names, const std::vector<BetaTrack>& tracks);

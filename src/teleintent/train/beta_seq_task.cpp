@@ -1,4 +1,4 @@
-#include "teleintent/train/beta_lstm_task.h"
+#include "teleintent/train/beta_seq_task.h"
 
 #include <torch/torch.h>
 
@@ -9,7 +9,7 @@
 
 namespace teleintent::train {
 
-BetaLstmTask::BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model, std::vector<PreparedEpisode> train,
+BetaSeqTask::BetaSeqTask(const BetaSeqRunConfig& cfg, models::BetaSequence model, std::vector<PreparedEpisode> train,
                            std::vector<PreparedEpisode> val, data::Normalizer norm, TargetSplits splits, int num_objects)
     : cfg_(cfg), model_(std::move(model)), train_(std::move(train)), val_(std::move(val)), norm_(std::move(norm)),
       splits_(std::move(splits)), num_objects_(num_objects), loss_(dist::parse_beta_loss(cfg.model.loss)) {
@@ -19,24 +19,24 @@ BetaLstmTask::BetaLstmTask(const BetaLstmRunConfig& cfg, models::BetaLstm model,
   }
 }
 
-int64_t BetaLstmTask::batches_per_epoch() const {
+int64_t BetaSeqTask::batches_per_epoch() const {
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
   const int64_t bs = rows_per_batch();
   return (n + bs - 1) / bs;
 }
 
-int64_t BetaLstmTask::rows_per_batch() const {
+int64_t BetaSeqTask::rows_per_batch() const {
   // Whole-prefix batches hold episodes (~250 steps each): batch_size/256 episodes.
   return cfg_.data.lookback == 0 ? std::max<int64_t>(1, cfg_.train.batch_size / 256) : cfg_.train.batch_size;
 }
 
-TargetBatch BetaLstmTask::make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
+TargetBatch BetaSeqTask::make_batch(const std::vector<PreparedEpisode>& eps, const std::vector<Window>& windows,
                                      const int64_t* index, int64_t n) const {
   return cfg_.data.lookback == 0 ? make_sequence_batch(eps, index, n, cfg_.data.phase)
                                  : make_window_batch(eps, windows, index, n, cfg_.data.lookback);
 }
 
-void BetaLstmTask::start_epoch(int64_t epoch) {
+void BetaSeqTask::start_epoch(int64_t epoch) {
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(train_windows_.size()) : static_cast<int64_t>(train_.size());
   order_ = epoch_order(n, static_cast<uint64_t>(cfg_.common.seed), epoch);
   loader_.start(
@@ -47,7 +47,7 @@ void BetaLstmTask::start_epoch(int64_t epoch) {
       batches_per_epoch());
 }
 
-torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
+torch::Tensor BetaSeqTask::batch_loss(const TargetBatch& b) {
   const auto x = b.x.to(device_);
   const double k_max = cfg_.data.k_max;
   if (cfg_.data.lookback > 0) {
@@ -67,13 +67,13 @@ torch::Tensor BetaLstmTask::batch_loss(const TargetBatch& b) {
   return (l * mask).sum() / mask.sum().clamp_min(1.0);
 }
 
-BatchLoss BetaLstmTask::next_loss() {
+BatchLoss BetaSeqTask::next_loss() {
   const TargetBatch b = loader_.next();
   if (b.x.size(0) == 0) return {};
   return {batch_loss(b), static_cast<double>(b.rows)};
 }
 
-LossTotal BetaLstmTask::validation_total() {
+LossTotal BetaSeqTask::validation_total() {
   torch::NoGradGuard ng;
   const int64_t n = cfg_.data.lookback > 0 ? static_cast<int64_t>(val_windows_.size()) : static_cast<int64_t>(val_.size());
   std::vector<int64_t> order(n);
@@ -89,12 +89,12 @@ LossTotal BetaLstmTask::validation_total() {
   return t;
 }
 
-void BetaLstmTask::to(torch::Device d) {
+void BetaSeqTask::to(torch::Device d) {
   device_ = d;
   model_->to(d);
 }
 
-void BetaLstmTask::save_extra(torch::serialize::OutputArchive& ar) const {
+void BetaSeqTask::save_extra(torch::serialize::OutputArchive& ar) const {
   ar.write("norm_mean", torch::tensor(norm_.mean));
   ar.write("norm_std", torch::tensor(norm_.stdev));
   ar.write("num_objects", c10::IValue(static_cast<int64_t>(num_objects_)));
