@@ -32,6 +32,8 @@ endif()
 find_package(Torch REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(yaml-cpp REQUIRED)
+# JSON (the stdin protocol, JSON outputs): Debian nlohmann-json3-dev, header-only
+find_package(nlohmann_json 3.2 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)

@@ -45,6 +45,11 @@ TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
   r = run_cli("simulate --config " + (t / "bad.yaml"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains(t / "bad.yaml") && Catch::Contains("YAML syntax error"));
+  // a key written twice: yaml-cpp would keep the first silently
+  testutil::write_file(t / "twice.yaml", "sim:\n  episodes: 5\n  scene: {gripper_radius: 0.02}\n  episodes: 50\n");
+  r = run_cli("simulate --config " + (t / "twice.yaml") + " --out " + (t / "x.h5"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains(t / "twice.yaml") && Catch::Contains("key 'sim.episodes' given twice (again at line 4)"));
   CHECK(!fs::exists(t / "x.h5"));
 }
 

@@ -536,3 +536,72 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(r.status != 0);
   }
 }
+
+#include "teleintent/runtime/stdin_protocol.h"
+#include <nlohmann/json.hpp>
+
+TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks", "[runtime]") {
+  namespace pr = runtime::protocol;
+  const auto types = {"scene", "sample", "missing", "reset"};
+  const auto refused = [&](const std::string& line, const std::string& message) {
+    INFO(line);
+    CHECK_THROWS_WITH(pr::parse_message(line, types), Catch::Contains(message));
+  };
+  // YAML's extensions and duplicate keys no longer pass
+  refused("{\"type\": \"sample\", \"time\": .nan}", "not a JSON object");
+  refused("{type: sample, time: 1}", "not a JSON object");
+  refused("{\"type\": \"sample\", \"time\": 1, \"time\": 2}", "key \"time\" given twice");
+  refused("[1, 2]", "expected a JSON object with \"type\": scene | sample | missing | reset");
+  refused("{\"type\": \"jump\"}", "'type': expected scene | sample | missing | reset, got \"jump\"");
+  refused("{\"type\": \"sample\", \"time\": 1e999}", "not a JSON object");
+  const auto sample = [&](const std::string& fields) {
+    const auto m = pr::parse_message("{\"type\": \"sample\", " + fields + "}", types);
+    return pr::hand_sample(m, pr::time_of(m));
+  };
+  const auto s = sample("\"time\": 0.5, \"grab\": 0.25, \"velocity\": [1, 2, 3], \"tracked\": 0, \"yaw\": null");
+  CHECK(s.time == 0.5);
+  CHECK(s.grab == 0.25f);
+  CHECK(s.velocity[2] == 3.f);
+  CHECK_FALSE(s.tracked);
+  CHECK(std::isnan(s.yaw));       // null = absent: the step is held if the model reads it
+  CHECK(std::isnan(s.position[0]));
+  CHECK_THROWS_WITH(sample("\"time\": 1e308"), Catch::Contains("'time': expected a number in [-1e6, 1e6], got 1e+308"));
+  CHECK_THROWS_WITH(sample("\"time\": 1, \"grab\": 5"), Catch::Contains("'grab': expected a number in [0.0, 1.0], got 5"));
+  CHECK_THROWS_WITH(sample("\"time\": 1, \"tracked\": \"yes\""), Catch::Contains("'tracked': expected true, false, 1 or 0"));
+  CHECK_THROWS_WITH(sample("\"time\": 1, \"velocity\": [1, 2]"), Catch::Contains("'velocity': expected [x, y, z]"));
+  CHECK_THROWS_WITH(sample("\"grab\": 1"), Catch::Contains("'time' missing"));
+  const auto scene = [&](const std::string& fields) {
+    return pr::target_scene(pr::parse_message("{\"type\": \"scene\", " + fields + "}", types));
+  };
+  const std::string line = "\"line\": [[0, 0], [1, 0]], \"start\": [0, -0.5]";
+  CHECK(scene("\"objects\": [[0.2, 0, 0.03], [0.8, 0, 0.03]], " + line).objects.size() == 2);
+  for (const char* bad : {"[[0.2, 0, 0]]", "[[0.2, 0, -1]]", "[]", "[[0.2, 0]]"}) {
+    INFO(bad);
+    CHECK_THROWS_WITH(scene(std::string("\"objects\": ") + bad + ", " + line), Catch::Contains("scene"));
+  }
+  CHECK_THROWS_WITH(scene("\"objects\": [[0.2, 0, 0.03]], \"line\": [[1, 1], [1, 1]], \"start\": [0, 0]"),
+                    Catch::Contains("'scene.line': expected [[x, y], [x, y]] with two distinct ends"));
+  // grasp cameras: a pinhole K and a rigid T_world_cam, or the line is refused
+  const std::string obj = "\"objects\": [[0, 0, 0, 0.03, 0.1]]";
+  const std::string T = "\"T_world_cam\": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]";
+  bool camera = false;
+  pr::grasp_scene(pr::parse_message("{\"type\": \"scene\", " + obj + "}", types), 100, camera);
+  CHECK_FALSE(camera);
+  pr::grasp_scene(pr::parse_message("{\"type\": \"scene\", " + obj + ", \"K\": [50, 0, 50, 0, 50, 50, 0, 0, 1], " + T + "}", types),
+                  100, camera);
+  CHECK(camera);
+  CHECK_THROWS_WITH(
+      pr::grasp_scene(pr::parse_message("{\"type\": \"scene\", " + obj + ", \"K\": [0, 0, 0, 0, 0, 0, 0, 0, 0], " + T + "}", types),
+                      100, camera),
+      Catch::Contains("'K': expected pinhole intrinsics"));
+  CHECK_THROWS_WITH(pr::grasp_scene(pr::parse_message("{\"type\": \"scene\", " + obj +
+                                                          ", \"K\": [50, 0, 50, 0, 50, 50, 0, 0, 1], "
+                                                          "\"T_world_cam\": [2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}",
+                                                      types),
+                                    100, camera),
+                    Catch::Contains("'T_world_cam': expected a rigid transform"));
+  // replies are valid JSON and UTF-8 even when the message holds invalid bytes
+  const std::string reply = pr::error_reply(3, "bad \xff\xfe value");
+  CHECK_THAT(reply, Catch::StartsWith("{\"error\": \"line 3: bad "));
+  CHECK(nlohmann::json::parse(reply)["error"].get<std::string>().find("\xef\xbf\xbd") != std::string::npos);
+}

@@ -242,6 +242,14 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
     CHECK(r.status == 2);
     CHECK_THAT(r.err, Catch::Contains("config key 'name'") && Catch::Contains("no path"));
   }
+  // --run-dir into a folder of the user's that is not a run: refused, the user's file kept
+  const std::string mine = q.runs("mine");
+  fs::create_directories(mine);
+  testutil::write_file(mine + "/metrics.csv", "my numbers\n");
+  r = run_cli(lstm + " --run-dir " + mine);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--run-dir " + mine + ": expected a new or empty folder"));
+  CHECK(testutil::read_file(mine + "/metrics.csv") == "my numbers\n");
   // none of the failures above left a run folder
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }

@@ -4,7 +4,7 @@
 // docs/runtime.md). A blended_mlp run gives the target predictor (pick_place);
 // an lstm_mdn run gives the grasp predictor (grasp files; depth frames).
 #include <spdlog/spdlog.h>
-#include <yaml-cpp/yaml.h>
+#include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <cmath>
@@ -19,11 +19,14 @@
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/runs/model_kinds.h"
 #include "teleintent/runtime/grasp_predictor.h"
+#include "teleintent/runtime/stdin_protocol.h"
 #include "teleintent/runtime/target_predictor.h"
 
 namespace teleintent::cli {
 
 namespace {
+
+namespace protocol = runtime::protocol;
 
 struct PredictOptions {
   std::string run, input, backend = "auto";
@@ -34,10 +37,20 @@ struct PredictOptions {
 
 using Clock = std::chrono::steady_clock;
 
+// JSON has no NaN or Infinity: a non-finite output (a model overflowing) is
+// an error line, never printed as a number.
+template <class... V>
+void require_finite(int64_t step, const V&... v) {
+  if (!(std::isfinite(static_cast<double>(v)) && ...))
+    throw DataError("step " + std::to_string(step) + ": the model produced a non-finite output (not printed)");
+}
+
 // One line per step, formatted into a fixed buffer (no allocation in the
 // loop); `episode` must already be JSON-escaped.
 void print_line(const std::string& episode, int64_t step, double time, const runtime::TargetPrediction& p,
                 double latency_us) {
+  require_finite(step, time, p.alpha, p.beta);
+  for (int k = 0; k < p.K; ++k) require_finite(step, p.lstm_p[k], p.baseline_p[k], p.blended_p[k]);
   char buf[4096];
   const auto room = [&](int n) { return n < static_cast<int>(sizeof buf) ? sizeof buf - static_cast<size_t>(n) : 0; };
   int n = std::snprintf(buf, sizeof buf,
@@ -97,9 +110,10 @@ void replay_episode(const data::Episode& ep, bool realtime, Step step) {
   }
 }
 
-// The stdin loop of both predictors: one JSON object per line, handle(node,
-// type) answers it; a bad line is answered with {"error": ...} and counted,
-// and the exit status is 3 when there was one.
+// The stdin loop of both predictors: one JSON object per line
+// (runtime/stdin_protocol.h), handle(message, type) answers it; a bad line is
+// answered with {"error": ...} and counted, and the exit status is 3 when
+// there was one.
 template <class Handle>
 int serve_lines(Handle handle) {
   int64_t errors = 0, line_no = 0;
@@ -107,26 +121,12 @@ int serve_lines(Handle handle) {
     ++line_no;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     try {
-      YAML::Node n;
-      try {
-        n = YAML::Load(line);
-      } catch (const YAML::Exception& e) {
-        throw DataError("not a JSON object: " + std::string(e.what()));
-      }
-      if (!n.IsMap() || !n["type"]) throw DataError("expected a JSON object with \"type\": scene | sample | missing | reset");
-      const auto type = n["type"].as<std::string>();
-      if (type != "scene" && type != "reset" && type != "sample" && type != "missing")
-        throw DataError("unknown type '" + type + "' (scene | sample | missing | reset)");
-      handle(n, type);
-    } catch (const YAML::Exception& e) {
-      ++errors;
-      std::printf("{\"error\": \"line %lld: bad value: %s\"}\n", static_cast<long long>(line_no),
-                  tables::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: bad value: {}", line_no, e.what());
+      const auto m = protocol::parse_message(line, {"scene", "sample", "missing", "reset"});
+      handle(m, protocol::message_type(m));
     } catch (const Error& e) {
       ++errors;
-      std::printf("{\"error\": \"line %lld: %s\"}\n", static_cast<long long>(line_no), tables::json_escape(e.what()).c_str());
-      spdlog::error("stdin line {}: {}", line_no, e.what());
+      std::printf("%s\n", protocol::error_reply(line_no, e.what()).c_str());
+      spdlog::error("stdin line {}: {}", line_no, protocol::json_string(e.what()));
     }
     std::fflush(stdout);
   }
@@ -146,7 +146,7 @@ data::Dataset read_input(const PredictOptions& o, data::Scenario want, const cha
 int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
   for (const auto* ep : pick_episodes(ds, o)) {
-    const std::string name = tables::json_escape(ep->name);
+    const std::string quoted = protocol::json_string(ep->name), name = quoted.substr(1, quoted.size() - 2);
     pr.reset(ep->scene);
     replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
@@ -158,64 +158,13 @@ int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
   return 0;
 }
 
-data::Vec3 vec3(const YAML::Node& n, const char* key) {
-  const YAML::Node v = n[key];
-  if (!v) return {NAN, NAN, NAN};  // a missing field makes the sample NaN (held, flagged)
-  if (!v.IsSequence() || v.size() != 3) throw DataError(std::string("'") + key + "': expected [x, y, z]");
-  return {v[0].as<float>(), v[1].as<float>(), v[2].as<float>()};
-}
-
-// The hand fields of a `sample` message. A field the sample lacks is NaN: the
-// predictor holds the step if its model uses that field.
-runtime::HandSample hand_sample(const YAML::Node& n, double time) {
-  runtime::HandSample s;
-  s.time = time;
-  s.grab = n["grab"] ? n["grab"].as<float>() : NAN;
-  s.yaw = n["yaw"] ? n["yaw"].as<float>() : NAN;
-  s.velocity = vec3(n, "velocity");
-  s.position = vec3(n, "position");
-  s.palm_normal = vec3(n, "palm_normal");
-  if (const YAML::Node tr = n["tracked"]) {
-    bool b = true;
-    s.tracked = YAML::convert<bool>::decode(tr, b) ? b : tr.as<int>() != 0;
-  }
-  const auto e = vec3(n, "effector");
-  s.effector = {e[0], e[1], e[2]};
-  return s;
-}
-
-std::vector<data::Cylinder> cylinders(const YAML::Node& n, const char* key, bool required) {
-  std::vector<data::Cylinder> out;
-  const YAML::Node v = n[key];
-  if (!v) {
-    if (required) throw DataError(std::string("scene: '") + key + "' missing");
-    return out;
-  }
-  if (!v.IsSequence()) throw DataError(std::string("scene: '") + key + "': expected a list of [x, y, radius]");
-  for (const auto& c : v) {
-    if (!c.IsSequence() || c.size() < 3) throw DataError(std::string("scene: '") + key + "': expected [x, y, radius]");
-    data::Cylinder cy;
-    cy.x = c[0].as<float>(), cy.y = c[1].as<float>(), cy.radius = c[2].as<float>();
-    out.push_back(cy);
-  }
-  return out;
-}
-
 int serve_stdin(runtime::TargetPredictor& pr) {
   data::Scene scene;
   bool have_scene = false;
   int64_t step = 0;
-  return serve_lines([&](const YAML::Node& n, const std::string& type) {
+  return serve_lines([&](const protocol::Json& n, const std::string& type) {
     if (type == "scene") {
-      data::Scene s;
-      s.objects = cylinders(n, "objects", true);
-      s.obstacles = cylinders(n, "obstacles", false);
-      const YAML::Node l = n["line"], st = n["start"];
-      if (!l || !l.IsSequence() || l.size() != 2) throw DataError("scene: 'line': expected [[x, y], [x, y]]");
-      for (int k = 0; k < 2; ++k) s.line[k] = {l[k][0].as<float>(), l[k][1].as<float>(), 0.f};
-      s.has_line = true;
-      if (!st || !st.IsSequence() || st.size() < 2) throw DataError("scene: 'start': expected [x, y]");
-      s.start = {st[0].as<float>(), st[1].as<float>(), st.size() > 2 ? st[2].as<float>() : 0.f};
+      const data::Scene s = protocol::target_scene(n);
       pr.reset(s);
       scene = s;
       have_scene = true;
@@ -228,15 +177,10 @@ int serve_stdin(runtime::TargetPredictor& pr) {
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
       if (!have_scene) throw DataError("sample before any scene");
-      if (!n["time"]) throw DataError("sample: 'time' missing");
-      const double time = n["time"].as<double>();
+      const double time = protocol::time_of(n);
+      const auto sample = type == "missing" ? runtime::HandSample{} : protocol::hand_sample(n, time);
       const auto c0 = Clock::now();
-      const runtime::TargetPrediction* p;
-      if (type == "missing") {
-        p = &pr.missing(time);
-      } else {
-        p = &pr.step(hand_sample(n, time));
-      }
+      const runtime::TargetPrediction* p = type == "missing" ? &pr.missing(time) : &pr.step(sample);
       print_line("stdin", step++, time, *p, us_since(c0));
     }
   });
@@ -248,6 +192,10 @@ int serve_stdin(runtime::TargetPredictor& pr) {
 // (2 * object + 0 top | 1 side; -1 = a miss or no camera/scene known).
 void print_grasp_line(const std::string& episode, int64_t step, double time, const runtime::GraspPrediction& p,
                       int segment, double latency_us) {
+  require_finite(step, time, p.mean[0], p.mean[1], p.top[0], p.top[1], p.palm[0], p.palm[1], p.palm[2]);
+  for (int k = 0; k < p.mixture.components(); ++k)
+    require_finite(step, p.mixture.logits[k], p.mixture.mean[2 * k], p.mixture.mean[2 * k + 1], p.mixture.scale[2 * k],
+                   p.mixture.scale[2 * k + 1]);
   char buf[4096];
   const auto room = [&](int n) { return n < static_cast<int>(sizeof buf) ? sizeof buf - static_cast<size_t>(n) : 0; };
   int n = std::snprintf(buf, sizeof buf,
@@ -286,7 +234,7 @@ int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
       throw DataError(o.input + ": episode '" + ep->name + "': frames of " + std::to_string(ep->grasp.height) + "x" +
                       std::to_string(ep->grasp.width) + ", the model was trained on " + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()));
-    const std::string name = tables::json_escape(ep->name);
+    const std::string quoted = protocol::json_string(ep->name), name = quoted.substr(1, quoted.size() - 2);
     gp.reset();
     if (gp.needs_camera()) gp.set_camera(data::grasp_camera(*ep));
     const int64_t px = ep->grasp.height * ep->grasp.width;
@@ -301,49 +249,6 @@ int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
   return 0;
 }
 
-// Standard base64 (RFC 4648, '=' padding) into `out`; false on a bad
-// character or length. Hand-written: a few lines, and no Debian package the
-// project already uses offers it.
-bool base64_decode(const std::string& in, std::vector<uint8_t>& out) {
-  static const auto table = [] {
-    std::array<int8_t, 256> t{};
-    t.fill(-1);
-    const char* a = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    for (int i = 0; i < 64; ++i) t[static_cast<uint8_t>(a[i])] = static_cast<int8_t>(i);
-    return t;
-  }();
-  out.clear();
-  if (in.size() % 4 != 0) return false;
-  for (size_t i = 0; i < in.size(); i += 4) {
-    int v[4];
-    int pad = 0;
-    for (int j = 0; j < 4; ++j) {
-      const char c = in[i + j];
-      if (c == '=' && i + 4 == in.size() && j >= 2) {
-        v[j] = 0, ++pad;
-        continue;
-      }
-      if (pad) return false;
-      v[j] = table[static_cast<uint8_t>(c)];
-      if (v[j] < 0) return false;
-    }
-    const uint32_t x = (uint32_t(v[0]) << 18) | (uint32_t(v[1]) << 12) | (uint32_t(v[2]) << 6) | uint32_t(v[3]);
-    out.push_back(uint8_t(x >> 16));
-    if (pad < 2) out.push_back(uint8_t(x >> 8));
-    if (pad < 1) out.push_back(uint8_t(x));
-  }
-  return true;
-}
-
-std::vector<float> floats(const YAML::Node& n, const char* key, size_t count) {
-  const YAML::Node v = n[key];
-  if (!v || !v.IsSequence() || v.size() != count)
-    throw DataError(std::string("'") + key + "': expected " + std::to_string(count) + " numbers");
-  std::vector<float> out;
-  for (const auto& x : v) out.push_back(x.as<float>());
-  return out;
-}
-
 int serve_grasp_stdin(runtime::GraspPredictor& gp) {
   // The scene and camera serve the segment of the prediction; a run on camera
   // hand features (the default) also needs the camera for its inputs.
@@ -352,22 +257,10 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
   int64_t step = 0;
   std::vector<uint8_t> bytes;
   std::vector<uint16_t> depth(static_cast<size_t>(gp.image() * gp.image()));
-  return serve_lines([&](const YAML::Node& n, const std::string& type) {
+  return serve_lines([&](const protocol::Json& n, const std::string& type) {
     if (type == "scene") {
-      data::Episode e;
-      const YAML::Node obj = n["objects"];
-      if (!obj || !obj.IsSequence() || obj.size() == 0)
-        throw DataError("scene: 'objects': expected a list of [x, y, z_base, radius, height]");
-      for (const auto& c : obj) {
-        if (!c.IsSequence() || c.size() != 5) throw DataError("scene: 'objects': expected [x, y, z_base, radius, height]");
-        e.scene.objects.push_back({c[0].as<float>(), c[1].as<float>(), c[2].as<float>(), c[3].as<float>(), c[4].as<float>()});
-      }
-      have_camera = bool(n["K"]);
+      const data::Episode e = protocol::grasp_scene(n, gp.image(), have_camera);
       if (have_camera) {
-        const auto K = floats(n, "K", 9), T = floats(n, "T_world_cam", 16);
-        std::copy(K.begin(), K.end(), e.grasp.K.begin());
-        std::copy(T.begin(), T.end(), e.grasp.T_world_cam.begin());
-        e.grasp.width = e.grasp.height = gp.image();
         if (gp.needs_camera()) gp.set_camera(data::grasp_camera(e));
       } else if (gp.needs_camera()) {
         throw DataError("scene: 'K' and 'T_world_cam' missing; this run's hand features (camera) need the camera");
@@ -385,28 +278,20 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
       if (!started) throw DataError("sample before any scene or reset");
-      if (!n["time"]) throw DataError("sample: 'time' missing");
-      const double time = n["time"].as<double>();
+      const double time = protocol::time_of(n);
       const runtime::GraspPrediction* p;
       Clock::time_point c0;
       if (type == "missing") {
         c0 = Clock::now();
         p = &gp.missing(time);
       } else {
-        const runtime::HandSample s = hand_sample(n, time);
+        const runtime::HandSample s = protocol::hand_sample(n, time);
         const uint16_t* frame = nullptr;
         int64_t h = 0, w = 0;
-        if (const YAML::Node d = n["depth"]) {
-          h = n["height"] ? n["height"].as<int64_t>() : gp.image();
-          w = n["width"] ? n["width"].as<int64_t>() : gp.image();
-          if (h != gp.image() || w != gp.image())
-            throw DataError("sample: depth of " + std::to_string(h) + "x" + std::to_string(w) + ", the model takes " +
-                            std::to_string(gp.image()) + "x" + std::to_string(gp.image()));
-          if (!base64_decode(d.as<std::string>(), bytes) || bytes.size() != 2 * depth.size())
-            throw DataError("sample: 'depth': expected base64 of " + std::to_string(h * w) +
-                            " little-endian uint16 millimetres (" + std::to_string(2 * depth.size()) + " bytes)");
-          for (size_t i = 0; i < depth.size(); ++i) depth[i] = uint16_t(bytes[2 * i] | (bytes[2 * i + 1] << 8));
+        if (n.contains("depth") && !n["depth"].is_null()) {
+          protocol::depth_frame(n, gp.image(), bytes, depth);
           frame = depth.data();
+          h = w = gp.image();
         }
         c0 = Clock::now();
         p = &gp.step(s, frame, h, w);  // no frame: held, flagged missing

@@ -12,10 +12,11 @@ add_library(teleintent_core
   hash.cpp
   process.cpp
   table.cpp
+  json.cpp
   signals.cpp)
 target_include_directories(teleintent_core PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(teleintent_core
-  PUBLIC yaml-cpp spdlog::spdlog Threads::Threads
+  PUBLIC yaml-cpp spdlog::spdlog Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE torch ${CMAKE_DL_LIBS})
 # Provenance constants only where they are used, so a new commit (which changes
 # TELEINTENT_GIT_COMMIT at configure time) recompiles one file, not the layer.

@@ -9,6 +9,24 @@
 
 namespace teleintent::config {
 
+namespace {
+// yaml-cpp keeps both entries of a key written twice and finds the first, so
+// a later value would be silently ignored: refuse it, naming the line.
+void refuse_duplicate_keys(const YAML::Node& n, const std::string& path, const std::string& prefix) {
+  if (n.IsSequence())
+    for (size_t i = 0; i < n.size(); ++i) refuse_duplicate_keys(n[i], path, prefix + "[" + std::to_string(i) + "]");
+  if (!n.IsMap()) return;
+  std::set<std::string> seen;
+  for (const auto& kv : n) {
+    const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : "?";
+    if (!seen.insert(key).second)
+      throw ConfigError(path + ": key '" + prefix + key + "' given twice (again at line " +
+                        std::to_string(kv.first.Mark().line + 1) + ")");
+    refuse_duplicate_keys(kv.second, path, prefix + key + ".");
+  }
+}
+}  // namespace
+
 YAML::Node load_file(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ConfigError(path + ": cannot open config file");
@@ -16,6 +34,7 @@ YAML::Node load_file(const std::string& path) {
     YAML::Node n = YAML::Load(in);
     if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);
     if (!n.IsMap()) throw ConfigError(path + ": expected a YAML mapping at the top level");
+    refuse_duplicate_keys(n, path, "");
     return n;
   } catch (const YAML::Exception& e) {
     throw ConfigError(path + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) +

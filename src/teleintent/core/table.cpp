@@ -2,8 +2,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 
 namespace teleintent::tables {
 
@@ -15,19 +17,7 @@ std::string fmt(double v, int decimals) {
 }
 std::string pct(double v, int decimals) { return fmt(100.0 * v, decimals); }
 
-std::string json_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\', o += c;
-    else if (c == '\n') o += "\\n";
-    else if (static_cast<unsigned char>(c) < 0x20) {
-      char b[8];
-      std::snprintf(b, sizeof b, "\\u%04x", c);
-      o += b;
-    } else o += c;
-  }
-  return o;
-}
+std::string json_escape(const std::string& s) { return teleintent::json::escape(s); }
 
 std::string Table::markdown() const {
   std::string o = "### " + title + "\n\n|";
@@ -62,20 +52,26 @@ std::string Table::csv() const {
 }
 
 std::string Table::json() const {
-  std::string o = "{\"title\": \"" + json_escape(title) + "\", \"note\": \"" + json_escape(note) + "\", \"rows\": [";
-  for (size_t r = 0; r < rows.size(); ++r) {
-    o += r ? ",\n  {" : "\n  {";
-    for (size_t i = 0; i < header.size() && i < rows[r].size(); ++i) {
-      const std::string& v = rows[r][i];
+  teleintent::json::Json rows_j = teleintent::json::Json::array();
+  for (const auto& row : rows) {
+    teleintent::json::Json r = teleintent::json::Json::object();
+    for (size_t i = 0; i < header.size() && i < row.size(); ++i) {
+      // a cell that is a plain decimal number is a JSON number ("nan": null), any other a string
+      const std::string& v = row[i];
       char* end = nullptr;
-      std::strtod(v.c_str(), &end);
-      const bool number = !v.empty() && end == v.c_str() + v.size() && v != "nan";
-      o += (i ? ", " : "") + std::string("\"") + json_escape(header[i]) + "\": " +
-           (number ? v : v == "nan" ? std::string("null") : "\"" + json_escape(v) + "\"");
+      const double x = std::strtod(v.c_str(), &end);
+      const bool decimal = !v.empty() && end == v.c_str() + v.size() &&
+                           v.find_first_not_of("0123456789+-.eE") == std::string::npos;
+      if (v == "nan") r[header[i]] = nullptr;
+      else if (decimal && std::isfinite(x) && v.find_first_of(".eE") == std::string::npos)
+        r[header[i]] = std::strtoll(v.c_str(), nullptr, 10);
+      else if (decimal && std::isfinite(x))
+        r[header[i]] = x;
+      else r[header[i]] = v;
     }
-    o += "}";
+    rows_j.push_back(std::move(r));
   }
-  return o + "\n]}\n";
+  return teleintent::json::text(teleintent::json::Json{{"title", title}, {"note", note}, {"rows", std::move(rows_j)}}, 1);
 }
 
 void Table::write(const std::string& dir, const std::string& name) const {

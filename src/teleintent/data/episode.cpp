@@ -81,17 +81,14 @@ void validate_shapes(const Episode& ep, Scenario scenario, const std::string& wh
   }
 }
 
-namespace {
-
-// A grasp episode's camera and labels beyond finiteness: K a pinhole
-// intrinsics matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0;
-// T_world_cam a rigid transform (orthonormal rotation, det +1, last row
-// 0 0 0 1); the contact pixel inside the image (1 px margin); the palm normal
-// a unit vector.
-void check_grasp_geometry(const GraspData& g, const std::string& where) {
+// K a pinhole intrinsics matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with
+// fx, fy > 0; T_world_cam a rigid transform (orthonormal rotation, det +1,
+// last row 0 0 0 1).
+void validate_grasp_camera(const GraspData& g, const std::string& where, const std::string& k_name,
+                           const std::string& t_name) {
   const auto& K = g.K;
   if (!(K[0] > 0 && K[4] > 0) || K[3] != 0 || K[6] != 0 || K[7] != 0 || std::abs(K[8] - 1) > 1e-6)
-    fail(where, "camera/K", "expected pinhole intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0");
+    throw DataError(where + ": " + k_name + ": expected pinhole intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0");
   const auto& T = g.T_world_cam;
   double worst = std::abs(T[12]) + std::abs(T[13]) + std::abs(T[14]) + std::abs(T[15] - 1);
   for (int i = 0; i < 3; ++i)
@@ -102,8 +99,20 @@ void check_grasp_geometry(const GraspData& g, const std::string& where) {
     }
   const double det = T[0] * (T[5] * T[10] - T[6] * T[9]) - T[1] * (T[4] * T[10] - T[6] * T[8]) +
                      T[2] * (T[4] * T[9] - T[5] * T[8]);
-  if (worst > 1e-3 || det < 0)
-    fail(where, "camera/T_world_cam", "expected a rigid transform (orthonormal rotation with det +1, last row 0 0 0 1)");
+  if (!(worst <= 1e-3) || !(det > 0))
+    throw DataError(where + ": " + t_name +
+                    ": expected a rigid transform (orthonormal rotation with det +1, last row 0 0 0 1)");
+}
+
+namespace {
+
+// A grasp episode's camera and labels beyond finiteness: K a pinhole
+// intrinsics matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0;
+// T_world_cam a rigid transform (orthonormal rotation, det +1, last row
+// 0 0 0 1); the contact pixel inside the image (1 px margin); the palm normal
+// a unit vector.
+void check_grasp_geometry(const GraspData& g, const std::string& where) {
+  validate_grasp_camera(g, where, "dataset 'camera/K'", "dataset 'camera/T_world_cam'");
   const auto& px = g.contact_pixel;
   if (px[0] < -1 || px[0] > g.width + 1 || px[1] < -1 || px[1] > g.height + 1)
     fail(where, "label/contact_pixel", "(" + std::to_string(px[0]) + ", " + std::to_string(px[1]) + ") outside the " +

@@ -111,6 +111,10 @@ void derive_grab_labels(Episode& ep);
 // grab in [0, 1], tracked in {0, 1}, label ranges. Throws DataError whose
 // message starts with `where` (e.g. "file.h5: episode 'ep_000001'").
 void validate_episode(const Episode& ep, Scenario scenario, const std::string& where);
+// A pinhole K and a rigid T_world_cam (also for cameras that come from
+// elsewhere, e.g. predict's stdin); the error names `where` and the field.
+void validate_grasp_camera(const GraspData& g, const std::string& where, const std::string& k_name = "'K'",
+                           const std::string& t_name = "'T_world_cam'");
 // Checks that arrays agree with num_samples (used by the writer before writing).
 void validate_shapes(const Episode& ep, Scenario scenario, const std::string& where);
 // Split names must exist and be unique across splits.

@@ -14,6 +14,7 @@
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/plot.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
@@ -559,6 +560,38 @@ void fig_density_sequence(const std::string& out, const EpisodeEval& x, int Hi, 
   write_png(out + "/fig_4_7_density_sequence.png", fig);
 }
 
+// results.json: the test losses, the palm cosines and each method's segment correct rates.
+json::Json grasp_results_json(const GraspEvalResult& res) {
+  using json::Json;
+  Json methods = Json::object();
+  for (int m = 0; m < 3; ++m) {
+    const auto& r = res.methods[m];
+    methods[kKeys[m]] = {{"all", json::number(r.all.estimate)},
+                         {"all_ci", json::pair(r.all.lo, r.all.hi)},
+                         {"before_contact", json::number(r.before.estimate)},
+                         {"before_contact_ci", json::pair(r.before.lo, r.before.hi)}};
+  }
+  const auto& a = res.mean_minus_ray_all;
+  const auto& b = res.mean_minus_ray_before;
+  return {{"episodes", res.episodes},
+          {"steps", res.steps},
+          {"test_nll", json::number(res.test_nll)},
+          {"test_mse", json::number(res.test_mse)},
+          {"autoencoder_test_loss", json::number(res.ae.loss, 8)},
+          {"autoencoder_test_mse", json::number(res.ae.mse, 8)},
+          {"mean_mask_test_mse", json::number(res.ae.mean_mask_mse, 8)},
+          {"palm_cosine", json::number(res.cosine.estimate)},
+          {"palm_cosine_ci", json::pair(res.cosine.lo, res.cosine.hi)},
+          {"palm_angle_deg", json::number(res.angle_deg, 4)},
+          {"palm_cosine_current", json::number(res.cosine_current.estimate)},
+          {"methods", methods},
+          {"mean_minus_ray",
+           {{"all", json::number(a.estimate)},
+            {"all_ci", json::pair(a.lo, a.hi)},
+            {"before_contact", json::number(b.estimate)},
+            {"before_contact_ci", json::pair(b.lo, b.hi)}}}};
+}
+
 // REPORT.md and results.json.
 void write_grasp_report(const std::string& out, const GraspScoring& s, const GraspEvalConfig& ec,
                         const std::vector<Table>& tables, const std::string& example, GraspEvalResult& res) {
@@ -574,24 +607,7 @@ void write_grasp_report(const std::string& out, const GraspScoring& s, const Gra
           "![Fig. 4.7](fig_4_7_density_sequence.png)\n";
   write_file_atomic(out + "/REPORT.md", md);
   res.files.push_back(out + "/REPORT.md");
-  std::string js = "{\"episodes\": " + std::to_string(res.episodes) + ", \"steps\": " + std::to_string(res.steps) +
-                   ", \"test_nll\": " + fmt(res.test_nll, 6) + ", \"test_mse\": " + fmt(res.test_mse, 6) +
-                   ", \"autoencoder_test_loss\": " + fmt(res.ae.loss, 8) + ", \"autoencoder_test_mse\": " + fmt(res.ae.mse, 8) +
-                   ", \"mean_mask_test_mse\": " + fmt(res.ae.mean_mask_mse, 8) + ", \"palm_cosine\": " +
-                   fmt(res.cosine.estimate, 6) + ", \"palm_cosine_ci\": [" + fmt(res.cosine.lo, 6) + ", " +
-                   fmt(res.cosine.hi, 6) + "], \"palm_angle_deg\": " + fmt(res.angle_deg, 4) +
-                   ", \"palm_cosine_current\": " + fmt(res.cosine_current.estimate, 6) + ", \"methods\": {";
-  for (int m = 0; m < 3; ++m) {
-    const auto& r = res.methods[m];
-    js += std::string(m ? ", " : "") + "\"" + kKeys[m] + "\": {\"all\": " + fmt(r.all.estimate, 6) + ", \"all_ci\": [" +
-          fmt(r.all.lo, 6) + ", " + fmt(r.all.hi, 6) + "], \"before_contact\": " + fmt(r.before.estimate, 6) +
-          ", \"before_contact_ci\": [" + fmt(r.before.lo, 6) + ", " + fmt(r.before.hi, 6) + "]}";
-  }
-  js += "}, \"mean_minus_ray\": {\"all\": " + fmt(res.mean_minus_ray_all.estimate, 6) + ", \"all_ci\": [" +
-        fmt(res.mean_minus_ray_all.lo, 6) + ", " + fmt(res.mean_minus_ray_all.hi, 6) + "], \"before_contact\": " +
-        fmt(res.mean_minus_ray_before.estimate, 6) + ", \"before_contact_ci\": [" + fmt(res.mean_minus_ray_before.lo, 6) +
-        ", " + fmt(res.mean_minus_ray_before.hi, 6) + "]}}\n";
-  write_file_atomic(out + "/results.json", js);
+  write_file_atomic(out + "/results.json", json::text(grasp_results_json(res)));
   res.files.push_back(out + "/results.json");
 }
 

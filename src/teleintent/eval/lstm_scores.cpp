@@ -1,5 +1,7 @@
 #include "teleintent/eval/lstm_scores.h"
 
+#include "teleintent/core/json.h"
+
 #include <algorithm>
 
 #include "teleintent/dist/beta.h"
@@ -36,13 +38,19 @@ LstmScores score_beta_lstm(runs::BetaSeqRun& run, const data::Dataset& ds, const
 }
 
 std::string scores_json(const LstmScores& s, const std::string& split, const runs::TrainState& state, double train_seconds) {
-  auto f = [](double v) { return fmt(v, 6); };
-  return "{\"split\": \"" + split + "\", \"episodes\": " + std::to_string(s.episodes) +
-         ",\n \"" + split + "_correct_all\": " + f(s.all.estimate) + ", \"" + split + "_correct_all_lo\": " + f(s.all.lo) +
-         ", \"" + split + "_correct_all_hi\": " + f(s.all.hi) + ",\n \"" + split + "_correct_reach\": " + f(s.reach.estimate) +
-         ", \"" + split + "_correct_reach_lo\": " + f(s.reach.lo) + ", \"" + split + "_correct_reach_hi\": " + f(s.reach.hi) +
-         ",\n \"best_val_loss\": " + f(state.best_val) + ", \"best_epoch\": " + std::to_string(state.best_epoch) +
-         ", \"epochs\": " + std::to_string(state.epoch) + ", \"train_seconds\": " + fmt(train_seconds, 2) + "}\n";
+  const json::Json j = {{"split", split},
+                        {"episodes", s.episodes},
+                        {split + "_correct_all", json::number(s.all.estimate)},
+                        {split + "_correct_all_lo", json::number(s.all.lo)},
+                        {split + "_correct_all_hi", json::number(s.all.hi)},
+                        {split + "_correct_reach", json::number(s.reach.estimate)},
+                        {split + "_correct_reach_lo", json::number(s.reach.lo)},
+                        {split + "_correct_reach_hi", json::number(s.reach.hi)},
+                        {"best_val_loss", json::number(state.best_val)},
+                        {"best_epoch", state.best_epoch},
+                        {"epochs", state.epoch},
+                        {"train_seconds", json::number(train_seconds, 2)}};
+  return json::text(j);
 }
 
 }  // namespace teleintent::eval

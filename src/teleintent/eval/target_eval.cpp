@@ -10,6 +10,7 @@
 
 #include "teleintent/dist/beta_loss.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/plot.h"
 #include "teleintent/core/run_config.h"
 #include "teleintent/core/run_dir.h"
@@ -453,6 +454,43 @@ void plot_beta_density(const std::string& out, const EpisodeEval& x, const runs:
                    "plot 'fig_3_3_density.dat' u 1:3 w l lw 2 notitle\nunset multiplot\n");
 }
 
+// results.json: the scores of every method, the paired differences and the per-style rows.
+json::Json results_json(const TargetScoring& s, const TargetEvalResult& res) {
+  using json::Json;
+  Json methods = Json::object(), paired = Json::object();
+  for (size_t m = 0; m < kMethods.size(); ++m) {
+    const auto& r = res.methods[m];
+    methods[kMethods[m].key] = {{"correct_rate", json::number(r.correct.estimate)}, {"ci_low", json::number(r.correct.lo)},
+                                {"ci_high", json::number(r.correct.hi)},        {"nll", json::number(r.nll)},
+                                {"brier", json::number(r.brier)},               {"ece", json::number(r.ece)},
+                                {"earliness_mean", json::number(r.earliness_mean)}};
+  }
+  static const char* keys[] = {"blended_minus_baseline", "lstm_minus_baseline", "blended_minus_lstm"};
+  for (size_t i = 0; i < res.paired.size(); ++i) {
+    const auto& d = res.paired[i].diff;
+    paired[keys[i]] = {{"estimate", json::number(d.estimate)}, {"ci_low", json::number(d.lo)}, {"ci_high", json::number(d.hi)}};
+  }
+  Json js = {{"episodes", res.episodes},
+             {"steps", res.steps},
+             {"baseline_beta", json::number(res.baseline_beta)},
+             {"sequence_kind", s.lstm.kind->name},
+             {"methods", methods},
+             {"paired", paired}};
+  if (!res.styles.empty()) {
+    Json per = Json::object();
+    for (const auto& sc : res.styles)
+      per[sc.style] = {{"episodes", sc.episodes},
+                       {"lstm", json::number(sc.rate[0])},
+                       {"baseline", json::number(sc.rate[1])},
+                       {"blended", json::number(sc.rate[2])},
+                       {"blended_minus_baseline", json::number(sc.blended_minus_baseline.estimate)},
+                       {"ci_low", json::number(sc.blended_minus_baseline.lo)},
+                       {"ci_high", json::number(sc.blended_minus_baseline.hi)}};
+    js["per_style"] = per;
+  }
+  return js;
+}
+
 // REPORT.md (the tables and figures) and results.json.
 void write_target_report(const std::string& out, const TargetScoring& s, const TargetEvalConfig& ec,
                          const std::vector<Table>& tables, TargetEvalResult& res) {
@@ -466,37 +504,8 @@ void write_target_report(const std::string& out, const TargetScoring& s, const T
           "![Fig. 4.2](fig_4_2_episode.png)\n![Fig. 3.3](fig_3_3_beta_density.png)\n![Reliability](reliability.png)\n";
   write_file_atomic(out + "/REPORT.md", md);
   res.files.push_back(out + "/REPORT.md");
-  std::string js = "{\"episodes\": " + std::to_string(res.episodes) + ", \"steps\": " + std::to_string(res.steps) +
-                   ", \"baseline_beta\": " + fmt(res.baseline_beta, 6) + ", \"methods\": {";
-  for (size_t m = 0; m < kMethods.size(); ++m) {
-    const auto& r = res.methods[m];
-    js += std::string(m ? ", " : "") + "\"" + kMethods[m].key + "\": {\"correct_rate\": " + fmt(r.correct.estimate, 6) +
-          ", \"ci_low\": " + fmt(r.correct.lo, 6) + ", \"ci_high\": " + fmt(r.correct.hi, 6) + ", \"nll\": " +
-          fmt(r.nll, 6) + ", \"brier\": " + fmt(r.brier, 6) + ", \"ece\": " + fmt(r.ece, 6) +
-          ", \"earliness_mean\": " + fmt(r.earliness_mean, 6) + "}";
-  }
-  js += "}, \"paired\": {";
-  for (size_t i = 0; i < res.paired.size(); ++i) {
-    const auto& d = res.paired[i];
-    static const char* keys[] = {"blended_minus_baseline", "lstm_minus_baseline", "blended_minus_lstm"};
-    js += std::string(i ? ", " : "") + "\"" + keys[i] + "\": {\"estimate\": " + fmt(d.diff.estimate, 6) +
-          ", \"ci_low\": " + fmt(d.diff.lo, 6) + ", \"ci_high\": " + fmt(d.diff.hi, 6) + "}";
-  }
-  js += "}";
-  if (!res.styles.empty()) {
-    js += ", \"per_style\": {";
-    for (size_t i = 0; i < res.styles.size(); ++i) {
-      const auto& sc = res.styles[i];
-      js += std::string(i ? ", " : "") + "\"" + sc.style + "\": {\"episodes\": " + std::to_string(sc.episodes) +
-            ", \"lstm\": " + fmt(sc.rate[0], 6) + ", \"baseline\": " + fmt(sc.rate[1], 6) + ", \"blended\": " +
-            fmt(sc.rate[2], 6) + ", \"blended_minus_baseline\": " + fmt(sc.blended_minus_baseline.estimate, 6) +
-            ", \"ci_low\": " + fmt(sc.blended_minus_baseline.lo, 6) + ", \"ci_high\": " +
-            fmt(sc.blended_minus_baseline.hi, 6) + "}";
-    }
-    js += "}";
-  }
-  js += "}\n";
-  write_file_atomic(out + "/results.json", js);
+  const json::Json js = results_json(s, res);
+  write_file_atomic(out + "/results.json", json::text(js));
   res.files.push_back(out + "/results.json");
 }
 

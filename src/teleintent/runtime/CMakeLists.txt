@@ -1,6 +1,6 @@
-add_library(teleintent_runtime fused.cpp target_predictor.cpp grasp_predictor.cpp)
+add_library(teleintent_runtime fused.cpp target_predictor.cpp grasp_predictor.cpp stdin_protocol.cpp)
 target_link_libraries(teleintent_runtime PUBLIC teleintent_runs teleintent_baselines teleintent_dist teleintent_data
-  teleintent_core torch PRIVATE blas)
+  teleintent_core torch nlohmann_json::nlohmann_json PRIVATE blas)
 # cblas.h of the OpenBLAS development package (Debian: libopenblas-dev)
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread /usr/include/x86_64-linux-gnu
   REQUIRED)

@@ -14,11 +14,11 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <regex>
 #include <sstream>
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
@@ -51,17 +51,6 @@ std::string read_text(const std::string& p) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
-}
-
-// "key": number pairs of a flat JSON object (scores.json is written by us).
-std::vector<std::pair<std::string, double>> json_numbers(const std::string& text) {
-  std::vector<std::pair<std::string, double>> out;
-  static const std::regex re("\"([A-Za-z0-9_]+)\"\\s*:\\s*(-?[0-9.eE+-]+|nan|null)");
-  for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it) {
-    const std::string v = (*it)[2];
-    out.emplace_back((*it)[1], v == "nan" || v == "null" ? NAN : std::stod(v));
-  }
-  return out;
 }
 
 }  // namespace
@@ -289,7 +278,7 @@ std::vector<PointResult> collect(const Spec& spec) {
     const fs::path scores = fs::path(spec.out) / p.dir() / "scores.json";
     if (fs::exists(scores)) {
       r.status = "done";
-      r.values = json_numbers(read_text(scores.string()));
+      r.values = json::top_level_numbers(read_text(scores.string()), scores.string());
       for (const auto& [k, v] : r.values)
         if (k == "train_seconds") r.seconds = v;
     } else if (fs::exists(fs::path(spec.out) / p.dir())) {
