@@ -11,6 +11,8 @@ add_executable(teleintent_tests
   $<TARGET_OBJECTS:teleintent_catch_main>)
 target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_runtime teleintent_sweep teleintent_train teleintent_models teleintent_sim teleintent_eval teleintent_baselines
   teleintent_data teleintent_core)
+target_include_directories(teleintent_tests PRIVATE ${HDF5_INCLUDE_DIRS})  # test_h5_store.cpp edits files through the C API
+target_link_libraries(teleintent_tests PRIVATE ${HDF5_LIBRARIES})
 target_compile_definitions(teleintent_tests PRIVATE
   TELEINTENT_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   TELEINTENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,4 +1,5 @@
 #include <catch2/catch.hpp>
+#include <hdf5.h>
 
 #include <cmath>
 #include <filesystem>
@@ -172,6 +173,27 @@ TEST_CASE("reading a missing path or a folder is an I/O error naming it", "[h5]"
   std::filesystem::create_symlink(t / "loop_b.h5", t / "loop_a.h5");
   std::filesystem::create_symlink(t / "loop_a.h5", t / "loop_b.h5");
   CHECK_THROWS_WITH(data::EpisodeReader(t / "loop_a.h5"), t / "loop_a.h5" + ": cannot open: Too many levels of symbolic links");
+}
+
+TEST_CASE("a dangling link is an error naming it, not an absent optional dataset", "[h5]") {
+  TempDir t;
+  const std::string f = t / "pp.h5";
+  data::write_dataset(f, small_pick_place());
+  // /splits/test and an episode's optional hand/tracked become soft links to nothing
+  const auto relink = [&](const std::string& path) {
+    const hid_t h = H5Fopen(f.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    REQUIRE(h >= 0);
+    REQUIRE(H5Ldelete(h, path.c_str(), H5P_DEFAULT) >= 0);
+    REQUIRE(H5Lcreate_soft("/nowhere", h, path.c_str(), H5P_DEFAULT, H5P_DEFAULT) >= 0);
+    REQUIRE(H5Fclose(h) >= 0);
+  };
+  relink("/splits/test");
+  CHECK_THROWS_WITH(data::EpisodeReader(f), Catch::Contains(f + ": splits: 'test': a link that points to nothing"));
+  data::write_dataset(f, small_pick_place());
+  const std::string first = data::EpisodeReader(f).names()[0];
+  relink("/episodes/" + first + "/hand/tracked");
+  data::EpisodeReader r(f);
+  CHECK_THROWS_WITH(r.read(first, false), Catch::Contains("'hand/tracked': a link that points to nothing"));
 }
 
 TEST_CASE("grab labels are derived from the grab strength when not stored", "[h5]") {

@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "common.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/lstm_scores.h"
@@ -98,12 +99,16 @@ void write_parallel_json(const std::string& dir, const train::TrainSummary& s) {
   if (!g_parallel || !is_main()) return;
   const auto& o = g_parallel->options();
   const auto& st = g_parallel->stats();
-  write_file_atomic(dir + "/parallel.json",
-                    fmt::format("{{\n  \"world_size\": {},\n  \"rendezvous\": \"{}\",\n  \"master\": \"{}:{}\",\n"
-                                "  \"timeout_s\": {},\n  \"bucket_mb\": {},\n  \"train_seconds\": {:.3f},\n"
-                                "  \"allreduce_seconds\": {:.3f},\n  \"allreduce_calls\": {},\n  \"allreduce_bytes\": {}\n}}\n",
-                                o.world, o.source, o.master_addr, o.port, o.timeout_s, o.bucket_mb, s.seconds,
-                                s.comm_seconds, st.allreduce_calls, st.allreduce_bytes));
+  const json::Json j = {{"world_size", o.world},
+                        {"rendezvous", o.source},
+                        {"master", o.master_addr + ":" + std::to_string(o.port)},
+                        {"timeout_s", o.timeout_s},
+                        {"bucket_mb", o.bucket_mb},
+                        {"train_seconds", json::number(s.seconds, 3)},
+                        {"allreduce_seconds", json::number(s.comm_seconds, 3)},
+                        {"allreduce_calls", st.allreduce_calls},
+                        {"allreduce_bytes", st.allreduce_bytes}};
+  write_file_atomic(dir + "/parallel.json", json::text(j));
 }
 
 void report(const train::TrainSummary& s, const std::string& dir) {

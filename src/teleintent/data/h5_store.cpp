@@ -48,13 +48,20 @@ std::string dims_str(const std::vector<hsize_t>& d) {
   return s + ")";
 }
 
-// Whether every component of a relative path exists below `loc`.
-bool path_exists(hid_t loc, const std::string& path) {
+// Whether every component of a relative path exists below `loc`. A link that
+// cannot be checked (a component that is not a group) or that points to
+// nothing (a dangling soft or external link) is an error naming `where`,
+// not an absent optional dataset.
+bool path_exists(hid_t loc, const std::string& path, const std::string& where) {
   size_t pos = 0;
   while (true) {
     const size_t slash = path.find('/', pos);
     const std::string cur = path.substr(0, slash);
-    if (H5Lexists(loc, cur.c_str(), H5P_DEFAULT) <= 0) return false;
+    const htri_t link = H5Lexists(loc, cur.c_str(), H5P_DEFAULT);
+    if (link < 0) throw DataError(where + ": '" + cur + "': cannot follow the path (a component is not a group)");
+    if (link == 0) return false;
+    const htri_t object = H5Oexists_by_name(loc, cur.c_str(), H5P_DEFAULT);
+    if (object <= 0) throw DataError(where + ": '" + cur + "': a link that points to nothing (dangling soft or external link)");
     if (slash == std::string::npos) return true;
     pos = slash + 1;
   }
@@ -74,7 +81,7 @@ struct Opened {
 };
 
 Opened open_ds(const H5::Group& g, const std::string& path, const std::string& where) {
-  if (!path_exists(g.getId(), path)) fail_ds(where, path, "missing dataset");
+  if (!path_exists(g.getId(), path, where)) fail_ds(where, path, "missing dataset");
   try {
     if (g.childObjType(path) != H5O_TYPE_DATASET) fail_ds(where, path, "expected a dataset, found a group");
     Opened o{g.openDataSet(path), {}, H5T_NO_CLASS};
@@ -299,7 +306,7 @@ EpisodeReader::EpisodeReader(const std::string& path) : path_(path) {
       fail_attr(path, "rate_hz", "expected a positive rate, got " + std::to_string(info_.rate_hz));
     info_.generator = root.attrExists("generator") ? read_str_attr(root, "generator", path) : "";
 
-    if (!path_exists(root.getId(), "episodes") || root.childObjType("episodes") != H5O_TYPE_GROUP)
+    if (!path_exists(root.getId(), "episodes", path) || root.childObjType("episodes") != H5O_TYPE_GROUP)
       throw DataError(path + ": missing group '/episodes'");
     H5::Group eps = root.openGroup("episodes");
     const hsize_t n = eps.getNumObjs();
@@ -308,11 +315,11 @@ EpisodeReader::EpisodeReader(const std::string& path) : path_(path) {
       if (eps.childObjType(name) == H5O_TYPE_GROUP) names_.push_back(name);  // other objects: ignored
     }
     if (names_.empty()) throw DataError(path + ": group '/episodes' holds no episodes");
-    if (path_exists(root.getId(), "splits")) {
+    if (path_exists(root.getId(), "splits", path)) {
       H5::Group sp = root.openGroup("splits");
-      if (path_exists(sp.getId(), "train")) splits_.train = read_string_list(sp, "train", path + ": splits");
-      if (path_exists(sp.getId(), "val")) splits_.val = read_string_list(sp, "val", path + ": splits");
-      if (path_exists(sp.getId(), "test")) splits_.test = read_string_list(sp, "test", path + ": splits");
+      if (path_exists(sp.getId(), "train", path + ": splits")) splits_.train = read_string_list(sp, "train", path + ": splits");
+      if (path_exists(sp.getId(), "val", path + ": splits")) splits_.val = read_string_list(sp, "val", path + ": splits");
+      if (path_exists(sp.getId(), "test", path + ": splits")) splits_.test = read_string_list(sp, "test", path + ": splits");
       validate_splits(splits_, names_, path);
     }
   } catch (const H5::Exception& e) {
@@ -342,7 +349,7 @@ Episode EpisodeReader::read(const std::string& name, bool with_images) const {
     ep.hand_palm_normal = read_vec3(g, "hand/palm_normal", T, where);
     ep.hand_yaw = read_float<float>(g, "hand/yaw", {T}, where, true);
     ep.hand_grab = read_float<float>(g, "hand/grab", {T}, where, true);
-    if (path_exists(g.getId(), "hand/tracked"))
+    if (path_exists(g.getId(), "hand/tracked", where))
       ep.hand_tracked = read_int<uint8_t>(g, "hand/tracked", {T}, where, true, H5::PredType::NATIVE_UINT8);
     else
       ep.hand_tracked.assign(T, 1);
@@ -358,11 +365,11 @@ Episode EpisodeReader::read(const std::string& name, bool with_images) const {
       ep.scene.has_line = true;
       ep.scene.line = {Vec3{line[0], line[1], line[2]}, Vec3{line[3], line[4], line[5]}};
       derive_grab_labels(ep);
-      if (path_exists(g.getId(), "label/grab_step")) {
+      if (path_exists(g.getId(), "label/grab_step", where)) {
         ep.grab_step = read_int_scalar(g, "label/grab_step", where);
         ep.labels_stored = true;
       }
-      if (path_exists(g.getId(), "label/release_step"))
+      if (path_exists(g.getId(), "label/release_step", where))
         ep.release_step = read_int_scalar(g, "label/release_step", where);
     } else {
       derive_grab_labels(ep);
@@ -385,7 +392,7 @@ Episode EpisodeReader::read(const std::string& name, bool with_images) const {
       std::copy(K.begin(), K.end(), gd.K.begin());
       auto Tw = read_float<float>(g, "camera/T_world_cam", {4, 4}, where, false);
       std::copy(Tw.begin(), Tw.end(), gd.T_world_cam.begin());
-      if (path_exists(g.getId(), "hand/direction")) gd.hand_direction = read_vec3(g, "hand/direction", T, where);
+      if (path_exists(g.getId(), "hand/direction", where)) gd.hand_direction = read_vec3(g, "hand/direction", T, where);
       gd.contact_point = read_fixed3(g, "label/contact_point", where);
       auto px = read_float<float>(g, "label/contact_pixel", {2}, where, false);
       gd.contact_pixel = {px[0], px[1]};

@@ -16,6 +16,7 @@
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/dist/beta.h"
 #include "teleintent/ros/fields.h"
@@ -149,12 +150,14 @@ class Node {
     std::vector<double> lat = latency_us_;
     std::sort(lat.begin(), lat.end());
     auto q = [&](double f) { return lat.empty() ? 0.0 : lat[std::min(lat.size() - 1, size_t(f * double(lat.size())))]; };
-    char buf[512];
-    std::snprintf(buf, sizeof buf,
-                  "{\"samples\": %lld, \"stale\": %lld, \"latency_us\": {\"p50\": %.1f, \"p90\": %.1f, \"p99\": %.1f, "
-                  "\"max\": %.1f}}\n",
-                  (long long)published_, (long long)stale_, q(0.5), q(0.9), q(0.99), lat.empty() ? 0.0 : lat.back());
-    write_file_atomic(o_.stats, buf);
+    const json::Json stats = {{"samples", published_},
+                              {"stale", stale_},
+                              {"latency_us",
+                               {{"p50", json::number(q(0.5), 1)},
+                                {"p90", json::number(q(0.9), 1)},
+                                {"p99", json::number(q(0.99), 1)},
+                                {"max", json::number(lat.empty() ? 0.0 : lat.back(), 1)}}}};
+    write_file_atomic(o_.stats, json::text(stats));
   }
 
  private:

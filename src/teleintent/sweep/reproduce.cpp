@@ -19,6 +19,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
@@ -539,11 +540,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
      << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << zoo_dir << "`, `"
      << grasp_dir << "`, `" << encoder_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
-  std::string js = "{\"profile\": \"" + tables::json_escape(p.name) + "\", \"commit\": \"" + git_commit() + "\", \"files\": [";
-  const auto files = manifest_files(p);
-  for (size_t i = 0; i < files.size(); ++i) js += std::string(i ? ", " : "") + "\"" + files[i] + "\"";
-  js += "]}\n";
-  write_file_atomic(out + "/manifest.json", js);
+  const json::Json manifest = {{"profile", p.name}, {"commit", git_commit()}, {"files", manifest_files(p)}};
+  write_file_atomic(out + "/manifest.json", json::text(manifest, 1));
 }
 
 }  // namespace
@@ -614,10 +612,14 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
       throw Error("reproduce: stage " + st.name + " failed (exit " + std::to_string(r.rc) + "): " + last +
                       " (log: " + r.log + "; rerun to resume from this stage)", 1);
     }
-    write_file_atomic(rec, "{\"stage\": \"" + st.name + "\", \"command\": \"" + tables::json_escape(r.command) +
-                               "\", \"rc\": 0, \"seconds\": " + tables::fmt(r.seconds, 3) + ", \"peak_rss_mb\": " +
-                               tables::fmt(r.peak_rss_mb, 1) + ", \"commit\": \"" + git_commit() + "\", \"config_hash\": \"" +
-                               hex64(file_hash(st.config)) + "\"}\n");
+    const json::Json record = {{"stage", st.name},
+                               {"command", r.command},
+                               {"rc", 0},
+                               {"seconds", json::number(r.seconds, 3)},
+                               {"peak_rss_mb", json::number(r.peak_rss_mb, 1)},
+                               {"commit", git_commit()},
+                               {"config_hash", hex64(file_hash(st.config))}};
+    write_file_atomic(rec, json::text(record));
     results.push_back(r);
   }
   write_report(p, results);
