@@ -127,6 +127,10 @@ int serve_lines(Handle handle) {
       ++errors;
       std::printf("%s\n", protocol::error_reply(line_no, e.what()).c_str());
       spdlog::error("stdin line {}: {}", line_no, protocol::json_string(e.what()));
+    } catch (const nlohmann::json::exception& e) {  // a field of an unexpected type the checks let through
+      ++errors;
+      std::printf("%s\n", protocol::error_reply(line_no, std::string("bad value: ") + e.what()).c_str());
+      spdlog::error("stdin line {}: bad value: {}", line_no, protocol::json_string(e.what()));
     }
     std::fflush(stdout);
   }
