@@ -66,6 +66,28 @@ const Trained& trained(int lookback, const std::string& kind = "beta_lstm") {
   return made[key] = t;
 }
 
+// Test episode `name` with every sample tracked (as offline), and what the
+// offline evaluation computes for it: the Beta track, the blended inputs and
+// the blended probabilities.
+struct Offline {
+  data::Episode ep;
+  runs::BetaTrack track;
+  runs::BlendInputs in;
+  std::vector<double> pb;
+};
+Offline offline(const data::Dataset& ds, const std::string& name, runs::BetaSeqRun& seq, runs::BlendedRun& blend) {
+  Offline o;
+  for (const auto& e : ds.episodes)
+    if (e.name == name) o.ep = e;
+  std::fill(o.ep.hand_tracked.begin(), o.ep.hand_tracked.end(), 1);
+  const auto& dc = seq.cfg.data;
+  const auto prep = runs::prepare_episodes({&o.ep}, dc.features, seq.norm, dc.C, dc.k_max);
+  o.track = runs::predict_beta(seq, prep)[0];
+  o.in = runs::blend_inputs(prep[0], o.track, blend.baseline_beta, blend.cfg.blend.max_obstacles, dc.k_max);
+  o.pb = runs::predict_blended(blend, o.in);
+  return o;
+}
+
 }  // namespace
 
 TEST_CASE("fast exp, sigmoid and tanh are accurate over the whole float range", "[runtime]") {
@@ -126,15 +148,11 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
     double raw_diff = 0, alpha_rel = 0, p_diff = 0;
     int64_t steps = 0;
     for (const auto& name : ds.splits.test) {
-      data::Episode ep;
-      for (const auto& e : ds.episodes)
-        if (e.name == name) ep = e;
-      std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);  // every sample accepted, as offline
-      const auto prep = runs::prepare_episodes({&ep}, lstm.cfg.data.features, lstm.norm, lstm.cfg.data.C, lstm.cfg.data.k_max);
-      const auto track = runs::predict_beta(lstm, prep);
-      const auto in = runs::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
-                                          lstm.cfg.data.k_max);
-      const auto pb = runs::predict_blended(blend, in);
+      const auto ref = offline(ds, name, lstm, blend);
+      const auto& ep = ref.ep;
+      const auto& in = ref.in;
+      const auto& pb = ref.pb;
+      const auto& track = ref.track;
       fused.reset(ep.scene);
       lt.reset(ep.scene);
       for (int64_t t = 0; t < ep.num_samples(); ++t, ++steps) {
@@ -143,8 +161,8 @@ TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on
         const auto& b = lt.step(s);
         REQUIRE_FALSE(a.stale);
         for (int k = 0; k < 2; ++k) raw_diff = std::max(raw_diff, double(std::abs(a.raw[k] - b.raw[k])));
-        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track[0].alpha[t]) / track[0].alpha[t]);
-        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track[0].beta[t]) / track[0].beta[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track.alpha[t]) / track.alpha[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track.beta[t]) / track.beta[t]);
         for (int k = 0; k < a.K; ++k) {
           p_diff = std::max(p_diff, std::abs(a.blended_p[k] - pb[t * a.K + k]));
           p_diff = std::max(p_diff, std::abs(a.lstm_p[k] - in.lstm_p[t * a.K + k]));
@@ -174,21 +192,16 @@ TEST_CASE("a Beta-GRU run predicts at run time through libtorch as the offline e
     double alpha_rel = 0, p_diff = 0;
     int64_t steps = 0;
     for (const auto& name : ds.splits.test) {
-      data::Episode ep;
-      for (const auto& e : ds.episodes)
-        if (e.name == name) ep = e;
-      std::fill(ep.hand_tracked.begin(), ep.hand_tracked.end(), 1);
-      const auto prep = runs::prepare_episodes({&ep}, gru.cfg.data.features, gru.norm, gru.cfg.data.C, gru.cfg.data.k_max);
-      const auto track = runs::predict_beta(gru, prep);
-      const auto in = runs::blend_inputs(prep[0], track[0], blend.baseline_beta, blend.cfg.blend.max_obstacles,
-                                          gru.cfg.data.k_max);
-      const auto pb = runs::predict_blended(blend, in);
+      const auto ref = offline(ds, name, gru, blend);
+      const auto& ep = ref.ep;
+      const auto& pb = ref.pb;
+      const auto& track = ref.track;
       lt.reset(ep.scene);
       for (int64_t t = 0; t < ep.num_samples(); ++t, ++steps) {
         const auto& a = lt.step(runtime::episode_sample(ep, t));
         REQUIRE_FALSE(a.stale);
-        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track[0].alpha[t]) / track[0].alpha[t]);
-        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track[0].beta[t]) / track[0].beta[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.alpha - track.alpha[t]) / track.alpha[t]);
+        alpha_rel = std::max(alpha_rel, std::abs(a.beta - track.beta[t]) / track.beta[t]);
         for (int k = 0; k < a.K; ++k) p_diff = std::max(p_diff, std::abs(a.blended_p[k] - pb[t * a.K + k]));
       }
     }
