@@ -304,6 +304,90 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
 }
 
+TEST_CASE("a checkpoint carries a payload checksum; an edited one is refused, an old one without it loads", "[train]") {
+  TempDir t;
+  const std::string p = t / "best.pt";
+  auto payload = [](torch::serialize::OutputArchive& ar, float w) {
+    ar.write("kind", c10::IValue(std::string("beta_lstm")));
+    torch::serialize::OutputArchive model;
+    model.write("fc.weight", torch::full({2, 3}, w));
+    ar.write("model", model);
+  };
+  runs::save_checkpoint(p, [&](torch::serialize::OutputArchive& ar) { payload(ar, 0.5f); });
+  auto load = [&] { return runs::load_checkpoint(p, [](torch::serialize::InputArchive&) {}); };
+  CHECK(load() == p);
+  {  // the checksum covers nested tensors: the same checksum over another weight is refused
+    torch::serialize::InputArchive good;
+    good.load_from(p);
+    c10::IValue sum;
+    good.read("checksum", sum);
+    CHECK(sum.toStringRef().size() == 16);
+    torch::serialize::OutputArchive edited;
+    payload(edited, 0.25f);
+    edited.write("checksum", sum);
+    edited.save_to(p);
+  }
+  CHECK_THROWS_WITH(load(), Catch::Contains("no loadable checkpoint") && Catch::Contains("payload checksum") &&
+                                Catch::Contains("a damaged or edited checkpoint"));
+  {
+    torch::serialize::OutputArchive bare;  // written by torch directly: no checksum
+    payload(bare, 0.5f);
+    bare.save_to(p);
+  }
+  CHECK(load() == p);  // with a warning: not verified
+  // the hash distinguishes values, keys and nesting
+  auto sum_of = [](const std::function<void(torch::serialize::OutputArchive&)>& w) {
+    torch::serialize::OutputArchive out;
+    w(out);
+    std::ostringstream os;
+    out.save_to(os);
+    torch::serialize::InputArchive in;
+    const std::string b = os.str();
+    in.load_from(b.data(), b.size());
+    return runs::archive_checksum(in);
+  };
+  const auto a = sum_of([&](auto& ar) { payload(ar, 0.5f); });
+  CHECK(a == sum_of([&](auto& ar) { payload(ar, 0.5f); }));
+  CHECK(a != sum_of([&](auto& ar) { payload(ar, 0.5000001f); }));
+  CHECK(a != sum_of([&](auto& ar) {
+    payload(ar, 0.5f);
+    ar.write("epoch", c10::IValue(int64_t{3}));
+  }));
+  CHECK(sum_of([](auto& ar) { ar.write("x", c10::IValue(1.0)); }) !=
+        sum_of([](auto& ar) { ar.write("x", c10::IValue(int64_t{1})); }));
+}
+
+TEST_CASE("a checkpoint's identity: config hash and architecture signature", "[train]") {
+  models::BetaLstm m(models::BetaLstmOptions(7).hidden(8).dense1(8).dense2(4));
+  const std::string sig = runs::module_signature(*m);
+  CHECK_THAT(sig, Catch::Contains("[8, 7]") || Catch::Contains("[32, 7]"));
+  models::BetaLstm other(models::BetaLstmOptions(7).hidden(16).dense1(8).dense2(4));
+  CHECK(sig != runs::module_signature(*other));
+  torch::serialize::OutputArchive out;
+  runs::write_model_identity(out, "beta_lstm", "seed: 1\n", *m);
+  runs::write_train_state(out, runs::TrainState{});
+  std::ostringstream os;
+  out.save_to(os);
+  const std::string b = os.str();
+  torch::serialize::InputArchive in;
+  in.load_from(b.data(), b.size());
+  const auto info = runs::read_checkpoint_info(in);
+  CHECK(info.kind == "beta_lstm");
+  CHECK(info.signature == sig);
+  CHECK(info.config_hash == runs::config_hash("seed: 1\n"));
+  CHECK(info.config_hash != runs::config_hash("seed: 2\n"));
+  torch::serialize::OutputArchive bad;  // a config text edited after its hash was written
+  runs::write_model_identity(bad, "beta_lstm", "seed: 1\n", *m);
+  bad.write("config", c10::IValue(std::string("seed: 2\n")));
+  runs::write_train_state(bad, runs::TrainState{});
+  std::ostringstream os2;
+  bad.save_to(os2);
+  const std::string b2 = os2.str();
+  torch::serialize::InputArchive in2;
+  in2.load_from(b2.data(), b2.size());
+  CHECK_THROWS_WITH(runs::read_checkpoint_info(in2), Catch::Contains("does not match the stored config"));
+}
+
 TEST_CASE("the fused LSTM matches torch::nn::LSTM in outputs and every gradient", "[train]") {
   for (auto [B, L, F, H] : std::vector<std::array<int64_t, 4>>{{5, 4, 3, 6}, {3, 1, 2, 4}, {64, 7, 7, 100}}) {
     INFO("B " << B << " L " << L << " F " << F << " H " << H);

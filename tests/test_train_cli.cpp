@@ -254,6 +254,71 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }
 
+TEST_CASE("a checkpoint copied from another run is refused by resume, eval and predict; an edited one too", "[train_cli]") {
+  Quick q;
+  REQUIRE(run_cli(q.lstm_args(q.runs("a"))).status == 0);
+  REQUIRE(run_cli(q.lstm_args(q.runs("b")) + " --set train.lr=0.002").status == 0);  // same architecture, other config
+  const std::string a = testutil::only_run(q.runs("a"), "beta_lstm-");
+  const std::string b = testutil::only_run(q.runs("b"), "beta_lstm-");
+  REQUIRE(run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("b") +
+                  " --set train.epochs=1 --set train.batch_size=256").status == 0);
+  const std::string blend = testutil::only_run(q.runs("b"), "blended_mlp-");
+  const std::string eval = "eval --config configs/eval/pick_place.yaml --set eval.bootstrap=100 --set eval.plots=false"
+                           " --set runs_dir=" + q.runs("b") + " --set eval.lstm_run=" + b;
+  auto r = run_cli(eval);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  for (const char* f : {"last.pt", "best.pt"}) {
+    fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);
+    fs::remove(b + "/" + std::string(f).replace(std::string(f).find(".pt"), 3, ".prev.pt"));
+  }
+  r = run_cli("train -q --resume " + b);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains(b + "/last.pt: a checkpoint of another run") && Catch::Contains("config hash"));
+  r = run_cli(eval);
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(b + "/best.pt: written by another config") &&
+                        Catch::Contains("a checkpoint copied from another run"));
+  // the blended run's own checkpoint, one weight edited and the archive rewritten with the old checksum
+  {
+    torch::serialize::InputArchive in;
+    in.load_from(blend + "/best.pt");
+    torch::serialize::OutputArchive out;
+    for (const auto& key : in.keys()) {
+      c10::IValue v;
+      in.read(key, v);
+      if (key != "model" && key != "optimizer" && key != "task") out.write(key, v);
+    }
+    torch::serialize::InputArchive model, optim, task;
+    in.read("model", model);
+    in.read("optimizer", optim);
+    in.read("task", task);
+    torch::serialize::OutputArchive model2, optim2, task2;
+    for (const auto& key : model.keys()) {
+      torch::Tensor t;
+      if (!model.try_read(key, t)) continue;
+      model2.write(key, key.find("weight") != std::string::npos ? t + 1e-3 : t);
+    }
+    for (auto* p : {&optim, &task}) {
+      auto& dst = p == &optim ? optim2 : task2;
+      for (const auto& key : p->keys()) {
+        c10::IValue v;
+        p->read(key, v);
+        if (!v.isObject()) dst.write(key, v);
+      }
+    }
+    out.write("model", model2);
+    out.write("optimizer", optim2);
+    out.write("task", task2);
+    out.save_to(blend + "/best.pt");
+    fs::remove(blend + "/best.prev.pt");
+  }
+  r = run_cli("predict --run " + blend + " --input " + q.data);
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains(blend + "/best.pt") && Catch::Contains("payload checksum") &&
+                        Catch::Contains("a damaged or edited checkpoint"));
+}
+
 TEST_CASE("k-fold out-of-fold LSTM outputs feed the blended model", "[train_cli]") {
   Quick q;
   const std::string runs = q.runs("runs");

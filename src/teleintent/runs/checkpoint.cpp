@@ -4,13 +4,17 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/hash.h"
 #include "teleintent/core/signals.h"
 
 namespace fs = std::filesystem;
@@ -66,11 +70,113 @@ void maybe_kill(const char* point, int64_t n) {
 }
 
 namespace {
-void fsync_file(const std::string& p) {
+// strict: a failed fsync is an error (the file); otherwise best effort (the
+// folder after the rename, which some file systems cannot fsync).
+void fsync_file(const std::string& p, bool strict = true) {
   int fd = ::open(p.c_str(), O_RDONLY);
   if (fd < 0) throw IoError(p + ": cannot open for fsync: " + std::strerror(errno));
-  ::fsync(fd);
+  const int rc = ::fsync(fd);
+  const int err = errno;
   ::close(fd);
+  if (rc != 0 && strict) throw IoError(p + ": fsync failed: " + std::strerror(err));
+}
+}  // namespace
+
+namespace {
+constexpr const char* kChecksumKey = "checksum";
+
+void hash_value(Hasher& h, const c10::IValue& v);
+
+void hash_tensor(Hasher& h, const torch::Tensor& t) {
+  const auto c = t.detach().to(torch::kCPU).contiguous();
+  h.add_value(static_cast<int>(c.scalar_type()));
+  for (const int64_t d : c.sizes()) h.add_value(d);
+  h.add(c.data_ptr(), c.numel() * c.element_size());
+}
+
+void hash_value(Hasher& h, const c10::IValue& v) {
+  if (v.isTensor()) return hash_tensor(h, v.toTensor());
+  if (v.isDouble()) return h.add("d").add_value(v.toDouble()), void();
+  if (v.isInt()) return h.add("i").add_value(v.toInt()), void();
+  if (v.isBool()) return h.add("b").add_value(v.toBool()), void();
+  if (v.isString()) return h.add("s").add(v.toStringRef()), void();
+  if (v.isList()) {
+    h.add("l");
+    for (const auto& e : v.toListRef()) hash_value(h, e);
+    return;
+  }
+  if (v.isTuple()) {
+    h.add("t");
+    for (const auto& e : v.toTupleRef().elements()) hash_value(h, e);
+    return;
+  }
+  std::ostringstream os;  // None and anything rarer: its printed form
+  os << v;
+  h.add("o").add(os.str());
+}
+
+void hash_archive(Hasher& h, torch::serialize::InputArchive& ar) {
+  auto keys = ar.keys();
+  std::sort(keys.begin(), keys.end());
+  for (const auto& k : keys) {
+    if (k == kChecksumKey) continue;
+    h.add(k);
+    c10::IValue v;
+    ar.try_read(k, v);
+    if (v.isObject()) {  // a nested archive (model, optimiser, task extras)
+      torch::serialize::InputArchive nested;
+      ar.try_read(k, nested);
+      hash_archive(h, nested);
+    } else {
+      hash_value(h, v);
+    }
+  }
+}
+}  // namespace
+
+std::string archive_checksum(torch::serialize::InputArchive& ar) {
+  Hasher h;
+  hash_archive(h, ar);
+  return h.hex();
+}
+
+void verify_checksum(torch::serialize::InputArchive& ar, const std::string& file) {
+  c10::IValue stored;
+  if (!ar.try_read(kChecksumKey, stored)) {  // runs trained before checkpoints carried one stay loadable
+    spdlog::warn("{}: no payload checksum (written before checkpoints carried one): not verified", file);
+    return;
+  }
+  if (!stored.isString()) throw DataError(file + ": the payload checksum is not a string (a damaged or edited checkpoint)");
+  const std::string actual = archive_checksum(ar);
+  if (stored.toStringRef() != actual)
+    throw DataError(file + ": payload checksum " + actual + " does not match the stored " + stored.toStringRef() +
+                    " (a damaged or edited checkpoint)");
+}
+
+namespace {
+// Writes `ar` with its checksum to `tmp`, fsyncs it and reads it back; on
+// any failure `tmp` is removed and IoError names `path`.
+void write_verified(torch::serialize::OutputArchive& ar, const std::string& tmp, const std::string& path) {
+  try {
+    // The checksum covers the archive as it reads back (serialise, reload,
+    // hash), so the reader that loads the file can verify it the same way.
+    std::ostringstream mem;
+    ar.save_to(mem);
+    const std::string bytes = mem.str();
+    torch::serialize::InputArchive back;
+    back.load_from(bytes.data(), bytes.size());
+    ar.write(kChecksumKey, c10::IValue(archive_checksum(back)));
+    ar.save_to(tmp);
+    fsync_file(tmp);
+    torch::serialize::InputArchive written;  // what reached the disk, before it replaces anything
+    written.load_from(tmp);
+    verify_checksum(written, tmp);
+  } catch (const std::exception& e) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    const auto* c10e = dynamic_cast<const c10::Error*>(&e);
+    throw IoError(path + ": cannot write checkpoint: " + (c10e ? c10e->what_without_backtrace() : e.what()));
+  }
 }
 }  // namespace
 
@@ -80,25 +186,24 @@ void save_checkpoint(const std::string& path, const ArchiveWriter& write) {
   const TempFileGuard guard(tmp);
   torch::serialize::OutputArchive ar;
   write(ar);
-  try {
-    ar.save_to(tmp);
-  } catch (const c10::Error& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw IoError(path + ": cannot write checkpoint: " + e.what_without_backtrace());
-  }
-  fsync_file(tmp);
+  write_verified(ar, tmp, path);
   static int64_t saves = 0;
   ++saves;
   maybe_kill("before_rename", saves);
   std::error_code ec;
   if (fs::exists(path)) {
     fs::rename(path, prev_path(path), ec);
-    if (ec) throw IoError(path + ": cannot keep the previous checkpoint: " + ec.message());
+    if (ec) {
+      fs::remove(tmp, ec);
+      throw IoError(path + ": cannot keep the previous checkpoint: " + ec.message());
+    }
   }
   fs::rename(tmp, path, ec);
-  if (ec) throw IoError(path + ": cannot move the checkpoint into place: " + ec.message());
-  fsync_file(p.parent_path().empty() ? "." : p.parent_path().string());
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw IoError(path + ": cannot move the checkpoint into place: " + ec.message());
+  }
+  fsync_file(p.parent_path().empty() ? "." : p.parent_path().string(), false);
   maybe_kill("after_rename", saves);
 }
 
@@ -112,6 +217,7 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
     try {
       torch::serialize::InputArchive ar;
       ar.load_from(candidate);
+      verify_checksum(ar, candidate);
       read(ar);
       if (candidate != path) spdlog::warn("{} ({}); resumed from the previous checkpoint {}", path, first_error, candidate);
       return candidate;
@@ -146,11 +252,44 @@ void read_train_state(torch::serialize::InputArchive& ar, TrainState& s) {
   ar.read("best_train_loss", v), s.best_train_loss = v.toDouble();
 }
 
+namespace {
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  if (!in) throw IoError(path + ": cannot read");
+  return os.str();
+}
+}  // namespace
+
+std::string config_hash(const std::string& config_yaml) { return Hasher().add(config_yaml).hex(); }
+
+std::string module_signature(const torch::nn::Module& m) {
+  std::string sig;
+  for (const auto& p : m.named_parameters()) sig += p.key() + shape_text(p.value().sizes()) + ";";
+  for (const auto& b : m.named_buffers()) sig += b.key() + shape_text(b.value().sizes()) + ";";
+  return sig;
+}
+
+void write_model_identity(torch::serialize::OutputArchive& ar, const std::string& kind, const std::string& config_yaml,
+                          const torch::nn::Module& m) {
+  ar.write("kind", c10::IValue(kind));
+  ar.write("config", c10::IValue(config_yaml));
+  ar.write("config_hash", c10::IValue(config_hash(config_yaml)));
+  ar.write("signature", c10::IValue(module_signature(m)));
+}
+
 CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar) {
   CheckpointInfo info;
   c10::IValue v;
   ar.read("kind", v), info.kind = v.toStringRef();
   ar.read("config", v), info.config_yaml = v.toStringRef();
+  // checkpoints from before these records: the hash of the stored text, no signature
+  info.config_hash = ar.try_read("config_hash", v) ? v.toStringRef() : config_hash(info.config_yaml);
+  if (ar.try_read("signature", v)) info.signature = v.toStringRef();
+  if (info.config_hash != config_hash(info.config_yaml))
+    throw DataError("config hash " + info.config_hash + " does not match the stored config (" +
+                    config_hash(info.config_yaml) + "): an edited checkpoint");
   read_train_state(ar, info.state);
   return info;
 }
@@ -175,6 +314,14 @@ std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, Chec
                       kind_list(task) + ")");
     read(ar);
   });
+  const std::string run_config = run_dir + "/config.yaml";
+  std::error_code ec;
+  if (fs::exists(run_config, ec)) {
+    const std::string h = config_hash(read_text(run_config));
+    if (h != info.config_hash)
+      throw DataError(used + ": written by another config (hash " + info.config_hash + ") than " + run_config +
+                      " (hash " + h + "): a checkpoint copied from another run?");
+  }
   info.epochs_run = epochs_completed(run_dir, info.state.epoch);
   return used;
 }

@@ -51,9 +51,28 @@ void load_module_checked(torch::nn::Module& m, torch::serialize::InputArchive& a
 void write_train_state(torch::serialize::OutputArchive& ar, const TrainState& s);
 void read_train_state(torch::serialize::InputArchive& ar, TrainState& s);
 
-// Reads the model-independent part of a checkpoint (for eval and inspection).
+// Every file save_checkpoint writes carries a `checksum` record: a hash over
+// every other record (tensors by dtype, shape and bytes; values; nested
+// archives), computed as the archive reads back. load_checkpoint refuses a
+// file without one or whose content does not match (DataError, then the
+// .prev.pt fallback). Not a defence against a deliberate forger, who can
+// recompute it: against damage and hand edits.
+std::string archive_checksum(torch::serialize::InputArchive& ar);
+void verify_checksum(torch::serialize::InputArchive& ar, const std::string& file);
+
+// A model checkpoint's identity: the kind, the resolved config (its text and
+// hash) and the architecture signature (every parameter's and buffer's name
+// and shape). Resuming refuses a checkpoint of another config or signature;
+// loading a run refuses one whose config is not the run folder's config.yaml.
+std::string config_hash(const std::string& config_yaml);
+std::string module_signature(const torch::nn::Module& m);
+void write_model_identity(torch::serialize::OutputArchive& ar, const std::string& kind, const std::string& config_yaml,
+                          const torch::nn::Module& m);
+
+// Reads the model-independent part of a checkpoint (for eval and inspection);
+// DataError when the config's hash does not match its text.
 struct CheckpointInfo {
-  std::string kind, config_yaml;
+  std::string kind, config_yaml, config_hash, signature;
   TrainState state;
   int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
 };

@@ -56,8 +56,7 @@ int64_t env_int(const char* name, int64_t fallback) {
 
 void Trainer::write_checkpoint(const std::string& path, const TrainState& s, torch::optim::Optimizer& opt) {
   save_checkpoint(path, [&](torch::serialize::OutputArchive& ar) {
-    ar.write("kind", c10::IValue(kind_));
-    ar.write("config", c10::IValue(config_yaml_));
+    write_model_identity(ar, kind_, config_yaml_, task_.module());
     // The sampler is a pure function of (seed, epoch) (the seed is in the
     // config); checkpoints fall on epoch boundaries, so its state is the next epoch.
     ar.write("sampler_next_epoch", c10::IValue(s.epoch + 1));
@@ -78,7 +77,12 @@ void Trainer::write_checkpoint(const std::string& path, const TrainState& s, tor
 }
 
 void Trainer::read_checkpoint(const std::string& path, TrainState& s, torch::optim::Optimizer& opt) {
+  CheckpointInfo info;
   const std::string used = load_checkpoint(path, [&](torch::serialize::InputArchive& ar) {
+    info = read_checkpoint_info(ar);
+    // another run's checkpoint: refused below, not taken as damage (no .prev.pt fallback)
+    const bool same_net = info.signature.empty() || info.signature == module_signature(task_.module());
+    if (info.config_hash != config_hash(config_yaml_) || info.kind != kind_ || !same_net) return;
     TrainState tmp;
     read_train_state(ar, tmp);
     torch::Tensor rng;
@@ -95,6 +99,13 @@ void Trainer::read_checkpoint(const std::string& path, TrainState& s, torch::opt
     gen.set_state(rng);
     s = tmp;
   });
+  if (info.kind != kind_ || info.config_hash != config_hash(config_yaml_))
+    throw ConfigError(used + ": a checkpoint of another run (a '" + info.kind + "' model, config hash " + info.config_hash +
+                      "; this run trains a '" + kind_ + "' model, config.yaml hash " + config_hash(config_yaml_) +
+                      "): it cannot be resumed here");
+  if (!info.signature.empty() && info.signature != module_signature(task_.module()))
+    throw DataError(used + ": the checkpoint's architecture (" + info.signature.substr(0, 120) +
+                    "...) is not the one this config builds (" + module_signature(task_.module()).substr(0, 120) + "...)");
   spdlog::info("resumed from {} (epoch {}, step {})", used, s.epoch, s.step);
 }
 
