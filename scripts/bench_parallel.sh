@@ -24,7 +24,7 @@ PY=/usr/bin/python3
 [ -f data/pick_place.h5 ] || "$BIN" simulate -q --config configs/sim/pick_place.yaml
 rm -rf "$OUT/runs"
 mkdir -p "$OUT/runs"
-common=(train -q --config configs/models/beta_lstm.yaml --set train.epochs="$EPOCHS" --set train.patience=100000)
+common=(train -q --config configs/models/beta_lstm.yaml --set data.file=data/pick_place.h5 --set train.epochs="$EPOCHS" --set train.patience=100000)
 run() {  # name, extra args...
   local name=$1
   shift

@@ -29,7 +29,8 @@ fi
 for r in $(seq 1 "$ROUNDS"); do
   for f in true false; do
     echo "== round $r teleintent fused_lstm=$f" >&2
-    "$BIN" train -q --config configs/models/beta_lstm.yaml --set train.epochs="$EPOCHS" --set train.patience=100000 \
+    "$BIN" train -q --config configs/models/beta_lstm.yaml --set data.file=data/pick_place.h5 --set train.epochs="$EPOCHS" \
+      --set train.patience=100000 \
       --set compute_threads.intra_op=1 --set compute_threads.blas=1 --set model.fused_lstm=$f \
       --run-dir "$OUT/runs/r$r-fused_$f" >"$OUT/runs/r$r-fused_$f.out"
   done

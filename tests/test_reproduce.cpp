@@ -56,8 +56,9 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
                         "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor",
                         "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |",
                         "Shipped Beta-LSTM against a plain PyTorch reference", "| default test split | 10 |",
-                        "| zoo: tremor | 7 |"})
+                        "| zoo: tremor | 7 |", "Shipped configs, trained on the operator zoo", "| zoo (seed 4): tremor |"})
     CHECK_THAT(md, Catch::Contains(s));
+  CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_shipped --set data.file=" + out + "/data/pick_place_zoo.h5"));
   CHECK_THAT(testutil::read_file(out + "/tables/table_reference_lstm.csv"), Catch::Contains(",25.0,"));
   // the profile's transfer_styles picks the transfer stages: only tremor's ran
   CHECK(fs::exists(out + "/stages/transfer_train_blended_mlp_tremor.json"));

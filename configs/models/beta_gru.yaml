@@ -7,7 +7,7 @@ name: beta_gru
 seed: 1
 compute_threads: {intra_op: 1}
 data:
-  file: data/pick_place.h5
+  file: data/pick_place_zoo.h5   # the operator zoo, as configs/models/beta_lstm.yaml
   features: [grab, hand_velocity, effector_line, effector_velocity_line, objects_line]
   axes: xyz
   lookback: 7

@@ -1,6 +1,6 @@
 # Beta-LSTM of the target-object task (thesis §3.2.2, Fig. 3.4, Table 4.2).
 # teleintent train --config configs/models/beta_lstm.yaml
-# The thesis's recipe: --set model.loss=param
+# The thesis's recipe: --set data.file=data/pick_place.h5 --set model.loss=param
 #   --set 'data.features=[grab, hand_velocity, hand_position_rel]'
 name: beta_lstm
 seed: 1
@@ -9,7 +9,11 @@ seed: 1
 # model keeps one even under --threads 2 (docs/configuration.md).
 compute_threads: {intra_op: 1}
 data:
-  file: data/pick_place.h5
+  # the operator zoo (configs/sim/pick_place_zoo.yaml: seven operator styles
+  # mixed), so that no one operator's habits are learned as the task; on the
+  # default dataset's test split it scores as well as training on that dataset
+  # (docs/models.md). The thesis's single operator: data/pick_place.h5
+  file: data/pick_place_zoo.h5
   # scene-aware features in the object line's frame (docs/models.md); the
   # thesis's 7: [grab, hand_velocity, hand_position_rel]
   features: [grab, hand_velocity, effector_line, effector_velocity_line, objects_line]

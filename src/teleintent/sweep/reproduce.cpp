@@ -59,13 +59,14 @@ const std::string kWithEncoder = "lstm_mdn_encoder";
 const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
 const std::string kReferenceTable = "table_reference_lstm";
+const std::string kShippedTable = "table_shipped_zoo";
 
 std::vector<std::string> manifest_files(const Profile& p) {
   std::vector<std::string> f{"REPORT.md"};
   for (const auto* list : {&kTargetTables, &kGraspTables})
     for (const auto& t : *list)
       for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
-  for (const auto* t : {&kSweepTable, &kRecipeTable, &kAblationTable, &kStyleTable})
+  for (const auto* t : {&kSweepTable, &kRecipeTable, &kAblationTable, &kStyleTable, &kShippedTable})
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + *t + ext);
   if (!p.styles.empty())
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kTransferTable + ext);
@@ -167,6 +168,7 @@ const char* kZoo = "configs/sim/pick_place_zoo.yaml";
 const char* kBetaLstm = "configs/models/beta_lstm.yaml";
 const char* kBlended = "configs/models/blended_mlp.yaml";
 const char* kEvalTarget = "configs/eval/pick_place.yaml";
+const std::string kShippedLstm = "beta_lstm_shipped", kShippedBlend = "blended_mlp_shipped";
 
 // Leave one style out: a zoo training set without `style` (its own seed, so
 // other scenes than the scored zoo file), the shipped LSTM and blender
@@ -214,6 +216,21 @@ const std::vector<Stage>& stages() {
         {"simulate_zoo", "simulate", kZoo, {"out={out}/data/pick_place_zoo.h5"}},
         {"eval_target_zoo", "eval", kEvalTarget,
          {"name=eval_pick_place_zoo", "eval.file={out}/data/pick_place_zoo.h5", "eval.split=all", "eval.plots=false"},
+         "eval_target"},
+        // the shipped configs as shipped (trained on the zoo), scored on the default dataset's
+        // test split and per style on a zoo file of other scenes (seed 4)
+        {"train_beta_lstm_shipped", "train", kBetaLstm, {"name=" + kShippedLstm, "data.file={out}/data/pick_place_zoo.h5"},
+         "train_beta_lstm"},
+        {"train_blended_mlp_shipped", "train", kBlended,
+         {"name=" + kShippedBlend, "blend.lstm_run=latest:" + kShippedLstm}, "train_blended_mlp"},
+        {"eval_target_shipped", "eval", kEvalTarget,
+         {"name=eval_shipped", "eval.lstm_run=latest:" + kShippedLstm, "eval.blended_run=latest:" + kShippedBlend,
+          "eval.file={out}/data/pick_place.h5", "eval.split=test", "eval.plots=false"},
+         "eval_target"},
+        {"simulate_zoo_test", "simulate", kZoo, {"out={out}/data/pick_place_zoo_test.h5", "seed=4"}, "simulate_zoo"},
+        {"eval_target_shipped_zoo", "eval", kEvalTarget,
+         {"name=eval_shipped_zoo", "eval.lstm_run=latest:" + kShippedLstm, "eval.blended_run=latest:" + kShippedBlend,
+          "eval.file={out}/data/pick_place_zoo_test.h5", "eval.split=all", "eval.plots=false"},
          "eval_target"},
     };
     for (const auto& style : transfer_styles()) add_transfer_stages(v, style);
@@ -417,6 +434,35 @@ tables::Table reference_table(const Profile& p, const YAML::Node& target, const 
   return t;
 }
 
+// The shipped configs trained as shipped (on the operator zoo): the default
+// dataset's test split, then each style of a zoo file of other scenes.
+tables::Table shipped_table(const std::string& runs) {
+  tables::Table t{"Shipped configs, trained on the operator zoo (reach-phase correct rate, %)",
+                  {"Data", "Episodes", "LSTM model", "Baseline method", "Blended model", "Blended - baseline", "95 % CI"},
+                  {},
+                  "configs/models/beta_lstm.yaml and blended_mlp.yaml as shipped: trained on the zoo file "
+                  "(configs/sim/pick_place_zoo.yaml, seed 2, every style), scored on the default dataset's test split "
+                  "(configs/sim/pick_place.yaml) and on every episode of a zoo file of other scenes (seed 4); paired "
+                  "bootstrap over episodes."};
+  auto ci = [](double lo, double hi) { return "[" + pc(lo) + ", " + pc(hi) + "]"; };
+  const YAML::Node d = YAML::LoadFile(latest_run(runs, "eval_shipped", "results.json") + "/results.json");
+  const YAML::Node m = d["methods"], pd = d["paired"]["blended_minus_baseline"];
+  t.rows.push_back({"default test split", tables::fmt(yaml_number(d["episodes"]), 0),
+                    pc(yaml_number(m["lstm"]["correct_rate"])), pc(yaml_number(m["baseline"]["correct_rate"])),
+                    pc(yaml_number(m["blended"]["correct_rate"])), pc(yaml_number(pd["estimate"])),
+                    ci(yaml_number(pd["ci_low"]), yaml_number(pd["ci_high"]))});
+  const YAML::Node z = YAML::LoadFile(latest_run(runs, "eval_shipped_zoo", "results.json") + "/results.json")["per_style"];
+  for (const auto& s : transfer_styles()) {
+    const YAML::Node r = z[s];
+    if (!r) continue;
+    t.rows.push_back({"zoo (seed 4): " + s, tables::fmt(yaml_number(r["episodes"]), 0), pc(yaml_number(r["lstm"])),
+                      pc(yaml_number(r["baseline"])), pc(yaml_number(r["blended"])),
+                      pc(yaml_number(r["blended_minus_baseline"])),
+                      ci(yaml_number(r["ci_low"]), yaml_number(r["ci_high"]))});
+  }
+  return t;
+}
+
 // The tables of "Other operators": per style (copied from the zoo
 // evaluation), the transfer table and, when its JSON exists, the reference
 // comparison. Returns whether the reference table was written.
@@ -426,6 +472,7 @@ bool other_operator_tables(const Profile& p, const std::string& zoo_dir, const Y
   if (!p.styles.empty()) transfer_table(p, p.out + "/runs", zoo).write(p.out + "/tables", kTransferTable);
   const bool have_reference = !p.reference_lstm.empty() && fs::exists(p.reference_lstm);
   if (have_reference) reference_table(p, target, zoo).write(p.out + "/tables", kReferenceTable);
+  shipped_table(p.out + "/runs").write(p.out + "/tables", kShippedTable);
   return have_reference;
 }
 
@@ -523,8 +570,11 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   include(kRecipeTable);
   for (const auto& t : kTargetTables) include(t);
   for (const auto& f : kTargetFigures) md << "![" << f << "](figures/" << f << ".png)\n";
-  md << "\n## Other operators (beyond the thesis)\n\nThe shipped models on the operator zoo (configs/sim/pick_place_zoo.yaml: "
-        "seven simulated operator styles, docs/simulator.md), and trained without each style in turn.\n\n";
+  md << "\n## Other operators (beyond the thesis)\n\nThe shipped configs train on the operator zoo "
+        "(configs/sim/pick_place_zoo.yaml: seven simulated operator styles, docs/simulator.md), so that no single "
+        "operator's habits are learned as the task. Below: the shipped configs as shipped; the models of Table 4.3 "
+        "(default operator only) per style; the shipped recipe trained without each style in turn.\n\n";
+  include(kShippedTable);
   include(kStyleTable);
   if (!p.styles.empty()) include(kTransferTable);
   if (have_reference) include(kReferenceTable);
