@@ -79,6 +79,19 @@ endif()
 # Warnings; never -ffast-math (NaN detection must keep working).
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Fuzz build (scripts/fuzz.sh, tests/fuzz/README.md): clang, every translation
+# unit instrumented for libFuzzer's coverage and for ASan and UBSan (a UBSan
+# finding aborts, so the fuzzer reports it); build only the target fuzz_all.
+option(TELEINTENT_FUZZ "build the libFuzzer targets of tests/fuzz (clang only)" OFF)
+if(TELEINTENT_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TELEINTENT_FUZZ=ON needs clang (scripts/fuzz.sh sets CMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 execute_process(COMMAND git -C "${CMAKE_SOURCE_DIR}" rev-parse --short=12 HEAD
   OUTPUT_VARIABLE TELEINTENT_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
 if(NOT TELEINTENT_GIT_COMMIT)

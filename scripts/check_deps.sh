@@ -2,7 +2,11 @@
 # Proves that scripts/setup.sh's package list is complete for what the build
 # and the commands really use (run by .ci/run after the build).
 #
-#   scripts/check_deps.sh [--build DIR] [--setup FILE]
+#   scripts/check_deps.sh [--build DIR] [--setup FILE] [--fuzz DIR]
+#
+# With --fuzz DIR (the clang build of scripts/fuzz.sh) it also checks that
+# build's headers and executables, clang++-14 and the libFuzzer runtime
+# against PKGS + FUZZ_PKGS (`setup.sh --fuzz`).
 #
 # It collects
 #   - every system header the build used (the compiler's dependency files,
@@ -23,12 +27,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=build
 SETUP=scripts/setup.sh
+FUZZ_BUILD=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --build) BUILD_DIR=$2; shift 2 ;;
     --setup) SETUP=$2; shift 2 ;;
-    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
-    *) echo "check_deps.sh: unknown argument '$1' (expected --build DIR or --setup FILE)" >&2; exit 2 ;;
+    --fuzz) FUZZ_BUILD=$2; shift 2 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    *) echo "check_deps.sh: unknown argument '$1' (expected --build DIR, --setup FILE or --fuzz DIR)" >&2; exit 2 ;;
   esac
 done
 [ -d "$BUILD_DIR" ] || { echo "check_deps.sh: build folder '$BUILD_DIR' not found (run scripts/setup.sh first)" >&2; exit 2; }
@@ -39,8 +45,9 @@ done
 
 # The lists as setup.sh declares them: only its array assignments are
 # evaluated, nothing is installed. An older setup.sh without BENCH_PKGS works too.
-PKGS=(); BENCH_PKGS=()
-eval "$(sed -n -e '/^PKGS=(/,/^)/p' -e '/^BENCH_PKGS=(/,/^)/p' "$SETUP")"
+PKGS=(); BENCH_PKGS=(); FUZZ_PKGS=()
+eval "$(sed -n -e '/^PKGS=(/,/^)/p' -e '/^BENCH_PKGS=(/,/^)/p' -e '/^FUZZ_PKGS=(/,/^)/p' "$SETUP")"
+[ -z "$FUZZ_BUILD" ] || [ -d "$FUZZ_BUILD" ] || { echo "check_deps.sh: fuzz build folder '$FUZZ_BUILD' not found (scripts/fuzz.sh --replay builds it)" >&2; exit 2; }
 [ ${#PKGS[@]} -gt 0 ] || { echo "check_deps.sh: no PKGS=( ... ) list in $SETUP" >&2; exit 2; }
 
 work=$(mktemp -d)
@@ -57,6 +64,11 @@ closure "${PKGS[@]}" >"$work/core.reach"
 printf '%s\n' "${PKGS[@]}" >>"$work/core.reach"
 closure "${PKGS[@]}" "${BENCH_PKGS[@]}" >"$work/bench.reach"
 printf '%s\n' "${PKGS[@]}" "${BENCH_PKGS[@]}" >>"$work/bench.reach"
+: >"$work/fuzz.reach"
+if [ -n "$FUZZ_BUILD" ]; then
+  closure "${PKGS[@]}" "${FUZZ_PKGS[@]}" >"$work/fuzz.reach"
+  printf '%s\n' "${PKGS[@]}" "${FUZZ_PKGS[@]}" >>"$work/fuzz.reach"
+fi
 if [ "$(wc -l <"$work/core.reach")" -le ${#PKGS[@]} ]; then
   echo "check_deps.sh: apt-cache found no dependencies (run 'apt-get update' first)" >&2
   exit 2
@@ -81,6 +93,21 @@ while IFS= read -r -d '' exe; do
   fi
 done < <(find "$BUILD_DIR" -maxdepth 2 -type f -perm -u+x ! -name '*.sh' -print0)
 sort -u -o "$work/libs" "$work/libs"
+
+# 2b. The fuzz build: its headers and executables, the compiler and libFuzzer's runtime.
+: >"$work/fuzz"
+if [ -n "$FUZZ_BUILD" ]; then
+  find "$FUZZ_BUILD" -name '*.d' -type f -print0 | xargs -0 -r cat | tr ' \\' '\n\n' | sed -n 's/:$//; /^\//p' |
+    grep -v -e "^$src_root/" -e "^$(cd "$FUZZ_BUILD" && pwd -P)/" >>"$work/fuzz" || true
+  while IFS= read -r -d '' exe; do
+    ldd "$exe" 2>/dev/null | sed -n 's/.*=> \(\/[^ ]*\).*/\1/p' >>"$work/fuzz"
+  done < <(find "$FUZZ_BUILD/tests/fuzz" -maxdepth 1 -type f -perm -u+x -name 'fuzz_*' -print0)
+  cxx=$(type -P clang++-14 || true)
+  [ -n "$cxx" ] || { echo "check_deps: FAIL: clang++-14 is not installed (FUZZ_PKGS)"; exit 1; }
+  echo "$cxx" >>"$work/fuzz"
+  echo "$("$cxx" -print-resource-dir)/lib/linux/libclang_rt.fuzzer-x86_64.a" >>"$work/fuzz"
+  sort -u -o "$work/fuzz" "$work/fuzz"
+fi
 
 # 3. Programs the project runs (plots, the ROS test master, timing, run
 # provenance, CMake's Python and the ROS tools' interpreter).
@@ -135,26 +162,29 @@ resolve() {  # group file -> "group path pkg-or-dash"
   resolve core "$work/libs"
   resolve core "$work/programs"
   resolve bench "$work/pymods"
+  resolve fuzz "$work/fuzz"
 } >"$work/map"
 
 # A package is fine when its group's closure reaches it.
 fail=0
-awk -F'\t' -v core="$work/core.reach" -v bench="$work/bench.reach" '
-  BEGIN { while ((getline l < core) > 0) c[l] = 1; while ((getline l < bench) > 0) b[l] = 1 }
-  { ok = ($3 != "-") && ($1 == "core" ? ($3 in c) : ($3 in b))
+awk -F'\t' -v core="$work/core.reach" -v bench="$work/bench.reach" -v fuzz="$work/fuzz.reach" '
+  BEGIN { while ((getline l < core) > 0) c[l] = 1; while ((getline l < bench) > 0) b[l] = 1
+          while ((getline l < fuzz) > 0) f[l] = 1 }
+  { ok = ($3 != "-") && ($1 == "core" ? ($3 in c) : $1 == "fuzz" ? ($3 in f) : ($3 in b))
     if (!ok) { key = $1 "\t" $3; if (!(key in first)) { first[key] = $2; order[++n] = key } cnt[key]++ } }
   END { for (i = 1; i <= n; i++) { split(order[i], k, "\t"); print k[1] "\t" k[2] "\t" cnt[order[i]] "\t" first[order[i]] } }
 ' "$work/map" >"$work/bad"
 
 headers=$(wc -l <"$work/headers"); libs=$(wc -l <"$work/libs")
 pkgs=$(awk -F'\t' '$3 != "-" { print $3 }' "$work/map" | sort -u | wc -l)
-echo "check_deps: $headers system headers, $libs shared libraries, $(wc -l <"$work/programs") programs, $(wc -l <"$work/pymods") Python modules -> $pkgs packages; setup.sh lists ${#PKGS[@]} (+${#BENCH_PKGS[@]} bench)"
+echo "check_deps: $headers system headers, $libs shared libraries, $(wc -l <"$work/programs") programs, $(wc -l <"$work/pymods") Python modules, $(wc -l <"$work/fuzz") fuzz-build files -> $pkgs packages; setup.sh lists ${#PKGS[@]} (+${#BENCH_PKGS[@]} bench, +${#FUZZ_PKGS[@]} fuzz)"
 if [ -s "$work/bad" ]; then
   while IFS=$'\t' read -r group pkg count example; do
     if [ "$pkg" = "-" ]; then
       echo "  UNOWNED ($group): $example and $((count - 1)) more belong to no Debian package (installed by hand?)"
     else
       list="scripts/setup.sh PKGS"; [ "$group" = bench ] && list="scripts/setup.sh PKGS or BENCH_PKGS"
+      [ "$group" = fuzz ] && list="scripts/setup.sh PKGS or FUZZ_PKGS"
       echo "  MISSING ($group): $pkg ($count files, e.g. $example) is not in $list nor reached through Depends"
     fi
   done <"$work/bad"

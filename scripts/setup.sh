@@ -4,7 +4,8 @@
 #   scripts/setup.sh            install + build
 #   scripts/setup.sh --deps     install only
 #   scripts/setup.sh --bench    also the benchmark/development packages (BENCH_PKGS), then build
-#   scripts/setup.sh --list     print the package lists (core+ROS, then bench), install nothing
+#   scripts/setup.sh --fuzz     also clang and libFuzzer (FUZZ_PKGS, scripts/fuzz.sh), then build
+#   scripts/setup.sh --list     print the package lists (core+ROS, bench, fuzz), install nothing
 # Installs with --no-install-recommends: a package is here either because the
 # build or a command needs it, or it is reached through Depends of one that is
 # (scripts/check_deps.sh proves that on every CI run). docs/development.md
@@ -28,13 +29,19 @@ PKGS=(
 BENCH_PKGS=(
   python3-torch python3-h5py python3-numpy python3-scipy
 )
+# the fuzz targets (tests/fuzz, scripts/fuzz.sh; .ci/run replays their corpus):
+# clang with libFuzzer's and the sanitizers' runtimes
+FUZZ_PKGS=(
+  clang-14 libclang-rt-14-dev
+)
 mode=${1:-}
 case "$mode" in
-  ""|--deps|--bench) ;;
-  --list) echo "${PKGS[*]}"; echo "${BENCH_PKGS[*]}"; exit 0 ;;
-  *) echo "setup.sh: unknown option '$mode' (expected --deps, --bench or --list)" >&2; exit 2 ;;
+  ""|--deps|--bench|--fuzz) ;;
+  --list) echo "${PKGS[*]}"; echo "${BENCH_PKGS[*]}"; echo "${FUZZ_PKGS[*]}"; exit 0 ;;
+  *) echo "setup.sh: unknown option '$mode' (expected --deps, --bench, --fuzz or --list)" >&2; exit 2 ;;
 esac
 [ "$mode" = "--bench" ] && PKGS+=("${BENCH_PKGS[@]}")
+[ "$mode" = "--fuzz" ] && PKGS+=("${FUZZ_PKGS[@]}")
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -2,6 +2,7 @@
 # binary, its main compiled once, registered with ctest per tag so that every
 # test has a label and a TIMEOUT (`ctest -L unit`, `ctest -L integration`).
 find_package(Catch2 REQUIRED)
+add_subdirectory(fuzz)  # the fuzz targets: corpus replay here, libFuzzer builds with TELEINTENT_FUZZ
 add_library(teleintent_catch_main OBJECT catch_main.cpp)
 target_link_libraries(teleintent_catch_main PUBLIC Catch2::Catch2)
 

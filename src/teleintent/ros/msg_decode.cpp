@@ -8,6 +8,19 @@ namespace teleintent::ros1 {
 
 namespace {
 
+// An array length or index: decimal digits only, at most 2^24 (no ROS message
+// of a hand tracker comes near; a larger one is a damaged or hostile
+// definition). std::stoi would accept "-3" or " 7x" and throw
+// std::invalid_argument or std::out_of_range on others (found by fuzz_ros_decode).
+int parse_count(const std::string& digits, const std::string& what) {
+  constexpr int kMax = 1 << 24;
+  if (digits.empty() || digits.size() > 8 || digits.find_first_not_of("0123456789") != std::string::npos)
+    throw DecodeError(what + ": expected a count of 0 to " + std::to_string(kMax) + ", got '" + digits + "'");
+  const int v = std::stoi(digits);
+  if (v > kMax) throw DecodeError(what + ": expected a count of 0 to " + std::to_string(kMax) + ", got '" + digits + "'");
+  return v;
+}
+
 // Size of a primitive in bytes; 0 for string; -1 when `t` is not a primitive.
 int primitive_size(const std::string& t) {
   if (t == "bool" || t == "int8" || t == "uint8" || t == "byte" || t == "char") return 1;
@@ -152,7 +165,7 @@ MsgSchema::MsgSchema(const std::string& datatype, const std::string& definition)
       if (const auto br = type.find('['); br != std::string::npos) {
         const std::string n = type.substr(br + 1, type.size() - br - 2);
         if (type.back() != ']') throw DecodeError("message type " + name + ": bad array type '" + type + "'");
-        f.array = n.empty() ? -1 : std::stoi(n);
+        f.array = n.empty() ? -1 : parse_count(n, "message type " + name + ": array type '" + type + "'");
         type = type.substr(0, br);
       }
       f.prim_size = primitive_size(type);
@@ -208,7 +221,8 @@ FieldReader::FieldReader(const MsgSchema& schema, const std::string& path) {
       std::string name = part;
       if (const auto br = part.find('['); br != std::string::npos) {
         if (part.back() != ']') throw DecodeError(schema.datatype() + ": field path '" + path + "': bad index in '" + part + "'");
-        index = std::stoi(part.substr(br + 1, part.size() - br - 2));
+        index = parse_count(part.substr(br + 1, part.size() - br - 2),
+                            schema.datatype() + ": field path '" + path + "': index in '" + part + "'");
         name = part.substr(0, br);
       }
       int fi = -1;

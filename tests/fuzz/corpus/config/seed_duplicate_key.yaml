@@ -1,0 +1,3 @@
+sim:
+  episodes: 5
+  episodes: 6

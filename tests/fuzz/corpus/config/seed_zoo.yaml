@@ -1,0 +1,22 @@
+# Operator zoo (docs/simulator.md, Operator styles): the default scene and
+# sensor with every episode's operator drawn from the seven styles (default,
+# cautious, fast, curved, tremor, delayed, drift), about 100 episodes each.
+# Each episode records its style (attribute operator_style), so `eval` on this
+# file reports a row per style.
+#   teleintent simulate --config configs/sim/pick_place_zoo.yaml
+#   teleintent eval --config configs/eval/pick_place.yaml --set eval.file=data/pick_place_zoo.h5 --set eval.split=all
+# Leave one style out (what the reproduction's transfer table does):
+#   --set 'sim.operator.styles=[default, cautious, fast, curved, tremor, delayed]'
+name: pick_place_zoo
+seed: 2
+threads: 2
+out: data/pick_place_zoo.h5
+sim:
+  scenario: pick_place
+  episodes: 700
+  rate_hz: 60
+  operator:
+    style: mixed
+  splits:
+    test_per_group: 10
+    val_fraction: 0.15
