@@ -15,7 +15,7 @@ shortened:
   - "Beta-LSTM: at most 12 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
   - "Autoencoder: 8 epochs (thesis: 165)."
   - "LSTM-MDN: at most 15 epochs (thesis: 45)."
-  - "Table 4.1 sweep and the recipe ablation: 6 epochs per point."
+  - "Table 4.1 sweep and the recipe ablation: 4 epochs per point."
   - "Operator transfer: one held-out style (curved) instead of all seven (the paper profile has the full leave-one-style-out table)."
 transfer_styles: [curved]
 stages:
@@ -30,4 +30,4 @@ stages:
   train_lstm_mdn:
     set: {train.epochs: 15}
   sweep_feature_selection:
-    set: {set.train.epochs: 6}
+    set: {set.train.epochs: 4}
