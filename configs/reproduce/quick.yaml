@@ -16,8 +16,8 @@ shortened:
   - "Autoencoder: 8 epochs (thesis: 165)."
   - "LSTM-MDN: at most 15 epochs (thesis: 45)."
   - "Table 4.1 sweep and the recipe ablation: 4 epochs per point."
-  - "Operator transfer: one held-out style (curved) instead of all seven (the paper profile has the full leave-one-style-out table)."
-transfer_styles: [curved]
+  - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
+transfer_styles: []
 stages:
   simulate_grasp:
     set: {sim.scenes: 12, sim.splits.test_scenes: 2, sim.splits.val_scenes: 2}
