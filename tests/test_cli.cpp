@@ -109,6 +109,27 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 
+TEST_CASE("inspect --isolated validates in a child: a crash of the reader is one error line", "[cli]") {
+  const std::string good = testutil::fixture("h5/good/pp_vlen_float32.h5");
+  auto r = run_cli("inspect --isolated " + good);
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains(": valid (schema teleintent.episodes"));
+  // the test hook makes the child die of SIGSEGV before reading, as libhdf5 does on some damaged files
+  r = run_cli("inspect --isolated " + good, TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_CRASH_READ=1");
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(good + ": reading it killed the reader process (signal 11") &&
+                        Catch::Contains("crashes the HDF5 library"));
+  CHECK(r.out.empty());
+  // a schema error comes back from the child as the same one-line error and exit status
+  const std::string bad = testutil::fixture("h5/bad/nan_value.h5");
+  const auto plain = run_cli("inspect " + bad);
+  r = run_cli("inspect --isolated " + bad);
+  CHECK(r.status == 3);
+  CHECK(r.status == plain.status);
+  CHECK(r.err == plain.err);
+  CHECK(run_cli("inspect --isolated /nonexistent.h5").status == 4);
+}
+
 TEST_CASE("episode names never reach a shell or break a plot script", "[cli]") {
   TempDir t;
   REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=2 --set run_folder=false --out " +

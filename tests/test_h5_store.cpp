@@ -196,6 +196,48 @@ TEST_CASE("a dangling link is an error naming it, not an absent optional dataset
   CHECK_THROWS_WITH(r.read(first, false), Catch::Contains("'hand/tracked': a link that points to nothing"));
 }
 
+namespace {
+size_t passthrough(unsigned, size_t, const unsigned[], size_t nbytes, size_t*, void**) { return nbytes; }
+}  // namespace
+
+TEST_CASE("a dataset compressed with a filter this libhdf5 lacks is named as such, not as corrupt", "[h5]") {
+  TempDir t;
+  const std::string f = t / "pp.h5";
+  data::write_dataset(f, small_pick_place());
+  const std::string first = data::EpisodeReader(f).names()[0];
+  const std::string path = "/episodes/" + first + "/hand/position";
+  // rewrite one dataset through a filter registered here only (a stand-in for a plugin compressor)
+  const H5Z_filter_t kId = 32050;
+  const H5Z_class2_t cls = {H5Z_CLASS_T_VERS, kId, 1, 1, "teleintent test filter", nullptr, nullptr, passthrough};
+  REQUIRE(H5Zregister(&cls) >= 0);
+  {
+    const hid_t h = H5Fopen(f.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    REQUIRE(h >= 0);
+    hid_t d = H5Dopen2(h, path.c_str(), H5P_DEFAULT);
+    const hid_t space = H5Dget_space(d), type = H5Dget_type(d);
+    hsize_t dims[2] = {0, 0};
+    REQUIRE(H5Sget_simple_extent_dims(space, dims, nullptr) == 2);
+    std::vector<char> bytes(H5Tget_size(type) * dims[0] * dims[1]);
+    REQUIRE(H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) >= 0);
+    H5Dclose(d);
+    REQUIRE(H5Ldelete(h, path.c_str(), H5P_DEFAULT) >= 0);
+    const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    REQUIRE(H5Pset_chunk(dcpl, 2, dims) >= 0);
+    REQUIRE(H5Pset_filter(dcpl, kId, H5Z_FLAG_MANDATORY, 0, nullptr) >= 0);
+    d = H5Dcreate2(h, path.c_str(), type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    REQUIRE(d >= 0);
+    REQUIRE(H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) >= 0);
+    H5Dclose(d), H5Pclose(dcpl), H5Tclose(type), H5Sclose(space);
+    REQUIRE(H5Fclose(h) >= 0);
+  }
+  CHECK_NOTHROW(data::EpisodeReader(f).read(first, false));  // with the filter it reads
+  REQUIRE(H5Zunregister(kId) >= 0);
+  data::EpisodeReader r(f);
+  CHECK_THROWS_WITH(r.read(first, false), Catch::Contains("'hand/position'") &&
+                                              Catch::Contains("compressed with HDF5 filter 32050 (teleintent test filter)") &&
+                                              Catch::Contains("which this libhdf5 lacks"));
+}
+
 TEST_CASE("grab labels are derived from the grab strength when not stored", "[h5]") {
   data::Episode ep;
   ep.hand_grab = {0, 0.2f, 0.5f, 0.9f, 0.7f, 0.3f, 0};

@@ -127,6 +127,26 @@ size_t count(const std::vector<hsize_t>& d) {
   return n;
 }
 
+// The first filter of `ds`'s pipeline that this libhdf5 cannot apply (e.g. a
+// plugin compressor such as Blosc or LZF), as "HDF5 filter ID (name)"; empty
+// when every one is available.
+std::string missing_filter(const H5::DataSet& ds) {
+  const hid_t dcpl = H5Dget_create_plist(ds.getId());
+  if (dcpl < 0) return "";
+  std::string missing;
+  const int n = H5Pget_nfilters(dcpl);
+  for (int i = 0; i < n && missing.empty(); ++i) {
+    unsigned flags = 0, config = 0;
+    size_t nvalues = 0;
+    char name[80] = {0};
+    const H5Z_filter_t id = H5Pget_filter2(dcpl, static_cast<unsigned>(i), &flags, &nvalues, nullptr, sizeof name, name, &config);
+    if (id >= 0 && H5Zfilter_avail(id) <= 0)
+      missing = "HDF5 filter " + std::to_string(id) + (name[0] ? std::string(" (") + name + ")" : std::string());
+  }
+  H5Pclose(dcpl);
+  return missing;
+}
+
 template <class T>
 std::vector<T> read_as(const Opened& o, const H5::PredType& mem, const std::string& where, const std::string& path) {
   std::vector<T> out(count(o.dims));
@@ -134,6 +154,9 @@ std::vector<T> read_as(const Opened& o, const H5::PredType& mem, const std::stri
   try {
     o.ds.read(out.data(), mem);
   } catch (const H5::Exception& e) {
+    if (const std::string f = missing_filter(o.ds); !f.empty())
+      fail_ds(where, path, "compressed with " + f + ", which this libhdf5 lacks (rewrite the file with gzip or "
+                           "no compression, e.g. h5repack -f GZIP=4)");
     fail_ds(where, path, "read failed, file truncated or corrupt? (" + e.getDetailMsg() + ")");
   }
   return out;
