@@ -11,36 +11,13 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/dataset_summary.h"
 #include "teleintent/sim/simulate.h"
+#include "teleintent/sim/simulate_config.h"
 
 namespace teleintent::cli {
 
 namespace {
 
-struct SimConfig {
-  std::string scenario = "pick_place";
-  sim::PickPlaceConfig pick_place;
-  sim::GraspConfig grasp;
-  template <class V>
-  void visit(V& v) {
-    v.choice("scenario", scenario, {"pick_place", "grasp"}, "simulated scenario: A pick_place, B grasp (depth camera)");
-    if (scenario == "grasp") grasp.visit(v);
-    else pick_place.visit(v);
-  }
-};
-
-struct SimulateConfig {
-  RunCommon common{"simulate"};
-  std::string out = "data/pick_place.h5";
-  int gzip_level = 4;
-  SimConfig sim;
-  template <class V>
-  void visit(V& v) {
-    common.visit(v);
-    v("out", out, "output HDF5 file (written atomically)");
-    v("gzip_level", gzip_level, 0, 9, "gzip level of image datasets");
-    v.section("sim", sim);
-  }
-};
+using sim::SimulateConfig;
 
 int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet) {
   auto ov = overrides(o);
