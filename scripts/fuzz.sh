@@ -50,8 +50,9 @@ for t in "${targets[@]}"; do
       -artifact_prefix="$B/crashes/$t-" "$B/corpus/$t" "$seeds" 2>"$B/fuzz_$t.log" || status=1
     cov=$(grep -o 'cov: [0-9]* ft: [0-9]*' "$B/fuzz_$t.log" | tail -1 || true)
     execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$B/fuzz_$t.log" | grep -o '[0-9]*$' || true)
+    rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$B/fuzz_$t.log" | grep -o '[0-9]*$' || true)
     crashes=$(find "$B/crashes" -name "$t-*" | wc -l)
-    echo "[fuzz] $t: ${seconds} s, ${execs:-0} executions ($((${execs:-0} / seconds)) /s), ${cov:-no coverage line}, crash files: $crashes"
+    echo "[fuzz] $t: up to ${seconds} s, ${execs:-0} executions (${rate:-0} /s), ${cov:-no coverage line}, crash files: $crashes"
     if [ "$merge" = 1 ]; then "$bin" -merge=1 "$seeds" "$B/corpus/$t" 2>>"$B/fuzz_$t.log"; fi
   fi
 done

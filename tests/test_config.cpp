@@ -1,5 +1,8 @@
 #include <catch2/catch.hpp>
 
+#include <cstdio>
+#include <fstream>
+
 #include "teleintent/core/config.h"
 #include "teleintent/sim/pick_place_config.h"
 
@@ -118,4 +121,18 @@ TEST_CASE("the pick-and-place config validates cross-field constraints", "[confi
 
 TEST_CASE("a missing or malformed config file is an error naming it", "[config]") {
   CHECK_THROWS_WITH(config::load_file("/nonexistent/x.yaml"), Catch::Contains("/nonexistent/x.yaml: cannot open"));
+}
+
+TEST_CASE("a YAML complex key (not a name) is refused in files and overrides, naming the line", "[config]") {
+  const std::string f = "/tmp/teleintent-test-complex-key.yaml";
+  {
+    std::ofstream out(f);
+    out << "seed: 1\nsim:\n  episodes: 5\n  ? [a, b]\n  : 3\n";
+  }
+  CHECK_THROWS_WITH(config::load_file(f), Catch::Contains(f + ": line 4: a key under 'sim.' that is not a name"));
+  std::remove(f.c_str());
+  YAML::Node root(YAML::NodeType::Map);
+  CHECK_THROWS_WITH(config::apply_override(root, "sim={? {x: 1}: 2}"),
+                    Catch::Contains("override 'sim={? {x: 1}: 2}'") && Catch::Contains("that is not a name"));
+  CHECK_NOTHROW(config::apply_override(root, "sim={episodes: 2}"));
 }

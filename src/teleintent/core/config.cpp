@@ -11,18 +11,23 @@ namespace teleintent::config {
 
 namespace {
 // yaml-cpp keeps both entries of a key written twice and finds the first, so
-// a later value would be silently ignored: refuse it, naming the line.
-void refuse_duplicate_keys(const YAML::Node& n, const std::string& path, const std::string& prefix) {
+// a later value would be silently ignored: refuse it, naming the line. A key
+// that is not a scalar (a YAML complex key, `? [a, b]: 1`) names nothing, and
+// every reader takes keys as strings: refuse it too (found by fuzz_config).
+void refuse_bad_keys(const YAML::Node& n, const std::string& path, const std::string& prefix) {
   if (n.IsSequence())
-    for (size_t i = 0; i < n.size(); ++i) refuse_duplicate_keys(n[i], path, prefix + "[" + std::to_string(i) + "]");
+    for (size_t i = 0; i < n.size(); ++i) refuse_bad_keys(n[i], path, prefix + "[" + std::to_string(i) + "]");
   if (!n.IsMap()) return;
   std::set<std::string> seen;
   for (const auto& kv : n) {
-    const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : "?";
+    if (!kv.first.IsScalar())
+      throw ConfigError(path + ": line " + std::to_string(kv.first.Mark().line + 1) + ": a key under '" + prefix +
+                        "' that is not a name (a YAML complex key); expected NAME: VALUE");
+    const std::string key = kv.first.Scalar();
     if (!seen.insert(key).second)
       throw ConfigError(path + ": key '" + prefix + key + "' given twice (again at line " +
                         std::to_string(kv.first.Mark().line + 1) + ")");
-    refuse_duplicate_keys(kv.second, path, prefix + key + ".");
+    refuse_bad_keys(kv.second, path, prefix + key + ".");
   }
 }
 }  // namespace
@@ -34,7 +39,7 @@ YAML::Node load_file(const std::string& path) {
     YAML::Node n = YAML::Load(in);
     if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);
     if (!n.IsMap()) throw ConfigError(path + ": expected a YAML mapping at the top level");
-    refuse_duplicate_keys(n, path, "");
+    refuse_bad_keys(n, path, "");
     return n;
   } catch (const YAML::Exception& e) {
     throw ConfigError(path + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) +
@@ -60,6 +65,7 @@ void apply_override(YAML::Node& root, const std::string& assignment) {
   } catch (const YAML::Exception& e) {
     throw ConfigError("override '" + assignment + "': value is not valid YAML: " + e.msg);
   }
+  refuse_bad_keys(parsed, "override '" + assignment + "'", key + ".");
   // Walk with explicit copies: yaml-cpp nodes are handles, assignment through
   // operator[] on a temporary would rebind instead of writing into the tree.
   std::vector<YAML::Node> chain{root};
