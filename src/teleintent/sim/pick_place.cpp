@@ -200,7 +200,6 @@ class Operator {
   bool movement_first_leg_ = true;
   std::vector<Leg> leg_;      // 0 or 1 active leg
   double tau_ = 0.0;          // plan clock of the active leg
-  double leg_start_t_ = 0.0;
   V2 movement_goal_{};
   int corrections_in_movement_ = 0;
   int first_side_ = 0;
