@@ -304,6 +304,16 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
 }
 
+namespace {
+// An archive as a reader sees it: serialised to bytes and loaded back.
+void reload(torch::serialize::OutputArchive& out, torch::serialize::InputArchive& in) {
+  std::ostringstream os;
+  out.save_to(os);
+  const std::string b = os.str();
+  in.load_from(b.data(), b.size());
+}
+}  // namespace
+
 TEST_CASE("a checkpoint carries a payload checksum; an edited one is refused, an old one without it loads", "[train]") {
   TempDir t;
   const std::string p = t / "best.pt";
@@ -339,11 +349,8 @@ TEST_CASE("a checkpoint carries a payload checksum; an edited one is refused, an
   auto sum_of = [](const std::function<void(torch::serialize::OutputArchive&)>& w) {
     torch::serialize::OutputArchive out;
     w(out);
-    std::ostringstream os;
-    out.save_to(os);
     torch::serialize::InputArchive in;
-    const std::string b = os.str();
-    in.load_from(b.data(), b.size());
+    reload(out, in);
     return runs::archive_checksum(in);
   };
   const auto a = sum_of([&](auto& ar) { payload(ar, 0.5f); });
@@ -366,11 +373,8 @@ TEST_CASE("a checkpoint's identity: config hash and architecture signature", "[t
   torch::serialize::OutputArchive out;
   runs::write_model_identity(out, "beta_lstm", "seed: 1\n", *m);
   runs::write_train_state(out, runs::TrainState{});
-  std::ostringstream os;
-  out.save_to(os);
-  const std::string b = os.str();
   torch::serialize::InputArchive in;
-  in.load_from(b.data(), b.size());
+  reload(out, in);
   const auto info = runs::read_checkpoint_info(in);
   CHECK(info.kind == "beta_lstm");
   CHECK(info.signature == sig);
@@ -380,11 +384,8 @@ TEST_CASE("a checkpoint's identity: config hash and architecture signature", "[t
   runs::write_model_identity(bad, "beta_lstm", "seed: 1\n", *m);
   bad.write("config", c10::IValue(std::string("seed: 2\n")));
   runs::write_train_state(bad, runs::TrainState{});
-  std::ostringstream os2;
-  bad.save_to(os2);
-  const std::string b2 = os2.str();
   torch::serialize::InputArchive in2;
-  in2.load_from(b2.data(), b2.size());
+  reload(bad, in2);
   CHECK_THROWS_WITH(runs::read_checkpoint_info(in2), Catch::Contains("does not match the stored config"));
 }
 
