@@ -8,7 +8,7 @@ target_link_libraries(teleintent_catch_main PUBLIC Catch2::Catch2)
 
 add_executable(teleintent_tests
   test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp
-  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp test_dist.cpp test_train.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_math.cpp test_grasp_eval.cpp test_reproduce.cpp test_runtime.cpp test_parallel.cpp test_import.cpp
+  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp test_dist.cpp test_train.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_math.cpp test_grasp_eval.cpp test_reproduce.cpp test_runtime.cpp test_parallel.cpp test_import.cpp test_eval_meters.cpp
   $<TARGET_OBJECTS:teleintent_catch_main>)
 target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_runtime teleintent_sweep teleintent_train teleintent_models teleintent_sim teleintent_eval teleintent_baselines
   teleintent_data teleintent_core)
@@ -36,6 +36,7 @@ teleintent_test(sim.pick_place     "[sim]"        integration 300)
 teleintent_test(baselines.goal_posterior "[baseline]" unit    120)
 teleintent_test(cli                "[cli]"        integration 300)
 teleintent_test(dist.beta          "[dist]"       unit        60)
+teleintent_test(eval.meters        "[eval_meters]" unit       60)
 teleintent_test(train.pipeline     "[train]"      unit        120)
 teleintent_test(train.cli          "[train_cli]"  integration 600)
 teleintent_test(train.parallel     "[parallel]"   integration 600)
@@ -59,7 +60,8 @@ if(TELEINTENT_HAVE_ROS)
 endif()
 # Only the torch-facing tests use the precompiled torch header.
 set_source_files_properties(test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp test_trajectory.cpp
-  test_sim.cpp test_baseline.cpp test_cli.cpp test_import.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+  test_sim.cpp test_baseline.cpp test_cli.cpp test_import.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp
+  test_eval_meters.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 teleintent_test(sim.grasp          "[grasp]"      integration 300)
 teleintent_test(sweep             "[sweep]"      integration 300)
 teleintent_test(grasp.math        "[grasp_math]" unit        120)

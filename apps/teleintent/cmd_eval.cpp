@@ -31,13 +31,10 @@ int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
   const auto run = open_eval_run(cfg);
   const auto r = eval::evaluate_grasp(cfg, run.dir);
   std::printf("episodes        %lld (%lld steps)\n", (long long)r.episodes, (long long)r.steps);
-  const char* thesis_all[3] = {"50.1", "-", "58.1"};
-  const char* thesis_before[3] = {"39.5", "-", "36.9"};
-  for (size_t m = 0; m < r.methods.size(); ++m) {
-    const auto& s = r.methods[m];
+  for (const auto& s : r.methods) {
     std::printf("%-24s all %.1f %% [%.1f, %.1f] (thesis %s), before contact %.1f %% [%.1f, %.1f] (thesis %s)\n",
-                s.method.c_str(), 100 * s.all.estimate, 100 * s.all.lo, 100 * s.all.hi, thesis_all[m],
-                100 * s.before.estimate, 100 * s.before.lo, 100 * s.before.hi, thesis_before[m]);
+                s.method.c_str(), 100 * s.all.estimate, 100 * s.all.lo, 100 * s.all.hi, s.thesis_all.c_str(),
+                100 * s.before.estimate, 100 * s.before.lo, 100 * s.before.hi, s.thesis_before.c_str());
   }
   std::printf("palm cosine     %.3f [%.3f, %.3f] = %.1f deg (thesis 0.948 = 18.55 deg)\n", r.cosine.estimate, r.cosine.lo,
               r.cosine.hi, r.angle_deg);
@@ -61,11 +58,9 @@ int run_eval(const CommonOptions& o) {
   const auto r = eval::evaluate_target(cfg, run.dir);
   std::printf("episodes        %lld (%lld reach-phase steps), baseline beta %.3f /m\n", (long long)r.episodes,
               (long long)r.steps, r.baseline_beta);
-  const double thesis[3] = {81.1, 72.7, 86.6};
-  for (size_t m = 0; m < r.methods.size(); ++m) {
-    const auto& s = r.methods[m];
+  for (const auto& s : r.methods) {
     std::printf("%-16s correct %.1f %% [95 %% CI %.1f, %.1f] (thesis %.1f %%), NLL %.3f, Brier %.3f, ECE %.3f\n",
-                s.method.c_str(), 100 * s.correct.estimate, 100 * s.correct.lo, 100 * s.correct.hi, thesis[m], s.nll,
+                s.method.c_str(), 100 * s.correct.estimate, 100 * s.correct.lo, 100 * s.correct.hi, s.thesis_rate, s.nll,
                 s.brier, s.ece);
   }
   for (const auto& d : r.paired)

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -20,6 +21,8 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/mixture.h"
 #include "teleintent/core/table.h"
+#include "teleintent/eval/figures.h"
+#include "teleintent/eval/meters.h"
 #include "teleintent/eval/target_eval.h"
 #include "teleintent/runs/loss_total.h"
 #include "teleintent/runs/mdn_run.h"
@@ -33,16 +36,46 @@ using namespace teleintent::tables;
 
 namespace {
 
-const char* kMethods[3] = {"Network (mixture mean)", "Network (top component)", "Ray baseline"};
-const char* kKeys[3] = {"mixture_mean", "top_component", "ray_baseline"};
-// Table 4.6 of the thesis scores the mixture mean (§4.2); it has no top-component row.
-const char* kThesisAll[3] = {"50.1", "-", "58.1"};
-const char* kThesisBefore[3] = {"39.5", "-", "36.9"};
+// A method scored: its keys and labels, and the object segment it predicts
+// at a step from the network's mixture (stored-pixel coordinates) and the
+// ray baseline's segment of that step.
+struct Method {
+  const char* key;     // results.json
+  const char* column;  // prefix of its curve-data columns
+  const char* name;    // table rows
+  const char* title;  // figure legends
+  // Table 4.6 of the thesis scores the mixture mean (§4.2); it has no top-component row.
+  const char* thesis_all;
+  const char* thesis_before;
+  int (*segment)(const data::Episode& e, const dist::Mixture2& m, int ray);
+};
+int mean_segment(const data::Episode& e, const dist::Mixture2& m, int) {
+  const auto mp = m.mean_point();
+  return baselines::segment_from_pixel(e, mp[0], mp[1]);
+}
+int top_segment(const data::Episode& e, const dist::Mixture2& m, int) {
+  const int top = m.top_component();
+  return baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]);
+}
+int ray_segment(const data::Episode&, const dist::Mixture2&, int ray) { return ray; }
+
+// The methods scored, in table order; a method is one more line here. The
+// paired table compares the first with the last (network - ray).
+const std::vector<Method> kMethods = {
+    {"mixture_mean", "mean", "Network (mixture mean)", "network (mixture mean)", "50.1", "39.5", mean_segment},
+    {"top_component", "top", "Network (top component)", "network (top component)", "-", "-", top_segment},
+    {"ray_baseline", "ray", "Ray baseline", "ray baseline", "58.1", "36.9", ray_segment}};
+
+size_t method_index(const std::string& key) {
+  for (size_t m = 0; m < kMethods.size(); ++m)
+    if (key == kMethods[m].key) return m;
+  throw Error("grasp evaluation: no method '" + key + "'");
+}
 
 struct EpisodeEval {
   const data::Episode* e = nullptr;
   int64_t T = 0, tc = 0;                 // steps, contact step (>= 1)
-  std::vector<int> seg[3];               // per step: mixture mean, top component, ray baseline
+  std::vector<std::vector<int>> seg;     // per method (kMethods order), per step: the predicted segment
   std::vector<double> cosine;            // per step: palm-normal cosine similarity
   std::vector<double> cosine_current;    // per step: the same for the measured palm normal (baseline)
   std::vector<dist::Mixture2> mixture;   // per step, in stored-pixel coordinates
@@ -85,7 +118,6 @@ double training_seconds(const std::string& run_dir) {
   return s;
 }
 
-int bin_of(double tau, int nb) { return std::clamp(static_cast<int>(std::floor(tau * nb)), 0, nb - 1); }
 
 // ---- OpenCV drawing ---------------------------------------------------------
 
@@ -201,13 +233,10 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   s.rows += x.T;
   const auto ray = baselines::ray_baseline(e);
   const float* pp = tr.palm.data_ptr<float>();
+  x.seg.assign(kMethods.size(), {});
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
-    const auto mp = m.mean_point();
-    const int top = m.top_component();
-    x.seg[0].push_back(baselines::segment_from_pixel(e, mp[0], mp[1]));
-    x.seg[1].push_back(baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]));
-    x.seg[2].push_back(ray[t]);
+    for (size_t k = 0; k < kMethods.size(); ++k) x.seg[k].push_back(kMethods[k].segment(e, m, ray[t]));
     const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
     x.cosine.push_back(cosine_to(p, in.palm));
     x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), in.palm));
@@ -240,65 +269,63 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
   for (size_t i = 0; i < s.eps.size(); ++i) predict_grasp_episode(s, inputs[i], *s.eps[i], s.ev[i]);
 }
 
-// Mean over episodes of the per-episode mean of each tau bin (episodes
-// without a step in a bin are skipped there); `before`: steps before contact.
-std::vector<double> bin_curve(const std::vector<EpisodeEval>& ev, int nb, bool before,
-                              const std::function<double(const EpisodeEval&, int64_t)>& step_value) {
-  std::vector<double> sum(nb, 0), n(nb, 0);
-  for (const auto& x : ev) {
-    std::vector<double> bs(nb, 0), bn(nb, 0);
-    const int64_t end = before ? x.tc : x.T;
-    const double denom = before ? double(x.tc) : double(std::max<int64_t>(1, x.T - 1));
-    for (int64_t t = 0; t < end; ++t) {
-      const int b = bin_of(t / denom, nb);
-      bs[b] += step_value(x, t), bn[b] += 1;
+// Meters of one per-step value over an episode's steps, all episode
+// (tau = t / (T - 1)) and before contact (tau = t / t_contact).
+struct PhaseMeters {
+  EpisodeRateMeter all, before;
+  BinCurveMeter curve_all, curve_before;
+  explicit PhaseMeters(int bins) : curve_all(bins), curve_before(bins) {}
+  void add_episode(const EpisodeEval& x, int bins, const std::function<bool(int64_t)>& ok) {
+    const double denom_all = double(std::max<int64_t>(1, x.T - 1));
+    for (int64_t t = 0; t < x.T; ++t) {
+      const bool v = ok(t);
+      all.add(v);
+      curve_all.add(tau_bin(t / denom_all, bins), v);
+      if (t < x.tc) before.add(v), curve_before.add(tau_bin(t / double(x.tc), bins), v);
     }
-    for (int b = 0; b < nb; ++b)
-      if (bn[b] > 0) sum[b] += bs[b] / bn[b], n[b] += 1;
+    all.end_episode(), before.end_episode(), curve_all.end_episode(), curve_before.end_episode();
   }
-  std::vector<double> c(nb);
-  for (int b = 0; b < nb; ++b) c[b] = n[b] > 0 ? sum[b] / n[b] : NAN;
-  return c;
+};
+
+// Method m's segment correct rates, all episode and before contact, with their curves.
+GraspMethodScore score_grasp_method(const GraspScoring& s, size_t m, const GraspEvalRunConfig& cfg) {
+  const auto& ec = cfg.eval;
+  const auto seed = static_cast<uint64_t>(cfg.common.seed);
+  PhaseMeters pm(ec.bins);
+  for (const auto& x : s.ev) pm.add_episode(x, ec.bins, [&](int64_t t) { return x.seg[m][t] == x.e->grasp.segment; });
+  GraspMethodScore sc;
+  sc.key = kMethods[m].key;
+  sc.method = kMethods[m].name;
+  sc.thesis_all = kMethods[m].thesis_all, sc.thesis_before = kMethods[m].thesis_before;
+  sc.all = pm.all.interval(seed, ec.bootstrap);
+  sc.before = pm.before.interval(seed, ec.bootstrap);
+  sc.episode_all = pm.all.rates(), sc.episode_before = pm.before.rates();
+  sc.curve_all = pm.curve_all.curve(), sc.curve_before = pm.curve_before.curve();
+  return sc;
 }
 
-// Correct rates (all episode, before contact) per method and the palm cosine.
+// Correct rates (all episode, before contact) per method, network - ray
+// paired over episodes, and the palm cosine.
 void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEvalResult& res) {
   const auto& ec = cfg.eval;
   const auto seed = static_cast<uint64_t>(cfg.common.seed);
-  for (int m = 0; m < 3; ++m) {
-    GraspMethodScore sc;
-    sc.method = kMethods[m];
-    std::vector<double> all, before;
-    for (const auto& x : s.ev) {
-      int64_t ok_all = 0, ok_before = 0;
-      for (int64_t t = 0; t < x.T; ++t) {
-        const bool ok = x.seg[m][t] == x.e->grasp.segment;
-        ok_all += ok;
-        if (t < x.tc) ok_before += ok;
-      }
-      all.push_back(double(ok_all) / x.T);
-      before.push_back(double(ok_before) / x.tc);
-    }
-    sc.all = stats::bootstrap_mean(all, seed, ec.bootstrap);
-    sc.before = stats::bootstrap_mean(before, seed, ec.bootstrap);
-    sc.episode_all = all, sc.episode_before = before;
-    auto correct = [m](const EpisodeEval& x, int64_t t) { return double(x.seg[m][t] == x.e->grasp.segment); };
-    sc.curve_all = bin_curve(s.ev, ec.bins, false, correct);
-    sc.curve_before = bin_curve(s.ev, ec.bins, true, correct);
-    res.methods.push_back(sc);
+  for (size_t m = 0; m < kMethods.size(); ++m) res.methods.push_back(score_grasp_method(s, m, cfg));
+  const auto& net = res.methods.front();
+  const auto& ray = res.methods.back();
+  res.mean_minus_ray_all = paired_difference(net.episode_all, ray.episode_all, seed, ec.bootstrap);
+  res.mean_minus_ray_before = paired_difference(net.episode_before, ray.episode_before, seed, ec.bootstrap);
+  std::vector<double> cos_ep, cur_ep;
+  BinCurveMeter cos_curve(ec.bins);
+  for (const auto& x : s.ev) {
+    cos_ep.push_back(stats::mean(x.cosine)), cur_ep.push_back(stats::mean(x.cosine_current));
+    const double denom = double(std::max<int64_t>(1, x.T - 1));
+    for (int64_t t = 0; t < x.T; ++t) cos_curve.add(tau_bin(t / denom, ec.bins), x.cosine[t]);
+    cos_curve.end_episode();
   }
-  std::vector<double> cos_ep, cur_ep, d_all, d_before;
-  for (const auto& x : s.ev) cos_ep.push_back(stats::mean(x.cosine)), cur_ep.push_back(stats::mean(x.cosine_current));
   res.cosine = stats::bootstrap_mean(cos_ep, seed, ec.bootstrap);
   res.cosine_current = stats::bootstrap_mean(cur_ep, seed, ec.bootstrap);
-  const auto& mm = res.methods[0];
-  const auto& ray = res.methods[2];
-  for (size_t i = 0; i < mm.episode_all.size(); ++i)
-    d_all.push_back(mm.episode_all[i] - ray.episode_all[i]), d_before.push_back(mm.episode_before[i] - ray.episode_before[i]);
-  res.mean_minus_ray_all = stats::bootstrap_mean(d_all, seed, ec.bootstrap);
-  res.mean_minus_ray_before = stats::bootstrap_mean(d_before, seed, ec.bootstrap);
   res.angle_deg = std::acos(std::clamp(res.cosine.estimate, -1.0, 1.0)) * 180.0 / M_PI;
-  res.cosine_curve = bin_curve(s.ev, ec.bins, false, [](const EpisodeEval& x, int64_t t) { return x.cosine[t]; });
+  res.cosine_curve = cos_curve.curve();
 }
 
 // Autoencoder scores on the scored episodes' windows (same stride as training):
@@ -394,11 +421,9 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
             "before contact: the steps before label/contact_step. Mean over the " + n_eps +
             " of each episode's correct fraction; percentile bootstrap over episodes (" + std::to_string(ec.bootstrap) +
             " resamples). The ray baseline has no prediction until the hand moves (counted wrong)."};
-  for (int m = 0; m < 3; ++m) {
-    const auto& r = res.methods[m];
-    t46.rows.push_back({kMethods[m], pct(r.all.estimate), pct(r.all.lo), pct(r.all.hi), pct(r.before.estimate),
-                        pct(r.before.lo), pct(r.before.hi), kThesisAll[m], kThesisBefore[m]});
-  }
+  for (const auto& r : res.methods)
+    t46.rows.push_back({r.method, pct(r.all.estimate), pct(r.all.lo), pct(r.all.hi), pct(r.before.estimate),
+                        pct(r.before.lo), pct(r.before.hi), r.thesis_all, r.thesis_before});
   Table tc{"Palm-normal cosine similarity (Fig. 4.5)",
            {"Predictor", "Mean cosine", "95% CI low", "95% CI high", "Angle (deg)", "Thesis cosine", "Thesis angle (deg)"},
            {},
@@ -419,60 +444,55 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
   const auto& db = res.mean_minus_ray_before;
   tp.rows.push_back({"Network (mixture mean) - ray baseline", pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate),
                      pct(db.lo), pct(db.hi)});
-  Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin",
-            {"tau", "mean_all", "top_all", "ray_all", "mean_before", "top_before", "ray_before", "palm_cosine"},
-            {},
+  Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin", {"tau"}, {},
             "All-episode columns and the cosine use tau = t / t_end; before-contact columns tau = t / t_contact."};
+  for (const char* phase : {"_all", "_before"})
+    for (const auto& m : kMethods) cv_.header.push_back(std::string(m.column) + phase);
+  cv_.header.push_back("palm_cosine");
   for (int b = 0; b < ec.bins; ++b) {
     std::vector<std::string> row{fmt((b + 0.5) / ec.bins, 3)};
-    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_all[b], 4));
-    for (int m = 0; m < 3; ++m) row.push_back(fmt(res.methods[m].curve_before[b], 4));
+    for (const auto& m : res.methods) row.push_back(fmt(m.curve_all[b], 4));
+    for (const auto& m : res.methods) row.push_back(fmt(m.curve_before[b], 4));
     row.push_back(fmt(res.cosine_curve[b], 4));
     cv_.rows.push_back(row);
   }
   return {t44, t45, t46, tp, tc, cv_};
 }
 
-// Figs. 4.4a/b (correct rate per tau bin) and 4.5 (palm cosine).
-void plot_grasp_curves(const std::string& out, const GraspEvalResult& res, int nb) {
-  std::ostringstream dat;
-  for (int b = 0; b < nb; ++b) {
-    dat << (b + 0.5) / nb;
-    for (int m = 0; m < 3; ++m) dat << ' ' << res.methods[m].curve_all[b];
-    for (int m = 0; m < 3; ++m) dat << ' ' << res.methods[m].curve_before[b];
-    dat << ' ' << res.cosine_curve[b] << '\n';
+// Figs. 4.4a/b (correct rate per tau bin, one line per method) and 4.5 (palm cosine).
+std::vector<std::string> plot_grasp_curves(const std::string& out, const GraspEvalResult& res, int nb) {
+  std::vector<double> tau;
+  for (int b = 0; b < nb; ++b) tau.push_back((b + 0.5) / nb);
+  std::vector<std::vector<double>> cols;
+  for (const auto& m : res.methods) cols.push_back(m.curve_all);
+  for (const auto& m : res.methods) cols.push_back(m.curve_before);
+  cols.push_back(res.cosine_curve);
+  write_columns(out, "fig_4_4.dat", tau, cols);
+  const int n = static_cast<int>(res.methods.size());
+  LineFigure a{"fig_4_4a_all_episode", "fig_4_4.dat", "Grasp-point correct rate, all episode time",
+               "normalised time t / t_end", "correct rate"};
+  LineFigure b{"fig_4_4b_before_contact", "fig_4_4.dat", "Grasp-point correct rate before contact",
+               "normalised time t / t_contact", "correct rate"};
+  for (int m = 0; m < n; ++m) {
+    a.series.push_back({2 + m, kMethods[m].title});
+    b.series.push_back({2 + n + m, kMethods[m].title});
   }
-  write_file_atomic(out + "/fig_4_4.dat", dat.str());
-  const std::string head = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n"
-                           "set ylabel 'correct rate'\nset yrange [0:1.05]\n";
-  const std::string lines = "u 1:%d w lp lw 2 title 'network (mixture mean)', '' u 1:%d w lp lw 2 title 'network (top "
-                            "component)', '' u 1:%d w lp lw 2 title 'ray baseline'\n";
-  char buf[512];
-  std::snprintf(buf, sizeof buf, lines.c_str(), 2, 3, 4);
-  plot::render(out, "fig_4_4a_all_episode",
-               head + "set output 'fig_4_4a_all_episode.png'\nset title 'Grasp-point correct rate, all episode time'\n"
-                      "set xlabel 'normalised time t / t_end'\nplot 'fig_4_4.dat' " + buf);
-  std::snprintf(buf, sizeof buf, lines.c_str(), 5, 6, 7);
-  plot::render(out, "fig_4_4b_before_contact",
-               head + "set output 'fig_4_4b_before_contact.png'\nset title 'Grasp-point correct rate before contact'\n"
-                      "set xlabel 'normalised time t / t_contact'\nplot 'fig_4_4.dat' " + buf);
-  plot::render(out, "fig_4_5_palm_cosine",
-               "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom left\n"
-               "set output 'fig_4_5_palm_cosine.png'\nset title 'Cosine similarity of the palm-normal prediction'\n"
-               "set xlabel 'normalised time t / t_end'\nset ylabel 'cosine similarity'\nset yrange [*:1.02]\n"
-               "plot 'fig_4_4.dat' u 1:8 w lp lw 2 lc rgb '#00b0c0' title 'mean per bin'" +
-                   (std::isfinite(res.cosine.estimate)
-                        ? ", " + fmt(res.cosine.estimate, 4) +
-                              " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
-                              fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")\n"
-                        : std::string("\n")));
+  LineFigure c{"fig_4_5_palm_cosine", "fig_4_4.dat", "Cosine similarity of the palm-normal prediction",
+               "normalised time t / t_end", "cosine similarity", "[*:1.02]"};
+  c.key = "bottom left";
+  c.series.push_back({2 + 2 * n, "mean per bin", 1, "w lp lw 2 lc rgb '#00b0c0'"});
+  if (std::isfinite(res.cosine.estimate))
+    c.extra_after = fmt(res.cosine.estimate, 4) + " w l lw 2 lc rgb '#d02020' title sprintf('overall mean %.3f (%.1f deg)', " +
+                    fmt(res.cosine.estimate, 4) + ", " + fmt(res.angle_deg, 2) + ")";
+  return {render_lines(out, a), render_lines(out, b), render_lines(out, c)};
 }
 
 // The example of Figs. 4.3, 4.6, 4.7: the named episode, else the first whose
 // top component is right just before contact.
 size_t grasp_example_index(const std::vector<EpisodeEval>& ev, const std::string& name) {
   for (size_t i = 0; i < ev.size(); ++i) {
-    const bool found = !name.empty() ? ev[i].e->name == name : ev[i].seg[1][ev[i].tc - 1] == ev[i].e->grasp.segment;
+    const auto& top = ev[i].seg[method_index("top_component")];
+    const bool found = !name.empty() ? ev[i].e->name == name : top[ev[i].tc - 1] == ev[i].e->grasp.segment;
     if (found) return i;
   }
   if (!name.empty()) throw ConfigError("config key 'eval.example_episode': '" + name + "' is not among the scored episodes");
@@ -564,9 +584,8 @@ void fig_density_sequence(const std::string& out, const EpisodeEval& x, int Hi, 
 json::Json grasp_results_json(const GraspEvalResult& res) {
   using json::Json;
   Json methods = Json::object();
-  for (int m = 0; m < 3; ++m) {
-    const auto& r = res.methods[m];
-    methods[kKeys[m]] = {{"all", json::number(r.all.estimate)},
+  for (const auto& r : res.methods) {
+    methods[r.key] = {{"all", json::number(r.all.estimate)},
                          {"all_ci", json::pair(r.all.lo, r.all.hi)},
                          {"before_contact", json::number(r.before.estimate)},
                          {"before_contact_ci", json::pair(r.before.lo, r.before.hi)}};
@@ -631,9 +650,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
                                           "fig_4_4_4_5_curves"});
   std::string example;
   if (ec.plots) {
-    plot_grasp_curves(out, res, ec.bins);
-    for (const char* p : {"fig_4_4a_all_episode.png", "fig_4_4b_before_contact.png", "fig_4_5_palm_cosine.png"})
-      res.files.push_back(out + "/" + p);
+    for (const auto& f : plot_grasp_curves(out, res, ec.bins)) res.files.push_back(f);
     const auto& x = s.ev[grasp_example_index(s.ev, ec.example_episode)];
     example = x.e->name;
     const int Hi = static_cast<int>(s.H), Wi = static_cast<int>(s.W);

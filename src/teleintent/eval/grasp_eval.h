@@ -47,7 +47,9 @@ struct GraspEvalRunConfig {
 };
 
 struct GraspMethodScore {
-  std::string method;
+  std::string key;     // results.json key: mixture_mean, top_component, ray_baseline
+  std::string method;  // table label
+  std::string thesis_all, thesis_before;  // thesis Table 4.6 (%), "-" where it has no row
   stats::Interval all, before;            // mean per-episode correct rate
   std::vector<double> curve_all, curve_before;  // per tau bin
   std::vector<double> episode_all, episode_before;  // per episode, for paired differences

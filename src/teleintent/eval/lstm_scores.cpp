@@ -6,6 +6,7 @@
 
 #include "teleintent/dist/beta.h"
 #include "teleintent/core/table.h"
+#include "teleintent/eval/meters.h"
 
 namespace teleintent::eval {
 
@@ -16,24 +17,22 @@ LstmScores score_beta_lstm(runs::BetaSeqRun& run, const data::Dataset& ds, const
   const auto prep = runs::prepare_episodes(runs::pick(ds, names), run.cfg.data.features, run.norm, run.cfg.data.C,
                                             run.cfg.data.k_max);
   const auto tracks = runs::predict_beta(run, prep);
-  std::vector<double> all, reach;
+  EpisodeRateMeter all, reach;
   for (size_t i = 0; i < prep.size(); ++i) {
     const auto& e = prep[i];
-    int64_t ok_all = 0, ok_reach = 0;
     const int64_t R = std::max<int64_t>(1, e.reach_end);
     for (int64_t t = 0; t < e.T; ++t) {
       const auto p = dist::cell_probabilities(tracks[i].alpha[t], tracks[i].beta[t], e.u);
       const bool ok = std::max_element(p.begin(), p.end()) - p.begin() == e.target;
-      ok_all += ok;
-      if (t < R) ok_reach += ok;
+      all.add(ok);
+      if (t < R) reach.add(ok);
     }
-    all.push_back(double(ok_all) / e.T);
-    reach.push_back(double(ok_reach) / R);
+    all.end_episode(), reach.end_episode();
   }
   LstmScores s;
   s.episodes = static_cast<int64_t>(prep.size());
-  s.all = stats::bootstrap_mean(all, seed);
-  s.reach = stats::bootstrap_mean(reach, seed);
+  s.all = all.interval(seed, 2000);
+  s.reach = reach.interval(seed, 2000);
   return s;
 }
 

@@ -17,6 +17,8 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/beta.h"
 #include "teleintent/core/table.h"
+#include "teleintent/eval/figures.h"
+#include "teleintent/eval/meters.h"
 #include "teleintent/runs/blended_run.h"
 
 namespace fs = std::filesystem;
@@ -29,7 +31,7 @@ namespace {
 
 struct EpisodeEval {
   const runs::PreparedEpisode* e;
-  std::vector<double> p[3];  // (T, K) per method: lstm, baseline, blended
+  std::vector<std::vector<double>> p;  // per method (kMethods order): (T, K) object probabilities
   int64_t R = 0;             // reach end (exclusive)
   std::vector<double> tau;   // per step, t / t_grab
 };
@@ -76,14 +78,34 @@ std::vector<std::string> style_names(const data::Dataset& ds, const std::vector<
 
 namespace {
 
-// The methods scored, in table order.
+struct TargetScoring;
+
+// A method scored: its keys and labels, and its per-step object
+// probabilities (T, K) on one episode from the blended model's inputs.
 struct Method {
-  const char* key;
-  const char* name;
+  const char* key;    // results.json, curve columns, per-style keys
+  const char* name;   // table rows
+  const char* title;  // figure legends
   double thesis_rate;  // thesis Table 4.3 (%)
+  std::vector<double> (*predict)(TargetScoring& s, const runs::BlendInputs& in);
 };
-const std::vector<Method> kMethods = {
-    {"lstm", "LSTM model", 81.1}, {"baseline", "Baseline method", 72.7}, {"blended", "Blended model", 86.6}};
+std::vector<double> lstm_p(TargetScoring&, const runs::BlendInputs& in) { return in.lstm_p; }
+std::vector<double> baseline_p(TargetScoring&, const runs::BlendInputs& in) { return in.base_p; }
+std::vector<double> blended_p(TargetScoring& s, const runs::BlendInputs& in);
+
+// The methods scored, in table order; a method is one more line here.
+const std::vector<Method> kMethods = {{"lstm", "LSTM model", "LSTM", 81.1, lstm_p},
+                                      {"baseline", "Baseline method", "baseline", 72.7, baseline_p},
+                                      {"blended", "Blended model", "blended", 86.6, blended_p}};
+// The paired comparisons a - b of the report, by method key.
+const std::vector<std::pair<std::string, std::string>> kPaired = {
+    {"blended", "baseline"}, {"lstm", "baseline"}, {"blended", "lstm"}};
+
+size_t method_index(const std::string& key) {
+  for (size_t m = 0; m < kMethods.size(); ++m)
+    if (key == kMethods[m].key) return m;
+  throw Error("target evaluation: no method '" + key + "'");
+}
 
 // The runs and data scored, and each episode's per-method probabilities.
 struct TargetScoring {
@@ -97,6 +119,8 @@ struct TargetScoring {
   int K = 0;
   double lstm_loss = 0, blend_loss = 0;  // test-set means, same definitions as in training
 };
+
+std::vector<double> blended_p(TargetScoring& s, const runs::BlendInputs& in) { return runs::predict_blended(s.blend, in); }
 
 // One step's LSTM loss, as the run's training loss defines it.
 double lstm_step_loss(dist::BetaLoss kind, const runs::PreparedEpisode& e, double a, double b, int64_t t, double k_max) {
@@ -137,9 +161,7 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
     if (in.dim != s.blend.dim)
       throw DataError(s.file + ": the blended model expects " + std::to_string(s.blend.dim) +
                       " inputs, this data gives " + std::to_string(in.dim));
-    x.p[0] = in.lstm_p;
-    x.p[1] = in.base_p;
-    x.p[2] = runs::predict_blended(s.blend, in);
+    for (const auto& m : kMethods) x.p.push_back(m.predict(s, in));
     x.R = std::max<int64_t>(1, e.reach_end);
     const auto& time = e.source->time;
     const double t_end = time[std::min<int64_t>(x.R, e.T - 1)] - time[0];
@@ -148,84 +170,77 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
     for (int64_t t = 0; t < lstm_end; ++t, ++lstm_rows)
       lstm_loss += lstm_step_loss(loss_kind, e, s.tracks[i].alpha[t], s.tracks[i].beta[t], t, lc.k_max);
     const int64_t blend_end = s.blend.cfg.blend.phase == "reach" ? x.R : e.T;
-    for (int64_t t = 0; t < blend_end; ++t, ++blend_rows) blend_loss += -std::log(std::max(1e-300, x.p[2][t * s.K + e.target]));
+    const auto& bp = x.p[method_index("blended")];
+    for (int64_t t = 0; t < blend_end; ++t, ++blend_rows) blend_loss += -std::log(std::max(1e-300, bp[t * s.K + e.target]));
   }
   s.lstm_loss = lstm_loss / std::max<int64_t>(1, lstm_rows);
   s.blend_loss = blend_loss / std::max<int64_t>(1, blend_rows);
 }
 
-// Reliability bins of the top probability (the ECE and the diagram).
-struct ReliabilityMeter {
-  std::vector<double> conf, acc, n;
-  explicit ReliabilityMeter(int bins) : conf(bins), acc(bins), n(bins) {}
-  void add(double c, bool ok) {
-    const int b = std::min(int(n.size()) - 1, static_cast<int>(c * n.size()));
-    conf[b] += c, acc[b] += ok, n[b] += 1;
+// One method's meters over the reach phase (eval/meters.h).
+struct MethodMeters {
+  EpisodeRateMeter correct;
+  NllMeter nll;
+  BrierMeter brier;
+  ReliabilityMeter reliability;
+  EarlinessMeter earliness;
+  BinCurveMeter curve, curve_p;  // per tau bin: correct, P(intended)
+  MethodMeters(int bins, int calibration_bins) : reliability(calibration_bins), curve(bins), curve_p(bins) {}
+  void add(const double* p, int K, int64_t target, double tau, int bins) {
+    const int64_t pred = std::max_element(p, p + K) - p;
+    const bool ok = pred == target;
+    const int b = tau_bin(tau, bins);
+    correct.add(ok);
+    curve.add(b, ok);
+    curve_p.add(b, p[target]);
+    nll.add(p, target);
+    brier.add(p, K, target);
+    reliability.add(p[pred], ok);
+    earliness.add(ok, tau);
   }
-  double ece(double total) const {
-    double e = 0;
-    for (size_t c = 0; c < n.size(); ++c)
-      if (n[c] > 0) e += n[c] / total * std::abs(acc[c] / n[c] - conf[c] / n[c]);
-    return e;
+  void end_episode() {
+    correct.end_episode();
+    curve.end_episode();
+    curve_p.end_episode();
+    earliness.end_episode();
   }
 };
 
 // Method m's scores over the reach phase: correct rate (bootstrap CI), NLL,
-// Brier, ECE, earliness and the per-tau-bin curves; `steps` = steps scored.
-MethodScore score_method(const std::vector<EpisodeEval>& ev, int m, int K, const TargetEvalRunConfig& cfg,
-                         ReliabilityMeter& rel, int64_t& steps) {
+// Brier, ECE, earliness and the per-tau-bin curves.
+MethodScore score_method(const std::vector<EpisodeEval>& ev, size_t m, int K, const TargetEvalRunConfig& cfg,
+                         MethodMeters& mm) {
   const int nb = cfg.eval.bins;
-  MethodScore s;
-  s.method = kMethods[m].name;
-  std::vector<double> rates, early;
-  std::vector<double> bin_sum(nb, 0), bin_p(nb, 0), bin_eps(nb, 0);
-  double nll = 0, brier = 0, n = 0, final_ok = 0;
   for (const auto& x : ev) {
-    const auto& e = *x.e;
-    int64_t correct = 0, last_wrong = -1;
-    std::vector<double> bc(nb, 0), bp(nb, 0), bn(nb, 0);
-    for (int64_t t = 0; t < x.R; ++t) {
-      const int64_t pred = argmax_row(x.p[m], t, K);
-      const bool ok = pred == e.target;
-      correct += ok;
-      if (!ok) last_wrong = t;
-      const int b = std::min(nb - 1, static_cast<int>(std::floor(x.tau[t] * nb)));
-      const double pt = x.p[m][t * K + e.target];
-      bc[b] += ok, bp[b] += pt, bn[b] += 1;
-      nll += -std::log(std::max(pt, 1e-12));
-      for (int k = 0; k < K; ++k) brier += std::pow(x.p[m][t * K + k] - (k == e.target), 2);
-      rel.add(x.p[m][t * K + pred], ok);
-      n += 1;
-    }
-    rates.push_back(double(correct) / x.R);
-    early.push_back(last_wrong < 0 ? 0.0 : last_wrong + 1 >= x.R ? 1.0 : x.tau[last_wrong + 1]);
-    final_ok += last_wrong != x.R - 1;
-    for (int b = 0; b < nb; ++b)
-      if (bn[b] > 0) bin_sum[b] += bc[b] / bn[b], bin_p[b] += bp[b] / bn[b], bin_eps[b] += 1;
+    for (int64_t t = 0; t < x.R; ++t) mm.add(x.p[m].data() + t * K, K, x.e->target, x.tau[t], nb);
+    mm.end_episode();
   }
-  s.correct = stats::bootstrap_mean(rates, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
-  s.episode_rates = rates;
-  s.nll = nll / n;
-  s.brier = brier / n;
-  s.ece = rel.ece(n);
-  s.earliness_mean = stats::mean(early);
-  s.earliness_median = stats::median(early);
-  s.final_correct = final_ok / ev.size();
-  for (int b = 0; b < nb; ++b) {
-    s.curve.push_back(bin_eps[b] > 0 ? bin_sum[b] / bin_eps[b] : NAN);
-    s.curve_p.push_back(bin_eps[b] > 0 ? bin_p[b] / bin_eps[b] : NAN);
-  }
-  steps = static_cast<int64_t>(n);
+  MethodScore s;
+  s.key = kMethods[m].key;
+  s.method = kMethods[m].name;
+  s.thesis_rate = kMethods[m].thesis_rate;
+  s.correct = mm.correct.interval(static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
+  s.episode_rates = mm.correct.rates();
+  s.nll = mm.nll.value();
+  s.brier = mm.brier.value();
+  s.ece = mm.reliability.ece();
+  s.earliness_mean = mm.earliness.mean();
+  s.earliness_median = mm.earliness.median();
+  s.final_correct = mm.earliness.final_correct();
+  s.curve = mm.curve.curve();
+  s.curve_p = mm.curve_p.curve();
   return s;
 }
 
-// Blended - baseline, LSTM - baseline and blended - LSTM over the same episodes.
+// The paired differences of kPaired over the same episodes.
 std::vector<PairedDifference> paired_differences(const std::vector<MethodScore>& m, const TargetEvalRunConfig& cfg) {
   std::vector<PairedDifference> out;
-  for (const auto& [a, b] : {std::pair<int, int>{2, 1}, {0, 1}, {2, 0}}) {
-    std::vector<double> d(m[a].episode_rates.size());
-    for (size_t i = 0; i < d.size(); ++i) d[i] = m[a].episode_rates[i] - m[b].episode_rates[i];
-    out.push_back({m[a].method, m[b].method, stats::bootstrap_mean(d, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap)});
+  for (const auto& [a, b] : kPaired) {
+    const auto& ra = m[method_index(a)];
+    const auto& rb = m[method_index(b)];
+    out.push_back({ra.method, rb.method, a + "_minus_" + b,
+                   paired_difference(ra.episode_rates, rb.episode_rates, static_cast<uint64_t>(cfg.common.seed),
+                                     cfg.eval.bootstrap)});
   }
   return out;
 }
@@ -239,34 +254,38 @@ std::vector<StyleScore> style_scores(const TargetScoring& s, const std::vector<M
     if (!s.ev[i].e->source->operator_style.empty()) by_style[s.ev[i].e->source->operator_style].push_back(i);
   std::vector<StyleScore> out;
   if (by_style.size() < 2) return out;
+  const auto& blended = m[method_index("blended")].episode_rates;
+  const auto& baseline = m[method_index("baseline")].episode_rates;
   for (const auto& [style, idx] : by_style) {
     StyleScore sc;
     sc.style = style;
     sc.episodes = static_cast<int64_t>(idx.size());
-    std::vector<double> d;
+    sc.rate.assign(m.size(), 0.0);
+    std::vector<double> a, b;
     for (size_t i : idx) {
-      for (int k = 0; k < 3; ++k) sc.rate[k] += m[k].episode_rates[i] / idx.size();
-      d.push_back(m[2].episode_rates[i] - m[1].episode_rates[i]);
+      for (size_t k = 0; k < m.size(); ++k) sc.rate[k] += m[k].episode_rates[i] / idx.size();
+      a.push_back(blended[i]), b.push_back(baseline[i]);
     }
-    sc.blended_minus_baseline = stats::bootstrap_mean(d, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
+    sc.blended_minus_baseline = paired_difference(a, b, static_cast<uint64_t>(cfg.common.seed), cfg.eval.bootstrap);
     out.push_back(sc);
   }
   return out;
 }
 
 Table style_table(const TargetEvalResult& res, const TargetEvalConfig& ec) {
-  Table t{"Correct rate per operator style (beyond the thesis)",
-          {"Style", "Episodes", res.methods[0].method + " (%)", "Baseline method (%)", "Blended model (%)",
-           "Blended - baseline (points)",
-           "95% CI low", "95% CI high"},
-          {},
+  Table t{"Correct rate per operator style (beyond the thesis)", {"Style", "Episodes"}, {},
           "Reach-phase correct rate as in Table 4.3, over the episodes (split '" + ec.split +
               "') of each simulated operator style (episode attribute operator_style, docs/simulator.md); "
               "paired bootstrap over the style's episodes."};
-  for (const auto& sc : res.styles)
-    t.rows.push_back({sc.style, std::to_string(sc.episodes), pct(sc.rate[0]), pct(sc.rate[1]), pct(sc.rate[2]),
-                      pct(sc.blended_minus_baseline.estimate), pct(sc.blended_minus_baseline.lo),
-                      pct(sc.blended_minus_baseline.hi)});
+  for (const auto& m : res.methods) t.header.push_back(m.method + " (%)");
+  for (const char* h : {"Blended - baseline (points)", "95% CI low", "95% CI high"}) t.header.push_back(h);
+  for (const auto& sc : res.styles) {
+    std::vector<std::string> row{sc.style, std::to_string(sc.episodes)};
+    for (double r : sc.rate) row.push_back(pct(r));
+    for (double v : {sc.blended_minus_baseline.estimate, sc.blended_minus_baseline.lo, sc.blended_minus_baseline.hi})
+      row.push_back(pct(v));
+    t.rows.push_back(row);
+  }
   return t;
 }
 
@@ -305,10 +324,8 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
             {},
             "Earliness: the normalised time tau = t / t_grab after which the prediction stays correct until the grab "
             "(1 = not correct at the end, 0 = correct throughout)."};
-  for (size_t m = 0; m < kMethods.size(); ++m) {
-    const auto& r = res.methods[m];
-    t43.rows.push_back({r.method, pct(r.correct.estimate), pct(r.correct.lo), pct(r.correct.hi),
-                        fmt(kMethods[m].thesis_rate)});
+  for (const auto& r : res.methods) {
+    t43.rows.push_back({r.method, pct(r.correct.estimate), pct(r.correct.lo), pct(r.correct.hi), fmt(r.thesis_rate)});
     cal.rows.push_back({r.method, fmt(r.nll, 4), fmt(r.brier, 4), fmt(r.ece, 4)});
     ear.rows.push_back({r.method, fmt(r.earliness_mean, 3), fmt(r.earliness_median, 3), pct(r.final_correct)});
   }
@@ -322,8 +339,8 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
   for (const auto& d : res.paired)
     paired.rows.push_back({d.a + " - " + d.b, pct(d.diff.estimate), pct(d.diff.lo), pct(d.diff.hi)});
   Table curve{"Figure 4.1 data - correct rate and P(intended object) per normalised-time bin", {"tau"}, {}, ""};
-  for (const auto& m : kMethods) curve.header.push_back(std::string(m.key) + "_correct");
-  for (const auto& m : kMethods) curve.header.push_back(std::string(m.key) + "_p");
+  for (const auto& m : res.methods) curve.header.push_back(m.key + "_correct");
+  for (const auto& m : res.methods) curve.header.push_back(m.key + "_p");
   for (int b = 0; b < ec.bins; ++b) {
     std::vector<std::string> row{fmt((b + 0.5) / ec.bins, 3)};
     for (const auto& r : res.methods) row.push_back(fmt(r.curve[b], 4));
@@ -333,51 +350,51 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
   return {t42, t43, cal, ear, paired, curve};
 }
 
-const char* kPlotHead = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key bottom right\n";
-
-// Fig. 4.1a/b: correct rate and P(intended object) per tau bin.
-void plot_curves(const std::string& out, const TargetEvalResult& res, int nb) {
-  std::ostringstream dat;
-  for (int b = 0; b < nb; ++b) {
-    dat << (b + 0.5) / nb;
-    for (const auto& r : res.methods) dat << ' ' << r.curve[b];
-    for (const auto& r : res.methods) dat << ' ' << r.curve_p[b];
-    dat << '\n';
+// Fig. 4.1a/b: correct rate and P(intended object) per tau bin, one line per method.
+std::vector<std::string> plot_curves(const std::string& out, const TargetEvalResult& res, int nb) {
+  std::vector<double> tau;
+  for (int b = 0; b < nb; ++b) tau.push_back((b + 0.5) / nb);
+  std::vector<std::vector<double>> cols;
+  for (const auto& r : res.methods) cols.push_back(r.curve);
+  for (const auto& r : res.methods) cols.push_back(r.curve_p);
+  write_columns(out, "fig_4_1.dat", tau, cols);
+  const int n = static_cast<int>(res.methods.size());
+  LineFigure a{"fig_4_1a_correct_rate", "fig_4_1.dat", "Average correct rate of the predicted target",
+               "normalised time t / t_grab", "correct rate"};
+  LineFigure b{"fig_4_1b_target_probability", "fig_4_1.dat", "Probability of the intended object",
+               "normalised time t / t_grab", "P(intended object)"};
+  for (int m = 0; m < n; ++m) {
+    a.series.push_back({2 + m, kMethods[m].title});
+    b.series.push_back({2 + n + m, kMethods[m].title});
   }
-  write_file_atomic(out + "/fig_4_1.dat", dat.str());
-  const std::string head = kPlotHead;
-  plot::render(out, "fig_4_1a_correct_rate",
-               head + "set output 'fig_4_1a_correct_rate.png'\nset title 'Average correct rate of the predicted target'\n"
-                      "set xlabel 'normalised time t / t_grab'\nset ylabel 'correct rate'\nset yrange [0:1.05]\n"
-                      "plot 'fig_4_1.dat' u 1:2 w lp lw 2 title 'LSTM', '' u 1:3 w lp lw 2 title 'baseline', "
-                      "'' u 1:4 w lp lw 2 title 'blended'\n");
-  plot::render(out, "fig_4_1b_target_probability",
-               head + "set output 'fig_4_1b_target_probability.png'\nset title 'Probability of the intended object'\n"
-                      "set xlabel 'normalised time t / t_grab'\nset ylabel 'P(intended object)'\nset yrange [0:1.05]\n"
-                      "plot 'fig_4_1.dat' u 1:5 w lp lw 2 title 'LSTM', '' u 1:6 w lp lw 2 title 'baseline', "
-                      "'' u 1:7 w lp lw 2 title 'blended'\n");
+  return {render_lines(out, a), render_lines(out, b)};
 }
 
-void plot_reliability(const std::string& out, const std::vector<ReliabilityMeter>& rel) {
-  std::ostringstream dat;
-  const size_t cb = rel[0].n.size();
+// The reliability diagram: accuracy against confidence per method.
+std::string plot_reliability(const std::string& out, const std::vector<MethodMeters>& mm) {
+  const size_t cb = mm[0].reliability.bins();
+  std::vector<double> mid;
+  std::vector<std::vector<double>> cols(2 * mm.size());
   for (size_t c = 0; c < cb; ++c) {
-    dat << (c + 0.5) / cb;
-    for (const auto& r : rel)
-      dat << ' ' << (r.n[c] > 0 ? r.conf[c] / r.n[c] : NAN) << ' ' << (r.n[c] > 0 ? r.acc[c] / r.n[c] : NAN);
-    dat << '\n';
+    mid.push_back((c + 0.5) / cb);
+    for (size_t m = 0; m < mm.size(); ++m) {
+      cols[2 * m].push_back(mm[m].reliability.confidence(c));
+      cols[2 * m + 1].push_back(mm[m].reliability.accuracy(c));
+    }
   }
-  write_file_atomic(out + "/reliability.dat", dat.str());
-  plot::render(out, "reliability",
-               std::string(kPlotHead) +
-                   "set output 'reliability.png'\nset title 'Reliability diagram (reach phase)'\nset size square\n"
-                   "set xlabel 'confidence (top probability)'\nset ylabel 'accuracy'\nset xrange [0:1]\nset yrange [0:1]\n"
-                   "plot x w l dt 2 lc rgb 'gray' title 'perfect', 'reliability.dat' u 2:3 w lp lw 2 title 'LSTM', "
-                   "'' u 4:5 w lp lw 2 title 'baseline', '' u 6:7 w lp lw 2 title 'blended'\n");
+  write_columns(out, "reliability.dat", mid, cols);
+  LineFigure f{"reliability", "reliability.dat", "Reliability diagram (reach phase)", "confidence (top probability)",
+               "accuracy", "[0:1]", "[0:1]"};
+  f.extra_setup = "set size square\n";
+  f.extra_before = "x w l dt 2 lc rgb 'gray' title 'perfect'";
+  for (size_t m = 0; m < mm.size(); ++m)
+    f.series.push_back({static_cast<int>(3 + 2 * m), kMethods[m].title, static_cast<int>(2 + 2 * m)});
+  return render_lines(out, f);
 }
 
 // The Fig. 4.2 example: the named episode, else the one where LSTM and baseline disagree most.
 size_t example_index(const std::vector<EpisodeEval>& ev, const std::string& name, int K) {
+  const size_t lstm = method_index("lstm"), base = method_index("baseline");
   size_t ex = 0;
   int64_t most = -1;
   for (size_t i = 0; i < ev.size(); ++i) {
@@ -386,7 +403,7 @@ size_t example_index(const std::vector<EpisodeEval>& ev, const std::string& name
       continue;
     }
     int64_t d = 0;
-    for (int64_t t = 0; t < ev[i].R; ++t) d += argmax_row(ev[i].p[0], t, K) != argmax_row(ev[i].p[1], t, K);
+    for (int64_t t = 0; t < ev[i].R; ++t) d += argmax_row(ev[i].p[lstm], t, K) != argmax_row(ev[i].p[base], t, K);
     if (d > most) most = d, ex = i;
   }
   return ex;
@@ -395,11 +412,12 @@ size_t example_index(const std::vector<EpisodeEval>& ev, const std::string& name
 // Fig. 4.2: the example's trajectory coloured by the blended prediction, and each method's prediction over tau.
 void plot_example(const std::string& out, const EpisodeEval& x, int K) {
   const auto& src = *x.e->source;
+  const size_t blended = method_index("blended");
   std::ostringstream traj, pred, objs, obst;
   for (int64_t t = 0; t < x.R; ++t) {
-    traj << src.effector_position[t][0] << ' ' << src.effector_position[t][1] << ' ' << argmax_row(x.p[2], t, K) << '\n';
+    traj << src.effector_position[t][0] << ' ' << src.effector_position[t][1] << ' ' << argmax_row(x.p[blended], t, K) << '\n';
     pred << x.tau[t];
-    for (int m = 0; m < 3; ++m) pred << ' ' << argmax_row(x.p[m], t, K) + (m - 1) * 0.06;
+    for (size_t m = 0; m < x.p.size(); ++m) pred << ' ' << argmax_row(x.p[m], t, K) + (double(m) - 1) * 0.06;
     pred << ' ' << x.e->target << '\n';
   }
   for (int k = 0; k < K; ++k)
@@ -410,6 +428,9 @@ void plot_example(const std::string& out, const EpisodeEval& x, int K) {
   write_file_atomic(out + "/fig_4_2_pred.dat", pred.str());
   write_file_atomic(out + "/fig_4_2_objects.dat", objs.str());
   write_file_atomic(out + "/fig_4_2_obstacles.dat", obst.str());
+  std::string methods;
+  for (size_t m = 0; m < x.p.size(); ++m)
+    methods += ", '' u 1:" + std::to_string(2 + m) + " w p pt 7 ps 0.5 title '" + kMethods[m].title + "'";
   plot::render(out, "fig_4_2_episode",
                "set terminal pngcairo size 1400,600 font ',11' noenhanced\nset output 'fig_4_2_episode.png'\n"
                "set multiplot layout 1,2 title 'Prediction over time, episode " + plot::text(x.e->name) + " (" + plot::text(x.e->group) +
@@ -422,9 +443,8 @@ void plot_example(const std::string& out, const EpisodeEval& x, int K) {
                    "'fig_4_2_traj.dat' u 1:2:3 w p pt 7 ps 0.6 lc palette title 'gripper (coloured by prediction)'\n"
                    "set size noratio\nunset colorbox\nset xlabel 'normalised time t / t_grab'\nset ylabel 'predicted object'\n"
                    "set ytics 1\nset yrange [-0.5:" + std::to_string(K - 0.5) + "]\nset key bottom right\n"
-                   "plot 'fig_4_2_pred.dat' u 1:5 w l lw 6 lc rgb '#c0c0c0' title 'true target', "
-                   "'' u 1:2 w p pt 7 ps 0.5 title 'LSTM', '' u 1:3 w p pt 7 ps 0.5 title 'baseline', "
-                   "'' u 1:4 w p pt 7 ps 0.5 title 'blended'\nunset multiplot\n");
+                   "plot 'fig_4_2_pred.dat' u 1:" + std::to_string(2 + x.p.size()) +
+                   " w l lw 6 lc rgb '#c0c0c0' title 'true target'" + methods + "\nunset multiplot\n");
 }
 
 // Fig. 3.3: the example's Beta density over the line early and late in the reach.
@@ -458,17 +478,16 @@ void plot_beta_density(const std::string& out, const EpisodeEval& x, const runs:
 json::Json results_json(const TargetScoring& s, const TargetEvalResult& res) {
   using json::Json;
   Json methods = Json::object(), paired = Json::object();
-  for (size_t m = 0; m < kMethods.size(); ++m) {
+  for (size_t m = 0; m < res.methods.size(); ++m) {
     const auto& r = res.methods[m];
-    methods[kMethods[m].key] = {{"correct_rate", json::number(r.correct.estimate)}, {"ci_low", json::number(r.correct.lo)},
+    methods[r.key] = {{"correct_rate", json::number(r.correct.estimate)}, {"ci_low", json::number(r.correct.lo)},
                                 {"ci_high", json::number(r.correct.hi)},        {"nll", json::number(r.nll)},
                                 {"brier", json::number(r.brier)},               {"ece", json::number(r.ece)},
                                 {"earliness_mean", json::number(r.earliness_mean)}};
   }
-  static const char* keys[] = {"blended_minus_baseline", "lstm_minus_baseline", "blended_minus_lstm"};
-  for (size_t i = 0; i < res.paired.size(); ++i) {
-    const auto& d = res.paired[i].diff;
-    paired[keys[i]] = {{"estimate", json::number(d.estimate)}, {"ci_low", json::number(d.lo)}, {"ci_high", json::number(d.hi)}};
+  for (const auto& p : res.paired) {
+    const auto& d = p.diff;
+    paired[p.key] = {{"estimate", json::number(d.estimate)}, {"ci_low", json::number(d.lo)}, {"ci_high", json::number(d.hi)}};
   }
   Json js = {{"episodes", res.episodes},
              {"steps", res.steps},
@@ -478,14 +497,14 @@ json::Json results_json(const TargetScoring& s, const TargetEvalResult& res) {
              {"paired", paired}};
   if (!res.styles.empty()) {
     Json per = Json::object();
-    for (const auto& sc : res.styles)
-      per[sc.style] = {{"episodes", sc.episodes},
-                       {"lstm", json::number(sc.rate[0])},
-                       {"baseline", json::number(sc.rate[1])},
-                       {"blended", json::number(sc.rate[2])},
-                       {"blended_minus_baseline", json::number(sc.blended_minus_baseline.estimate)},
-                       {"ci_low", json::number(sc.blended_minus_baseline.lo)},
-                       {"ci_high", json::number(sc.blended_minus_baseline.hi)}};
+    for (const auto& sc : res.styles) {
+      Json row = {{"episodes", sc.episodes}};
+      for (size_t m = 0; m < res.methods.size(); ++m) row[res.methods[m].key] = json::number(sc.rate[m]);
+      row["blended_minus_baseline"] = json::number(sc.blended_minus_baseline.estimate);
+      row["ci_low"] = json::number(sc.blended_minus_baseline.lo);
+      row["ci_high"] = json::number(sc.blended_minus_baseline.hi);
+      per[sc.style] = row;
+    }
     js["per_style"] = per;
   }
   return js;
@@ -519,10 +538,10 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   TargetEvalResult res;
   res.episodes = static_cast<int64_t>(s.ev.size());
   res.baseline_beta = s.blend.baseline_beta;
-  std::vector<ReliabilityMeter> rel(kMethods.size(), ReliabilityMeter(ec.calibration_bins));
-  for (size_t m = 0; m < kMethods.size(); ++m)
-    res.methods.push_back(score_method(s.ev, static_cast<int>(m), s.K, cfg, rel[m], res.steps));
-  res.methods[0].method = s.lstm.kind->label;  // the sequence model's kind (runs/model_kinds.h)
+  for (const auto& x : s.ev) res.steps += x.R;
+  std::vector<MethodMeters> meters(kMethods.size(), MethodMeters(ec.bins, ec.calibration_bins));
+  for (size_t m = 0; m < kMethods.size(); ++m) res.methods.push_back(score_method(s.ev, m, s.K, cfg, meters[m]));
+  res.methods[method_index("lstm")].method = s.lstm.kind->label;  // the sequence model's kind (runs/model_kinds.h)
   res.paired = paired_differences(res.methods, cfg);
   res.styles = style_scores(s, res.methods, cfg);
   auto tables = target_tables(s, res, ec);
@@ -534,14 +553,12 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   }
   res.files = write_tables(out, tables, names);
   if (ec.plots) {
-    plot_curves(out, res, ec.bins);
-    plot_reliability(out, rel);
+    for (const auto& f : plot_curves(out, res, ec.bins)) res.files.push_back(f);
+    res.files.push_back(plot_reliability(out, meters));
     const size_t ex = example_index(s.ev, ec.example_episode, s.K);
     plot_example(out, s.ev[ex], s.K);
     plot_beta_density(out, s.ev[ex], s.tracks[ex], s.K);
-    for (const char* p : {"fig_4_1a_correct_rate.png", "fig_4_1b_target_probability.png", "reliability.png",
-                          "fig_4_2_episode.png", "fig_3_3_beta_density.png"})
-      res.files.push_back(out + "/" + p);
+    for (const char* p : {"fig_4_2_episode.png", "fig_3_3_beta_density.png"}) res.files.push_back(out + "/" + p);
   }
   write_target_report(out, s, ec, tables, res);
   return res;

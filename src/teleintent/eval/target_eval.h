@@ -3,6 +3,7 @@
 // episodes over the reach phase, with the tables (4.2, 4.3, calibration,
 // earliness) and figures (3.3, 4.1a, 4.1b, 4.2, reliability) of the thesis.
 #pragma once
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -52,7 +53,9 @@ struct TargetEvalRunConfig {
 };
 
 struct MethodScore {
-  std::string method;
+  std::string key;     // results.json key: lstm, baseline, blended
+  std::string method;  // table label
+  double thesis_rate = NAN;  // thesis Table 4.3 (%)
   stats::Interval correct;  // mean per-episode reach-phase correct rate
   double nll = 0, brier = 0, ece = 0;
   double earliness_mean = 0, earliness_median = 0, final_correct = 0;
@@ -64,6 +67,7 @@ struct MethodScore {
 // of the correct rate (a - b), with a percentile bootstrap over episodes.
 struct PairedDifference {
   std::string a, b;
+  std::string key;  // results.json key, e.g. blended_minus_baseline
   stats::Interval diff;
 };
 
@@ -71,7 +75,7 @@ struct PairedDifference {
 struct StyleScore {
   std::string style;
   int64_t episodes = 0;
-  double rate[3] = {0, 0, 0};          // lstm, baseline, blended
+  std::vector<double> rate;  // per method, in TargetEvalResult::methods order
   stats::Interval blended_minus_baseline;
 };
 
