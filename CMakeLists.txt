@@ -38,6 +38,8 @@ find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
+option(TELEINTENT_SANITIZE "build with -fsanitize=address,undefined (scripts/sanitize.sh)" OFF)
+
 # ROS 1 (Debian's catkin-built packages: each config sets <pkg>_INCLUDE_DIRS
 # and <pkg>_LIBRARIES). Needs Python3_EXECUTABLE=/usr/bin/python3 (above).
 option(TELEINTENT_ROS "build rosbag import and the teleintent_ros node when ROS 1 is found" ON)
@@ -61,8 +63,9 @@ if(TELEINTENT_ROS)
   find_program(ROSCORE_EXECUTABLE roscore)
 endif()
 message(STATUS "teleintent: ROS 1 support ${TELEINTENT_HAVE_ROS}")
-# In CI the ROS tests must not vanish silently: ROS off or no roscore is an error.
-if("$ENV{CI}" STREQUAL "true")
+# In CI the ROS tests must not vanish silently: ROS off or no roscore is an error
+# (except in the sanitizer build, which runs the unit label only: no ROS test).
+if("$ENV{CI}" STREQUAL "true" AND NOT TELEINTENT_SANITIZE)
   if(NOT TELEINTENT_HAVE_ROS)
     if(TELEINTENT_ROS)
       message(FATAL_ERROR "CI=true: ROS 1 support is off (package ${TELEINTENT_ROS_MISSING} not found); "
@@ -88,6 +91,16 @@ if(TELEINTENT_FUZZ)
     message(FATAL_ERROR "TELEINTENT_FUZZ=ON needs clang (scripts/fuzz.sh sets CMAKE_CXX_COMPILER=clang++-14)")
   endif()
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Sanitizer test build (scripts/sanitize.sh, what .ci/run runs): the project's
+# code under AddressSanitizer and UndefinedBehaviorSanitizer, any compiler; a
+# UBSan finding aborts so that the test fails. Third-party libraries (libtorch,
+# HDF5, OpenBLAS) are not instrumented.
+if(TELEINTENT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
     -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()

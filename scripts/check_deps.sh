@@ -2,11 +2,13 @@
 # Proves that scripts/setup.sh's package list is complete for what the build
 # and the commands really use (run by .ci/run after the build).
 #
-#   scripts/check_deps.sh [--build DIR] [--setup FILE] [--fuzz DIR]
+#   scripts/check_deps.sh [--build DIR] [--setup FILE] [--fuzz DIR] [--sanitize DIR]
 #
 # With --fuzz DIR (the clang build of scripts/fuzz.sh) it also checks that
 # build's headers and executables, clang++-14 and the libFuzzer runtime
-# against PKGS + FUZZ_PKGS (`setup.sh --fuzz`).
+# against PKGS + FUZZ_PKGS (`setup.sh --fuzz`). With --sanitize DIR (the
+# ASan/UBSan build of scripts/sanitize.sh) it checks that build's headers and
+# test executables (libasan, libubsan) against PKGS, like the main build.
 #
 # It collects
 #   - every system header the build used (the compiler's dependency files,
@@ -28,13 +30,15 @@ cd "$(dirname "$0")/.."
 BUILD_DIR=build
 SETUP=scripts/setup.sh
 FUZZ_BUILD=""
+SAN_BUILD=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --build) BUILD_DIR=$2; shift 2 ;;
     --setup) SETUP=$2; shift 2 ;;
     --fuzz) FUZZ_BUILD=$2; shift 2 ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
-    *) echo "check_deps.sh: unknown argument '$1' (expected --build DIR, --setup FILE or --fuzz DIR)" >&2; exit 2 ;;
+    --sanitize) SAN_BUILD=$2; shift 2 ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    *) echo "check_deps.sh: unknown argument '$1' (expected --build DIR, --setup FILE, --fuzz DIR or --sanitize DIR)" >&2; exit 2 ;;
   esac
 done
 [ -d "$BUILD_DIR" ] || { echo "check_deps.sh: build folder '$BUILD_DIR' not found (run scripts/setup.sh first)" >&2; exit 2; }
@@ -48,6 +52,7 @@ done
 PKGS=(); BENCH_PKGS=(); FUZZ_PKGS=()
 eval "$(sed -n -e '/^PKGS=(/,/^)/p' -e '/^BENCH_PKGS=(/,/^)/p' -e '/^FUZZ_PKGS=(/,/^)/p' "$SETUP")"
 [ -z "$FUZZ_BUILD" ] || [ -d "$FUZZ_BUILD" ] || { echo "check_deps.sh: fuzz build folder '$FUZZ_BUILD' not found (scripts/fuzz.sh --replay builds it)" >&2; exit 2; }
+[ -z "$SAN_BUILD" ] || [ -d "$SAN_BUILD" ] || { echo "check_deps.sh: sanitizer build folder '$SAN_BUILD' not found (scripts/sanitize.sh builds it)" >&2; exit 2; }
 [ ${#PKGS[@]} -gt 0 ] || { echo "check_deps.sh: no PKGS=( ... ) list in $SETUP" >&2; exit 2; }
 
 work=$(mktemp -d)
@@ -74,11 +79,14 @@ if [ "$(wc -l <"$work/core.reach")" -le ${#PKGS[@]} ]; then
   exit 2
 fi
 
-# 1. Headers: absolute paths outside the source and build trees in *.d files.
+# 1. Headers: absolute paths outside the source and build trees in *.d files
+# (of the main build and the sanitizer build).
 src_root=$(pwd -P)
-find "$BUILD_DIR" -name '*.d' -type f -print0 |
-  xargs -0 -r cat | tr ' \\' '\n\n' | sed -n 's/:$//; /^\//p' |
-  grep -v -e "^$src_root/" -e "^$(cd "$BUILD_DIR" && pwd -P)/" | sort -u >"$work/headers"
+for b in "$BUILD_DIR" $SAN_BUILD; do
+  find "$b" -name '*.d' -type f -print0 |
+    xargs -0 -r cat | tr ' \\' '\n\n' | sed -n 's/:$//; /^\//p' |
+    grep -v -e "^$src_root/" -e "^$(cd "$b" && pwd -P)/" || true
+done | sort -u >"$work/headers"
 [ -s "$work/headers" ] || { echo "check_deps.sh: no dependency files (*.d) under $BUILD_DIR: build it first" >&2; exit 2; }
 
 # 2. Shared libraries of every executable the build made.
@@ -91,7 +99,8 @@ while IFS= read -r -d '' exe; do
     ldd "$exe" | grep 'not found' >&2
     exit 1
   fi
-done < <(find "$BUILD_DIR" -maxdepth 2 -type f -perm -u+x ! -name '*.sh' -print0)
+done < <(find "$BUILD_DIR" -maxdepth 2 -type f -perm -u+x ! -name '*.sh' -print0
+         [ -z "$SAN_BUILD" ] || find "$SAN_BUILD/tests" -maxdepth 2 -type f -perm -u+x \( -name teleintent_tests -o -name 'fuzz_replay_*' \) -print0)
 sort -u -o "$work/libs" "$work/libs"
 
 # 2b. The fuzz build: its headers and executables, the compiler and libFuzzer's runtime.

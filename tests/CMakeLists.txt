@@ -6,24 +6,43 @@ add_subdirectory(fuzz)  # the fuzz targets: corpus replay here, libFuzzer builds
 add_library(teleintent_catch_main OBJECT catch_main.cpp)
 target_link_libraries(teleintent_catch_main PUBLIC Catch2::Catch2)
 
-add_executable(teleintent_tests
-  test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp
-  test_trajectory.cpp test_sim.cpp test_baseline.cpp test_cli.cpp test_dist.cpp test_train.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_math.cpp test_grasp_eval.cpp test_reproduce.cpp test_runtime.cpp test_parallel.cpp test_import.cpp test_eval_meters.cpp
-  $<TARGET_OBJECTS:teleintent_catch_main>)
-target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_runtime teleintent_sweep teleintent_train teleintent_models teleintent_sim teleintent_eval teleintent_baselines
-  teleintent_data teleintent_core)
+# The unit label's files (no CLI run, no runtime/, sweep/ or ROS): the
+# sanitizer build (scripts/sanitize.sh) compiles only these.
+set(TELEINTENT_UNIT_TESTS test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp test_trajectory.cpp
+  test_baseline.cpp test_dist.cpp test_train.cpp test_grasp_math.cpp test_eval_meters.cpp)
+if(TELEINTENT_SANITIZE)
+  add_executable(teleintent_tests ${TELEINTENT_UNIT_TESTS} $<TARGET_OBJECTS:teleintent_catch_main>)
+else()
+  add_executable(teleintent_tests ${TELEINTENT_UNIT_TESTS}
+    test_sim.cpp test_cli.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp
+    test_runtime.cpp test_parallel.cpp test_import.cpp
+    $<TARGET_OBJECTS:teleintent_catch_main>)
+  target_link_libraries(teleintent_tests PRIVATE teleintent_runtime teleintent_sweep)
+  add_dependencies(teleintent_tests teleintent)
+endif()
+target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_train teleintent_models teleintent_sim teleintent_eval
+  teleintent_baselines teleintent_data teleintent_core)
 target_include_directories(teleintent_tests PRIVATE ${HDF5_INCLUDE_DIRS})  # test_h5_store.cpp edits files through the C API
 target_link_libraries(teleintent_tests PRIVATE ${HDF5_LIBRARIES})
 target_compile_definitions(teleintent_tests PRIVATE
   TELEINTENT_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   TELEINTENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TELEINTENT_CLI="$<TARGET_FILE:teleintent>")
-add_dependencies(teleintent_tests teleintent)
 target_precompile_headers(teleintent_tests REUSE_FROM teleintent_torch_pch)
 
 function(teleintent_test name tags label timeout)
+  if(TELEINTENT_SANITIZE)
+    if(NOT label STREQUAL "unit")
+      return()  # the sanitizer build has the unit tests only
+    endif()
+    # ASan serves every allocation above 128 KB with a fresh mmap, so libtorch
+    # training steps run about 5x slower there (the AE overfit test: 90 s, 17 s in Release).
+    math(EXPR timeout "${timeout} * 3")
+  endif()
   add_test(NAME ${name} COMMAND teleintent_tests "${tags}" --order decl)
-  set_tests_properties(${name} PROPERTIES LABELS "${label}" TIMEOUT ${timeout}
+  # COST: ctest -j starts the tests with the longest time limit first, so that
+  # a long one does not start last.
+  set_tests_properties(${name} PROPERTIES LABELS "${label}" TIMEOUT ${timeout} COST ${timeout}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endfunction()
 
