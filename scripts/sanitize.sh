@@ -22,8 +22,10 @@ cmake -S . -B "$B" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDE
 cmake --build "$B" --target teleintent_tests fuzz_replay_config fuzz_replay_stdin fuzz_replay_csv \
   fuzz_replay_ros_decode fuzz_replay_episode -j "$(nproc)"
 # The binary must really carry both runtimes (a cached configure without the option would not).
+# (ldd's output is read whole: `ldd | grep -q` fails under pipefail when grep stops reading early.)
+libs=$(ldd "$B/tests/teleintent_tests")
 for rt in libasan libubsan; do
-  ldd "$B/tests/teleintent_tests" | grep -q "$rt" || { echo "sanitize.sh: $B/tests/teleintent_tests is not linked with $rt" >&2; exit 1; }
+  [[ "$libs" == *"$rt"* ]] || { echo "sanitize.sh: $B/tests/teleintent_tests is not linked with $rt" >&2; exit 1; }
 done
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
