@@ -23,6 +23,7 @@ declare -A ALLOWED=(
   [runtime]="core data dist baselines models runs"
   [sweep]="core data"
   [ros]="core data dist baselines models runs runtime"
+  [assist]="core data sim dist baselines models runs runtime eval"
 )
 
 bad=0

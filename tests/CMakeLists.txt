@@ -15,9 +15,9 @@ if(TELEINTENT_SANITIZE)
 else()
   add_executable(teleintent_tests ${TELEINTENT_UNIT_TESTS}
     test_sim.cpp test_cli.cpp test_train_cli.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp
-    test_runtime.cpp test_parallel.cpp test_import.cpp
+    test_runtime.cpp test_parallel.cpp test_import.cpp test_assist.cpp
     $<TARGET_OBJECTS:teleintent_catch_main>)
-  target_link_libraries(teleintent_tests PRIVATE teleintent_runtime teleintent_sweep)
+  target_link_libraries(teleintent_tests PRIVATE teleintent_assist teleintent_runtime teleintent_sweep)
   add_dependencies(teleintent_tests teleintent)
 endif()
 target_link_libraries(teleintent_tests PRIVATE Catch2::Catch2 teleintent_train teleintent_models teleintent_sim teleintent_eval
@@ -80,10 +80,11 @@ endif()
 # Only the torch-facing tests use the precompiled torch header.
 set_source_files_properties(test_config.cpp test_core.cpp test_h5_store.cpp test_fixtures.cpp test_trajectory.cpp
   test_sim.cpp test_baseline.cpp test_cli.cpp test_import.cpp test_grasp.cpp test_sweep.cpp test_grasp_eval.cpp test_reproduce.cpp
-  test_eval_meters.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+  test_eval_meters.cpp test_assist.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 teleintent_test(sim.grasp          "[grasp]"      integration 300)
 teleintent_test(sweep             "[sweep]"      integration 300)
 teleintent_test(grasp.math        "[grasp_math]" unit        120)
 teleintent_test(grasp.eval        "[grasp_eval]" integration 300)
 teleintent_test(reproduce         "[reproduce]"  integration 600)
 teleintent_test(runtime           "[runtime]"    integration 300)
+teleintent_test(assist            "[assist]"     integration 300)

@@ -42,6 +42,7 @@ void register_reproduce(CLI::App& app, Runner& run);
 void register_predict(CLI::App& app, Runner& run);
 void register_bench(CLI::App& app, Runner& run);
 void register_import(CLI::App& app, Runner& run);
+void register_assist(CLI::App& app, Runner& run);
 
 std::string read_text(const std::string& path);  // "" when missing
 

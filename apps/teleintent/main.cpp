@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   cli::register_predict(app, run);
   cli::register_bench(app, run);
   cli::register_import(app, run);
+  cli::register_assist(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

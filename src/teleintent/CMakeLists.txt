@@ -17,6 +17,7 @@ add_subdirectory(train)
 add_subdirectory(eval)
 add_subdirectory(runtime)
 add_subdirectory(sweep)
+add_subdirectory(assist)
 # ROS 1 bag import and the teleintent_ros node: built when Debian's ROS
 # packages are found (scripts/setup.sh installs them); -DTELEINTENT_ROS=OFF skips.
 if(TELEINTENT_HAVE_ROS)

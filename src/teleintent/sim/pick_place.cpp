@@ -16,6 +16,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 constexpr double kMaxEpisodeS = 40.0;
+constexpr double kPlacedTolM = 0.05;  // a release this close to the goal places the object
 
 double draw(Rng& rng, const Range& r) { return rng.uniform(r[0], r[1]); }
 
@@ -123,7 +124,8 @@ double smoothstep(double x) {
 
 class Operator {
  public:
-  Operator(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) : cfg_(cfg), rng_(seed, 1000003ull + index) {}
+  Operator(const PickPlaceConfig& cfg, uint64_t seed, int64_t index, Assistance* assist = nullptr)
+      : cfg_(cfg), rng_(seed, 1000003ull + index), assist_(assist) {}
 
   PickPlaceEpisode run(int64_t index);
 
@@ -181,17 +183,25 @@ class Operator {
   void draw_task(EpisodeState& s, PickPlaceEpisode& out);
   HandMotion hand_motion(EpisodeState& s, V2 v_des);
   void measure(EpisodeState& s, size_t k, const HandMotion& m, PickPlaceEpisode& out);
-  double advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate);
+  double advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate, PickPlaceEpisode& out);
+  V2 assisted_velocity(EpisodeState& s, double dt, PickPlaceEpisode& out);
+  void grab_when_on_target(EpisodeState& s, PickPlaceTruth& tr);
+  void start_grab(EpisodeState& s, PickPlaceTruth& tr);
+  // The operator's estimate of where this step moved the gripper: its own
+  // command (efference copy), or under assistance the executed one.
+  V2 step_velocity(V2 v_des) const { return assist_ ? last_exec_ : v_des; }
   void switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickPlaceEpisode& out);
   void replan_from_observation(EpisodeState& s, V2 v_des, double dt);
   void end_leg(EpisodeState& s, PickPlaceTruth& tr);
-  void update_phase(EpisodeState& s);
+  void update_phase(EpisodeState& s, PickPlaceTruth& tr);
   void finish(const EpisodeState& s, PickPlaceEpisode& out);
   double plan_rate(EpisodeState& s);
   void add_curve(V2 from, ViaPlan& via, V2 to);
 
   const PickPlaceConfig& cfg_;
   Rng rng_;
+  Assistance* assist_ = nullptr;  // closed loop (simulate_assisted_episode) when set
+  V2 last_exec_{};                // executed gripper velocity of the last step (closed loop)
   double speed_factor_ = 1.0;
   std::vector<data::Cylinder> objects_, obstacles_;
   std::deque<V2> waypoints_;  // remaining waypoints of the current movement (last = its goal)
@@ -331,18 +341,20 @@ PickPlaceEpisode Operator::run(int64_t index) {
   EpisodeState s;
   draw_session(s, out.truth);
   draw_task(s, out);
+  if (assist_) assist_->begin(out.episode.scene);
   for (size_t k = 0; s.phase != Phase::kDone && s.t < kMaxEpisodeS; ++k) {
     const double rate = plan_rate(s);
     const MotionState cur = leg_.empty() ? MotionState{s.plan.p, {}, {}} : leg_[0].at(tau_, rate);
     const V2 v_des = cur.v;  // commanded gripper velocity
     const HandMotion hand = hand_motion(s, v_des);
     measure(s, k, hand, out);
-    const double dt = advance(s, v_des, hand, rate);
+    const double dt = advance(s, v_des, hand, rate, out);
     if (s.phase == Phase::kReach && s.switch_t > 0 && s.t >= s.switch_t && !out.truth.switched)
       switch_goal(s, k, v_des, dt, out);
     if (s.t >= s.next_replan) replan_from_observation(s, v_des, dt);
+    if (assist_ && s.phase == Phase::kReach && !leg_.empty()) grab_when_on_target(s, out.truth);
     if (!leg_.empty() && tau_ >= leg_[0].duration()) end_leg(s, out.truth);
-    update_phase(s);
+    update_phase(s, out.truth);
   }
   if (out.truth.reach_end_s == 0.0) out.truth.reach_end_s = s.t;
   finish(s, out);
@@ -484,13 +496,19 @@ void Operator::measure(EpisodeState& s, size_t k, const HandMotion& m, PickPlace
 
 // Advances to the next sample: the gripper integrates the measured hand
 // velocity times the gain (only while tracked); returns the step dt.
-double Operator::advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate) {
+double Operator::advance(EpisodeState& s, V2 v_des, const HandMotion& m, double rate, PickPlaceEpisode& out) {
   const auto& se = cfg_.sensor;
   const double dt = s.period + rng_.uniform(-se.period_jitter_s, se.period_jitter_s);
   hist_t_.push_back(s.t);
   hist_p_.push_back(s.p);
-  hist_d_.push_back(v_des * dt);
-  if (s.tracked) s.p = s.p + V2{s.last_vel[0], -s.last_vel[2]} * (cfg_.op.gain * dt);
+  if (!assist_) {
+    hist_d_.push_back(v_des * dt);
+    if (s.tracked) s.p = s.p + V2{s.last_vel[0], -s.last_vel[2]} * (cfg_.op.gain * dt);
+  } else {
+    last_exec_ = assisted_velocity(s, dt, out);
+    hist_d_.push_back(last_exec_ * dt);
+    s.p = s.p + last_exec_ * dt;
+  }
   for (int i = 0; i < 3; ++i) s.h[i] += m.v[i] * dt;
   s.t += dt;
   if (!leg_.empty()) tau_ += rate * dt;
@@ -506,7 +524,7 @@ void Operator::switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickP
   out.truth.switched = true;
   out.episode.switch_step = static_cast<int64_t>(k) + 1;
   MotionState from = s.plan;
-  from.p = estimated_position(hist_t_.size() - 1) + v_des * dt;
+  from.p = estimated_position(hist_t_.size() - 1) + step_velocity(v_des) * dt;
   plan_movement(from, object_xy(s.target), s.target, false);
 }
 
@@ -520,7 +538,7 @@ void Operator::replan_from_observation(EpisodeState& s, V2 v_des, double dt) {
   // est - delta; the next re-plan aims at the true end again.
   // Endpoint scatter is elongated along the movement (about 2:1,
   // Gordon et al. 1994): full k along the track, k/2 across it.
-  const V2 est = estimated_position(hist_t_.size() - 1) + v_des * dt;
+  const V2 est = estimated_position(hist_t_.size() - 1) + step_velocity(v_des) * dt;
   const V2 rem = leg_[0].end() - est;
   const double un_rem = rem.norm();
   const V2 along = un_rem > 1e-9 ? rem / un_rem : V2{1, 0};
@@ -552,10 +570,7 @@ void Operator::end_leg(EpisodeState& s, PickPlaceTruth& tr) {
     leg_.emplace_back(MotionState{est, {}, {}}, movement_goal_, V2{}, draw(rng_, op.correction_duration_s), 1.0);
     tau_ = 0.0;
   } else if (s.phase == Phase::kReach) {
-    tr.reach_end_s = s.t;
-    s.phase = Phase::kGrab;
-    s.phase_t0 = s.t;
-    s.phase_len = draw(rng_, op.grab_duration_s);
+    start_grab(s, tr);
   } else if (s.phase == Phase::kCarry) {
     s.phase = Phase::kRelease;
     s.phase_t0 = s.t;
@@ -563,8 +578,58 @@ void Operator::end_leg(EpisodeState& s, PickPlaceTruth& tr) {
   }
 }
 
+// The reach ends: the grab starts where the gripper is (the closed loop
+// records the object under it).
+void Operator::start_grab(EpisodeState& s, PickPlaceTruth& tr) {
+  tr.reach_end_s = s.t;
+  s.phase = Phase::kGrab;
+  s.phase_t0 = s.t;
+  s.phase_len = draw(rng_, cfg_.op.grab_duration_s);
+  double best = 1e300;
+  for (size_t i = 0; i < objects_.size(); ++i) {
+    const double d = (s.p - object_xy(static_cast<int64_t>(i))).norm();
+    if (d < objects_[i].radius + cfg_.scene.gripper_radius && d < best) best = d, tr.grasped = static_cast<int64_t>(i);
+  }
+}
+
+// Closed loop: the assistance's executed velocity for this step, and the
+// outcome's path length, operator effort and obstacle contact.
+V2 Operator::assisted_velocity(EpisodeState& s, double dt, PickPlaceEpisode& out) {
+  auto& tr = out.truth;
+  AssistStep st;
+  st.episode = &out.episode;
+  st.k = static_cast<int64_t>(out.episode.time.size()) - 1;
+  st.t = s.t;
+  st.dt = dt;
+  st.operator_velocity = s.tracked ? V2{s.last_vel[0], -s.last_vel[2]} * cfg_.op.gain : V2{};
+  st.effector = s.p;
+  st.reaching = s.phase == Phase::kReach;
+  st.intended = s.target;
+  const V2 v = assist_->execute(st);
+  if (tr.placed_s < 0) {
+    tr.path_length_m += v.norm() * dt;
+    tr.effort += st.operator_velocity.norm() * dt;
+  }
+  const V2 next = s.p + v * dt;
+  for (const auto& ob : obstacles_)
+    if ((next - V2{ob.x, ob.y}).norm() < ob.radius + cfg_.scene.gripper_radius) tr.collided = true;
+  return v;
+}
+
+// Closed loop: the operator grabs as soon as it sees the gripper on its
+// object (within the tolerance of its corrective submovements), however the
+// gripper got there, instead of finishing its own planned movement.
+void Operator::grab_when_on_target(EpisodeState& s, PickPlaceTruth& tr) {
+  const V2 est = estimated_position(hist_t_.size() - 1);
+  if ((est - object_xy(s.target)).norm() > cfg_.op.correction_threshold * objects_[s.target].radius) return;
+  waypoints_.clear();
+  leg_.clear();
+  s.plan = {est, {}, {}};
+  start_grab(s, tr);
+}
+
 // Grab -> carry (plan to the goal), release -> hold -> done.
-void Operator::update_phase(EpisodeState& s) {
+void Operator::update_phase(EpisodeState& s, PickPlaceTruth& tr) {
   const auto& op = cfg_.op;
   const double since = s.t - s.phase_t0;
   if (s.phase == Phase::kGrab) {
@@ -579,6 +644,7 @@ void Operator::update_phase(EpisodeState& s) {
     s.grab_true = 1.0 - smoothstep(since / s.phase_len);
     if (since >= s.phase_len) {
       s.grab_true = 0.0;
+      if ((s.p - s.goal).norm() < kPlacedTolM) tr.placed_s = s.t;
       s.phase = Phase::kHold;
       s.phase_t0 = s.t;
       s.phase_len = draw(rng_, op.end_hold_s);
@@ -604,18 +670,30 @@ void Operator::finish(const EpisodeState& s, PickPlaceEpisode& out) {
 
 }  // namespace
 
-PickPlaceEpisode simulate_pick_place_episode(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) {
+namespace {
+
+PickPlaceEpisode simulate(const PickPlaceConfig& cfg, uint64_t seed, int64_t index, Assistance* assist) {
   if (cfg.op.style == "default") {
-    Operator op(cfg, seed, index);
+    Operator op(cfg, seed, index, assist);
     return op.run(index);
   }
   PickPlaceConfig styled = cfg;
   const std::string style = episode_operator_style(cfg.op, seed, index);
   styled.op = apply_operator_style(cfg.op, style);
-  Operator op(styled, seed, index);
+  Operator op(styled, seed, index, assist);
   PickPlaceEpisode out = op.run(index);
   out.episode.operator_style = style;
   return out;
+}
+
+}  // namespace
+
+PickPlaceEpisode simulate_pick_place_episode(const PickPlaceConfig& cfg, uint64_t seed, int64_t index) {
+  return simulate(cfg, seed, index, nullptr);
+}
+
+PickPlaceEpisode simulate_assisted_episode(const PickPlaceConfig& cfg, uint64_t seed, int64_t index, Assistance& assist) {
+  return simulate(cfg, seed, index, &assist);
 }
 
 }  // namespace teleintent::sim

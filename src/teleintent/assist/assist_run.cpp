@@ -1,0 +1,238 @@
+#include "teleintent/assist/assist_run.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <sstream>
+
+#include "teleintent/assist/closed_loop.h"
+#include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
+#include "teleintent/core/plot.h"
+#include "teleintent/core/run_dir.h"
+#include "teleintent/core/table.h"
+#include "teleintent/eval/meters.h"
+
+namespace teleintent::assist {
+
+using namespace teleintent::tables;
+
+namespace {
+
+struct RowRuns {
+  std::string predictor, arbitration;
+  std::vector<Outcome> outcomes;
+};
+
+// The predictors' source of intent; the learned ones share one run-time predictor.
+std::unique_ptr<IntentSource> make_source(const std::string& name, runtime::TargetPredictor* p) {
+  if (name == "none") return make_no_intent();
+  if (name == "oracle") return make_oracle();
+  if (!p) throw Error("assist: predictor '" + name + "' needs the blended run");
+  const auto out = name == "baseline" ? PredictorOutput::kBaseline : name == "lstm" ? PredictorOutput::kLstm : PredictorOutput::kBlended;
+  return make_runtime_intent(*p, out);
+}
+
+// Every scene in closed loop with one predictor and arbitration; episode 0 traced.
+RowRuns run_row(const AssistRunConfig& cfg, const std::string& predictor, const std::string& arbitration,
+                runtime::TargetPredictor* p) {
+  RowRuns r{predictor, arbitration, {}};
+  auto src = make_source(predictor, p);
+  const Arbitration a = parse_arbitration(arbitration == "-" ? "ramp" : arbitration);
+  const auto seed = static_cast<uint64_t>(cfg.assist.scene_seed);
+  for (int64_t i = 0; i < cfg.assist.episodes; ++i)
+    r.outcomes.push_back(run_assisted_episode(cfg.sim, seed, i, *src, a, cfg.assist.arbitration, i == 0));
+  return r;
+}
+
+std::vector<double> field(const std::vector<Outcome>& o, double Outcome::*f) {
+  std::vector<double> v;
+  for (const auto& x : o) v.push_back(x.*f);
+  return v;
+}
+
+std::vector<double> successes(const std::vector<Outcome>& o) {
+  std::vector<double> v;
+  for (const auto& x : o) v.push_back(x.success ? 1.0 : 0.0);
+  return v;
+}
+
+// A row's scores, paired over the same scenes with no assistance.
+AssistRow score_row(const RowRuns& r, const RowRuns& none, const AssistRunConfig& cfg) {
+  const auto seed = static_cast<uint64_t>(cfg.common.seed);
+  const int B = cfg.assist.bootstrap;
+  AssistRow row;
+  row.predictor = r.predictor;
+  row.arbitration = r.arbitration;
+  row.episodes = static_cast<int64_t>(r.outcomes.size());
+  const auto t = field(r.outcomes, &Outcome::time_s), t0 = field(none.outcomes, &Outcome::time_s);
+  row.success_rate = stats::bootstrap_mean(successes(r.outcomes), seed, B);
+  row.time_s = stats::bootstrap_mean(t, seed, B);
+  row.path_m = stats::bootstrap_mean(field(r.outcomes, &Outcome::path_m), seed, B);
+  row.effort = stats::bootstrap_mean(field(r.outcomes, &Outcome::effort), seed, B);
+  row.time_saved_s = eval::paired_difference(t0, t, seed, B);
+  row.success_diff = eval::paired_difference(successes(r.outcomes), successes(none.outcomes), seed, B);
+  row.time_saved_fraction = row.time_saved_s.estimate / stats::mean(t0);
+  for (const auto& o : r.outcomes) row.collisions += o.collided, row.wrong_object += o.wrong_object;
+  row.mean_alpha = stats::mean(field(r.outcomes, &Outcome::mean_alpha));
+  return row;
+}
+
+json::Json interval_json(const stats::Interval& i, int decimals = 4) {
+  return {{"estimate", json::number(i.estimate, decimals)}, {"ci", json::pair(i.lo, i.hi, decimals)}};
+}
+
+json::Json results_json(const AssistResult& res, const AssistRunConfig& cfg) {
+  json::Json rows = json::Json::array();
+  for (const auto& r : res.rows)
+    rows.push_back({{"predictor", r.predictor},
+                    {"arbitration", r.arbitration},
+                    {"episodes", r.episodes},
+                    {"success_rate", json::number(r.success_rate.estimate, 4)},
+                    {"success_rate_ci", json::pair(r.success_rate.lo, r.success_rate.hi, 4)},
+                    {"mean_time_s", json::number(r.time_s.estimate, 4)},
+                    {"mean_time_s_ci", json::pair(r.time_s.lo, r.time_s.hi, 4)},
+                    {"path_length_m", json::number(r.path_m.estimate, 4)},
+                    {"collisions", r.collisions},
+                    {"wrong_object", r.wrong_object},
+                    {"user_effort", json::number(r.effort.estimate, 4)},
+                    {"user_effort_ci", json::pair(r.effort.lo, r.effort.hi, 4)},
+                    {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
+                    {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
+                    {"success_minus_none", interval_json(r.success_diff)},
+                    {"mean_alpha", json::number(r.mean_alpha, 4)}});
+  return {{"episodes", cfg.assist.episodes}, {"scene_seed", cfg.assist.scene_seed}, {"blended_run", cfg.assist.blended_run},
+          {"seconds", json::number(res.seconds, 2)},  {"rows", rows}};
+}
+
+Table results_table(const AssistResult& res, const AssistRunConfig& cfg) {
+  Table t{"Assistance in closed loop (scenario A)",
+          {"Predictor", "Arbitration", "Success (%)", "Mean time (s)", "Time saved vs none (s)", "95% CI low",
+           "95% CI high", "Saved (%)", "Path (m)", "Effort (m)", "Collisions", "Wrong object", "Mean alpha"},
+          {},
+          std::to_string(cfg.assist.episodes) + " seeded scenes (seed " + std::to_string(cfg.assist.scene_seed) +
+              "), the same for every row. Time: start to placement; saved: none's time - this row's, paired over "
+              "scenes, percentile bootstrap (" + std::to_string(cfg.assist.bootstrap) + " resamples). Effort: the "
+              "integral of the operator command's magnitude. Collisions and wrong object: episodes. docs/assist.md."};
+  for (const auto& r : res.rows)
+    t.rows.push_back({r.predictor, r.arbitration, pct(r.success_rate.estimate), fmt(r.time_s.estimate, 2),
+                      fmt(r.time_saved_s.estimate, 2), fmt(r.time_saved_s.lo, 2), fmt(r.time_saved_s.hi, 2),
+                      pct(r.time_saved_fraction), fmt(r.path_m.estimate, 3), fmt(r.effort.estimate, 3),
+                      std::to_string(r.collisions), std::to_string(r.wrong_object), fmt(r.mean_alpha, 3)});
+  return t;
+}
+
+const char* kTerm = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\n";
+
+// Time saved per row, with its interval.
+std::string plot_time_saved(const std::string& out, const AssistResult& res) {
+  std::ostringstream dat;
+  for (const auto& r : res.rows)
+    dat << plot::file_name(r.predictor + "/" + r.arbitration) << ' ' << r.time_saved_s.estimate << ' ' << r.time_saved_s.lo
+        << ' ' << r.time_saved_s.hi << '\n';
+  write_file_atomic(out + "/fig_time_saved.dat", dat.str());
+  plot::render(out, "fig_time_saved",
+               std::string(kTerm) + "set output 'fig_time_saved.png'\nset title 'Time saved against no assistance (95% CI)'\n"
+                                    "set ylabel 'seconds'\nset style fill solid 0.5\nset boxwidth 0.6\nset xtics rotate by -30\n"
+                                    "plot 'fig_time_saved.dat' u 0:2:xtic(1) w boxes notitle, '' u 0:2:3:4 w yerrorbars lc rgb 'black' notitle\n");
+  return out + "/fig_time_saved.png";
+}
+
+// Episode 0's gripper path per row (the first arbitration of each predictor) and its alpha over time.
+std::vector<std::string> plot_example(const std::string& out, const std::vector<RowRuns>& runs, const data::Scene& scene) {
+  std::string traj = "plot 'fig_assist_scene_obstacles.dat' u 1:2:3 w circles fs solid 0.5 lc rgb '#3060d0' title 'obstacles', "
+                     "'fig_assist_scene_objects.dat' u 1:2:3 w circles fs solid 0.3 lc rgb '#30a030' title 'objects'";
+  std::string alpha = "plot ";
+  std::ostringstream objs, obst;
+  for (const auto& o : scene.objects) objs << o.x << ' ' << o.y << ' ' << o.radius << '\n';
+  for (const auto& o : scene.obstacles) obst << o.x << ' ' << o.y << ' ' << o.radius << '\n';
+  if (scene.obstacles.empty()) obst << "NaN NaN NaN\n";
+  write_file_atomic(out + "/fig_assist_scene_objects.dat", objs.str());
+  write_file_atomic(out + "/fig_assist_scene_obstacles.dat", obst.str());
+  std::vector<std::string> seen;
+  for (const auto& r : runs) {
+    if (std::find(seen.begin(), seen.end(), r.predictor) != seen.end() || r.outcomes.empty()) continue;
+    seen.push_back(r.predictor);
+    std::ostringstream d;
+    for (const auto& p : r.outcomes[0].trace) d << p.t << ' ' << p.effector.x << ' ' << p.effector.y << ' ' << p.alpha << '\n';
+    const std::string name = "fig_assist_" + plot::file_name(r.predictor) + ".dat";
+    write_file_atomic(out + "/" + name, d.str());
+    const std::string title = plot::text(r.predictor + (r.arbitration == "-" ? "" : " (" + r.arbitration + ")"));
+    traj += ", '" + name + "' u 2:3 w l lw 2 title '" + title + "'";
+    alpha += std::string(alpha == "plot " ? "" : ", ") + "'" + name + "' u 1:4 w l lw 2 title '" + title + "'";
+  }
+  plot::render(out, "fig_trajectories",
+               "set terminal pngcairo size 900,700 font ',11' noenhanced\nset grid\nset size ratio -1\n"
+               "set output 'fig_trajectories.png'\nset title 'Gripper paths of scene 0, with and without assistance'\n"
+               "set xlabel 'x (m)'\nset ylabel 'y (m)'\nset key outside right\n" + traj + "\n");
+  plot::render(out, "fig_alpha",
+               std::string(kTerm) + "set output 'fig_alpha.png'\nset title 'Robot share alpha over time, scene 0'\n"
+                                    "set xlabel 't (s)'\nset ylabel 'alpha'\nset yrange [0:1]\nset key top right\n" + alpha + "\n");
+  return {out + "/fig_trajectories.png", out + "/fig_alpha.png"};
+}
+
+void write_report(const std::string& out, const AssistRunConfig& cfg, const Table& t, AssistResult& res) {
+  std::string md = "# Shared autonomy in closed loop: assistance driven by the predictors\n\nPredictors from `" +
+                   cfg.assist.blended_run + "`; " + std::to_string(cfg.assist.episodes) + " scenes; " +
+                   fmt(res.seconds, 1) + " s of closed-loop episodes; commit " + git_commit() + ".\n\n" + t.markdown();
+  if (cfg.assist.plots)
+    md += "\n![time saved](fig_time_saved.png)\n![trajectories](fig_trajectories.png)\n![alpha](fig_alpha.png)\n";
+  write_file_atomic(out + "/REPORT.md", md);
+  write_file_atomic(out + "/assist_results.json", json::text(results_json(res, cfg)));
+  res.files.push_back(out + "/REPORT.md");
+  res.files.push_back(out + "/assist_results.json");
+}
+
+}  // namespace
+
+namespace {
+
+// The run-time predictor of the learned rows (null when none is asked for).
+std::unique_ptr<runtime::TargetPredictor> load_predictor(const AssistRunConfig& cfg) {
+  const auto& ac = cfg.assist;
+  std::unique_ptr<runtime::TargetPredictor> predictor;
+  for (const auto& p : ac.predictors)
+    if (p != "none" && p != "oracle" && !predictor)
+      predictor = std::make_unique<runtime::TargetPredictor>(ac.blended_run, runtime::parse_backend(ac.backend, ac.blended_run));
+  if (predictor && predictor->num_objects() != cfg.sim.scene.num_objects)
+    throw ConfigError("config key 'sim.scene.num_objects': " + std::to_string(cfg.sim.scene.num_objects) +
+                      " objects, but the predictors of " + ac.blended_run + " take " + std::to_string(predictor->num_objects()));
+  return predictor;
+}
+
+}  // namespace
+
+void check_assist_inputs(const AssistRunConfig& cfg) { load_predictor(cfg); }
+
+AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
+  const auto& ac = cfg.assist;
+  const auto predictor = load_predictor(cfg);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<RowRuns> runs;
+  for (const auto& p : ac.predictors) {
+    if (p == "none") {
+      runs.push_back(run_row(cfg, p, "-", predictor.get()));
+      continue;
+    }
+    for (const auto& a : ac.arbitrations) {
+      spdlog::info("assist: {} with {} arbitration, {} scenes", p, a, ac.episodes);
+      runs.push_back(run_row(cfg, p, a, predictor.get()));
+    }
+  }
+  AssistResult res;
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const auto& r : runs) res.rows.push_back(score_row(r, runs.front(), cfg));
+  const Table t = results_table(res, cfg);
+  res.files = write_tables(out, {t}, {"table_assist"});
+  if (ac.plots) {
+    res.files.push_back(plot_time_saved(out, res));
+    const auto scene = sim::simulate_pick_place_episode(cfg.sim, static_cast<uint64_t>(ac.scene_seed), 0).episode.scene;
+    for (const auto& f : plot_example(out, runs, scene)) res.files.push_back(f);
+  }
+  write_report(out, cfg, t, res);
+  return res;
+}
+
+}  // namespace teleintent::assist

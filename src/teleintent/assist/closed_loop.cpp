@@ -1,0 +1,130 @@
+#include "teleintent/assist/closed_loop.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace teleintent::assist {
+
+using sim::V2;
+
+const std::vector<std::string>& predictor_names() {
+  static const std::vector<std::string> n{"none", "baseline", "lstm", "blended", "oracle"};
+  return n;
+}
+
+namespace {
+
+class NoIntent : public IntentSource {
+ public:
+  void begin(const data::Scene&) override {}
+  Intent step(const sim::AssistStep&) override { return {}; }
+};
+
+class Oracle : public IntentSource {
+ public:
+  void begin(const data::Scene& scene) override { K_ = scene.objects.size(); }
+  Intent step(const sim::AssistStep& s) override {
+    Intent i;
+    i.p.assign(K_, 0.0);
+    i.p[static_cast<size_t>(s.intended)] = 1.0;
+    i.concentration = std::numeric_limits<double>::infinity();
+    return i;
+  }
+
+ private:
+  size_t K_ = 0;
+};
+
+class RuntimeIntent : public IntentSource {
+ public:
+  RuntimeIntent(runtime::TargetPredictor& p, PredictorOutput o) : p_(p), out_(o) {}
+  void begin(const data::Scene& scene) override { p_.reset(scene); }
+  Intent step(const sim::AssistStep& s) override {
+    const auto& r = p_.step(runtime::episode_sample(*s.episode, s.k));
+    Intent i;
+    if (r.steps == 0) return i;  // nothing accepted yet
+    const auto& src = out_ == PredictorOutput::kBaseline ? r.baseline_p : out_ == PredictorOutput::kLstm ? r.lstm_p : r.blended_p;
+    i.p.assign(src.begin(), src.begin() + r.K);
+    if (out_ != PredictorOutput::kBaseline) i.concentration = r.alpha + r.beta;  // the Beta-LSTM's, which the blend reads
+    return i;
+  }
+
+ private:
+  runtime::TargetPredictor& p_;
+  PredictorOutput out_;
+};
+
+// The assistance of one episode: policy toward the predicted object, blended.
+class SharedControl : public sim::Assistance {
+ public:
+  SharedControl(const sim::PickPlaceConfig& cfg, IntentSource& src, Arbitration a, const ArbitrationParams& p,
+                uint64_t seed, int64_t index, bool trace)
+      : policy_(cfg), src_(src), arb_(a), params_(p), seed_(seed), index_(index), trace_(trace),
+        gripper_radius_(cfg.scene.gripper_radius) {}
+  void begin(const data::Scene& scene) override {
+    policy_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_));
+    src_.begin(scene);
+    discs_.clear();
+    for (const auto& ob : scene.obstacles) discs_.push_back({{ob.x, ob.y}, ob.radius + gripper_radius_});
+  }
+  V2 execute(const sim::AssistStep& s) override {
+    const Intent intent = src_.step(s);  // every sample, as at run time (carry included)
+    double alpha = 0;
+    int64_t k = -1;
+    V2 u_robot{};
+    if (s.reaching && !intent.p.empty()) {
+      k = std::max_element(intent.p.begin(), intent.p.end()) - intent.p.begin();
+      u_robot = policy_.command(s.effector, k, s.t);
+      alpha = confidence_alpha(arb_, params_, intent);
+      if (params_.yield_to_operator) alpha *= yield_factor(s.operator_velocity, u_robot);
+    }
+    if (s.reaching) alpha_sum_ += alpha, reach_steps_ += 1;
+    if (trace_) points.push_back({s.t, alpha, s.effector, k});
+    const V2 u = blend(s.operator_velocity, u_robot, alpha);
+    return alpha > 0 ? keep_out(s.effector, u, s.dt, discs_) : u;  // the operator alone is not filtered
+  }
+  double mean_alpha() const { return reach_steps_ > 0 ? alpha_sum_ / reach_steps_ : 0.0; }
+  std::vector<TracePoint> points;
+
+ private:
+  ObjectPolicy policy_;
+  IntentSource& src_;
+  Arbitration arb_;
+  ArbitrationParams params_;
+  uint64_t seed_;
+  int64_t index_;
+  bool trace_;
+  double gripper_radius_;
+  std::vector<KeepOut> discs_;
+  double alpha_sum_ = 0, reach_steps_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<IntentSource> make_no_intent() { return std::make_unique<NoIntent>(); }
+std::unique_ptr<IntentSource> make_oracle() { return std::make_unique<Oracle>(); }
+std::unique_ptr<IntentSource> make_runtime_intent(runtime::TargetPredictor& p, PredictorOutput o) {
+  return std::make_unique<RuntimeIntent>(p, o);
+}
+
+Outcome run_assisted_episode(const sim::PickPlaceConfig& cfg, uint64_t seed, int64_t index, IntentSource& source,
+                             Arbitration arbitration, const ArbitrationParams& params, bool trace) {
+  SharedControl control(cfg, source, arbitration, params, seed, index, trace);
+  const auto ep = sim::simulate_assisted_episode(cfg, seed, index, control);
+  const auto& tr = ep.truth;
+  Outcome o;
+  o.index = index;
+  o.style = ep.episode.operator_style.empty() ? cfg.op.style : ep.episode.operator_style;
+  o.success = tr.placed_s > 0 && tr.grasped == ep.episode.target;
+  o.collided = tr.collided;
+  o.wrong_object = tr.grasped >= 0 && tr.grasped != ep.episode.target;
+  o.time_s = tr.placed_s > 0 ? tr.placed_s - ep.episode.time.front() : ep.episode.time.back() - ep.episode.time.front();
+  o.path_m = tr.path_length_m;
+  o.effort = tr.effort;
+  o.mean_alpha = control.mean_alpha();
+  o.trace = std::move(control.points);
+  return o;
+}
+
+}  // namespace teleintent::assist

@@ -1,0 +1,187 @@
+// Shared autonomy in closed loop (src/teleintent/assist, docs/assist.md):
+// the arbitration functions against hand-computed values, the closed loop's
+// outcomes, a confidently wrong predictor that the operator overrides, the
+// determinism of the loop, and the `assist` command end to end.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <limits>
+
+#include <nlohmann/json.hpp>
+
+#include "teleintent/assist/arbitration.h"
+#include "teleintent/assist/closed_loop.h"
+#include "teleintent/sim/pick_place.h"
+#include "test_util.h"
+
+using namespace teleintent;
+using Catch::WithinAbs;
+
+TEST_CASE("arbitration: the robot's share from the top probability, the entropy and the Beta concentration", "[assist]") {
+  assist::ArbitrationParams p;  // alpha_max 0.7, ramp 0.4-0.9, entropy 0.2-0.8, concentration 5-60
+  assist::Intent mid{{0.65, 0.2, 0.15}, 0};
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kRamp, p, mid), WithinAbs(0.35, 1e-12));
+  assist::Intent uniform{{1.0 / 3, 1.0 / 3, 1.0 / 3}, 0};
+  CHECK(assist::confidence_alpha(assist::Arbitration::kRamp, p, uniform) == 0.0);
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kEntropy, p, uniform), WithinAbs(0.0, 1e-12));
+  assist::Intent sure{{1.0, 0.0, 0.0}, std::numeric_limits<double>::infinity()};
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kEntropy, p, sure), WithinAbs(0.7, 1e-12));
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kConcentration, p, sure), WithinAbs(0.7, 1e-12));
+  // entropy of (0.65, 0.2, 0.15) / log 3 = 0.7868: (0.8 - 0.7868) / 0.6 of alpha_max
+  CHECK(assist::confidence_alpha(assist::Arbitration::kEntropy, p, mid) == 0.0);  // H / log 3 = 0.807 > h_hi
+  assist::Intent peaked{{0.9, 0.05, 0.05}, 0};  // H / log 3 = 0.359
+  const double h = -(0.9 * std::log(0.9) + 0.1 * std::log(0.05)) / std::log(3.0);
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kEntropy, p, peaked), WithinAbs(0.7 * (0.8 - h) / 0.6, 1e-12));
+  // the safety layer: a step into an obstacle's disc loses its inward part, one that stays out is unchanged
+  const std::vector<assist::KeepOut> discs{{{0.0, 0.0}, 0.1}};
+  const auto slid = assist::keep_out({0.12, 0.0}, {-1.0, 0.5}, 0.05, discs);
+  CHECK(slid.x == 0.0);
+  CHECK(slid.y == 0.5);
+  const auto free = assist::keep_out({0.5, 0.0}, {-1.0, 0.5}, 0.05, discs);
+  CHECK(free.x == -1.0);
+  // concentration: log-linear between c_lo and c_hi; sqrt(5 * 60) is half way
+  assist::Intent beta{{0.65, 0.2, 0.15}, std::sqrt(5.0 * 60.0)};
+  CHECK_THAT(assist::confidence_alpha(assist::Arbitration::kConcentration, p, beta), WithinAbs(0.35, 1e-12));
+  CHECK(assist::confidence_alpha(assist::Arbitration::kConcentration, p, mid) == 0.0);  // no Beta
+  CHECK(assist::confidence_alpha(assist::Arbitration::kRamp, p, assist::Intent{}) == 0.0);  // no prediction
+  // the operator's veto: (1 + cos) / 2
+  CHECK(assist::yield_factor({1, 0}, {2, 0}) == 1.0);
+  CHECK(assist::yield_factor({1, 0}, {-1, 0}) == 0.0);
+  CHECK_THAT(assist::yield_factor({1, 0}, {0, 3}), WithinAbs(0.5, 1e-12));
+  CHECK(assist::yield_factor({0, 0}, {0, 3}) == 1.0);
+  const auto b = assist::blend({1, 0}, {0, 1}, 0.25);
+  CHECK(b.x == 0.75);
+  CHECK(b.y == 0.25);
+  CHECK(assist::parse_arbitration("entropy") == assist::Arbitration::kEntropy);
+  CHECK_THROWS_WITH(assist::parse_arbitration("max"), Catch::Contains("expected one of ramp|entropy|concentration"));
+}
+
+namespace {
+
+// A predictor that is confidently wrong: always the object after the operator's.
+class WrongIntent : public assist::IntentSource {
+ public:
+  void begin(const data::Scene& scene) override { K_ = scene.objects.size(); }
+  assist::Intent step(const sim::AssistStep& s) override {
+    assist::Intent i;
+    i.p.assign(K_, 0.005);
+    i.p[(static_cast<size_t>(s.intended) + 1) % K_] = 1.0 - 0.005 * (K_ - 1);
+    i.concentration = 1e4;
+    return i;
+  }
+
+ private:
+  size_t K_ = 0;
+};
+
+sim::PickPlaceConfig scenes() {
+  sim::PickPlaceConfig cfg;
+  cfg.scene.num_objects = 3;
+  return cfg;
+}
+
+}  // namespace
+
+TEST_CASE("the closed loop: the oracle's assistance takes the cautious operator's pauses out, and is deterministic", "[assist]") {
+  auto cfg = scenes();
+  auto none = assist::make_no_intent();
+  auto oracle = assist::make_oracle();
+  const assist::ArbitrationParams p;
+  for (const char* style : {"default", "cautious"}) {
+    cfg.op.style = style;
+    double t_none = 0, t_oracle = 0;
+    int collisions = 0;
+    const int n = 12;
+    for (int i = 0; i < n; ++i) {
+      const auto a = assist::run_assisted_episode(cfg, 11, i, *none, assist::Arbitration::kRamp, p);
+      const auto b = assist::run_assisted_episode(cfg, 11, i, *oracle, assist::Arbitration::kRamp, p);
+      INFO(style << " episode " << i << ": none " << a.time_s << " s, oracle " << b.time_s << " s");
+      CHECK(a.success);
+      CHECK(b.success);
+      CHECK_FALSE(b.wrong_object);
+      CHECK(a.mean_alpha == 0.0);
+      CHECK(b.mean_alpha > 0.2);
+      CHECK(a.time_s > 0.5);
+      CHECK(a.effort > 0.0);
+      CHECK(a.path_m > 0.2);
+      t_none += a.time_s, t_oracle += b.time_s, collisions += b.collided;
+    }
+    INFO(style << ": mean time none " << t_none / n << " s, oracle " << t_oracle / n << " s, collisions " << collisions);
+    CHECK(collisions <= 1);
+    // An operator whose reach is timed by its own plan is not sped up by a
+    // robot no faster than itself; what assistance removes are the cautious
+    // operator's hesitations and pauses near obstacles (docs/assist.md).
+    if (std::string(style) == "cautious") CHECK(t_oracle < 0.98 * t_none);
+    else CHECK(t_oracle < 1.01 * t_none);
+  }
+  // same seed, same outcome and trace
+  cfg.op.style = "default";
+  const auto x = assist::run_assisted_episode(cfg, 11, 3, *oracle, assist::Arbitration::kEntropy, p, true);
+  const auto y = assist::run_assisted_episode(cfg, 11, 3, *oracle, assist::Arbitration::kEntropy, p, true);
+  CHECK(x.time_s == y.time_s);
+  CHECK(x.path_m == y.path_m);
+  REQUIRE(x.trace.size() == y.trace.size());
+  REQUIRE_FALSE(x.trace.empty());
+  for (size_t k = 0; k < x.trace.size(); ++k) CHECK((x.trace[k].effector.x == y.trace[k].effector.x && x.trace[k].alpha == y.trace[k].alpha));
+}
+
+TEST_CASE("a confidently wrong prediction: the operator's correction wins, at a cost in seconds", "[assist]") {
+  const auto cfg = scenes();
+  auto none = assist::make_no_intent();
+  WrongIntent wrong;
+  const assist::ArbitrationParams p;
+  double cost = 0;
+  const int n = 8;
+  for (int i = 0; i < n; ++i) {
+    const auto a = assist::run_assisted_episode(cfg, 11, i, *none, assist::Arbitration::kConcentration, p);
+    const auto b = assist::run_assisted_episode(cfg, 11, i, wrong, assist::Arbitration::kConcentration, p);
+    INFO("episode " << i << ": none " << a.time_s << " s, wrong " << b.time_s << " s, alpha " << b.mean_alpha);
+    CHECK(b.success);  // the operator's object, grasped and placed
+    CHECK_FALSE(b.wrong_object);
+    CHECK_FALSE(b.collided);
+    CHECK(b.mean_alpha > 0.0);  // it did pull
+    cost += b.time_s - a.time_s;
+  }
+  WARN("a confidently wrong predictor costs " << cost / n << " s per episode on average (" << n << " scenes)");
+}
+
+TEST_CASE("assist runs every predictor x arbitration through the CLI and writes its results", "[assist]") {
+  using testutil::run_cli;
+  testutil::TempDir t;
+  const std::string file = t / "pp.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=30 --set sim.splits.test_per_group=1 --set run_folder=false --seed 11 --out " +
+                  file).status == 0);
+  testutil::train_tiny_target(file, t / "runs");
+  const std::string runs = " --set runs_dir=" + (t / "runs");
+  auto r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set assist.episodes=3");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("closed loop") && Catch::Contains("blended   concentration"));
+  const std::string dir = testutil::only_run(t / "runs", "assist-");
+  for (const char* f : {"REPORT.md", "assist_results.json", "table_assist.md", "table_assist.csv", "fig_time_saved.png",
+                        "fig_trajectories.png", "fig_alpha.png"})
+    CHECK(std::filesystem::exists(std::filesystem::path(dir) / f));
+  const auto js = nlohmann::json::parse(testutil::read_file(dir + "/assist_results.json"));
+  const auto& rows = js.at("rows");
+  REQUIRE(rows.size() == 13);  // none + 4 predictors x 3 arbitrations
+  CHECK(rows[0].at("predictor") == "none");
+  CHECK(rows[0].at("time_saved_vs_none_s").at("estimate") == 0.0);
+  for (const auto& row : rows) {
+    CHECK(row.at("episodes") == 3);
+    for (const char* k : {"success_rate", "mean_time_s", "path_length_m", "collisions", "wrong_object", "user_effort"})
+      CHECK(row.contains(k));
+  }
+  // bad input: a predictor list without the reference, an unknown arbitration; nothing is written
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.predictors=[oracle]");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("assist.predictors"));
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.arbitrations=[max]");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("assist.arbitrations"));
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set sim.scene.num_objects=4");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("sim.scene.num_objects"));
+  for (const auto& e : std::filesystem::directory_iterator(t / "runs"))
+    CHECK(e.path().filename().string().rfind("bad", 0) != 0);
+}
