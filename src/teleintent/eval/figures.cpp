@@ -23,6 +23,16 @@ void write_columns(const std::string& dir, const std::string& name, const std::v
   write_file_atomic(dir + "/" + name, dat.str());
 }
 
+std::vector<double> bin_centres(int bins) {
+  std::vector<double> x;
+  for (int b = 0; b < bins; ++b) x.push_back((b + 0.5) / bins);
+  return x;
+}
+
+void add_method_series(LineFigure& f, int first_column, const std::vector<std::string>& titles) {
+  for (size_t m = 0; m < titles.size(); ++m) f.series.push_back({first_column + static_cast<int>(m), titles[m]});
+}
+
 std::string line_script(const LineFigure& f) {
   std::string s = "set terminal pngcairo size 900,600 font ',11' noenhanced\nset grid\nset key " + f.key + "\n";
   s += "set output '" + plot::text(f.name) + ".png'\nset title '" + plot::text(f.title) + "'\n" + f.extra_setup;

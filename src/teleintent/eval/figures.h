@@ -41,6 +41,11 @@ struct LineFigure {
   std::vector<Series> series;
 };
 
+// The centres (b + 0.5) / bins of `bins` normalised-time bins (the x column of the curves).
+std::vector<double> bin_centres(int bins);
+// One series per method: column first_column + m titled titles[m].
+void add_method_series(LineFigure& f, int first_column, const std::vector<std::string>& titles);
+
 // The gnuplot script of `f` (what render_lines runs; tested).
 std::string line_script(const LineFigure& f);
 // Renders `f` into DIR; returns DIR/NAME.png.

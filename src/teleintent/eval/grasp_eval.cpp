@@ -461,22 +461,20 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
 
 // Figs. 4.4a/b (correct rate per tau bin, one line per method) and 4.5 (palm cosine).
 std::vector<std::string> plot_grasp_curves(const std::string& out, const GraspEvalResult& res, int nb) {
-  std::vector<double> tau;
-  for (int b = 0; b < nb; ++b) tau.push_back((b + 0.5) / nb);
   std::vector<std::vector<double>> cols;
+  std::vector<std::string> titles;
   for (const auto& m : res.methods) cols.push_back(m.curve_all);
   for (const auto& m : res.methods) cols.push_back(m.curve_before);
   cols.push_back(res.cosine_curve);
-  write_columns(out, "fig_4_4.dat", tau, cols);
-  const int n = static_cast<int>(res.methods.size());
+  for (size_t m = 0; m < res.methods.size(); ++m) titles.push_back(kMethods[m].title);
+  write_columns(out, "fig_4_4.dat", bin_centres(nb), cols);
+  const int n = static_cast<int>(titles.size());
   LineFigure a{"fig_4_4a_all_episode", "fig_4_4.dat", "Grasp-point correct rate, all episode time",
                "normalised time t / t_end", "correct rate"};
   LineFigure b{"fig_4_4b_before_contact", "fig_4_4.dat", "Grasp-point correct rate before contact",
                "normalised time t / t_contact", "correct rate"};
-  for (int m = 0; m < n; ++m) {
-    a.series.push_back({2 + m, kMethods[m].title});
-    b.series.push_back({2 + n + m, kMethods[m].title});
-  }
+  add_method_series(a, 2, titles);
+  add_method_series(b, 2 + n, titles);
   LineFigure c{"fig_4_5_palm_cosine", "fig_4_4.dat", "Cosine similarity of the palm-normal prediction",
                "normalised time t / t_end", "cosine similarity", "[*:1.02]"};
   c.key = "bottom left";

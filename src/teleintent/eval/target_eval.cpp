@@ -352,21 +352,18 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
 
 // Fig. 4.1a/b: correct rate and P(intended object) per tau bin, one line per method.
 std::vector<std::string> plot_curves(const std::string& out, const TargetEvalResult& res, int nb) {
-  std::vector<double> tau;
-  for (int b = 0; b < nb; ++b) tau.push_back((b + 0.5) / nb);
   std::vector<std::vector<double>> cols;
+  std::vector<std::string> titles;
   for (const auto& r : res.methods) cols.push_back(r.curve);
   for (const auto& r : res.methods) cols.push_back(r.curve_p);
-  write_columns(out, "fig_4_1.dat", tau, cols);
-  const int n = static_cast<int>(res.methods.size());
+  for (size_t m = 0; m < res.methods.size(); ++m) titles.push_back(kMethods[m].title);
+  write_columns(out, "fig_4_1.dat", bin_centres(nb), cols);
   LineFigure a{"fig_4_1a_correct_rate", "fig_4_1.dat", "Average correct rate of the predicted target",
                "normalised time t / t_grab", "correct rate"};
   LineFigure b{"fig_4_1b_target_probability", "fig_4_1.dat", "Probability of the intended object",
                "normalised time t / t_grab", "P(intended object)"};
-  for (int m = 0; m < n; ++m) {
-    a.series.push_back({2 + m, kMethods[m].title});
-    b.series.push_back({2 + n + m, kMethods[m].title});
-  }
+  add_method_series(a, 2, titles);
+  add_method_series(b, 2 + static_cast<int>(titles.size()), titles);
   return {render_lines(out, a), render_lines(out, b)};
 }
 
