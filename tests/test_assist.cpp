@@ -172,6 +172,14 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
     for (const char* k : {"success_rate", "mean_time_s", "path_length_m", "collisions", "wrong_object", "user_effort"})
       CHECK(row.contains(k));
   }
+  // the loop does not depend on the thread count: the same rows with --threads 2 (libtorch backend, whose kernels use them)
+  const std::string lt = " --set assist.backend=libtorch --set assist.plots=false --set assist.arbitrations=[ramp]"
+                         " --set assist.predictors=[none,blended] --set assist.episodes=3";
+  REQUIRE(run_cli("assist --config configs/assist/pick_place.yaml" + runs + lt + " --set name=t1 --threads 1").status == 0);
+  REQUIRE(run_cli("assist --config configs/assist/pick_place.yaml" + runs + lt + " --set name=t2 --threads 2").status == 0);
+  const auto rows1 = nlohmann::json::parse(testutil::read_file(testutil::only_run(t / "runs", "t1-") + "/assist_results.json")).at("rows");
+  const auto rows2 = nlohmann::json::parse(testutil::read_file(testutil::only_run(t / "runs", "t2-") + "/assist_results.json")).at("rows");
+  CHECK(rows1 == rows2);
   // bad input: a predictor list without the reference, an unknown arbitration; nothing is written
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.predictors=[oracle]");
   CHECK(r.status == 2);
