@@ -1,5 +1,7 @@
 #include "teleintent/assist/closed_loop.h"
 
+#include "teleintent/sim/operator_style.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -14,6 +16,15 @@ const std::vector<std::string>& predictor_names() {
 }
 
 namespace {
+
+// The config of episode `index` with its operator style applied, as the
+// simulator applies it: the robot times its moves with this operator's model.
+sim::PickPlaceConfig styled(const sim::PickPlaceConfig& cfg, uint64_t seed, int64_t index) {
+  if (cfg.op.style == "default") return cfg;
+  sim::PickPlaceConfig c = cfg;
+  c.op = sim::apply_operator_style(cfg.op, sim::episode_operator_style(cfg.op, seed, index));
+  return c;
+}
 
 class NoIntent : public IntentSource {
  public:
@@ -60,7 +71,7 @@ class SharedControl : public sim::Assistance {
  public:
   SharedControl(const sim::PickPlaceConfig& cfg, IntentSource& src, Arbitration a, const ArbitrationParams& p,
                 uint64_t seed, int64_t index, bool trace)
-      : policy_(cfg), src_(src), arb_(a), params_(p), seed_(seed), index_(index), trace_(trace),
+      : policy_(styled(cfg, seed, index)), src_(src), arb_(a), params_(p), seed_(seed), index_(index), trace_(trace),
         gripper_radius_(cfg.scene.gripper_radius) {}
   void begin(const data::Scene& scene) override {
     policy_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_));

@@ -8,6 +8,7 @@
 // is whenever the object it is sent to changes.
 #pragma once
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "teleintent/core/rng.h"
@@ -19,7 +20,8 @@ namespace teleintent::assist {
 
 class ObjectPolicy {
  public:
-  explicit ObjectPolicy(const sim::PickPlaceConfig& cfg) : cfg_(cfg) {}
+  // `cfg` with the episode's operator style applied (its duration model is the robot's).
+  explicit ObjectPolicy(sim::PickPlaceConfig cfg) : cfg_(std::move(cfg)) {}
   // A new scene; `stream` seeds the detour planner's side choices.
   void begin(const data::Scene& scene, uint64_t seed, uint64_t stream);
   // The robot's velocity command (world xy) at gripper position p and time t
@@ -30,7 +32,7 @@ class ObjectPolicy {
 
  private:
   void plan(sim::V2 p, int64_t k, double t);
-  const sim::PickPlaceConfig& cfg_;
+  sim::PickPlaceConfig cfg_;
   data::Scene scene_;
   Rng rng_{0, 0};
   int64_t target_ = -1;
