@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include "teleintent/core/config.h"
 #include "teleintent/core/stats.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/sim/simulate.h"
@@ -107,6 +108,29 @@ TEST_CASE("the grasp dataset: 8 balanced categories, test = 5 per (object, grasp
   const auto back = data::read_dataset(t / "g.h5");
   CHECK(back.episodes[3].grasp.depth == ds.episodes[3].grasp.depth);
   CHECK(back.episodes[3].grasp.mask == ds.episodes[3].grasp.mask);
+}
+
+TEST_CASE("one episode per scene: every episode its own scene, the test split still balanced", "[grasp]") {
+  auto c = small_cfg(24);
+  c.episodes_per_scene = 1;
+  c.splits.test_scenes = 8;
+  c.splits.val_scenes = 4;
+  const auto ds = sim::simulate_grasp(c, 3, 2);
+  REQUIRE(ds.episodes.size() == 24);
+  std::map<std::string, int> all, test;
+  for (const auto& e : ds.episodes) all[e.group]++;
+  for (const auto& n : ds.splits.test) test[ds.episodes[std::stoi(n.substr(3))].group]++;
+  for (const auto& [g, n] : all) CHECK(n == 3);  // the (object, grasp type) pairs cycle over the scenes
+  CHECK(test.size() == 8);                       // one test scene per pair
+  for (const auto& [g, n] : test) CHECK(n == 1);
+  CHECK(ds.splits.val.size() == 4);
+  CHECK(ds.splits.train.size() == 12);
+  // consecutive episodes are other scenes; episode 0 is the default file's episode 0
+  CHECK(ds.episodes[0].scene.objects[0].x != ds.episodes[1].scene.objects[0].x);
+  CHECK(small().episodes[0].scene.objects[1].x == ds.episodes[0].scene.objects[1].x);
+  CHECK(small().episodes[0].hand_position == ds.episodes[0].hand_position);
+  CHECK_THROWS_WITH(config::resolve<sim::GraspConfig>(YAML::Load("episodes_per_scene: 9")),
+                    Catch::Contains("episodes_per_scene"));  // more than the 4 x 2 pairs
 }
 
 TEST_CASE("top and side contacts, palm normals and labels follow the operator model", "[grasp]") {

@@ -283,13 +283,13 @@ void label_and_render(const DepthCamera& cam, const GraspPlan& gp, double t_cont
 
 }  // namespace
 
-// One episode: scene `index / (2K)` (its own random stream, shared by the
+// One episode: scene `index / per_scene()` (its own random stream, shared by the
 // episodes of the scene), object and grasp type from the index; the reach,
 // the samples, then the labels and the depth frames.
 data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& cam, uint64_t seed, int64_t index) {
   const auto& op = cfg.op;
   const int K = cfg.scene.num_objects;
-  const int64_t scene_id = index / (2 * K);
+  const int64_t scene_id = index / cfg.per_scene();
   const int target = static_cast<int>((index / 2) % K);
   const bool side = index % 2 == 1;
   Rng scene_rng(seed, 0x5CE0E000ull + static_cast<uint64_t>(scene_id));

@@ -6,7 +6,8 @@
 //         normal horizontal toward the axis, the last 5 cm horizontal.
 // The palm orientation converges by 0.75 T, grab strength ramps 0 -> 1 from
 // 0.75 T to contact, the hand holds 0.2-0.5 s, then the episode ends.
-// Scene s (of `scenes`) is shared by its 4 x 2 episodes (object, grasp type).
+// Scene s (of `scenes`) is shared by its `episodes_per_scene` episodes
+// (default all 4 x 2 object and grasp-type pairs, the thesis's settings).
 #pragma once
 #include <cstdint>
 
@@ -95,6 +96,7 @@ struct GraspSplitConfig {
 
 struct GraspConfig {
   int64_t scenes = 60;
+  int episodes_per_scene = 0;  // 0 = 2 x num_objects (every object, top and side)
   double rate_hz = 60.0;
   GraspSceneConfig scene;
   GraspOperatorConfig op;
@@ -104,6 +106,8 @@ struct GraspConfig {
   template <class V>
   void visit(V& v) {
     v("scenes", scenes, 1, 100000, "scene settings, each giving objects x 2 episodes (thesis §4: 60 -> 480, 467 effective)");
+    v("episodes_per_scene", episodes_per_scene, 0, 16,
+      "episodes per scene setting, cycling through (object, top | side); 0 = all 2 x num_objects (the thesis)");
     v("rate_hz", rate_hz, 1.0, 1000.0, "Hz, sensor and camera rate");
     v.section("scene", scene);
     v.section("operator", op);
@@ -111,11 +115,17 @@ struct GraspConfig {
     v.section("camera", camera);
     v.section("splits", splits);
     v.require(splits.test_scenes + splits.val_scenes < scenes, "splits", "fewer test + val scenes than scenes");
+    v.require(episodes_per_scene <= 2 * scene.num_objects, "episodes_per_scene",
+              "at most 2 x scene.num_objects (each object once per grasp type)");
   }
-  int64_t episodes() const { return scenes * scene.num_objects * 2; }
+  int per_scene() const { return episodes_per_scene > 0 ? episodes_per_scene : 2 * scene.num_objects; }
+  int64_t episodes() const { return scenes * per_scene(); }
 };
 
-// Episode `index` = scene * (2K) + object * 2 + (0 top | 1 side).
+// Episode `index`: scene index / per_scene(), object (index / 2) % K and
+// grasp type index % 2 (0 top, 1 side): with fewer episodes per scene than
+// 2K the pairs cycle over consecutive scenes, so every pair stays equally
+// frequent.
 data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& cam, uint64_t seed, int64_t index);
 
 }  // namespace teleintent::sim

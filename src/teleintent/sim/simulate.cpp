@@ -48,15 +48,25 @@ data::Dataset simulate_grasp(const GraspConfig& cfg, uint64_t seed, int threads,
     ds.episodes[i] = simulate_grasp_episode(cfg, cam, seed, i);
     if (progress) progress->add(1);
   });
-  // Splits by scene: a scene's episodes never straddle splits.
+  // Splits by scene: a scene's episodes never straddle splits. Scenes are
+  // shuffled, then dealt to test, val and train round-robin over their
+  // stratum (the (object, grasp type) pair of a scene's first episode), so a
+  // test set of one-episode scenes is as balanced as the thesis's.
+  const int64_t per_scene = cfg.per_scene();
+  const int64_t pairs = 2 * cfg.scene.num_objects;
   std::vector<int64_t> scenes(cfg.scenes);
   for (int64_t i = 0; i < cfg.scenes; ++i) scenes[i] = i;
   Rng rng(seed, 0x5A1175ull + 1);
   for (int64_t i = cfg.scenes; i > 1; --i) std::swap(scenes[i - 1], scenes[rng.uniform_int(0, i - 1)]);
+  std::map<int64_t, std::vector<int64_t>> strata;
+  for (int64_t s : scenes) strata[(s * per_scene) % pairs].push_back(s);
+  std::vector<int64_t> dealt;
+  for (size_t round = 0; dealt.size() < scenes.size(); ++round)
+    for (const auto& [stratum, members] : strata)
+      if (round < members.size()) dealt.push_back(members[round]);
   std::vector<int> role(cfg.scenes, 0);  // 0 train, 1 val, 2 test
   for (int64_t i = 0; i < cfg.scenes; ++i)
-    role[scenes[i]] = i < cfg.splits.test_scenes ? 2 : i < cfg.splits.test_scenes + cfg.splits.val_scenes ? 1 : 0;
-  const int64_t per_scene = 2 * cfg.scene.num_objects;
+    role[dealt[i]] = i < cfg.splits.test_scenes ? 2 : i < cfg.splits.test_scenes + cfg.splits.val_scenes ? 1 : 0;
   for (int64_t i = 0; i < n; ++i) {
     auto& dst = role[i / per_scene] == 2 ? ds.splits.test : role[i / per_scene] == 1 ? ds.splits.val : ds.splits.train;
     dst.push_back(ds.episodes[i].name);
