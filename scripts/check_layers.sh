@@ -22,8 +22,8 @@ declare -A ALLOWED=(
   [eval]="core data dist baselines models runs"
   [runtime]="core data dist baselines models runs"
   [sweep]="core data"
-  [ros]="core data dist baselines models runs runtime"
   [assist]="core data sim dist baselines models runs runtime eval"
+  [ros]="core data sim dist baselines models runs runtime eval assist"
 )
 
 bad=0

@@ -6,7 +6,10 @@
 // as a JSON line. After the episode it sends one more hand sample without a
 // gripper pose (older than max_age by then), whose answer must come back
 // flagged stale.
-//   ros_episode_player INPUT.h5 EPISODE OUT.jsonl   (ROS_MASTER_URI from the environment)
+// With --assist it also records /teleintent/cmd_assist (geometry_msgs/Twist)
+// and writes each answer's command as "u": [linear.x, linear.y].
+//   ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist]   (ROS_MASTER_URI from the environment)
+#include <geometry_msgs/Twist.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -27,7 +30,8 @@ using namespace testutil::rosmsg;
 
 int main(int argc, char** argv) {
   ::ros::init(argc, argv, "teleintent_player", ::ros::init_options::AnonymousName);
-  if (argc != 4) return std::fprintf(stderr, "usage: ros_episode_player INPUT.h5 EPISODE OUT.jsonl\n"), 2;
+  const bool assist = argc == 5 && std::strcmp(argv[4], "--assist") == 0;
+  if (argc != 4 && !assist) return std::fprintf(stderr, "usage: ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist]\n"), 2;
   const auto ds = teleintent::data::read_dataset(argv[1]);
   const teleintent::data::Episode* ep = nullptr;
   for (const auto& e : ds.episodes)
@@ -58,6 +62,11 @@ int main(int argc, char** argv) {
         ++marker_arrays;
         last_markers = *m;
       });
+  std::vector<geometry_msgs::Twist> commands;
+  ::ros::Subscriber cmd;
+  if (assist)
+    cmd = nh.subscribe<geometry_msgs::Twist>("/teleintent/cmd_assist", 1000,
+                                             [&](const geometry_msgs::Twist::ConstPtr& m) { commands.push_back(*m); });
   auto gripper = nh.advertise<geometry_msgs::PoseStamped>("/gripper/pose", 1000);
   ::ros::Publisher image, info;
   if (grasp) {
@@ -76,7 +85,8 @@ int main(int argc, char** argv) {
     return cond();
   };
   if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0 && markers.getNumPublishers() > 0 &&
-                             (!grasp || (image.getNumSubscribers() > 0 && info.getNumSubscribers() > 0)); },
+                             (!grasp || (image.getNumSubscribers() > 0 && info.getNumSubscribers() > 0)) &&
+                             (!assist || cmd.getNumPublishers() > 0); },
                 60))
     return std::fprintf(stderr, "the node did not connect within 60 s\n"), 3;
 
@@ -124,9 +134,12 @@ int main(int argc, char** argv) {
     return std::fprintf(stderr, "no answer to the stale sample\n"), 4;
 
   wait_for([&] { return marker_arrays >= answers.size(); }, 10);
+  if (assist && !wait_for([&] { return commands.size() >= answers.size(); }, 10))
+    return std::fprintf(stderr, "%zu commands on /teleintent/cmd_assist for %zu answers\n", commands.size(), answers.size()), 4;
   std::ofstream out(argv[3]);
   out.precision(9);  // float32 values as sent
-  for (const auto& a : answers) {
+  for (size_t i = 0; i < answers.size(); ++i) {
+    const auto& a = answers[i];
     if (grasp) {
       // header [sample, time, stale, reason, latency_ms, mean_u, mean_v, top_u, top_v, palm xyz, segment]
       const int off = int(a.layout.data_offset), M = int(a.layout.dim.at(0).size);
@@ -148,6 +161,7 @@ int main(int argc, char** argv) {
       for (int k = 0; k < K; ++k) out << (k ? ", " : "") << a.data[size_t(off + m * K + k)];
       out << "]";
     }
+    if (assist) out << ", \"u\": [" << commands[i].linear.x << ", " << commands[i].linear.y << "]";
     out << "}\n";
   }
   // the marker summary: arrays per namespace, and the last array's objects, curve, ellipses and text

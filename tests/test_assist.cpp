@@ -12,6 +12,7 @@
 
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/assist/closed_loop.h"
+#include "teleintent/assist/runtime_assist.h"
 #include "teleintent/sim/pick_place.h"
 #include "test_util.h"
 
@@ -82,6 +83,81 @@ sim::PickPlaceConfig scenes() {
 }
 
 }  // namespace
+
+TEST_CASE("run-time assistance: the operator's command through the mapping, the reach, the operator's veto", "[assist]") {
+  sim::PickPlaceConfig cfg;  // gain 2
+  assist::ArbitrationParams ap;
+  assist::RuntimeAssist ra(cfg, assist::Arbitration::kRamp, ap, assist::PredictorOutput::kBlended);
+  data::Scene scene;
+  for (double x : {-0.2, 0.0, 0.2}) {
+    data::Cylinder c;
+    c.x = float(x), c.y = 0.5f, c.radius = 0.03f;
+    scene.objects.push_back(c);
+  }
+  ra.reset(scene);
+  runtime::TargetPrediction p;
+  p.K = 3;
+  p.blended_p = {0.95, 0.03, 0.02};
+  p.alpha = 5, p.beta = 5;
+  runtime::HandSample s;
+  s.time = 0.0;
+  s.velocity = {0.1f, 0.0f, -0.05f};  // sensor frame: world (gain v_x, -gain v_z)
+  s.effector = {0.0, 0.1, 0.05};
+  // nothing accepted yet: the operator's command alone
+  auto c = ra.step(p, s);
+  CHECK(c.object == -1);
+  CHECK(c.alpha == 0);
+  CHECK_THAT(c.u_operator.x, WithinAbs(0.2, 1e-7));
+  CHECK_THAT(c.u_operator.y, WithinAbs(0.1, 1e-7));
+  CHECK(c.u.x == c.u_operator.x);
+  CHECK(c.u.y == c.u_operator.y);
+  // a confident prediction: the policy heads for object 0, the share is the ramp's times the veto factor
+  p.steps = 1;
+  s.time = 0.2;
+  CHECK(ra.step(p, s).object == 0);  // plans the route (minimum jerk: at rest at its start)
+  s.time = 0.5;
+  c = ra.step(p, s);
+  CHECK(c.object == 0);
+  REQUIRE(c.u_robot.norm() > 0);
+  const double share = ap.alpha_max * assist::yield_factor(c.u_operator, c.u_robot);  // ramp: (0.95 - 0.4) / 0.5 > 1
+  CHECK_THAT(c.alpha, WithinAbs(share, 1e-12));
+  CHECK_THAT(c.u.x, WithinAbs((1 - share) * c.u_operator.x + share * c.u_robot.x, 1e-12));
+  CHECK_THAT(c.u.y, WithinAbs((1 - share) * c.u_operator.y + share * c.u_robot.y, 1e-12));
+  CHECK(c.u_robot.x < 0);  // toward object 0 at x = -0.2
+  // the teleoperation stack's own command replaces the mapping
+  const sim::V2 own{0.0, 0.3};
+  c = ra.step(p, s, &own);
+  CHECK(c.u_operator.x == 0.0);
+  CHECK(c.u_operator.y == 0.3);
+  // no effector position: no assistance
+  auto lost = s;
+  lost.effector = {NAN, NAN, NAN};
+  c = ra.step(p, lost);
+  CHECK(c.alpha == 0);
+  CHECK(c.object == -1);
+  // a missing sample: no operator command, no effector, no motion
+  c = ra.missing(p, 0.55);
+  CHECK(c.u.x == 0);
+  CHECK(c.u.y == 0);
+  // the grasp ends the reach until the next scene
+  auto grab = s;
+  grab.time = 0.6, grab.grab = 0.6f;
+  c = ra.step(p, grab);
+  CHECK_FALSE(ra.reaching());
+  CHECK(c.alpha == 0);
+  s.time = 0.65;
+  CHECK(ra.step(p, s).alpha == 0);
+  ra.reset(scene);
+  CHECK(ra.reaching());
+  CHECK(ra.step(p, s).object == 0);
+  // the baseline output has no concentration: concentration arbitration gives it no share
+  assist::RuntimeAssist rb(cfg, assist::Arbitration::kConcentration, ap, assist::PredictorOutput::kBaseline);
+  rb.reset(scene);
+  p.baseline_p = {1.0, 0.0, 0.0};
+  CHECK(rb.step(p, s).alpha == 0);
+  CHECK(assist::intent_of(p, assist::PredictorOutput::kLstm).concentration == 10);
+  CHECK_THROWS_WITH(assist::parse_predictor_output("oracle"), Catch::Contains("baseline|lstm|blended"));
+}
 
 TEST_CASE("the closed loop: the oracle's assistance reaches the operator's object without costing time, deterministically", "[assist]") {
   auto cfg = scenes();
@@ -179,6 +255,20 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   const auto rows1 = nlohmann::json::parse(testutil::read_file(testutil::only_run(t / "runs", "t1-") + "/assist_results.json")).at("rows");
   const auto rows2 = nlohmann::json::parse(testutil::read_file(testutil::only_run(t / "runs", "t2-") + "/assist_results.json")).at("rows");
   CHECK(rows1 == rows2);
+  // a mixed operator: every row again per style, paired on that style's scenes
+  REQUIRE(run_cli("assist --config configs/assist/zoo.yaml" + runs + " --set name=zoo --set assist.episodes=14"
+                  " --set assist.predictors=[none,oracle] --set assist.plots=false").status == 0);
+  const std::string zoo = testutil::only_run(t / "runs", "zoo-");
+  CHECK(std::filesystem::exists(zoo + "/table_assist_styles.md"));
+  const auto per_style = nlohmann::json::parse(testutil::read_file(zoo + "/assist_results.json")).at("per_style");
+  int64_t scenes = 0;
+  for (const auto& [style, style_rows] : per_style.items()) {
+    REQUIRE(style_rows.size() == 4);  // none + oracle x 3
+    CHECK(style_rows[0].at("time_saved_vs_none_s").at("estimate") == 0.0);
+    scenes += style_rows[0].at("episodes").get<int64_t>();
+  }
+  CHECK(per_style.size() >= 3);
+  CHECK(scenes == 14);
   // bad input: a predictor list without the reference, an unknown arbitration; nothing is written
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.predictors=[oracle]");
   CHECK(r.status == 2);

@@ -33,7 +33,8 @@ std::string tiny_profile(const std::string& out) {
          "  eval_grasp: {set: {eval.bootstrap: 200}}\n"
          "  sweep_feature_selection: {set: {set.train.epochs: 1, set.model.hidden: 8, set.model.dense1: 8, set.model.dense2: 4}}\n"
          "  simulate_zoo: {set: {sim.episodes: 60, sim.splits.test_per_group: 2}}\n"
-         "  transfer_train_beta_lstm: {set: {train.patience: 3}}\n";
+         "  transfer_train_beta_lstm: {set: {train.patience: 3}}\n"
+         "  assist: {set: {assist.episodes: 14, assist.arbitrations: [ramp]}}\n";
 }
 }  // namespace
 
@@ -56,7 +57,8 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
                         "Transfer to an operator style never seen", "| tremor |", "transfer_eval_tremor",
                         "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |",
                         "Shipped Beta-LSTM against a plain PyTorch reference", "| default test split | 10 |",
-                        "| zoo: tremor | 7 |", "Shipped configs, trained on the operator zoo", "| zoo (seed 4): tremor |"})
+                        "| zoo: tremor | 7 |", "Shipped configs, trained on the operator zoo", "| zoo (seed 4): tremor |",
+                        "Shared autonomy in closed loop", "Assistance per operator style", "figures/fig_time_saved.png"})
     CHECK_THAT(md, Catch::Contains(s));
   CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_shipped --set data.file=" + out + "/data/pick_place_zoo.h5"));
   CHECK_THAT(testutil::read_file(out + "/tables/table_reference_lstm.csv"), Catch::Contains(",25.0,"));

@@ -75,7 +75,7 @@ struct Session {
   std::string stats;
 };
 Session run_session(const TempDir& t, const std::string& run, const std::string& spec, const std::string& file,
-                    const std::string& episode) {
+                    const std::string& episode, const std::string& node_args = "") {
   const int port = free_port();
   const std::string env = "ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(port) +
                           " ROS_IP=127.0.0.1 ROS_HOME=" + (t / "ros") + " ROS_LOG_DIR=" + (t / "ros/log") + " ";
@@ -85,10 +85,11 @@ Session run_session(const TempDir& t, const std::string& run, const std::string&
   REQUIRE(port_open(port));
   const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string();
   Background node("exec env " + env + "'" + bin + "/teleintent_ros' --run " + run + " --spec " + spec +
-                  " --sync-wait 5 --stats " + (t / "stats.json") + " > " + (t / "node.log") + " 2>&1");
+                  " --sync-wait 5 --stats " + (t / "stats.json") + node_args + " > " + (t / "node.log") + " 2>&1");
   testutil::StopOnExit stop_node{node};
   const std::string player = "env " + env + "'" + TELEINTENT_ROS_PLAYER + "' " + file + " " + episode + " " +
-                             (t / "answers.jsonl") + " > " + (t / "player.log") + " 2>&1";
+                             (t / "answers.jsonl") + (node_args.empty() ? "" : " --assist") + " > " + (t / "player.log") +
+                             " 2>&1";
   const int played = std::system(player.c_str());
   node.signal(SIGINT);
   const int node_status = node.wait();
@@ -122,8 +123,9 @@ struct Replay {
   Session node;
   std::vector<std::string> expected;
 };
+// `args` go to both (e.g. " --assist ramp").
 Replay replay_vs_predict(const TempDir& t, const std::string& run, const std::string& file, const data::Episode& ep,
-                         const std::string& spec) {
+                         const std::string& spec, const std::string& args = "") {
   testutil::write_file(t / "spec.yaml", spec);
   data::Dataset one;
   one.episodes.push_back(ep);
@@ -131,8 +133,8 @@ Replay replay_vs_predict(const TempDir& t, const std::string& run, const std::st
   scenes = "scene:" + scenes.substr(scenes.find('\n', scenes.find(ep.name)));
   testutil::write_file(t / "scenes.yaml", scenes);
   Replay r;
-  r.node = run_session(t, run, t / "spec.yaml", file, ep.name);
-  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep.name);
+  r.node = run_session(t, run, t / "spec.yaml", file, ep.name, args);
+  const auto pr = run_cli("predict --run " + run + " --input " + file + " --episode " + ep.name + args);
   INFO(pr.err);
   REQUIRE(pr.status == 0);
   r.expected = lines_of(pr.out);
@@ -229,6 +231,29 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   REQUIRE(p50.size() == 1);
   CHECK(p50[0] > 0);
   CHECK(p50[0] < 2e6);
+
+  // Shared autonomy at run time: the node's geometry_msgs/Twist on
+  // /teleintent/cmd_assist is the command `predict --assist` prints.
+  const auto ar = replay_vs_predict(t, run, file, *ep, std::string("max_age: 0.1\n") + testutil::rosmsg::kLeapSpec,
+                                    " --assist ramp");
+  double du = 0, moved = 0;
+  for (size_t i = 0; i < ar.expected.size(); ++i) {
+    const auto a = json_numbers(ar.node.answers[i], "u");
+    const auto at = ar.expected[i].find("\"u\": ");
+    REQUIRE(at != std::string::npos);
+    const auto b = json_numbers(ar.expected[i].substr(at), "u");
+    REQUIRE(a.size() == 2);
+    REQUIRE(b.size() == 2);
+    for (int j = 0; j < 2; ++j) du = std::max(du, std::abs(a[size_t(j)] - b[size_t(j)]));
+    moved = std::max(moved, std::hypot(b[0], b[1]));
+  }
+  CHECK(du < 1e-5);
+  CHECK(moved > 0.05);  // the commands compared are not all zero
+  // the stale probe has no fresh gripper pose: no command
+  const auto last = json_numbers(ar.node.answers.back(), "u");
+  REQUIRE(last.size() == 2);
+  CHECK(last[0] == 0);
+  CHECK(last[1] == 0);
 }
 
 TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on topics) match predict", "[ros_node]") {

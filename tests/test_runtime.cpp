@@ -327,6 +327,32 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 6: not a JSON object"));
   CHECK_THAT(r.out, Catch::Contains("{\"ok\": \"reset\"}"));
   CHECK_THAT(r.err, Catch::Contains("1 bad line"));
+  // --assist: the arbitrated command per sample; the operator's command from the
+  // hand velocity (gain 2: world (0.2, 0)) or the sample's "command"
+  std::string commanded = at("0.0167");
+  commanded.replace(commanded.rfind('}'), 1, ", \"command\": [0.3, -0.1]}");
+  std::string bad_command = at("0.02");
+  bad_command.replace(bad_command.rfind('}'), 1, ", \"command\": [0.3, \"x\"]}");
+  testutil::write_file(t / "assist.jsonl", scene + at("0.0") + commanded + "{\"type\": \"missing\", \"time\": 0.033}\n" +
+                                               bad_command);
+  r = run_cli("predict --run " + tr.blended + " --input - --assist ramp < " + (t / "assist.jsonl"));
+  INFO(r.out << r.err);
+  CHECK(r.status == 3);
+  CHECK_THAT(r.out, Catch::Contains("\"step\": 0,") && Catch::Contains("\"u_operator\": [0.2, 0]"));
+  CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0.3, -0.1]"));
+  CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0, 0], \"u_robot\": [0, 0], \"u\": [0, 0]"));  // missing
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 5: 'command[1]'"));
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name + " --assist entropy");
+  REQUIRE(r.status == 0);
+  CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
+  CHECK_THAT(r.out, Catch::Contains("\"assist\": {\"object\": "));
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --assist max");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--assist"));
+  testutil::write_file(t / "bad_assist.yaml", "assist:\n  arbitration:\n    p_lo: 2\n");
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --assist ramp --assist-config " + (t / "bad_assist.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("assist.arbitration.p_lo"));
 }
 
 TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {

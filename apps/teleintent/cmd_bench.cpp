@@ -6,11 +6,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <sstream>
 
 #include "common.h"
+#include "teleintent/assist/runtime_assist.h"
 #include "teleintent/core/process.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
@@ -37,8 +39,9 @@ struct Latency {
   std::string note;
 };
 
+// `ar`: also the arbitrated command of shared autonomy per step (predict --assist).
 Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Episode*>& eps, int64_t steps,
-                const std::string& name) {
+                const std::string& name, assist::RuntimeAssist* ar = nullptr) {
   int64_t total = 0;
   for (const auto* ep : eps) total += ep->num_samples();
   if (total < 2) throw DataError("bench: the input has no samples to replay");
@@ -48,10 +51,12 @@ Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Epis
   for (int pass = 0; static_cast<int64_t>(us.size()) < steps; ++pass)
     for (const auto* ep : eps) {
       pr.reset(ep->scene);
+      if (ar) ar->reset(ep->scene);
       for (int64_t t = 0; t < ep->num_samples() && static_cast<int64_t>(us.size()) < steps; ++t) {
         const auto s = runtime::episode_sample(*ep, t);
         const auto t0 = std::chrono::steady_clock::now();
         const auto& p = pr.step(s);
+        if (ar && !std::isfinite(ar->step(p, s).u.x)) std::abort();
         const double d = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
         if (pass > 0 || ep != eps.front()) us.push_back(d);
         if (p.K == 0) std::abort();  // keep the result alive
@@ -116,11 +121,16 @@ int run_bench(const BenchOptions& o) {
   runtime::TargetPredictor torch_path(o.run, runtime::Backend::kLibtorch);
   spdlog::info("timing {} steps per path on {} episodes of {}, one thread", o.steps, eps.size(), o.input);
   std::vector<Latency> res;
+  // assistance with the `assist` command's defaults (ramp, the blended output)
+  assist::RuntimeAssist ar(sim::PickPlaceConfig{}, assist::Arbitration::kRamp, assist::ArbitrationParams{},
+                           assist::PredictorOutput::kBlended);
   if (has_fused) {
     runtime::TargetPredictor fused(o.run, runtime::Backend::kFused);
     res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
+    res.push_back(measure(fused, eps, o.steps, "fused kernels + assistance (predict --assist ramp)", &ar));
   }
   res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
+  if (!has_fused) res.push_back(measure(torch_path, eps, o.steps, "libtorch modules + assistance (predict --assist ramp)", &ar));
   const auto& m = lstm.cfg.model;
   if (has_fused)  // the reference script writes the Beta-LSTM
     res.push_back(python_reference(

@@ -13,6 +13,8 @@
 #include <thread>
 
 #include "common.h"
+#include "teleintent/assist/assist_run.h"
+#include "teleintent/assist/runtime_assist.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
@@ -30,6 +32,7 @@ namespace protocol = runtime::protocol;
 
 struct PredictOptions {
   std::string run, input, backend = "auto";
+  std::string assist, assist_output = "blended", assist_config;  // --assist ARBITRATION
   std::vector<std::string> episodes;
   bool realtime = false;
   int threads = 1;
@@ -46,10 +49,12 @@ void require_finite(int64_t step, const V&... v) {
 }
 
 // One line per step, formatted into a fixed buffer (no allocation in the
-// loop); `episode` must already be JSON-escaped.
+// loop); `episode` must already be JSON-escaped; `a`: the arbitrated command
+// of --assist (nullptr without).
 void print_line(const std::string& episode, int64_t step, double time, const runtime::TargetPrediction& p,
-                double latency_us) {
+                const assist::AssistCommand* a, double latency_us) {
   require_finite(step, time, p.alpha, p.beta);
+  if (a) require_finite(step, a->alpha, a->u_operator.x, a->u_operator.y, a->u_robot.x, a->u_robot.y, a->u.x, a->u.y);
   for (int k = 0; k < p.K; ++k) require_finite(step, p.lstm_p[k], p.baseline_p[k], p.blended_p[k]);
   char buf[4096];
   const auto room = [&](int n) { return n < static_cast<int>(sizeof buf) ? sizeof buf - static_cast<size_t>(n) : 0; };
@@ -67,6 +72,12 @@ void print_line(const std::string& episode, int64_t step, double time, const run
   arr("p_lstm", p.lstm_p);
   arr("p_baseline", p.baseline_p);
   arr("p_blended", p.blended_p);
+  if (a && room(n))
+    n += std::snprintf(buf + n, room(n),
+                       ", \"assist\": {\"object\": %lld, \"alpha\": %.6g, \"u_operator\": [%.6g, %.6g], "
+                       "\"u_robot\": [%.6g, %.6g], \"u\": [%.6g, %.6g]}",
+                       static_cast<long long>(a->object), a->alpha, a->u_operator.x, a->u_operator.y, a->u_robot.x,
+                       a->u_robot.y, a->u.x, a->u.y);
   if (room(n)) n += std::snprintf(buf + n, room(n), ", \"choice\": %d, \"latency_us\": %.2f}\n", p.choice, latency_us);
   if (!room(n)) throw DataError("predict: output line longer than " + std::to_string(sizeof buf) + " bytes (episode name too long?)");
   std::fputs(buf, stdout);
@@ -147,22 +158,35 @@ data::Dataset read_input(const PredictOptions& o, data::Scenario want, const cha
   return ds;
 }
 
-int replay_file(runtime::TargetPredictor& pr, const PredictOptions& o) {
+// The arbiter of --assist ARBITRATION (nullptr without): the arbitration
+// parameters and the operator model of --assist-config (the `assist`
+// command's config format; default its built-in values).
+std::unique_ptr<assist::RuntimeAssist> make_assist(const PredictOptions& o) {
+  if (o.assist.empty()) return nullptr;
+  const YAML::Node root = o.assist_config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.assist_config);
+  const auto cfg = config::resolve<assist::AssistRunConfig>(root);
+  return std::make_unique<assist::RuntimeAssist>(cfg.sim, assist::parse_arbitration(o.assist), cfg.assist.arbitration,
+                                                 assist::parse_predictor_output(o.assist_output));
+}
+
+int replay_file(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
   for (const auto* ep : pick_episodes(ds, o)) {
     const std::string quoted = protocol::json_string(ep->name), name = quoted.substr(1, quoted.size() - 2);
     pr.reset(ep->scene);
+    if (ar) ar->reset(ep->scene);
     replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
       const auto c0 = Clock::now();
       const auto& p = pr.step(s);
-      print_line(name, t, s.time, p, us_since(c0));
+      const assist::AssistCommand* a = ar ? &ar->step(p, s) : nullptr;
+      print_line(name, t, s.time, p, a, us_since(c0));
     });
   }
   return 0;
 }
 
-int serve_stdin(runtime::TargetPredictor& pr) {
+int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
   data::Scene scene;
   bool have_scene = false;
   int64_t step = 0;
@@ -170,6 +194,7 @@ int serve_stdin(runtime::TargetPredictor& pr) {
     if (type == "scene") {
       const data::Scene s = protocol::target_scene(n);
       pr.reset(s);
+      if (ar) ar->reset(s);
       scene = s;
       have_scene = true;
       step = 0;
@@ -177,15 +202,22 @@ int serve_stdin(runtime::TargetPredictor& pr) {
     } else if (type == "reset") {
       if (!have_scene) throw DataError("reset before any scene");
       pr.reset(scene);
+      if (ar) ar->reset(scene);
       step = 0;
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
       if (!have_scene) throw DataError("sample before any scene");
       const double time = protocol::time_of(n);
       const auto sample = type == "missing" ? runtime::HandSample{} : protocol::hand_sample(n, time);
+      std::array<double, 2> u{};
+      const bool commanded = ar && type == "sample" && protocol::operator_command(n, u);
+      const sim::V2 command{u[0], u[1]};
       const auto c0 = Clock::now();
       const runtime::TargetPrediction* p = type == "missing" ? &pr.missing(time) : &pr.step(sample);
-      print_line("stdin", step++, time, *p, us_since(c0));
+      const assist::AssistCommand* a = !ar                  ? nullptr
+                                       : type == "missing" ? &ar->missing(*p, time)
+                                                            : &ar->step(*p, sample, commanded ? &command : nullptr);
+      print_line("stdin", step++, time, *p, a, us_since(c0));
     }
   });
 }
@@ -322,15 +354,20 @@ int run_predict(const PredictOptions& o) {
   const runtime::Backend backend = runtime::parse_backend(o.backend, o.run);
   const char* backend_name = backend == runtime::Backend::kFused ? "fused" : "libtorch";
   if (kind->task == runs::ModelTask::kGraspMdn) {
+    if (!o.assist.empty()) throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not " + o.run);
     runtime::GraspPredictor gp(o.run, backend);
     spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
                  backend_name);
     return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);
   }
+  const auto ar = make_assist(o);
   runtime::TargetPredictor pr(o.run, backend);
   spdlog::info("target predictor: {} (sequence run {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
                pr.lookback(), pr.num_objects(), backend_name);
-  return o.input == "-" ? serve_stdin(pr) : replay_file(pr, o);
+  if (ar)
+    spdlog::info("assist: {} arbitration on the {} output (docs/assist.md, \"At run time\")",
+                 assist::arbitration_name(ar->arbitration()), assist::predictor_output_name(ar->output()));
+  return o.input == "-" ? serve_stdin(pr, ar.get()) : replay_file(pr, ar.get(), o);
 }
 
 }  // namespace
@@ -351,6 +388,17 @@ void register_predict(CLI::App& app, Runner& run) {
                   "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
+  cmd->add_option("--assist", o->assist,
+                  "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
+                  "ramp, entropy or concentration")
+      ->check(CLI::IsMember({"ramp", "entropy", "concentration"}));
+  cmd->add_option("--assist-output", o->assist_output, "the prediction that drives assistance: baseline, lstm or blended")
+      ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
+      ->capture_default_str();
+  cmd->add_option("--assist-config", o->assist_config,
+                  "YAML in the assist command's format: assist.arbitration.* and sim.* (the operator's teleoperation "
+                  "gain and duration model); default its built-in values")
+      ->check(CLI::ExistingFile);
   cmd->callback([&run, o] { run = [o] { return run_predict(*o); }; });
 }
 

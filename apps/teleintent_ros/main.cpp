@@ -30,6 +30,16 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown");
   app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--assist", o.assist,
+                 "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
+                 "<ns>/assist: ramp, entropy or concentration (docs/assist.md)")
+      ->check(CLI::IsMember({"ramp", "entropy", "concentration"}));
+  app.add_option("--assist-output", o.assist_output, "the prediction that drives assistance: baseline, lstm or blended")
+      ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
+      ->capture_default_str();
+  app.add_option("--assist-config", o.assist_config,
+                 "YAML in the assist command's format: assist.arbitration.* and sim.* (teleoperation gain, duration model)")
+      ->check(CLI::ExistingFile);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

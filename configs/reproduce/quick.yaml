@@ -17,6 +17,7 @@ shortened:
   - "LSTM-MDN: at most 15 epochs (thesis: 45)."
   - "Table 4.1 sweep and the recipe ablation: 4 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
+  - "Assistance in closed loop: 140 scenes (about 20 per style) instead of 700."
 transfer_styles: []
 stages:
   simulate_grasp:
@@ -31,3 +32,5 @@ stages:
     set: {train.epochs: 15}
   sweep_feature_selection:
     set: {set.train.epochs: 4}
+  assist:
+    set: {assist.episodes: 140}

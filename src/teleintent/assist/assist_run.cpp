@@ -31,7 +31,7 @@ std::unique_ptr<IntentSource> make_source(const std::string& name, runtime::Targ
   if (name == "none") return make_no_intent();
   if (name == "oracle") return make_oracle();
   if (!p) throw Error("assist: predictor '" + name + "' needs the blended run");
-  const auto out = name == "baseline" ? PredictorOutput::kBaseline : name == "lstm" ? PredictorOutput::kLstm : PredictorOutput::kBlended;
+  const auto out = parse_predictor_output(name);
   return make_runtime_intent(*p, out);
 }
 
@@ -80,6 +80,29 @@ AssistRow score_row(const RowRuns& r, const RowRuns& none, const AssistRunConfig
   return row;
 }
 
+// The scenes of one operator style (the same indices in every row).
+RowRuns only_style(const RowRuns& r, const std::string& style) {
+  RowRuns out{r.predictor, r.arbitration, {}};
+  for (const auto& o : r.outcomes)
+    if (o.style == style) out.outcomes.push_back(o);
+  return out;
+}
+
+// With a mixed operator: every row again over each style's scenes, in the
+// order of sim.operator.styles.
+std::vector<StyleRows> score_styles(const std::vector<RowRuns>& runs, const AssistRunConfig& cfg) {
+  std::vector<StyleRows> out;
+  if (cfg.sim.op.style != "mixed") return out;
+  for (const auto& style : cfg.sim.op.styles) {
+    const RowRuns none = only_style(runs.front(), style);
+    if (none.outcomes.empty()) continue;
+    StyleRows s{style, {}};
+    for (const auto& r : runs) s.rows.push_back(score_row(only_style(r, style), none, cfg));
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
 json::Json interval_json(const stats::Interval& i, int decimals = 4) {
   return {{"estimate", json::number(i.estimate, decimals)}, {"ci", json::pair(i.lo, i.hi, decimals)}};
 }
@@ -103,8 +126,46 @@ json::Json results_json(const AssistResult& res, const AssistRunConfig& cfg) {
                     {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
                     {"success_minus_none", interval_json(r.success_diff)},
                     {"mean_alpha", json::number(r.mean_alpha, 4)}});
-  return {{"episodes", cfg.assist.episodes}, {"scene_seed", cfg.assist.scene_seed}, {"blended_run", cfg.assist.blended_run},
-          {"seconds", json::number(res.seconds, 2)},  {"rows", rows}};
+  json::Json per_style = json::Json::object();
+  for (const auto& s : res.per_style) {
+    json::Json rs = json::Json::array();
+    for (const auto& r : s.rows)
+      rs.push_back({{"predictor", r.predictor},
+                    {"arbitration", r.arbitration},
+                    {"episodes", r.episodes},
+                    {"success_rate", json::number(r.success_rate.estimate, 4)},
+                    {"mean_time_s", json::number(r.time_s.estimate, 4)},
+                    {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
+                    {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
+                    {"collisions", r.collisions},
+                    {"wrong_object", r.wrong_object}});
+    per_style[s.style] = rs;
+  }
+  json::Json j{{"episodes", cfg.assist.episodes}, {"scene_seed", cfg.assist.scene_seed}, {"blended_run", cfg.assist.blended_run},
+               {"seconds", json::number(res.seconds, 2)},  {"rows", rows}};
+  if (!res.per_style.empty()) j["per_style"] = per_style;
+  return j;
+}
+
+// Time saved per style (columns: the rows but none).
+Table style_table(const AssistResult& res, const AssistRunConfig& cfg) {
+  Table t{"Assistance per operator style: time saved against none (%), [95 % CI of the seconds saved]",
+          {"Style", "Scenes", "None: mean time (s)"},
+          {},
+          "The rows of the main table over each style's scenes only (sim.operator.style mixed, one of sim.operator.styles "
+          "per scene), paired with none on the same scenes; percentile bootstrap (" +
+              std::to_string(cfg.assist.bootstrap) + " resamples). Cells: saved % [CI low, CI high in s]; "
+              "success, collisions and wrong objects of each cell: assist_results.json, per_style."};
+  for (size_t i = 1; i < res.rows.size(); ++i) t.header.push_back(res.rows[i].predictor + " " + res.rows[i].arbitration);
+  for (const auto& s : res.per_style) {
+    std::vector<std::string> row{s.style, std::to_string(s.rows.front().episodes), fmt(s.rows.front().time_s.estimate, 2)};
+    for (size_t i = 1; i < s.rows.size(); ++i) {
+      const auto& r = s.rows[i];
+      row.push_back(pct(r.time_saved_fraction) + " [" + fmt(r.time_saved_s.lo, 2) + ", " + fmt(r.time_saved_s.hi, 2) + "]");
+    }
+    t.rows.push_back(row);
+  }
+  return t;
 }
 
 Table results_table(const AssistResult& res, const AssistRunConfig& cfg) {
@@ -173,10 +234,11 @@ std::vector<std::string> plot_example(const std::string& out, const std::vector<
   return {out + "/fig_trajectories.png", out + "/fig_alpha.png"};
 }
 
-void write_report(const std::string& out, const AssistRunConfig& cfg, const Table& t, AssistResult& res) {
+void write_report(const std::string& out, const AssistRunConfig& cfg, const std::vector<Table>& tables, AssistResult& res) {
   std::string md = "# Shared autonomy in closed loop: assistance driven by the predictors\n\nPredictors from `" +
                    cfg.assist.blended_run + "`; " + std::to_string(cfg.assist.episodes) + " scenes; " +
-                   fmt(res.seconds, 1) + " s of closed-loop episodes; commit " + git_commit() + ".\n\n" + t.markdown();
+                   fmt(res.seconds, 1) + " s of closed-loop episodes; commit " + git_commit() + ".\n\n";
+  for (const auto& t : tables) md += t.markdown() + "\n";
   if (cfg.assist.plots)
     md += "\n![time saved](fig_time_saved.png)\n![trajectories](fig_trajectories.png)\n![alpha](fig_alpha.png)\n";
   write_file_atomic(out + "/REPORT.md", md);
@@ -224,14 +286,17 @@ AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
   AssistResult res;
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const auto& r : runs) res.rows.push_back(score_row(r, runs.front(), cfg));
-  const Table t = results_table(res, cfg);
-  res.files = write_tables(out, {t}, {"table_assist"});
+  res.per_style = score_styles(runs, cfg);
+  std::vector<Table> tables{results_table(res, cfg)};
+  std::vector<std::string> names{"table_assist"};
+  if (!res.per_style.empty()) tables.push_back(style_table(res, cfg)), names.push_back("table_assist_styles");
+  res.files = write_tables(out, tables, names);
   if (ac.plots) {
     res.files.push_back(plot_time_saved(out, res));
     const auto scene = sim::simulate_pick_place_episode(cfg.sim, static_cast<uint64_t>(ac.scene_seed), 0).episode.scene;
     for (const auto& f : plot_example(out, runs, scene)) res.files.push_back(f);
   }
-  write_report(out, cfg, t, res);
+  write_report(out, cfg, tables, res);
   return res;
 }
 

@@ -64,8 +64,14 @@ struct AssistRow {
   double mean_alpha = 0;
 };
 
+struct StyleRows {
+  std::string style;
+  std::vector<AssistRow> rows;  // the rows over this style's scenes only
+};
+
 struct AssistResult {
   std::vector<AssistRow> rows;
+  std::vector<StyleRows> per_style;  // with sim.operator.style mixed: one entry per style met
   double seconds = 0;  // wall time of the closed-loop episodes
   std::vector<std::string> files;
 };

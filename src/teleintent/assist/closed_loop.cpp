@@ -52,13 +52,7 @@ class RuntimeIntent : public IntentSource {
   RuntimeIntent(runtime::TargetPredictor& p, PredictorOutput o) : p_(p), out_(o) {}
   void begin(const data::Scene& scene) override { p_.reset(scene); }
   Intent step(const sim::AssistStep& s) override {
-    const auto& r = p_.step(runtime::episode_sample(*s.episode, s.k));
-    Intent i;
-    if (r.steps == 0) return i;  // nothing accepted yet
-    const auto& src = out_ == PredictorOutput::kBaseline ? r.baseline_p : out_ == PredictorOutput::kLstm ? r.lstm_p : r.blended_p;
-    i.p.assign(src.begin(), src.begin() + r.K);
-    if (out_ != PredictorOutput::kBaseline) i.concentration = r.alpha + r.beta;  // the Beta-LSTM's, which the blend reads
-    return i;
+    return intent_of(p_.step(runtime::episode_sample(*s.episode, s.k)), out_);
   }
 
  private:
@@ -66,48 +60,33 @@ class RuntimeIntent : public IntentSource {
   PredictorOutput out_;
 };
 
-// The assistance of one episode: policy toward the predicted object, blended.
+// The assistance of one episode: the predictor read every sample, the
+// arbiter's command executed.
 class SharedControl : public sim::Assistance {
  public:
   SharedControl(const sim::PickPlaceConfig& cfg, IntentSource& src, Arbitration a, const ArbitrationParams& p,
                 uint64_t seed, int64_t index, bool trace)
-      : policy_(styled(cfg, seed, index)), src_(src), arb_(a), params_(p), seed_(seed), index_(index), trace_(trace),
-        gripper_radius_(cfg.scene.gripper_radius) {}
+      : arbiter_(styled(cfg, seed, index), a, p), src_(src), seed_(seed), index_(index), trace_(trace) {}
   void begin(const data::Scene& scene) override {
-    policy_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_));
+    arbiter_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_));
     src_.begin(scene);
-    discs_.clear();
-    for (const auto& ob : scene.obstacles) discs_.push_back({{ob.x, ob.y}, ob.radius + gripper_radius_});
   }
   V2 execute(const sim::AssistStep& s) override {
     const Intent intent = src_.step(s);  // every sample, as at run time (carry included)
-    double alpha = 0;
-    int64_t k = -1;
-    V2 u_robot{};
-    if (s.reaching && !intent.p.empty()) {
-      k = std::max_element(intent.p.begin(), intent.p.end()) - intent.p.begin();
-      u_robot = policy_.command(s.effector, k, s.t);
-      alpha = confidence_alpha(arb_, params_, intent);
-      if (params_.yield_to_operator) alpha *= yield_factor(s.operator_velocity, u_robot);
-    }
-    if (s.reaching) alpha_sum_ += alpha, reach_steps_ += 1;
-    if (trace_) points.push_back({s.t, alpha, s.effector, k});
-    const V2 u = blend(s.operator_velocity, u_robot, alpha);
-    return alpha > 0 ? keep_out(s.effector, u, s.dt, discs_) : u;  // the operator alone is not filtered
+    const auto& c = arbiter_.step(intent, s.reaching, s.effector, s.operator_velocity, s.t, s.dt);
+    if (s.reaching) alpha_sum_ += c.alpha, reach_steps_ += 1;
+    if (trace_) points.push_back({s.t, c.alpha, s.effector, c.object});
+    return c.u;
   }
   double mean_alpha() const { return reach_steps_ > 0 ? alpha_sum_ / reach_steps_ : 0.0; }
   std::vector<TracePoint> points;
 
  private:
-  ObjectPolicy policy_;
+  CommandArbiter arbiter_;
   IntentSource& src_;
-  Arbitration arb_;
-  ArbitrationParams params_;
   uint64_t seed_;
   int64_t index_;
   bool trace_;
-  double gripper_radius_;
-  std::vector<KeepOut> discs_;
   double alpha_sum_ = 0, reach_steps_ = 0;
 };
 

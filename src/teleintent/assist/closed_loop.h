@@ -8,8 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "teleintent/assist/arbitration.h"
-#include "teleintent/assist/policy.h"
+#include "teleintent/assist/command_arbiter.h"
 #include "teleintent/runtime/target_predictor.h"
 #include "teleintent/sim/pick_place.h"
 
@@ -29,7 +28,6 @@ std::unique_ptr<IntentSource> make_no_intent();
 std::unique_ptr<IntentSource> make_oracle();
 // One output of a run-time target predictor (runtime/target_predictor.h),
 // fed each sample as a robot would feed it.
-enum class PredictorOutput { kBaseline, kLstm, kBlended };
 std::unique_ptr<IntentSource> make_runtime_intent(runtime::TargetPredictor& predictor, PredictorOutput output);
 
 // The predictors of `assist.predictors`, in report order.

@@ -1,5 +1,6 @@
 #include "teleintent/ros/node.h"
 
+#include <geometry_msgs/Twist.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -14,7 +15,10 @@
 #include <map>
 #include <set>
 
+#include "teleintent/assist/assist_run.h"
+#include "teleintent/assist/runtime_assist.h"
 #include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
@@ -91,6 +95,8 @@ class Node {
     if (!spec_.scenes.has_scene) throw ConfigError(o.spec + ": key 'scene': the node needs a default scene");
     scene_ = spec_.scenes.scene;
     if (grasp_mode_) {
+      if (!o.assist.empty())
+        throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not the grasp run " + o.run_dir);
       scene_.has_line = false;
       grasp_ = std::make_unique<runtime::GraspPredictor>(o.run_dir, o.backend);
       if (grasp_->image() != spec_.depth.image_size)
@@ -107,6 +113,14 @@ class Node {
       if (int(scene_.objects.size()) != target_->num_objects())
         throw ConfigError(o.spec + ": key 'scene.objects': " + std::to_string(scene_.objects.size()) + " objects, the model " +
                           o.run_dir + " was trained on " + std::to_string(target_->num_objects()));
+      if (!o.assist.empty()) {
+        const YAML::Node root =
+            o.assist_config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.assist_config);
+        const auto cfg = config::resolve<assist::AssistRunConfig>(root);
+        assist_ = std::make_unique<assist::RuntimeAssist>(cfg.sim, assist::parse_arbitration(o.assist),
+                                                          cfg.assist.arbitration,
+                                                          assist::parse_predictor_output(o.assist_output));
+      }
     }
     reset_models();
   }
@@ -116,6 +130,10 @@ class Node {
     out_pub_ = grasp_mode_ ? nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/grasp", 100)
                            : nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/target", 100);
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(o.ns + "/markers", 10);
+    if (assist_) {
+      cmd_pub_ = nh.advertise<geometry_msgs::Twist>(o.ns + "/cmd_assist", 100);
+      assist_pub_ = nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/assist", 100);
+    }
     std::set<std::string> topics;
     for (const auto& f : spec_.fields()) topics.insert(f.field->topic);
     for (const auto& t : topics) {
@@ -163,6 +181,7 @@ class Node {
  private:
   void reset_models() {
     if (target_) target_->reset(scene_);
+    if (assist_) assist_->reset(scene_);
     if (grasp_) grasp_->reset();
   }
 
@@ -340,8 +359,21 @@ class Node {
       publish_grasp(pr, p, pr.stale ? nullptr : &s, fresh ? frame : frames_.empty() ? nullptr : &frames_.back());
     } else {
       const auto& pr = fresh ? target_->step(s) : target_->missing(t);
+      if (assist_) publish_assist(fresh ? assist_->step(pr, s) : assist_->missing(pr, t), t);
       publish_target(pr, p, pr.stale ? nullptr : &s);
     }
+  }
+
+  // Before the target message, so the command leaves as early as possible.
+  void publish_assist(const assist::AssistCommand& c, double t) {
+    geometry_msgs::Twist tw;
+    tw.linear.x = c.u.x;
+    tw.linear.y = c.u.y;
+    cmd_pub_.publish(tw);
+    assist_msg_.data = {float(sample_),     float(t),           float(c.object),    float(c.alpha),
+                        float(c.u_operator.x), float(c.u_operator.y), float(c.u_robot.x), float(c.u_robot.y),
+                        float(c.u.x),        float(c.u.y)};
+    assist_pub_.publish(assist_msg_);
   }
 
   void header(int values, const runtime::TargetPrediction* tp, const runtime::GraspPrediction* gp) {
@@ -558,7 +590,9 @@ class Node {
   data::Episode camera_;  // scene, stored K and camera pose: segment_from_pixel
   bool have_K_ = false;
   std::array<double, 4> cam_q_{0, 0, 0, 1};
-  ::ros::Publisher out_pub_, marker_pub_;
+  ::ros::Publisher out_pub_, marker_pub_, cmd_pub_, assist_pub_;
+  std::unique_ptr<assist::RuntimeAssist> assist_;
+  std_msgs::Float32MultiArray assist_msg_;
   std::vector<::ros::Subscriber> subs_;
   ::ros::WallTimer timer_;
   std::map<std::string, Slot> slots_;  // per subscribed topic

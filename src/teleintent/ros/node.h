@@ -10,6 +10,11 @@
 //    time, stale, reason, latency_ms, mean_u, mean_v, top_u, top_v, palm_x,
 //    palm_y, palm_z, segment], then (component M) x (weight, mu_u, mu_v,
 //    sd_u, sd_v) in stored-image pixels.
+// With `assist` set (target runs), also <ns>/cmd_assist
+// (geometry_msgs/Twist: linear.x, linear.y the executed command of shared
+// autonomy, world m/s; docs/assist.md "At run time") and <ns>/assist
+// (std_msgs/Float32MultiArray: [sample, time, object, alpha, u_operator x, y,
+// u_robot x, y, u x, y]) per sample.
 // Both publish <ns>/markers (visualization_msgs/MarkerArray) for RViz: the
 // objects coloured by probability, the Beta density along the object line
 // or the grasp mixture as ellipses on the objects, the palm-normal arrow and
@@ -38,6 +43,9 @@ struct NodeOptions {
   runtime::Backend backend = runtime::Backend::kFused;
   std::string stats;     // JSON written at shutdown ('' = none)
   int queue = 100;
+  std::string assist;                    // arbitration: ramp | entropy | concentration ('' = none)
+  std::string assist_output = "blended"; // baseline | lstm | blended
+  std::string assist_config;             // YAML in the assist command's format ('' = its defaults)
 };
 
 // Runs until ROS shuts down (Ctrl-C, rosnode kill); returns the exit status.

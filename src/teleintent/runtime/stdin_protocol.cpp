@@ -138,6 +138,14 @@ data::FeatureSample hand_sample(const Json& m, double time) {
   return s;
 }
 
+bool operator_command(const Json& m, std::array<double, 2>& out) {
+  const Json* v = field(m, "command");
+  if (!v) return false;
+  const auto x = numbers(*v, "command", 2, 2, -kMaxAbs, kMaxAbs, "[ux, uy] (m/s, world)");
+  out = {x[0], x[1]};
+  return true;
+}
+
 data::Scene target_scene(const Json& m) {
   data::Scene s;
   s.objects = cylinders(m, "objects", true);

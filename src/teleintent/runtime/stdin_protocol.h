@@ -7,6 +7,7 @@
 #pragma once
 #include <nlohmann/json_fwd.hpp>
 
+#include <array>
 #include <cstdint>
 #include <initializer_list>
 #include <string>
@@ -30,6 +31,9 @@ double time_of(const Json& m);
 // finite (vectors [x, y, z], |v| <= 1e6), grab in [0, 1], tracked a boolean
 // or 0/1.
 data::FeatureSample hand_sample(const Json& m, double time);
+// The optional "command" of a sample: the operator's command [ux, uy]
+// (world, m/s, finite, |u| <= 1e6) for `predict --assist`; false when absent.
+bool operator_command(const Json& m, std::array<double, 2>& out);
 // A pick_place "scene": objects (required) and obstacles as [x, y, radius]
 // with radius > 0, line [[x, y], [x, y]] with distinct ends, start [x, y(, z)].
 data::Scene target_scene(const Json& m);

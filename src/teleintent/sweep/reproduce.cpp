@@ -60,10 +60,14 @@ const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
 const std::string kReferenceTable = "table_reference_lstm";
 const std::string kShippedTable = "table_shipped_zoo";
+// shared autonomy in closed loop (docs/assist.md), the shipped models on every operator style
+const std::vector<std::string> kAssistTables{"table_assist", "table_assist_styles"};
+const std::vector<std::string> kAssistFigures{"fig_time_saved"};
+const std::string kAssistRun = "assist_zoo";  // configs/assist/zoo.yaml's name
 
 std::vector<std::string> manifest_files(const Profile& p) {
   std::vector<std::string> f{"REPORT.md"};
-  for (const auto* list : {&kTargetTables, &kGraspTables})
+  for (const auto* list : {&kTargetTables, &kGraspTables, &kAssistTables})
     for (const auto& t : *list)
       for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + t + ext);
   for (const auto* t : {&kSweepTable, &kRecipeTable, &kAblationTable, &kStyleTable, &kShippedTable})
@@ -72,7 +76,7 @@ std::vector<std::string> manifest_files(const Profile& p) {
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kTransferTable + ext);
   if (!p.reference_lstm.empty() && fs::exists(p.reference_lstm))
     for (const char* ext : {".md", ".csv", ".json"}) f.push_back("tables/" + kReferenceTable + ext);
-  for (const auto* list : {&kTargetFigures, &kGraspFigures})
+  for (const auto* list : {&kTargetFigures, &kGraspFigures, &kAssistFigures})
     for (const auto& fig : *list) f.push_back("figures/" + fig + ".png");
   for (const auto& s : profile_stages(p)) f.push_back("stages/" + s.name + ".json");
   return f;
@@ -89,7 +93,7 @@ std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
     a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "set.data.file=" + p.out + "/data/pick_place.h5"});
   else
     a.insert(a.end(), {"--config", st.config, "--threads", std::to_string(p.threads), "--set", "runs_dir=" + p.out + "/runs"});
-  if (st.command != "eval" && st.command != "sweep") a.push_back("-q");
+  if (st.command == "simulate" || st.command == "train") a.push_back("-q");  // their progress bars
   for (const auto& o : st.set) a.insert(a.end(), {"--set", with_out(o, p.out)});
   // the profile's settings of the mirrored stage, of all transfer stages of
   // this kind (e.g. transfer_train_beta_lstm), then the stage's own
@@ -232,6 +236,8 @@ const std::vector<Stage>& stages() {
          {"name=eval_shipped_zoo", "eval.lstm_run=latest:" + kShippedLstm, "eval.blended_run=latest:" + kShippedBlend,
           "eval.file={out}/data/pick_place_zoo_test.h5", "eval.split=all", "eval.plots=false"},
          "eval_target"},
+        // beyond the thesis: assistance driven by the shipped predictors, every operator style
+        {"assist", "assist", "configs/assist/zoo.yaml", {"assist.blended_run=latest:" + kShippedBlend}},
     };
     for (const auto& style : transfer_styles()) add_transfer_stages(v, style);
     return v;
@@ -499,6 +505,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
+  const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
+  copy_outputs(assist_dir, out, kAssistTables, kAssistFigures);
   const double lstm = yaml_number(tj["lstm"]["correct_rate"]), base = yaml_number(tj["baseline"]["correct_rate"]),
                blend = yaml_number(tj["blended"]["correct_rate"]);
   const double lstm_lo = yaml_number(tj["lstm"]["ci_low"]), base_hi = yaml_number(tj["baseline"]["ci_high"]);
@@ -581,6 +589,12 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   else if (!p.reference_lstm.empty())
     md << "The comparison with the plain PyTorch reference needs " << p.reference_lstm
        << ", which scripts/reference_beta_lstm.py writes (python3-torch; docs/reproduce.md).\n\n";
+  md << "\n## Shared autonomy in closed loop (beyond the thesis)\n\nThe shipped predictors drive an assistance "
+        "policy in closed loop with the simulated operator of every style (configs/assist/zoo.yaml; the loop, the "
+        "arbitrations and the metrics: docs/assist.md), each row paired with no assistance on the same scenes. Run "
+        "folder: `" << assist_dir << "`.\n\n";
+  for (const auto& t : kAssistTables) include(t);
+  for (const auto& f : kAssistFigures) md << "![" << f << "](figures/" << f << ".png)\n";
   md << "\n## Point-of-grasp prediction (thesis §4.2)\n\n";
   for (const auto& t : kGraspTables) include(t);
   include(kAblationTable);
