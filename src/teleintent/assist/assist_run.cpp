@@ -107,43 +107,38 @@ json::Json interval_json(const stats::Interval& i, int decimals = 4) {
   return {{"estimate", json::number(i.estimate, decimals)}, {"ci", json::pair(i.lo, i.hi, decimals)}};
 }
 
+json::Json row_json(const AssistRow& r) {
+  return {{"predictor", r.predictor},
+          {"arbitration", r.arbitration},
+          {"episodes", r.episodes},
+          {"success_rate", json::number(r.success_rate.estimate, 4)},
+          {"success_rate_ci", json::pair(r.success_rate.lo, r.success_rate.hi, 4)},
+          {"mean_time_s", json::number(r.time_s.estimate, 4)},
+          {"mean_time_s_ci", json::pair(r.time_s.lo, r.time_s.hi, 4)},
+          {"path_length_m", json::number(r.path_m.estimate, 4)},
+          {"collisions", r.collisions},
+          {"wrong_object", r.wrong_object},
+          {"user_effort", json::number(r.effort.estimate, 4)},
+          {"user_effort_ci", json::pair(r.effort.lo, r.effort.hi, 4)},
+          {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
+          {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
+          {"success_minus_none", interval_json(r.success_diff)},
+          {"mean_alpha", json::number(r.mean_alpha, 4)}};
+}
+
+json::Json rows_json(const std::vector<AssistRow>& rows) {
+  json::Json out = json::Json::array();
+  for (const auto& r : rows) out.push_back(row_json(r));
+  return out;
+}
+
 json::Json results_json(const AssistResult& res, const AssistRunConfig& cfg) {
-  json::Json rows = json::Json::array();
-  for (const auto& r : res.rows)
-    rows.push_back({{"predictor", r.predictor},
-                    {"arbitration", r.arbitration},
-                    {"episodes", r.episodes},
-                    {"success_rate", json::number(r.success_rate.estimate, 4)},
-                    {"success_rate_ci", json::pair(r.success_rate.lo, r.success_rate.hi, 4)},
-                    {"mean_time_s", json::number(r.time_s.estimate, 4)},
-                    {"mean_time_s_ci", json::pair(r.time_s.lo, r.time_s.hi, 4)},
-                    {"path_length_m", json::number(r.path_m.estimate, 4)},
-                    {"collisions", r.collisions},
-                    {"wrong_object", r.wrong_object},
-                    {"user_effort", json::number(r.effort.estimate, 4)},
-                    {"user_effort_ci", json::pair(r.effort.lo, r.effort.hi, 4)},
-                    {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
-                    {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
-                    {"success_minus_none", interval_json(r.success_diff)},
-                    {"mean_alpha", json::number(r.mean_alpha, 4)}});
-  json::Json per_style = json::Json::object();
-  for (const auto& s : res.per_style) {
-    json::Json rs = json::Json::array();
-    for (const auto& r : s.rows)
-      rs.push_back({{"predictor", r.predictor},
-                    {"arbitration", r.arbitration},
-                    {"episodes", r.episodes},
-                    {"success_rate", json::number(r.success_rate.estimate, 4)},
-                    {"mean_time_s", json::number(r.time_s.estimate, 4)},
-                    {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
-                    {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
-                    {"collisions", r.collisions},
-                    {"wrong_object", r.wrong_object}});
-    per_style[s.style] = rs;
-  }
   json::Json j{{"episodes", cfg.assist.episodes}, {"scene_seed", cfg.assist.scene_seed}, {"blended_run", cfg.assist.blended_run},
-               {"seconds", json::number(res.seconds, 2)},  {"rows", rows}};
-  if (!res.per_style.empty()) j["per_style"] = per_style;
+               {"seconds", json::number(res.seconds, 2)},  {"rows", rows_json(res.rows)}};
+  if (res.per_style.empty()) return j;
+  json::Json per_style = json::Json::object();
+  for (const auto& s : res.per_style) per_style[s.style] = rows_json(s.rows);
+  j["per_style"] = per_style;
   return j;
 }
 
