@@ -13,7 +13,6 @@
 #include <thread>
 
 #include "common.h"
-#include "teleintent/assist/assist_run.h"
 #include "teleintent/assist/runtime_assist.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
@@ -163,10 +162,7 @@ data::Dataset read_input(const PredictOptions& o, data::Scenario want, const cha
 // command's config format; default its built-in values).
 std::unique_ptr<assist::RuntimeAssist> make_assist(const PredictOptions& o) {
   if (o.assist.empty()) return nullptr;
-  const YAML::Node root = o.assist_config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.assist_config);
-  const auto cfg = config::resolve<assist::AssistRunConfig>(root);
-  return std::make_unique<assist::RuntimeAssist>(cfg.sim, assist::parse_arbitration(o.assist), cfg.assist.arbitration,
-                                                 assist::parse_predictor_output(o.assist_output));
+  return assist::make_runtime_assist(o.assist, o.assist_output, o.assist_config);
 }
 
 int replay_file(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar, const PredictOptions& o) {

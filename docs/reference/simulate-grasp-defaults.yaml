@@ -12,6 +12,7 @@ gzip_level: 4  # gzip level of image datasets
 sim:
   scenario: grasp  # simulated scenario: A pick_place, B grasp (depth camera)
   scenes: 60  # scene settings, each giving objects x 2 episodes (thesis §4: 60 -> 480, 467 effective)
+  episodes_per_scene: 0  # episodes per scene setting, cycling through (object, top | side); 0 = all 2 x num_objects (the thesis)
   rate_hz: 60  # Hz, sensor and camera rate
   scene:
     num_objects: 4  # graspable cylinders (thesis §4.2: 4)

@@ -2,6 +2,9 @@
 
 #include <cmath>
 
+#include "teleintent/assist/assist_run.h"
+#include "teleintent/core/config.h"
+
 namespace teleintent::assist {
 
 RuntimeAssist::RuntimeAssist(const sim::PickPlaceConfig& sim, Arbitration a, const ArbitrationParams& p,
@@ -37,6 +40,14 @@ const AssistCommand& RuntimeAssist::missing(const runtime::TargetPrediction& pre
   s.tracked = false;
   s.effector = {NAN, NAN, NAN};  // the message carries no effector either
   return step(prediction, s);
+}
+
+std::unique_ptr<RuntimeAssist> make_runtime_assist(const std::string& arbitration, const std::string& output,
+                                                   const std::string& config_file) {
+  const YAML::Node root = config_file.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(config_file);
+  const auto cfg = config::resolve<AssistRunConfig>(root);
+  return std::make_unique<RuntimeAssist>(cfg.sim, parse_arbitration(arbitration), cfg.assist.arbitration,
+                                         parse_predictor_output(output));
 }
 
 }  // namespace teleintent::assist

@@ -13,6 +13,8 @@
 // reset. A sample without a finite effector position gets no assistance.
 #pragma once
 #include <cstdint>
+#include <memory>
+#include <string>
 
 #include "teleintent/assist/command_arbiter.h"
 
@@ -41,5 +43,11 @@ class RuntimeAssist {
   double t_prev_ = 0;
   bool have_prev_ = false;
 };
+
+// From the CLI's --assist ARBITRATION, --assist-output and --assist-config
+// (YAML in the `assist` command's format: its assist.arbitration.* and sim.*;
+// '' = the built-in values). ConfigError on a bad name, key or value.
+std::unique_ptr<RuntimeAssist> make_runtime_assist(const std::string& arbitration, const std::string& output,
+                                                   const std::string& config_file);
 
 }  // namespace teleintent::assist

@@ -15,10 +15,8 @@
 #include <map>
 #include <set>
 
-#include "teleintent/assist/assist_run.h"
 #include "teleintent/assist/runtime_assist.h"
 #include "teleintent/baselines/grasp_ray.h"
-#include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
@@ -113,14 +111,7 @@ class Node {
       if (int(scene_.objects.size()) != target_->num_objects())
         throw ConfigError(o.spec + ": key 'scene.objects': " + std::to_string(scene_.objects.size()) + " objects, the model " +
                           o.run_dir + " was trained on " + std::to_string(target_->num_objects()));
-      if (!o.assist.empty()) {
-        const YAML::Node root =
-            o.assist_config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.assist_config);
-        const auto cfg = config::resolve<assist::AssistRunConfig>(root);
-        assist_ = std::make_unique<assist::RuntimeAssist>(cfg.sim, assist::parse_arbitration(o.assist),
-                                                          cfg.assist.arbitration,
-                                                          assist::parse_predictor_output(o.assist_output));
-      }
+      if (!o.assist.empty()) assist_ = assist::make_runtime_assist(o.assist, o.assist_output, o.assist_config);
     }
     reset_models();
   }
