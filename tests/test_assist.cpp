@@ -201,6 +201,33 @@ TEST_CASE("the closed loop: the oracle's assistance reaches the operator's objec
   for (size_t k = 0; k < x.trace.size(); ++k) CHECK((x.trace[k].effector.x == y.trace[k].effector.x && x.trace[k].alpha == y.trace[k].alpha));
 }
 
+TEST_CASE("progress tracking: an operator carried ahead goes on from there, noise alone does not move its clock", "[assist]") {
+  auto cfg = scenes();
+  cfg.op.style = "delayed";  // the robot starts before the operator: it carries the gripper ahead
+  auto none = assist::make_no_intent();
+  auto oracle = assist::make_oracle();
+  const assist::ArbitrationParams p;
+  const int n = 24;
+  double none_off = 0, none_on = 0, oracle_off = 0, oracle_on = 0;
+  for (int i = 0; i < n; ++i) {
+    cfg.op.progress_tracking = false;
+    none_off += assist::run_assisted_episode(cfg, 11, i, *none, assist::Arbitration::kRamp, p).time_s;
+    oracle_off += assist::run_assisted_episode(cfg, 11, i, *oracle, assist::Arbitration::kRamp, p).time_s;
+    cfg.op.progress_tracking = true;
+    none_on += assist::run_assisted_episode(cfg, 11, i, *none, assist::Arbitration::kRamp, p).time_s;
+    const auto b = assist::run_assisted_episode(cfg, 11, i, *oracle, assist::Arbitration::kRamp, p);
+    CHECK(b.success);
+    oracle_on += b.time_s;
+  }
+  INFO("mean time: none " << none_off / n << " -> " << none_on / n << " s, oracle " << oracle_off / n << " -> "
+                          << oracle_on / n << " s");
+  // Unassisted, the clock moves only by sensor noise against the efference
+  // copy: within 1 % of keeping the end time.
+  CHECK(std::abs(none_on - none_off) < 0.01 * none_off);
+  // Assisted, the saving grows (200 scenes: +1.4 % -> +5.3 % for this style, docs/assist.md).
+  CHECK(none_on - oracle_on > (none_off - oracle_off) + 0.02 * n);
+}
+
 TEST_CASE("a confidently wrong prediction: the operator's correction wins, at a cost in seconds", "[assist]") {
   const auto cfg = scenes();
   auto none = assist::make_no_intent();

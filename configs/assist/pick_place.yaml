@@ -26,3 +26,5 @@ sim:
     num_objects: 3
     obstacles_min: 1
     obstacles_max: 2
+  operator:
+    progress_tracking: true  # carried ahead, the operator goes on from there (docs/assist.md)

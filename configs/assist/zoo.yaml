@@ -20,5 +20,6 @@ sim:
     obstacles_min: 1
     obstacles_max: 2
   operator:
+    progress_tracking: true  # carried ahead, the operator goes on from there (docs/assist.md)
     style: mixed
     styles: [default, cautious, fast, curved, tremor, delayed, drift]

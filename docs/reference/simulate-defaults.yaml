@@ -75,6 +75,7 @@ sim:
     tremor_hz: [5, 8]  # Hz, tremor frequency, drawn per episode
     start_delay_s: [0, 0]  # s, reaction time before the reach starts (style delayed)
     height_drift_mps: 0  # m/s, bound of a linear hand height drift drawn per episode (style drift)
+    progress_tracking: false  # re-plans re-time the rest of a leg from the observed progress when the gripper is ahead of the plan (time-to-go from the remaining distance, Hoff & Arbib 1993); false keeps the leg's end time (the training data)
   sensor:
     bias_sd_m: 0.005  # m, per-session position bias N(0, sd) (Weichert 2013)
     noise_base_m: 0.0005  # m, position noise sd near the sensor (Guna 2014)

@@ -192,6 +192,8 @@ class Operator {
   V2 step_velocity(V2 v_des) const { return assist_ ? last_exec_ : v_des; }
   void switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickPlaceEpisode& out);
   void replan_from_observation(EpisodeState& s, V2 v_des, double dt);
+  bool advance_clock_to_progress(V2 est);
+  void mark_progress(V2 est);
   void end_leg(EpisodeState& s, PickPlaceTruth& tr);
   void update_phase(EpisodeState& s, PickPlaceTruth& tr);
   void finish(const EpisodeState& s, PickPlaceEpisode& out);
@@ -202,6 +204,9 @@ class Operator {
   Rng rng_;
   Assistance* assist_ = nullptr;  // closed loop (simulate_assisted_episode) when set
   V2 last_exec_{};                // executed gripper velocity of the last step (closed loop)
+  // sim.operator.progress_tracking: position estimate at the last re-plan and own commands since
+  V2 mark_{}, own_since_mark_{};
+  bool have_mark_ = false;
   double speed_factor_ = 1.0;
   std::vector<data::Cylinder> objects_, obstacles_;
   std::deque<V2> waypoints_;  // remaining waypoints of the current movement (last = its goal)
@@ -501,6 +506,7 @@ double Operator::advance(EpisodeState& s, V2 v_des, const HandMotion& m, double 
   const double dt = s.period + rng_.uniform(-se.period_jitter_s, se.period_jitter_s);
   hist_t_.push_back(s.t);
   hist_p_.push_back(s.p);
+  own_since_mark_ = own_since_mark_ + v_des * dt;
   if (!assist_) {
     hist_d_.push_back(v_des * dt);
     if (s.tracked) s.p = s.p + V2{s.last_vel[0], -s.last_vel[2]} * (cfg_.op.gain * dt);
@@ -531,7 +537,10 @@ void Operator::switch_goal(EpisodeState& s, size_t k, V2 v_des, double dt, PickP
 void Operator::replan_from_observation(EpisodeState& s, V2 v_des, double dt) {
   const auto& op = cfg_.op;
   s.next_replan += op.replan_period_s;
-  if (leg_.empty() || leg_[0].duration() - tau_ < op.replan_period_s) return;
+  if (leg_.empty() || leg_[0].duration() - tau_ < op.replan_period_s) {
+    if (op.progress_tracking) mark_progress(estimated_position(hist_t_.size() - 1) + step_velocity(v_des) * dt);
+    return;
+  }
   // Signal-dependent motor noise on the re-planned command u (the
   // remaining displacement): aim at end + 0.1 |u| eps1 + 1 mm eps2
   // (Harris & Wolpert 1998). Aiming off by delta equals starting from
@@ -547,8 +556,46 @@ void Operator::replan_from_observation(EpisodeState& s, V2 v_des, double dt) {
                    across * (0.5 * op.noise_signal * un_rem * rng_.normal()) +
                    V2{rng_.normal(), rng_.normal()} * op.noise_const_m;
   MotionState here = s.plan;
+  if (op.progress_tracking && advance_clock_to_progress(est)) here = leg_[0].at(tau_, 1.0);
   here.p = est;
   if (!reroute_if_blocked(here)) leg_[0].replan(tau_, est - delta);
+}
+
+// sim.operator.progress_tracking: when the gripper got closer to the leg's
+// end since the last re-plan than the operator's own commands would have
+// taken it (assistance carried it ahead), the plan clock jumps ahead by that
+// progress, so the operator goes on from there instead of waiting for its
+// schedule (the time-to-go re-estimated from the remaining distance, Hoff &
+// Arbib 1993). Behind, it keeps the end time (it hurries), as without the
+// option. Own progress is the efference copy of its commands since the last
+// re-plan, so motor and sensor noise alone hardly move the clock.
+// Bisection: the planned distance to the leg's end falls over a leg.
+bool Operator::advance_clock_to_progress(V2 est) {
+  const Leg& leg = leg_[0];
+  const V2 end = leg.end();
+  const bool had = have_mark_;
+  const V2 expected = mark_ + own_since_mark_;
+  mark_progress(est);
+  // Progress inside a dead band of 3 mm per re-plan is ignored: about 3 sd of
+  // the sensor's velocity noise integrated over a period (0.01 m/s x gain 2 x
+  // 0.15 s / sqrt(9)), which would otherwise only ever move the clock forward.
+  const double ahead = had ? (end - expected).norm() - (end - est).norm() - 0.003 : 0.0;
+  if (ahead <= 0.0) return false;
+  auto d_plan = [&](double tau) { return (end - leg.at(tau, 1.0).p).norm(); };
+  const double want = d_plan(tau_) - ahead;
+  double lo = tau_, hi = leg.duration();
+  for (int i = 0; i < 30; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (d_plan(mid) > want ? lo : hi) = mid;
+  }
+  tau_ = std::min(lo, leg.duration() - cfg_.op.replan_period_s);
+  return true;
+}
+
+void Operator::mark_progress(V2 est) {
+  mark_ = est;
+  own_since_mark_ = {};
+  have_mark_ = true;
 }
 
 // The active leg is done: the next leg, a corrective submovement when the

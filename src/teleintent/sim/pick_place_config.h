@@ -99,6 +99,7 @@ struct OperatorConfig {
   Range tremor_hz{5.0, 8.0};
   Range start_delay_s{0.0, 0.0};
   double height_drift_mps = 0.0;
+  bool progress_tracking = false;
 
   template <class V>
   void visit(V& v) {
@@ -151,6 +152,9 @@ struct OperatorConfig {
     v.range("tremor_hz", tremor_hz, 0.5, 30.0, "Hz, tremor frequency, drawn per episode");
     v.range("start_delay_s", start_delay_s, 0.0, 5.0, "s, reaction time before the reach starts (style delayed)");
     v("height_drift_mps", height_drift_mps, 0.0, 0.5, "m/s, bound of a linear hand height drift drawn per episode (style drift)");
+    v("progress_tracking", progress_tracking,
+      "re-plans re-time the rest of a leg from the observed progress when the gripper is ahead of the plan (time-to-go "
+      "from the remaining distance, Hoff & Arbib 1993); false keeps the leg's end time (the training data)");
   }
 };
 
