@@ -18,8 +18,12 @@ find_program(CCACHE_PROGRAM ccache)
 # Translation units that use the shared torch PCH are cacheable only with
 # this sloppiness (ccache manual, "Precompiled headers"); without it ccache
 # skips every one of them ("could not use precompiled header").
+# CCACHE_BASEDIR makes the paths under the checkout relative in what ccache
+# hashes, so a second clone (CI checks out afresh each run) hits the cache of
+# the first; the Release build has no debug info that would keep the old path.
 if(CCACHE_PROGRAM)
-  set(TELEINTENT_CCACHE env CCACHE_SLOPPINESS=pch_defines,time_macros "${CCACHE_PROGRAM}")
+  set(TELEINTENT_CCACHE env CCACHE_SLOPPINESS=pch_defines,time_macros "CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}"
+      "${CCACHE_PROGRAM}")
   set(CMAKE_CXX_COMPILER_LAUNCHER ${TELEINTENT_CCACHE})
   set(CMAKE_C_COMPILER_LAUNCHER ${TELEINTENT_CCACHE})
 endif()
