@@ -224,7 +224,7 @@ TEST_CASE("progress tracking: an operator carried ahead goes on from there, nois
   // Unassisted, the clock moves only by sensor noise against the efference
   // copy: within 1 % of keeping the end time.
   CHECK(std::abs(none_on - none_off) < 0.01 * none_off);
-  // Assisted, the saving grows (200 scenes: +1.4 % -> +5.3 % for this style, docs/assist.md).
+  // Assisted, the saving grows (configs/assist/zoo.yaml, its 87 scenes of this style: +1.4 % -> +5.2 %, docs/assist.md).
   CHECK(none_on - oracle_on > (none_off - oracle_off) + 0.02 * n);
 }
 
