@@ -75,10 +75,17 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   const double mean_all = json_number(methods.substr(methods.find("mixture_mean")), "all");
   const double ray_all = json_number(methods.substr(methods.find("ray_baseline")), "all");
   CHECK(json_number(tail, "all") == Approx(mean_all - ray_all).margin(2e-6));
+  // the encoder mask as a prior: a method of its own, paired against the mixture mean
+  const double mask_all = json_number(methods.substr(methods.find("mask_posterior")), "all");
+  CHECK(mask_all >= 0.0);
+  CHECK(mask_all <= 1.0);
+  CHECK(json_number(js.substr(js.find("\"mask_minus_mean\"")), "all") == Approx(mask_all - mean_all).margin(2e-6));
+  CHECK_THAT(testutil::read_file(ev + "/table_paired_network_ray.md"), Catch::Contains("Network x encoder mask - network"));
   CHECK(fs::exists(ev + "/table_paired_network_ray.csv"));
   const std::string t46 = testutil::read_file(ev + "/table_4_6_correct_rate.csv");
   CHECK_THAT(t46, Catch::Contains("Network (mixture mean)"));
   CHECK_THAT(t46, Catch::Contains("Network (top component)"));
+  CHECK_THAT(t46, Catch::Contains("Network x encoder mask"));
   CHECK_THAT(t46, Catch::Contains("58.1"));  // the thesis column
   CHECK(t46.find("nan") == std::string::npos);
   // a fixed example episode, and a wrong one

@@ -86,6 +86,23 @@ TEST_CASE("mixture head: scale floor, weights, top component, sampling, density 
   double total = 0;
   for (float v : img) total += v;
   CHECK(total == Approx(1.0).margin(0.01));  // unit pixels: the sum approximates the integral
+  // the most probable pixel under a prior image: with a flat prior the mode (component 1's mean, x 70, y 60) ...
+  std::vector<float> prior(100 * 100, 1.f);
+  auto p = m.map_pixel(prior.data(), 100, 100);
+  CHECK(p[0] == Approx(70.5).margin(1.0));
+  CHECK(p[1] == Approx(60.5).margin(1.0));
+  // ... with an object mask 6 px right of the mode, the object's nearest pixel (x 76.5) ...
+  std::fill(prior.begin(), prior.end(), 0.f);
+  for (int i = 55; i < 65; ++i)
+    for (int j = 76; j < 86; ++j) prior[size_t(i) * 100 + j] = 1.f;
+  p = m.map_pixel(prior.data(), 100, 100);
+  CHECK(p[0] == 76.5);
+  CHECK(p[1] == Approx(60.0).margin(0.6));  // 59.5 and 60.5 tie
+  // ... but an object the mixture makes improbable (66 px from a mode of sd 0.5) does not pull: the mode wins
+  dist::Mixture2 sharp{{0.0}, {10, 10}, {0.5, 0.5}};
+  p = sharp.map_pixel(prior.data(), 100, 100);
+  CHECK(p[0] == Approx(10.0).margin(0.6));
+  CHECK(p[1] == Approx(10.0).margin(0.6));
 }
 
 TEST_CASE("rays hit cylinder tops and sides, the nearest first", "[grasp_math]") {
@@ -285,6 +302,41 @@ TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal"
   CHECK_THROWS_WITH(m->forward(torch::randn({4, 100}), torch::randn({4, 7, 9})), Catch::Contains("expects latent (batch, 128)"));
 }
 
+TEST_CASE("mask attention reads the occupied cell nearest its query, in image-size units", "[grasp_math]") {
+  // 4 x 4 cells, one head; the query's weights are zeroed so it sits at the image centre (sigmoid(0) = 0.5)
+  // with the widest spread (log sd clamped at 0: sd = 1 image width)
+  models::LstmMdn m(models::LstmMdnOptions(16, 9).mask_grid(4).heads(1));
+  torch::NoGradGuard ng;
+  m->query->weight.zero_();
+  m->query->bias.zero_();
+  auto occ = torch::zeros({2, 16});
+  occ[0][1 * 4 + 3] = 1.0;                  // row 1, column 3: centre (x, y) = (3.5 / 4, 1.5 / 4)
+  occ[1][0] = 1.0, occ[1][15] = 1.0;        // two cells the same distance from the query: their midpoint
+  const auto a = m->attend(torch::zeros({2, 64}), occ);
+  REQUIRE(a.sizes() == torch::IntArrayRef({2, 6}));
+  CHECK(a[0][0].item<float>() == Approx(0.875).margin(2e-3));
+  CHECK(a[0][1].item<float>() == Approx(0.375).margin(2e-3));
+  CHECK(a[0][2].item<float>() == Approx(0.375).margin(2e-3));   // offset from the query, x
+  CHECK(a[0][3].item<float>() == Approx(-0.125).margin(2e-3));  // y
+  CHECK(a[0][4].item<float>() < 0.03);  // one cell: almost no spread (empty cells count as occupancy 1e-4)
+  CHECK(a[1][0].item<float>() == Approx(0.5).margin(1e-3));
+  CHECK(a[1][1].item<float>() == Approx(0.5).margin(1e-3));
+  CHECK(a[1][4].item<float>() == Approx(std::sqrt(2.0) * 0.375).margin(2e-3));  // half the diagonal between them
+  // a sharp query (sd = exp(-5) image widths) at the centre prefers the near cell over a far, fuller one
+  m->query->bias[2] = -5.0;
+  auto two = torch::full({1, 16}, 1e-4);
+  two[0][1 * 4 + 1] = 0.5;                  // centre (0.375, 0.375), next to the query
+  two[0][3 * 4 + 3] = 1.0;                  // (0.875, 0.875), far
+  const auto b = m->attend(torch::zeros({1, 64}), two);
+  CHECK(b[0][0].item<float>() == Approx(0.375).margin(1e-3));
+  // the whole model: mixture and palm heads of the usual sizes; a latent of the wrong size is refused
+  const auto [raw, palm] = m->forward(occ, torch::randn({2, 7, 9}));
+  CHECK(raw.sizes() == torch::IntArrayRef({2, 25}));
+  CHECK(palm.norm(2, 1).sub(1).abs().max().item<float>() < 1e-5);
+  CHECK_THROWS_WITH(m->forward(torch::zeros({2, 128}), torch::randn({2, 7, 9})), Catch::Contains("expects latent (batch, 16)"));
+  CHECK_THROWS_WITH(models::LstmMdn(models::LstmMdnOptions(128, 9).mask_grid(4)), Catch::Contains("needs latent 16"));
+}
+
 TEST_CASE("frame windows index the stored frames with the configured stride", "[grasp_math]") {
   sim::GraspConfig cfg;
   cfg.scenes = 2;
@@ -322,6 +374,19 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   CHECK(c[0].hand_dim == 11);
   CHECK(c[0].hand.size() == size_t(c[0].T * 11));
   CHECK(c[0].latent == m[0].latent);
+  // scene: mask: the decoded last mask of each window, pooled to 25 x 25 occupancy cells in [0, 1]
+  const auto k = runs::prepare_mdn_episodes(ae, eps, data::GraspHandSet::kRelative, 7, runs::FrameDataConfig{}, 25);
+  REQUIRE(k[0].latent.size() == size_t(k[0].T * 625));
+  CHECK(*std::min_element(k[0].latent.begin(), k[0].latent.end()) >= 0.f);
+  CHECK(*std::max_element(k[0].latent.begin(), k[0].latent.end()) <= 1.f);
+  torch::NoGradGuard ng;
+  ae->eval();
+  const auto frames = runs::make_frame_batch({eps[0]}, {{0, 6}}, std::vector<int64_t>{0}.data(), 1, 7, runs::FrameDataConfig{}).x;
+  const auto dec = torch::sigmoid(ae->decode(ae->latent(ae->frame_features(frames)), 7)).select(1, -1);  // window at t = 6
+  const auto want = torch::avg_pool2d(dec, 4).flatten();
+  const auto got = torch::from_blob(const_cast<float*>(k[0].latent.data()) + 6 * 625, {625});
+  CHECK(torch::allclose(got, want, 1e-5, 1e-6));
+  CHECK(k[0].hand == m[0].hand);
 }
 
 TEST_CASE("camera hand features locate the hand; the thesis's relative ones cannot", "[grasp_math]") {

@@ -490,6 +490,48 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     }
     CHECK(d < 1e-3);
   }
+  SECTION("a scene: mask model reads the decoded object mask, offline and at run time (libtorch)") {
+    auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "mask") +
+                      " --set data.autoencoder_run=" + run.autoencoder.dir +
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
+                      " --set model.scene=mask --set model.mask_grid=20 --set model.heads=2");
+    INFO(tr.err);
+    REQUIRE(tr.status == 0);
+    const std::string mask_dir = testutil::only_run(t / "mask", "lstm_mdn-");
+    auto mr = runs::load_mdn_run(mask_dir);
+    CHECK(mr.model->options.latent() == 400);
+    CHECK(mr.model->fc->weight.size(1) == 8 + 2 * 6);  // hand LSTM + 6 numbers per attention head
+    const auto& e = ds.episodes[0];
+    const auto in = runs::cached_mdn_episodes(mr.autoencoder, {&e}, mr.cfg.data.hand_set(), nullptr, 20);
+    REQUIRE(in[0].latent.size() == size_t(e.num_samples() * 400));
+    const auto off = runs::predict_mdn(mr, in[0]);
+    const auto head = dist::mdn_head(off.raw, mr.cfg.model.components, mr.cfg.model.scale_floor);
+    // the fused kernels have no decoder: auto picks libtorch, fused is refused with one line
+    CHECK(runtime::parse_backend("auto", mask_dir) == runtime::Backend::kLibtorch);
+    CHECK(runtime::parse_backend("auto", mdn_dir) == runtime::Backend::kFused);
+    CHECK_THROWS_WITH(runtime::GraspPredictor(mask_dir, runtime::Backend::kFused), Catch::Contains("no fused run-time path"));
+    runtime::GraspPredictor mp(mask_dir, runtime::Backend::kLibtorch);
+    mp.set_camera(data::grasp_camera(e));
+    const int64_t px = e.grasp.height * e.grasp.width;
+    double d = 0;
+    for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
+      auto smp = runtime::episode_sample(e, f);
+      smp.tracked = true;
+      const auto& a = mp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+      REQUIRE_FALSE(a.stale);
+      if (e.hand_tracked[f] == 0) continue;
+      const auto m = dist::to_mixture(head, f).mean_point();
+      d = std::max({d, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(a.mean[1] - m[1] * e.grasp.height)});
+    }
+    CHECK(d < 1e-3);  // pixels
+    // a grid that does not divide the image is refused before training
+    auto bad = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "mask_bad") +
+                       " --set data.autoencoder_run=" + run.autoencoder.dir +
+                       " --set model.encoder=true --set model.scene=mask --set model.mask_grid=30");
+    CHECK(bad.status != 0);
+    CHECK_THAT(bad.err, Catch::Contains("model.mask_grid: 30 does not divide"));
+    CHECK_FALSE(std::filesystem::exists(t / "mask_bad"));
+  }
   SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
     const auto& e = ds.episodes[0];
     auto r = run_cli("predict --run " + mdn_dir + " --input " + (t / "g.h5") + " --episode " + e.name);

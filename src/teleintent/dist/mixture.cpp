@@ -72,6 +72,17 @@ std::vector<float> Mixture2::density_image(int H, int W) const {
   return img;
 }
 
+std::array<double, 2> Mixture2::map_pixel(const float* prior, int H, int W) const {
+  std::array<double, 2> best{0.5, 0.5};
+  double bv = -std::numeric_limits<double>::infinity();
+  for (int i = 0; i < H; ++i)
+    for (int j = 0; j < W; ++j) {
+      const double v = log_density(j + 0.5, i + 0.5) + std::log(double(prior[size_t(i) * W + j]) + 1e-6);
+      if (v > bv) bv = v, best = {j + 0.5, i + 0.5};
+    }
+  return best;
+}
+
 MdnHead mdn_head(const torch::Tensor& raw, int64_t K, double scale_floor) {
   TORCH_CHECK(raw.dim() == 2 && raw.size(1) == 5 * K, "mdn_head expects (N, 5K = ", 5 * K, "), got ", raw.sizes());
   const auto N = raw.size(0);

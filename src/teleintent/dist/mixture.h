@@ -24,6 +24,10 @@ struct Mixture2 {
   std::array<double, 2> sample(Rng& rng) const;
   // Density at pixel centres (j + 0.5, i + 0.5) of an H x W grid, row-major.
   std::vector<float> density_image(int H, int W) const;
+  // The pixel centre (x, y) that maximises density x prior, prior an H x W
+  // row-major image of probabilities (e.g. an object mask), in log space: a
+  // pixel of prior 0 counts as 1e-6, so with no prior mass it is the mode on the grid.
+  std::array<double, 2> map_pixel(const float* prior, int H, int W) const;
 };
 
 // Network head: raw (N, 5K) = [logits K | means 2K | raw scales 2K] ->

@@ -37,8 +37,9 @@ using namespace teleintent::tables;
 namespace {
 
 // A method scored: its keys and labels, and the object segment it predicts
-// at a step from the network's mixture (stored-pixel coordinates) and the
-// ray baseline's segment of that step.
+// at a step from the network's mixture (stored-pixel coordinates), the
+// autoencoder's decoded mask of the step's window (H x W probabilities) and
+// the ray baseline's segment of that step.
 struct Method {
   const char* key;     // results.json
   const char* column;  // prefix of its curve-data columns
@@ -47,23 +48,32 @@ struct Method {
   // Table 4.6 of the thesis scores the mixture mean (§4.2); it has no top-component row.
   const char* thesis_all;
   const char* thesis_before;
-  int (*segment)(const data::Episode& e, const dist::Mixture2& m, int ray);
+  int (*segment)(const data::Episode& e, const dist::Mixture2& m, const float* mask, int ray);
 };
-int mean_segment(const data::Episode& e, const dist::Mixture2& m, int) {
+int mean_segment(const data::Episode& e, const dist::Mixture2& m, const float*, int) {
   const auto mp = m.mean_point();
   return baselines::segment_from_pixel(e, mp[0], mp[1]);
 }
-int top_segment(const data::Episode& e, const dist::Mixture2& m, int) {
+int top_segment(const data::Episode& e, const dist::Mixture2& m, const float*, int) {
   const int top = m.top_component();
   return baselines::segment_from_pixel(e, m.mean[2 * top], m.mean[2 * top + 1]);
 }
-int ray_segment(const data::Episode&, const dist::Mixture2&, int ray) { return ray; }
+// The scene encoder as a prior over where a grasp can land: the pixel that
+// maximises the mixture density times the decoded mask's object probability
+// (the most probable on-object pixel; docs/grasp.md).
+int mask_segment(const data::Episode& e, const dist::Mixture2& m, const float* mask, int) {
+  const auto p = m.map_pixel(mask, int(e.grasp.height), int(e.grasp.width));
+  return baselines::segment_from_pixel(e, p[0], p[1]);
+}
+int ray_segment(const data::Episode&, const dist::Mixture2&, const float*, int ray) { return ray; }
 
 // The methods scored, in table order; a method is one more line here. The
-// paired table compares the first with the last (network - ray).
+// paired table compares the first with the last (network - ray) and the
+// mask posterior with the first.
 const std::vector<Method> kMethods = {
     {"mixture_mean", "mean", "Network (mixture mean)", "network (mixture mean)", "50.1", "39.5", mean_segment},
     {"top_component", "top", "Network (top component)", "network (top component)", "-", "-", top_segment},
+    {"mask_posterior", "mask", "Network x encoder mask", "network x encoder mask", "-", "-", mask_segment},
     {"ray_baseline", "ray", "Ray baseline", "ray baseline", "58.1", "36.9", ray_segment}};
 
 size_t method_index(const std::string& key) {
@@ -233,10 +243,15 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   s.rows += x.T;
   const auto ray = baselines::ray_baseline(e);
   const float* pp = tr.palm.data_ptr<float>();
+  // the decoded mask of every window, full resolution: (T, H*W)
+  auto& ae = s.mdn.autoencoder;
+  const auto masks = runs::prepare_mdn_episodes(ae.model, {&e}, s.mdn.cfg.data.hand_set(), ae.cfg.data.window, ae.cfg.data,
+                                                ae.model->options.image())[0].latent;
+  const int64_t px = s.H * s.W;
   x.seg.assign(kMethods.size(), {});
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
-    for (size_t k = 0; k < kMethods.size(); ++k) x.seg[k].push_back(kMethods[k].segment(e, m, ray[t]));
+    for (size_t k = 0; k < kMethods.size(); ++k) x.seg[k].push_back(kMethods[k].segment(e, m, masks.data() + t * px, ray[t]));
     const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
     x.cosine.push_back(cosine_to(p, in.palm));
     x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), in.palm));
@@ -264,7 +279,8 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
                       " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
   s.K = s.mdn.cfg.model.components;
-  const auto inputs = runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set());
+  const auto inputs =
+      runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set(), nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, ae));
   s.ev.resize(s.eps.size());
   for (size_t i = 0; i < s.eps.size(); ++i) predict_grasp_episode(s, inputs[i], *s.eps[i], s.ev[i]);
 }
@@ -314,6 +330,9 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
   const auto& ray = res.methods.back();
   res.mean_minus_ray_all = paired_difference(net.episode_all, ray.episode_all, seed, ec.bootstrap);
   res.mean_minus_ray_before = paired_difference(net.episode_before, ray.episode_before, seed, ec.bootstrap);
+  const auto& mask = res.methods[method_index("mask_posterior")];
+  res.mask_minus_mean_all = paired_difference(mask.episode_all, net.episode_all, seed, ec.bootstrap);
+  res.mask_minus_mean_before = paired_difference(mask.episode_before, net.episode_before, seed, ec.bootstrap);
   std::vector<double> cos_ep, cur_ep;
   BinCurveMeter cos_curve(ec.bins);
   for (const auto& x : s.ev) {
@@ -368,7 +387,8 @@ AutoencoderScores autoencoder_scores(runs::AutoencoderRun& ae, const std::vector
 // LSTM-MDN train-set NLL and MSE with dropout off (the checkpoint's training loss has dropout on).
 std::pair<double, double> mdn_train_losses(GraspScoring& s) {
   if (s.ds.splits.train.empty()) return {NAN, NAN};
-  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train), s.mdn.cfg.data.hand_set());
+  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train), s.mdn.cfg.data.hand_set(),
+                                             nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, s.mdn.autoencoder));
   double ns = 0, ms = 0;
   int64_t nr = 0;
   for (const auto& m : tin) {
@@ -420,7 +440,9 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
             "the true segment (object x top/side, 8 segments); a miss is wrong. All episode: every step, tau = t / t_end; "
             "before contact: the steps before label/contact_step. Mean over the " + n_eps +
             " of each episode's correct fraction; percentile bootstrap over episodes (" + std::to_string(ec.bootstrap) +
-            " resamples). The ray baseline has no prediction until the hand moves (counted wrong)."};
+            " resamples). The ray baseline has no prediction until the hand moves (counted wrong). Network x encoder mask: "
+            "the pixel where the mixture density times the frozen autoencoder's decoded object mask of the step's window "
+            "is largest (the most probable pixel on an object)."};
   for (const auto& r : res.methods)
     t46.rows.push_back({r.method, pct(r.all.estimate), pct(r.all.lo), pct(r.all.hi), pct(r.before.estimate),
                         pct(r.before.lo), pct(r.before.hi), r.thesis_all, r.thesis_before});
@@ -435,15 +457,17 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
                      fmt(res.angle_deg, 2), "0.948", "18.55"});
   tc.rows.push_back({"Current palm normal", fmt(res.cosine_current.estimate, 4), fmt(res.cosine_current.lo, 4),
                      fmt(res.cosine_current.hi, 4), fmt(deg(res.cosine_current.estimate), 2), "-", "-"});
-  Table tp{"Network - ray baseline, paired over episodes (segment correct rate, points)",
+  Table tp{"Paired over episodes: network - ray baseline, and what the encoder mask adds (segment correct rate, points)",
            {"Comparison", "All episode", "95% CI low", "95% CI high", "Before contact", "95% CI low", "95% CI high"},
            {},
-           "Mean over the same " + n_eps + " of the per-episode difference (mixture mean - ray); percentile bootstrap "
-           "over episodes. A lower bound above 0 means the network is better on these episodes."};
-  const auto& da = res.mean_minus_ray_all;
-  const auto& db = res.mean_minus_ray_before;
-  tp.rows.push_back({"Network (mixture mean) - ray baseline", pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate),
-                     pct(db.lo), pct(db.hi)});
+           "Mean over the same " + n_eps + " of the per-episode difference; percentile bootstrap over episodes. A lower "
+           "bound above 0 means the first method is better on these episodes. The second row is what the scene encoder's "
+           "decoded mask adds to the same network."};
+  auto paired = [&](const char* name, const stats::Interval& da, const stats::Interval& db) {
+    tp.rows.push_back({name, pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate), pct(db.lo), pct(db.hi)});
+  };
+  paired("Network (mixture mean) - ray baseline", res.mean_minus_ray_all, res.mean_minus_ray_before);
+  paired("Network x encoder mask - network (mixture mean)", res.mask_minus_mean_all, res.mask_minus_mean_before);
   Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin", {"tau"}, {},
             "All-episode columns and the cosine use tau = t / t_end; before-contact columns tau = t / t_contact."};
   for (const char* phase : {"_all", "_before"})
@@ -588,8 +612,12 @@ json::Json grasp_results_json(const GraspEvalResult& res) {
                          {"before_contact", json::number(r.before.estimate)},
                          {"before_contact_ci", json::pair(r.before.lo, r.before.hi)}};
   }
-  const auto& a = res.mean_minus_ray_all;
-  const auto& b = res.mean_minus_ray_before;
+  auto paired = [](const stats::Interval& a, const stats::Interval& b) -> Json {
+    return {{"all", json::number(a.estimate)},
+            {"all_ci", json::pair(a.lo, a.hi)},
+            {"before_contact", json::number(b.estimate)},
+            {"before_contact_ci", json::pair(b.lo, b.hi)}};
+  };
   return {{"episodes", res.episodes},
           {"steps", res.steps},
           {"test_nll", json::number(res.test_nll)},
@@ -602,11 +630,8 @@ json::Json grasp_results_json(const GraspEvalResult& res) {
           {"palm_angle_deg", json::number(res.angle_deg, 4)},
           {"palm_cosine_current", json::number(res.cosine_current.estimate)},
           {"methods", methods},
-          {"mean_minus_ray",
-           {{"all", json::number(a.estimate)},
-            {"all_ci", json::pair(a.lo, a.hi)},
-            {"before_contact", json::number(b.estimate)},
-            {"before_contact_ci", json::pair(b.lo, b.hi)}}}};
+          {"mean_minus_ray", paired(res.mean_minus_ray_all, res.mean_minus_ray_before)},
+          {"mask_minus_mean", paired(res.mask_minus_mean_all, res.mask_minus_mean_before)}};
 }
 
 // REPORT.md and results.json.

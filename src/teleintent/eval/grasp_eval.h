@@ -68,6 +68,7 @@ struct GraspEvalResult {
   double angle_deg = 0;                   // acos(mean cosine)
   stats::Interval cosine_current;         // the baseline: the current measured palm normal, in the world frame
   stats::Interval mean_minus_ray_all, mean_minus_ray_before;  // paired over episodes: mixture mean - ray
+  stats::Interval mask_minus_mean_all, mask_minus_mean_before;  // paired: network x encoder mask - mixture mean
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;
   double test_nll = 0, test_mse = 0;

@@ -121,11 +121,36 @@ LstmMdnImpl::LstmMdnImpl(const LstmMdnOptions& o) : options(o) { reset(); }
 
 void LstmMdnImpl::reset() {
   const auto& o = options;
+  const int64_t G = o.mask_grid();
+  TORCH_CHECK(G == 0 || (o.latent() == G * G && o.heads() > 0), "LstmMdn: a mask grid of ", G, " needs latent ", G * G,
+              " and heads > 0, got latent ", o.latent(), ", heads ", o.heads());
+  const int64_t scene = G > 0 ? 6 * o.heads() : o.latent();  // what the dense layer sees of the scene
   hand_lstm = register_module("hand_lstm", nn::LSTM(nn::LSTMOptions(o.hand_features(), o.hand_hidden()).batch_first(true)));
-  fc = register_module("fc", nn::Linear(o.latent() + o.hand_hidden(), o.dense()));
-  mdn = register_module("mdn", nn::Linear(o.dense(), 5 * o.components()));
+  fc = register_module("fc", nn::Linear(scene + o.hand_hidden(), o.dense()));
+  // the attended locations also reach the mixture head directly, so a component can sit on an object
+  mdn = register_module("mdn", nn::Linear(o.dense() + (G > 0 ? scene : 0), 5 * o.components()));
   palm = register_module("palm", nn::Linear(o.dense(), 3));
   drop = register_module("drop", nn::Dropout(o.dropout()));
+  if (G > 0) {
+    query = register_module("query", nn::Linear(o.hand_hidden(), 3 * o.heads()));
+    const auto c = (torch::arange(G, torch::kFloat32) + 0.5) / double(G);
+    cells = register_buffer("cells", torch::stack({c.repeat({G}), c.repeat_interleave(G)}, 1));  // (G*G, 2): x, y
+  }
+}
+
+torch::Tensor LstmMdnImpl::attend(const torch::Tensor& h, const torch::Tensor& occupancy) {
+  const int64_t B = h.size(0), heads = options.heads();
+  const auto q = query(h).view({B, heads, 3});
+  const auto mu = torch::sigmoid(q.narrow(2, 0, 2));                                    // (B, heads, 2) query location
+  const auto inv2s2 = 0.5 * torch::exp(-2.0 * q.select(2, 2).clamp(-5.0, 0.0));         // 1 / (2 sd^2), sd in [0.007, 1]
+  const auto near = -(cells.view({1, 1, -1, 2}) - mu.unsqueeze(2)).pow(2).sum(3) * inv2s2.unsqueeze(2);  // (B, heads, G*G)
+  const auto logits = torch::log(occupancy.clamp_min(1e-4)).unsqueeze(1) + near;       // occupied cells near the query
+  const auto w = torch::softmax(logits, 2);
+  const auto at = torch::matmul(w, cells);                                               // (B, heads, 2)
+  const auto spread = (w * (cells.view({1, 1, -1, 2}) - at.unsqueeze(2)).pow(2).sum(3)).sum(2).add(1e-8).sqrt();
+  // mean occupancy under the query's Gaussian: is there an object near it at all?
+  const auto occ = (torch::softmax(near, 2) * occupancy.unsqueeze(1)).sum(2);
+  return torch::cat({at, at - mu, spread.unsqueeze(2), occ.unsqueeze(2)}, 2).view({B, 6 * heads});
 }
 
 std::pair<torch::Tensor, torch::Tensor> LstmMdnImpl::forward(const torch::Tensor& latent, const torch::Tensor& hand) {
@@ -135,6 +160,13 @@ std::pair<torch::Tensor, torch::Tensor> LstmMdnImpl::forward(const torch::Tensor
               options.hand_features(), "), got ", hand.sizes());
   auto h = std::get<0>(hand_lstm->forward(hand));                       // (B, S, hand_hidden)
   h = h.select(1, h.size(1) - 1);                                        // (B, hand_hidden)
+  if (options.mask_grid() > 0) {
+    const auto a = attend(h, latent);                                    // (B, 6 heads)
+    auto x = drop(torch::relu(fc(torch::cat({a, h}, 1))));               // (B, dense)
+    auto n = palm(x);
+    n = n / n.norm(2, 1, true).clamp_min(1e-6);
+    return {mdn(torch::cat({x, a}, 1)), n};
+  }
   auto x = drop(torch::relu(fc(torch::cat({latent, h}, 1))));            // (B, dense)
   auto n = palm(x);                                                      // (B, 3)
   n = n / n.norm(2, 1, true).clamp_min(1e-6);                            // unit palm normal

@@ -81,6 +81,11 @@ struct LstmMdnOptions {
   TORCH_ARG(int64_t, dense) = 128;
   TORCH_ARG(int64_t, components) = 5;  // thesis: 5
   TORCH_ARG(double, dropout) = 0.1;
+  // > 0: the scene input is the decoded object mask pooled to mask_grid x
+  // mask_grid cells (occupancy in [0, 1], latent = mask_grid^2), read through
+  // `heads` spatial attention heads instead of being concatenated (docs/grasp.md).
+  TORCH_ARG(int64_t, mask_grid) = 0;
+  TORCH_ARG(int64_t, heads) = 5;
 };
 
 class LstmMdnImpl : public torch::nn::Cloneable<LstmMdnImpl> {
@@ -89,11 +94,16 @@ class LstmMdnImpl : public torch::nn::Cloneable<LstmMdnImpl> {
   void reset() override;
   // latent (B, latent), hand (B, S, hand_features) -> raw MDN (B, 5K) and palm normal (B, 3, unit)
   std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& latent, const torch::Tensor& hand);
+  // Mask attention (mask_grid > 0): hand state h (B, hand_hidden) and cell
+  // occupancy (B, G*G) -> per head the attended location, its offset from the
+  // head's query, spread and mean occupancy (B, 6 * heads), image-size units.
+  torch::Tensor attend(const torch::Tensor& h, const torch::Tensor& occupancy);
 
   LstmMdnOptions options;
   torch::nn::LSTM hand_lstm{nullptr};
-  torch::nn::Linear fc{nullptr}, mdn{nullptr}, palm{nullptr};
+  torch::nn::Linear fc{nullptr}, mdn{nullptr}, palm{nullptr}, query{nullptr};
   torch::nn::Dropout drop{nullptr};
+  torch::Tensor cells;  // (G*G, 2) cell centres (x, y) / image size, row-major
 };
 TORCH_MODULE(LstmMdn);
 

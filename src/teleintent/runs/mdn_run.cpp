@@ -36,10 +36,12 @@ MdnEpisode mdn_inputs(const data::Episode& e, data::GraspHandSet set) {
   for (int k = 0; k < 3; ++k) m.palm[k] = e.grasp.contact_palm_normal[k];
   return m;
 }
+
 }  // namespace
 
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             data::GraspHandSet hand, int window, const FrameDataConfig& input) {
+                                             data::GraspHandSet hand, int window, const FrameDataConfig& input,
+                                             int64_t mask_grid) {
   torch::NoGradGuard ng;
   const bool was_training = ae->is_training();
   ae->eval();
@@ -61,7 +63,9 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
       for (int s = 0; s < window; ++s) rows.push_back(std::max<int64_t>(0, t - (window - 1) + s));
       wins.push_back(feat.index_select(0, torch::tensor(rows)));
     }
-    const auto lat = ae->latent(torch::stack(wins)).contiguous();  // (T, latent)
+    auto lat = ae->latent(torch::stack(wins));  // (T, latent)
+    if (mask_grid > 0) lat = mask_cells(ae, lat, window, mask_grid);
+    lat = lat.contiguous();
     m.latent.assign(lat.data_ptr<float>(), lat.data_ptr<float>() + lat.numel());
     out.push_back(std::move(m));
   }
@@ -125,17 +129,19 @@ void write_cache(const std::string& path, const std::vector<MdnEpisode>& eps, in
 
 }  // namespace
 
-std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, int64_t mask_grid) {
   const uint64_t ck = ae.checkpoint_hash ? ae.checkpoint_hash : file_hash(ae.checkpoint);
-  return (std::filesystem::path(ae.dir) / "feature_cache" / (hex64(ck) + "-" + hex64(frames_key(ae, eps)) + ".bin")).string();
+  const std::string kind = mask_grid > 0 ? "-mask" + std::to_string(mask_grid) : "";
+  return (std::filesystem::path(ae.dir) / "feature_cache" / (hex64(ck) + "-" + hex64(frames_key(ae, eps)) + kind + ".bin"))
+      .string();
 }
 
 std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
-                                            data::GraspHandSet hand, bool* hit) {
+                                            data::GraspHandSet hand, bool* hit, int64_t mask_grid) {
   if (ae.checkpoint_hash && file_hash(ae.checkpoint) != ae.checkpoint_hash)
     throw DataError(ae.checkpoint + ": changed since the encoder was loaded (a run still training?); rerun when it is done");
-  const std::string path = mdn_cache_path(ae, eps);
-  const int64_t L = 2 * ae.cfg.model.hidden;
+  const std::string path = mdn_cache_path(ae, eps, mask_grid);
+  const int64_t L = mask_grid > 0 ? mask_grid * mask_grid : 2 * ae.cfg.model.hidden;
   // hand features and labels are cheap and computed every time; only the
   // encoder output comes from the cache
   std::vector<MdnEpisode> out;
@@ -149,7 +155,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   if (hit) *hit = false;
   if (std::filesystem::exists(path)) spdlog::warn("{}: damaged or foreign feature cache, recomputing", path);
   spdlog::info("computing encoder features of {} episodes (frozen encoder {})", eps.size(), ae.checkpoint);
-  auto fresh = prepare_mdn_episodes(ae.model, eps, hand, ae.cfg.data.window, ae.cfg.data);
+  auto fresh = prepare_mdn_episodes(ae.model, eps, hand, ae.cfg.data.window, ae.cfg.data, mask_grid);
   try {
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     write_cache(path, fresh, L);
@@ -209,11 +215,7 @@ MdnRun load_mdn_run(const std::string& run_dir) {
     if (static_cast<int>(run.hand_mean.size()) != D || static_cast<int>(run.hand_std.size()) != D)
       throw DataError(run_dir + ": hand_mean/hand_std of " + std::to_string(run.hand_mean.size()) + " features, data.hand_features '" +
                       run.cfg.data.hand_features + "' has " + std::to_string(D));
-    run.model = models::LstmMdn(models::LstmMdnOptions(mdn_latent_size(run.cfg.model, run.autoencoder), D)
-                                    .hand_hidden(m.hand_hidden)
-                                    .dense(m.dense)
-                                    .components(m.components)
-                                    .dropout(m.dropout));
+    run.model = models::LstmMdn(mdn_options(m, run.autoencoder, D));
     ar.read("model", model);
     load_module_checked(*run.model, model);
   });
@@ -240,11 +242,44 @@ std::pair<std::vector<float>, std::vector<float>> hand_moments(const std::vector
   return {mean, sd};
 }
 
+// In chunks of 256 windows, to bound the decoder's memory.
+torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& lat, int64_t S, int64_t G) {
+  const int64_t k = ae->options.image() / G;
+  std::vector<torch::Tensor> parts;
+  for (const auto& z : lat.split(256)) {
+    const auto m = torch::sigmoid(ae->decode(z, S).select(1, -1));  // (n, 1, H, W)
+    parts.push_back(torch::avg_pool2d(m, k).flatten(1));             // (n, G*G)
+  }
+  return torch::cat(parts);
+}
+
 torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent) {
   return m.encoder ? latent : latent.narrow(1, 0, 0);
 }
 
-int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae) { return m.encoder ? 2 * ae.cfg.model.hidden : 0; }
+int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae) {
+  const int64_t G = mdn_mask_grid(m, ae);
+  return !m.encoder ? 0 : G > 0 ? G * G : 2 * ae.cfg.model.hidden;
+}
+
+int64_t mdn_mask_grid(const MdnModelConfig& m, const AutoencoderRun& ae) {
+  if (!m.encoder || m.scene != "mask") return 0;
+  const int64_t image = ae.model->options.image();
+  if (image % m.mask_grid != 0)
+    throw ConfigError("model.mask_grid: " + std::to_string(m.mask_grid) + " does not divide the autoencoder's image size " +
+                      std::to_string(image) + " (" + ae.dir + ")");
+  return m.mask_grid;
+}
+
+models::LstmMdnOptions mdn_options(const MdnModelConfig& m, const AutoencoderRun& ae, int hand_dim) {
+  return models::LstmMdnOptions(mdn_latent_size(m, ae), hand_dim)
+      .hand_hidden(m.hand_hidden)
+      .dense(m.dense)
+      .components(m.components)
+      .dropout(m.dropout)
+      .mask_grid(mdn_mask_grid(m, ae))
+      .heads(m.heads);
+}
 
 MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep) {
   torch::NoGradGuard ng;

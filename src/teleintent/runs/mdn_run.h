@@ -42,10 +42,17 @@ struct MdnModelConfig {
   int64_t hand_hidden = 64, dense = 128, components = 5;
   double dropout = 0.1, scale_floor = 0.005, palm_weight = 1.0;
   bool encoder = true;
+  std::string scene = "latent";
+  int64_t mask_grid = 25, heads = 5;
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, model_kind_names(ModelTask::kGraspMdn), "model kind (runs/model_kinds.h)");
-    v("encoder", encoder, "false: the hand-only ablation (Table 4.6 rows): the MDN does not see the frozen encoder's latent");
+    v("encoder", encoder, "false: the hand-only ablation (Table 4.6 rows): the MDN does not see the frozen autoencoder");
+    v.choice("scene", scene, {"latent", "mask"},
+             "with encoder: what the MDN takes of the frozen autoencoder: latent = the encoder's latent, concatenated "
+             "(the thesis); mask = its decoded object mask, pooled and read by spatial attention heads (docs/grasp.md)");
+    v("mask_grid", mask_grid, 1, 100, "scene: mask: cells per side of the pooled mask (must divide the image size)");
+    v("heads", heads, 1, 64, "scene: mask: attention heads");
     v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
     v("dense", dense, 1, 4096, "dense layer after the concatenation");
     v("components", components, 1, 64, "mixture components (thesis: 5)");
@@ -85,9 +92,12 @@ struct MdnEpisode {
 };
 
 // Latents with the encoder frozen (eval mode, no grad); windows before the
-// start repeat the first frame.
+// start repeat the first frame. mask_grid > 0: instead of the latent, the
+// window's decoded last mask (sigmoid) average-pooled to mask_grid x
+// mask_grid cells, row-major (T, mask_grid^2).
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
-                                             data::GraspHandSet hand, int window, const FrameDataConfig& input);
+                                             data::GraspHandSet hand, int window, const FrameDataConfig& input,
+                                             int64_t mask_grid = 0);
 
 // The same, through the on-disk encoder-feature cache (BRIEF §6): the latents
 // are stored in AE_RUN/feature_cache/<checkpoint hash>-<frames hash>.bin, the
@@ -96,10 +106,12 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
 // data never reuse stale features. A missing, foreign or damaged cache file is
 // recomputed (and rewritten atomically); an unwritable run folder only warns.
 // `hit` (optional) tells whether the cache was used.
+// mask_grid > 0: the pooled decoded masks (prepare_mdn_episodes), in their own
+// cache file.
 std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vector<const data::Episode*>& eps,
-                                            data::GraspHandSet hand, bool* hit = nullptr);
+                                            data::GraspHandSet hand, bool* hit = nullptr, int64_t mask_grid = 0);
 // The cache file `cached_mdn_episodes` uses for these episodes.
-std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps);
+std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, int64_t mask_grid = 0);
 
 // One batch of windows (episode, end step): frozen latents (n, latent), the
 // last `window` hand-feature rows normalised with mean/sd (n, window, hand_dim),
@@ -136,7 +148,17 @@ MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep);
 // The latent the model takes: the encoder's (n, latent), or (n, 0) for a
 // hand-only model (model.encoder: false).
 torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent);
-// Latent size of the model: the encoder's 2 * hidden, or 0 (hand-only).
+// The scene input of a `scene: mask` model: the decoded last mask of each
+// S-frame window (sigmoid), average-pooled to G x G cells, row-major:
+// latents (n, 2 * hidden) -> (n, G*G), occupancy in [0, 1].
+torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& latent, int64_t S, int64_t G);
+// Latent size of the model: the encoder's 2 * hidden, mask_grid^2 (scene:
+// mask), or 0 (hand-only).
 int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae);
+// The pooled mask's cells per side the model reads (scene: mask), else 0;
+// throws ConfigError when model.mask_grid does not divide the autoencoder's image.
+int64_t mdn_mask_grid(const MdnModelConfig& m, const AutoencoderRun& ae);
+// The model of a config (untrained): sizes from the config and the autoencoder.
+models::LstmMdnOptions mdn_options(const MdnModelConfig& m, const AutoencoderRun& ae, int hand_dim);
 
 }  // namespace teleintent::runs

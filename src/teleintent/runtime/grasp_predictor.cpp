@@ -26,6 +26,7 @@ struct GraspPredictor::Impl {
   data::Vec3 origin{};
   GraspPrediction pred;
   Backend backend = Backend::kFused;
+  int64_t mask_grid = 0;  // > 0: a `scene: mask` run (libtorch backend)
   // fused path: layers and every buffer, sized at construction
   std::vector<FusedConv2d> conv;
   FusedDense efc, fc, mdn, palm;
@@ -189,6 +190,12 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   auto& I = *impl_;
   I.backend = backend;
   I.run = runs::load_mdn_run(dir);
+  I.mask_grid = runs::mdn_mask_grid(I.run.cfg.model, I.run.autoencoder);
+  // The fused kernels cover the encoder, not the decoder: a `scene: mask` run decodes each window's mask
+  // through libtorch (docs/runtime.md).
+  if (I.mask_grid > 0 && backend == Backend::kFused)
+    throw ConfigError(dir + ": an lstm_mdn run with model.scene: mask has no fused run-time path; use the libtorch "
+                      "backend (--backend libtorch or auto)");
   I.S = I.run.window;
   I.H = I.W = I.run.autoencoder.model->options.image();
   I.F = I.run.autoencoder.model->options.feature();
@@ -200,7 +207,7 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.hand_set = I.run.cfg.data.hand_set();
   I.D = data::grasp_hand_dim(I.hand_set);
   I.hand = torch::zeros({I.S, I.D});
-  if (backend == Backend::kFused) I.build_fused();
+  if (I.backend == Backend::kFused) I.build_fused();
 }
 
 GraspPredictor::~GraspPredictor() = default;
@@ -278,7 +285,8 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
     I.feats = torch::cat({I.feats.narrow(0, 1, I.S - 1), f.unsqueeze(0)});
     I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});
   }
-  const auto lat = I.run.cfg.model.encoder ? ae->latent(I.feats.unsqueeze(0)) : torch::empty({1, 0});  // (1, latent)
+  auto lat = I.run.cfg.model.encoder ? ae->latent(I.feats.unsqueeze(0)) : torch::empty({1, 0});  // (1, latent)
+  if (I.mask_grid > 0) lat = runs::mask_cells(ae, lat, I.S, I.mask_grid);                           // (1, G*G)
   I.run.model->eval();
   const auto [mraw, palm] = I.run.model->forward(lat, I.hand.unsqueeze(0));
   const auto head = dist::mdn_head(mraw, I.run.cfg.model.components, I.run.cfg.model.scale_floor);

@@ -12,7 +12,10 @@
 // Backend::kFused (default) runs the encoder CNN as im2col + sgemm and the
 // LSTMs and dense layers as the fused kernels of runtime/fused.h, from
 // buffers allocated at construction: a step allocates nothing. Backend::
-// kLibtorch calls the modules (allocating tensors), for comparison.
+// kLibtorch calls the modules (allocating tensors), for comparison. A run with
+// model.scene: mask (the MDN reads the decoded object mask) needs kLibtorch
+// (default_backend picks it; kFused throws ConfigError): the fused kernels
+// cover the encoder, not the decoder.
 #pragma once
 #include <memory>
 #include <string>

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <yaml-cpp/yaml.h>
+
 #include "teleintent/baselines/goal_posterior.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
@@ -302,8 +304,22 @@ int TargetPredictor::lookback() const { return impl_->L; }
 Backend TargetPredictor::backend() const { return impl_->backend; }
 const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_run; }
 
+namespace {
+// An LSTM-MDN run with model.scene: mask reads the decoded mask, which the fused kernels do not cover.
+bool mdn_reads_mask(const std::string& run_dir) {
+  try {
+    const YAML::Node m = YAML::LoadFile(run_dir + "/config.yaml")["model"];
+    return m && m["encoder"] && m["encoder"].as<bool>() && m["scene"] && m["scene"].as<std::string>() == "mask";
+  } catch (const YAML::Exception&) {
+    return false;  // the loader reports a bad config
+  }
+}
+}  // namespace
+
 Backend default_backend(const std::string& run_dir) {
-  if (run_model_kind(run_dir) != runs::BlendedModelConfig{}.kind) return Backend::kFused;
+  const std::string kind = run_model_kind(run_dir);
+  if (kind == "lstm_mdn") return mdn_reads_mask(run_dir) ? Backend::kLibtorch : Backend::kFused;
+  if (kind != runs::BlendedModelConfig{}.kind) return Backend::kFused;
   const auto seq = runs::load_blended_run(run_dir).lstm_run;
   return runs::run_kind(seq, runs::ModelTask::kTargetSequence).fused_runtime ? Backend::kFused : Backend::kLibtorch;
 }

@@ -338,8 +338,10 @@ tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with
                   {},
                   "Mixture mean of each LSTM-MDN on the same episodes. Hand only: the shipped configs/models/lstm_mdn.yaml "
                   "(model.encoder: false; the network of Table 4.6 above). + encoder: the same recipe with the thesis's "
-                  "frozen autoencoder latent (model.encoder: true). Intervals: bootstrap over episodes. The encoder "
-                  "would earn its place if '+ encoder' were ahead of 'hand only' before contact."};
+                  "frozen autoencoder latent as an input (model.encoder: true). x encoder mask: the hand-only network's "
+                  "mixture with the encoder's decoded object mask as a prior, the most probable pixel on an object "
+                  "(docs/grasp.md). Intervals: bootstrap over episodes. The encoder earns its place where a row with it "
+                  "is ahead of 'hand only' before contact."};
   auto row = [&](const std::string& name, const YAML::Node& m) {
     auto ci = [&](const char* k) {
       return "[" + pc(yaml_number(m[k][0])) + ", " + pc(yaml_number(m[k][1])) + "]";
@@ -349,6 +351,8 @@ tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with
   row("ray baseline", hand_only["methods"]["ray_baseline"]);
   row("LSTM-MDN, hand only (shipped)", hand_only["methods"]["mixture_mean"]);
   row("LSTM-MDN + encoder (thesis)", with_encoder["methods"]["mixture_mean"]);
+  // evaluations from before the method existed have no such entry
+  if (hand_only["methods"]["mask_posterior"]) row("LSTM-MDN, hand only x encoder mask", hand_only["methods"]["mask_posterior"]);
   return t;
 }
 
