@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Autoencoder training step (docs/performance.md, "Autoencoder training
-# step"): seconds per step of 64 seven-frame windows on 2 threads, for the
+# step"): seconds per step of 64 seven-frame windows on 2 threads (the
+# shipped config trains on 32; the bench keeps 64 to compare), for the
 # shipped net (configs/models/autoencoder.yaml), the same at the lean net's
 # full widths, and the first, thesis-literal net that old runs used (raw
 # depth, 5x5 stride-2 first layer, 7 decoded masks, MSE, no micro-batches),
@@ -28,7 +29,7 @@ for r in $(seq 1 "$ROUNDS"); do
   for v in shipped full_width first_net; do
     case $v in shipped) extra=() ;; full_width) extra=("${FULL[@]}") ;; first_net) extra=("${FIRST[@]}") ;; esac
     echo "== round $r $v" >&2
-    "$BIN" train -q --config configs/models/autoencoder.yaml --set data.file="$DATA" --set train.epochs=1 --threads 2 \
+    "$BIN" train -q --config configs/models/autoencoder.yaml --set data.file="$DATA" --set train.epochs=1 --set train.batch_size=64 --threads 2 \
       "${extra[@]}" --run-dir "$OUT/runs/r$r-$v" >/dev/null
   done
 done

@@ -12,6 +12,7 @@
 
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/assist/closed_loop.h"
+#include "teleintent/assist/policy.h"
 #include "teleintent/assist/runtime_assist.h"
 #include "teleintent/sim/pick_place.h"
 #include "test_util.h"
@@ -83,6 +84,31 @@ sim::PickPlaceConfig scenes() {
 }
 
 }  // namespace
+
+// Seconds the policy alone takes from (0, 0) to an object 0.8 m away.
+double policy_arrival_s(double duration_factor) {
+  sim::PickPlaceConfig cfg;  // leg = (0.2 + 2.0 x 0.8) s = 1.8 s, inside the clamp [1.5, 4]
+  data::Scene scene;
+  data::Cylinder c;
+  c.x = 0.0f, c.y = 0.8f, c.radius = 0.03f;
+  scene.objects.push_back(c);
+  assist::ObjectPolicy pol(cfg);
+  pol.begin(scene, 1, 2, duration_factor);
+  sim::V2 p{0.0, 0.0};
+  const double dt = 0.001;
+  for (double t = 0; t < 10; t += dt) {
+    if ((p - sim::V2{0.0, 0.8}).norm() < 0.001) return t;
+    p = p + pol.command(p, 0, t) * dt;
+  }
+  return 10;
+}
+
+TEST_CASE("the policy moves at the operator's own speed: its session speed factor times its legs", "[assist]") {
+  const double t1 = policy_arrival_s(1.0), t15 = policy_arrival_s(1.5);
+  INFO("arrival " << t1 << " s at factor 1, " << t15 << " s at 1.5");
+  CHECK_THAT(t1, WithinAbs(1.8, 0.1));
+  CHECK_THAT(t15 / t1, WithinAbs(1.5, 0.05));
+}
 
 TEST_CASE("run-time assistance: the operator's command through the mapping, the reach, the operator's veto", "[assist]") {
   sim::PickPlaceConfig cfg;  // gain 2

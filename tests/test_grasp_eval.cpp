@@ -88,6 +88,23 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK_THAT(t46, Catch::Contains("Network x encoder mask"));
   CHECK_THAT(t46, Catch::Contains("58.1"));  // the thesis column
   CHECK(t46.find("nan") == std::string::npos);
+  // without the mask method: the other methods' scores unchanged, no mask row, column or pair
+  r = run_cli("eval --config configs/eval/grasp.yaml" + runs +
+              " --set name=nomask --set eval.bootstrap=200 --set eval.plots=false --set eval.mask_posterior=false");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string nm = testutil::only_run(t / "runs", "nomask-");
+  const std::string js2 = testutil::read_file(nm + "/results.json");
+  const auto methods2 = js2.substr(js2.find("\"methods\""));
+  CHECK(json_number(methods2.substr(methods2.find("mixture_mean")), "all") == mean_all);
+  CHECK(json_number(methods2.substr(methods2.find("ray_baseline")), "all") == ray_all);
+  CHECK(js2.find("\"mask_posterior\"") == std::string::npos);
+  CHECK_THAT(js2, Catch::Contains("\"mask_minus_mean\": null"));
+  CHECK_THAT(testutil::read_file(nm + "/table_4_6_correct_rate.csv"), !Catch::Contains("encoder mask"));
+  CHECK_THAT(testutil::read_file(nm + "/table_paired_network_ray.csv"), !Catch::Contains("encoder mask"));
+  const std::string curves = testutil::read_file(nm + "/fig_4_4_4_5_curves.csv");
+  CHECK_THAT(curves, Catch::Contains("ray_before"));
+  CHECK_THAT(curves, !Catch::Contains("mask_"));
   // a fixed example episode, and a wrong one
   r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.plots=false --set eval.split=val");
   CHECK(r.status == 0);

@@ -22,6 +22,6 @@ model:
   loss: bce          # the thesis's MSE is reported beside it (Table 4.4)
 train:
   epochs: 20
-  batch_size: 64     # thesis Table 4.4
-  lr: 0.001
+  batch_size: 32     # thesis Table 4.4: 64; docs/grasp.md
+  lr: 0.002
   patience: 5

@@ -67,8 +67,8 @@ class SharedControl : public sim::Assistance {
   SharedControl(const sim::PickPlaceConfig& cfg, IntentSource& src, Arbitration a, const ArbitrationParams& p,
                 uint64_t seed, int64_t index, bool trace)
       : arbiter_(styled(cfg, seed, index), a, p), src_(src), seed_(seed), index_(index), trace_(trace) {}
-  void begin(const data::Scene& scene) override {
-    arbiter_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_));
+  void begin(const data::Scene& scene, double speed_factor) override {
+    arbiter_.begin(scene, seed_, 7000003ull + static_cast<uint64_t>(index_), speed_factor);
     src_.begin(scene);
   }
   V2 execute(const sim::AssistStep& s) override {

@@ -31,8 +31,8 @@ Intent intent_of(const runtime::TargetPrediction& r, PredictorOutput output) {
 CommandArbiter::CommandArbiter(const sim::PickPlaceConfig& cfg, Arbitration a, const ArbitrationParams& p)
     : policy_(cfg), arb_(a), params_(p), gripper_radius_(cfg.scene.gripper_radius) {}
 
-void CommandArbiter::begin(const data::Scene& scene, uint64_t seed, uint64_t stream) {
-  policy_.begin(scene, seed, stream);
+void CommandArbiter::begin(const data::Scene& scene, uint64_t seed, uint64_t stream, double duration_factor) {
+  policy_.begin(scene, seed, stream, duration_factor);
   discs_.clear();
   for (const auto& ob : scene.obstacles) discs_.push_back({{ob.x, ob.y}, ob.radius + gripper_radius_});
   cmd_ = {};

@@ -35,8 +35,9 @@ class CommandArbiter {
  public:
   // `cfg`: the operator whose duration model times the policy, the gripper radius.
   CommandArbiter(const sim::PickPlaceConfig& cfg, Arbitration a, const ArbitrationParams& p);
-  // A new scene; `stream` seeds the detour planner's side choices.
-  void begin(const data::Scene& scene, uint64_t seed, uint64_t stream);
+  // A new scene; `stream` seeds the detour planner's side choices;
+  // `duration_factor`: the operator's speed factor (ObjectPolicy::begin).
+  void begin(const data::Scene& scene, uint64_t seed, uint64_t stream, double duration_factor = 1.0);
   // The command for this sample. Without a prediction or outside the reach
   // the operator's command passes unchanged (and unfiltered).
   const AssistCommand& step(const Intent& intent, bool reaching, sim::V2 effector, sim::V2 u_operator, double t,

@@ -7,8 +7,9 @@ namespace teleintent::assist {
 
 using sim::V2;
 
-void ObjectPolicy::begin(const data::Scene& scene, uint64_t seed, uint64_t stream) {
+void ObjectPolicy::begin(const data::Scene& scene, uint64_t seed, uint64_t stream, double duration_factor) {
   scene_ = scene;
+  factor_ = duration_factor;
   rng_ = Rng(seed, stream);
   target_ = -1;
   route_.clear();
@@ -29,7 +30,8 @@ void ObjectPolicy::plan(V2 p, int64_t k, double t) {
   route_.push_back(goal);
   L_ = 0;
   for (size_t i = 1; i < route_.size(); ++i) L_ += (route_[i] - route_[i - 1]).norm();
-  T_ = std::clamp(op.duration_base_s + op.duration_per_m * L_, op.leg_duration_s[0], op.leg_duration_s[1]);
+  // the operator's leg duration (sim/pick_place.cpp), its speed factor included
+  T_ = std::clamp((op.duration_base_s + op.duration_per_m * L_) * factor_, op.leg_duration_s[0], op.leg_duration_s[1]);
   t0_ = t;
   next_ = 1;
   target_ = k;

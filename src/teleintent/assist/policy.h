@@ -22,8 +22,10 @@ class ObjectPolicy {
  public:
   // `cfg` with the episode's operator style applied (its duration model is the robot's).
   explicit ObjectPolicy(sim::PickPlaceConfig cfg) : cfg_(std::move(cfg)) {}
-  // A new scene; `stream` seeds the detour planner's side choices.
-  void begin(const data::Scene& scene, uint64_t seed, uint64_t stream);
+  // A new scene; `stream` seeds the detour planner's side choices;
+  // `duration_factor` is the operator's own factor of its duration model
+  // (its session's speed factor: the robot is as fast as this operator).
+  void begin(const data::Scene& scene, uint64_t seed, uint64_t stream, double duration_factor = 1.0);
   // The robot's velocity command (world xy) at gripper position p and time t
   // for object k; k < 0: none (zero).
   sim::V2 command(sim::V2 p, int64_t k, double t);
@@ -39,6 +41,7 @@ class ObjectPolicy {
   std::vector<sim::V2> route_;
   size_t next_ = 1;  // index in route_ of the waypoint heading for
   double t0_ = 0, T_ = 1, L_ = 0;
+  double factor_ = 1.0;
 };
 
 }  // namespace teleintent::assist

@@ -214,6 +214,7 @@ struct GraspScoring {
   std::vector<const data::Episode*> eps;
   int64_t H = 0, W = 0, K = 0;
   std::vector<EpisodeEval> ev;
+  std::vector<size_t> methods;  // the scored kMethods indices (eval.mask_posterior drops the mask method)
   double nll_sum = 0, mse_sum = 0;
   int64_t rows = 0;
 };
@@ -243,15 +244,17 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   s.rows += x.T;
   const auto ray = baselines::ray_baseline(e);
   const float* pp = tr.palm.data_ptr<float>();
-  // the decoded mask of every window, full resolution: (T, H*W)
+  // the decoded mask of every window, full resolution: (T, H*W), when the mask method is scored
   auto& ae = s.mdn.autoencoder;
-  const auto masks = runs::prepare_mdn_episodes(ae.model, {&e}, s.mdn.cfg.data.hand_set(), ae.cfg.data.window, ae.cfg.data,
-                                                ae.model->options.image())[0].latent;
-  const int64_t px = s.H * s.W;
+  const bool with_mask = std::count(s.methods.begin(), s.methods.end(), method_index("mask_posterior")) > 0;
+  const auto masks = with_mask ? runs::prepare_mdn_episodes(ae.model, {&e}, s.mdn.cfg.data.hand_set(), ae.cfg.data.window,
+                                                            ae.cfg.data, ae.model->options.image())[0].latent
+                               : std::vector<float>{};
+  const int64_t px = with_mask ? s.H * s.W : 0;
   x.seg.assign(kMethods.size(), {});
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
-    for (size_t k = 0; k < kMethods.size(); ++k) x.seg[k].push_back(kMethods[k].segment(e, m, masks.data() + t * px, ray[t]));
+    for (size_t k : s.methods) x.seg[k].push_back(kMethods[k].segment(e, m, masks.data() + t * px, ray[t]));
     const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
     x.cosine.push_back(cosine_to(p, in.palm));
     x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), in.palm));
@@ -279,6 +282,8 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
                       " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
   s.K = s.mdn.cfg.model.components;
+  for (size_t m = 0; m < kMethods.size(); ++m)
+    if (ec.mask_posterior || kMethods[m].key != std::string("mask_posterior")) s.methods.push_back(m);
   const auto inputs =
       runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set(), nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, ae));
   s.ev.resize(s.eps.size());
@@ -325,14 +330,17 @@ GraspMethodScore score_grasp_method(const GraspScoring& s, size_t m, const Grasp
 void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEvalResult& res) {
   const auto& ec = cfg.eval;
   const auto seed = static_cast<uint64_t>(cfg.common.seed);
-  for (size_t m = 0; m < kMethods.size(); ++m) res.methods.push_back(score_grasp_method(s, m, cfg));
+  for (size_t m : s.methods) res.methods.push_back(score_grasp_method(s, m, cfg));
   const auto& net = res.methods.front();
   const auto& ray = res.methods.back();
   res.mean_minus_ray_all = paired_difference(net.episode_all, ray.episode_all, seed, ec.bootstrap);
   res.mean_minus_ray_before = paired_difference(net.episode_before, ray.episode_before, seed, ec.bootstrap);
-  const auto& mask = res.methods[method_index("mask_posterior")];
-  res.mask_minus_mean_all = paired_difference(mask.episode_all, net.episode_all, seed, ec.bootstrap);
-  res.mask_minus_mean_before = paired_difference(mask.episode_before, net.episode_before, seed, ec.bootstrap);
+  for (const auto& mask : res.methods) {
+    if (mask.key != "mask_posterior") continue;
+    res.mask_scored = true;
+    res.mask_minus_mean_all = paired_difference(mask.episode_all, net.episode_all, seed, ec.bootstrap);
+    res.mask_minus_mean_before = paired_difference(mask.episode_before, net.episode_before, seed, ec.bootstrap);
+  }
   std::vector<double> cos_ep, cur_ep;
   BinCurveMeter cos_curve(ec.bins);
   for (const auto& x : s.ev) {
@@ -467,11 +475,12 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
     tp.rows.push_back({name, pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate), pct(db.lo), pct(db.hi)});
   };
   paired("Network (mixture mean) - ray baseline", res.mean_minus_ray_all, res.mean_minus_ray_before);
-  paired("Network x encoder mask - network (mixture mean)", res.mask_minus_mean_all, res.mask_minus_mean_before);
+  if (res.mask_scored)
+    paired("Network x encoder mask - network (mixture mean)", res.mask_minus_mean_all, res.mask_minus_mean_before);
   Table cv_{"Figures 4.4 and 4.5 data - per normalised-time bin", {"tau"}, {},
             "All-episode columns and the cosine use tau = t / t_end; before-contact columns tau = t / t_contact."};
   for (const char* phase : {"_all", "_before"})
-    for (const auto& m : kMethods) cv_.header.push_back(std::string(m.column) + phase);
+    for (const auto& m : res.methods) cv_.header.push_back(std::string(kMethods[method_index(m.key)].column) + phase);
   cv_.header.push_back("palm_cosine");
   for (int b = 0; b < ec.bins; ++b) {
     std::vector<std::string> row{fmt((b + 0.5) / ec.bins, 3)};
@@ -490,7 +499,7 @@ std::vector<std::string> plot_grasp_curves(const std::string& out, const GraspEv
   for (const auto& m : res.methods) cols.push_back(m.curve_all);
   for (const auto& m : res.methods) cols.push_back(m.curve_before);
   cols.push_back(res.cosine_curve);
-  for (size_t m = 0; m < res.methods.size(); ++m) titles.push_back(kMethods[m].title);
+  for (const auto& m : res.methods) titles.push_back(kMethods[method_index(m.key)].title);
   write_columns(out, "fig_4_4.dat", bin_centres(nb), cols);
   const int n = static_cast<int>(titles.size());
   LineFigure a{"fig_4_4a_all_episode", "fig_4_4.dat", "Grasp-point correct rate, all episode time",
@@ -631,7 +640,7 @@ json::Json grasp_results_json(const GraspEvalResult& res) {
           {"palm_cosine_current", json::number(res.cosine_current.estimate)},
           {"methods", methods},
           {"mean_minus_ray", paired(res.mean_minus_ray_all, res.mean_minus_ray_before)},
-          {"mask_minus_mean", paired(res.mask_minus_mean_all, res.mask_minus_mean_before)}};
+          {"mask_minus_mean", res.mask_scored ? paired(res.mask_minus_mean_all, res.mask_minus_mean_before) : Json()}};
 }
 
 // REPORT.md and results.json.

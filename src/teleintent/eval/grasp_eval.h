@@ -22,6 +22,7 @@ struct GraspEvalConfig {
   int bins = 20;
   int bootstrap = 2000;
   bool plots = true;
+  bool mask_posterior = true;
   std::string example_episode;
   template <class V>
   void visit(V& v) {
@@ -32,6 +33,7 @@ struct GraspEvalConfig {
     v("bins", bins, 2, 1000, "normalised-time bins of the curves (thesis: 20 of 5 %)");
     v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
     v("plots", plots, "draw the figures (gnuplot and OpenCV)");
+    v("mask_posterior", mask_posterior, "score the network x encoder mask method (decodes every window's mask: about half of the scoring time)");
     v("example_episode", example_episode, "episode of Figs. 4.3, 4.6, 4.7 (empty: the first scored one whose top component ends on the right segment)");
   }
 };
@@ -63,11 +65,12 @@ struct AutoencoderScores {
 };
 
 struct GraspEvalResult {
-  std::vector<GraspMethodScore> methods;  // mixture mean, top component, ray baseline
+  std::vector<GraspMethodScore> methods;  // mixture mean, top component, [network x mask,] ray baseline
   stats::Interval cosine;                 // mean palm-normal cosine similarity
   double angle_deg = 0;                   // acos(mean cosine)
   stats::Interval cosine_current;         // the baseline: the current measured palm normal, in the world frame
   stats::Interval mean_minus_ray_all, mean_minus_ray_before;  // paired over episodes: mixture mean - ray
+  bool mask_scored = false;                                     // eval.mask_posterior: the method and the pair below exist
   stats::Interval mask_minus_mean_all, mask_minus_mean_before;  // paired: network x encoder mask - mixture mean
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;

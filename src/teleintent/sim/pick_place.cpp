@@ -346,7 +346,7 @@ PickPlaceEpisode Operator::run(int64_t index) {
   EpisodeState s;
   draw_session(s, out.truth);
   draw_task(s, out);
-  if (assist_) assist_->begin(out.episode.scene);
+  if (assist_) assist_->begin(out.episode.scene, speed_factor_);
   for (size_t k = 0; s.phase != Phase::kDone && s.t < kMaxEpisodeS; ++k) {
     const double rate = plan_rate(s);
     const MotionState cur = leg_.empty() ? MotionState{s.plan.p, {}, {}} : leg_[0].at(tau_, rate);

@@ -55,8 +55,9 @@ struct AssistStep {
 class Assistance {
  public:
   virtual ~Assistance() = default;
-  // A new episode in `scene`, before its first sample.
-  virtual void begin(const data::Scene& scene) = 0;
+  // A new episode in `scene`, before its first sample, with the operator's
+  // session speed factor (its legs last (base + per_m x length) x this).
+  virtual void begin(const data::Scene& scene, double speed_factor) = 0;
   // The executed gripper velocity (world xy) for this sample.
   virtual V2 execute(const AssistStep& step) = 0;
 };

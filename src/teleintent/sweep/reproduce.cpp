@@ -212,7 +212,9 @@ const std::vector<Stage>& stages() {
         {"train_lstm_mdn_encoder", "train", "configs/models/lstm_mdn.yaml", {"name=" + kWithEncoder, "model.encoder=true"},
          "train_lstm_mdn"},
         {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml",
-         {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false"}, "eval_grasp"},
+         // its mask row is not in the ablation (that row is the hand-only network's): no decoding
+         {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false", "eval.mask_posterior=false"},
+         "eval_grasp"},
         {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"}},
         // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
         {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, "sweep_feature_selection"},
