@@ -215,6 +215,7 @@ struct GraspScoring {
   int64_t H = 0, W = 0, K = 0;
   std::vector<EpisodeEval> ev;
   std::vector<size_t> methods;  // the scored kMethods indices (eval.mask_posterior drops the mask method)
+  bool with_mask = true;        // eval.mask_posterior: decode every window's mask
   double nll_sum = 0, mse_sum = 0;
   int64_t rows = 0;
 };
@@ -246,11 +247,10 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   const float* pp = tr.palm.data_ptr<float>();
   // the decoded mask of every window, full resolution: (T, H*W), when the mask method is scored
   auto& ae = s.mdn.autoencoder;
-  const bool with_mask = std::count(s.methods.begin(), s.methods.end(), method_index("mask_posterior")) > 0;
-  const auto masks = with_mask ? runs::prepare_mdn_episodes(ae.model, {&e}, s.mdn.cfg.data.hand_set(), ae.cfg.data.window,
-                                                            ae.cfg.data, ae.model->options.image())[0].latent
-                               : std::vector<float>{};
-  const int64_t px = with_mask ? s.H * s.W : 0;
+  const auto masks = s.with_mask ? runs::prepare_mdn_episodes(ae.model, {&e}, s.mdn.cfg.data.hand_set(), ae.cfg.data.window,
+                                                              ae.cfg.data, ae.model->options.image())[0].latent
+                                 : std::vector<float>{};
+  const int64_t px = s.with_mask ? s.H * s.W : 0;
   x.seg.assign(kMethods.size(), {});
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
@@ -282,8 +282,9 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
                       " samples; scoring needs at least the autoencoder window (" + std::to_string(ae.cfg.data.window) + ")");
   s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
   s.K = s.mdn.cfg.model.components;
+  s.with_mask = ec.mask_posterior;
   for (size_t m = 0; m < kMethods.size(); ++m)
-    if (ec.mask_posterior || kMethods[m].key != std::string("mask_posterior")) s.methods.push_back(m);
+    if (s.with_mask || m != method_index("mask_posterior")) s.methods.push_back(m);
   const auto inputs =
       runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set(), nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, ae));
   s.ev.resize(s.eps.size());
