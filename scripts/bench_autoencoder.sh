@@ -9,6 +9,9 @@
 # epoch's training seconds / steps), ROUNDS rounds in turn; then the
 # PyTorch-Python reference of the shipped net (scripts/bench_autoencoder_reference.py)
 # with its FLOP count and the sgemm rate measured in the same run.
+# Every variant runs without the decoder's skip connections (model.skips=false),
+# the net the PyTorch-Python reference models; what the skips cost per epoch is
+# in docs/grasp.md.
 # Usage: scripts/bench_autoencoder.sh [ROUNDS=1] [OUT=experiments/bench/autoencoder]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,7 +33,7 @@ for r in $(seq 1 "$ROUNDS"); do
     case $v in shipped) extra=() ;; full_width) extra=("${FULL[@]}") ;; first_net) extra=("${FIRST[@]}") ;; esac
     echo "== round $r $v" >&2
     "$BIN" train -q --config configs/models/autoencoder.yaml --set data.file="$DATA" --set train.epochs=1 --set train.batch_size=64 --threads 2 \
-      "${extra[@]}" --run-dir "$OUT/runs/r$r-$v" >/dev/null
+      --set model.skips=false "${extra[@]}" --run-dir "$OUT/runs/r$r-$v" >/dev/null
   done
 done
 HAVE_TORCH=1

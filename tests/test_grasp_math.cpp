@@ -220,7 +220,7 @@ TEST_CASE("the shipped autoencoder decodes the window's last mask and overfits o
   torch::NoGradGuard ng;
   const double mse = runs::mask_loss("mse", ae->forward(b.x), y).item<double>();
   INFO("mse " << mse << " mean-mask mse " << mean_mse << " mask share " << y.mean().item<double>());
-  CHECK(mse < 0.75 * mean_mse);  // measured: 0.019 against 0.028 after 150 steps
+  CHECK(mse < 0.1 * mean_mse);  // measured: 0.0012 against 0.028 after 150 steps (0.019 without the skips)
 }
 
 TEST_CASE("the table input is the height above the empty table along each pixel's ray", "[grasp_math]") {
@@ -387,6 +387,46 @@ TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features
   const auto got = torch::from_blob(const_cast<float*>(k[0].latent.data()) + 6 * 625, {625});
   CHECK(torch::allclose(got, want, 1e-5, 1e-6));
   CHECK(k[0].hand == m[0].hand);
+  SECTION("with skip connections, every window's mask takes the mean encoder maps of its own frames") {
+    torch::manual_seed(4);
+    models::ConvBiLstmAutoencoder sk(models::ConvBiLstmAutoencoderOptions().c1(4).c2(4).c3(8).c4(8).feature(16).hidden(8)
+                                         .space_to_depth(true).batch_norm(true).coords(true).decode_last(true).skips(true));
+    sk->eval();
+    const auto ks = runs::prepare_mdn_episodes(sk, eps, data::GraspHandSet::kRelative, 7, runs::FrameDataConfig{}, 25);
+    REQUIRE(ks[0].latent.size() == size_t(ks[0].T * 625));
+    // the episode's frames one by one, then the windows ending at t = 2 (its first frame
+    // repeated, as prepare_mdn_episodes pads) and t = 9, through forward()
+    const int64_t T = ks[0].T;
+    std::vector<runs::FrameWindow> fw;
+    std::vector<int64_t> idx;
+    for (int64_t f = 0; f < T; ++f) fw.push_back({0, int32_t(f)}), idx.push_back(f);
+    const auto all = runs::make_frame_batch({eps[0]}, fw, idx.data(), T, 1, runs::FrameDataConfig{}).x.squeeze(1);  // (T, 1, H, W)
+    for (int64_t t : {int64_t(2), int64_t(9)}) {
+      std::vector<int64_t> rows;
+      for (int s = 0; s < 7; ++s) rows.push_back(std::max<int64_t>(0, t - 6 + s));
+      const auto win = all.index_select(0, torch::tensor(rows)).unsqueeze(0);  // (1, 7, 1, H, W)
+      const auto want = torch::avg_pool2d(torch::sigmoid(sk->forward(win)).select(1, -1), 4).flatten();
+      const auto got = torch::from_blob(const_cast<float*>(ks[0].latent.data()) + t * 625, {625});
+      INFO("window ending at " << t);
+      CHECK(torch::allclose(got, want, 1e-4, 1e-5));
+    }
+    // the skips reach the mask: other maps, another mask; none given is refused
+    std::vector<torch::Tensor> maps;
+    const auto win = all.narrow(0, 0, 7).unsqueeze(0);
+    const auto z = sk->latent(sk->frame_features(win, &maps));
+    REQUIRE(maps.size() == 3);
+    CHECK(maps[0].sizes() == torch::IntArrayRef({1, 7, 4, 50, 50}));
+    CHECK(maps[2].sizes() == torch::IntArrayRef({1, 7, 8, 13, 13}));
+    auto skips = models::ConvBiLstmAutoencoderImpl::window_skips(maps);
+    CHECK(skips[1].sizes() == torch::IntArrayRef({1, 4, 25, 25}));
+    CHECK(torch::allclose(skips[1], maps[1].mean(1)));
+    const auto a = sk->decode(z, 7, skips);
+    CHECK(torch::allclose(a, sk->forward(win), 1e-5, 1e-6));
+    skips[0] = skips[0] + 1.0;
+    CHECK((sk->decode(z, 7, skips) - a).abs().max().item<float>() > 1e-3);
+    CHECK_THROWS_WITH(sk->decode(z, 7), Catch::Contains("3 skip maps expected, got 0"));
+    CHECK_THROWS_WITH(ae->decode(z, 7, skips), Catch::Contains("0 skip maps expected, got 3"));
+  }
 }
 
 TEST_CASE("camera hand features locate the hand; the thesis's relative ones cannot", "[grasp_math]") {

@@ -19,6 +19,7 @@ model:
   feature_relu: false
   decode_last: true  # all 7 targets are the same mask
   frame_chunk: 64
+  skips: true        # U-Net skips into the decoder: sharp outlines (docs/grasp.md)
   loss: bce          # the thesis's MSE is reported beside it (Table 4.4)
 train:
   epochs: 20

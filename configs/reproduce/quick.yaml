@@ -12,10 +12,10 @@ threads: 2
 jobs: 2
 shortened:
   - "Grasp dataset: 12 scene settings (96 episodes, test 16, val 16) instead of 60 (480): the autoencoder is the costliest stage."
-  - "Beta-LSTM: at most 12 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
-  - "Autoencoder: 8 epochs (thesis: 165)."
-  - "LSTM-MDN: at most 15 epochs (thesis: 45)."
-  - "Table 4.1 sweep and the recipe ablation: 4 epochs per point."
+  - "Beta-LSTM: at most 10 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
+  - "Autoencoder: 5 epochs (thesis: 165)."
+  - "LSTM-MDN: at most 12 epochs (thesis: 45)."
+  - "Table 4.1 sweep and the recipe ablation: 3 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
   - "Assistance in closed loop: 140 scenes (about 20 per style) instead of 700."
 transfer_styles: []
@@ -23,14 +23,14 @@ stages:
   simulate_grasp:
     set: {sim.scenes: 12, sim.splits.test_scenes: 2, sim.splits.val_scenes: 2}
   train_beta_lstm:
-    set: {train.epochs: 12}
+    set: {train.epochs: 10}
   train_blended_mlp:
     set: {train.epochs: 30}
   train_autoencoder:
-    set: {train.epochs: 8}
+    set: {train.epochs: 5}
   train_lstm_mdn:
-    set: {train.epochs: 15}
+    set: {train.epochs: 12}
   sweep_feature_selection:
-    set: {set.train.epochs: 4}
+    set: {set.train.epochs: 3}
   assist:
     set: {assist.episodes: 140}

@@ -34,13 +34,14 @@ void ConvBiLstmAutoencoderImpl::reset() {
   // mirrored decoder; output_padding restores the exact encoder sizes
   auto op = [](int64_t in, int64_t out, int64_t k, int64_t p) { return out - ((in - 1) * 2 - 2 * p + k); };
   const int64_t cc = o.coords() ? 2 : 0;
+  const int64_t k = o.skips() ? 2 : 1;  // skips double the inputs of d2, d3, d4
   d1 = register_module("d1", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c4() + cc, o.c3(), 3).stride(2).padding(1).output_padding(op(s, s3, 3, 1))));
-  d2 = register_module("d2", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c3(), o.c2(), 3).stride(2).padding(1).output_padding(op(s3, s2, 3, 1))));
-  d3 = register_module("d3", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c2() + cc, o.c1(), 3).stride(2).padding(1).output_padding(op(s2, s1, 3, 1))));
+  d2 = register_module("d2", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(k * o.c3(), o.c2(), 3).stride(2).padding(1).output_padding(op(s3, s2, 3, 1))));
+  d3 = register_module("d3", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(k * o.c2() + cc, o.c1(), 3).stride(2).padding(1).output_padding(op(s2, s1, 3, 1))));
   if (s2d)
-    d4s = register_module("d4", nn::Conv2d(nn::Conv2dOptions(o.c1(), 4, 3).stride(1).padding(1)));
+    d4s = register_module("d4", nn::Conv2d(nn::Conv2dOptions(k * o.c1(), 4, 3).stride(1).padding(1)));
   else
-    d4 = register_module("d4", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(o.c1(), 1, 5).stride(2).padding(2).output_padding(op(s1, o.image(), 5, 2))));
+    d4 = register_module("d4", nn::ConvTranspose2d(nn::ConvTranspose2dOptions(k * o.c1(), 1, 5).stride(2).padding(2).output_padding(op(s1, o.image(), 5, 2))));
   if (o.batch_norm()) {
     auto bn = [&](const char* name, int64_t c) { return register_module(name, nn::BatchNorm2d(c)); };
     be1 = bn("be1", o.c1()), be2 = bn("be2", o.c2()), be3 = bn("be3", o.c3()), be4 = bn("be4", o.c4());
@@ -65,29 +66,52 @@ torch::Tensor with_coords(const torch::Tensor& x) {
 }
 }  // namespace
 
-torch::Tensor ConvBiLstmAutoencoderImpl::cnn(torch::Tensor x) {
+torch::Tensor ConvBiLstmAutoencoderImpl::cnn(torch::Tensor x, std::vector<torch::Tensor>* maps) {
   if (options.space_to_depth()) x = torch::pixel_unshuffle(x, 2);  // (N, 4, H/2, W/2)
   x = layer(e1, be1, x);                                             // (N, c1, 50, 50)
+  if (maps) maps->push_back(x);
   x = layer(e2, be2, x);                                             // (N, c2, 25, 25)
+  if (maps) maps->push_back(x);
   x = layer(e3, be3, x);                                             // (N, c3, 13, 13)
+  if (maps) maps->push_back(x);
   x = layer(e4, be4, x);                                             // (N, c4, 7, 7)
   x = efc(x.flatten(1));                                             // (N, feature)
   return options.feature_relu() ? torch::relu(x) : x;
 }
 
-torch::Tensor ConvBiLstmAutoencoderImpl::frame_features(const torch::Tensor& frames) {
+torch::Tensor ConvBiLstmAutoencoderImpl::frame_features(const torch::Tensor& frames, std::vector<torch::Tensor>* maps) {
   TORCH_CHECK(frames.dim() == 5 && frames.size(2) == 1 && frames.size(3) == options.image() && frames.size(4) == options.image(),
               "ConvBiLstmAutoencoder expects frames (batch, seq, 1, ", options.image(), ", ", options.image(), "), got ",
               frames.sizes());
   const auto B = frames.size(0), S = frames.size(1);
   const auto x = frames.reshape({B * S, 1, options.image(), options.image()});  // (B*S, 1, H, W)
+  if (!options.skips()) maps = nullptr;
   // Micro-batches: libtorch's CPU convolutions on a few channels at high
   // resolution run several times faster on 64 frames than on 448 at once.
   const int64_t chunk = options.frame_chunk();
-  if (chunk <= 0 || B * S <= chunk) return cnn(x).reshape({B, S, options.feature()});
   std::vector<torch::Tensor> parts;
-  for (const auto& c : x.split(chunk)) parts.push_back(cnn(c));
-  return torch::cat(parts).reshape({B, S, options.feature()});
+  std::vector<std::vector<torch::Tensor>> part_maps;
+  for (const auto& c : chunk <= 0 || B * S <= chunk ? std::vector<torch::Tensor>{x} : x.split(chunk)) {
+    std::vector<torch::Tensor> m;
+    parts.push_back(cnn(c, maps ? &m : nullptr));
+    part_maps.push_back(std::move(m));
+  }
+  if (maps) {
+    maps->clear();
+    for (size_t l = 0; l < part_maps[0].size(); ++l) {
+      std::vector<torch::Tensor> level;
+      for (auto& pm : part_maps) level.push_back(pm[l]);
+      auto m = level.size() == 1 ? level[0] : torch::cat(level);                        // (B*S, c, h, w)
+      maps->push_back(m.reshape({B, S, m.size(1), m.size(2), m.size(3)}));
+    }
+  }
+  return (parts.size() == 1 ? parts[0] : torch::cat(parts)).reshape({B, S, options.feature()});
+}
+
+std::vector<torch::Tensor> ConvBiLstmAutoencoderImpl::window_skips(const std::vector<torch::Tensor>& maps) {
+  std::vector<torch::Tensor> out;
+  for (const auto& m : maps) out.push_back(m.mean(1));
+  return out;
 }
 
 torch::Tensor ConvBiLstmAutoencoderImpl::latent(const torch::Tensor& features) {
@@ -97,24 +121,36 @@ torch::Tensor ConvBiLstmAutoencoderImpl::latent(const torch::Tensor& features) {
   return torch::cat({out.select(1, out.size(1) - 1).narrow(1, 0, H), out.select(1, 0).narrow(1, H, H)}, 1);  // (B, 2H)
 }
 
-torch::Tensor ConvBiLstmAutoencoderImpl::decode(const torch::Tensor& z, int64_t S) {
+torch::Tensor ConvBiLstmAutoencoderImpl::decode(const torch::Tensor& z, int64_t S, const std::vector<torch::Tensor>& skips) {
+  const auto& o = options;
+  TORCH_CHECK(skips.size() == (o.skips() ? 3u : 0u), "ConvBiLstmAutoencoder::decode: ", o.skips() ? 3 : 0,
+              " skip maps expected, got ", skips.size());
   const auto B = z.size(0);
   auto h = std::get<0>(dec_lstm->forward(z.unsqueeze(1).expand({B, S, z.size(1)}).contiguous()));  // (B, S, 2H)
   const int64_t So = decoded_steps(S);
   if (So != S) h = h.narrow(1, S - 1, 1);                                                          // (B, 1, 2H)
-  const auto& o = options;
+  // skip level l (B, c, h, w) repeated for the So decoded steps: (B*So, c, h, w)
+  auto skip = [&](const torch::Tensor& x, size_t l) {
+    if (!o.skips()) return x;
+    const auto& m = skips[l];
+    return torch::cat({x, So == 1 ? m : m.unsqueeze(1).expand({B, So, m.size(1), m.size(2), m.size(3)}).reshape({B * So, m.size(1), m.size(2), m.size(3)})}, 1);
+  };
   auto x = torch::relu(dfc(h)).reshape({B * So, o.c4(), grid_, grid_});                            // (B*So, c4, 7, 7)
   if (o.coords()) x = with_coords(x);
   x = layer(d1, bd1, x);                                                                            // (B*So, c3, 13, 13)
-  x = layer(d2, bd2, x);                                                                            // (B*So, c2, 25, 25)
+  x = layer(d2, bd2, skip(x, 2));                                                                   // (B*So, c2, 25, 25)
+  x = skip(x, 1);
   if (o.coords()) x = with_coords(x);
   x = layer(d3, bd3, x);                                                                            // (B*So, c1, 50, 50)
+  x = skip(x, 0);
   x = o.space_to_depth() ? torch::pixel_shuffle(d4s(x), 2) : d4(x);                                // (B*So, 1, 100, 100)
   return x.reshape({B, So, 1, o.image(), o.image()});
 }
 
 torch::Tensor ConvBiLstmAutoencoderImpl::forward(const torch::Tensor& frames) {
-  return decode(latent(frame_features(frames)), frames.size(1));
+  std::vector<torch::Tensor> maps;
+  const auto f = frame_features(frames, &maps);
+  return decode(latent(f), frames.size(1), window_skips(maps));
 }
 
 LstmMdnImpl::LstmMdnImpl(const LstmMdnOptions& o) : options(o) { reset(); }

@@ -17,6 +17,8 @@
 #pragma once
 #include <torch/nn.h>
 
+#include <vector>
+
 namespace teleintent::models {
 
 struct ConvBiLstmAutoencoderOptions {
@@ -40,18 +42,29 @@ struct ConvBiLstmAutoencoderOptions {
   TORCH_ARG(bool, feature_relu) = true;   // ReLU on the per-frame feature (false: linear, no dead units)
   TORCH_ARG(bool, decode_last) = false;   // decode only the window's last mask (all 7 targets are one mask)
   TORCH_ARG(int64_t, frame_chunk) = 0;    // run the CNN over this many frames at a time (0 = all at once)
+  // skips: U-Net skip connections. The window's mean of the encoder's maps
+  // after e1, e2 and e3 (over its S frames; the mask is the scene's, the hand
+  // moves) is concatenated into the inputs of d4, d3 and d2, so the decoder
+  // draws outlines from full-resolution evidence instead of from the 128-number
+  // latent alone (which blurred them). The latent still carries the scene for
+  // the LSTM-MDN; the skip maps reach only the decoder.
+  TORCH_ARG(bool, skips) = false;
 };
 
 class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoencoderImpl> {
  public:
   explicit ConvBiLstmAutoencoderImpl(const ConvBiLstmAutoencoderOptions& o = {});
   void reset() override;
-  // frames (B, S, 1, H, W) -> per-frame features (B, S, feature)
-  torch::Tensor frame_features(const torch::Tensor& frames);
+  // frames (B, S, 1, H, W) -> per-frame features (B, S, feature). With skips
+  // and `maps`, also the per-frame encoder maps after e1, e2, e3, each (B, S, c, h, w).
+  torch::Tensor frame_features(const torch::Tensor& frames, std::vector<torch::Tensor>* maps = nullptr);
   // per-frame features (B, S, feature) -> latent (B, 2*hidden)
   torch::Tensor latent(const torch::Tensor& features);
-  // latent (B, 2*hidden), S -> mask logits (B, S, 1, H, W); (B, 1, 1, H, W), the last, with decode_last
-  torch::Tensor decode(const torch::Tensor& z, int64_t S);
+  // per-frame maps (B, S, c, h, w) -> the window's skip inputs (B, c, h, w): the mean over S
+  static std::vector<torch::Tensor> window_skips(const std::vector<torch::Tensor>& maps);
+  // latent (B, 2*hidden), S -> mask logits (B, S, 1, H, W); (B, 1, 1, H, W), the last, with decode_last.
+  // skips: window_skips() of the same windows, required with options.skips(), empty otherwise.
+  torch::Tensor decode(const torch::Tensor& z, int64_t S, const std::vector<torch::Tensor>& skips = {});
   // frames (B, S, 1, H, W) -> mask logits, as decode()
   torch::Tensor forward(const torch::Tensor& frames);
   int64_t decoded_steps(int64_t S) const { return options.decode_last() ? 1 : S; }
@@ -65,8 +78,9 @@ class ConvBiLstmAutoencoderImpl : public torch::nn::Cloneable<ConvBiLstmAutoenco
   torch::nn::Conv2d d4s{nullptr};  // the last layer with space_to_depth (then depth-to-space)
   // BatchNorm after e1..e4 and d1..d3 (batch_norm only)
   torch::nn::BatchNorm2d be1{nullptr}, be2{nullptr}, be3{nullptr}, be4{nullptr}, bd1{nullptr}, bd2{nullptr}, bd3{nullptr};
-  // the per-frame CNN, up to the feature (B*S frames, 1, H, W) -> (B*S, feature)
-  torch::Tensor cnn(torch::Tensor x);
+  // the per-frame CNN, up to the feature (B*S frames, 1, H, W) -> (B*S, feature);
+  // maps (non-null): the activations after e1, e2, e3 are appended
+  torch::Tensor cnn(torch::Tensor x, std::vector<torch::Tensor>* maps = nullptr);
 
  private:
   int64_t grid_ = 7;

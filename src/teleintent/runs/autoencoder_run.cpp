@@ -118,6 +118,7 @@ AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
       for (const char* k : {"space_to_depth", "batch_norm", "coords", "decode_last"}) stored["model"][k] = false;
     if (stored["model"] && !stored["model"]["feature_relu"]) stored["model"]["feature_relu"] = true;
     if (stored["model"] && !stored["model"]["frame_chunk"]) stored["model"]["frame_chunk"] = 0;
+    if (stored["model"] && !stored["model"]["skips"]) stored["model"]["skips"] = false;
     if (stored["data"] && !stored["data"]["input"]) stored["data"]["input"] = "depth";
     run.cfg = config::resolve<AutoencoderRunConfig>(stored);
     torch::serialize::InputArchive extra, model;

@@ -46,7 +46,7 @@ struct FrameDataConfig {
 struct AutoencoderModelConfig {
   std::string kind = "conv_bilstm_ae";
   int64_t c1 = 8, c2 = 16, c3 = 32, c4 = 32, feature = 128, hidden = 64;
-  bool space_to_depth = true, batch_norm = true, coords = true, feature_relu = false, decode_last = true;
+  bool space_to_depth = true, batch_norm = true, coords = true, feature_relu = false, decode_last = true, skips = true;
   int64_t frame_chunk = 64;
   std::string loss = "bce";
   template <class V>
@@ -63,6 +63,7 @@ struct AutoencoderModelConfig {
     v("coords", coords, "coordinate channels into the decoder (CoordConv)");
     v("feature_relu", feature_relu, "ReLU on the per-frame feature (the first net; dead units)");
     v("decode_last", decode_last, "decode only the window's last mask (false: all, the thesis's 7 identical targets)");
+    v("skips", skips, "U-Net skips: the window's mean encoder maps into the decoder (sharp outlines; docs/grasp.md)");
     v("frame_chunk", frame_chunk, 0, 100000, "frames per CNN micro-batch (0 = all at once)");
     v.choice("loss", loss, {"mse", "bce", "bce_dice"},
              "mse on sigmoid outputs (thesis), binary cross-entropy, or BCE + soft Dice (per mask)");
@@ -71,7 +72,7 @@ struct AutoencoderModelConfig {
     return models::ConvBiLstmAutoencoderOptions()
         .image(image).c1(c1).c2(c2).c3(c3).c4(c4).feature(feature).hidden(hidden)
         .space_to_depth(space_to_depth).batch_norm(batch_norm).coords(coords).feature_relu(feature_relu)
-        .decode_last(decode_last).frame_chunk(frame_chunk);
+        .decode_last(decode_last).frame_chunk(frame_chunk).skips(skips);
   }
 };
 

@@ -4,6 +4,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -56,7 +57,8 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
     std::vector<int64_t> idx;
     for (int64_t f = 0; f < m.T; ++f) fw.push_back({0, static_cast<int32_t>(f)}), idx.push_back(f);
     const auto frames = make_frame_batch(one, fw, idx.data(), m.T, 1, input).x;  // (T, 1, 1, H, W)
-    const auto feat = ae->frame_features(frames.view({1, m.T, 1, g.height, g.width})).squeeze(0);  // (T, F)
+    std::vector<torch::Tensor> maps;  // with skips and a mask to decode: per-frame encoder maps
+    const auto feat = ae->frame_features(frames.view({1, m.T, 1, g.height, g.width}), mask_grid > 0 ? &maps : nullptr).squeeze(0);  // (T, F)
     std::vector<torch::Tensor> wins;
     for (int64_t t = 0; t < m.T; ++t) {
       std::vector<int64_t> rows;
@@ -64,7 +66,7 @@ std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, 
       wins.push_back(feat.index_select(0, torch::tensor(rows)));
     }
     auto lat = ae->latent(torch::stack(wins));  // (T, latent)
-    if (mask_grid > 0) lat = mask_cells(ae, lat, window, mask_grid);
+    if (mask_grid > 0) lat = mask_cells(ae, lat, window, mask_grid, sliding_window_skips(maps, window));
     lat = lat.contiguous();
     m.latent.assign(lat.data_ptr<float>(), lat.data_ptr<float>() + lat.numel());
     out.push_back(std::move(m));
@@ -243,14 +245,31 @@ std::pair<std::vector<float>, std::vector<float>> hand_moments(const std::vector
 }
 
 // In chunks of 256 windows, to bound the decoder's memory.
-torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& lat, int64_t S, int64_t G) {
+torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& lat, int64_t S, int64_t G,
+                         const std::vector<torch::Tensor>& skips) {
   const int64_t k = ae->options.image() / G;
+  if (lat.size(0) == 0) return torch::empty({0, G * G});
   std::vector<torch::Tensor> parts;
-  for (const auto& z : lat.split(256)) {
-    const auto m = torch::sigmoid(ae->decode(z, S).select(1, -1));  // (n, 1, H, W)
-    parts.push_back(torch::avg_pool2d(m, k).flatten(1));             // (n, G*G)
+  for (int64_t i = 0; i < lat.size(0); i += 256) {
+    const int64_t n = std::min<int64_t>(256, lat.size(0) - i);
+    std::vector<torch::Tensor> sk;
+    for (const auto& m : skips) sk.push_back(m.narrow(0, i, n));
+    const auto m = torch::sigmoid(ae->decode(lat.narrow(0, i, n), S, sk).select(1, -1));  // (n, 1, H, W)
+    parts.push_back(torch::avg_pool2d(m, k).flatten(1));                                   // (n, G*G)
   }
   return torch::cat(parts);
+}
+
+std::vector<torch::Tensor> sliding_window_skips(const std::vector<torch::Tensor>& maps, int64_t S) {
+  std::vector<torch::Tensor> out;
+  for (const auto& m : maps) {
+    const int64_t T = m.size(1);
+    const auto flat = m.reshape({T, -1}).t();                                   // (P, T)
+    const auto padded = torch::cat({flat.narrow(1, 0, 1).expand({flat.size(0), S - 1}), flat}, 1);  // (P, T + S - 1)
+    const auto mean = torch::avg_pool1d(padded.unsqueeze(1), S, 1).squeeze(1);  // (P, T)
+    out.push_back(mean.t().reshape({T, m.size(2), m.size(3), m.size(4)}).contiguous());
+  }
+  return out;
 }
 
 torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent) {

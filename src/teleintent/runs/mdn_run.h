@@ -150,8 +150,15 @@ MdnTrack predict_mdn(MdnRun& run, const MdnEpisode& ep);
 torch::Tensor mdn_latent(const MdnModelConfig& m, const torch::Tensor& latent);
 // The scene input of a `scene: mask` model: the decoded last mask of each
 // S-frame window (sigmoid), average-pooled to G x G cells, row-major:
-// latents (n, 2 * hidden) -> (n, G*G), occupancy in [0, 1].
-torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& latent, int64_t S, int64_t G);
+// latents (n, 2 * hidden) -> (n, G*G), occupancy in [0, 1]. skips: the same
+// windows' skip maps (ConvBiLstmAutoencoder::window_skips), each (n, c, h, w),
+// for an autoencoder with model.skips; empty otherwise.
+torch::Tensor mask_cells(models::ConvBiLstmAutoencoder& ae, const torch::Tensor& latent, int64_t S, int64_t G,
+                         const std::vector<torch::Tensor>& skips = {});
+// The skip maps of every S-frame window of an episode ending at frame t, the
+// window's frames before the first repeated as the latents do: per-frame maps
+// (1, T, c, h, w) -> (T, c, h, w) each, the mean over the window.
+std::vector<torch::Tensor> sliding_window_skips(const std::vector<torch::Tensor>& maps, int64_t S);
 // Latent size of the model: the encoder's 2 * hidden, mask_grid^2 (scene:
 // mask), or 0 (hand-only).
 int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae);

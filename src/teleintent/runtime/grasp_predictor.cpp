@@ -17,6 +17,7 @@ struct GraspPredictor::Impl {
   runs::FrameInput input;  // depth frame -> the autoencoder's input image (table input: per camera)
   bool input_needs_camera = false;
   torch::Tensor frame, feats, hand;  // (1,1,1,H,W), (S, F) ring, (S, D) ring
+  std::vector<torch::Tensor> maps;   // `scene: mask` with an autoencoder with skips: (S, c, h, w) rings of encoder maps
   data::GraspHandSet hand_set = data::GraspHandSet::kCamera;
   int D = 11;  // hand features per sample (data/grasp_hand.h)
   data::GraspCamera camera;
@@ -275,18 +276,26 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   // the new frame's CNN features only; the window's earlier ones are in the ring
   float* fp = I.frame.data_ptr<float>();
   I.input(depth, fp);
-  const auto f = ae->frame_features(I.frame).reshape({I.F});
+  std::vector<torch::Tensor> fmaps;  // the new frame's encoder maps (1, 1, c, h, w), when the decoder takes skips
+  const auto f = ae->frame_features(I.frame, I.mask_grid > 0 ? &fmaps : nullptr).reshape({I.F});
   const auto hrow = torch::empty({I.D});
   std::copy_n(hnorm, I.D, hrow.data_ptr<float>());
   if (I.n == 0) {
     I.feats.copy_(f.unsqueeze(0).expand({I.S, I.F}));
     I.hand.copy_(hrow.unsqueeze(0).expand({I.S, I.D}));
+    I.maps.clear();
+    for (const auto& m : fmaps) I.maps.push_back(m[0].expand({I.S, m.size(2), m.size(3), m.size(4)}).contiguous());
   } else {
     I.feats = torch::cat({I.feats.narrow(0, 1, I.S - 1), f.unsqueeze(0)});
     I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});
+    for (size_t l = 0; l < fmaps.size(); ++l) I.maps[l] = torch::cat({I.maps[l].narrow(0, 1, I.S - 1), fmaps[l][0]});
   }
   auto lat = I.run.cfg.model.encoder ? ae->latent(I.feats.unsqueeze(0)) : torch::empty({1, 0});  // (1, latent)
-  if (I.mask_grid > 0) lat = runs::mask_cells(ae, lat, I.S, I.mask_grid);                           // (1, G*G)
+  if (I.mask_grid > 0) {  // the window's mean encoder maps for a decoder with skips (1, c, h, w); none otherwise
+    std::vector<torch::Tensor> skips;
+    for (const auto& m : I.maps) skips.push_back(m.mean(0, true));
+    lat = runs::mask_cells(ae, lat, I.S, I.mask_grid, skips);  // (1, G*G)
+  }
   I.run.model->eval();
   const auto [mraw, palm] = I.run.model->forward(lat, I.hand.unsqueeze(0));
   const auto head = dist::mdn_head(mraw, I.run.cfg.model.components, I.run.cfg.model.scale_floor);
