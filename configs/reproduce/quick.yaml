@@ -17,6 +17,7 @@ shortened:
   - "LSTM-MDN: at most 12 epochs (thesis: 45)."
   - "Table 4.1 sweep and the recipe ablation: 3 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
+  - "Operator zoo: 350 episodes per file instead of 700 (the shipped models train on it)."
   - "Assistance in closed loop: 140 scenes (about 20 per style) instead of 700."
 transfer_styles: []
 stages:
@@ -32,5 +33,7 @@ stages:
     set: {train.epochs: 12}
   sweep_feature_selection:
     set: {set.train.epochs: 3}
+  simulate_zoo:
+    set: {sim.episodes: 350}
   assist:
     set: {assist.episodes: 140}
