@@ -346,6 +346,9 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   REQUIRE(r.status == 0);
   CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
   CHECK_THAT(r.out, Catch::Contains("\"assist\": {\"object\": "));
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --on-object");  // a grasp option
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--on-object: the grasp predictor (an lstm_mdn run) has the on-object point"));
   r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --assist max");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--assist"));
@@ -490,6 +493,63 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     }
     CHECK(d < 1e-3);
   }
+  SECTION("the on-object point is the offline mixture x decoded-mask pixel, on both backends (predict --on-object)") {
+    // relative hand features need no camera: the on-object point's table-input frames do
+    auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "hand_obj") +
+                      " --set data.autoencoder_run=" + run.autoencoder.dir + " --set data.hand_features=relative" +
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false");
+    INFO(tr.err);
+    REQUIRE(tr.status == 0);
+    const std::string hand_dir = testutil::only_run(t / "hand_obj", "lstm_mdn-");
+    auto hr = runs::load_mdn_run(hand_dir);
+    REQUIRE(hr.autoencoder.model->options.skips());  // the shipped autoencoder: the decoder reads the window's maps
+    const auto& e = ds.episodes[0];
+    const auto in = runs::cached_mdn_episodes(hr.autoencoder, {&e}, hr.cfg.data.hand_set());
+    const auto head = dist::mdn_head(runs::predict_mdn(hr, in[0]).raw, hr.cfg.model.components, hr.cfg.model.scale_floor);
+    auto& ae = hr.autoencoder;
+    const int64_t H = e.grasp.height, W = e.grasp.width, px = H * W;
+    // the grasp evaluation's decoded masks, every window at full resolution (T, H*W)
+    const auto masks = runs::prepare_mdn_episodes(ae.model, {&e}, hr.cfg.data.hand_set(), ae.cfg.data.window, ae.cfg.data,
+                                                  ae.model->options.image())[0].latent;
+    runtime::GraspPredictor of(hand_dir), ol(hand_dir, runtime::Backend::kLibtorch), plain(hand_dir);
+    CHECK_FALSE(of.on_object());
+    of.set_on_object(true);
+    ol.set_on_object(true);
+    CHECK(of.on_object());
+    for (auto* g : {&of, &ol, &plain}) g->set_camera(data::grasp_camera(e));
+    double d = 0;
+    int moved = 0;
+    std::array<double, 2> prev{-1, -1};
+    for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
+      auto smp = runtime::episode_sample(e, f);
+      smp.tracked = true;
+      const uint16_t* frame = e.grasp.depth.data() + f * px;
+      const auto a = of.step(smp, frame, H, W).on_object;
+      const auto b = ol.step(smp, frame, H, W).on_object;
+      CHECK(std::isnan(plain.step(smp, frame, H, W).on_object[0]));  // off: no decoding
+      auto m = dist::to_mixture(head, f);
+      for (int c = 0; c < m.components(); ++c) {
+        m.mean[2 * c] *= double(W), m.mean[2 * c + 1] *= double(H);
+        m.scale[2 * c] *= double(W), m.scale[2 * c + 1] *= double(H);
+      }
+      const auto want = m.map_pixel(masks.data() + f * px, int(H), int(W));
+      d = std::max({d, std::abs(a[0] - want[0]), std::abs(a[1] - want[1]), std::abs(b[0] - want[0]), std::abs(b[1] - want[1])});
+      moved += a != prev;
+      prev = a;
+    }
+    CHECK(d < 1e-3);  // pixels
+    CHECK(moved > 1);  // it follows the frames and the hand, not a constant
+    of.reset();
+    CHECK(std::isnan(of.missing(1.0).on_object[0]));
+    // a table-input autoencoder needs the camera once the frames are decoded, also for a hand-only run
+    runtime::GraspPredictor nc(hand_dir);
+    CHECK_FALSE(nc.needs_camera());
+    nc.set_on_object(true);
+    CHECK(nc.needs_camera());
+    auto smp = runtime::episode_sample(e, 0);
+    smp.tracked = true;
+    CHECK(nc.step(smp, e.grasp.depth.data(), H, W).reason == runtime::StaleReason::kNoCamera);
+  }
   SECTION("a scene: mask model reads the decoded object mask, offline and at run time (libtorch)") {
     auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "mask") +
                       " --set data.autoencoder_run=" + run.autoencoder.dir +
@@ -555,6 +615,27 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
       CHECK_THAT(out[f], Catch::Contains(p.stale ? "\"stale\": true" : "\"stale\": false"));
       // the mean lifted onto the scene's cylinders through the camera
       CHECK(number_after(out[f], "segment") == baselines::segment_from_pixel(e, p.mean[0], p.mean[1]));
+      CHECK_THAT(out[f], !Catch::Contains("on_object"));  // only with --on-object
+    }
+    // --on-object: the library's on-object point and its segment on every line
+    r = run_cli("predict --run " + mdn_dir + " --input " + (t / "g.h5") + " --episode " + e.name + " --on-object");
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    std::istringstream olines(r.out);
+    std::vector<std::string> oout;
+    for (std::string l; std::getline(olines, l);) oout.push_back(l);
+    REQUIRE(oout.size() == out.size());
+    runtime::GraspPredictor go(mdn_dir);
+    go.set_on_object(true);
+    go.set_camera(data::grasp_camera(e));
+    for (int64_t f = 0; f < e.num_samples(); ++f) {
+      const auto& p = go.step(runtime::episode_sample(e, f), e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+      if (p.steps == 0) {
+        CHECK_THAT(oout[f], Catch::Contains("\"on_object\": null"));
+        continue;
+      }
+      CHECK(number_after(oout[f], "on_object") == Approx(p.on_object[0]).margin(1e-3));
+      CHECK(number_after(oout[f], "on_object_segment") == baselines::segment_from_pixel(e, p.on_object[0], p.on_object[1]));
     }
     // stdin: scene with camera, frames as base64 little-endian uint16
     auto b64 = [](const uint16_t* d, size_t n) {

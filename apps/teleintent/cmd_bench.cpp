@@ -177,6 +177,9 @@ int run_bench(const BenchOptions& o) {
     runtime::GraspPredictor gp(o.grasp_run, runtime::Backend::kFused), gl(o.grasp_run, runtime::Backend::kLibtorch);
     const auto us = time_grasp(gp);
     const auto ul = time_grasp(gl);
+    runtime::GraspPredictor go(o.grasp_run, runtime::Backend::kFused);  // predict --on-object
+    go.set_on_object(true);
+    const auto uo = time_grasp(go);
     const auto mdn = runs::load_mdn_run(o.grasp_run);
     const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
@@ -196,6 +199,10 @@ int run_bench(const BenchOptions& o) {
                    {"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(ul.size()),
                     tables::fmt(ul[ul.size() / 2], 1), tables::fmt(ul[std::min(ul.size() - 1, ul.size() * 99 / 100)], 1),
                     tables::fmt(ul.back(), 1), tables::fmt(ul[ul.size() / 2] / p50, 2) + "x"},
+                   {"fused + on-object point (libtorch encoder and decoder on every frame: predict --on-object)",
+                    std::to_string(uo.size()), tables::fmt(uo[uo.size() / 2], 1),
+                    tables::fmt(uo[std::min(uo.size() - 1, uo.size() * 99 / 100)], 1), tables::fmt(uo.back(), 1),
+                    tables::fmt(uo[uo.size() / 2] / p50, 2) + "x"},
                    {py.name, std::to_string(py.steps), tables::fmt(py.p50, 1), tables::fmt(py.p99, 1), tables::fmt(py.max, 1),
                     py.steps ? tables::fmt(py.p50 / p50, 2) + "x" : py.note}},
                   "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input +

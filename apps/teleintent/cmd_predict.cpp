@@ -33,7 +33,7 @@ struct PredictOptions {
   std::string run, input, backend = "auto";
   std::string assist, assist_output = "blended", assist_config;  // --assist ARBITRATION
   std::vector<std::string> episodes;
-  bool realtime = false;
+  bool realtime = false, on_object = false;
   int threads = 1;
 };
 
@@ -222,8 +222,10 @@ int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
 
 // One grasp line into a fixed buffer; `segment` is the mixture mean's segment
 // (2 * object + 0 top | 1 side; -1 = a miss or no camera/scene known).
+// With --on-object, `on_object` is the on-object point's segment (the mixture
+// x decoded mask pixel of GraspPrediction::on_object), else -2: no field.
 void print_grasp_line(const std::string& episode, int64_t step, double time, const runtime::GraspPrediction& p,
-                      int segment, double latency_us) {
+                      int segment, double latency_us, int on_object = -2) {
   require_finite(step, time, p.mean[0], p.mean[1], p.top[0], p.top[1], p.palm[0], p.palm[1], p.palm[2]);
   for (int k = 0; k < p.mixture.components(); ++k)
     require_finite(step, p.mixture.logits[k], p.mixture.mean[2 * k], p.mixture.mean[2 * k + 1], p.mixture.scale[2 * k],
@@ -236,6 +238,15 @@ void print_grasp_line(const std::string& episode, int64_t step, double time, con
                         episode.c_str(), static_cast<long long>(step), time, p.stale ? "true" : "false",
                         runtime::stale_reason_name(p.reason), p.mean[0], p.mean[1], p.top[0], p.top[1], segment,
                         p.palm[0], p.palm[1], p.palm[2]);
+  if (on_object != -2 && room(n)) {
+    if (p.steps == 0) {  // nothing seen yet
+      n += std::snprintf(buf + n, room(n), ", \"on_object\": null, \"on_object_segment\": -1");
+    } else {
+      require_finite(step, p.on_object[0], p.on_object[1]);
+      n += std::snprintf(buf + n, room(n), ", \"on_object\": [%.3f, %.3f], \"on_object_segment\": %d", p.on_object[0],
+                         p.on_object[1], on_object);
+    }
+  }
   const int K = p.mixture.components();
   double wsum = 0, wmax = -1e300;
   for (int k = 0; k < K; ++k) wmax = std::max(wmax, p.mixture.logits[k]);
@@ -258,6 +269,12 @@ int grasp_segment(const data::Episode* camera, const runtime::GraspPrediction& p
   if (!camera || p.steps == 0) return -1;
   return baselines::segment_from_pixel(*camera, p.mean[0], p.mean[1]);
 }
+// The on-object point's segment with --on-object (-2 = no field), as grasp_segment.
+int on_object_segment(const runtime::GraspPredictor& gp, const data::Episode* camera, const runtime::GraspPrediction& p) {
+  if (!gp.on_object()) return -2;
+  if (!camera || p.steps == 0) return -1;
+  return baselines::segment_from_pixel(*camera, p.on_object[0], p.on_object[1]);
+}
 
 int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kGrasp, "the grasp predictor (an lstm_mdn run)");
@@ -275,7 +292,7 @@ int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
       const auto c0 = Clock::now();
       const auto& p = gp.step(s, ep->grasp.depth.data() + t * px, ep->grasp.height, ep->grasp.width);
       const double us = us_since(c0);
-      print_grasp_line(name, t, s.time, p, grasp_segment(ep, p), us);
+      print_grasp_line(name, t, s.time, p, grasp_segment(ep, p), us, on_object_segment(gp, ep, p));
     });
   }
   return 0;
@@ -329,7 +346,8 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
         p = &gp.step(s, frame, h, w);  // no frame: held, flagged missing
       }
       const double us = us_since(c0);
-      print_grasp_line("stdin", step++, time, *p, have_camera ? grasp_segment(&camera, *p) : -1, us);
+      print_grasp_line("stdin", step++, time, *p, have_camera ? grasp_segment(&camera, *p) : -1, us,
+                       on_object_segment(gp, have_camera ? &camera : nullptr, *p));
     }
   });
 }
@@ -352,10 +370,12 @@ int run_predict(const PredictOptions& o) {
   if (kind->task == runs::ModelTask::kGraspMdn) {
     if (!o.assist.empty()) throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not " + o.run);
     runtime::GraspPredictor gp(o.run, backend);
+    gp.set_on_object(o.on_object);
     spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
                  backend_name);
     return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);
   }
+  if (o.on_object) throw ConfigError("--on-object: the grasp predictor (an lstm_mdn run) has the on-object point, not " + o.run);
   const auto ar = make_assist(o);
   runtime::TargetPredictor pr(o.run, backend);
   spdlog::info("target predictor: {} (sequence run {}, look-back {}, {} objects, {} backend)", o.run, pr.lstm_run(),
@@ -380,6 +400,9 @@ void register_predict(CLI::App& app, Runner& run) {
       ->required();
   cmd->add_option("-e,--episode", o->episodes, "replay only these episodes (repeatable; default all)");
   cmd->add_flag("--realtime", o->realtime, "replay at the recorded rate");
+  cmd->add_flag("--on-object", o->on_object,
+                "grasp runs: also decode each window's object mask and print the most probable grasp pixel on an object "
+                "(\"on_object\", \"on_object_segment\"; the evaluation's network x encoder mask)");
   cmd->add_option("--backend", o->backend,
                   "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));

@@ -28,6 +28,7 @@ struct GraspPredictor::Impl {
   GraspPrediction pred;
   Backend backend = Backend::kFused;
   int64_t mask_grid = 0;  // > 0: a `scene: mask` run (libtorch backend)
+  bool on_object = false;  // set_on_object: decode the window's mask each step
   // fused path: layers and every buffer, sized at construction
   std::vector<FusedConv2d> conv;
   FusedDense efc, fc, mdn, palm;
@@ -38,6 +39,15 @@ struct GraspPredictor::Impl {
 
   void build_fused();
   void step_fused(const float* hrow);
+  void push_frame();
+  void decode_on_object();
+  // the window's mean encoder maps for a decoder with skips, each (1, c, h, w); none otherwise
+  std::vector<torch::Tensor> window_skips() const {
+    std::vector<torch::Tensor> out;
+    for (const auto& m : maps) out.push_back(m.mean(0, true));
+    return out;
+  }
+  bool frames_needed() const { return run.cfg.model.encoder || on_object; }
 
   const GraspPrediction& hold(StaleReason r) {
     pred.stale = true;
@@ -49,6 +59,7 @@ struct GraspPredictor::Impl {
     pred.mean = pred.mixture.mean_point();
     const int top = pred.mixture.top_component();
     pred.top = {pred.mixture.mean[2 * top], pred.mixture.mean[2 * top + 1]};
+    if (on_object) decode_on_object();
     pred.time = time;
     pred.stale = false;
     pred.reason = StaleReason::kNone;
@@ -187,6 +198,35 @@ void GraspPredictor::Impl::step_fused(const float* hrow) {
   for (int j = 0; j < 3; ++j) pred.palm[j] = pn[j] / norm;
 }
 
+// The new frame (in `frame`) through the libtorch encoder CNN into the feature
+// ring, and its encoder maps into the map rings when the decoder takes skips
+// and a mask is decoded (scene: mask, on_object). The window's earlier frames
+// are in the rings; before the start the first frame is repeated, as in training.
+void GraspPredictor::Impl::push_frame() {
+  torch::NoGradGuard ng;
+  auto& ae = run.autoencoder.model;
+  std::vector<torch::Tensor> fm;  // (1, 1, c, h, w) per level
+  const auto f = ae->frame_features(frame, mask_grid > 0 || on_object ? &fm : nullptr).reshape({F});
+  if (n == 0) {
+    feats.copy_(f.unsqueeze(0).expand({S, F}));
+    maps.clear();
+    for (const auto& m : fm) maps.push_back(m[0].expand({S, m.size(2), m.size(3), m.size(4)}).contiguous());
+    return;
+  }
+  feats = torch::cat({feats.narrow(0, 1, S - 1), f.unsqueeze(0)});
+  for (size_t l = 0; l < fm.size(); ++l) maps[l] = torch::cat({maps[l].narrow(0, 1, S - 1), fm[l][0]});
+}
+
+// pred.on_object from pred.mixture and the window's decoded mask (as the
+// grasp evaluation's mask method: Mixture2::map_pixel over the sigmoid mask).
+void GraspPredictor::Impl::decode_on_object() {
+  torch::NoGradGuard ng;
+  auto& ae = run.autoencoder.model;
+  const auto z = ae->latent(feats.unsqueeze(0));                                          // (1, latent)
+  const auto mask = torch::sigmoid(ae->decode(z, S, window_skips()).select(1, -1)).contiguous();  // (1, 1, H, W)
+  pred.on_object = pred.mixture.map_pixel(mask.data_ptr<float>(), int(H), int(W));
+}
+
 GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(std::make_unique<Impl>()) {
   auto& I = *impl_;
   I.backend = backend;
@@ -201,8 +241,9 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.H = I.W = I.run.autoencoder.model->options.image();
   I.F = I.run.autoencoder.model->options.feature();
   const auto& fd = I.run.autoencoder.cfg.data;
-  I.input_needs_camera = I.run.cfg.model.encoder && runs::FrameInput::needs_camera(fd);
+  I.input_needs_camera = I.frames_needed() && runs::FrameInput::needs_camera(fd);
   if (!I.input_needs_camera) I.input = runs::FrameInput(fd, {{}, {}, I.W, I.H});
+  I.run.autoencoder.model->eval();
   I.frame = torch::zeros({1, 1, 1, I.H, I.W});
   I.feats = torch::zeros({I.S, I.F});
   I.hand_set = I.run.cfg.data.hand_set();
@@ -220,9 +261,21 @@ void GraspPredictor::reset() {
   I.last_time = 0;
   auto& m = I.pred.mixture;
   for (auto* v : {&m.logits, &m.mean, &m.scale}) std::fill(v->begin(), v->end(), 0.0);  // keeps their capacity
-  I.pred.time = 0, I.pred.mean = {}, I.pred.top = {}, I.pred.palm = {};
+  I.pred.time = 0, I.pred.mean = {}, I.pred.top = {}, I.pred.palm = {}, I.pred.on_object = {NAN, NAN};
   I.pred.stale = true, I.pred.reason = StaleReason::kNoSample, I.pred.steps = 0;
 }
+
+void GraspPredictor::set_on_object(bool on) {
+  auto& I = *impl_;
+  I.on_object = on;
+  I.pred.on_object = {NAN, NAN};
+  const auto& fd = I.run.autoencoder.cfg.data;
+  I.input_needs_camera = I.frames_needed() && runs::FrameInput::needs_camera(fd);
+  if (!I.input_needs_camera) I.input = runs::FrameInput(fd, {{}, {}, I.W, I.H});
+  else if (I.have_camera) I.input = runs::FrameInput(fd, I.camera);
+}
+
+bool GraspPredictor::on_object() const { return impl_->on_object; }
 
 int GraspPredictor::window() const { return impl_->S; }
 int64_t GraspPredictor::image() const { return impl_->H; }
@@ -269,33 +322,22 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   if (I.backend == Backend::kFused) {
     I.input(depth, I.img.data());
     I.step_fused(hnorm);
+    if (I.on_object) {  // the decoder's inputs through the libtorch encoder (no fused decoder)
+      std::copy(I.img.begin(), I.img.end(), I.frame.data_ptr<float>());
+      I.push_frame();
+    }
     return I.finish(s.time);
   }
   torch::NoGradGuard ng;
   auto& ae = I.run.autoencoder.model;
-  // the new frame's CNN features only; the window's earlier ones are in the ring
-  float* fp = I.frame.data_ptr<float>();
-  I.input(depth, fp);
-  std::vector<torch::Tensor> fmaps;  // the new frame's encoder maps (1, 1, c, h, w), when the decoder takes skips
-  const auto f = ae->frame_features(I.frame, I.mask_grid > 0 ? &fmaps : nullptr).reshape({I.F});
+  I.input(depth, I.frame.data_ptr<float>());
+  I.push_frame();
   const auto hrow = torch::empty({I.D});
   std::copy_n(hnorm, I.D, hrow.data_ptr<float>());
-  if (I.n == 0) {
-    I.feats.copy_(f.unsqueeze(0).expand({I.S, I.F}));
-    I.hand.copy_(hrow.unsqueeze(0).expand({I.S, I.D}));
-    I.maps.clear();
-    for (const auto& m : fmaps) I.maps.push_back(m[0].expand({I.S, m.size(2), m.size(3), m.size(4)}).contiguous());
-  } else {
-    I.feats = torch::cat({I.feats.narrow(0, 1, I.S - 1), f.unsqueeze(0)});
-    I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});
-    for (size_t l = 0; l < fmaps.size(); ++l) I.maps[l] = torch::cat({I.maps[l].narrow(0, 1, I.S - 1), fmaps[l][0]});
-  }
+  if (I.n == 0) I.hand.copy_(hrow.unsqueeze(0).expand({I.S, I.D}));
+  else I.hand = torch::cat({I.hand.narrow(0, 1, I.S - 1), hrow.unsqueeze(0)});
   auto lat = I.run.cfg.model.encoder ? ae->latent(I.feats.unsqueeze(0)) : torch::empty({1, 0});  // (1, latent)
-  if (I.mask_grid > 0) {  // the window's mean encoder maps for a decoder with skips (1, c, h, w); none otherwise
-    std::vector<torch::Tensor> skips;
-    for (const auto& m : I.maps) skips.push_back(m.mean(0, true));
-    lat = runs::mask_cells(ae, lat, I.S, I.mask_grid, skips);  // (1, G*G)
-  }
+  if (I.mask_grid > 0) lat = runs::mask_cells(ae, lat, I.S, I.mask_grid, I.window_skips());  // (1, G*G)
   I.run.model->eval();
   const auto [mraw, palm] = I.run.model->forward(lat, I.hand.unsqueeze(0));
   const auto head = dist::mdn_head(mraw, I.run.cfg.model.components, I.run.cfg.model.scale_floor);

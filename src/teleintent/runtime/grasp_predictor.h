@@ -17,6 +17,7 @@
 // (default_backend picks it; kFused throws ConfigError): the fused kernels
 // cover the encoder, not the decoder.
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -32,6 +33,10 @@ struct GraspPrediction {
   dist::Mixture2 mixture;           // stored-pixel coordinates
   std::array<double, 2> mean{}, top{};  // mixture mean and top component's mean (pixels)
   std::array<double, 3> palm{};     // unit palm normal (world)
+  // With set_on_object(true): the most probable grasp pixel on an object, the
+  // pixel maximising the mixture density x the autoencoder's decoded object
+  // mask of the window (the grasp evaluation's "network x encoder mask"); NaN otherwise.
+  std::array<double, 2> on_object{NAN, NAN};
   bool stale = true;
   StaleReason reason = StaleReason::kNoSample;
   int64_t steps = 0;
@@ -56,6 +61,13 @@ class GraspPredictor {
   // size other than the model's frames.
   bool needs_camera() const;
   void set_camera(const data::GraspCamera& camera);
+  // On: every step also decodes the window's object mask through the
+  // autoencoder (libtorch modules, with either backend: the fused kernels
+  // have no decoder) and sets GraspPrediction::on_object. The frames then
+  // matter for a hand-only run too, and a table-input autoencoder needs the
+  // camera. Off (default): no decoding, on_object stays NaN.
+  void set_on_object(bool on);
+  bool on_object() const;
   int window() const;
   int64_t image() const;
 
