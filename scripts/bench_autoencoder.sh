@@ -9,9 +9,9 @@
 # epoch's training seconds / steps), ROUNDS rounds in turn; then the
 # PyTorch-Python reference of the shipped net (scripts/bench_autoencoder_reference.py)
 # with its FLOP count and the sgemm rate measured in the same run.
-# Every variant runs without the decoder's skip connections (model.skips=false),
-# the net the PyTorch-Python reference models; what the skips cost per epoch is
-# in docs/grasp.md.
+# Every variant but `shipped_skips` runs without the decoder's skip connections
+# (model.skips=false), the net the PyTorch-Python reference models;
+# `shipped_skips` is the shipped config as shipped (with them).
 # Usage: scripts/bench_autoencoder.sh [ROUNDS=1] [OUT=experiments/bench/autoencoder]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,8 +29,13 @@ FIRST=(--set data.input=depth --set data.flip=false --set data.shift_px=0 --set 
        --set model.frame_chunk=0 --set model.loss=mse --set model.c1=16 --set model.c2=32 --set model.c3=64 --set model.c4=64)
 FULL=(--set model.c1=16 --set model.c2=32 --set model.c3=64 --set model.c4=64)
 for r in $(seq 1 "$ROUNDS"); do
-  for v in shipped full_width first_net; do
-    case $v in shipped) extra=() ;; full_width) extra=("${FULL[@]}") ;; first_net) extra=("${FIRST[@]}") ;; esac
+  for v in shipped shipped_skips full_width first_net; do
+    case $v in
+      shipped) extra=() ;;
+      shipped_skips) extra=(--set model.skips=true) ;;
+      full_width) extra=("${FULL[@]}") ;;
+      first_net) extra=("${FIRST[@]}") ;;
+    esac
     echo "== round $r $v" >&2
     "$BIN" train -q --config configs/models/autoencoder.yaml --set data.file="$DATA" --set train.epochs=1 --set train.batch_size=64 --threads 2 \
       --set model.skips=false "${extra[@]}" --run-dir "$OUT/runs/r$r-$v" >/dev/null
