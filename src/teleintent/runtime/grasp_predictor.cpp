@@ -43,9 +43,9 @@ struct GraspPredictor::Impl {
   void decode_on_object();
   // the window's mean encoder maps for a decoder with skips, each (1, c, h, w); none otherwise
   std::vector<torch::Tensor> window_skips() const {
-    std::vector<torch::Tensor> out;
-    for (const auto& m : maps) out.push_back(m.mean(0, true));
-    return out;
+    std::vector<torch::Tensor> batch;  // the rings as a batch of one window: (1, S, c, h, w)
+    for (const auto& m : maps) batch.push_back(m.unsqueeze(0));
+    return models::ConvBiLstmAutoencoderImpl::window_skips(batch);
   }
   bool frames_needed() const { return run.cfg.model.encoder || on_object; }
 
