@@ -10,8 +10,9 @@
 # PyTorch-Python reference of the shipped net (scripts/bench_autoencoder_reference.py)
 # with its FLOP count and the sgemm rate measured in the same run.
 # Every variant but `shipped_skips` runs without the decoder's skip connections
-# (model.skips=false), the net the PyTorch-Python reference models;
-# `shipped_skips` is the shipped config as shipped (with them).
+# (model.skips=false); `shipped_skips` is the shipped config as shipped (with
+# them). The PyTorch-Python reference runs both: pytorch.json without skips,
+# pytorch_skips.json with them (--skips), each against its teleintent row.
 # Usage: scripts/bench_autoencoder.sh [ROUNDS=1] [OUT=experiments/bench/autoencoder]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -53,6 +54,7 @@ HAVE_TORCH=1
 cat "$OUT/teleintent.csv"
 if [ "$HAVE_TORCH" = 1 ]; then
   OMP_NUM_THREADS=2 /usr/bin/python3 scripts/bench_autoencoder_reference.py --threads 2 | tee "$OUT/pytorch.json"
+  OMP_NUM_THREADS=2 /usr/bin/python3 scripts/bench_autoencoder_reference.py --threads 2 --skips | tee "$OUT/pytorch_skips.json"
   OMP_NUM_THREADS=2 /usr/bin/python3 scripts/bench_autoencoder_reference.py --threads 2 --first-net --channels 16,32,64,64 \
     --steps 5 | tee "$OUT/pytorch_first_net.json"
 else
