@@ -7,8 +7,10 @@
 // gripper pose (older than max_age by then), whose answer must come back
 // flagged stale.
 // With --assist it also records /teleintent/cmd_assist (geometry_msgs/Twist)
-// and writes each answer's command as "u": [linear.x, linear.y].
-//   ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist]   (ROS_MASTER_URI from the environment)
+// and writes each answer's command as "u": [linear.x, linear.y]; with
+// --on-object it records /teleintent/grasp_on_object and writes
+// "on_object": [u, v] (null while NaN), "on_object_segment" and "on_object_world".
+//   ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist] [--on-object]   (ROS_MASTER_URI from the environment)
 #include <geometry_msgs/Twist.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
@@ -17,6 +19,7 @@
 #include <visualization_msgs/MarkerArray.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 
 #include <cstdio>
@@ -30,8 +33,13 @@ using namespace testutil::rosmsg;
 
 int main(int argc, char** argv) {
   ::ros::init(argc, argv, "teleintent_player", ::ros::init_options::AnonymousName);
-  const bool assist = argc == 5 && std::strcmp(argv[4], "--assist") == 0;
-  if (argc != 4 && !assist) return std::fprintf(stderr, "usage: ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist]\n"), 2;
+  bool assist = false, on_object = false;
+  for (int i = 4; i < argc; ++i) {
+    assist |= std::strcmp(argv[i], "--assist") == 0;
+    on_object |= std::strcmp(argv[i], "--on-object") == 0;
+  }
+  if (argc < 4 || argc - 4 != int(assist) + int(on_object))
+    return std::fprintf(stderr, "usage: ros_episode_player INPUT.h5 EPISODE OUT.jsonl [--assist] [--on-object]\n"), 2;
   const auto ds = teleintent::data::read_dataset(argv[1]);
   const teleintent::data::Episode* ep = nullptr;
   for (const auto& e : ds.episodes)
@@ -67,6 +75,11 @@ int main(int argc, char** argv) {
   if (assist)
     cmd = nh.subscribe<geometry_msgs::Twist>("/teleintent/cmd_assist", 1000,
                                              [&](const geometry_msgs::Twist::ConstPtr& m) { commands.push_back(*m); });
+  std::vector<std_msgs::Float32MultiArray> points;  // [sample, time, stale, u, v, segment, x, y, z]
+  ::ros::Subscriber point_sub;
+  if (on_object)
+    point_sub = nh.subscribe<std_msgs::Float32MultiArray>(
+        "/teleintent/grasp_on_object", 1000, [&](const std_msgs::Float32MultiArray::ConstPtr& m) { points.push_back(*m); });
   auto gripper = nh.advertise<geometry_msgs::PoseStamped>("/gripper/pose", 1000);
   ::ros::Publisher image, info;
   if (grasp) {
@@ -86,7 +99,7 @@ int main(int argc, char** argv) {
   };
   if (!wait_for([&] { return hand.getNumSubscribers() > 0 && gripper.getNumSubscribers() > 0 && sub.getNumPublishers() > 0 && markers.getNumPublishers() > 0 &&
                              (!grasp || (image.getNumSubscribers() > 0 && info.getNumSubscribers() > 0)) &&
-                             (!assist || cmd.getNumPublishers() > 0); },
+                             (!assist || cmd.getNumPublishers() > 0) && (!on_object || point_sub.getNumPublishers() > 0); },
                 60))
     return std::fprintf(stderr, "the node did not connect within 60 s\n"), 3;
 
@@ -136,6 +149,8 @@ int main(int argc, char** argv) {
   wait_for([&] { return marker_arrays >= answers.size(); }, 10);
   if (assist && !wait_for([&] { return commands.size() >= answers.size(); }, 10))
     return std::fprintf(stderr, "%zu commands on /teleintent/cmd_assist for %zu answers\n", commands.size(), answers.size()), 4;
+  if (on_object && !wait_for([&] { return points.size() >= answers.size(); }, 10))
+    return std::fprintf(stderr, "%zu points on /teleintent/grasp_on_object for %zu answers\n", points.size(), answers.size()), 4;
   std::ofstream out(argv[3]);
   out.precision(9);  // float32 values as sent
   for (size_t i = 0; i < answers.size(); ++i) {
@@ -148,7 +163,16 @@ int main(int argc, char** argv) {
           << a.data[6] << "], \"top\": [" << a.data[7] << ", " << a.data[8] << "], \"palm\": [" << a.data[9] << ", "
           << a.data[10] << ", " << a.data[11] << "], \"segment\": " << a.data[12] << ", \"weights\": [";
       for (int k = 0; k < M; ++k) out << (k ? ", " : "") << a.data[size_t(off + 5 * k)];
-      out << "]}\n";
+      out << "]";
+      if (on_object) {
+        const auto& q = points[i].data;
+        out << ", \"on_object_sample\": " << q.at(0) << ", \"on_object_stale\": " << q.at(2) << ", \"on_object\": ";
+        if (std::isnan(q.at(3))) out << "null";
+        else out << "[" << q[3] << ", " << q[4] << "]";
+        out << ", \"on_object_segment\": " << q.at(5) << ", \"on_object_world\": [" << q.at(6) << ", " << q.at(7) << ", "
+            << q.at(8) << "]";
+      }
+      out << "}\n";
       continue;
     }
     const int off = int(a.layout.data_offset), K = int(a.layout.dim.at(1).size);

@@ -87,9 +87,11 @@ Session run_session(const TempDir& t, const std::string& run, const std::string&
   Background node("exec env " + env + "'" + bin + "/teleintent_ros' --run " + run + " --spec " + spec +
                   " --sync-wait 5 --stats " + (t / "stats.json") + node_args + " > " + (t / "node.log") + " 2>&1");
   testutil::StopOnExit stop_node{node};
+  std::string player_args;  // what the player must record besides the predictions
+  for (const char* flag : {" --assist", " --on-object"})
+    if (node_args.find(flag) != std::string::npos) player_args += flag;
   const std::string player = "env " + env + "'" + TELEINTENT_ROS_PLAYER + "' " + file + " " + episode + " " +
-                             (t / "answers.jsonl") + (node_args.empty() ? "" : " --assist") + " > " + (t / "player.log") +
-                             " 2>&1";
+                             (t / "answers.jsonl") + player_args + " > " + (t / "player.log") + " 2>&1";
   const int played = std::system(player.c_str());
   node.signal(SIGINT);
   const int node_status = node.wait();
@@ -174,6 +176,7 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
         {"--run " + run + " --spec " + (t / "two.yaml"), "key 'scene.objects': 2 objects, the model"},
         {"--run " + run + " --spec " + (t / "badkey.yaml"), "hand.pose"},
         {"--run " + run + " --spec " + (t / "two.yaml") + " --sync-wait -1", "--sync-wait"},
+        {"--run " + run + " --spec " + (t / "two.yaml") + " --on-object", "--on-object: the on-object point needs an lstm_mdn"},
     };
     for (const auto& [args, message] : bad) {
       const std::string cmd = "env ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(free_port()) + " ROS_HOME=" +
@@ -256,6 +259,38 @@ TEST_CASE("the ROS node publishes what predict computes, and flags a stale sampl
   CHECK(last[1] == 0);
 }
 
+// With --on-object (node and predict): the node's <ns>/grasp_on_object point
+// of every answer against predict's "on_object" and "on_object_segment".
+void check_on_object(const std::vector<std::string>& answers, const std::vector<std::string>& expected) {
+  double du = 0;
+  int points = 0, lifted = 0;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    INFO("step " << i << ": node " << answers[i] << "\npredict " << expected[i]);
+    CHECK(json_numbers(answers[i], "on_object_sample")[0] == double(i));
+    CHECK(json_numbers(answers[i], "on_object_stale")[0] == json_numbers(answers[i], "stale")[0]);
+    const bool none = answers[i].find("\"on_object\": null") != std::string::npos;
+    REQUIRE(none == (expected[i].find("\"on_object\": null") != std::string::npos));
+    REQUIRE(expected[i].find("\"on_object\"") != std::string::npos);
+    const double segment = json_numbers(answers[i], "on_object_segment")[0];
+    CHECK(segment == json_numbers(expected[i], "on_object_segment")[0]);
+    if (none) continue;
+    ++points;
+    const auto a = json_numbers(answers[i], "on_object"), b = json_numbers(expected[i], "on_object");
+    REQUIRE(a.size() == 2);
+    for (int j = 0; j < 2; ++j) du = std::max(du, std::abs(a[j] - b[j]));
+    // a point on an object lifts to a finite world point
+    const auto w = json_numbers(answers[i], "on_object_world");
+    REQUIRE(w.size() == 3);
+    if (segment >= 0) {
+      CHECK((std::isfinite(w[0]) && std::isfinite(w[1]) && std::isfinite(w[2])));
+      ++lifted;
+    }
+  }
+  CHECK(du < 2e-3);  // pixels; predict prints 3 decimals
+  CHECK(points > int(expected.size()) / 2);
+  CHECK(lifted > 0);
+}
+
 TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on topics) match predict", "[ros_node]") {
   TempDir t;
   const std::string file = t / "g.h5";
@@ -267,7 +302,8 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   const auto rep = replay_vs_predict(t, run, file, *ep,
                                      std::string("scenario: grasp\nmax_age: 0.1\n") + testutil::rosmsg::kLeapSpec +
                                          "depth: {crop: " + std::to_string(ep->grasp.width) + ", image_size: " +
-                                         std::to_string(ep->grasp.width) + "}\n" + testutil::camera_yaml(ep->grasp.T_world_cam));
+                                         std::to_string(ep->grasp.width) + "}\n" + testutil::camera_yaml(ep->grasp.T_world_cam),
+                                     " --on-object");
   const auto& session = rep.node;
   const auto& answers = session.answers;
   const auto& expected = rep.expected;
@@ -291,6 +327,7 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   CHECK(dmean < 2e-3);  // pixels; predict prints 3 decimals
   CHECK(dpalm < 2e-6);
   CHECK(dw < 2e-6);
+  check_on_object(answers, expected);
   CHECK(stale > 0);
   CHECK(json_numbers(answers.back(), "stale")[0] == 1);
   CHECK(json_numbers(answers.back(), "reason")[0] == 5);
@@ -298,6 +335,7 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   const double arrays = json_numbers(session.markers, "markers")[0];
   CHECK(arrays == double(answers.size()));
   CHECK(json_numbers(session.markers, "arrays_grasp_mixture")[0] == arrays);
+  CHECK(json_numbers(session.markers, "arrays_grasp_on_object")[0] == arrays);  // --on-object: a sphere or its DELETE
   // components are drawn where they lift onto an object or a valid depth (the tiny model's may fall off the image)
   CHECK(json_numbers(session.markers, "max_ellipses")[0] >= 1);
   CHECK(json_numbers(session.markers, "max_ellipses")[0] <= double(json_numbers(answers.back(), "weights").size()));

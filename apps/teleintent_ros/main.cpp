@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
   app.add_option("--assist-config", o.assist_config,
                  "YAML in the assist command's format: assist.arbitration.* and sim.* (teleoperation gain, duration model)")
       ->check(CLI::ExistingFile);
+  app.add_flag("--on-object", o.on_object,
+               "grasp runs: also publish <ns>/grasp_on_object, the most probable pixel on an object (mixture x the "
+               "autoencoder's decoded mask; docs/ros.md)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

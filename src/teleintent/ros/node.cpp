@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -97,6 +98,7 @@ class Node {
         throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not the grasp run " + o.run_dir);
       scene_.has_line = false;
       grasp_ = std::make_unique<runtime::GraspPredictor>(o.run_dir, o.backend);
+      grasp_->set_on_object(o.on_object);
       if (grasp_->image() != spec_.depth.image_size)
         throw ConfigError(o.spec + ": key 'depth.image_size': " + std::to_string(spec_.depth.image_size) + ", the model " +
                           o.run_dir + " was trained on " + std::to_string(grasp_->image()) + "x" +
@@ -107,6 +109,8 @@ class Node {
       const double R[9] = {T[0], T[1], T[2], T[4], T[5], T[6], T[8], T[9], T[10]};
       cam_q_ = quaternion(R);
     } else {
+      if (o.on_object)
+        throw ConfigError("--on-object: the on-object point needs an lstm_mdn (grasp) run, not the target run " + o.run_dir);
       target_ = std::make_unique<runtime::TargetPredictor>(o.run_dir, o.backend);
       if (int(scene_.objects.size()) != target_->num_objects())
         throw ConfigError(o.spec + ": key 'scene.objects': " + std::to_string(scene_.objects.size()) + " objects, the model " +
@@ -121,6 +125,7 @@ class Node {
     out_pub_ = grasp_mode_ ? nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/grasp", 100)
                            : nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/target", 100);
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(o.ns + "/markers", 10);
+    if (o.on_object) on_object_pub_ = nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/grasp_on_object", 100);
     if (assist_) {
       cmd_pub_ = nh.advertise<geometry_msgs::Twist>(o.ns + "/cmd_assist", 100);
       assist_pub_ = nh.advertise<std_msgs::Float32MultiArray>(o.ns + "/assist", 100);
@@ -439,6 +444,7 @@ class Node {
       c[3] = float(pr.mixture.scale[size_t(2 * k)]), c[4] = float(pr.mixture.scale[size_t(2 * k + 1)]);
     }
     send(p);
+    if (o_.on_object) publish_on_object(pr, f);
     if (marker_pub_.getNumSubscribers() > 0) {
       // objects: 1 for the object of the mean's segment
       std::vector<double> prob(scene_.objects.size(), 0.0);
@@ -448,6 +454,37 @@ class Node {
                                              : "grasp: object " + std::to_string(segment / 2) + (segment % 2 ? " side" : " top");
       publish_markers(prob, nullptr, &pr, s, f, text);
     }
+  }
+
+  // <ns>/grasp_on_object: [sample, time, stale, u, v, segment, x, y, z] of
+  // the on-object point (NaN pixel and point, segment -1 while it has none).
+  // `sample` is the grasp message's (send() has counted it already).
+  void publish_on_object(const runtime::GraspPrediction& pr, const Frame* f) {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const double u = pr.on_object[0], v = pr.on_object[1];
+    const bool have = std::isfinite(u) && std::isfinite(v) && have_K_;
+    std::array<double, 3> w{nan, nan, nan};
+    double z = 0;
+    if (have && !lift(u, v, f, w, z)) w = {nan, nan, nan};
+    const int segment = have ? baselines::segment_from_pixel(camera_, u, v) : -1;
+    on_object_msg_.data = {float(sample_ - 1), float(pr.time), pr.stale ? 1.f : 0.f, have ? float(u) : nan,
+                           have ? float(v) : nan, float(segment), float(w[0]), float(w[1]), float(w[2])};
+    on_object_pub_.publish(on_object_msg_);
+  }
+
+  // The on-object point as a yellow sphere; DELETE while it has none or it does not lift.
+  visualization_msgs::Marker on_object_marker(const runtime::GraspPrediction& gp, const Frame* f,
+                                              visualization_msgs::Marker m) const {
+    std::array<double, 3> w{};
+    double z = 0;
+    if (!std::isfinite(gp.on_object[0]) || !std::isfinite(gp.on_object[1]) || !lift(gp.on_object[0], gp.on_object[1], f, w, z)) {
+      m.action = visualization_msgs::Marker::DELETE;
+      return m;
+    }
+    m.pose.position.x = w[0], m.pose.position.y = w[1], m.pose.position.z = w[2];
+    m.scale.x = m.scale.y = m.scale.z = 0.015;
+    m.color.r = 1, m.color.g = 0.9f, m.color.b = 0.1f;
+    return m;
   }
 
   // Stored pixel (u, v) -> a world point on the objects (camera ray vs the
@@ -548,6 +585,7 @@ class Node {
         m.color.a = float(0.15 + 0.75 * wk);
         arr.markers.push_back(m);
       }
+      if (o_.on_object) arr.markers.push_back(on_object_marker(*gp, f, base("grasp_on_object", 0, visualization_msgs::Marker::SPHERE)));
     }
     if (s) {
       auto m = base("palm_normal", 0, visualization_msgs::Marker::ARROW);
@@ -581,9 +619,9 @@ class Node {
   data::Episode camera_;  // scene, stored K and camera pose: segment_from_pixel
   bool have_K_ = false;
   std::array<double, 4> cam_q_{0, 0, 0, 1};
-  ::ros::Publisher out_pub_, marker_pub_, cmd_pub_, assist_pub_;
+  ::ros::Publisher out_pub_, marker_pub_, cmd_pub_, assist_pub_, on_object_pub_;
   std::unique_ptr<assist::RuntimeAssist> assist_;
-  std_msgs::Float32MultiArray assist_msg_;
+  std_msgs::Float32MultiArray assist_msg_, on_object_msg_;
   std::vector<::ros::Subscriber> subs_;
   ::ros::WallTimer timer_;
   std::map<std::string, Slot> slots_;  // per subscribed topic

@@ -9,7 +9,12 @@
 //    topics): the grasp predictor. Publishes <ns>/grasp: header [sample,
 //    time, stale, reason, latency_ms, mean_u, mean_v, top_u, top_v, palm_x,
 //    palm_y, palm_z, segment], then (component M) x (weight, mu_u, mu_v,
-//    sd_u, sd_v) in stored-image pixels.
+//    sd_u, sd_v) in stored-image pixels. With `on_object` also
+//    <ns>/grasp_on_object (std_msgs/Float32MultiArray: [sample, time, stale,
+//    u, v, segment, x, y, z]): the pixel where the mixture density times the
+//    autoencoder's decoded object mask is largest (GraspPredictor::
+//    set_on_object, the evaluation's "network x encoder mask"), its segment
+//    and its world point on the objects (NaN where it has none).
 // With `assist` set (target runs), also <ns>/cmd_assist
 // (geometry_msgs/Twist: linear.x, linear.y the executed command of shared
 // autonomy, world m/s; docs/assist.md "At run time") and <ns>/assist
@@ -46,6 +51,7 @@ struct NodeOptions {
   std::string assist;                    // arbitration: ramp | entropy | concentration ('' = none)
   std::string assist_output = "blended"; // baseline | lstm | blended
   std::string assist_config;             // YAML in the assist command's format ('' = its defaults)
+  bool on_object = false;                // grasp runs: also publish <ns>/grasp_on_object
 };
 
 // Runs until ROS shuts down (Ctrl-C, rosnode kill); returns the exit status.
