@@ -21,6 +21,7 @@ and LSTM layer, x3 for forward + backward) and measures the sgemm rate
 bound. Prints one JSON object.
 """
 import argparse
+import ctypes
 import json
 import time
 
@@ -29,6 +30,18 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from bench_train_reference import gemm_rate  # the same sgemm-rate measurement as the Beta-LSTM bench
+
+
+def set_blas_threads(n):
+    """OpenBLAS's own thread count (torch.set_num_threads does not reach it):
+    teleintent trains with intra-op N and OpenBLAS 1 (core/threads.h), and two
+    pools of 2 threads on 2 cores oversubscribe them. False if libblas.so.3 is
+    not OpenBLAS."""
+    try:
+        ctypes.CDLL("libblas.so.3").openblas_set_num_threads(ctypes.c_int(n))
+        return True
+    except (OSError, AttributeError):
+        return False
 
 
 class AE(nn.Module):
@@ -140,8 +153,11 @@ def main():
     ap.add_argument("--channels", default="8,16,32,32")
     ap.add_argument("--first-net", action="store_true")
     ap.add_argument("--skips", action="store_true", help="the decoder's skip connections (the shipped config)")
+    ap.add_argument("--blas-threads", type=int, default=1,
+                    help="OpenBLAS threads during the steps (teleintent's training: 1); the sgemm rate uses --threads")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
+    blas = set_blas_threads(a.blas_threads)
     torch.manual_seed(1)
     c = [int(x) for x in a.channels.split(",")]
     model = AE(c, a.first_net, a.skips)
@@ -162,8 +178,10 @@ def main():
     med = times[len(times) // 2]
     flops = step_flops(model, B, S)
     # sgemm at an im2col-like shape of the encoder's middle layers (64 frames x 25x25 pixels, 16x9 -> 32)
+    set_blas_threads(a.threads)  # the bound: what the BLAS does with all the step's threads
     rate = gemm_rate(64 * 625, 144, 32, 20)
-    print(json.dumps({"channels": c, "first_net": a.first_net, "skips": a.skips, "threads": a.threads, "median_step_s": med,
+    print(json.dumps({"channels": c, "first_net": a.first_net, "skips": a.skips, "threads": a.threads,
+                      "blas_threads": a.blas_threads if blas else "not OpenBLAS", "median_step_s": med,
                       "step_gflop": flops / 1e9, "achieved_gflops": flops / med / 1e9, "sgemm_gflops": rate / 1e9,
                       "flop_bound_s": flops / rate}))
 
