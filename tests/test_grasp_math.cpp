@@ -289,6 +289,58 @@ TEST_CASE("autoencoder augmentation moves frames and masks together and mirrors 
   CHECK(s.y.sum().item<double>() > 0.8 * b.y.sum().item<double>());
 }
 
+TEST_CASE("a frame batch with only the last mask matches the full batch, augmented too", "[grasp_math]") {
+  const auto ds = one_scene(7);
+  std::vector<const data::Episode*> eps{&ds.episodes[0]};
+  const auto w = runs::make_frame_windows(eps, 7, 7);
+  std::vector<int64_t> idx(std::min<size_t>(w.size(), 12));
+  for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int64_t>(i);
+  const auto n = static_cast<int64_t>(idx.size());
+  runs::FrameDataConfig c;
+  c.flip = true;
+  c.shift_px = 6;
+  auto full = runs::make_frame_batch(eps, w, idx.data(), n, 7, c);
+  auto last = runs::make_frame_batch(eps, w, idx.data(), n, 7, c, 1);
+  auto three = runs::make_frame_batch(eps, w, idx.data(), n, 7, c, 3);
+  CHECK(full.y.size(1) == 7);
+  CHECK(last.y.sizes() == torch::IntArrayRef({n, 1, 1, full.y.size(3), full.y.size(4)}));
+  CHECK(torch::equal(last.x, full.x));
+  CHECK(torch::equal(last.y, full.y.narrow(1, 6, 1)));
+  CHECK(torch::equal(three.y, full.y.narrow(1, 4, 3)));
+  CHECK(last.y.sum().item<double>() > 0);
+  const auto orig = full.x.clone();
+  for (auto* b : {&full, &last, &three}) runs::augment_frame_batch(*b, c, 1, 2, idx.data());
+  // every window is its frames mirrored (or not), then shifted by whole pixels with zeros shifted in
+  const int64_t H = orig.size(3), W = orig.size(4);
+  auto moved = [&](const torch::Tensor& x, bool flip, int dx, int dy) {  // x (..., H, W)
+    const auto f = flip ? x.flip({-1}) : x;
+    auto out = torch::zeros_like(x);
+    out.narrow(-2, std::max(0, dy), H - std::abs(dy)).narrow(-1, std::max(0, dx), W - std::abs(dx))
+        .copy_(f.narrow(-2, std::max(0, -dy), H - std::abs(dy)).narrow(-1, std::max(0, -dx), W - std::abs(dx)));
+    return out;
+  };
+  int matched = 0, moved_windows = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    bool found = false;
+    for (int flip = 0; flip < 2 && !found; ++flip)
+      for (int dx = -c.shift_px; dx <= c.shift_px && !found; ++dx)
+        for (int dy = -c.shift_px; dy <= c.shift_px && !found; ++dy)
+          if (torch::equal(full.x[i], moved(orig[i], flip, dx, dy))) {
+            found = true;
+            moved_windows += flip || dx || dy;
+          }
+    matched += found;
+  }
+  CHECK(matched == n);
+  CHECK(moved_windows > n / 2);
+  CHECK(torch::equal(last.x, full.x));
+  CHECK(torch::equal(last.y, full.y.narrow(1, 6, 1)));
+  CHECK(torch::equal(three.y, full.y.narrow(1, 4, 3)));
+  CHECK(torch::equal(runs::decoded_targets(last, 1), runs::decoded_targets(full, 1)));
+  CHECK_THROWS_WITH(runs::decoded_targets(last, 7), Catch::Contains("only 1 masks"));
+  CHECK_THROWS_WITH(runs::make_frame_batch(eps, w, idx.data(), n, 7, c, 8), Catch::Contains("targets 8 outside 0..7"));
+}
+
 TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal", "[grasp_math]") {
   models::LstmMdn m(models::LstmMdnOptions(128, 9));
   const auto [raw, palm] = m->forward(torch::randn({4, 128}), torch::randn({4, 7, 9}));

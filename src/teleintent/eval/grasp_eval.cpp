@@ -379,7 +379,8 @@ AutoencoderScores autoencoder_scores(runs::AutoencoderRun& ae, const std::vector
   for (size_t i = 0; i < w.size(); ++i) idx[i] = static_cast<int64_t>(i);
   double mse = 0, mean_mse = 0;
   const auto total = runs::batched_loss_total(0, static_cast<int64_t>(w.size()), 32, [&](int64_t s, int64_t n) {
-    const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data);
+    const auto b = runs::make_frame_batch(eps, w, idx.data() + s, n, ae.cfg.data.window, ae.cfg.data,
+                                          static_cast<int>(ae.model->decoded_steps(ae.cfg.data.window)));
     const auto logits = ae.model->forward(b.x);
     const auto y = runs::decoded_targets(b, logits.size(1));
     mse += torch::mse_loss(torch::sigmoid(logits), y).item<double>() * n;

@@ -1,5 +1,7 @@
 #include "teleintent/runs/autoencoder_run.h"
 
+#include <algorithm>
+
 #include <torch/torch.h>
 
 #include "teleintent/core/config.h"
@@ -39,12 +41,14 @@ void FrameInput::operator()(const uint16_t* depth, float* out) const {
 }
 
 FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
-                            const int64_t* idx, int64_t n, int window, const FrameDataConfig& input) {
+                            const int64_t* idx, int64_t n, int window, const FrameDataConfig& input, int targets) {
   const auto& g0 = eps[0]->grasp;
   const int64_t H = g0.height, W = g0.width, px = H * W;
+  TORCH_CHECK(targets >= 0 && targets <= window, "make_frame_batch: targets ", targets, " outside 0..", window);
+  const int T = targets == 0 ? window : targets;
   FrameBatch b;
   b.x = torch::empty({n, window, 1, H, W});
-  b.y = torch::empty({n, window, 1, H, W});
+  b.y = torch::empty({n, T, 1, H, W});
   float* x = b.x.data_ptr<float>();
   float* y = b.y.data_ptr<float>();
   FrameInput in;
@@ -55,9 +59,10 @@ FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const 
     if (fw.episode != in_episode) in = FrameInput(input, data::grasp_camera(*eps[fw.episode])), in_episode = fw.episode;
     for (int s = 0; s < window; ++s) {
       const int64_t f = fw.end - (window - 1) + s;
-      const uint8_t* m = g.mask.data() + f * px;
       in(g.depth.data() + f * px, x + (i * window + s) * px);
-      float* yo = y + (i * window + s) * px;
+      if (s < window - T) continue;
+      const uint8_t* m = g.mask.data() + f * px;
+      float* yo = y + (i * T + s - (window - T)) * px;
       for (int64_t p = 0; p < px; ++p) yo[p] = m[p];
     }
   }
@@ -67,6 +72,7 @@ FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const 
 
 torch::Tensor decoded_targets(const FrameBatch& b, int64_t So) {
   const int64_t S = b.y.size(1);
+  TORCH_CHECK(So <= S, "decoded_targets: ", So, " decoded steps, but the batch has only ", S, " masks");
   return So == S ? b.y : b.y.narrow(1, S - So, So);
 }
 
@@ -81,21 +87,34 @@ torch::Tensor mask_loss(const std::string& loss, const torch::Tensor& logits, co
 }
 
 namespace {
-// plane (H, W) -> mirrored and/or shifted by (dx, dy) in place, zeros shifted in
+// plane (H, W) -> mirrored and/or shifted by (dx, dy) in place, zeros shifted in:
+// out(i, j) = in(i - dy, flip ? W - 1 - (j - dx) : j - dx). By rows, not by
+// pixel with a bounds test: it runs on every frame of every training batch,
+// on the loader thread beside the two compute threads.
 void move_plane(float* p, float* tmp, int64_t H, int64_t W, bool flip, int dx, int dy) {
-  for (int64_t i = 0; i < H; ++i)
-    for (int64_t j = 0; j < W; ++j) {
-      const int64_t si = i - dy, sj0 = j - dx;
-      const int64_t sj = flip ? W - 1 - sj0 : sj0;
-      tmp[i * W + j] = si >= 0 && si < H && sj0 >= 0 && sj0 < W ? p[si * W + sj] : 0.0f;
+  const int64_t j0 = std::clamp<int64_t>(dx, 0, W), j1 = std::clamp<int64_t>(W + dx, 0, W);  // columns with a source
+  for (int64_t i = 0; i < H; ++i) {
+    float* out = tmp + i * W;
+    const int64_t si = i - dy;
+    if (si < 0 || si >= H || j0 >= j1) {
+      std::fill_n(out, W, 0.0f);
+      continue;
     }
+    const float* in = p + si * W;
+    std::fill(out, out + j0, 0.0f);
+    std::fill(out + j1, out + W, 0.0f);
+    if (flip)  // out[j] = in[W - 1 - j + dx]: a reversed run
+      std::reverse_copy(in + (W - j1 + dx), in + (W - j0 + dx), out + j0);
+    else
+      std::copy(in + (j0 - dx), in + (j1 - dx), out + j0);
+  }
   std::copy_n(tmp, H * W, p);
 }
 }  // namespace
 
 void augment_frame_batch(FrameBatch& b, const FrameDataConfig& c, uint64_t seed, int64_t epoch, const int64_t* window) {
   if (!c.flip && c.shift_px == 0) return;
-  const int64_t n = b.x.size(0), S = b.x.size(1), H = b.x.size(3), W = b.x.size(4);
+  const int64_t n = b.x.size(0), H = b.x.size(3), W = b.x.size(4);
   std::vector<float> tmp(static_cast<size_t>(H * W));
   for (int64_t i = 0; i < n; ++i) {
     Rng rng(seed ^ (0xA06A0000ull + static_cast<uint64_t>(epoch) * 0x9E3779B97F4A7C15ull), static_cast<uint64_t>(window[i]));
@@ -103,8 +122,10 @@ void augment_frame_batch(FrameBatch& b, const FrameDataConfig& c, uint64_t seed,
     const int dx = c.shift_px ? static_cast<int>(rng.uniform_int(-c.shift_px, c.shift_px)) : 0;
     const int dy = c.shift_px ? static_cast<int>(rng.uniform_int(-c.shift_px, c.shift_px)) : 0;
     if (!flip && dx == 0 && dy == 0) continue;
-    for (auto* t : {&b.x, &b.y})
+    for (auto* t : {&b.x, &b.y}) {
+      const int64_t S = t->size(1);  // y may hold fewer steps than x
       for (int64_t s = 0; s < S; ++s) move_plane(t->data_ptr<float>() + (i * S + s) * H * W, tmp.data(), H, W, flip, dx, dy);
+    }
   }
 }
 

@@ -122,12 +122,16 @@ class FrameInput {
 };
 
 struct FrameBatch {
-  torch::Tensor x, y;  // (B, S, 1, H, W) each
+  torch::Tensor x;  // (B, S, 1, H, W): the window's frames
+  torch::Tensor y;  // (B, T, 1, H, W): the masks of the window's last T frames (T = S unless asked for fewer)
   int64_t rows = 0;
 };
+// `targets` (1..window; 0 = window): how many of the window's last masks go
+// into y. A decode_last autoencoder's loss needs only the last one, and the
+// other six cost as much to build and augment as the frames.
 FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
-                            const int64_t* idx, int64_t n, int window, const FrameDataConfig& input);
-// The targets that match decoded logits of So steps: the last So of the window's masks.
+                            const int64_t* idx, int64_t n, int window, const FrameDataConfig& input, int targets = 0);
+// The targets that match decoded logits of So steps: the last So of the batch's masks (So <= T).
 torch::Tensor decoded_targets(const FrameBatch& b, int64_t So);
 // The mask loss of model.loss (mse, bce, bce_dice): a scalar over the batch.
 torch::Tensor mask_loss(const std::string& loss, const torch::Tensor& logits, const torch::Tensor& y);

@@ -23,7 +23,8 @@ void AutoencoderTask::start_epoch(int64_t epoch) {
   loader_.start(
       [this, epoch](int64_t b) {
         const auto [first, end] = batch_slice(b, static_cast<int64_t>(train_w_.size()), cfg_.train.batch_size);
-        auto batch = make_frame_batch(train_, train_w_, order_.data() + first, end - first, cfg_.data.window, cfg_.data);
+        auto batch = make_frame_batch(train_, train_w_, order_.data() + first, end - first, cfg_.data.window, cfg_.data,
+                                      targets());
         augment_frame_batch(batch, cfg_.data, static_cast<uint64_t>(cfg_.common.seed), epoch, order_.data() + first);
         return batch;
       },
@@ -48,7 +49,7 @@ LossTotal AutoencoderTask::validation_total() {
   for (int64_t i = 0; i < n; ++i) idx[i] = i;
   const auto [first, end] = shard(n);
   return batched_loss_total(first, end, cfg_.train.batch_size, [&](int64_t s, int64_t m) {
-    return batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data))
+    return batch_loss(make_frame_batch(val_, val_w_, idx.data() + s, m, cfg_.data.window, cfg_.data, targets()))
         .item<double>();
   });
 }

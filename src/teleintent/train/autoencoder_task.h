@@ -27,6 +27,8 @@ class AutoencoderTask : public TrainTask {
   void save_extra(torch::serialize::OutputArchive& ar) const override;
 
  private:
+  // the masks a batch needs: the decoded steps (1 with model.decode_last)
+  int targets() const { return static_cast<int>(model_->decoded_steps(cfg_.data.window)); }
   AutoencoderRunConfig cfg_;
   models::ConvBiLstmAutoencoder model_;
   std::vector<const data::Episode*> train_, val_;
