@@ -43,6 +43,19 @@ data::Dataset one_scene(uint64_t seed) {
   cfg.splits.val_scenes = 0;
   return sim::simulate_grasp(cfg, seed, 2);
 }
+
+// The first (up to) 12 non-overlapping 7-frame windows of one_scene(seed)'s first episode.
+struct FirstWindows {
+  explicit FirstWindows(uint64_t seed) : ds(one_scene(seed)), eps{&ds.episodes[0]}, w(runs::make_frame_windows(eps, 7, 7)) {
+    idx.resize(std::min<size_t>(w.size(), 12));
+    for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int64_t>(i);
+  }
+  int64_t n() const { return static_cast<int64_t>(idx.size()); }
+  data::Dataset ds;
+  std::vector<const data::Episode*> eps;
+  std::vector<runs::FrameWindow> w;
+  std::vector<int64_t> idx;
+};
 }  // namespace
 
 TEST_CASE("mixture log-density and mean match torch.distributions", "[grasp_math]") {
@@ -256,12 +269,9 @@ TEST_CASE("the table input is the height above the empty table along each pixel'
 }
 
 TEST_CASE("autoencoder augmentation moves frames and masks together and mirrors exactly", "[grasp_math]") {
-  const auto ds = one_scene(7);
-  std::vector<const data::Episode*> eps{&ds.episodes[0]};
-  const auto w = runs::make_frame_windows(eps, 7, 7);
-  std::vector<int64_t> idx(std::min<size_t>(w.size(), 12));
-  for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int64_t>(i);
-  auto b = runs::make_frame_batch(eps, w, idx.data(), static_cast<int64_t>(idx.size()), 7, runs::FrameDataConfig{});
+  const FirstWindows fw(7);
+  const auto& idx = fw.idx;
+  auto b = runs::make_frame_batch(fw.eps, fw.w, idx.data(), fw.n(), 7, runs::FrameDataConfig{});
   b.x = b.y.clone();  // frames equal to the masks: any transform must keep them equal
   const auto before = b.y.clone();
   runs::FrameDataConfig c;
@@ -290,12 +300,10 @@ TEST_CASE("autoencoder augmentation moves frames and masks together and mirrors 
 }
 
 TEST_CASE("a frame batch with only the last mask matches the full batch, augmented too", "[grasp_math]") {
-  const auto ds = one_scene(7);
-  std::vector<const data::Episode*> eps{&ds.episodes[0]};
-  const auto w = runs::make_frame_windows(eps, 7, 7);
-  std::vector<int64_t> idx(std::min<size_t>(w.size(), 12));
-  for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int64_t>(i);
-  const auto n = static_cast<int64_t>(idx.size());
+  const FirstWindows fw(7);
+  const auto &eps = fw.eps, &idx = fw.idx;
+  const auto& w = fw.w;
+  const auto n = fw.n();
   runs::FrameDataConfig c;
   c.flip = true;
   c.shift_px = 6;
