@@ -301,7 +301,8 @@ TEST_CASE("autoencoder augmentation moves frames and masks together and mirrors 
 
 TEST_CASE("a frame batch with only the last mask matches the full batch, augmented too", "[grasp_math]") {
   const FirstWindows fw(7);
-  const auto &eps = fw.eps, &idx = fw.idx;
+  const auto& eps = fw.eps;
+  const auto& idx = fw.idx;
   const auto& w = fw.w;
   const auto n = fw.n();
   runs::FrameDataConfig c;
