@@ -1,6 +1,7 @@
 // Sweeps: points as worker processes, shards + collect, failed points, resume.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "teleintent/sweep/sweep.h"
@@ -86,4 +87,38 @@ TEST_CASE("an interrupted sweep resumes: finished points are skipped, killed one
   r = run_cli("sweep --config " + file);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("skipped (done)"));
+}
+
+TEST_CASE("a point that ran with other settings is run again, not reused or resumed", "[sweep]") {
+  SweepFixture f;
+  const auto file = f.write_sweep("changed", "  - {key: data.lookback, values: [2]}\n");
+  const std::string point = f.t / "changed/points/p000-lookback_2";
+  auto epochs_run = [&] {  // metrics.csv: a header and one row per epoch
+    const auto m = testutil::read_file(point + "/metrics.csv");
+    return std::count(m.begin(), m.end(), '\n') - 1;
+  };
+  REQUIRE(run_cli("sweep --config " + file).status == 0);
+  CHECK(epochs_run() == 2);
+  const auto settings = testutil::read_file(point + ".settings");
+  CHECK_THAT(settings, Catch::Contains("base configs/models/beta_lstm.yaml ") && Catch::Contains("set train.epochs=2\n") &&
+                           Catch::Contains("set data.lookback=2\n"));
+  auto r = run_cli("sweep --config " + file);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("skipped (done)"));
+  // other settings: --collect does not count the old point, and the sweep runs it again
+  r = run_cli("sweep --config " + file + " --set set.train.epochs=1 --collect");
+  CHECK_THAT(testutil::read_file(f.t / "changed/results.md"), Catch::Contains("stale (run with other settings)"));
+  CHECK_THAT(r.out, !Catch::Contains("1 of 1 points done"));
+  r = run_cli("sweep --config " + file + " --set set.train.epochs=1");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out + r.err, Catch::Contains("its base config or overrides changed since it ran; running it again"));
+  CHECK(epochs_run() == 1);
+  CHECK_THAT(testutil::read_file(point + ".settings"), Catch::Contains("set train.epochs=1\n"));
+  CHECK_THAT(testutil::read_file(f.t / "changed/results.md"), Catch::Contains("| done |"));
+  // a folder without a record (a sweep from before the records) is not trusted either
+  fs::remove(point + ".settings");
+  r = run_cli("sweep --config " + file + " --set set.train.epochs=1");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out + r.err, Catch::Contains("no record of the settings it ran with"));
+  CHECK(fs::exists(point + ".settings"));
 }

@@ -18,6 +18,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/hash.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
 #include "teleintent/core/run_dir.h"
@@ -212,6 +213,36 @@ pid_t spawn_process(const std::string& binary, const std::vector<std::string>& a
   return pid;
 }
 
+namespace {
+// What a point runs with: the base config's bytes and its overrides (the
+// sweep's `set` included). Written beside the point's folder when it starts
+// (OUT/points/p<i>-<label>.settings); a folder whose record differs or is
+// missing was made with other settings and is not resumed or reused.
+std::string point_settings(const Spec& spec, const Point& p) {
+  std::string s = "base " + spec.base + " " + hex64(file_hash(spec.base)) + "\n";
+  for (const auto& o : p.overrides) s += "set " + o + "\n";
+  return s;
+}
+fs::path settings_file(const Spec& spec, const Point& p) { return fs::path(spec.out) / (p.dir() + ".settings"); }
+
+// The point's recorded settings ('' when there is no record).
+std::string recorded_settings(const Spec& spec, const Point& p) { return read_text(settings_file(spec, p).string()); }
+
+// Clears the folder of a point that ran with other settings; true if it did.
+bool clear_stale_point(const Spec& spec, const Point& p) {
+  const fs::path dir = fs::path(spec.out) / p.dir();
+  if (!fs::exists(dir)) return false;
+  const std::string recorded = recorded_settings(spec, p);
+  if (recorded == point_settings(spec, p)) return false;
+  spdlog::info("point {} [{}]: {}; running it again", p.index, p.label,
+               recorded.empty() ? "no record of the settings it ran with" : "its base config or overrides changed since it ran");
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  if (ec) throw IoError(dir.string() + ": cannot clear the stale point: " + ec.message());
+  return true;
+}
+}  // namespace
+
 std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary) {
   std::error_code ec;
   fs::create_directories(fs::path(spec.out) / "points", ec);
@@ -221,6 +252,7 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
   for (const auto& p : spec.points) {
     if (p.index % shard.count != shard.index) continue;
     const fs::path dir = fs::path(spec.out) / p.dir();
+    clear_stale_point(spec, p);
     if (fs::exists(dir / "scores.json")) {
       results.push_back({p, "skipped (done)", {}, 0});
       continue;
@@ -242,6 +274,7 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
       args.insert(args.end(), {"--resume", dir.string()});  // interrupted: continue
     } else {
       fs::remove_all(dir);  // started but never checkpointed: start again
+      write_file_atomic(settings_file(spec, p).string(), point_settings(spec, p));
       args.insert(args.end(), {"--config", spec.base, "--run-dir", dir.string(), "--set", "compute_threads.blas=1",
                                "--set", "compute_threads.intra_op=1"});
       for (const auto& o : p.overrides) args.insert(args.end(), {"--set", o});
@@ -276,7 +309,9 @@ std::vector<PointResult> collect(const Spec& spec) {
   for (const auto& p : spec.points) {
     PointResult r{p, "missing", {}, 0};
     const fs::path scores = fs::path(spec.out) / p.dir() / "scores.json";
-    if (fs::exists(scores)) {
+    if (fs::exists(scores) && recorded_settings(spec, p) != point_settings(spec, p)) {
+      r.status = "stale (run with other settings)";  // `sweep` without --collect runs it again
+    } else if (fs::exists(scores)) {
       r.status = "done";
       r.values = json::top_level_numbers(read_text(scores.string()), scores.string());
       for (const auto& [k, v] : r.values)
