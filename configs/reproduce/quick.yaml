@@ -15,7 +15,7 @@ shortened:
   - "Beta-LSTM: at most 10 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
   - "Autoencoder: 5 epochs (thesis: 165)."
   - "LSTM-MDN: at most 12 epochs (thesis: 45)."
-  - "Table 4.1 sweep and the recipe ablation: 3 epochs per point."
+  - "Table 4.1 sweep and the recipe ablation: 2 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
   - "Operator zoo: 350 episodes per file instead of 700 (the shipped models train on it)."
   - "Assistance in closed loop: 140 scenes (about 20 per style) instead of 700."
@@ -32,7 +32,7 @@ stages:
   train_lstm_mdn:
     set: {train.epochs: 12}
   sweep_feature_selection:
-    set: {set.train.epochs: 3}
+    set: {set.train.epochs: 2}
   simulate_zoo:
     set: {sim.episodes: 350}
   assist:
