@@ -56,7 +56,59 @@ TEST_CASE("arbitration: the robot's share from the top probability, the entropy 
   CHECK(b.x == 0.75);
   CHECK(b.y == 0.25);
   CHECK(assist::parse_arbitration("entropy") == assist::Arbitration::kEntropy);
-  CHECK_THROWS_WITH(assist::parse_arbitration("max"), Catch::Contains("expected one of ramp|entropy|concentration"));
+  CHECK_THROWS_WITH(assist::parse_arbitration("max"), Catch::Contains("expected one of ramp|entropy|concentration|handover"));
+  CHECK(assist::parse_arbitration("handover") == assist::Arbitration::kHandover);
+  CHECK(std::string(assist::arbitration_name(assist::Arbitration::kHandover)) == "handover");
+  CHECK(assist::confidence_alpha(assist::Arbitration::kHandover, p, sure) == 0.0);  // its share has state: Handover
+}
+
+TEST_CASE("handover: the robot takes over after the dwell, ramps up, hands back on a veto and refuses that object", "[assist]") {
+  // the part of the operator's command the robot's does not cover
+  CHECK(assist::uncovered_speed({0.3, 0.0}, {1.0, 0.0}) == 0.0);          // along it
+  CHECK_THAT(assist::uncovered_speed({0.3, 0.4}, {1.0, 0.0}), WithinAbs(0.4, 1e-12));  // across
+  CHECK_THAT(assist::uncovered_speed({-0.3, 0.0}, {1.0, 0.0}), WithinAbs(0.3, 1e-12)); // against: all of it
+  CHECK_THAT(assist::uncovered_speed({0.3, 0.4}, {0.0, 0.0}), WithinAbs(0.5, 1e-12));  // robot at rest
+  assist::ArbitrationParams p;  // p 0.8, dwell 0.2 s, ramp 0.1 s, alpha 1, veto 0.3 m/s for 0.2 s
+  p.handover_p = 0.8, p.handover_dwell_s = 0.2, p.handover_ramp_s = 0.1, p.handover_alpha = 1.0;
+  p.veto_speed = 0.3, p.veto_s = 0.2;
+  assist::Handover h(p);
+  const double dt = 0.05;
+  const sim::V2 robot{0.5, 0.0}, agree{0.4, 0.05}, against{-0.2, 0.3};
+  // below handover_p: nothing
+  CHECK(h.step(0, 0.79, agree, robot, dt) == 0.0);
+  // four samples of 0.05 s at or above it: taken over on the fourth, share 0 there
+  for (int i = 0; i < 3; ++i) CHECK(h.step(0, 0.85, agree, robot, dt) == 0.0);
+  CHECK(h.owner() == -1);
+  CHECK(h.step(0, 0.85, agree, robot, dt) == 0.0);
+  CHECK(h.owner() == 0);
+  // the ramp: 0.5, 1, 1 (alpha over 0.1 s)
+  CHECK_THAT(h.step(0, 0.85, agree, robot, dt), WithinAbs(0.5, 1e-12));
+  CHECK_THAT(h.step(0, 0.85, agree, robot, dt), WithinAbs(1.0, 1e-12));
+  CHECK_THAT(h.step(0, 0.60, agree, robot, dt), WithinAbs(1.0, 1e-12));  // a dip in confidence does not hand back
+  // the operator disagrees for 0.15 s: still the robot's; at 0.2 s: handed back and object 0 refused
+  for (int i = 0; i < 3; ++i) CHECK(h.step(0, 0.9, against, robot, dt) == 1.0);
+  CHECK(h.step(0, 0.9, against, robot, dt) == 0.0);
+  CHECK(h.owner() == -1);
+  CHECK(h.refused(0));
+  for (int i = 0; i < 10; ++i) CHECK(h.step(0, 0.99, agree, robot, dt) == 0.0);  // refused for the rest of the reach
+  CHECK(h.owner() == -1);
+  // another object may still be taken over; a disagreement shorter than veto_s resets
+  for (int i = 0; i < 4; ++i) h.step(1, 0.9, agree, robot, dt);
+  CHECK(h.owner() == 1);
+  h.step(1, 0.9, against, robot, dt);
+  h.step(1, 0.9, agree, robot, dt);
+  for (int i = 0; i < 3; ++i) h.step(1, 0.9, against, robot, dt);
+  CHECK(h.owner() == 1);
+  // the top object changes: handed back without refusal, the dwell starts on the new one
+  CHECK(h.step(2, 0.9, agree, robot, dt) == 0.0);
+  CHECK(h.owner() == -1);
+  CHECK_FALSE(h.refused(1));
+  // a flicker restarts the dwell
+  h.reset();
+  h.step(2, 0.9, agree, robot, dt), h.step(2, 0.9, agree, robot, dt), h.step(1, 0.9, agree, robot, dt);
+  for (int i = 0; i < 3; ++i) h.step(1, 0.9, agree, robot, dt);
+  CHECK(h.owner() == 1);
+  CHECK_FALSE(h.refused(0));  // reset clears the refusals
 }
 
 namespace {
@@ -108,6 +160,46 @@ TEST_CASE("the policy moves at the operator's own speed: its session speed facto
   INFO("arrival " << t1 << " s at factor 1, " << t15 << " s at 1.5");
   CHECK_THAT(t1, WithinAbs(1.8, 0.1));
   CHECK_THAT(t15 / t1, WithinAbs(1.5, 0.05));
+}
+
+TEST_CASE("take-over: the policy goes on at the gripper's speed and arrives when the operator's model would have", "[assist]") {
+  sim::PickPlaceConfig cfg;  // leg = (0.2 + 2.0 x D) s, clamped to [1.5, 4]
+  data::Scene scene;
+  data::Cylinder c;
+  c.x = 0.0f, c.y = 0.8f, c.radius = 0.03f;
+  scene.objects.push_back(c);
+  assist::ObjectPolicy pol(cfg);
+  pol.begin(scene, 1, 2);
+  // the reach began at t = 0, the gripper has travelled 0.5 m and is at y = 0.2 at t = 1.0, moving at
+  // 0.3 m/s: D = 0.5 + 0.6 = 1.1 m, leg 2.4 s, so it arrives at t = 2.4 (T = 1.4 s >= 0.6 x 2.4 / 1.1)
+  sim::V2 p{0.0, 0.2};
+  pol.take_over(p, 0, 1.0, {0.0, 0.3}, 0.0, 0.5);
+  CHECK_THAT(pol.command(p, 0, 1.0).y, WithinAbs(0.3, 1e-9));  // it goes on at the gripper's speed
+  CHECK_THAT(pol.command(p, 0, 1.0).x, WithinAbs(0.0, 1e-12));
+  const double dt = 0.0005;
+  double t = 1.0;
+  while (t < 5 && (p - sim::V2{0.0, 0.8}).norm() > 0.001) p = p + pol.command(p, 0, t) * dt, t += dt;
+  CHECK_THAT(t, WithinAbs(2.4, 0.1));  // the homing floor of the second half may bring it in a little early
+  // late (the model's reach of D = 0.9 m would have ended at 2.0 s): the rest at the model's mean
+  // speed, 0.6 m at 0.45 m/s
+  pol.begin(scene, 1, 2);
+  p = {0.0, 0.2};
+  pol.take_over(p, 0, 3.0, {0.0, 0.0}, 0.0, 0.3);
+  t = 3.0;
+  while (t < 8 && (p - sim::V2{0.0, 0.8}).norm() > 0.001) p = p + pol.command(p, 0, t) * dt, t += dt;
+  CHECK_THAT(t - 3.0, WithinAbs(0.6 * 2.0 / 0.9, 0.1));
+  // a speed that would overshoot is capped at 2.5 L / T (T = 0.6 x 2.0 / 0.9 s), so it never reverses
+  pol.begin(scene, 1, 2);
+  p = {0.0, 0.2};
+  pol.take_over(p, 0, 1.0, {0.0, 5.0}, 0.0, 0.3);
+  CHECK_THAT(pol.command(p, 0, 1.0).y, WithinAbs(2.5 * 0.6 / (0.6 * 2.0 / 0.9), 1e-6));
+  t = 1.0;
+  while (t < 5 && (p - sim::V2{0.0, 0.8}).norm() > 0.001) {
+    const auto u = pol.command(p, 0, t);
+    REQUIRE(u.y >= 0);
+    p = p + u * dt, t += dt;
+  }
+  CHECK(t < 1.0 + 0.6 * 2.0 / 0.9 + 0.05);
 }
 
 TEST_CASE("run-time assistance: the operator's command through the mapping, the reach, the operator's veto", "[assist]") {
@@ -182,6 +274,21 @@ TEST_CASE("run-time assistance: the operator's command through the mapping, the 
   p.baseline_p = {1.0, 0.0, 0.0};
   CHECK(rb.step(p, s).alpha == 0);
   CHECK(assist::intent_of(p, assist::PredictorOutput::kLstm).concentration == 10);
+  // handover at run time: no share before the dwell (0.2 s at or above 0.8), then the ramp, the robot's command alone
+  assist::RuntimeAssist rh(cfg, assist::Arbitration::kHandover, ap, assist::PredictorOutput::kBlended);
+  rh.reset(scene);
+  for (int i = 0; i <= 4; ++i) {  // 0.05 s apart: taken over at the fifth sample (0.2 s of dwell after the first)
+    s.time = 1.0 + 0.05 * i;
+    CHECK(rh.step(p, s).alpha == 0.0);
+  }
+  s.time = 1.25;
+  c = rh.step(p, s);
+  CHECK_THAT(c.alpha, WithinAbs(0.5, 1e-9));  // half of the 0.1 s ramp
+  s.time = 1.30;
+  c = rh.step(p, s);
+  CHECK_THAT(c.alpha, WithinAbs(1.0, 1e-9));
+  CHECK(c.u.x == c.u_robot.x);
+  CHECK(c.u_robot.x < 0);  // toward object 0
   CHECK_THROWS_WITH(assist::parse_predictor_output("oracle"), Catch::Contains("baseline|lstm|blended"));
 }
 
@@ -272,6 +379,19 @@ TEST_CASE("a confidently wrong prediction: the operator's correction wins, at a 
     cost += b.time_s - a.time_s;
   }
   WARN("a confidently wrong predictor costs " << cost / n << " s per episode on average (" << n << " scenes)");
+  // handover: the robot takes the reach over toward the wrong object; the operator's veto takes it back
+  double cost_h = 0;
+  for (int i = 0; i < n; ++i) {
+    const auto a = assist::run_assisted_episode(cfg, 11, i, *none, assist::Arbitration::kHandover, p);
+    const auto b = assist::run_assisted_episode(cfg, 11, i, wrong, assist::Arbitration::kHandover, p);
+    INFO("handover, episode " << i << ": none " << a.time_s << " s, wrong " << b.time_s << " s, alpha " << b.mean_alpha);
+    CHECK(b.success);
+    CHECK_FALSE(b.wrong_object);
+    CHECK_FALSE(b.collided);
+    CHECK(b.mean_alpha > 0.0);  // it did take over
+    cost_h += b.time_s - a.time_s;
+  }
+  WARN("with handover it costs " << cost_h / n << " s per episode on average (" << n << " scenes)");
 }
 
 TEST_CASE("assist runs every predictor x arbitration through the CLI and writes its results", "[assist]") {
@@ -292,7 +412,7 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
     CHECK(std::filesystem::exists(std::filesystem::path(dir) / f));
   const auto js = nlohmann::json::parse(testutil::read_file(dir + "/assist_results.json"));
   const auto& rows = js.at("rows");
-  REQUIRE(rows.size() == 13);  // none + 4 predictors x 3 arbitrations
+  REQUIRE(rows.size() == 17);  // none + 4 predictors x 4 arbitrations
   CHECK(rows[0].at("predictor") == "none");
   CHECK(rows[0].at("time_saved_vs_none_s").at("estimate") == 0.0);
   for (const auto& row : rows) {
@@ -301,7 +421,7 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
       CHECK(row.contains(k));
   }
   // the loop does not depend on the thread count: the same rows with --threads 2 (libtorch backend, whose kernels use them)
-  const std::string lt = " --set assist.backend=libtorch --set assist.plots=false --set assist.arbitrations=[ramp]"
+  const std::string lt = " --set assist.backend=libtorch --set assist.plots=false --set assist.arbitrations=[ramp,handover]"
                          " --set assist.predictors=[none,blended] --set assist.episodes=3";
   REQUIRE(run_cli("assist --config configs/assist/pick_place.yaml" + runs + lt + " --set name=t1 --threads 1").status == 0);
   REQUIRE(run_cli("assist --config configs/assist/pick_place.yaml" + runs + lt + " --set name=t2 --threads 2").status == 0);
@@ -316,7 +436,7 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   const auto per_style = nlohmann::json::parse(testutil::read_file(zoo + "/assist_results.json")).at("per_style");
   int64_t scenes = 0;
   for (const auto& [style, style_rows] : per_style.items()) {
-    REQUIRE(style_rows.size() == 4);  // none + oracle x 3
+    REQUIRE(style_rows.size() == 5);  // none + oracle x 4
     CHECK(style_rows[0].at("time_saved_vs_none_s").at("estimate") == 0.0);
     scenes += style_rows[0].at("episodes").get<int64_t>();
   }

@@ -346,6 +346,15 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   REQUIRE(r.status == 0);
   CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
   CHECK_THAT(r.out, Catch::Contains("\"assist\": {\"object\": "));
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name + " --assist handover");
+  REQUIRE(r.status == 0);
+  CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
+  CHECK_THAT(r.out, Catch::Contains("\"assist\": {\"object\": ") && Catch::Contains("\"alpha\": 0,"));
+  testutil::write_file(t / "bad_handover.yaml", "assist:\n  arbitration:\n    veto_s: -1\n");
+  r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --assist handover --assist-config " +
+              (t / "bad_handover.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("assist.arbitration.veto_s"));
   r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --on-object");  // a grasp option
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--on-object: the grasp predictor (an lstm_mdn run) has the on-object point"));

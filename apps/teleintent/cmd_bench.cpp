@@ -124,10 +124,14 @@ int run_bench(const BenchOptions& o) {
   // assistance with the `assist` command's defaults (ramp, the blended output)
   assist::RuntimeAssist ar(sim::PickPlaceConfig{}, assist::Arbitration::kRamp, assist::ArbitrationParams{},
                            assist::PredictorOutput::kBlended);
+  // and with the handover arbitration, whose take-over re-plans the route
+  assist::RuntimeAssist ah(sim::PickPlaceConfig{}, assist::Arbitration::kHandover, assist::ArbitrationParams{},
+                           assist::PredictorOutput::kBlended);
   if (has_fused) {
     runtime::TargetPredictor fused(o.run, runtime::Backend::kFused);
     res.push_back(measure(fused, eps, o.steps, "fused kernels (teleintent)"));
     res.push_back(measure(fused, eps, o.steps, "fused kernels + assistance (predict --assist ramp)", &ar));
+    res.push_back(measure(fused, eps, o.steps, "fused kernels + assistance (predict --assist handover)", &ah));
   }
   res.push_back(measure(torch_path, eps, o.steps, "libtorch modules (teleintent --backend libtorch)"));
   if (!has_fused) res.push_back(measure(torch_path, eps, o.steps, "libtorch modules + assistance (predict --assist ramp)", &ar));

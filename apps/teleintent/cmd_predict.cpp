@@ -409,8 +409,8 @@ void register_predict(CLI::App& app, Runner& run) {
   cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
   cmd->add_option("--assist", o->assist,
                   "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
-                  "ramp, entropy or concentration")
-      ->check(CLI::IsMember({"ramp", "entropy", "concentration"}));
+                  "ramp, entropy, concentration or handover")
+      ->check(CLI::IsMember({"ramp", "entropy", "concentration", "handover"}));
   cmd->add_option("--assist-output", o->assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str();

@@ -32,8 +32,8 @@ int main(int argc, char** argv) {
   app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--assist", o.assist,
                  "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
-                 "<ns>/assist: ramp, entropy or concentration (docs/assist.md)")
-      ->check(CLI::IsMember({"ramp", "entropy", "concentration"}));
+                 "<ns>/assist: ramp, entropy, concentration or handover (docs/assist.md)")
+      ->check(CLI::IsMember({"ramp", "entropy", "concentration", "handover"}));
   app.add_option("--assist-output", o.assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str();

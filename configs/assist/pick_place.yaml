@@ -10,7 +10,7 @@ assist:
   episodes: 200
   scene_seed: 11             # not a seed of the training data (pick_place.yaml: 1, zoo: 2)
   predictors: [none, baseline, lstm, blended, oracle]
-  arbitrations: [ramp, entropy, concentration]
+  arbitrations: [ramp, entropy, concentration, handover]
   arbitration:
     alpha_max: 0.7
     p_lo: 0.4

@@ -12,7 +12,7 @@ assist:
   episodes: 700
   scene_seed: 11
   predictors: [none, baseline, lstm, blended, oracle]
-  arbitrations: [ramp, entropy, concentration]
+  arbitrations: [ramp, entropy, concentration, handover]
 sim:
   rate_hz: 60
   scene:

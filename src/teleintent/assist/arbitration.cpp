@@ -8,7 +8,7 @@
 namespace teleintent::assist {
 
 const std::vector<std::string>& arbitration_names() {
-  static const std::vector<std::string> n{"ramp", "entropy", "concentration"};
+  static const std::vector<std::string> n{"ramp", "entropy", "concentration", "handover"};
   return n;
 }
 
@@ -16,11 +16,18 @@ Arbitration parse_arbitration(const std::string& name) {
   if (name == "ramp") return Arbitration::kRamp;
   if (name == "entropy") return Arbitration::kEntropy;
   if (name == "concentration") return Arbitration::kConcentration;
-  throw ConfigError("arbitration '" + name + "': expected one of ramp|entropy|concentration");
+  if (name == "handover") return Arbitration::kHandover;
+  throw ConfigError("arbitration '" + name + "': expected one of ramp|entropy|concentration|handover");
 }
 
 const char* arbitration_name(Arbitration a) {
-  return a == Arbitration::kRamp ? "ramp" : a == Arbitration::kEntropy ? "entropy" : "concentration";
+  switch (a) {
+    case Arbitration::kRamp: return "ramp";
+    case Arbitration::kEntropy: return "entropy";
+    case Arbitration::kConcentration: return "concentration";
+    case Arbitration::kHandover: return "handover";
+  }
+  return "?";
 }
 
 namespace {
@@ -28,7 +35,7 @@ double ramp01(double x) { return std::clamp(x, 0.0, 1.0); }
 }  // namespace
 
 double confidence_alpha(Arbitration a, const ArbitrationParams& p, const Intent& intent) {
-  if (intent.p.empty()) return 0.0;
+  if (intent.p.empty() || a == Arbitration::kHandover) return 0.0;
   if (a == Arbitration::kRamp) {
     const double top = *std::max_element(intent.p.begin(), intent.p.end());
     return p.alpha_max * ramp01((top - p.p_lo) / (p.p_hi - p.p_lo));
@@ -49,6 +56,56 @@ double yield_factor(sim::V2 u_operator, sim::V2 u_robot) {
   const double n = u_operator.norm() * u_robot.norm();
   if (n <= 0) return 1.0;
   return 0.5 * (1.0 + std::clamp(u_operator.dot(u_robot) / n, -1.0, 1.0));
+}
+
+double uncovered_speed(sim::V2 u_operator, sim::V2 u_robot) {
+  const double n = u_robot.norm();
+  if (n <= 0) return u_operator.norm();
+  const sim::V2 dir = u_robot / n;
+  const double along = std::max(0.0, u_operator.dot(dir));
+  return (u_operator - dir * along).norm();
+}
+
+void Handover::reset() {
+  candidate_ = owner_ = -1;
+  held_s_ = share_ = vetoing_s_ = 0;
+  refused_.clear();
+}
+
+bool Handover::refused(int64_t object) const {
+  return std::find(refused_.begin(), refused_.end(), object) != refused_.end();
+}
+
+void Handover::release(bool refuse) {
+  if (refuse) refused_.push_back(owner_);
+  owner_ = candidate_ = -1;
+  held_s_ = share_ = vetoing_s_ = 0;
+}
+
+double Handover::step(int64_t object, double p_top, sim::V2 u_operator, sim::V2 u_robot, double dt) {
+  if (owner_ >= 0) {
+    if (object != owner_) {
+      release(false);  // the predictor changed its mind: back to the operator, dwell on the new one
+    } else {
+      vetoing_s_ = uncovered_speed(u_operator, u_robot) > p_.veto_speed ? vetoing_s_ + dt : 0.0;
+      if (vetoing_s_ >= p_.veto_s) {
+        release(true);  // the operator takes the reach back and refuses this object
+        return 0.0;
+      }
+      share_ = p_.handover_ramp_s > 0 ? std::min(p_.handover_alpha, share_ + p_.handover_alpha * dt / p_.handover_ramp_s)
+                                      : p_.handover_alpha;
+      return share_;
+    }
+  }
+  const bool sure = object >= 0 && p_top >= p_.handover_p && !refused(object);
+  if (!sure) {
+    candidate_ = -1, held_s_ = 0;
+    return 0.0;
+  }
+  held_s_ = object == candidate_ ? held_s_ + dt : dt;
+  candidate_ = object;
+  if (held_s_ + 1e-12 >= p_.handover_dwell_s) owner_ = object, vetoing_s_ = 0, share_ = 0;
+  return 0.0;
 }
 
 sim::V2 blend(sim::V2 u_operator, sim::V2 u_robot, double alpha) { return u_operator * (1 - alpha) + u_robot * alpha; }

@@ -30,7 +30,7 @@ struct AssistConfig {
     v("scene_seed", scene_seed, 0, INT64_MAX, "seed of the scenes and operators (episode i is episode i of `simulate` with this seed)");
     v.list("predictors", predictors, {"none", "baseline", "lstm", "blended", "oracle"},
            "predictors driving the policy: none (no assistance), the goal-posterior baseline, the Beta-LSTM, the blended model, an oracle");
-    v.list("arbitrations", arbitrations, {"ramp", "entropy", "concentration"}, "arbitration functions (docs/assist.md)");
+    v.list("arbitrations", arbitrations, {"ramp", "entropy", "concentration", "handover"}, "arbitration functions (docs/assist.md)");
     v.require(!predictors.empty() && predictors.front() == "none", "predictors",
               "a list that starts with none (the reference every row is paired with)");
     v.require(!arbitrations.empty(), "arbitrations", "at least one arbitration");

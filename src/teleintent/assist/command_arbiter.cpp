@@ -29,10 +29,15 @@ Intent intent_of(const runtime::TargetPrediction& r, PredictorOutput output) {
 }
 
 CommandArbiter::CommandArbiter(const sim::PickPlaceConfig& cfg, Arbitration a, const ArbitrationParams& p)
-    : policy_(cfg), arb_(a), params_(p), gripper_radius_(cfg.scene.gripper_radius) {}
+    : policy_(cfg), arb_(a), params_(p), handover_(p), gripper_radius_(cfg.scene.gripper_radius) {}
 
 void CommandArbiter::begin(const data::Scene& scene, uint64_t seed, uint64_t stream, double duration_factor) {
   policy_.begin(scene, seed, stream, duration_factor);
+  handover_.reset();
+  engaged_ = false;
+  last_u_ = {};
+  t_reach_ = -1;
+  travelled_ = 0;
   discs_.clear();
   for (const auto& ob : scene.obstacles) discs_.push_back({{ob.x, ob.y}, ob.radius + gripper_radius_});
   cmd_ = {};
@@ -42,14 +47,32 @@ const AssistCommand& CommandArbiter::step(const Intent& intent, bool reaching, s
                                           double t, double dt) {
   cmd_ = {};
   cmd_.u_operator = u_operator;
+  if (reaching && t_reach_ < 0) t_reach_ = t;
   if (reaching && !intent.p.empty()) {
     cmd_.object = std::max_element(intent.p.begin(), intent.p.end()) - intent.p.begin();
     cmd_.u_robot = policy_.command(effector, cmd_.object, t);
-    cmd_.alpha = confidence_alpha(arb_, params_, intent);
-    if (params_.yield_to_operator) cmd_.alpha *= yield_factor(u_operator, cmd_.u_robot);
+    if (arb_ == Arbitration::kHandover) {
+      const bool had = handover_.owner() >= 0;
+      cmd_.alpha = handover_.step(cmd_.object, intent.p[static_cast<size_t>(cmd_.object)], u_operator, cmd_.u_robot, dt);
+      if (!had && handover_.owner() >= 0) {  // taken over: go on at the pace of the movement under way
+        policy_.take_over(effector, cmd_.object, t, last_u_, t_reach_, travelled_);
+        cmd_.u_robot = policy_.command(effector, cmd_.object, t);
+        engaged_ = true;
+      }
+    } else {
+      cmd_.alpha = confidence_alpha(arb_, params_, intent);
+      if (params_.yield_to_operator) cmd_.alpha *= yield_factor(u_operator, cmd_.u_robot);
+    }
+  } else {
+    handover_.hand_back();  // no prediction, the reach over or the effector lost: the operator's (refusals kept)
   }
   const sim::V2 u = blend(u_operator, cmd_.u_robot, cmd_.alpha);
-  cmd_.u = cmd_.alpha > 0 ? keep_out(effector, u, dt, discs_) : u;  // the operator alone is not filtered
+  // The operator alone is not filtered; after a handover, the rest of the
+  // reach is (the operator takes back a gripper the robot drove).
+  const bool filter = cmd_.alpha > 0 || (engaged_ && reaching);
+  cmd_.u = filter ? keep_out(effector, u, dt, discs_) : u;
+  last_u_ = cmd_.u;
+  if (reaching) travelled_ += cmd_.u.norm() * dt;
   return cmd_;
 }
 

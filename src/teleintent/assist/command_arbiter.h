@@ -49,6 +49,11 @@ class CommandArbiter {
   ObjectPolicy policy_;
   Arbitration arb_;
   ArbitrationParams params_;
+  Handover handover_;
+  bool engaged_ = false;  // handover: the robot has taken over in this scene
+  sim::V2 last_u_;        // the last executed command
+  double t_reach_ = -1;   // when the reach began (-1: not yet)
+  double travelled_ = 0;  // executed path since then (m)
   double gripper_radius_;
   std::vector<KeepOut> discs_;
   AssistCommand cmd_;

@@ -29,11 +29,24 @@ class ObjectPolicy {
   // The robot's velocity command (world xy) at gripper position p and time t
   // for object k; k < 0: none (zero).
   sim::V2 command(sim::V2 p, int64_t k, double t);
+  // Takes over a movement under way: plans the route to object k from p and
+  // drives it with the minimum-jerk profile that starts at the gripper's
+  // speed along the route (`velocity`, world xy, m/s; at most 2.5 L / T so
+  // that it cannot overshoot) and ends at rest after T = max(t_reach +
+  // D(travelled + L) - t, L D(travelled + L) / (travelled + L)), D the
+  // operator's duration model, L the route's length, `travelled` the path
+  // since the reach began at `t_reach`: the robot arrives when the
+  // operator's own model would have ended a reach begun then, and never at a
+  // higher mean speed than that model's. A robot taking over mid-reach so
+  // goes on at the pace of the movement instead of starting a leg from rest.
+  void take_over(sim::V2 p, int64_t k, double t, sim::V2 velocity, double t_reach, double travelled);
   // The route of the current plan (gripper position at planning, via points, object).
   const std::vector<sim::V2>& route() const { return route_; }
 
  private:
   void plan(sim::V2 p, int64_t k, double t);
+  // The operator's leg duration (sim/pick_place.cpp), its speed factor included.
+  double leg_duration(double length) const;
   sim::PickPlaceConfig cfg_;
   data::Scene scene_;
   Rng rng_{0, 0};
@@ -41,6 +54,7 @@ class ObjectPolicy {
   std::vector<sim::V2> route_;
   size_t next_ = 1;  // index in route_ of the waypoint heading for
   double t0_ = 0, T_ = 1, L_ = 0;
+  double b1_ = 0;  // the profile's initial speed, in units of L_ / T_ (0: from rest)
   double factor_ = 1.0;
 };
 
