@@ -311,6 +311,9 @@ TEST_CASE("the closed loop: the oracle's assistance reaches the operator's objec
       CHECK_FALSE(b.wrong_object);
       CHECK(a.mean_alpha == 0.0);
       CHECK(b.mean_alpha > 0.2);
+      CHECK(a.onset_s == -1.0);  // never assisted
+      CHECK(b.onset_s >= 0.0);   // the oracle's share reaches 0.5 in the reach, on the operator's object
+      CHECK(b.onset_right);
       CHECK(a.time_s > 0.5);
       CHECK(a.effort > 0.0);
       CHECK(a.path_m > 0.2);
@@ -389,6 +392,8 @@ TEST_CASE("a confidently wrong prediction: the operator's correction wins, at a 
     CHECK_FALSE(b.wrong_object);
     CHECK_FALSE(b.collided);
     CHECK(b.mean_alpha > 0.0);  // it did take over
+    CHECK(b.onset_s >= 0.0);    // ... toward the wrong object
+    CHECK_FALSE(b.onset_right);
     cost_h += b.time_s - a.time_s;
   }
   WARN("with handover it costs " << cost_h / n << " s per episode on average (" << n << " scenes)");
@@ -417,9 +422,17 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   CHECK(rows[0].at("time_saved_vs_none_s").at("estimate") == 0.0);
   for (const auto& row : rows) {
     CHECK(row.at("episodes") == 3);
-    for (const char* k : {"success_rate", "mean_time_s", "path_length_m", "collisions", "wrong_object", "user_effort"})
+    for (const char* k : {"success_rate", "mean_time_s", "path_length_m", "collisions", "wrong_object", "user_effort",
+                          "onset_episodes", "onset_s", "onset_right"})
       CHECK(row.contains(k));
   }
+  CHECK(rows[0].at("onset_episodes") == 0);  // none: never assisted, so no onset
+  CHECK(rows[0].at("onset_s").is_null());
+  for (const auto& row : rows)
+    if (row.at("predictor") == "oracle") {
+      CHECK(row.at("onset_episodes") == 3);
+      CHECK(row.at("onset_right") == 1.0);
+    }
   // the loop does not depend on the thread count: the same rows with --threads 2 (libtorch backend, whose kernels use them)
   const std::string lt = " --set assist.backend=libtorch --set assist.plots=false --set assist.arbitrations=[ramp,handover]"
                          " --set assist.predictors=[none,blended] --set assist.episodes=3";

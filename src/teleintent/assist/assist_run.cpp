@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <sstream>
 
@@ -77,6 +78,12 @@ AssistRow score_row(const RowRuns& r, const RowRuns& none, const AssistRunConfig
   row.time_saved_fraction = row.time_saved_s.estimate / stats::mean(t0);
   for (const auto& o : r.outcomes) row.collisions += o.collided, row.wrong_object += o.wrong_object;
   row.mean_alpha = stats::mean(field(r.outcomes, &Outcome::mean_alpha));
+  std::vector<double> onset, right;
+  for (const auto& o : r.outcomes)
+    if (o.onset_s >= 0) onset.push_back(o.onset_s), right.push_back(o.onset_right ? 1.0 : 0.0);
+  row.onset_episodes = static_cast<int64_t>(onset.size());
+  row.onset_s = onset.empty() ? std::nan("") : stats::mean(onset);
+  row.onset_right = onset.empty() ? std::nan("") : stats::mean(right);
   return row;
 }
 
@@ -123,7 +130,10 @@ json::Json row_json(const AssistRow& r) {
           {"time_saved_vs_none_s", interval_json(r.time_saved_s)},
           {"time_saved_fraction", json::number(r.time_saved_fraction, 4)},
           {"success_minus_none", interval_json(r.success_diff)},
-          {"mean_alpha", json::number(r.mean_alpha, 4)}};
+          {"mean_alpha", json::number(r.mean_alpha, 4)},
+          {"onset_episodes", r.onset_episodes},
+          {"onset_s", json::number(r.onset_s, 4)},
+          {"onset_right", json::number(r.onset_right, 4)}};
 }
 
 json::Json rows_json(const std::vector<AssistRow>& rows) {
@@ -166,17 +176,22 @@ Table style_table(const AssistResult& res, const AssistRunConfig& cfg) {
 Table results_table(const AssistResult& res, const AssistRunConfig& cfg) {
   Table t{"Assistance in closed loop (scenario A)",
           {"Predictor", "Arbitration", "Success (%)", "Mean time (s)", "Time saved vs none (s)", "95% CI low",
-           "95% CI high", "Saved (%)", "Path (m)", "Effort (m)", "Collisions", "Wrong object", "Mean alpha"},
+           "95% CI high", "Saved (%)", "Path (m)", "Effort (m)", "Collisions", "Wrong object", "Mean alpha",
+           "Onset (s)", "Onset right (%)"},
           {},
           std::to_string(cfg.assist.episodes) + " seeded scenes (seed " + std::to_string(cfg.assist.scene_seed) +
               "), the same for every row. Time: start to placement; saved: none's time - this row's, paired over "
               "scenes, percentile bootstrap (" + std::to_string(cfg.assist.bootstrap) + " resamples). Effort: the "
-              "integral of the operator command's magnitude. Collisions and wrong object: episodes. docs/assist.md."};
+              "integral of the operator command's magnitude. Collisions and wrong object: episodes. Onset: mean reach time "
+              "at which the robot's share first reached 0.5, over the episodes where it did, and how often its object "
+              "was then the operator's (- : never). docs/assist.md."};
   for (const auto& r : res.rows)
     t.rows.push_back({r.predictor, r.arbitration, pct(r.success_rate.estimate), fmt(r.time_s.estimate, 2),
                       fmt(r.time_saved_s.estimate, 2), fmt(r.time_saved_s.lo, 2), fmt(r.time_saved_s.hi, 2),
                       pct(r.time_saved_fraction), fmt(r.path_m.estimate, 3), fmt(r.effort.estimate, 3),
-                      std::to_string(r.collisions), std::to_string(r.wrong_object), fmt(r.mean_alpha, 3)});
+                      std::to_string(r.collisions), std::to_string(r.wrong_object), fmt(r.mean_alpha, 3),
+                      r.onset_episodes > 0 ? fmt(r.onset_s, 2) : "-",
+                      r.onset_episodes > 0 ? pct(r.onset_right) : "-"});
   return t;
 }
 

@@ -62,6 +62,11 @@ struct AssistRow {
   double time_saved_fraction = 0;      // time saved / none's mean time
   int64_t collisions = 0, wrong_object = 0;
   double mean_alpha = 0;
+  // the episodes whose robot share reached 0.5 in the reach: how many, the
+  // mean reach time when it first did (NaN: none), the fraction of them
+  // whose robot object was then the operator's
+  int64_t onset_episodes = 0;
+  double onset_s = 0, onset_right = 0;
 };
 
 struct StyleRows {

@@ -74,12 +74,18 @@ class SharedControl : public sim::Assistance {
   V2 execute(const sim::AssistStep& s) override {
     const Intent intent = src_.step(s);  // every sample, as at run time (carry included)
     const auto& c = arbiter_.step(intent, s.reaching, s.effector, s.operator_velocity, s.t, s.dt);
-    if (s.reaching) alpha_sum_ += c.alpha, reach_steps_ += 1;
+    if (s.reaching) {
+      if (reach_t0_ < 0) reach_t0_ = s.t;
+      alpha_sum_ += c.alpha, reach_steps_ += 1;
+      if (onset_s < 0 && c.alpha >= 0.5) onset_s = s.t - reach_t0_, onset_right = c.object == s.intended;
+    }
     if (trace_) points.push_back({s.t, c.alpha, s.effector, c.object});
     return c.u;
   }
   double mean_alpha() const { return reach_steps_ > 0 ? alpha_sum_ / reach_steps_ : 0.0; }
   std::vector<TracePoint> points;
+  double onset_s = -1;  // Outcome::onset_s
+  bool onset_right = false;
 
  private:
   CommandArbiter arbiter_;
@@ -87,7 +93,7 @@ class SharedControl : public sim::Assistance {
   uint64_t seed_;
   int64_t index_;
   bool trace_;
-  double alpha_sum_ = 0, reach_steps_ = 0;
+  double alpha_sum_ = 0, reach_steps_ = 0, reach_t0_ = -1;
 };
 
 }  // namespace
@@ -113,6 +119,8 @@ Outcome run_assisted_episode(const sim::PickPlaceConfig& cfg, uint64_t seed, int
   o.path_m = tr.path_length_m;
   o.effort = tr.effort;
   o.mean_alpha = control.mean_alpha();
+  o.onset_s = control.onset_s;
+  o.onset_right = control.onset_right;
   o.trace = std::move(control.points);
   return o;
 }

@@ -51,6 +51,8 @@ struct Outcome {
   double path_m = 0;           // executed gripper path until then
   double effort = 0;           // integral of |operator command| dt (m)
   double mean_alpha = 0;       // mean robot share over the reach
+  double onset_s = -1;         // reach time when the robot's share first reached 0.5 (-1: never)
+  bool onset_right = false;    // the robot's object then was the operator's
   std::vector<TracePoint> trace;  // filled when asked for
 };
 
