@@ -410,7 +410,7 @@ void register_predict(CLI::App& app, Runner& run) {
   cmd->add_option("--assist", o->assist,
                   "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
                   "ramp, entropy, concentration or handover")
-      ->check(CLI::IsMember({"ramp", "entropy", "concentration", "handover"}));
+      ->check(CLI::IsMember(assist::arbitration_names()));
   cmd->add_option("--assist-output", o->assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str();

@@ -6,6 +6,7 @@
 
 #include <cstdio>
 
+#include "teleintent/assist/arbitration.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/threads.h"
 #include "teleintent/ros/node.h"
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
   app.add_option("--assist", o.assist,
                  "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
                  "<ns>/assist: ramp, entropy, concentration or handover (docs/assist.md)")
-      ->check(CLI::IsMember({"ramp", "entropy", "concentration", "handover"}));
+      ->check(CLI::IsMember(assist::arbitration_names()));
   app.add_option("--assist-output", o.assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str();
