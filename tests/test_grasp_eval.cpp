@@ -3,6 +3,8 @@
 // grasp evaluation's tables, figures and error paths.
 #include <catch2/catch.hpp>
 
+#include "teleintent/core/json.h"
+
 #include <regex>
 
 #include "test_util.h"
@@ -80,6 +82,18 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK(mask_all >= 0.0);
   CHECK(mask_all <= 1.0);
   CHECK(json_number(js.substr(js.find("\"mask_minus_mean\"")), "all") == Approx(mask_all - mean_all).margin(2e-6));
+  // per-episode rates in episode order, for paired differences between two evaluations (the reproduction's ablation)
+  const auto doc = nlohmann::json::parse(js);
+  REQUIRE(doc["episode_names"].size() == 8);
+  CHECK(doc["bootstrap"]["resamples"].get<int>() == 200);
+  for (const char* m : {"mixture_mean", "mask_posterior", "ray_baseline"}) {
+    const auto& e = doc["methods"][m]["episode_all"];
+    REQUIRE(e.size() == 8);
+    double sum = 0;
+    for (const auto& x : e) sum += x.get<double>();
+    CHECK(sum / 8 == Approx(doc["methods"][m]["all"].get<double>()).margin(2e-6));
+    CHECK(doc["methods"][m]["episode_before"].size() == 8);
+  }
   CHECK_THAT(testutil::read_file(ev + "/table_paired_network_ray.md"), Catch::Contains("Network x encoder mask - network"));
   CHECK(fs::exists(ev + "/table_paired_network_ray.csv"));
   const std::string t46 = testutil::read_file(ev + "/table_4_6_correct_rate.csv");

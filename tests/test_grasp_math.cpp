@@ -363,6 +363,35 @@ TEST_CASE("the LSTM-MDN head gives 5 diagonal components and a unit palm normal"
   CHECK_THROWS_WITH(m->forward(torch::randn({4, 100}), torch::randn({4, 7, 9})), Catch::Contains("expects latent (batch, 128)"));
 }
 
+TEST_CASE("the mask-prior NLL renormalises mixture x mask with exact cell masses", "[grasp_math]") {
+  // two components, 4 x 4 cells; reference: scipy.stats.norm (cdf, pdf) in double, 2026-12-21
+  auto raw = torch::zeros({1, 10}, torch::kDouble);
+  const double mu[4] = {0.30, 0.60, 0.90, 0.20}, sd[4] = {0.05, 0.10, 0.08, 0.04};
+  raw[0][0] = std::log(0.3), raw[0][1] = std::log(0.7);
+  for (int i = 0; i < 4; ++i) raw[0][2 + i] = mu[i], raw[0][6 + i] = std::log(std::expm1(sd[i]));
+  const auto h = dist::mdn_head(raw, 2, 0.0);
+  auto prior = torch::zeros({1, 16}, torch::kDouble);
+  prior[0][2 * 4 + 1] = 0.8, prior[0][0 * 4 + 3] = 0.5, prior[0][3 * 4 + 3] = 1.0;  // row-major, row = y
+  const auto y = torch::tensor({0.33, 0.58}, torch::kDouble).unsqueeze(0);
+  CHECK(dist::mdn_nll(h, y).item<double>() == Approx(-2.056467495812755).epsilon(1e-9));
+  // p(y) = f(y) m(y) / Z: y lies in row 2, column 1 (prior 0.8); component 1 is partly outside the image, whose
+  // mass counts with the floor (Z 0.42709, 92.6 % of the mass inside)
+  CHECK(dist::mdn_masked_nll(h, y, prior, 4, 1e-3).item<double>() == Approx(-2.684081010677098).epsilon(1e-9));
+  // a component far narrower than a cell cannot shrink Z: all of its mass is in y's cell, so the prior cancels
+  auto thin = torch::zeros({1, 5}, torch::kDouble);
+  thin[0][1] = 0.33, thin[0][2] = 0.58, thin[0][3] = thin[0][4] = std::log(std::expm1(1e-4));
+  const auto ht = dist::mdn_head(thin, 1, 0.0);
+  const auto flat = torch::full({1, 16}, 0.5, torch::kDouble);
+  CHECK(dist::mdn_masked_nll(ht, y, flat, 4, 1e-3).item<double>() == Approx(dist::mdn_nll(ht, y).item<double>()).epsilon(1e-9));
+  // a target outside the image has the floor as its prior
+  const auto out = torch::tensor({1.2, 0.5}, torch::kDouble).unsqueeze(0);
+  const auto wide = torch::full({1, 16}, 1.0, torch::kDouble);
+  CHECK(std::isfinite(dist::mdn_masked_nll(h, out, wide, 4, 1e-3).item<double>()));
+  CHECK(dist::mdn_masked_nll(h, out, wide, 4, 1e-3).item<double>() - dist::mdn_nll(h, out).item<double>() ==
+        Approx(-std::log(1e-3) + std::log(0.9260354770118793 + 1e-3 * (1 - 0.9260354770118793))).epsilon(1e-9));
+  CHECK_THROWS_WITH(dist::mdn_masked_nll(h, y, prior, 5, 1e-3), Catch::Contains("expects a prior (N, G*G = 25)"));
+}
+
 TEST_CASE("mask attention reads the occupied cell nearest its query, in image-size units", "[grasp_math]") {
   // 4 x 4 cells, one head; the query's weights are zeroed so it sits at the image centre (sigmoid(0) = 0.5)
   // with the widest spread (log sd clamped at 0: sd = 1 image width)

@@ -600,6 +600,42 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(bad.status != 0);
     CHECK_THAT(bad.err, Catch::Contains("model.mask_grid: 30 does not divide"));
     CHECK_FALSE(std::filesystem::exists(t / "mask_bad"));
+    // mask_prior: the mask enters the loss, not the inputs (heads 0); the run loads, and the run-time mixture is
+    // the offline one
+    auto pr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "prior") +
+                      " --set data.autoencoder_run=" + run.autoencoder.dir +
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
+                      " --set model.scene=mask --set model.mask_grid=20 --set model.heads=0 --set model.mask_prior=true");
+    INFO(pr.err);
+    REQUIRE(pr.status == 0);
+    const std::string prior_dir = testutil::only_run(t / "prior", "lstm_mdn-");
+    auto pm = runs::load_mdn_run(prior_dir);
+    CHECK(pm.model->fc->weight.size(1) == 8);  // the hand LSTM only
+    CHECK(pm.model->mdn->weight.size(1) == 16);
+    const auto pin = runs::cached_mdn_episodes(pm.autoencoder, {&e}, pm.cfg.data.hand_set(), nullptr, 20);
+    const auto phead = dist::mdn_head(runs::predict_mdn(pm, pin[0]).raw, pm.cfg.model.components, pm.cfg.model.scale_floor);
+    runtime::GraspPredictor pp(prior_dir, runtime::Backend::kLibtorch);
+    pp.set_camera(data::grasp_camera(e));
+    double dp = 0;
+    for (int64_t f = 0; f < std::min<int64_t>(20, e.num_samples()); ++f) {
+      auto smp = runtime::episode_sample(e, f);
+      smp.tracked = true;
+      const auto& a = pp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+      if (e.hand_tracked[f] == 0) continue;
+      const auto m = dist::to_mixture(phead, f).mean_point();
+      dp = std::max({dp, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(a.mean[1] - m[1] * e.grasp.height)});
+    }
+    CHECK(dp < 1e-3);  // pixels
+    // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
+    for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
+             {" --set model.mask_prior=true", "model.mask_prior: needs model.encoder: true and model.scene: mask"},
+             {" --set model.encoder=true --set model.scene=mask --set model.heads=0", "model.heads: 0 leaves the mask unused"}}) {
+      auto b = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "prior_bad") +
+                       " --set data.autoencoder_run=" + run.autoencoder.dir + set);
+      CHECK(b.status != 0);
+      CHECK_THAT(b.err, Catch::Contains(msg));
+      CHECK_FALSE(std::filesystem::exists(t / "prior_bad"));
+    }
   }
   SECTION("predict replays grasp episodes and serves depth frames as base64 over stdin") {
     const auto& e = ds.episodes[0];

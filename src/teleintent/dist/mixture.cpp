@@ -101,6 +101,27 @@ torch::Tensor mdn_nll(const MdnHead& h, const torch::Tensor& y) {
   return -torch::logsumexp(logw + comp, 1);
 }
 
+torch::Tensor mdn_masked_nll(const MdnHead& h, const torch::Tensor& y, const torch::Tensor& prior, int64_t G,
+                             double floor) {
+  const auto N = y.size(0);
+  TORCH_CHECK(G > 0 && prior.dim() == 2 && prior.size(0) == N && prior.size(1) == G * G,
+              "mdn_masked_nll expects a prior (N, G*G = ", G * G, "), got ", prior.sizes());
+  TORCH_CHECK(floor > 0 && floor <= 1, "mdn_masked_nll: floor must be in (0, 1], got ", floor);
+  const auto m = prior.clamp(floor, 1.0);
+  const auto edges = torch::linspace(0.0, 1.0, G + 1, y.options()).view({1, 1, 1, G + 1});
+  const auto cdf = 0.5 * (1 + torch::erf((edges - h.mean.unsqueeze(3)) / (h.scale.unsqueeze(3) * std::sqrt(2.0))));
+  const auto cell = cdf.narrow(3, 1, G) - cdf.narrow(3, 0, G);                       // (N, K, 2, G): x, y cell masses
+  const auto w = torch::softmax(h.logits, 1);
+  const auto mass = torch::einsum("nk,nki,nkj->nij", {w, cell.select(2, 1), cell.select(2, 0)}).reshape({N, G * G});
+  const auto inside = mass.sum(1);
+  const auto Z = ((mass * m).sum(1) + floor * (1 - inside).clamp_min(0)).clamp_min(0.5 * floor);
+  const auto inside_y = (y >= 0).all(1).logical_and((y < 1).all(1));
+  const auto ij = (y * double(G)).floor().clamp(0, double(G - 1)).to(torch::kLong);  // (N, 2): column, row
+  const auto m_y = torch::where(inside_y, m.gather(1, (ij.select(1, 1) * G + ij.select(1, 0)).unsqueeze(1)).squeeze(1),
+                                torch::full_like(inside, floor));
+  return mdn_nll(h, y) - torch::log(m_y) + torch::log(Z);
+}
+
 Mixture2 to_mixture(const MdnHead& h, int64_t n) {
   Mixture2 m;
   const auto l = h.logits[n].to(torch::kDouble).contiguous(), mu = h.mean[n].to(torch::kDouble).contiguous(),

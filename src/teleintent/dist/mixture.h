@@ -40,6 +40,14 @@ struct MdnHead {
 MdnHead mdn_head(const torch::Tensor& raw, int64_t K, double scale_floor);
 // -log p(y) per row (N), y (N, 2), by log-sum-exp over the components.
 torch::Tensor mdn_nll(const MdnHead& h, const torch::Tensor& y);
+// -log p(y) per row (N) of the mixture times a piecewise-constant prior,
+// renormalised: p(y) = f(y) m(y) / Z, Z = integral of f m over the plane.
+// prior (N, G*G): occupancy of the G x G cells of the unit image, row-major
+// (row = y), clamped below at `floor`, which is also the prior outside the
+// image. Z sums each component's exact cell masses (Gaussian CDFs), so a
+// component narrower than a cell cannot shrink Z (a sum over cell centres could).
+torch::Tensor mdn_masked_nll(const MdnHead& h, const torch::Tensor& y, const torch::Tensor& prior, int64_t G,
+                             double floor);
 // Row n of a head as a Mixture2.
 Mixture2 to_mixture(const MdnHead& h, int64_t n);
 

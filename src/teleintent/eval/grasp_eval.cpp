@@ -332,6 +332,8 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
   const auto& ec = cfg.eval;
   const auto seed = static_cast<uint64_t>(cfg.common.seed);
   for (size_t m : s.methods) res.methods.push_back(score_grasp_method(s, m, cfg));
+  for (const auto& x : s.ev) res.episode_names.push_back(x.e->name);
+  res.seed = seed, res.bootstrap = ec.bootstrap;
   const auto& net = res.methods.front();
   const auto& ray = res.methods.back();
   res.mean_minus_ray_all = paired_difference(net.episode_all, ray.episode_all, seed, ec.bootstrap);
@@ -617,11 +619,19 @@ void fig_density_sequence(const std::string& out, const EpisodeEval& x, int Hi, 
 json::Json grasp_results_json(const GraspEvalResult& res) {
   using json::Json;
   Json methods = Json::object();
+  auto rates = [](const std::vector<double>& v) {
+    Json a = Json::array();
+    for (double x : v) a.push_back(json::number(x));
+    return a;
+  };
   for (const auto& r : res.methods) {
+    // per-episode rates (in episode_names' order): paired differences between evaluations of the same episodes
     methods[r.key] = {{"all", json::number(r.all.estimate)},
                          {"all_ci", json::pair(r.all.lo, r.all.hi)},
                          {"before_contact", json::number(r.before.estimate)},
-                         {"before_contact_ci", json::pair(r.before.lo, r.before.hi)}};
+                         {"before_contact_ci", json::pair(r.before.lo, r.before.hi)},
+                         {"episode_all", rates(r.episode_all)},
+                         {"episode_before", rates(r.episode_before)}};
   }
   auto paired = [](const stats::Interval& a, const stats::Interval& b) -> Json {
     return {{"all", json::number(a.estimate)},
@@ -631,6 +641,8 @@ json::Json grasp_results_json(const GraspEvalResult& res) {
   };
   return {{"episodes", res.episodes},
           {"steps", res.steps},
+          {"episode_names", res.episode_names},
+          {"bootstrap", {{"seed", res.seed}, {"resamples", res.bootstrap}}},
           {"test_nll", json::number(res.test_nll)},
           {"test_mse", json::number(res.test_mse)},
           {"autoencoder_test_loss", json::number(res.ae.loss, 8)},

@@ -74,6 +74,9 @@ struct GraspEvalResult {
   stats::Interval mask_minus_mean_all, mask_minus_mean_before;  // paired: network x encoder mask - mixture mean
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;
+  std::vector<std::string> episode_names;  // in the order of each method's episode_all / episode_before
+  uint64_t seed = 0;                       // of the bootstrap intervals
+  int bootstrap = 0;                       // their resamples
   double test_nll = 0, test_mse = 0;
   AutoencoderScores ae;
   std::vector<std::string> files;

@@ -158,8 +158,8 @@ LstmMdnImpl::LstmMdnImpl(const LstmMdnOptions& o) : options(o) { reset(); }
 void LstmMdnImpl::reset() {
   const auto& o = options;
   const int64_t G = o.mask_grid();
-  TORCH_CHECK(G == 0 || (o.latent() == G * G && o.heads() > 0), "LstmMdn: a mask grid of ", G, " needs latent ", G * G,
-              " and heads > 0, got latent ", o.latent(), ", heads ", o.heads());
+  TORCH_CHECK(G == 0 || (o.latent() == G * G && o.heads() >= 0), "LstmMdn: a mask grid of ", G, " needs latent ", G * G,
+              " and heads >= 0, got latent ", o.latent(), ", heads ", o.heads());
   const int64_t scene = G > 0 ? 6 * o.heads() : o.latent();  // what the dense layer sees of the scene
   hand_lstm = register_module("hand_lstm", nn::LSTM(nn::LSTMOptions(o.hand_features(), o.hand_hidden()).batch_first(true)));
   fc = register_module("fc", nn::Linear(scene + o.hand_hidden(), o.dense()));
@@ -167,7 +167,7 @@ void LstmMdnImpl::reset() {
   mdn = register_module("mdn", nn::Linear(o.dense() + (G > 0 ? scene : 0), 5 * o.components()));
   palm = register_module("palm", nn::Linear(o.dense(), 3));
   drop = register_module("drop", nn::Dropout(o.dropout()));
-  if (G > 0) {
+  if (G > 0 && o.heads() > 0) {
     query = register_module("query", nn::Linear(o.hand_hidden(), 3 * o.heads()));
     const auto c = (torch::arange(G, torch::kFloat32) + 0.5) / double(G);
     cells = register_buffer("cells", torch::stack({c.repeat({G}), c.repeat_interleave(G)}, 1));  // (G*G, 2): x, y
@@ -197,7 +197,8 @@ std::pair<torch::Tensor, torch::Tensor> LstmMdnImpl::forward(const torch::Tensor
   auto h = std::get<0>(hand_lstm->forward(hand));                       // (B, S, hand_hidden)
   h = h.select(1, h.size(1) - 1);                                        // (B, hand_hidden)
   if (options.mask_grid() > 0) {
-    const auto a = attend(h, latent);                                    // (B, 6 heads)
+    // heads 0: the mask is only the training prior (mask_prior), not an input
+    const auto a = options.heads() > 0 ? attend(h, latent) : h.new_zeros({h.size(0), 0});  // (B, 6 heads)
     auto x = drop(torch::relu(fc(torch::cat({a, h}, 1))));               // (B, dense)
     auto n = palm(x);
     n = n / n.norm(2, 1, true).clamp_min(1e-6);

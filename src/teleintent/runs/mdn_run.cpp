@@ -282,7 +282,11 @@ int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae) {
 }
 
 int64_t mdn_mask_grid(const MdnModelConfig& m, const AutoencoderRun& ae) {
+  if (m.mask_prior && (!m.encoder || m.scene != "mask"))
+    throw ConfigError("model.mask_prior: needs model.encoder: true and model.scene: mask (the prior is the decoded mask)");
   if (!m.encoder || m.scene != "mask") return 0;
+  if (m.heads == 0 && !m.mask_prior)
+    throw ConfigError("model.heads: 0 leaves the mask unused; expected heads >= 1 or model.mask_prior: true");
   const int64_t image = ae.model->options.image();
   if (image % m.mask_grid != 0)
     throw ConfigError("model.mask_grid: " + std::to_string(m.mask_grid) + " does not divide the autoencoder's image size " +

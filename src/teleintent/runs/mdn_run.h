@@ -44,6 +44,8 @@ struct MdnModelConfig {
   bool encoder = true;
   std::string scene = "latent";
   int64_t mask_grid = 25, heads = 5;
+  bool mask_prior = false;
+  double mask_floor = 1e-3;
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, model_kind_names(ModelTask::kGraspMdn), "model kind (runs/model_kinds.h)");
@@ -52,7 +54,10 @@ struct MdnModelConfig {
              "with encoder: what the MDN takes of the frozen autoencoder: latent = the encoder's latent, concatenated "
              "(the thesis); mask = its decoded object mask, pooled and read by spatial attention heads (docs/grasp.md)");
     v("mask_grid", mask_grid, 1, 100, "scene: mask: cells per side of the pooled mask (must divide the image size)");
-    v("heads", heads, 1, 64, "scene: mask: attention heads");
+    v("heads", heads, 0, 64, "scene: mask: attention heads (0: the mask is not an input, only the prior of mask_prior)");
+    v("mask_prior", mask_prior, "scene: mask: train the mixture times the pooled decoded mask, renormalised (the "
+      "network x encoder mask point is then the model's prediction; docs/grasp.md)");
+    v("mask_floor", mask_floor, 1e-9, 1.0, "mask_prior: the prior of an empty cell and outside the image");
     v("hand_hidden", hand_hidden, 1, 4096, "hand LSTM units");
     v("dense", dense, 1, 4096, "dense layer after the concatenation");
     v("components", components, 1, 64, "mixture components (thesis: 5)");

@@ -25,7 +25,11 @@ int64_t MdnTask::batches_per_epoch() const {
 torch::Tensor MdnTask::loss(const Batch& b) {
   const auto [raw, palm] = model_->forward(mdn_latent(cfg_.model, b.latent).to(device_), b.hand.to(device_));
   const auto h = dist::mdn_head(raw, cfg_.model.components, cfg_.model.scale_floor);
-  return dist::mdn_nll(h, b.target.to(device_)).mean() +
+  const auto y = b.target.to(device_);
+  const auto nll = cfg_.model.mask_prior ? dist::mdn_masked_nll(h, y, b.latent.to(device_), cfg_.model.mask_grid,
+                                                                 cfg_.model.mask_floor)
+                                         : dist::mdn_nll(h, y);
+  return nll.mean() +
          cfg_.model.palm_weight * (palm - b.palm.to(device_)).pow(2).sum(1).mean();
 }
 
