@@ -114,6 +114,23 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK(json_number(methods2.substr(methods2.find("ray_baseline")), "all") == ray_all);
   CHECK(js2.find("\"mask_posterior\"") == std::string::npos);
   CHECK_THAT(js2, Catch::Contains("\"mask_minus_mean\": null"));
+  // scripts/paired_grasp.py pairs two evaluations of the same episodes: the same network twice differs by 0, and a
+  // pair within one evaluation is its own paired row
+  auto pg = testutil::run_program("/usr/bin/python3 scripts/paired_grasp.py '" + ev + "/results.json' mixture_mean '" + nm +
+                                  "/results.json' mixture_mean");
+  INFO(pg.err);
+  REQUIRE(pg.status == 0);
+  CHECK_THAT(pg.out, Catch::Contains("8 episodes") && Catch::Contains("all episode     +0.0 points [+0.0, +0.0]"));
+  pg = testutil::run_program("/usr/bin/python3 scripts/paired_grasp.py '" + ev + "/results.json' mask_posterior '" + ev +
+                             "/results.json' mixture_mean");
+  REQUIRE(pg.status == 0);
+  char want[64];
+  std::snprintf(want, sizeof want, "all episode     %+.1f points", 100 * (mask_all - mean_all));
+  CHECK_THAT(pg.out, Catch::Contains(want));
+  pg = testutil::run_program("/usr/bin/python3 scripts/paired_grasp.py '" + ev + "/results.json' mixture_mean '" + nm +
+                             "/results.json' mask_posterior");
+  CHECK(pg.status == 1);
+  CHECK_THAT(pg.err, Catch::Contains("no method 'mask_posterior'"));
   CHECK_THAT(testutil::read_file(nm + "/table_4_6_correct_rate.csv"), !Catch::Contains("encoder mask"));
   CHECK_THAT(testutil::read_file(nm + "/table_paired_network_ray.csv"), !Catch::Contains("encoder mask"));
   const std::string curves = testutil::read_file(nm + "/fig_4_4_4_5_curves.csv");

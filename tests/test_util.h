@@ -63,6 +63,15 @@ inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEI
   return r;
 }
 
+// Runs a command line of the repository's own tools (e.g. scripts/*.py), in the source folder.
+inline CliResult run_program(const std::string& cmdline) {
+  TempDir t;
+  const std::string cmd = "cd '" + std::string(TELEINTENT_SOURCE_DIR) + "' && " + cmdline + " >'" + (t / "out") + "' 2>'" +
+                          (t / "err") + "'";
+  const int raw = std::system(cmd.c_str());
+  return {WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
+}
+
 // The one folder RUNS_DIR/<prefix>* (fails the test when there are 0 or 2+).
 inline std::string only_run(const std::string& runs_dir, const std::string& prefix) {
   std::vector<std::string> found;

@@ -19,7 +19,7 @@ jobs: 2
 shortened:
   - "Beta-LSTM and blended MLP: early stopping on the validation loss (patience 15, at most 150 epochs) instead of the thesis's fixed 279 / 278 epochs; the blended MLP is trained on the 30 % of training episodes held out from the LSTM (hold-out blending), not out-of-fold."
   - "Autoencoder: at most 12 epochs (early stopping, patience 5) instead of 165, over non-overlapping 7-frame windows (stride 7: every frame once per epoch instead of in 7 window positions), at half the lean net's widths with skip connections into the decoder (docs/grasp.md), about 55 s per epoch on 2 threads."
-  - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, early stopping (patience 10, at most 60 epochs; thesis 45); the one trained with the encoder mask as prior (beyond the thesis) at most 12 epochs."
+  - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, early stopping (patience 10, at most 60 epochs; thesis 45)."
   - "Table 4.1 sweep and the recipe ablation: the Beta-LSTM defaults per point but early stopping after 8 epochs without improvement instead of 15 (the recipe sweep in 209 s instead of 431 s; its slowest-converging point, the thesis's param loss, 74.3 % instead of 77.0 % validation reach correct rate), 2 workers with one thread each."
   - "Operator transfer (beyond the thesis): the seven leave-one-style-out Beta-LSTMs stop early after 8 epochs without improvement instead of 15."
 stages:
@@ -29,7 +29,4 @@ stages:
   transfer_train_beta_lstm:
     set: {train.patience: 8}
   train_autoencoder:
-    set: {train.epochs: 12}
-  # its best validation NLL at epoch 11 of 21 on this profile's data (2026-12-21): the budget of 45 min
-  train_lstm_mdn_mask_prior:
     set: {train.epochs: 12}

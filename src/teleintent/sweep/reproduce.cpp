@@ -21,7 +21,6 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
-#include "teleintent/core/stats.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
@@ -57,7 +56,6 @@ const std::string kSweepTable = "table_4_1_feature_selection";
 const std::string kRecipeTable = "table_recipe_ablation";
 const std::string kAblationTable = "table_4_6_ablation";
 const std::string kWithEncoder = "lstm_mdn_encoder";
-const std::string kMaskPrior = "lstm_mdn_mask_prior";
 const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
 const std::string kReferenceTable = "table_reference_lstm";
@@ -217,12 +215,6 @@ const std::vector<Stage>& stages() {
          // its mask row is not in the ablation (that row is the hand-only network's): no decoding
          {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false", "eval.mask_posterior=false"},
          "eval_grasp"},
-        // beyond the thesis: the encoder's decoded mask as the trained prior of the hand-only network
-        {"train_lstm_mdn_mask_prior", "train", "configs/models/lstm_mdn.yaml",
-         {"name=" + kMaskPrior, "model.encoder=true", "model.scene=mask", "model.heads=0", "model.mask_prior=true"},
-         "train_lstm_mdn"},
-        {"eval_grasp_mask_prior", "eval", "configs/eval/grasp.yaml",
-         {"name=eval_" + kMaskPrior, "eval.mdn_run=latest:" + kMaskPrior, "eval.plots=false"}, "eval_grasp"},
         {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"}},
         // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
         {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, "sweep_feature_selection"},
@@ -342,22 +334,7 @@ namespace {
 
 // Table 4.6 ablation: the ray, the hand-only LSTM-MDN and the LSTM-MDN with the
 // scene encoder, from the two grasp evaluations (same episodes, same scoring).
-// The per-episode difference a - b of two evaluations of the same episodes
-// (results.json's episode rates), with the evaluation's bootstrap.
-stats::Interval paired_rates(const YAML::Node& a_eval, const YAML::Node& a, const YAML::Node& b_eval, const YAML::Node& b,
-                             const char* key) {
-  const auto names = [](const YAML::Node& e) { return e["episode_names"] ? e["episode_names"].as<std::vector<std::string>>() : std::vector<std::string>{}; };
-  if (names(a_eval).empty() || names(a_eval) != names(b_eval))
-    throw DataError("reproduce: the grasp evaluations of the ablation scored different episodes (results.json episode_names)");
-  const auto x = a[key].as<std::vector<double>>(), y = b[key].as<std::vector<double>>();
-  if (x.size() != y.size() || x.size() != names(a_eval).size())
-    throw DataError(std::string("reproduce: results.json ") + key + " does not have one rate per episode");
-  std::vector<double> d(x.size());
-  for (size_t i = 0; i < d.size(); ++i) d[i] = x[i] - y[i];
-  return stats::bootstrap_mean(d, a_eval["bootstrap"]["seed"].as<uint64_t>(), a_eval["bootstrap"]["resamples"].as<int>());
-}
-
-tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with_encoder, const YAML::Node& mask_prior) {
+tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with_encoder) {
   tables::Table t{"Table 4.6 ablation - what the scene encoder adds (segment correct rate, %)",
                   {"Model", "All episode", "95 % CI", "Before contact", "95 % CI"},
                   {},
@@ -365,10 +342,8 @@ tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with
                   "(model.encoder: false; the network of Table 4.6 above). + encoder: the same recipe with the thesis's "
                   "frozen autoencoder latent as an input (model.encoder: true). x encoder mask: the hand-only network's "
                   "mixture with the encoder's decoded object mask as a prior, the most probable pixel on an object "
-                  "(docs/grasp.md). Trained with the mask prior: the same hand-only network trained on the mixture x the "
-                  "pooled decoded mask, renormalised (model.scene: mask, heads: 0, mask_prior: true), scored the same way. "
-                  "Intervals: bootstrap over episodes; rows starting with a difference are paired over the same episodes. "
-                  "The encoder earns its place where a row with it is ahead of 'hand only' before contact."};
+                  "(docs/grasp.md). Intervals: bootstrap over episodes. The encoder earns its place where a row with it "
+                  "is ahead of 'hand only' before contact."};
   auto row = [&](const std::string& name, const YAML::Node& m) {
     auto ci = [&](const char* k) {
       return "[" + pc(yaml_number(m[k][0])) + ", " + pc(yaml_number(m[k][1])) + "]";
@@ -380,17 +355,6 @@ tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with
   row("LSTM-MDN + encoder (thesis)", with_encoder["methods"]["mixture_mean"]);
   // evaluations from before the method existed have no such entry
   if (hand_only["methods"]["mask_posterior"]) row("LSTM-MDN, hand only x encoder mask", hand_only["methods"]["mask_posterior"]);
-  const YAML::Node trained = mask_prior["methods"]["mask_posterior"];
-  row("LSTM-MDN trained with the encoder mask as prior, x encoder mask", trained);
-  auto diff = [&](const std::string& name, const YAML::Node& b) {
-    const auto a = paired_rates(mask_prior, trained, hand_only, b, "episode_all");
-    const auto c = paired_rates(mask_prior, trained, hand_only, b, "episode_before");
-    auto iv = [](const stats::Interval& i) { return "[" + pc(i.lo) + ", " + pc(i.hi) + "]"; };
-    t.rows.push_back({name, pc(a.estimate), iv(a), pc(c.estimate), iv(c)});
-  };
-  diff("difference: trained with the mask prior - hand only", hand_only["methods"]["mixture_mean"]);
-  if (hand_only["methods"]["mask_posterior"])
-    diff("difference: trained with the mask prior - hand only x encoder mask", hand_only["methods"]["mask_posterior"]);
   return t;
 }
 
@@ -544,9 +508,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
   const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
   const std::string encoder_dir = latest_run(runs, "eval_" + kWithEncoder, "results.json");
-  const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
-  ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json"), YAML::LoadFile(prior_dir + "/results.json"))
-      .write(out + "/tables", kAblationTable);
+  ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
@@ -646,7 +608,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   md << "\n## Files\n\n`manifest.json` lists the " << manifest_files(p).size()
      << " files this report must contain; `teleintent reproduce --check " << out
      << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << zoo_dir << "`, `"
-     << grasp_dir << "`, `" << encoder_dir << "`, `" << prior_dir << "`.\n";
+     << grasp_dir << "`, `" << encoder_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
   const json::Json manifest = {{"profile", p.name}, {"commit", git_commit()}, {"files", manifest_files(p)}};
   write_file_atomic(out + "/manifest.json", json::text(manifest, 1));
