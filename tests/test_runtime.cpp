@@ -560,39 +560,46 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(nc.step(smp, e.grasp.depth.data(), H, W).reason == runtime::StaleReason::kNoCamera);
   }
   SECTION("a scene: mask model reads the decoded object mask, offline and at run time (libtorch)") {
-    auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "mask") +
-                      " --set data.autoencoder_run=" + run.autoencoder.dir +
-                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
-                      " --set model.scene=mask --set model.mask_grid=20 --set model.heads=2");
-    INFO(tr.err);
-    REQUIRE(tr.status == 0);
-    const std::string mask_dir = testutil::only_run(t / "mask", "lstm_mdn-");
+    // a 1-epoch scene: mask run with a 20 x 20 grid and `extra` settings, into t / dir
+    auto train_mask = [&](const std::string& dir, const std::string& extra) {
+      auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / dir) +
+                        " --set data.autoencoder_run=" + run.autoencoder.dir +
+                        " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
+                        " --set model.scene=mask --set model.mask_grid=20" + extra);
+      INFO(tr.err);
+      REQUIRE(tr.status == 0);
+      return testutil::only_run(t / dir, "lstm_mdn-");
+    };
+    const auto& e = ds.episodes[0];
+    const int64_t px = e.grasp.height * e.grasp.width;
+    // the largest gap (pixels) between the run-time mixture mean and the offline one over the first 30 frames
+    auto mean_gap = [&](runs::MdnRun& r, const std::string& dir) {
+      const auto in = runs::cached_mdn_episodes(r.autoencoder, {&e}, r.cfg.data.hand_set(), nullptr, 20);
+      REQUIRE(in[0].latent.size() == size_t(e.num_samples() * 400));
+      const auto head = dist::mdn_head(runs::predict_mdn(r, in[0]).raw, r.cfg.model.components, r.cfg.model.scale_floor);
+      runtime::GraspPredictor mp(dir, runtime::Backend::kLibtorch);
+      mp.set_camera(data::grasp_camera(e));
+      double d = 0;
+      for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
+        auto smp = runtime::episode_sample(e, f);
+        smp.tracked = true;
+        const auto& a = mp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
+        REQUIRE_FALSE(a.stale);
+        if (e.hand_tracked[f] == 0) continue;
+        const auto m = dist::to_mixture(head, f).mean_point();
+        d = std::max({d, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(a.mean[1] - m[1] * e.grasp.height)});
+      }
+      return d;
+    };
+    const std::string mask_dir = train_mask("mask", " --set model.heads=2");
     auto mr = runs::load_mdn_run(mask_dir);
     CHECK(mr.model->options.latent() == 400);
     CHECK(mr.model->fc->weight.size(1) == 8 + 2 * 6);  // hand LSTM + 6 numbers per attention head
-    const auto& e = ds.episodes[0];
-    const auto in = runs::cached_mdn_episodes(mr.autoencoder, {&e}, mr.cfg.data.hand_set(), nullptr, 20);
-    REQUIRE(in[0].latent.size() == size_t(e.num_samples() * 400));
-    const auto off = runs::predict_mdn(mr, in[0]);
-    const auto head = dist::mdn_head(off.raw, mr.cfg.model.components, mr.cfg.model.scale_floor);
     // the fused kernels have no decoder: auto picks libtorch, fused is refused with one line
     CHECK(runtime::parse_backend("auto", mask_dir) == runtime::Backend::kLibtorch);
     CHECK(runtime::parse_backend("auto", mdn_dir) == runtime::Backend::kFused);
     CHECK_THROWS_WITH(runtime::GraspPredictor(mask_dir, runtime::Backend::kFused), Catch::Contains("no fused run-time path"));
-    runtime::GraspPredictor mp(mask_dir, runtime::Backend::kLibtorch);
-    mp.set_camera(data::grasp_camera(e));
-    const int64_t px = e.grasp.height * e.grasp.width;
-    double d = 0;
-    for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
-      auto smp = runtime::episode_sample(e, f);
-      smp.tracked = true;
-      const auto& a = mp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
-      REQUIRE_FALSE(a.stale);
-      if (e.hand_tracked[f] == 0) continue;
-      const auto m = dist::to_mixture(head, f).mean_point();
-      d = std::max({d, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(a.mean[1] - m[1] * e.grasp.height)});
-    }
-    CHECK(d < 1e-3);  // pixels
+    CHECK(mean_gap(mr, mask_dir) < 1e-3);
     // a grid that does not divide the image is refused before training
     auto bad = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "mask_bad") +
                        " --set data.autoencoder_run=" + run.autoencoder.dir +
@@ -602,30 +609,11 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK_FALSE(std::filesystem::exists(t / "mask_bad"));
     // mask_prior: the mask enters the loss, not the inputs (heads 0); the run loads, and the run-time mixture is
     // the offline one
-    auto pr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "prior") +
-                      " --set data.autoencoder_run=" + run.autoencoder.dir +
-                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
-                      " --set model.scene=mask --set model.mask_grid=20 --set model.heads=0 --set model.mask_prior=true");
-    INFO(pr.err);
-    REQUIRE(pr.status == 0);
-    const std::string prior_dir = testutil::only_run(t / "prior", "lstm_mdn-");
+    const std::string prior_dir = train_mask("prior", " --set model.heads=0 --set model.mask_prior=true");
     auto pm = runs::load_mdn_run(prior_dir);
     CHECK(pm.model->fc->weight.size(1) == 8);  // the hand LSTM only
     CHECK(pm.model->mdn->weight.size(1) == 16);
-    const auto pin = runs::cached_mdn_episodes(pm.autoencoder, {&e}, pm.cfg.data.hand_set(), nullptr, 20);
-    const auto phead = dist::mdn_head(runs::predict_mdn(pm, pin[0]).raw, pm.cfg.model.components, pm.cfg.model.scale_floor);
-    runtime::GraspPredictor pp(prior_dir, runtime::Backend::kLibtorch);
-    pp.set_camera(data::grasp_camera(e));
-    double dp = 0;
-    for (int64_t f = 0; f < std::min<int64_t>(20, e.num_samples()); ++f) {
-      auto smp = runtime::episode_sample(e, f);
-      smp.tracked = true;
-      const auto& a = pp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width);
-      if (e.hand_tracked[f] == 0) continue;
-      const auto m = dist::to_mixture(phead, f).mean_point();
-      dp = std::max({dp, std::abs(a.mean[0] - m[0] * e.grasp.width), std::abs(a.mean[1] - m[1] * e.grasp.height)});
-    }
-    CHECK(dp < 1e-3);  // pixels
+    CHECK(mean_gap(pm, prior_dir) < 1e-3);
     // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
     for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
              {" --set model.mask_prior=true", "model.mask_prior: needs model.encoder: true and model.scene: mask"},
