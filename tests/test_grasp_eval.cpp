@@ -101,6 +101,9 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK_THAT(t46, Catch::Contains("Network (top component)"));
   CHECK_THAT(t46, Catch::Contains("Network x encoder mask"));
   CHECK_THAT(t46, Catch::Contains("58.1"));  // the thesis column
+  // a network trained without the mask: no note that its mixture is not meant to be read alone
+  CHECK_THAT(testutil::read_file(ev + "/table_4_6_correct_rate.md"), Catch::Contains("Network x encoder mask: the pixel") &&
+                                                                          !Catch::Contains("model.mask_prior"));
   CHECK(t46.find("nan") == std::string::npos);
   // without the mask method: the other methods' scores unchanged, no mask row, column or pair
   r = run_cli("eval --config configs/eval/grasp.yaml" + runs +

@@ -614,6 +614,13 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(pm.model->fc->weight.size(1) == 8);  // the hand LSTM only
     CHECK(pm.model->mdn->weight.size(1) == 16);
     CHECK(mean_gap(pm, prior_dir) < 1e-3);
+    // its evaluation says which row is its prediction
+    auto ev = run_cli("eval --config configs/eval/grasp.yaml --set runs_dir=" + (t / "prior_eval") + " --set eval.mdn_run=" +
+                      prior_dir + " --set eval.plots=false --set eval.bootstrap=100");
+    INFO(ev.err);
+    REQUIRE(ev.status == 0);
+    CHECK_THAT(testutil::read_file(testutil::only_run(t / "prior_eval", "eval_grasp-") + "/table_4_6_correct_rate.md"),
+               Catch::Contains("trained on that product (model.mask_prior)"));
     // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
     for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
              {" --set model.mask_prior=true", "model.mask_prior: needs model.encoder: true and model.scene: mask"},

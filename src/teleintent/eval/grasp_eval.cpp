@@ -454,7 +454,11 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
             " of each episode's correct fraction; percentile bootstrap over episodes (" + std::to_string(ec.bootstrap) +
             " resamples). The ray baseline has no prediction until the hand moves (counted wrong). Network x encoder mask: "
             "the pixel where the mixture density times the frozen autoencoder's decoded object mask of the step's window "
-            "is largest (the most probable pixel on an object)."};
+            "is largest (the most probable pixel on an object)." +
+                std::string(s.mdn.cfg.model.mask_prior
+                                ? " This network was trained on that product (model.mask_prior): its prediction is the "
+                                  "'Network x encoder mask' row; its mixture alone is not meant to be read."
+                                : "")};
   for (const auto& r : res.methods)
     t46.rows.push_back({r.method, pct(r.all.estimate), pct(r.all.lo), pct(r.all.hi), pct(r.before.estimate),
                         pct(r.before.lo), pct(r.before.hi), r.thesis_all, r.thesis_before});
