@@ -82,7 +82,7 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK(mask_all >= 0.0);
   CHECK(mask_all <= 1.0);
   CHECK(json_number(js.substr(js.find("\"mask_minus_mean\"")), "all") == Approx(mask_all - mean_all).margin(2e-6));
-  // per-episode rates in episode order, for paired differences between two evaluations (the reproduction's ablation)
+  // per-episode rates in episode order, for paired differences between two evaluations (scripts/paired_grasp.py)
   const auto doc = nlohmann::json::parse(js);
   REQUIRE(doc["episode_names"].size() == 8);
   CHECK(doc["bootstrap"]["resamples"].get<int>() == 200);

@@ -52,24 +52,23 @@ struct CliResult {
   std::string err;  // stderr
 };
 
+// Runs a shell command line (test-written, never data), capturing its exit status, stdout and stderr.
+inline CliResult run_shell(const std::string& cmdline) {
+  TempDir t;
+  const std::string cmd = cmdline + " >'" + (t / "out") + "' 2>'" + (t / "err") + "'";
+  const int raw = std::system(cmd.c_str());
+  return {WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
+}
+
 // Runs the teleintent binary with `args` (a shell-quoted string) in `cwd`.
 inline CliResult run_cli(const std::string& args, const std::string& cwd = TELEINTENT_SOURCE_DIR,
                          const std::string& env = "") {
-  TempDir t;
-  const std::string cmd = "cd '" + cwd + "' && " + env + " '" + std::string(TELEINTENT_CLI) + "' " + args + " >'" + (t / "out") +
-                          "' 2>'" + (t / "err") + "'";
-  const int raw = std::system(cmd.c_str());
-  CliResult r{WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
-  return r;
+  return run_shell("cd '" + cwd + "' && " + env + " '" + std::string(TELEINTENT_CLI) + "' " + args);
 }
 
 // Runs a command line of the repository's own tools (e.g. scripts/*.py), in the source folder.
 inline CliResult run_program(const std::string& cmdline) {
-  TempDir t;
-  const std::string cmd = "cd '" + std::string(TELEINTENT_SOURCE_DIR) + "' && " + cmdline + " >'" + (t / "out") + "' 2>'" +
-                          (t / "err") + "'";
-  const int raw = std::system(cmd.c_str());
-  return {WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw), read_file(t / "out"), read_file(t / "err")};
+  return run_shell("cd '" + std::string(TELEINTENT_SOURCE_DIR) + "' && " + cmdline);
 }
 
 // The one folder RUNS_DIR/<prefix>* (fails the test when there are 0 or 2+).
