@@ -58,8 +58,14 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
                         "Beta-LSTM recipe ablation", "| no blender hold-out |", "| thesis 7 features |",
                         "Shipped Beta-LSTM against a plain PyTorch reference", "| default test split | 10 |",
                         "| zoo: tremor | 7 |", "Shipped configs, trained on the operator zoo", "| zoo (seed 4): tremor |",
-                        "Shared autonomy in closed loop", "Assistance per operator style", "figures/fig_time_saved.png"})
+                        "Shared autonomy in closed loop", "Assistance per operator style", "figures/fig_time_saved.png",
+                        "| LSTM-MDN trained with the encoder mask as prior |", "| LSTM-MDN, hand only x encoder mask |",
+                        "| difference: trained with the mask prior - hand only |",
+                        "| difference: trained with the mask prior - hand only x encoder mask |", "eval_lstm_mdn_mask_prior-"})
     CHECK_THAT(md, Catch::Contains(s));
+  // the mask-prior stage takes the profile's train_lstm_mdn settings
+  CHECK_THAT(md, Catch::Contains("--set name=lstm_mdn_mask_prior --set model.encoder=true --set model.scene=mask "
+                                 "--set model.heads=0 --set model.mask_prior=true --set train.epochs=2"));
   CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_shipped --set data.file=" + out + "/data/pick_place_zoo.h5"));
   CHECK_THAT(testutil::read_file(out + "/tables/table_reference_lstm.csv"), Catch::Contains(",25.0,"));
   // the profile's transfer_styles picks the transfer stages: only tremor's ran

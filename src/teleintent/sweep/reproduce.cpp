@@ -21,6 +21,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
+#include "teleintent/core/stats.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
@@ -55,7 +56,7 @@ const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a
 const std::string kSweepTable = "table_4_1_feature_selection";
 const std::string kRecipeTable = "table_recipe_ablation";
 const std::string kAblationTable = "table_4_6_ablation";
-const std::string kWithEncoder = "lstm_mdn_encoder";
+const std::string kMaskPrior = "lstm_mdn_mask_prior";
 const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
 const std::string kReferenceTable = "table_reference_lstm";
@@ -208,13 +209,14 @@ const std::vector<Stage>& stages() {
         {"train_autoencoder", "train", "configs/models/autoencoder.yaml", {"data.file={out}/data/grasp.h5"}},
         {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
         {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
-        // Table 4.6 ablation: the same LSTM-MDN with the thesis's scene encoder, scored the same way
-        {"train_lstm_mdn_encoder", "train", "configs/models/lstm_mdn.yaml", {"name=" + kWithEncoder, "model.encoder=true"},
+        // Table 4.6 ablation: the same LSTM-MDN with the scene encoder, its decoded mask as the
+        // trained prior (docs/grasp.md: as the thesis's latent input the encoder loses on unseen scenes)
+        {"train_lstm_mdn_mask_prior", "train", "configs/models/lstm_mdn.yaml",
+         {"name=" + kMaskPrior, "model.encoder=true", "model.scene=mask", "model.heads=0", "model.mask_prior=true"},
          "train_lstm_mdn"},
-        {"eval_grasp_encoder", "eval", "configs/eval/grasp.yaml",
-         // its mask row is not in the ablation (that row is the hand-only network's): no decoding
-         {"name=eval_" + kWithEncoder, "eval.mdn_run=latest:" + kWithEncoder, "eval.plots=false", "eval.mask_posterior=false"},
-         "eval_grasp"},
+        // its prediction is the mask posterior row, so that stays on; no figures
+        {"eval_grasp_mask_prior", "eval", "configs/eval/grasp.yaml",
+         {"name=eval_" + kMaskPrior, "eval.mdn_run=latest:" + kMaskPrior, "eval.plots=false"}, "eval_grasp"},
         {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"}},
         // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
         {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, "sweep_feature_selection"},
@@ -332,29 +334,61 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
 
 namespace {
 
-// Table 4.6 ablation: the ray, the hand-only LSTM-MDN and the LSTM-MDN with the
-// scene encoder, from the two grasp evaluations (same episodes, same scoring).
-tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& with_encoder) {
+// The per-episode difference a - b of two evaluations of the same episodes
+// (results.json's episode rates), with the evaluation's bootstrap.
+stats::Interval paired_rates(const YAML::Node& a_eval, const YAML::Node& a, const YAML::Node& b_eval, const YAML::Node& b,
+                             const char* key) {
+  const auto names = [](const YAML::Node& e) {
+    return e["episode_names"] ? e["episode_names"].as<std::vector<std::string>>() : std::vector<std::string>{};
+  };
+  if (names(a_eval).empty() || names(a_eval) != names(b_eval))
+    throw DataError("reproduce: the grasp evaluations of the ablation scored different episodes (results.json episode_names)");
+  const auto x = a[key].as<std::vector<double>>(), y = b[key].as<std::vector<double>>();
+  if (x.size() != y.size() || x.size() != names(a_eval).size())
+    throw DataError(std::string("reproduce: results.json ") + key + " does not have one rate per episode");
+  std::vector<double> d(x.size());
+  for (size_t i = 0; i < d.size(); ++i) d[i] = x[i] - y[i];
+  return stats::bootstrap_mean(d, a_eval["bootstrap"]["seed"].as<uint64_t>(), a_eval["bootstrap"]["resamples"].as<int>());
+}
+
+// Table 4.6 ablation: the ray, the hand-only LSTM-MDN, its mixture times the
+// decoded mask, and the same network trained with that mask as its prior, from
+// the two grasp evaluations (same episodes, same scoring), with paired differences.
+tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& mask_prior) {
   tables::Table t{"Table 4.6 ablation - what the scene encoder adds (segment correct rate, %)",
                   {"Model", "All episode", "95 % CI", "Before contact", "95 % CI"},
                   {},
-                  "Mixture mean of each LSTM-MDN on the same episodes. Hand only: the shipped configs/models/lstm_mdn.yaml "
-                  "(model.encoder: false; the network of Table 4.6 above). + encoder: the same recipe with the thesis's "
-                  "frozen autoencoder latent as an input (model.encoder: true). x encoder mask: the hand-only network's "
-                  "mixture with the encoder's decoded object mask as a prior, the most probable pixel on an object "
-                  "(docs/grasp.md). Intervals: bootstrap over episodes. The encoder earns its place where a row with it "
-                  "is ahead of 'hand only' before contact."};
+                  "Hand only: the mixture mean of the shipped configs/models/lstm_mdn.yaml (model.encoder: false; the "
+                  "network of Table 4.6 above). x encoder mask: that mixture times the encoder's decoded object mask, "
+                  "the most probable pixel on an object, applied after training. Trained with the mask prior: the same "
+                  "hand-only network trained on the mixture x the pooled decoded mask, renormalised (model.encoder: "
+                  "true, scene: mask, heads: 0, mask_prior: true), its prediction read the same way. The thesis's use "
+                  "of the encoder, its latent as a network input, loses to hand only on scenes the models never saw; "
+                  "its numbers and commands are in docs/grasp.md. Intervals: bootstrap over episodes; rows starting "
+                  "with a difference are paired over the same episodes. The encoder earns its place where a row with "
+                  "it is ahead of 'hand only' before contact."};
   auto row = [&](const std::string& name, const YAML::Node& m) {
     auto ci = [&](const char* k) {
       return "[" + pc(yaml_number(m[k][0])) + ", " + pc(yaml_number(m[k][1])) + "]";
     };
     t.rows.push_back({name, pc(yaml_number(m["all"])), ci("all_ci"), pc(yaml_number(m["before_contact"])), ci("before_contact_ci")});
   };
+  const YAML::Node hand = hand_only["methods"]["mixture_mean"], post = hand_only["methods"]["mask_posterior"];
+  const YAML::Node trained = mask_prior["methods"]["mask_posterior"];
+  if (!post || !trained)
+    throw DataError("reproduce: a grasp evaluation of the ablation has no mask_posterior method (eval.mask_posterior: false?)");
   row("ray baseline", hand_only["methods"]["ray_baseline"]);
-  row("LSTM-MDN, hand only (shipped)", hand_only["methods"]["mixture_mean"]);
-  row("LSTM-MDN + encoder (thesis)", with_encoder["methods"]["mixture_mean"]);
-  // evaluations from before the method existed have no such entry
-  if (hand_only["methods"]["mask_posterior"]) row("LSTM-MDN, hand only x encoder mask", hand_only["methods"]["mask_posterior"]);
+  row("LSTM-MDN, hand only (shipped)", hand);
+  row("LSTM-MDN, hand only x encoder mask", post);
+  row("LSTM-MDN trained with the encoder mask as prior", trained);
+  auto diff = [&](const std::string& name, const YAML::Node& b) {
+    const auto a = paired_rates(mask_prior, trained, hand_only, b, "episode_all");
+    const auto c = paired_rates(mask_prior, trained, hand_only, b, "episode_before");
+    auto iv = [](const stats::Interval& i) { return "[" + pc(i.lo) + ", " + pc(i.hi) + "]"; };
+    t.rows.push_back({name, pc(a.estimate), iv(a), pc(c.estimate), iv(c)});
+  };
+  diff("difference: trained with the mask prior - hand only", hand);
+  diff("difference: trained with the mask prior - hand only x encoder mask", post);
   return t;
 }
 
@@ -507,8 +541,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   // ---- claims --------------------------------------------------------------
   const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
   const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
-  const std::string encoder_dir = latest_run(runs, "eval_" + kWithEncoder, "results.json");
-  ablation_table(gj, YAML::LoadFile(encoder_dir + "/results.json")).write(out + "/tables", kAblationTable);
+  const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
+  ablation_table(gj, YAML::LoadFile(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
@@ -608,7 +642,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   md << "\n## Files\n\n`manifest.json` lists the " << manifest_files(p).size()
      << " files this report must contain; `teleintent reproduce --check " << out
      << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << zoo_dir << "`, `"
-     << grasp_dir << "`, `" << encoder_dir << "`.\n";
+     << grasp_dir << "`, `" << prior_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
   const json::Json manifest = {{"profile", p.name}, {"commit", git_commit()}, {"files", manifest_files(p)}};
   write_file_atomic(out + "/manifest.json", json::text(manifest, 1));
