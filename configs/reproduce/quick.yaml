@@ -12,9 +12,9 @@ threads: 2
 jobs: 2
 shortened:
   - "Grasp dataset: 12 scene settings (96 episodes, test 16, val 16) instead of 60 (480): the autoencoder is the costliest stage."
-  - "Beta-LSTM: at most 10 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278)."
+  - "Beta-LSTM: at most 7 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278). At 10 epochs both quick Beta-LSTMs (default operator and zoo) had their best validation loss at epoch 6."
   - "Autoencoder: 5 epochs (thesis: 165)."
-  - "LSTM-MDN: at most 12 epochs (thesis: 45)."
+  - "LSTM-MDN: at most 8 epochs (thesis: 45). At 12 epochs the hand-only and the mask-prior network had their best validation loss at epochs 6 and 7."
   - "Table 4.1 sweep and the recipe ablation: 2 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
   - "Operator zoo: 350 episodes per file instead of 700 (the shipped models train on it)."
@@ -24,13 +24,13 @@ stages:
   simulate_grasp:
     set: {sim.scenes: 12, sim.splits.test_scenes: 2, sim.splits.val_scenes: 2}
   train_beta_lstm:
-    set: {train.epochs: 10}
+    set: {train.epochs: 7}
   train_blended_mlp:
     set: {train.epochs: 30}
   train_autoencoder:
     set: {train.epochs: 5}
   train_lstm_mdn:
-    set: {train.epochs: 12}
+    set: {train.epochs: 8}
   sweep_feature_selection:
     set: {set.train.epochs: 2}
   simulate_zoo:
