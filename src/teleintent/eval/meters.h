@@ -143,12 +143,7 @@ class EarlinessMeter {
 };
 
 // The mean per-episode difference a - b over the same episodes, with a
-// percentile bootstrap interval over episodes.
-inline stats::Interval paired_difference(const std::vector<double>& a, const std::vector<double>& b, uint64_t seed,
-                                         int resamples) {
-  std::vector<double> d(a.size());
-  for (size_t i = 0; i < d.size(); ++i) d[i] = a[i] - b[i];
-  return stats::bootstrap_mean(d, seed, resamples);
-}
+// percentile bootstrap interval over episodes (core/stats.h).
+using stats::paired_difference;
 
 }  // namespace teleintent::eval

@@ -346,9 +346,8 @@ stats::Interval paired_rates(const YAML::Node& a_eval, const YAML::Node& a, cons
   const auto x = a[key].as<std::vector<double>>(), y = b[key].as<std::vector<double>>();
   if (x.size() != y.size() || x.size() != names(a_eval).size())
     throw DataError(std::string("reproduce: results.json ") + key + " does not have one rate per episode");
-  std::vector<double> d(x.size());
-  for (size_t i = 0; i < d.size(); ++i) d[i] = x[i] - y[i];
-  return stats::bootstrap_mean(d, a_eval["bootstrap"]["seed"].as<uint64_t>(), a_eval["bootstrap"]["resamples"].as<int>());
+  return stats::paired_difference(x, y, a_eval["bootstrap"]["seed"].as<uint64_t>(),
+                                  a_eval["bootstrap"]["resamples"].as<int>());
 }
 
 // Table 4.6 ablation: the ray, the hand-only LSTM-MDN, its mixture times the
