@@ -279,7 +279,7 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
                                  ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
                                  : cfg.data.autoencoder_run;
   auto ae = runs::load_autoencoder_run(ae_dir);
-  const int64_t grid = runs::mdn_mask_grid(cfg.model, ae);  // a bad model.mask_grid fails before the run folder exists
+  runs::mdn_mask_grid(cfg.model, ae);  // a bad model.mask_grid fails before the run folder exists
   const std::string file = cfg.data.file.empty() ? ae.cfg.data.file : cfg.data.file;
   const auto ds = data::read_dataset(file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
@@ -287,8 +287,8 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   const std::string dir = open_run(cfg.common, yaml, resume);
   const int window = ae.cfg.data.window;
   const auto hand = cfg.data.hand_set();
-  auto tr = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.train), hand, nullptr, grid);
-  auto va = runs::cached_mdn_episodes(ae, runs::pick(ds, ds.splits.val), hand, nullptr, grid);
+  auto tr = runs::mdn_model_inputs(cfg.model, ae, runs::pick(ds, ds.splits.train), hand);
+  auto va = runs::mdn_model_inputs(cfg.model, ae, runs::pick(ds, ds.splits.val), hand);
   const auto [mean, sd] = runs::hand_moments(tr);  // from the training episodes only
   const int64_t latent = runs::mdn_latent_size(cfg.model, ae);
   spdlog::info("LSTM-MDN over frozen encoder {}: {} train / {} val episodes, latent {}, {} components", ae_dir, tr.size(),

@@ -285,8 +285,7 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
   s.with_mask = ec.mask_posterior;
   for (size_t m = 0; m < kMethods.size(); ++m)
     if (s.with_mask || m != method_index("mask_posterior")) s.methods.push_back(m);
-  const auto inputs =
-      runs::cached_mdn_episodes(ae, s.eps, s.mdn.cfg.data.hand_set(), nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, ae));
+  const auto inputs = runs::mdn_model_inputs(s.mdn.cfg.model, ae, s.eps, s.mdn.cfg.data.hand_set());
   s.ev.resize(s.eps.size());
   for (size_t i = 0; i < s.eps.size(); ++i) predict_grasp_episode(s, inputs[i], *s.eps[i], s.ev[i]);
 }
@@ -399,8 +398,8 @@ AutoencoderScores autoencoder_scores(runs::AutoencoderRun& ae, const std::vector
 // LSTM-MDN train-set NLL and MSE with dropout off (the checkpoint's training loss has dropout on).
 std::pair<double, double> mdn_train_losses(GraspScoring& s) {
   if (s.ds.splits.train.empty()) return {NAN, NAN};
-  const auto tin = runs::cached_mdn_episodes(s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train), s.mdn.cfg.data.hand_set(),
-                                             nullptr, runs::mdn_mask_grid(s.mdn.cfg.model, s.mdn.autoencoder));
+  const auto tin = runs::mdn_model_inputs(s.mdn.cfg.model, s.mdn.autoencoder, runs::pick(s.ds, s.ds.splits.train),
+                                          s.mdn.cfg.data.hand_set());
   double ns = 0, ms = 0;
   int64_t nr = 0;
   for (const auto& m : tin) {

@@ -167,6 +167,16 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   return fresh;
 }
 
+std::vector<MdnEpisode> mdn_model_inputs(const MdnModelConfig& m, AutoencoderRun& ae,
+                                         const std::vector<const data::Episode*>& eps, data::GraspHandSet hand) {
+  if (m.encoder) return cached_mdn_episodes(ae, eps, hand, nullptr, mdn_mask_grid(m, ae));
+  // a hand-only model reads no encoder output: skip the frames (and the cache) entirely
+  std::vector<MdnEpisode> out;
+  out.reserve(eps.size());
+  for (const auto* e : eps) out.push_back(mdn_inputs(*e, hand));
+  return out;
+}
+
 MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
                         const int64_t* idx, int64_t n, int window, const std::vector<float>& mean,
                         const std::vector<float>& sd) {

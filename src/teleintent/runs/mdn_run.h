@@ -118,6 +118,13 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
 // The cache file `cached_mdn_episodes` uses for these episodes.
 std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, int64_t mask_grid = 0);
 
+// What an MDN with model config `m` reads of these episodes: the cached
+// encoder features of its scene input (cached_mdn_episodes with
+// mdn_mask_grid), or, for a hand-only model (model.encoder false), the hand
+// features and labels alone, with an empty latent (T, 0) and no encoder pass.
+std::vector<MdnEpisode> mdn_model_inputs(const MdnModelConfig& m, AutoencoderRun& ae,
+                                         const std::vector<const data::Episode*>& eps, data::GraspHandSet hand);
+
 // One batch of windows (episode, end step): frozen latents (n, latent), the
 // last `window` hand-feature rows normalised with mean/sd (n, window, hand_dim),
 // targets (n, 2) and palm normals (n, 3).
