@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include "teleintent/sim/operator_style.h"
+#include "teleintent/sweep/grasp_ablation.h"
 #include "teleintent/sweep/reproduce.h"
 #include "test_util.h"
 
@@ -163,4 +164,61 @@ TEST_CASE("the transfer stages cover every operator style of the simulator", "[r
       ++transfer;
     }
   CHECK(transfer == 4);
+}
+
+namespace {
+// A grasp evaluation's results.json as the ablation reads it: four episodes, three methods.
+YAML::Node grasp_results(const std::vector<double>& mixture, const std::vector<double>& mask) {
+  YAML::Node r;
+  for (const char* n : {"ep_a", "ep_b", "ep_c", "ep_d"}) r["episode_names"].push_back(n);
+  r["bootstrap"]["seed"] = 7;
+  r["bootstrap"]["resamples"] = 500;
+  auto method = [&](const char* key, const std::vector<double>& rates) {
+    double mean = 0;
+    for (double v : rates) mean += v / double(rates.size());
+    YAML::Node m;
+    m["all"] = mean, m["before_contact"] = mean - 0.1;
+    for (double v : {mean - 0.05, mean + 0.05}) m["all_ci"].push_back(v), m["before_contact_ci"].push_back(v - 0.1);
+    for (double v : rates) m["episode_all"].push_back(v), m["episode_before"].push_back(v - 0.1);
+    r["methods"][key] = m;
+  };
+  method("ray_baseline", {0.4, 0.5, 0.5, 0.6});
+  method("mixture_mean", mixture);
+  if (!mask.empty()) method("mask_posterior", mask);
+  return r;
+}
+}  // namespace
+
+TEST_CASE("the Table 4.6 ablation pairs the two grasp evaluations and rejects mismatched ones", "[reproduce]") {
+  using teleintent::sweep::grasp_ablation_table;
+  const auto hand = grasp_results({0.6, 0.7, 0.5, 0.8}, {0.75, 0.75, 0.65, 0.85});
+  const auto prior = grasp_results({0.5, 0.5, 0.5, 0.5}, {0.9, 0.9, 0.8, 1.0});
+  const auto t = grasp_ablation_table(hand, prior);
+  REQUIRE(t.rows.size() == 6);
+  CHECK(t.rows[0] == std::vector<std::string>{"ray baseline", "50.0", "[45.0, 55.0]", "40.0", "[35.0, 45.0]"});
+  CHECK(t.rows[1][1] == "65.0");  // hand-only mixture mean
+  CHECK(t.rows[2][1] == "75.0");  // hand-only x mask
+  CHECK(t.rows[3][1] == "90.0");  // the mask-prior network's mask_posterior, not its mixture mean
+  // paired differences: the mean of per-episode differences (before contact shifts both by the same 0.1)
+  CHECK(t.rows[4][0] == "difference: trained with the mask prior - hand only");
+  CHECK(t.rows[4][1] == "25.0");
+  CHECK(t.rows[4][3] == "25.0");
+  CHECK(t.rows[5][1] == "15.0");
+  CHECK(t.rows[5][2] == "[15.0, 15.0]");  // every episode differs by exactly 0.15
+  CHECK(t.rows[4][2] != "[25.0, 25.0]");  // these differ per episode: a real interval
+  // an evaluation without the mask method
+  auto no_mask = grasp_results({0.6, 0.7, 0.5, 0.8}, {});
+  CHECK_THROWS_WITH(grasp_ablation_table(no_mask, prior), Catch::Contains("no mask_posterior method"));
+  CHECK_THROWS_WITH(grasp_ablation_table(hand, no_mask), Catch::Contains("no mask_posterior method"));
+  // other episodes, or none named
+  auto other = grasp_results({0.6, 0.7, 0.5, 0.8}, {0.7, 0.8, 0.6, 0.9});
+  other["episode_names"][3] = "ep_e";
+  CHECK_THROWS_WITH(grasp_ablation_table(other, prior), Catch::Contains("scored different episodes"));
+  auto unnamed = YAML::Clone(prior);
+  unnamed.remove("episode_names");
+  CHECK_THROWS_WITH(grasp_ablation_table(hand, unnamed), Catch::Contains("scored different episodes"));
+  // a rate list shorter than the episode list
+  auto short_rates = YAML::Clone(hand);
+  short_rates["methods"]["mixture_mean"]["episode_before"] = std::vector<double>{0.5, 0.6, 0.4};
+  CHECK_THROWS_WITH(grasp_ablation_table(short_rates, prior), Catch::Contains("episode_before does not have one rate per episode"));
 }

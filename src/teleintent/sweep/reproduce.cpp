@@ -21,10 +21,11 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
-#include "teleintent/core/stats.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
+#include "teleintent/sweep/grasp_ablation.h"
+#include "teleintent/sweep/report_yaml.h"
 #include "teleintent/sweep/sweep.h"
 
 namespace fs = std::filesystem;
@@ -105,15 +106,6 @@ std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
       for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
   }
   return a;
-}
-
-double yaml_number(const YAML::Node& n) {
-  if (!n || !n.IsScalar()) return NAN;
-  try {
-    return n.as<double>();
-  } catch (const YAML::Exception&) {
-    return NAN;  // "nan" as written by tables::fmt
-  }
 }
 
 std::string first_line_of(const std::string& file, const std::string& key) {
@@ -334,63 +326,6 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
 
 namespace {
 
-// The per-episode difference a - b of two evaluations of the same episodes
-// (results.json's episode rates), with the evaluation's bootstrap.
-stats::Interval paired_rates(const YAML::Node& a_eval, const YAML::Node& a, const YAML::Node& b_eval, const YAML::Node& b,
-                             const char* key) {
-  const auto names = [](const YAML::Node& e) {
-    return e["episode_names"] ? e["episode_names"].as<std::vector<std::string>>() : std::vector<std::string>{};
-  };
-  if (names(a_eval).empty() || names(a_eval) != names(b_eval))
-    throw DataError("reproduce: the grasp evaluations of the ablation scored different episodes (results.json episode_names)");
-  const auto x = a[key].as<std::vector<double>>(), y = b[key].as<std::vector<double>>();
-  if (x.size() != y.size() || x.size() != names(a_eval).size())
-    throw DataError(std::string("reproduce: results.json ") + key + " does not have one rate per episode");
-  return stats::paired_difference(x, y, a_eval["bootstrap"]["seed"].as<uint64_t>(),
-                                  a_eval["bootstrap"]["resamples"].as<int>());
-}
-
-// Table 4.6 ablation: the ray, the hand-only LSTM-MDN, its mixture times the
-// decoded mask, and the same network trained with that mask as its prior, from
-// the two grasp evaluations (same episodes, same scoring), with paired differences.
-tables::Table ablation_table(const YAML::Node& hand_only, const YAML::Node& mask_prior) {
-  tables::Table t{"Table 4.6 ablation - what the scene encoder adds (segment correct rate, %)",
-                  {"Model", "All episode", "95 % CI", "Before contact", "95 % CI"},
-                  {},
-                  "Hand only: the mixture mean of the shipped configs/models/lstm_mdn.yaml (model.encoder: false; the "
-                  "network of Table 4.6 above). x encoder mask: that mixture times the encoder's decoded object mask, "
-                  "the most probable pixel on an object, applied after training. Trained with the mask prior: the same "
-                  "hand-only network trained on the mixture x the pooled decoded mask, renormalised (model.encoder: "
-                  "true, scene: mask, heads: 0, mask_prior: true), its prediction read the same way. The thesis's use "
-                  "of the encoder, its latent as a network input, loses to hand only on scenes the models never saw; "
-                  "its numbers and commands are in docs/grasp.md. Intervals: bootstrap over episodes; rows starting "
-                  "with a difference are paired over the same episodes. The encoder earns its place where a row with "
-                  "it is ahead of 'hand only' before contact."};
-  auto row = [&](const std::string& name, const YAML::Node& m) {
-    auto ci = [&](const char* k) {
-      return "[" + pc(yaml_number(m[k][0])) + ", " + pc(yaml_number(m[k][1])) + "]";
-    };
-    t.rows.push_back({name, pc(yaml_number(m["all"])), ci("all_ci"), pc(yaml_number(m["before_contact"])), ci("before_contact_ci")});
-  };
-  const YAML::Node hand = hand_only["methods"]["mixture_mean"], post = hand_only["methods"]["mask_posterior"];
-  const YAML::Node trained = mask_prior["methods"]["mask_posterior"];
-  if (!post || !trained)
-    throw DataError("reproduce: a grasp evaluation of the ablation has no mask_posterior method (eval.mask_posterior: false?)");
-  row("ray baseline", hand_only["methods"]["ray_baseline"]);
-  row("LSTM-MDN, hand only (shipped)", hand);
-  row("LSTM-MDN, hand only x encoder mask", post);
-  row("LSTM-MDN trained with the encoder mask as prior", trained);
-  auto diff = [&](const std::string& name, const YAML::Node& b) {
-    const auto a = paired_rates(mask_prior, trained, hand_only, b, "episode_all");
-    const auto c = paired_rates(mask_prior, trained, hand_only, b, "episode_before");
-    auto iv = [](const stats::Interval& i) { return "[" + pc(i.lo) + ", " + pc(i.hi) + "]"; };
-    t.rows.push_back({name, pc(a.estimate), iv(a), pc(c.estimate), iv(c)});
-  };
-  diff("difference: trained with the mask prior - hand only", hand);
-  diff("difference: trained with the mask prior - hand only x encoder mask", post);
-  return t;
-}
-
 // Leave-one-style-out transfer: per held-out style, the models trained without
 // it and the shipped models (trained on the default operator only), scored on
 // the zoo file's episodes of that style.
@@ -541,7 +476,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
   const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
   const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
-  ablation_table(gj, YAML::LoadFile(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
+  grasp_ablation_table(gj, YAML::LoadFile(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
