@@ -120,6 +120,7 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK_THAT(testutil::read_file(ev + "/table_4_6_correct_rate.md"), Catch::Contains("Network x encoder mask: the pixel") &&
                                                                           !Catch::Contains("model.mask_prior"));
   CHECK(t46.find("nan") == std::string::npos);
+  CHECK_THAT(testutil::read_file(ev + "/table_4_5_lstm_mdn.md"), !Catch::Contains("model.mask_prior"));
   // without the mask method: the other methods' scores unchanged, no mask row, column or pair
   r = run_cli("eval --config configs/eval/grasp.yaml" + runs +
               " --set name=nomask --set eval.bootstrap=200 --set eval.plots=false --set eval.mask_posterior=false");

@@ -619,8 +619,10 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
                       prior_dir + " --set eval.plots=false --set eval.bootstrap=100");
     INFO(ev.err);
     REQUIRE(ev.status == 0);
-    CHECK_THAT(testutil::read_file(testutil::only_run(t / "prior_eval", "eval_grasp-") + "/table_4_6_correct_rate.md"),
+    const std::string prior_ev = testutil::only_run(t / "prior_eval", "eval_grasp-");
+    CHECK_THAT(testutil::read_file(prior_ev + "/table_4_6_correct_rate.md"),
                Catch::Contains("trained on that product (model.mask_prior)"));
+    CHECK_THAT(testutil::read_file(prior_ev + "/table_4_5_lstm_mdn.md"), Catch::Contains("NLLs are of its mixture alone"));
     // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
     for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
              {" --set model.mask_prior=true", "model.mask_prior: needs model.encoder: true and model.scene: mask"},

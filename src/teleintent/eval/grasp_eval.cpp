@@ -438,7 +438,11 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
             {},
             "NLL of the contact pixel in image-size units (x / W, y / H) under the mixture; MSE: squared error of the palm "
             "normal (sum over x, y, z). Both per step with dropout off, train = the train split, test = the " + n_eps +
-            ". The thesis's NLL has another scale (its pixel units are not given)."};
+            ". The thesis's NLL has another scale (its pixel units are not given)." +
+                std::string(s.mdn.cfg.model.mask_prior
+                                ? " This network was trained on the mixture x the decoded mask (model.mask_prior): both "
+                                  "NLLs are of its mixture alone, not of the masked density it was trained on."
+                                : "")};
   t45.rows.push_back({"LSTM-MDN", std::to_string(mdn.info.epochs_run), std::to_string(mdn.info.state.best_epoch),
                       std::to_string(mdn.cfg.train.batch_size), fmt(train_loss.first, 4), fmt(train_loss.second, 6),
                       fmt(res.test_nll, 4), fmt(res.test_mse, 6), fmt(training_seconds(mdn.dir), 1), "45",
