@@ -38,6 +38,13 @@ MdnEpisode mdn_inputs(const data::Episode& e, data::GraspHandSet set) {
   return m;
 }
 
+std::vector<MdnEpisode> hand_only_inputs(const std::vector<const data::Episode*>& eps, data::GraspHandSet hand) {
+  std::vector<MdnEpisode> out;
+  out.reserve(eps.size());
+  for (const auto* e : eps) out.push_back(mdn_inputs(*e, hand));
+  return out;
+}
+
 }  // namespace
 
 std::vector<MdnEpisode> prepare_mdn_episodes(models::ConvBiLstmAutoencoder& ae, const std::vector<const data::Episode*>& eps,
@@ -146,9 +153,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   const int64_t L = mask_grid > 0 ? mask_grid * mask_grid : 2 * ae.cfg.model.hidden;
   // hand features and labels are cheap and computed every time; only the
   // encoder output comes from the cache
-  std::vector<MdnEpisode> out;
-  out.reserve(eps.size());
-  for (const auto* e : eps) out.push_back(mdn_inputs(*e, hand));
+  auto out = hand_only_inputs(eps, hand);
   if (read_cache(path, out, L)) {
     spdlog::info("encoder features of {} episodes from the cache {}", eps.size(), path);
     if (hit) *hit = true;
@@ -170,11 +175,7 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
 std::vector<MdnEpisode> mdn_model_inputs(const MdnModelConfig& m, AutoencoderRun& ae,
                                          const std::vector<const data::Episode*>& eps, data::GraspHandSet hand) {
   if (m.encoder) return cached_mdn_episodes(ae, eps, hand, nullptr, mdn_mask_grid(m, ae));
-  // a hand-only model reads no encoder output: skip the frames (and the cache) entirely
-  std::vector<MdnEpisode> out;
-  out.reserve(eps.size());
-  for (const auto* e : eps) out.push_back(mdn_inputs(*e, hand));
-  return out;
+  return hand_only_inputs(eps, hand);  // a hand-only model reads no encoder output: no frames, no cache
 }
 
 MdnBatch make_mdn_batch(const std::vector<MdnEpisode>& eps, const std::vector<std::pair<int32_t, int32_t>>& w,
