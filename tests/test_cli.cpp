@@ -15,6 +15,18 @@ namespace {
 bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; }
 }  // namespace
 
+TEST_CASE("a bad TELEINTENT_MALLOC exits 2 with one line; system and tuned run", "[cli]") {
+  auto r = run_cli("--version", TELEINTENT_SOURCE_DIR, "TELEINTENT_MALLOC=fast");
+  CHECK(r.status == 2);
+  CHECK(one_line(r.err));
+  CHECK(r.err == "teleintent: error: environment variable TELEINTENT_MALLOC='fast': expected tuned or system\n");
+  CHECK(r.out.empty());
+  for (const char* ok : {"TELEINTENT_MALLOC=system", "TELEINTENT_MALLOC=tuned"}) {
+    INFO(ok);
+    CHECK(run_cli("--version", TELEINTENT_SOURCE_DIR, ok).status == 0);
+  }
+}
+
 TEST_CASE("help and version exit 0", "[cli]") {
   auto r = run_cli("--help");
   CHECK(r.status == 0);

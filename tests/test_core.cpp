@@ -1,8 +1,12 @@
 #include <catch2/catch.hpp>
+#include <malloc.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 
+#include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/plot.h"
@@ -118,6 +122,63 @@ TEST_CASE("thread settings reach torch and OpenBLAS", "[core]") {
   apply_thread_settings({1, 2});
   CHECK(blas_threads() == 2);
   apply_thread_settings({1, 1});
+}
+
+namespace {
+// Sets (or, for nullptr, removes) an environment variable for one scope.
+struct ScopedEnv {
+  std::string name;
+  std::string old;
+  bool had;
+  ScopedEnv(const char* n, const char* value) : name(n), had(std::getenv(n) != nullptr) {
+    if (had) old = std::getenv(n);
+    value ? ::setenv(n, value, 1) : ::unsetenv(n);
+  }
+  ~ScopedEnv() { had ? ::setenv(name.c_str(), old.c_str(), 1) : ::unsetenv(name.c_str()); }
+};
+}  // namespace
+
+TEST_CASE("the allocator tuning keeps blocks of training steps in the heap unless the environment says no", "[core]") {
+  ScopedEnv glibc("GLIBC_TUNABLES", nullptr);
+  {
+    ScopedEnv env("TELEINTENT_MALLOC", "sytem");
+    const auto a = tune_allocator();
+    CHECK(a.bad_value);
+    CHECK_FALSE(a.applied);
+    CHECK(a.reason == "environment variable TELEINTENT_MALLOC='sytem': expected tuned or system");
+  }
+  {
+    ScopedEnv env("TELEINTENT_MALLOC", "system");
+    const auto a = tune_allocator();
+    CHECK_FALSE(a.applied);
+    CHECK_FALSE(a.bad_value);
+    CHECK(allocator_tuning().reason == a.reason);
+  }
+  {
+    ScopedEnv env("TELEINTENT_MALLOC", nullptr);
+    ScopedEnv user("GLIBC_TUNABLES", "glibc.malloc.arena_max=2");
+    CHECK_FALSE(tune_allocator().applied);
+  }
+  ScopedEnv env("TELEINTENT_MALLOC", "tuned");
+  const auto a = tune_allocator();
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer's allocator replaces glibc's, and its mallopt refuses every setting.
+  CHECK_FALSE(a.applied);
+  CHECK(a.reason == "mallopt refused the thresholds (another allocator?): its defaults");
+  return;
+#endif
+  REQUIRE(a.applied);
+  CHECK(allocator_tuning().applied);
+  // glibc's own threshold never exceeds 32 MB: a 64 MB block would be mmapped
+  // and, once freed, unmapped. Tuned, it comes from the heap and stays there.
+  const std::size_t block = 64u << 20;
+  const auto mapped_before = ::mallinfo2().hblks;
+  void* p = std::malloc(block);
+  REQUIRE(p != nullptr);
+  std::memset(p, 1, block);
+  CHECK(::mallinfo2().hblks == mapped_before);
+  std::free(p);
+  CHECK(::mallinfo2().fordblks >= block);
 }
 
 TEST_CASE("content hashes are deterministic, sensitive to every byte and to the split of the input", "[core]") {

@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "common.h"
+#include "teleintent/core/allocator.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
@@ -85,6 +86,7 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
   spdlog::info("compute threads: torch intra-op {}, OpenBLAS {}", torch_threads(), blas_threads());
+  spdlog::debug("allocator: {}", allocator_tuning().reason);
   if (g_parallel) {
     const auto& p = g_parallel->options();
     spdlog::info("data-parallel rank 0 of {} ({}-style environment), rendezvous {}:{}, timeout {} s, buckets of {} MB", p.world,

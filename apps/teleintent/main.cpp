@@ -4,6 +4,7 @@
 #include <exception>
 
 #include "common.h"
+#include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/signals.h"
@@ -11,6 +12,10 @@
 
 int main(int argc, char** argv) {
   using namespace teleintent;
+  if (const auto a = tune_allocator(); a.bad_value) {  // before the first tensor: docs/performance.md "Allocator"
+    std::fprintf(stderr, "teleintent: error: %s\n", a.reason.c_str());
+    return kExitUsage;
+  }
   cli::set_argv(argc, argv);
   install_signal_cleanup();  // SIGINT / SIGTERM: remove temporary files, exit 130 / 143
   CLI::App app{"teleintent: predict a teleoperator's intent (target object, point of grasp) from hand motion"};

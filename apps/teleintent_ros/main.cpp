@@ -7,12 +7,17 @@
 #include <cstdio>
 
 #include "teleintent/assist/arbitration.h"
+#include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/threads.h"
 #include "teleintent/ros/node.h"
 
 int main(int argc, char** argv) {
   using namespace teleintent;
+  if (const auto a = tune_allocator(); a.bad_value) {  // docs/performance.md "Allocator"
+    std::fprintf(stderr, "teleintent_ros: error: %s\n", a.reason.c_str());
+    return kExitUsage;
+  }
   ::ros::init(argc, argv, "teleintent");  // removes the ROS arguments from argv
   CLI::App app{"teleintent_ros: object probabilities and RViz markers from live hand topics"};
   ros1::NodeOptions o;

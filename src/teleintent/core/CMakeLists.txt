@@ -1,5 +1,6 @@
 add_library(teleintent_core
   config.cpp
+  allocator.cpp
   error.cpp
   logging.cpp
   progress.cpp
