@@ -3,7 +3,7 @@
 // "Allocator"). By default glibc serves blocks above a threshold that adapts
 // up to 32 MB with mmap and trims the heap's free top above 2x that
 // threshold, so each step maps, zero-fills and unmaps the same few hundred MB
-// again: the autoencoder's training spent ~10 % of its CPU time in page faults.
+// again: 10 % of an autoencoder training epoch's CPU samples were page faults.
 #pragma once
 
 #include <string>
