@@ -24,6 +24,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -39,13 +40,16 @@ def run(cmd, variant):
     """Runs cmd with TELEINTENT_MALLOC=variant; returns its measurements."""
     env = dict(os.environ, TELEINTENT_MALLOC=variant)
     env.pop("GLIBC_TUNABLES", None)  # would override both variants
-    start = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.monotonic() - start
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
+    # stderr goes to a file, not a pipe: a child that logs more than a pipe
+    # holds would block on it while we wait for it to exit
+    with tempfile.TemporaryFile() as errfile:
+        start = time.monotonic()
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=errfile)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.monotonic() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        errfile.seek(0)
+        err = errfile.read().decode(errors="replace")
     if proc.returncode != 0:
         sys.exit("bench_allocator: %s failed (%d): %s" % (" ".join(cmd), proc.returncode, err.strip()[-400:]))
     return {"wall_s": wall, "user_s": usage.ru_utime, "sys_s": usage.ru_stime,
