@@ -1,10 +1,17 @@
-// `teleintent reproduce`: a tiny profile through all nine stages, the report,
-// its manifest and --check, resumption, and the error paths.
+// `teleintent reproduce`: a tiny profile through every stage, the report, its
+// manifest and --check, resumption, the error paths, the stages' inputs and
+// the scheduler that runs one-core stages side by side.
 #include <catch2/catch.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <map>
+#include <regex>
 
 #include "teleintent/sim/operator_style.h"
 #include "teleintent/sweep/grasp_ablation.h"
 #include "teleintent/sweep/reproduce.h"
+#include "teleintent/sweep/stage_scheduler.h"
 #include "test_util.h"
 
 using testutil::run_cli;
@@ -17,7 +24,7 @@ std::string tiny_profile(const std::string& out) {
   return "name: tiny\n"
          "description: test profile\n"
          "out: " + out + "\n"
-         "threads: 1\n"
+         "threads: 2\n"
          "jobs: 2\n"
          "shortened: [\"everything\"]\n"
          "transfer_styles: [tremor]\n"
@@ -75,6 +82,35 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(md, Catch::Contains("sim.operator.styles=[default, cautious, fast, curved, delayed, drift]"));
   // a profile setting of every transfer stage of a kind (transfer_train_beta_lstm) reaches tremor's
   CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_without_tremor") && Catch::Contains("train.patience=3"));
+  // one-core stages ran on one thread, two at a time; a two-core stage ran alone
+  CHECK_THAT(md, Catch::Contains("--config configs/models/beta_lstm.yaml --threads 1"));
+  CHECK_THAT(md, Catch::Contains("--config configs/models/autoencoder.yaml --threads 2"));
+  CHECK_THAT(md, Catch::Contains("stages (`--threads 1`) up to 2 side by side"));
+  {
+    struct Span {
+      std::string stage;
+      double start, end;
+      bool two_core;
+    };
+    std::vector<Span> spans;
+    const std::regex row(R"(\| (\w+) \| `([^`]*)` \| ([0-9.]+) \| ([0-9.]+) \|)");
+    for (auto it = std::sregex_iterator(md.begin(), md.end(), row); it != std::sregex_iterator(); ++it) {
+      const double start = std::stod((*it)[3]);
+      const std::string cmd = (*it)[2];
+      spans.push_back({(*it)[1], start, start + std::stod((*it)[4]), cmd.find("--threads 1") == std::string::npos});
+    }
+    REQUIRE(spans.size() == teleintent::sweep::profile_stages(teleintent::sweep::load_profile(t / "tiny.yaml", {})).size());
+    auto overlap = [](const Span& a, const Span& b) { return a.start < b.end - 0.1 && b.start < a.end - 0.1; };
+    int pairs = 0;
+    for (size_t i = 0; i < spans.size(); ++i)
+      for (size_t j = i + 1; j < spans.size(); ++j)
+        if (overlap(spans[i], spans[j])) {
+          INFO(spans[i].stage << " and " << spans[j].stage);
+          CHECK_FALSE((spans[i].two_core || spans[j].two_core));
+          ++pairs;
+        }
+    CHECK(pairs > 0);
+  }
   CHECK(fs::file_size(out + "/figures/fig_4_1a_correct_rate.png") > 1000);
   CHECK(fs::exists(out + "/tables/table_4_1_feature_selection.csv"));
   r = run_cli("reproduce --check " + out);
@@ -139,6 +175,10 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("key 'transfer_styles': expected operator styles"));
   CHECK_THAT(r.err, Catch::Contains("got 'sleepy'"));
+  testutil::write_file(t / "bad_side.yaml", "side_by_side: sometimes\n");
+  r = run_cli("reproduce --config " + (t / "bad_side.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("key 'side_by_side': expected true or false, got 'sometimes'"));
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
   // a stage that fails stops the run, names itself and its log, and leaves no report
@@ -151,6 +191,131 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK_THAT(r.err, Catch::Contains("logs/simulate_pick_place.log"));
   CHECK_FALSE(fs::exists(out + "/REPORT.md"));
   CHECK_FALSE(fs::exists(out + "/stages/simulate_pick_place.json"));
+  // the one-core stage that started beside it (the zoo's simulation, seconds of work) is stopped and named
+  CHECK_THAT(r.err, Catch::Contains("stopped beside it: simulate_zoo"));
+  CHECK_FALSE(fs::exists(out + "/stages/simulate_zoo.json"));
+  // one stage at a time: nothing started beside it
+  testutil::write_file(t / "failing_alone.yaml", "out: " + out + "\nside_by_side: false\n"
+                       "stages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");
+  r = run_cli("reproduce --config " + (t / "failing_alone.yaml"));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("stage simulate_pick_place failed"));
+  CHECK(r.err.find("stopped beside it") == std::string::npos);
+}
+
+TEST_CASE("every stage waits for the stages whose data files and runs it reads", "[reproduce]") {
+  using teleintent::sweep::stages;
+  const auto& all = stages();
+  std::map<std::string, size_t> index, file_from, run_from;
+  auto value = [](const std::string& kv) { return kv.substr(kv.find('=') + 1); };
+  for (size_t i = 0; i < all.size(); ++i) {
+    index[all[i].name] = i;
+    bool named = false;
+    for (const auto& kv : all[i].set) {
+      if (kv.rfind("out={out}/data/", 0) == 0) file_from[value(kv)] = i;
+      if (kv.rfind("name=", 0) == 0) run_from[value(kv)] = i, named = true;
+    }
+    if (all[i].command == "train" && !named) run_from[YAML::LoadFile(all[i].config)["name"].as<std::string>()] = i;
+  }
+  // what a base config reads by default: `latest` of the model its key names
+  const std::map<std::string, std::string> latest_of{{"lstm_run", "beta_lstm"}, {"blended_run", "blended_mlp"},
+                                                     {"autoencoder_run", "autoencoder"}, {"mdn_run", "lstm_mdn"}};
+  for (size_t i = 0; i < all.size(); ++i) {
+    const auto& st = all[i];
+    INFO(st.name);
+    // directly or through a stage it waits for
+    std::vector<char> upstream(all.size(), 0);
+    std::vector<size_t> todo{i};
+    while (!todo.empty()) {
+      const size_t j = todo.back();
+      todo.pop_back();
+      for (const auto& a : all[j].after)
+        if (index.count(a) && !upstream[index[a]]) upstream[index[a]] = 1, todo.push_back(index[a]);
+    }
+    auto waits_for = [&](size_t k) { return upstream[k] != 0; };
+    for (const auto& a : st.after) {
+      REQUIRE(index.count(a) == 1);
+      CHECK(index[a] < i);
+    }
+    std::vector<std::string> set_keys;
+    for (const auto& kv : st.set) {
+      set_keys.push_back(kv.substr(0, kv.find('=')));
+      const std::string v = value(kv);
+      if (kv.rfind("out=", 0) != 0 && v.rfind("{out}/data/", 0) == 0) {
+        INFO(kv);
+        REQUIRE(file_from.count(v) == 1);
+        CHECK(waits_for(file_from[v]));
+      }
+      if (v.rfind("latest:", 0) == 0) {
+        INFO(kv);
+        REQUIRE(run_from.count(v.substr(7)) == 1);
+        CHECK(waits_for(run_from[v.substr(7)]));
+      }
+    }
+    const YAML::Node cfg = YAML::LoadFile(st.config);
+    for (const auto& section : cfg)
+      if (section.second.IsMap())
+        for (const auto& kv : section.second) {
+          const std::string key = section.first.as<std::string>() + "." + kv.first.as<std::string>();
+          if (!kv.second.IsScalar() || kv.second.Scalar() != "latest" ||
+              std::find(set_keys.begin(), set_keys.end(), key) != set_keys.end())
+            continue;
+          INFO(key << ": latest");
+          REQUIRE(latest_of.count(kv.first.as<std::string>()) == 1);
+          CHECK(waits_for(run_from.at(latest_of.at(kv.first.as<std::string>()))));
+        }
+  }
+}
+
+TEST_CASE("the stage scheduler fills its cores in order, waits for inputs and stops on a failure", "[reproduce]") {
+  using namespace teleintent::sweep;
+  TempDir t;
+  const std::string sh = "/bin/sh";
+  int logs = 0;
+  auto job = [&](const std::string& script, std::vector<size_t> after, int cores) {
+    return Job{{"-c", script}, t / ("job" + std::to_string(logs++) + ".log"), std::move(after), cores, true};
+  };
+  std::vector<std::string> events;
+  JobEvents ev;
+  ev.started = [&](size_t i) { events.push_back("start " + std::to_string(i)); };
+  ev.finished = [&](size_t i, const JobResult&) { events.push_back("end " + std::to_string(i)); };
+  auto at = [&](const std::string& e) { return std::find(events.begin(), events.end(), e) - events.begin(); };
+  const std::string flag = t / "flag";
+  SECTION("a later one-core job starts beside a one-core job while a two-core one waits") {
+    // job 1 ends only once job 3 has run (it waits up to 20 s for the flag job 3 writes): job 3
+    // must start beside it, after job 0, ahead of job 2, which needs both cores
+    const std::vector<Job> jobs{job("true", {}, 1),
+                                job("i=0; while [ ! -f '" + flag + "' ] && [ $i -lt 400 ]; do sleep 0.05; i=$((i+1)); done; "
+                                    "test -f '" + flag + "'", {}, 1),
+                                job("true", {}, 2), job("touch '" + flag + "'", {0}, 1)};
+    const auto r = run_jobs(sh, jobs, 2, ev);
+    for (const auto& x : r) CHECK((x.ran && x.rc == 0));
+    CHECK(at("start 1") < at("end 0"));
+    CHECK(at("end 0") < at("start 3"));
+    CHECK(at("start 3") < at("end 1"));
+    CHECK(at("end 1") < at("start 2"));
+    CHECK(at("end 3") < at("start 2"));
+    CHECK(r[2].started_s >= r[1].started_s + r[1].seconds - 1e-9);
+  }
+  SECTION("on one core, one job at a time") {
+    const auto r = run_jobs(sh, {job("true", {}, 1), job("true", {}, 1), job("true", {}, 2)}, 1, ev);
+    CHECK(events == std::vector<std::string>{"start 0", "end 0", "start 1", "end 1", "start 2", "end 2"});
+  }
+  SECTION("a failed job stops the ones beside it and starts no other") {
+    size_t failed = 99;
+    const auto r = run_jobs(sh, {job("exit 3", {}, 1), job("sleep 30; touch '" + flag + "'", {}, 1), job("true", {0}, 1)},
+                            2, ev, &failed);
+    CHECK(failed == 0);
+    CHECK((r[0].ran && r[0].rc == 3));
+    CHECK((r[1].stopped && !r[1].ran));
+    CHECK_FALSE(r[2].ran);
+    CHECK(std::find(events.begin(), events.end(), "start 2") == events.end());
+    CHECK(std::find(events.begin(), events.end(), "end 0") == events.end());  // finished: success only
+    CHECK_FALSE(fs::exists(flag));
+  }
+  SECTION("a job may only wait for an earlier one") {
+    CHECK_THROWS_AS(run_jobs(sh, {job("true", {1}, 1), job("true", {}, 1)}, 2, ev), std::logic_error);
+  }
 }
 
 TEST_CASE("the transfer stages cover every operator style of the simulator", "[reproduce]") {

@@ -28,12 +28,10 @@ int run_reproduce(const ReproduceOptions& o) {
   auto p = sweep::load_profile(o.config.empty() ? sweep::profile_file(o.profile) : o.config, o.sets);
   if (!o.out.empty()) p.out = o.out;
   const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
-  double total = 0;
-  for (const auto& r : sweep::reproduce(p, binary, o.fresh)) {
+  const auto results = sweep::reproduce(p, binary, o.fresh);
+  for (const auto& r : results)
     std::printf("%-24s %8.1f s %8.0f MB  %s\n", r.stage.c_str(), r.seconds, r.peak_rss_mb, r.status.c_str());
-    total += r.seconds;
-  }
-  std::printf("report          %s/REPORT.md (%.1f min of stages)\n", p.out.c_str(), total / 60);
+  std::printf("report          %s/REPORT.md (%.1f min of stages)\n", p.out.c_str(), sweep::stages_wall_seconds(results) / 60);
   return 0;
 }
 }  // namespace

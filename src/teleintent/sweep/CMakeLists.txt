@@ -1,2 +1,2 @@
-add_library(teleintent_sweep sweep.cpp reproduce.cpp grasp_ablation.cpp report_yaml.cpp)
+add_library(teleintent_sweep sweep.cpp reproduce.cpp stage_scheduler.cpp grasp_ablation.cpp report_yaml.cpp)
 target_link_libraries(teleintent_sweep PUBLIC teleintent_core)

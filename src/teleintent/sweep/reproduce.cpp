@@ -1,31 +1,29 @@
 #include "teleintent/sweep/reproduce.h"
 
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
-#include <chrono>
 #include <cmath>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <regex>
 #include <sstream>
+#include <stdexcept>
 #include <thread>
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
-#include "teleintent/core/signals.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
 #include "teleintent/sweep/grasp_ablation.h"
 #include "teleintent/sweep/report_yaml.h"
+#include "teleintent/sweep/stage_scheduler.h"
 #include "teleintent/sweep/sweep.h"
 
 namespace fs = std::filesystem;
@@ -89,12 +87,16 @@ std::string with_out(std::string s, const std::string& out) {
   return s;
 }
 
+// Whether the stage runs on one thread, beside another (Stage::cores).
+bool one_core(const Stage& st, const Profile& p) { return p.side_by_side && st.cores == Cores::one; }
+
 std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
   std::vector<std::string> a{st.command};
   if (st.command == "sweep")
     a.insert(a.end(), {"--config", st.config, "--jobs", std::to_string(p.jobs), "--set", "set.data.file=" + p.out + "/data/pick_place.h5"});
   else
-    a.insert(a.end(), {"--config", st.config, "--threads", std::to_string(p.threads), "--set", "runs_dir=" + p.out + "/runs"});
+    a.insert(a.end(), {"--config", st.config, "--threads", std::to_string(one_core(st, p) ? 1 : p.threads), "--set",
+                       "runs_dir=" + p.out + "/runs"});
   if (st.command == "simulate" || st.command == "train") a.push_back("-q");  // their progress bars
   for (const auto& o : st.set) a.insert(a.end(), {"--set", with_out(o, p.out)});
   // the profile's settings of the mirrored stage, of all transfer stages of
@@ -167,6 +169,8 @@ const char* kBlended = "configs/models/blended_mlp.yaml";
 const char* kEvalTarget = "configs/eval/pick_place.yaml";
 const std::string kShippedLstm = "beta_lstm_shipped", kShippedBlend = "blended_mlp_shipped";
 
+constexpr Cores kOne = Cores::one, kAll = Cores::all;
+
 // Leave one style out: a zoo training set without `style` (its own seed, so
 // other scenes than the scored zoo file), the shipped LSTM and blender
 // recipes trained on it, scored on the zoo file's episodes of `style`.
@@ -176,64 +180,75 @@ void add_transfer_stages(std::vector<Stage>& s, const std::string& style) {
     if (o != style) others += (others.empty() ? "" : ", ") + o;
   const std::string data = "{out}/data/zoo_without_" + style + ".h5";
   const std::string lstm = "beta_lstm_without_" + style, blend = "blended_mlp_without_" + style;
-  s.push_back({"transfer_simulate_" + style, "simulate", kZoo,
-               {"out=" + data, "seed=3", "sim.episodes=467", "sim.operator.styles=[" + others + "]"}, "simulate_zoo", style});
-  s.push_back({"transfer_train_beta_lstm_" + style, "train", kBetaLstm, {"name=" + lstm, "data.file=" + data},
-               "train_beta_lstm", style});
-  s.push_back({"transfer_train_blended_mlp_" + style, "train", kBlended, {"name=" + blend, "blend.lstm_run=latest:" + lstm},
+  const std::string sim = "transfer_simulate_" + style, train = "transfer_train_beta_lstm_" + style,
+                    blender = "transfer_train_blended_mlp_" + style;
+  s.push_back({sim, "simulate", kZoo, {"out=" + data, "seed=3", "sim.episodes=467", "sim.operator.styles=[" + others + "]"},
+               {}, kOne, "simulate_zoo", style});
+  s.push_back({train, "train", kBetaLstm, {"name=" + lstm, "data.file=" + data}, {sim}, kOne, "train_beta_lstm", style});
+  s.push_back({blender, "train", kBlended, {"name=" + blend, "blend.lstm_run=latest:" + lstm}, {train}, kOne,
                "train_blended_mlp", style});
   s.push_back({"transfer_eval_" + style, "eval", kEvalTarget,
                {"name=eval_without_" + style, "eval.lstm_run=latest:" + lstm, "eval.blended_run=latest:" + blend,
                 "eval.file={out}/data/pick_place_zoo.h5", "eval.split=all", "eval.styles=[" + style + "]", "eval.plots=false"},
-               "eval_target", style});
+               {blender, "simulate_zoo"}, kOne, "eval_target", style});
 }
 
 }  // namespace
 
+// `after` names every stage whose outputs a stage reads, including the ones
+// its base config names (latest:beta_lstm in configs/models/blended_mlp.yaml,
+// the LSTM run's data file in the evaluations): a stage started too early
+// would read a missing or another run's folder.
 const std::vector<Stage>& stages() {
   static const std::vector<Stage> s = [] {
+    const std::string mdn = "train_lstm_mdn", ae = "train_autoencoder";
     std::vector<Stage> v{
-        {"simulate_pick_place", "simulate", "configs/sim/pick_place.yaml", {"out={out}/data/pick_place.h5"}},
-        {"simulate_grasp", "simulate", "configs/sim/grasp.yaml", {"out={out}/data/grasp.h5"}},
-        {"train_beta_lstm", "train", kBetaLstm, {"data.file={out}/data/pick_place.h5"}},
-        {"train_blended_mlp", "train", kBlended},
-        {"eval_target", "eval", kEvalTarget},
-        {"train_autoencoder", "train", "configs/models/autoencoder.yaml", {"data.file={out}/data/grasp.h5"}},
-        {"train_lstm_mdn", "train", "configs/models/lstm_mdn.yaml"},
-        {"eval_grasp", "eval", "configs/eval/grasp.yaml"},
+        {"simulate_pick_place", "simulate", "configs/sim/pick_place.yaml", {"out={out}/data/pick_place.h5"}, {}, kOne},
+        {"simulate_grasp", "simulate", "configs/sim/grasp.yaml", {"out={out}/data/grasp.h5"}, {}, kAll},
+        {"train_beta_lstm", "train", kBetaLstm, {"data.file={out}/data/pick_place.h5"}, {"simulate_pick_place"}, kOne},
+        {"train_blended_mlp", "train", kBlended, {}, {"train_beta_lstm"}, kOne},
+        {"eval_target", "eval", kEvalTarget, {}, {"train_beta_lstm", "train_blended_mlp"}, kOne},
+        {ae, "train", "configs/models/autoencoder.yaml", {"data.file={out}/data/grasp.h5"}, {"simulate_grasp"}, kAll},
+        {mdn, "train", "configs/models/lstm_mdn.yaml", {}, {ae}, kAll},
+        {"eval_grasp", "eval", "configs/eval/grasp.yaml", {}, {ae, mdn}, kAll},
         // Table 4.6 ablation: the same LSTM-MDN with the scene encoder, its decoded mask as the
         // trained prior (docs/grasp.md: as the thesis's latent input the encoder loses on unseen scenes)
         {"train_lstm_mdn_mask_prior", "train", "configs/models/lstm_mdn.yaml",
          {"name=" + kMaskPrior, "model.encoder=true", "model.scene=mask", "model.heads=0", "model.mask_prior=true"},
-         "train_lstm_mdn"},
+         {ae}, kAll, mdn},
         // its prediction is the mask posterior row, so that stays on; no figures
         {"eval_grasp_mask_prior", "eval", "configs/eval/grasp.yaml",
-         {"name=eval_" + kMaskPrior, "eval.mdn_run=latest:" + kMaskPrior, "eval.plots=false"}, "eval_grasp"},
-        {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"}},
+         {"name=eval_" + kMaskPrior, "eval.mdn_run=latest:" + kMaskPrior, "eval.plots=false"},
+         {ae, "train_lstm_mdn_mask_prior"}, kAll, "eval_grasp"},
+        {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"},
+         {"simulate_pick_place"}, kAll},
         // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
-        {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, "sweep_feature_selection"},
+        {"sweep_recipe", "sweep", "configs/sweeps/recipe.yaml", {"out={out}/sweeps/recipe"}, {"simulate_pick_place"}, kAll,
+         "sweep_feature_selection"},
         // the operator zoo: the shipped models per style, then leave one style out
-        {"simulate_zoo", "simulate", kZoo, {"out={out}/data/pick_place_zoo.h5"}},
+        {"simulate_zoo", "simulate", kZoo, {"out={out}/data/pick_place_zoo.h5"}, {}, kOne},
         {"eval_target_zoo", "eval", kEvalTarget,
          {"name=eval_pick_place_zoo", "eval.file={out}/data/pick_place_zoo.h5", "eval.split=all", "eval.plots=false"},
-         "eval_target"},
+         {"train_beta_lstm", "train_blended_mlp", "simulate_zoo"}, kOne, "eval_target"},
         // the shipped configs as shipped (trained on the zoo), scored on the default dataset's
         // test split and per style on a zoo file of other scenes (seed 4)
         {"train_beta_lstm_shipped", "train", kBetaLstm, {"name=" + kShippedLstm, "data.file={out}/data/pick_place_zoo.h5"},
-         "train_beta_lstm"},
-        {"train_blended_mlp_shipped", "train", kBlended,
-         {"name=" + kShippedBlend, "blend.lstm_run=latest:" + kShippedLstm}, "train_blended_mlp"},
+         {"simulate_zoo"}, kOne, "train_beta_lstm"},
+        {"train_blended_mlp_shipped", "train", kBlended, {"name=" + kShippedBlend, "blend.lstm_run=latest:" + kShippedLstm},
+         {"train_beta_lstm_shipped"}, kOne, "train_blended_mlp"},
         {"eval_target_shipped", "eval", kEvalTarget,
          {"name=eval_shipped", "eval.lstm_run=latest:" + kShippedLstm, "eval.blended_run=latest:" + kShippedBlend,
           "eval.file={out}/data/pick_place.h5", "eval.split=test", "eval.plots=false"},
-         "eval_target"},
-        {"simulate_zoo_test", "simulate", kZoo, {"out={out}/data/pick_place_zoo_test.h5", "seed=4"}, "simulate_zoo"},
+         {"simulate_pick_place", "train_beta_lstm_shipped", "train_blended_mlp_shipped"}, kOne, "eval_target"},
+        {"simulate_zoo_test", "simulate", kZoo, {"out={out}/data/pick_place_zoo_test.h5", "seed=4"}, {}, kOne,
+         "simulate_zoo"},
         {"eval_target_shipped_zoo", "eval", kEvalTarget,
          {"name=eval_shipped_zoo", "eval.lstm_run=latest:" + kShippedLstm, "eval.blended_run=latest:" + kShippedBlend,
           "eval.file={out}/data/pick_place_zoo_test.h5", "eval.split=all", "eval.plots=false"},
-         "eval_target"},
+         {"train_beta_lstm_shipped", "train_blended_mlp_shipped", "simulate_zoo_test"}, kOne, "eval_target"},
         // beyond the thesis: assistance driven by the shipped predictors, every operator style
-        {"assist", "assist", "configs/assist/zoo.yaml", {"assist.blended_run=latest:" + kShippedBlend}},
+        {"assist", "assist", "configs/assist/zoo.yaml", {"assist.blended_run=latest:" + kShippedBlend},
+         {"train_beta_lstm_shipped", "train_blended_mlp_shipped"}, kOne},
     };
     for (const auto& style : transfer_styles()) add_transfer_stages(v, style);
     return v;
@@ -256,13 +271,13 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   for (const auto& o : overrides) config::apply_override(root, o);
   Profile p;
   p.file = path;
-  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "shortened",
-                                              "transfer_styles", "reference_lstm", "stages"};
+  static const std::vector<std::string> known{"name", "description", "out", "threads", "jobs", "side_by_side",
+                                              "shortened", "transfer_styles", "reference_lstm", "stages"};
   for (const auto& kv : root) {
     const auto k = kv.first.as<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end())
-      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, shortened, transfer_styles, "
-                   "reference_lstm, stages)");
+      bad(path, k, "unknown key (expected one of: name, description, out, threads, jobs, side_by_side, shortened, "
+                   "transfer_styles, reference_lstm, stages)");
   }
   auto str = [&](const char* k, const std::string& def) {
     if (!root[k]) return def;
@@ -285,6 +300,11 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   p.out = str("out", "experiments/reproduce/" + p.name);
   p.threads = count("threads", 2);
   p.jobs = count("jobs", 2);
+  if (root["side_by_side"]) {
+    const std::string v = root["side_by_side"].IsScalar() ? root["side_by_side"].Scalar() : "";
+    if (v != "true" && v != "false") bad(path, "side_by_side", "expected true or false, got '" + v + "'");
+    p.side_by_side = v == "true";
+  }
   p.reference_lstm = str("reference_lstm", "");
   if (root["shortened"]) {
     if (!root["shortened"].IsSequence()) bad(path, "shortened", "expected a list of sentences");
@@ -517,21 +537,26 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   };
 
   // ---- REPORT.md -------------------------------------------------------------
-  double total = 0;
-  for (const auto& r : results) total += r.seconds;
+  double summed = 0;
+  for (const auto& r : results) summed += r.seconds;
   std::ostringstream md;
   md << "# Reproduction of the thesis - profile `" << p.name << "`\n\n";
   if (!p.description.empty()) md << p.description << "\n\n";
   md << "- Command: `teleintent reproduce --profile " << p.name << "` (profile file `" << p.file << "`, output `" << out
      << "`)\n- Commit: " << git_commit() << "\n- Written: " << now_utc() << "\n- Machine: " << machine()
      << "\n- Threads: " << p.threads << " per stage, sweep " << p.jobs << " workers x 1 thread"
+     << (p.side_by_side ? "; the one-core stages (`--threads 1`) up to " + std::to_string(p.threads) + " side by side" : "")
      << "\n- Seed: each config's `seed` (1 unless the profile overrides it)\n- Wall time of all stages: "
-     << tables::fmt(total / 60, 1) << " min (skipped stages count their first run)\n\n";
-  md << "## Stages\n\n| Stage | Command | Wall (s) | Peak RSS (MB) | Status | Commit |\n|---|---|---|---|---|---|\n";
+     << tables::fmt(stages_wall_seconds(results) / 60, 1) << " min from the first stage's start to the last one's end ("
+     << tables::fmt(summed / 60, 1) << " min summed over the stages; skipped stages count their first run)\n\n";
+  md << "## Stages\n\n| Stage | Command | Start (s) | Wall (s) | Peak RSS (MB) | Status | Commit |\n"
+        "|---|---|---|---|---|---|---|\n";
   for (const auto& r : results)
-    md << "| " << r.stage << " | `" << r.command << "` | " << tables::fmt(r.seconds, 1) << " | " << tables::fmt(r.peak_rss_mb, 0)
-       << " | " << r.status << " | " << r.commit << " |\n";
-  md << "\nPeak RSS: the stage process's maximum resident set (wait4; for the sweep, its largest worker). Logs: `" << out
+    md << "| " << r.stage << " | `" << r.command << "` | " << (r.started_s < 0 ? "-" : tables::fmt(r.started_s, 1)) << " | "
+       << tables::fmt(r.seconds, 1) << " | " << tables::fmt(r.peak_rss_mb, 0) << " | " << r.status << " | " << r.commit
+       << " |\n";
+  md << "\nStart: seconds after this run's first stage started (- for a stage skipped as done before). Peak RSS: the "
+        "stage process's maximum resident set (wait4; for the sweep, its largest worker). Logs: `" << out
      << "/logs/`.\n\n";
   if (!p.shortened.empty()) {
     md << "## What this profile shortens compared with the thesis\n\n";
@@ -584,6 +609,55 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
 
 }  // namespace
 
+namespace {
+
+// A stage finished before with this command and config: its record's figures.
+bool done_before(const Stage& st, const std::string& rec, StageResult& r) {
+  if (!fs::exists(rec)) return false;
+  try {
+    const YAML::Node y = YAML::LoadFile(rec);
+    if (y["rc"].as<int>() != 0 || y["command"].as<std::string>() != r.command) return false;
+    // records written before config hashes were kept (no key) only match on the command
+    if (y["config_hash"] && y["config_hash"].as<std::string>() != hex64(file_hash(st.config))) return false;
+    r.status = "skipped (done before)";
+    r.seconds = y["seconds"].as<double>();
+    r.peak_rss_mb = y["peak_rss_mb"].as<double>();
+    r.commit = y["commit"] ? y["commit"].as<std::string>() : "unknown";
+    return true;
+  } catch (const YAML::Exception&) {
+    return false;  // a damaged record: run the stage again
+  }
+}
+
+// The scheduler's jobs for stages first..end of `st`; `after` indices of the
+// stages that run (a skipped stage's outputs are there already).
+std::vector<Job> stage_jobs(const std::vector<Stage>& st, size_t first, const Profile& p,
+                            const std::vector<StageResult>& results) {
+  std::vector<Job> jobs;
+  for (size_t i = first; i < st.size(); ++i) {
+    Job j{stage_args(st[i], p), results[i].log, {}, one_core(st[i], p) ? 1 : p.threads, one_core(st[i], p)};
+    for (const auto& name : st[i].after) {
+      const auto it = std::find_if(st.begin(), st.end(), [&](const Stage& s) { return s.name == name; });
+      const size_t k = static_cast<size_t>(it - st.begin());
+      if (it == st.end() || k >= i)
+        throw std::logic_error("reproduce: stage " + st[i].name + " reads " + name + ", which is not an earlier stage");
+      if (k >= first) j.after.push_back(k - first);
+    }
+    jobs.push_back(std::move(j));
+  }
+  return jobs;
+}
+
+}  // namespace
+
+double stages_wall_seconds(const std::vector<StageResult>& results) {
+  double end = 0, skipped = 0;
+  for (const auto& r : results)
+    if (r.started_s < 0) skipped += r.seconds;
+    else end = std::max(end, r.started_s + r.seconds);
+  return end + skipped;
+}
+
 std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, bool fresh) {
   const auto run_stages = profile_stages(p);
   for (const auto& st : run_stages)
@@ -593,72 +667,57 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     for (const char* sub : {"runs", "sweeps", "stages", "logs", "data", "tables", "figures", "REPORT.md", "manifest.json"})
       fs::remove_all(p.out + "/" + sub);
   for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
-  std::vector<StageResult> results;
   const size_t n = run_stages.size();
-  bool reran = false;  // once a stage runs, every later one runs too (it reads the earlier one's outputs)
+  std::vector<StageResult> results(n);
+  size_t first = n;  // once a stage runs, every later one runs too (it may read the earlier one's outputs)
   for (size_t i = 0; i < n; ++i) {
-    const Stage& st = run_stages[i];
-    StageResult r;
-    r.stage = st.name;
-    const auto args = stage_args(st, p);
+    StageResult& r = results[i];
+    r.stage = run_stages[i].name;
     std::vector<std::string> shown{"teleintent"};
+    const auto args = stage_args(run_stages[i], p);
     shown.insert(shown.end(), args.begin(), args.end());
     r.command = shell_join(shown);
-    r.log = p.out + "/logs/" + st.name + ".log";
-    const std::string rec = p.out + "/stages/" + st.name + ".json";
-    if (fs::exists(rec)) {
-      try {
-        const YAML::Node y = YAML::LoadFile(rec);
-        if (!reran && y["rc"].as<int>() == 0 && y["command"].as<std::string>() == r.command &&
-            // records written before config hashes were kept (no key) only match on the command
-            (!y["config_hash"] || y["config_hash"].as<std::string>() == hex64(file_hash(st.config)))) {
-          r.status = "skipped (done before)";
-          r.seconds = y["seconds"].as<double>();
-          r.peak_rss_mb = y["peak_rss_mb"].as<double>();
-          r.commit = y["commit"] ? y["commit"].as<std::string>() : "unknown";
-          spdlog::info("stage {}/{} {}: done before, skipped", i + 1, n, st.name);
-          results.push_back(r);
-          continue;
-        }
-      } catch (const YAML::Exception&) {
-        // a damaged record: run the stage again
-      }
-    }
-    reran = true;
-    spdlog::info("stage {}/{} {}: {}", i + 1, n, st.name, r.command);
-    { std::ofstream truncate(r.log); }
-    const auto t0 = std::chrono::steady_clock::now();
-    const pid_t pid = spawn_process(binary, args, r.log, false);
-    int status = 0;
-    struct rusage ru {};
-    pid_t w;
-    while ((w = ::wait4(pid, &status, 0, &ru)) < 0 && errno == EINTR) {
-    }
-    unregister_child(pid);
-    if (w < 0) throw IoError("reproduce: lost the stage process of " + st.name + ": " + std::strerror(errno));
-    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    r.peak_rss_mb = ru.ru_maxrss / 1024.0;
-    r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    r.status = r.rc == 0 ? "done" : "failed (rc " + std::to_string(r.rc) + ")";
+    r.log = p.out + "/logs/" + r.stage + ".log";
+    if (first == n && done_before(run_stages[i], p.out + "/stages/" + r.stage + ".json", r))
+      spdlog::info("stage {}/{} {}: done before, skipped", i + 1, n, r.stage);
+    else if (first == n)
+      first = i;
+  }
+  const auto jobs = stage_jobs(run_stages, first, p, results);
+  for (const auto& j : jobs) std::ofstream truncate(j.log);
+  JobEvents events;
+  events.started = [&](size_t j) {
+    spdlog::info("stage {}/{} {}: {}", first + j + 1, n, results[first + j].stage, results[first + j].command);
+  };
+  events.finished = [&](size_t j, const JobResult& jr) {
+    const Stage& st = run_stages[first + j];
+    StageResult& r = results[first + j];
+    r.seconds = jr.seconds, r.peak_rss_mb = jr.peak_rss_mb, r.started_s = jr.started_s, r.rc = 0;
+    r.status = "done";
     r.commit = git_commit();
-    spdlog::info("stage {}/{} {}: {} in {:.1f} s, peak RSS {:.0f} MB", i + 1, n, st.name, r.status, r.seconds, r.peak_rss_mb);
-    if (r.rc != 0) {
-      std::string last, line;
-      std::ifstream lg(r.log);
-      while (std::getline(lg, line))
-        if (!line.empty()) last = line;
-      throw Error("reproduce: stage " + st.name + " failed (exit " + std::to_string(r.rc) + "): " + last +
-                      " (log: " + r.log + "; rerun to resume from this stage)", 1);
-    }
+    spdlog::info("stage {}/{} {}: done in {:.1f} s, peak RSS {:.0f} MB", first + j + 1, n, st.name, r.seconds, r.peak_rss_mb);
     const json::Json record = {{"stage", st.name},
                                {"command", r.command},
                                {"rc", 0},
                                {"seconds", json::number(r.seconds, 3)},
                                {"peak_rss_mb", json::number(r.peak_rss_mb, 1)},
-                               {"commit", git_commit()},
+                               {"commit", r.commit},
                                {"config_hash", hex64(file_hash(st.config))}};
-    write_file_atomic(rec, json::text(record));
-    results.push_back(r);
+    write_file_atomic(p.out + "/stages/" + st.name + ".json", json::text(record));
+  };
+  size_t failed = jobs.size();
+  const auto jr = run_jobs(binary, jobs, p.side_by_side ? p.threads : 1, events, &failed);
+  if (failed < jobs.size()) {
+    const StageResult& r = results[first + failed];
+    std::string last, line;
+    std::ifstream lg(r.log);
+    while (std::getline(lg, line))
+      if (!line.empty()) last = line;
+    std::string stopped;
+    for (size_t j = 0; j < jr.size(); ++j)
+      if (jr[j].stopped) stopped += (stopped.empty() ? "; stopped beside it: " : ", ") + results[first + j].stage;
+    throw Error("reproduce: stage " + r.stage + " failed (exit " + std::to_string(jr[failed].rc) + "): " + last +
+                    " (log: " + r.log + stopped + "; rerun to resume from this stage)", 1);
   }
   write_report(p, results);
   return results;

@@ -16,12 +16,22 @@
 
 namespace teleintent::sweep {
 
+// How many of the profile's cores a stage uses. `one`: stages measured no
+// faster on two threads than on one, with the same results (the Beta-LSTM and
+// blended-MLP trainings, the target evaluations, the pick-and-place
+// simulations, assistance; docs/reproduce.md); they run on one thread, two
+// side by side. `all`: the grasp stages (convolutions, which scale) and the
+// sweeps (their workers).
+enum class Cores { one, all };
+
 // The fixed pipeline; a profile only overrides keys of each stage's config.
 struct Stage {
   std::string name;     // e.g. train_beta_lstm
   std::string command;  // simulate | train | eval | sweep
   std::string config;   // base config, relative to the repository root
   std::vector<std::string> set = {};  // the stage's own KEY=VALUE overrides; "{out}" stands for the profile's output folder
+  std::vector<std::string> after = {};  // the earlier stages whose outputs (data files, run folders) it reads
+  Cores cores = Cores::all;
   std::string mirror = {};  // a stage whose profile settings this one takes first (ablation and transfer stages)
   std::string style = {};   // transfer stages: the operator style left out of training
 };
@@ -33,8 +43,9 @@ const std::vector<std::string>& transfer_styles();
 
 struct Profile {
   std::string file, name, description, out;
-  int threads = 2;  // compute threads of every stage but the sweep
+  int threads = 2;  // cores; compute threads of every stage but the sweep and the one-core stages
   int jobs = 2;     // sweep workers (one thread each)
+  bool side_by_side = true;  // one-core stages on one thread, as many at once as `threads` (false: one stage at a time)
   std::vector<std::string> shortened;                   // what the profile shortens compared with the thesis, and why
   std::vector<std::string> styles = transfer_styles();  // styles of the transfer table (profile key transfer_styles)
   std::string reference_lstm;  // JSON of scripts/reference_beta_lstm.py on this profile's data (profile key reference_lstm)
@@ -54,7 +65,12 @@ struct StageResult {
   std::string command, log, commit;  // commit the stage ran at
   int rc = 0;
   double seconds = 0, peak_rss_mb = 0;
+  double started_s = -1;  // start, seconds after this run's first stage started; -1 when skipped
 };
+// The wall time of the stages: from this run's first start to its last end,
+// plus the seconds of the skipped stages (their first run, as if it had run
+// alone). With stages side by side it is less than the sum of their seconds.
+double stages_wall_seconds(const std::vector<StageResult>& results);
 
 // Runs the stages not yet done (all of them with `fresh`), then writes the
 // report. Throws Error (exit 1) naming the stage and its log when one fails.
