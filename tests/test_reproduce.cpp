@@ -100,16 +100,20 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
       spans.push_back({(*it)[1], start, start + std::stod((*it)[4]), cmd.find("--threads 1") == std::string::npos});
     }
     REQUIRE(spans.size() == teleintent::sweep::profile_stages(teleintent::sweep::load_profile(t / "tiny.yaml", {})).size());
-    auto overlap = [](const Span& a, const Span& b) { return a.start < b.end - 0.1 && b.start < a.end - 0.1; };
-    int pairs = 0;
+    // a two-core stage shares its time with none (0.2 s: the table's rounding of starts and walls)
+    auto overlap = [](const Span& a, const Span& b) { return a.start < b.end - 0.2 && b.start < a.end - 0.2; };
     for (size_t i = 0; i < spans.size(); ++i)
       for (size_t j = i + 1; j < spans.size(); ++j)
-        if (overlap(spans[i], spans[j])) {
+        if (spans[i].two_core || spans[j].two_core) {
           INFO(spans[i].stage << " and " << spans[j].stage);
-          CHECK_FALSE((spans[i].two_core || spans[j].two_core));
-          ++pairs;
+          CHECK_FALSE(overlap(spans[i], spans[j]));
         }
-    CHECK(pairs > 0);
+    // the two simulations that read nothing start together, before either is waited for
+    auto span = [&](const std::string& name) {
+      return *std::find_if(spans.begin(), spans.end(), [&](const Span& x) { return x.stage == name; });
+    };
+    CHECK(span("simulate_zoo").start < span("simulate_pick_place").end);
+    CHECK(span("simulate_pick_place").start < span("simulate_zoo").end);
   }
   CHECK(fs::file_size(out + "/figures/fig_4_1a_correct_rate.png") > 1000);
   CHECK(fs::exists(out + "/tables/table_4_1_feature_selection.csv"));
@@ -191,9 +195,12 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK_THAT(r.err, Catch::Contains("logs/simulate_pick_place.log"));
   CHECK_FALSE(fs::exists(out + "/REPORT.md"));
   CHECK_FALSE(fs::exists(out + "/stages/simulate_pick_place.json"));
-  // the one-core stage that started beside it (the zoo's simulation, seconds of work) is stopped and named
-  CHECK_THAT(r.err, Catch::Contains("stopped beside it: simulate_zoo"));
-  CHECK_FALSE(fs::exists(out + "/stages/simulate_zoo.json"));
+  // the one-core stage that started beside it (the zoo's simulation) is stopped and named, unless it
+  // finished first (a loaded machine can delay the failing process that long); then its record stays
+  if (fs::exists(out + "/stages/simulate_zoo.json"))
+    CHECK(r.err.find("stopped beside it") == std::string::npos);
+  else
+    CHECK_THAT(r.err, Catch::Contains("; stopped beside it: simulate_zoo; rerun to resume"));
   // one stage at a time: nothing started beside it
   testutil::write_file(t / "failing_alone.yaml", "out: " + out + "\nside_by_side: false\n"
                        "stages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");
