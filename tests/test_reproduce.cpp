@@ -5,6 +5,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <csignal>
 #include <map>
 #include <regex>
 
@@ -319,6 +320,21 @@ TEST_CASE("the stage scheduler fills its cores in order, waits for inputs and st
     CHECK(std::find(events.begin(), events.end(), "start 2") == events.end());
     CHECK(std::find(events.begin(), events.end(), "end 0") == events.end());  // finished: success only
     CHECK_FALSE(fs::exists(flag));
+  }
+  SECTION("an event that throws stops the jobs still running before the error goes on") {
+    JobEvents throwing = ev;
+    throwing.finished = [](size_t, const JobResult&) { throw std::runtime_error("disk full"); };
+    // job 1 writes its pid, then sleeps; job 0 ends once that pid is there
+    const std::string pidfile = t / "pid";
+    CHECK_THROWS_WITH(run_jobs(sh,
+                               {job("while [ ! -s '" + pidfile + "' ]; do sleep 0.02; done", {}, 1),
+                                job("echo $$ > '" + pidfile + ".tmp' && mv '" + pidfile + ".tmp' '" + pidfile +
+                                        "'; sleep 30",
+                                    {}, 1)},
+                               2, throwing),
+                      "disk full");
+    const pid_t pid = std::stoi(testutil::read_file(pidfile));
+    CHECK(::kill(pid, 0) == -1);  // stopped and reaped, not left running
   }
   SECTION("a job may only wait for an earlier one") {
     CHECK_THROWS_AS(run_jobs(sh, {job("true", {1}, 1), job("true", {}, 1)}, 2, ev), std::logic_error);

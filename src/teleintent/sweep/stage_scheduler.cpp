@@ -51,47 +51,63 @@ std::vector<JobResult> run_jobs(const std::string& binary, const std::vector<Job
   auto ready = [&](size_t i) {
     return !started[i] && std::all_of(jobs[i].after.begin(), jobs[i].after.end(), [&](size_t a) { return done[a] != 0; });
   };
+  auto need = [&](size_t i) { return std::min(std::max(1, jobs[i].cores), cores); };
   auto launch_ready = [&] {
     for (size_t i = 0; i < jobs.size() && free > 0; ++i) {
-      const int need = std::min(std::max(1, jobs[i].cores), cores);
-      if (!ready(i) || need > free) continue;
+      if (!ready(i) || need(i) > free) continue;
       res[i].started_s = since(t0);
       const pid_t pid = spawn_process(binary, jobs[i].args, jobs[i].log, jobs[i].one_thread);
       running[pid] = i;
       started[i] = 1;
-      free -= need;
+      free -= need(i);
       if (events.started) events.started(i);
     }
   };
-  while (true) {
-    if (!stop) launch_ready();
-    if (running.empty()) break;
-    int status = 0;
-    struct rusage ru {};
-    const pid_t pid = wait_any(status, ru);
-    const auto it = running.find(pid);
-    if (it == running.end()) continue;  // not a stage (none are expected)
-    unregister_child(pid);
-    const size_t i = it->second;
-    running.erase(it);
-    free += std::min(std::max(1, jobs[i].cores), cores);
-    JobResult& r = res[i];
-    r.seconds = since(t0) - r.started_s;
-    r.peak_rss_mb = ru.ru_maxrss / 1024.0;
-    r.rc = exit_code(status);
-    if (stop) {  // stopped because another failed: not a result
-      r.stopped = true;
-      continue;
+  auto schedule_loop = [&] {
+    while (true) {
+      if (!stop) launch_ready();
+      if (running.empty()) break;
+      int status = 0;
+      struct rusage ru {};
+      const pid_t pid = wait_any(status, ru);
+      const auto it = running.find(pid);
+      if (it == running.end()) continue;  // not a stage (none are expected)
+      unregister_child(pid);
+      const size_t i = it->second;
+      running.erase(it);
+      free += need(i);
+      JobResult& r = res[i];
+      r.seconds = since(t0) - r.started_s;
+      r.peak_rss_mb = ru.ru_maxrss / 1024.0;
+      r.rc = exit_code(status);
+      if (stop) {  // stopped because another failed: not a result
+        r.stopped = true;
+        continue;
+      }
+      r.ran = true;
+      if (r.rc != 0) {
+        stop = true;
+        if (failed) *failed = i;
+        for (const auto& [other, j] : running) ::kill(other, SIGTERM);
+        continue;
+      }
+      done[i] = 1;
+      if (events.finished) events.finished(i, r);
     }
-    r.ran = true;
-    if (r.rc != 0) {
-      stop = true;
-      if (failed) *failed = i;
-      for (const auto& [other, j] : running) ::kill(other, SIGTERM);
-      continue;
+  };
+  // A stage that cannot start, or a record that cannot be written, ends the
+  // run: the stages still running are stopped and waited for, not orphaned.
+  try {
+    schedule_loop();
+  } catch (...) {
+    for (const auto& [pid, i] : running) ::kill(pid, SIGTERM);
+    for (const auto& [pid, i] : running) {
+      int status = 0;
+      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+      }
+      unregister_child(pid);
     }
-    done[i] = 1;
-    if (events.finished) events.finished(i, r);
+    throw;
   }
   return res;
 }

@@ -38,8 +38,9 @@ struct JobEvents {
 // `jobs`). When one fails (non-zero exit) no further job starts, the ones
 // running are stopped (SIGTERM) and waited for, and the failed one's result
 // has ran = true and its rc; `failed` (if given) gets its index. Throws
-// IoError when a process cannot start or be waited for, and logic_error for an
-// `after` index that is not an earlier job.
+// IoError when a process cannot start or be waited for, and passes on what an
+// event throws, after stopping and waiting for the jobs still running; throws
+// logic_error for an `after` index that is not an earlier job.
 std::vector<JobResult> run_jobs(const std::string& binary, const std::vector<Job>& jobs, int cores,
                                 const JobEvents& events, size_t* failed = nullptr);
 
