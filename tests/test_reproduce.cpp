@@ -129,21 +129,49 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(r.out, Catch::Contains("skipped (done before)"));
   CHECK(r.out.find(" done\n") == std::string::npos);
 
-  // a stage that runs again makes every later stage run again (they read its outputs)
-  fs::remove(out + "/stages/eval_grasp.json");
+  // a stage without a record runs again, and so does every stage that reads its outputs (directly or
+  // through another); the others, later in the list or not, stay skipped
+  const auto run_folders = [&] {  // the report's evaluation run folders: target, zoo, grasp, mask prior
+    const std::string md = testutil::read_file(out + "/REPORT.md");
+    std::vector<std::string> v;
+    const std::regex folder(R"(`[^`]*/runs/(eval_[a-z_]+-[0-9-]+)`)");
+    const auto from = md.find("Evaluation run folders:");
+    for (auto it = std::sregex_iterator(md.begin() + static_cast<long>(from), md.end(), folder); it != std::sregex_iterator();
+         ++it)
+      v.push_back((*it)[1]);
+    return v;
+  };
+  const auto folders_before = run_folders();
+  REQUIRE(folders_before.size() == 4);
+  fs::remove(out + "/stages/train_lstm_mdn.json");
   r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  INFO(r.err);
   REQUIRE(r.status == 0);
-  CHECK_THAT(r.out, Catch::Contains("train_lstm_mdn") );
-  CHECK(r.out.find("eval_grasp") < r.out.find("sweep_feature_selection"));
   {
     const auto line = [&](const std::string& stage) {
-      const auto p = r.out.find(stage);
-      return r.out.substr(p, r.out.find('\n', p) - p);
+      const std::string text = "\n" + r.out;  // one line per stage: its name, padded, first
+      const auto p = text.find("\n" + stage + " ");
+      REQUIRE(p != std::string::npos);
+      return text.substr(p + 1, text.find('\n', p + 1) - p - 1);
     };
-    CHECK_THAT(line("train_lstm_mdn"), Catch::Contains("skipped"));
+    CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
-    CHECK_THAT(line("sweep_feature_selection"), Catch::EndsWith("done"));
+    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "eval_grasp_mask_prior",
+                                "sweep_feature_selection", "simulate_zoo", "assist"}) {
+      INFO(skipped);
+      CHECK_THAT(line(skipped), Catch::Contains("skipped"));
+    }
   }
+  // the rewritten report names the new grasp evaluation, and the other evaluations as before
+  const auto folders_after = run_folders();
+  REQUIRE(folders_after.size() == 4);
+  CHECK(folders_after[0] == folders_before[0]);
+  CHECK(folders_after[1] == folders_before[1]);
+  CHECK(folders_after[2] != folders_before[2]);
+  CHECK(folders_after[3] == folders_before[3]);
+  CHECK(fs::exists(out + "/stages/train_lstm_mdn.json"));
+  r = run_cli("reproduce --check " + out);
+  CHECK(r.status == 0);
 
   // --check fails on a NaN cell and on a missing file, naming them
   const std::string csv = out + "/tables/table_4_6_correct_rate.csv";

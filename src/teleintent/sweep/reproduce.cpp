@@ -629,19 +629,25 @@ bool done_before(const Stage& st, const std::string& rec, StageResult& r) {
   }
 }
 
-// The scheduler's jobs for stages first..end of `st`; `after` indices of the
-// stages that run (a skipped stage's outputs are there already).
-std::vector<Job> stage_jobs(const std::vector<Stage>& st, size_t first, const Profile& p,
+// The index of the stage named `name`, which stage i reads: it must come earlier.
+size_t input_stage(const std::vector<Stage>& st, size_t i, const std::string& name) {
+  const auto it = std::find_if(st.begin(), st.end(), [&](const Stage& s) { return s.name == name; });
+  const size_t k = static_cast<size_t>(it - st.begin());
+  if (it == st.end() || k >= i)
+    throw std::logic_error("reproduce: stage " + st[i].name + " reads " + name + ", which is not an earlier stage");
+  return k;
+}
+
+// The scheduler's jobs for the stages `runs` (indices in `st`, ascending);
+// `after` only on stages that run (a skipped stage's outputs are there already).
+std::vector<Job> stage_jobs(const std::vector<Stage>& st, const std::vector<size_t>& runs, const Profile& p,
                             const std::vector<StageResult>& results) {
   std::vector<Job> jobs;
-  for (size_t i = first; i < st.size(); ++i) {
+  for (const size_t i : runs) {
     Job j{stage_args(st[i], p), results[i].log, {}, one_core(st[i], p) ? 1 : p.threads, one_core(st[i], p)};
     for (const auto& name : st[i].after) {
-      const auto it = std::find_if(st.begin(), st.end(), [&](const Stage& s) { return s.name == name; });
-      const size_t k = static_cast<size_t>(it - st.begin());
-      if (it == st.end() || k >= i)
-        throw std::logic_error("reproduce: stage " + st[i].name + " reads " + name + ", which is not an earlier stage");
-      if (k >= first) j.after.push_back(k - first);
+      const auto at = std::find(runs.begin(), runs.end(), input_stage(st, i, name));
+      if (at != runs.end()) j.after.push_back(static_cast<size_t>(at - runs.begin()));
     }
     jobs.push_back(std::move(j));
   }
@@ -669,7 +675,9 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
   for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
   const size_t n = run_stages.size();
   std::vector<StageResult> results(n);
-  size_t first = n;  // once a stage runs, every later one runs too (it may read the earlier one's outputs)
+  // A stage runs when it has no record of this command and config, or when a
+  // stage whose outputs it reads runs (`after`; then it would read new outputs).
+  std::vector<size_t> runs;
   for (size_t i = 0; i < n; ++i) {
     StageResult& r = results[i];
     r.stage = run_stages[i].name;
@@ -678,24 +686,27 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     shown.insert(shown.end(), args.begin(), args.end());
     r.command = shell_join(shown);
     r.log = p.out + "/logs/" + r.stage + ".log";
-    if (first == n && done_before(run_stages[i], p.out + "/stages/" + r.stage + ".json", r))
+    const bool input_runs = std::any_of(run_stages[i].after.begin(), run_stages[i].after.end(), [&](const auto& name) {
+      return std::find(runs.begin(), runs.end(), input_stage(run_stages, i, name)) != runs.end();
+    });
+    if (!input_runs && done_before(run_stages[i], p.out + "/stages/" + r.stage + ".json", r))
       spdlog::info("stage {}/{} {}: done before, skipped", i + 1, n, r.stage);
-    else if (first == n)
-      first = i;
+    else
+      runs.push_back(i);
   }
-  const auto jobs = stage_jobs(run_stages, first, p, results);
+  const auto jobs = stage_jobs(run_stages, runs, p, results);
   for (const auto& j : jobs) std::ofstream truncate(j.log);
   JobEvents events;
   events.started = [&](size_t j) {
-    spdlog::info("stage {}/{} {}: {}", first + j + 1, n, results[first + j].stage, results[first + j].command);
+    spdlog::info("stage {}/{} {}: {}", runs[j] + 1, n, results[runs[j]].stage, results[runs[j]].command);
   };
   events.finished = [&](size_t j, const JobResult& jr) {
-    const Stage& st = run_stages[first + j];
-    StageResult& r = results[first + j];
+    const Stage& st = run_stages[runs[j]];
+    StageResult& r = results[runs[j]];
     r.seconds = jr.seconds, r.peak_rss_mb = jr.peak_rss_mb, r.started_s = jr.started_s, r.rc = 0;
     r.status = "done";
     r.commit = git_commit();
-    spdlog::info("stage {}/{} {}: done in {:.1f} s, peak RSS {:.0f} MB", first + j + 1, n, st.name, r.seconds, r.peak_rss_mb);
+    spdlog::info("stage {}/{} {}: done in {:.1f} s, peak RSS {:.0f} MB", runs[j] + 1, n, st.name, r.seconds, r.peak_rss_mb);
     const json::Json record = {{"stage", st.name},
                                {"command", r.command},
                                {"rc", 0},
@@ -708,16 +719,16 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
   size_t failed = jobs.size();
   const auto jr = run_jobs(binary, jobs, p.side_by_side ? p.threads : 1, events, &failed);
   if (failed < jobs.size()) {
-    const StageResult& r = results[first + failed];
+    const StageResult& r = results[runs[failed]];
     std::string last, line;
     std::ifstream lg(r.log);
     while (std::getline(lg, line))
       if (!line.empty()) last = line;
     std::string stopped;
     for (size_t j = 0; j < jr.size(); ++j)
-      if (jr[j].stopped) stopped += (stopped.empty() ? "; stopped beside it: " : ", ") + results[first + j].stage;
+      if (jr[j].stopped) stopped += (stopped.empty() ? "; stopped beside it: " : ", ") + results[runs[j]].stage;
     throw Error("reproduce: stage " + r.stage + " failed (exit " + std::to_string(jr[failed].rc) + "): " + last +
-                    " (log: " + r.log + stopped + "; rerun to resume from this stage)", 1);
+                    " (log: " + r.log + stopped + "; rerun to resume: stages done are skipped)", 1);
   }
   write_report(p, results);
   return results;
