@@ -426,6 +426,14 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
                           "onset_episodes", "onset_s", "onset_right"})
       CHECK(row.contains(k));
   }
+  // the trajectory and alpha figures show every predictor once, with the config's figure_arbitration (handover)
+  for (const char* gp : {"/fig_trajectories.gp", "/fig_alpha.gp"}) {
+    const std::string script = testutil::read_file(dir + gp);
+    INFO(gp);
+    for (const char* title : {"'none'", "'baseline (handover)'", "'lstm (handover)'", "'blended (handover)'", "'oracle (handover)'"})
+      CHECK_THAT(script, Catch::Contains(title));
+    CHECK(script.find("(ramp)") == std::string::npos);
+  }
   CHECK(rows[0].at("onset_episodes") == 0);  // none: never assisted, so no onset
   CHECK(rows[0].at("onset_s").is_null());
   for (const auto& row : rows)
@@ -462,6 +470,10 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.arbitrations=[max]");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("assist.arbitrations"));
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs +
+              " --set name=bad --set assist.arbitrations=[ramp] --set assist.figure_arbitration=handover");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("assist.figure_arbitration") && Catch::Contains("one of the arbitrations listed"));
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set sim.scene.num_objects=4");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("sim.scene.num_objects"));

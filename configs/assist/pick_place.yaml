@@ -11,6 +11,7 @@ assist:
   scene_seed: 11             # not a seed of the training data (pick_place.yaml: 1, zoo: 2)
   predictors: [none, baseline, lstm, blended, oracle]
   arbitrations: [ramp, entropy, concentration, handover]
+  figure_arbitration: handover  # the figures' rows: the arbitration under which the learned predictors save time
   arbitration:
     alpha_max: 0.7
     p_lo: 0.4

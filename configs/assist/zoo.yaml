@@ -13,6 +13,7 @@ assist:
   scene_seed: 11
   predictors: [none, baseline, lstm, blended, oracle]
   arbitrations: [ramp, entropy, concentration, handover]
+  figure_arbitration: handover  # the figures' rows: the arbitration under which the learned predictors save time
 sim:
   rate_hz: 60
   scene:

@@ -211,8 +211,9 @@ std::string plot_time_saved(const std::string& out, const AssistResult& res) {
   return out + "/fig_time_saved.png";
 }
 
-// Episode 0's gripper path per row (the first arbitration of each predictor) and its alpha over time.
-std::vector<std::string> plot_example(const std::string& out, const std::vector<RowRuns>& runs, const data::Scene& scene) {
+// Episode 0's gripper path per predictor (its row with `arbitration`) and its alpha over time.
+std::vector<std::string> plot_example(const std::string& out, const std::vector<RowRuns>& runs, const data::Scene& scene,
+                                      const std::string& arbitration) {
   std::string traj = "plot 'fig_assist_scene_obstacles.dat' u 1:2:3 w circles fs solid 0.5 lc rgb '#3060d0' title 'obstacles', "
                      "'fig_assist_scene_objects.dat' u 1:2:3 w circles fs solid 0.3 lc rgb '#30a030' title 'objects'";
   std::string alpha = "plot ";
@@ -222,10 +223,8 @@ std::vector<std::string> plot_example(const std::string& out, const std::vector<
   if (scene.obstacles.empty()) obst << "NaN NaN NaN\n";
   write_file_atomic(out + "/fig_assist_scene_objects.dat", objs.str());
   write_file_atomic(out + "/fig_assist_scene_obstacles.dat", obst.str());
-  std::vector<std::string> seen;
   for (const auto& r : runs) {
-    if (std::find(seen.begin(), seen.end(), r.predictor) != seen.end() || r.outcomes.empty()) continue;
-    seen.push_back(r.predictor);
+    if ((r.arbitration != "-" && r.arbitration != arbitration) || r.outcomes.empty()) continue;
     std::ostringstream d;
     for (const auto& p : r.outcomes[0].trace) d << p.t << ' ' << p.effector.x << ' ' << p.effector.y << ' ' << p.alpha << '\n';
     const std::string name = "fig_assist_" + plot::file_name(r.predictor) + ".dat";
@@ -304,7 +303,8 @@ AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
   if (ac.plots) {
     res.files.push_back(plot_time_saved(out, res));
     const auto scene = sim::simulate_pick_place_episode(cfg.sim, static_cast<uint64_t>(ac.scene_seed), 0).episode.scene;
-    for (const auto& f : plot_example(out, runs, scene)) res.files.push_back(f);
+    const std::string& shown = ac.figure_arbitration.empty() ? ac.arbitrations.front() : ac.figure_arbitration;
+    for (const auto& f : plot_example(out, runs, scene, shown)) res.files.push_back(f);
   }
   write_report(out, cfg, tables, res);
   return res;

@@ -2,6 +2,7 @@
 // predictor x arbitration, scored against no assistance on the same scenes,
 // written as assist_results.json, tables, REPORT.md and figures.
 #pragma once
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,7 @@ struct AssistConfig {
   ArbitrationParams arbitration;
   int bootstrap = 2000;
   bool plots = true;
+  std::string figure_arbitration;  // the rows of the trajectory and alpha figures ("": the first of arbitrations)
   template <class V>
   void visit(V& v) {
     v("blended_run", blended_run, "blended-MLP run folder of the learned predictors (its Beta-LSTM run is found from it), 'latest' or 'latest:NAME'");
@@ -37,6 +39,11 @@ struct AssistConfig {
     v.section("arbitration", arbitration);
     v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
     v("plots", plots, "draw the figures (gnuplot)");
+    v("figure_arbitration", figure_arbitration,
+      "arbitration whose rows the trajectory and alpha figures show (empty: the first of arbitrations)");
+    v.require(figure_arbitration.empty() ||
+                  std::find(arbitrations.begin(), arbitrations.end(), figure_arbitration) != arbitrations.end(),
+              "figure_arbitration", "empty or one of the arbitrations listed in arbitrations");
   }
 };
 
