@@ -463,6 +463,10 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   }
   CHECK(per_style.size() >= 3);
   CHECK(scenes == 14);
+  // the figures' arbitration not run (the shipped handover, with arbitrations [entropy]): the first listed
+  REQUIRE(run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=fig --set assist.episodes=2"
+                  " --set assist.predictors=[none,oracle] --set assist.arbitrations=[entropy]").status == 0);
+  CHECK_THAT(testutil::read_file(testutil::only_run(t / "runs", "fig-") + "/fig_alpha.gp"), Catch::Contains("'oracle (entropy)'"));
   // bad input: a predictor list without the reference, an unknown arbitration; nothing is written
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.predictors=[oracle]");
   CHECK(r.status == 2);
@@ -470,10 +474,9 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.arbitrations=[max]");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("assist.arbitrations"));
-  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs +
-              " --set name=bad --set assist.arbitrations=[ramp] --set assist.figure_arbitration=handover");
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.figure_arbitration=handovr");
   CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("assist.figure_arbitration") && Catch::Contains("one of the arbitrations listed"));
+  CHECK_THAT(r.err, Catch::Contains("assist.figure_arbitration") && Catch::Contains("an arbitration: ramp, entropy"));
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set sim.scene.num_objects=4");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("sim.scene.num_objects"));

@@ -303,7 +303,8 @@ AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
   if (ac.plots) {
     res.files.push_back(plot_time_saved(out, res));
     const auto scene = sim::simulate_pick_place_episode(cfg.sim, static_cast<uint64_t>(ac.scene_seed), 0).episode.scene;
-    const std::string& shown = ac.figure_arbitration.empty() ? ac.arbitrations.front() : ac.figure_arbitration;
+    const bool listed = std::find(ac.arbitrations.begin(), ac.arbitrations.end(), ac.figure_arbitration) != ac.arbitrations.end();
+    const std::string& shown = listed ? ac.figure_arbitration : ac.arbitrations.front();
     for (const auto& f : plot_example(out, runs, scene, shown)) res.files.push_back(f);
   }
   write_report(out, cfg, tables, res);

@@ -23,7 +23,7 @@ struct AssistConfig {
   ArbitrationParams arbitration;
   int bootstrap = 2000;
   bool plots = true;
-  std::string figure_arbitration;  // the rows of the trajectory and alpha figures ("": the first of arbitrations)
+  std::string figure_arbitration;  // the rows of the trajectory and alpha figures (not listed or "": the first listed)
   template <class V>
   void visit(V& v) {
     v("blended_run", blended_run, "blended-MLP run folder of the learned predictors (its Beta-LSTM run is found from it), 'latest' or 'latest:NAME'");
@@ -40,10 +40,11 @@ struct AssistConfig {
     v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
     v("plots", plots, "draw the figures (gnuplot)");
     v("figure_arbitration", figure_arbitration,
-      "arbitration whose rows the trajectory and alpha figures show (empty: the first of arbitrations)");
-    v.require(figure_arbitration.empty() ||
-                  std::find(arbitrations.begin(), arbitrations.end(), figure_arbitration) != arbitrations.end(),
-              "figure_arbitration", "empty or one of the arbitrations listed in arbitrations");
+      "arbitration whose rows the trajectory and alpha figures show, when listed in arbitrations (otherwise, or "
+      "empty: the first listed)");
+    v.require(figure_arbitration.empty() || std::find(arbitration_names().begin(), arbitration_names().end(),
+                                                      figure_arbitration) != arbitration_names().end(),
+              "figure_arbitration", "empty or an arbitration: ramp, entropy, concentration or handover");
   }
 };
 
