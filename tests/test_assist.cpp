@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -337,6 +338,39 @@ TEST_CASE("the closed loop: the oracle's assistance reaches the operator's objec
   for (size_t k = 0; k < x.trace.size(); ++k) CHECK((x.trace[k].effector.x == y.trace[k].effector.x && x.trace[k].alpha == y.trace[k].alpha));
 }
 
+namespace {
+// Drives the gripper into the scene's first obstacle, in the reach or after it; else the operator's command.
+class Ram : public sim::Assistance {
+ public:
+  explicit Ram(bool in_reach) : in_reach_(in_reach) {}
+  void begin(const data::Scene& scene, double) override { ob_ = {scene.obstacles.at(0).x, scene.obstacles.at(0).y}; }
+  sim::V2 execute(const sim::AssistStep& s) override {
+    if (s.reaching != in_reach_ || (!in_reach_ && s.t < after_t_)) {
+      if (s.reaching) after_t_ = s.t + 0.5;  // after the reach: once the carry is under way
+      return s.operator_velocity;
+    }
+    const sim::V2 d = ob_ - s.effector;
+    return d * (0.5 / std::max(d.norm(), 1e-6));
+  }
+
+ private:
+  bool in_reach_;
+  sim::V2 ob_;
+  double after_t_ = 0;
+};
+}  // namespace
+
+TEST_CASE("collisions in the reach are told from those after it", "[assist]") {
+  const auto cfg = scenes();
+  Ram reach(true), after(false);
+  const auto a = sim::simulate_assisted_episode(cfg, 11, 0, reach).truth;
+  CHECK(a.collided);
+  CHECK(a.collided_in_reach);
+  const auto b = sim::simulate_assisted_episode(cfg, 11, 0, after).truth;
+  CHECK(b.collided);
+  CHECK_FALSE(b.collided_in_reach);
+}
+
 TEST_CASE("progress tracking: an operator carried ahead goes on from there, noise alone does not move its clock", "[assist]") {
   auto cfg = scenes();
   cfg.op.style = "delayed";  // the robot starts before the operator: it carries the gripper ahead
@@ -412,7 +446,8 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("closed loop") && Catch::Contains("blended   concentration"));
   const std::string dir = testutil::only_run(t / "runs", "assist-");
-  for (const char* f : {"REPORT.md", "assist_results.json", "table_assist.md", "table_assist.csv", "fig_time_saved.png",
+  for (const char* f : {"REPORT.md", "assist_results.json", "assist_episodes.csv", "table_assist.md", "table_assist.csv",
+                        "fig_time_saved.png",
                         "fig_trajectories.png", "fig_alpha.png"})
     CHECK(std::filesystem::exists(std::filesystem::path(dir) / f));
   const auto js = nlohmann::json::parse(testutil::read_file(dir + "/assist_results.json"));
@@ -433,6 +468,41 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
     for (const char* title : {"'none'", "'baseline (handover)'", "'lstm (handover)'", "'blended (handover)'", "'oracle (handover)'"})
       CHECK_THAT(script, Catch::Contains(title));
     CHECK(script.find("(ramp)") == std::string::npos);
+  }
+  // every episode of every row, in row order: the rows' means and counts come from these lines
+  {
+    std::istringstream csv(testutil::read_file(dir + "/assist_episodes.csv"));
+    std::string line;
+    std::getline(csv, line);
+    CHECK(line == "predictor,arbitration,scene,style,success,time_s,path_m,effort_m,collided,collided_in_reach,wrong_object,"
+                  "mean_alpha,onset_s,onset_right");
+    std::vector<std::vector<std::string>> cells;
+    while (std::getline(csv, line)) {
+      cells.emplace_back();
+      std::istringstream ls(line + ",");
+      for (std::string c; std::getline(ls, c, ',');) cells.back().push_back(c);
+    }
+    REQUIRE(cells.size() == 17 * 3);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      double time = 0;
+      int64_t collided = 0, in_reach = 0;
+      for (size_t e = 0; e < 3; ++e) {
+        const auto& c = cells[i * 3 + e];
+        REQUIRE(c.size() == 14);
+        CHECK(c[0] == rows[i].at("predictor").get<std::string>());
+        CHECK(c[1] == rows[i].at("arbitration").get<std::string>());
+        CHECK(c[2] == std::to_string(e));
+        time += std::stod(c[5]) / 3;
+        collided += std::stoi(c[8]);
+        in_reach += std::stoi(c[9]);
+        CHECK(std::stoi(c[9]) <= std::stoi(c[8]));  // a collision in the reach is a collision
+        CHECK(c[12].empty() == (c[13].empty()));  // an onset and whether it was right, or neither
+      }
+      CHECK(time == Approx(rows[i].at("mean_time_s").get<double>()).margin(1e-3));
+      CHECK(collided == rows[i].at("collisions").get<int64_t>());
+      CHECK(in_reach == rows[i].at("collisions_in_reach").get<int64_t>());
+    }
+    CHECK(cells[0][12].empty());  // none: no onset
   }
   CHECK(rows[0].at("onset_episodes") == 0);  // none: never assisted, so no onset
   CHECK(rows[0].at("onset_s").is_null());

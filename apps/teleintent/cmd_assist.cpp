@@ -28,10 +28,10 @@ int run_assist(const CommonOptions& o) {
   logging::add_file(run.dir + "/log.txt");
   const auto r = assist::run_assist(cfg, run.dir);
   for (const auto& row : r.rows)
-    std::printf("%-9s %-13s success %5.1f %%  time %6.2f s  saved %+6.2f s [%+.2f, %+.2f] (%+.1f %%)  collisions %lld  wrong %lld\n",
+    std::printf("%-9s %-13s success %5.1f %%  time %6.2f s  saved %+6.2f s [%+.2f, %+.2f] (%+.1f %%)  collisions %lld (in reach %lld)  wrong %lld\n",
                 row.predictor.c_str(), row.arbitration.c_str(), 100 * row.success_rate.estimate, row.time_s.estimate,
                 row.time_saved_s.estimate, row.time_saved_s.lo, row.time_saved_s.hi, 100 * row.time_saved_fraction,
-                (long long)row.collisions, (long long)row.wrong_object);
+                (long long)row.collisions, (long long)row.collisions_in_reach, (long long)row.wrong_object);
   std::printf("closed loop     %.1f s for %zu rows x %lld scenes\n", r.seconds, r.rows.size(), (long long)cfg.assist.episodes);
   std::printf("report          %s/REPORT.md (%zu files)\n", run.dir.c_str(), r.files.size());
   return 0;

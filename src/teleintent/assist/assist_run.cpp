@@ -76,7 +76,8 @@ AssistRow score_row(const RowRuns& r, const RowRuns& none, const AssistRunConfig
   row.time_saved_s = eval::paired_difference(t0, t, seed, B);
   row.success_diff = eval::paired_difference(successes(r.outcomes), successes(none.outcomes), seed, B);
   row.time_saved_fraction = row.time_saved_s.estimate / stats::mean(t0);
-  for (const auto& o : r.outcomes) row.collisions += o.collided, row.wrong_object += o.wrong_object;
+  for (const auto& o : r.outcomes)
+    row.collisions += o.collided, row.collisions_in_reach += o.collided_in_reach, row.wrong_object += o.wrong_object;
   row.mean_alpha = stats::mean(field(r.outcomes, &Outcome::mean_alpha));
   std::vector<double> onset, right;
   for (const auto& o : r.outcomes)
@@ -124,6 +125,7 @@ json::Json row_json(const AssistRow& r) {
           {"mean_time_s_ci", json::pair(r.time_s.lo, r.time_s.hi, 4)},
           {"path_length_m", json::number(r.path_m.estimate, 4)},
           {"collisions", r.collisions},
+          {"collisions_in_reach", r.collisions_in_reach},
           {"wrong_object", r.wrong_object},
           {"user_effort", json::number(r.effort.estimate, 4)},
           {"user_effort_ci", json::pair(r.effort.lo, r.effort.hi, 4)},
@@ -176,20 +178,23 @@ Table style_table(const AssistResult& res, const AssistRunConfig& cfg) {
 Table results_table(const AssistResult& res, const AssistRunConfig& cfg) {
   Table t{"Assistance in closed loop (scenario A)",
           {"Predictor", "Arbitration", "Success (%)", "Mean time (s)", "Time saved vs none (s)", "95% CI low",
-           "95% CI high", "Saved (%)", "Path (m)", "Effort (m)", "Collisions", "Wrong object", "Mean alpha",
+           "95% CI high", "Saved (%)", "Path (m)", "Effort (m)", "Collisions", "In reach", "Wrong object", "Mean alpha",
            "Onset (s)", "Onset right (%)"},
           {},
           std::to_string(cfg.assist.episodes) + " seeded scenes (seed " + std::to_string(cfg.assist.scene_seed) +
               "), the same for every row. Time: start to placement; saved: none's time - this row's, paired over "
               "scenes, percentile bootstrap (" + std::to_string(cfg.assist.bootstrap) + " resamples). Effort: the "
-              "integral of the operator command's magnitude. Collisions and wrong object: episodes. Onset: mean reach time "
+              "integral of the operator command's magnitude. Collisions and wrong object: episodes; in reach: the episodes "
+              "with an obstacle entered during the reach, where assistance acts (the others' collisions come after it, "
+              "when the operator drives alone). Onset: mean reach time "
               "at which the robot's share first reached 0.5, over the episodes where it did, and how often its object "
               "was then the operator's (- : never). docs/assist.md."};
   for (const auto& r : res.rows)
     t.rows.push_back({r.predictor, r.arbitration, pct(r.success_rate.estimate), fmt(r.time_s.estimate, 2),
                       fmt(r.time_saved_s.estimate, 2), fmt(r.time_saved_s.lo, 2), fmt(r.time_saved_s.hi, 2),
                       pct(r.time_saved_fraction), fmt(r.path_m.estimate, 3), fmt(r.effort.estimate, 3),
-                      std::to_string(r.collisions), std::to_string(r.wrong_object), fmt(r.mean_alpha, 3),
+                      std::to_string(r.collisions), std::to_string(r.collisions_in_reach), std::to_string(r.wrong_object),
+                      fmt(r.mean_alpha, 3),
                       r.onset_episodes > 0 ? fmt(r.onset_s, 2) : "-",
                       r.onset_episodes > 0 ? pct(r.onset_right) : "-"});
   return t;
@@ -209,6 +214,26 @@ std::string plot_time_saved(const std::string& out, const AssistResult& res) {
                                     "set ylabel 'seconds'\nset style fill solid 0.5\nset boxwidth 0.6\nset xtics rotate by -30\n"
                                     "plot 'fig_time_saved.dat' u 0:2:xtic(1) w boxes notitle, '' u 0:2:3:4 w yerrorbars lc rgb 'black' notitle\n");
   return out + "/fig_time_saved.png";
+}
+
+// Every episode of every row, for the user's own paired analyses (docs/assist.md).
+std::string write_episodes(const std::string& out, const std::vector<RowRuns>& runs) {
+  std::ostringstream c;
+  c << "predictor,arbitration,scene,style,success,time_s,path_m,effort_m,collided,collided_in_reach,wrong_object,mean_alpha,"
+       "onset_s,onset_right\n";
+  c.precision(6);
+  for (const auto& r : runs)
+    for (const auto& o : r.outcomes) {
+      c << r.predictor << ',' << r.arbitration << ',' << o.index << ',' << o.style << ',' << int(o.success) << ','
+        << o.time_s << ',' << o.path_m << ',' << o.effort << ',' << int(o.collided) << ',' << int(o.collided_in_reach) << ','
+        << int(o.wrong_object) << ','
+        << o.mean_alpha << ',';
+      if (o.onset_s >= 0) c << o.onset_s << ',' << int(o.onset_right);
+      else c << ',';
+      c << '\n';
+    }
+  write_file_atomic(out + "/assist_episodes.csv", c.str());
+  return out + "/assist_episodes.csv";
 }
 
 // Episode 0's gripper path per predictor (its row with `arbitration`) and its alpha over time.
@@ -300,6 +325,7 @@ AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
   std::vector<std::string> names{"table_assist"};
   if (!res.per_style.empty()) tables.push_back(style_table(res, cfg)), names.push_back("table_assist_styles");
   res.files = write_tables(out, tables, names);
+  res.files.push_back(write_episodes(out, runs));
   if (ac.plots) {
     res.files.push_back(plot_time_saved(out, res));
     const auto scene = sim::simulate_pick_place_episode(cfg.sim, static_cast<uint64_t>(ac.scene_seed), 0).episode.scene;

@@ -69,6 +69,7 @@ struct AssistRow {
   stats::Interval success_diff{};      // this - none, paired
   double time_saved_fraction = 0;      // time saved / none's mean time
   int64_t collisions = 0, wrong_object = 0;
+  int64_t collisions_in_reach = 0;     // of `collisions`: episodes with an obstacle entered during the reach
   double mean_alpha = 0;
   // the episodes whose robot share reached 0.5 in the reach: how many, the
   // mean reach time when it first did (NaN: none), the fraction of them

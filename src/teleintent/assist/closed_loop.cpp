@@ -114,6 +114,7 @@ Outcome run_assisted_episode(const sim::PickPlaceConfig& cfg, uint64_t seed, int
   o.style = ep.episode.operator_style.empty() ? cfg.op.style : ep.episode.operator_style;
   o.success = tr.placed_s > 0 && tr.grasped == ep.episode.target;
   o.collided = tr.collided;
+  o.collided_in_reach = tr.collided_in_reach;
   o.wrong_object = tr.grasped >= 0 && tr.grasped != ep.episode.target;
   o.time_s = tr.placed_s > 0 ? tr.placed_s - ep.episode.time.front() : ep.episode.time.back() - ep.episode.time.front();
   o.path_m = tr.path_length_m;

@@ -46,6 +46,7 @@ struct Outcome {
   std::string style;
   bool success = false;        // the operator's object grasped and placed at the goal in time
   bool collided = false;       // the gripper's disc entered an obstacle
+  bool collided_in_reach = false;  // ... during the reach (where the robot has a share)
   bool wrong_object = false;   // the grab started on another object
   double time_s = 0;           // start to placement (the episode's end when never placed)
   double path_m = 0;           // executed gripper path until then

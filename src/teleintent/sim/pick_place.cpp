@@ -659,7 +659,8 @@ V2 Operator::assisted_velocity(EpisodeState& s, double dt, PickPlaceEpisode& out
   }
   const V2 next = s.p + v * dt;
   for (const auto& ob : obstacles_)
-    if ((next - V2{ob.x, ob.y}).norm() < ob.radius + cfg_.scene.gripper_radius) tr.collided = true;
+    if ((next - V2{ob.x, ob.y}).norm() < ob.radius + cfg_.scene.gripper_radius)
+      tr.collided = true, tr.collided_in_reach = tr.collided_in_reach || st.reaching;
   return v;
 }
 

@@ -36,6 +36,7 @@ struct PickPlaceTruth {
   double path_length_m = 0.0;  // executed gripper path, start to placement (or the episode's end)
   double effort = 0.0;         // integral of |operator command| dt (m), start to placement
   bool collided = false;       // the gripper's disc entered an obstacle
+  bool collided_in_reach = false;  // ... during the reach (the phase assistance acts in)
 };
 
 // Closed-loop assistance (src/teleintent/assist, docs/assist.md): the robot
