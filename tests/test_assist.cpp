@@ -13,6 +13,7 @@
 
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/assist/closed_loop.h"
+#include "teleintent/assist/command_arbiter.h"
 #include "teleintent/assist/policy.h"
 #include "teleintent/assist/runtime_assist.h"
 #include "teleintent/sim/pick_place.h"
@@ -201,6 +202,42 @@ TEST_CASE("take-over: the policy goes on at the gripper's speed and arrives when
     p = p + u * dt, t += dt;
   }
   CHECK(t < 1.0 + 0.6 * 2.0 / 0.9 + 0.05);
+}
+
+TEST_CASE("the keep-out layer stays on for the rest of the reach once the robot has had a share", "[assist]") {
+  sim::PickPlaceConfig cfg;
+  data::Scene scene;
+  for (double x : {-0.2, 0.0, 0.2}) {
+    data::Cylinder c;
+    c.x = float(x), c.y = 0.5f, c.radius = 0.03f;
+    scene.objects.push_back(c);
+  }
+  data::Cylinder ob;
+  ob.x = 0.1f, ob.y = 0.3f, ob.radius = 0.03f;
+  scene.obstacles.push_back(ob);
+  assist::ArbitrationParams ap;
+  ap.yield_to_operator = false;  // the ramp's share alone: 0.7 at p 0.95
+  assist::Intent sure;
+  sure.p = {0.95, 0.03, 0.02};
+  const double dt = 1.0 / 60, r = 0.03 + cfg.scene.gripper_radius;
+  // beside the obstacle, the operator commanding straight at its centre: one step would enter it
+  const sim::V2 at{0.1 - r - 0.002, 0.3}, into{1.0, 0.0};
+  for (const auto arb : {assist::Arbitration::kRamp, assist::Arbitration::kEntropy}) {
+    assist::CommandArbiter engaged(cfg, arb, ap), fresh(cfg, arb, ap);
+    engaged.begin(scene, 1, 2), fresh.begin(scene, 1, 2);
+    CHECK(engaged.step(sure, true, {0.0, 0.1}, {0.0, 0.3}, 0.0, dt).alpha > 0.5);
+    // then no prediction (share 0), the operator alone heading into the obstacle
+    const auto a = engaged.step(assist::Intent{}, true, at, into, dt, dt);
+    CHECK(a.alpha == 0);
+    CHECK((at + a.u * dt - sim::V2{0.1, 0.3}).norm() >= r - 1e-9);  // filtered: it does not enter
+    CHECK(a.u.x < into.x);
+    // a robot that never had a share filters nothing: the operator alone is the operator's
+    const auto b = fresh.step(assist::Intent{}, true, at, into, 0.0, dt);
+    CHECK(b.u.x == into.x);
+    CHECK(b.u.y == into.y);
+    // after the reach, nothing is filtered
+    CHECK(engaged.step(assist::Intent{}, false, at, into, 2 * dt, dt).u.x == into.x);
+  }
 }
 
 TEST_CASE("run-time assistance: the operator's command through the mapping, the reach, the operator's veto", "[assist]") {

@@ -62,13 +62,16 @@ const AssistCommand& CommandArbiter::step(const Intent& intent, bool reaching, s
     } else {
       cmd_.alpha = confidence_alpha(arb_, params_, intent);
       if (params_.yield_to_operator) cmd_.alpha *= yield_factor(u_operator, cmd_.u_robot);
+      engaged_ = engaged_ || cmd_.alpha > 0;
     }
   } else {
     handover_.hand_back();  // no prediction, the reach over or the effector lost: the operator's (refusals kept)
   }
   const sim::V2 u = blend(u_operator, cmd_.u_robot, cmd_.alpha);
-  // The operator alone is not filtered; after a handover, the rest of the
-  // reach is (the operator takes back a gripper the robot drove).
+  // The operator alone is not filtered until the robot first has a share in
+  // the reach; from then on the rest of the reach is, whatever the share (the
+  // operator takes back a gripper the robot drove, after a veto or a blend
+  // whose share fell to 0 near an obstacle).
   const bool filter = cmd_.alpha > 0 || (engaged_ && reaching);
   cmd_.u = filter ? keep_out(effector, u, dt, discs_) : u;
   last_u_ = cmd_.u;

@@ -50,7 +50,7 @@ class CommandArbiter {
   Arbitration arb_;
   ArbitrationParams params_;
   Handover handover_;
-  bool engaged_ = false;  // handover: the robot has taken over in this scene
+  bool engaged_ = false;  // the robot has had a share (handover: taken over) in this reach
   sim::V2 last_u_;        // the last executed command
   double t_reach_ = -1;   // when the reach began (-1: not yet)
   double travelled_ = 0;  // executed path since then (m)
