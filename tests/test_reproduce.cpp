@@ -173,6 +173,43 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   r = run_cli("reproduce --check " + out);
   CHECK(r.status == 0);
 
+  // a stage whose record stays but whose output is gone runs again, with what reads it: the records
+  // name each stage's data file, sweep folder or run folder; here the LSTM-MDN's run folders go
+  const auto record_outputs = [&](const std::string& stage) {
+    std::vector<std::string> v;
+    for (const auto& o : YAML::LoadFile(out + "/stages/" + stage + ".json")["outputs"]) v.push_back(o.as<std::string>());
+    return v;
+  };
+  CHECK(record_outputs("simulate_zoo") == std::vector<std::string>{out + "/data/pick_place_zoo.h5"});
+  CHECK(record_outputs("sweep_recipe") == std::vector<std::string>{out + "/sweeps/recipe"});
+  {
+    const auto mdn = record_outputs("train_lstm_mdn");
+    REQUIRE(mdn.size() == 1);
+    CHECK_THAT(mdn[0], Catch::StartsWith(out + "/runs/lstm_mdn-"));
+    CHECK_THAT(record_outputs("assist")[0], Catch::StartsWith(out + "/runs/assist_zoo-"));
+    for (const auto& e : fs::directory_iterator(out + "/runs"))
+      if (e.path().filename().string().rfind("lstm_mdn-", 0) == 0) fs::remove_all(e.path());
+  }
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err + r.out, Catch::Contains("stage train_lstm_mdn: an output its record names is gone"));
+  {
+    const std::string text = "\n" + r.out;
+    const auto line = [&](const std::string& stage) {
+      const auto p = text.find("\n" + stage + " ");
+      REQUIRE(p != std::string::npos);
+      return text.substr(p + 1, text.find('\n', p + 1) - p - 1);
+    };
+    CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
+    CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
+    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "simulate_zoo", "assist"}) {
+      INFO(skipped);
+      CHECK_THAT(line(skipped), Catch::Contains("skipped"));
+    }
+  }
+  CHECK(run_folders()[2] != folders_after[2]);
+
   // --check fails on a NaN cell and on a missing file, naming them
   const std::string csv = out + "/tables/table_4_6_correct_rate.csv";
   std::string text = testutil::read_file(csv);

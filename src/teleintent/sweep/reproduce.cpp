@@ -611,7 +611,41 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
 
 namespace {
 
-// A stage finished before with this command and config: its record's figures.
+// The value of a stage's last `--set KEY=VALUE` for `key`, or "".
+std::string set_value(const std::vector<std::string>& args, const std::string& key) {
+  std::string v;
+  for (size_t i = 0; i + 1 < args.size(); ++i)
+    if (args[i] == "--set" && args[i + 1].rfind(key + "=", 0) == 0) v = args[i + 1].substr(key.size() + 1);
+  return v;
+}
+
+// What a finished stage wrote for later stages and the report: the data file
+// or sweep folder its `out` names, or the newest folder of its run name (a
+// `name=` override, else its config's `name`) under OUT/runs.
+std::string stage_output(const Stage& st, const Profile& p) {
+  const auto args = stage_args(st, p);
+  if (st.command == "simulate" || st.command == "sweep") {
+    const std::string out = set_value(args, "out");
+    if (out.empty()) throw std::logic_error("reproduce: stage " + st.name + " names no out= file");
+    return out;
+  }
+  std::string name = set_value(args, "name");
+  if (name.empty()) name = YAML::LoadFile(st.config)["name"].as<std::string>();
+  return latest_run(p.out + "/runs", name, "config.yaml");
+}
+
+// Whether every output a record names is still there (a file with bytes, or a folder).
+bool outputs_present(const YAML::Node& outputs) {
+  for (const auto& o : outputs) {
+    std::error_code ec;
+    const fs::path f = o.as<std::string>();
+    if (!(fs::is_directory(f, ec) || (fs::is_regular_file(f, ec) && fs::file_size(f, ec) > 0))) return false;
+  }
+  return true;
+}
+
+// A stage finished before with this command and config, and what it wrote is
+// still there: its record's figures.
 bool done_before(const Stage& st, const std::string& rec, StageResult& r) {
   if (!fs::exists(rec)) return false;
   try {
@@ -619,6 +653,11 @@ bool done_before(const Stage& st, const std::string& rec, StageResult& r) {
     if (y["rc"].as<int>() != 0 || y["command"].as<std::string>() != r.command) return false;
     // records written before config hashes were kept (no key) only match on the command
     if (y["config_hash"] && y["config_hash"].as<std::string>() != hex64(file_hash(st.config))) return false;
+    // records written before outputs were kept (no key) trust that they are there
+    if (y["outputs"] && !outputs_present(y["outputs"])) {
+      spdlog::info("stage {}: an output its record names is gone ({}), run again", st.name, rec);
+      return false;
+    }
     r.status = "skipped (done before)";
     r.seconds = y["seconds"].as<double>();
     r.peak_rss_mb = y["peak_rss_mb"].as<double>();
@@ -713,7 +752,8 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
                                {"seconds", json::number(r.seconds, 3)},
                                {"peak_rss_mb", json::number(r.peak_rss_mb, 1)},
                                {"commit", r.commit},
-                               {"config_hash", hex64(file_hash(st.config))}};
+                               {"config_hash", hex64(file_hash(st.config))},
+                               {"outputs", json::Json::array({stage_output(st, p)})}};
     write_file_atomic(p.out + "/stages/" + st.name + ".json", json::text(record));
   };
   size_t failed = jobs.size();

@@ -7,8 +7,9 @@
 //
 // Each stage is a normal `teleintent` command run as a child process (so the
 // report's peak memory is that stage's own, from wait4) inside OUT/; a
-// finished stage (OUT/stages/<stage>.json with rc 0) is skipped when the
-// command is rerun, so an interrupted reproduction resumes.
+// finished stage (OUT/stages/<stage>.json with rc 0, which names its output)
+// is skipped when the command is rerun while its output is still there, so an
+// interrupted reproduction resumes.
 #pragma once
 #include <map>
 #include <string>
