@@ -583,7 +583,7 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   CHECK_THAT(r.err, Catch::Contains("assist.arbitrations"));
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.figure_arbitration=handovr");
   CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("assist.figure_arbitration") && Catch::Contains("an arbitration: ramp, entropy"));
+  CHECK_THAT(r.err, Catch::Contains("assist.figure_arbitration") && Catch::Contains("an arbitration: ramp, entropy, concentration or handover"));
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set sim.scene.num_objects=4");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("sim.scene.num_objects"));

@@ -14,6 +14,13 @@
 namespace teleintent::assist {
 
 struct AssistConfig {
+  // arbitration_names() as text for errors: "a, b or c"
+  static std::string names_text() {
+    const auto& n = arbitration_names();
+    std::string t;
+    for (size_t i = 0; i < n.size(); ++i) t += (i == 0 ? "" : i + 1 == n.size() ? " or " : ", ") + n[i];
+    return t;
+  }
   std::string blended_run = "latest";
   std::string backend = "auto";
   int64_t episodes = 200;
@@ -44,7 +51,7 @@ struct AssistConfig {
       "empty: the first listed)");
     v.require(figure_arbitration.empty() || std::find(arbitration_names().begin(), arbitration_names().end(),
                                                       figure_arbitration) != arbitration_names().end(),
-              "figure_arbitration", "empty or an arbitration: ramp, entropy, concentration or handover");
+              "figure_arbitration", "empty or an arbitration: " + names_text());
   }
 };
 
