@@ -188,12 +188,19 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     CHECK_THAT(mdn[0], Catch::StartsWith(out + "/runs/lstm_mdn-"));
     CHECK_THAT(record_outputs("assist")[0], Catch::StartsWith(out + "/runs/assist_zoo-"));
     for (const auto& e : fs::directory_iterator(out + "/runs"))
-      if (e.path().filename().string().rfind("lstm_mdn-", 0) == 0) fs::remove_all(e.path());
+      if (e.path().filename().string().rfind("lstm_mdn-", 0) == 0 ||
+          e.path().filename().string().rfind("eval_lstm_mdn_mask_prior-", 0) == 0)
+        fs::remove_all(e.path());
+    // a record from before outputs were kept (no key): the stage's run name is looked for instead
+    const std::string rec = out + "/stages/eval_grasp_mask_prior.json";
+    YAML::Node y = YAML::LoadFile(rec);
+    y.remove("outputs");
+    testutil::write_file(rec, YAML::Dump(y));
   }
   r = run_cli("reproduce --config " + (t / "tiny.yaml"));
   INFO(r.err);
   REQUIRE(r.status == 0);
-  CHECK_THAT(r.err + r.out, Catch::Contains("stage train_lstm_mdn: an output its record names is gone"));
+  CHECK_THAT(r.err + r.out, Catch::Contains("stage train_lstm_mdn: its output is gone (" + out + "/runs/lstm_mdn-"));
   {
     const std::string text = "\n" + r.out;
     const auto line = [&](const std::string& stage) {
@@ -203,12 +210,15 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
+    CHECK_THAT(line("eval_grasp_mask_prior"), Catch::EndsWith("done"));
     for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "simulate_zoo", "assist"}) {
       INFO(skipped);
       CHECK_THAT(line(skipped), Catch::Contains("skipped"));
     }
   }
   CHECK(run_folders()[2] != folders_after[2]);
+  CHECK(run_folders()[3] != folders_after[3]);
+  CHECK(record_outputs("eval_grasp_mask_prior").size() == 1);
 
   // --check fails on a NaN cell and on a missing file, naming them
   const std::string csv = out + "/tables/table_4_6_correct_rate.csv";

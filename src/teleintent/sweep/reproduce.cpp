@@ -634,28 +634,36 @@ std::string stage_output(const Stage& st, const Profile& p) {
   return latest_run(p.out + "/runs", name, "config.yaml");
 }
 
-// Whether every output a record names is still there (a file with bytes, or a folder).
-bool outputs_present(const YAML::Node& outputs) {
+// The first of `outputs` that is gone (not a file with bytes, nor a folder), or "".
+std::string missing_output(const std::vector<std::string>& outputs) {
   for (const auto& o : outputs) {
     std::error_code ec;
-    const fs::path f = o.as<std::string>();
-    if (!(fs::is_directory(f, ec) || (fs::is_regular_file(f, ec) && fs::file_size(f, ec) > 0))) return false;
+    if (!(fs::is_directory(o, ec) || (fs::is_regular_file(o, ec) && fs::file_size(o, ec) > 0))) return o;
   }
-  return true;
+  return "";
 }
 
 // A stage finished before with this command and config, and what it wrote is
 // still there: its record's figures.
-bool done_before(const Stage& st, const std::string& rec, StageResult& r) {
+bool done_before(const Stage& st, const Profile& p, const std::string& rec, StageResult& r) {
   if (!fs::exists(rec)) return false;
   try {
     const YAML::Node y = YAML::LoadFile(rec);
     if (y["rc"].as<int>() != 0 || y["command"].as<std::string>() != r.command) return false;
     // records written before config hashes were kept (no key) only match on the command
     if (y["config_hash"] && y["config_hash"].as<std::string>() != hex64(file_hash(st.config))) return false;
-    // records written before outputs were kept (no key) trust that they are there
-    if (y["outputs"] && !outputs_present(y["outputs"])) {
-      spdlog::info("stage {}: an output its record names is gone ({}), run again", st.name, rec);
+    std::string gone;
+    if (y["outputs"]) {
+      gone = missing_output(y["outputs"].as<std::vector<std::string>>());
+    } else {  // records written before outputs were kept: the output the stage would write now
+      try {
+        gone = missing_output({stage_output(st, p)});
+      } catch (const ConfigError& e) {  // no run folder of its name
+        gone = e.what();
+      }
+    }
+    if (!gone.empty()) {
+      spdlog::info("stage {}: its output is gone ({}), run again", st.name, gone);
       return false;
     }
     r.status = "skipped (done before)";
@@ -728,7 +736,7 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
     const bool input_runs = std::any_of(run_stages[i].after.begin(), run_stages[i].after.end(), [&](const auto& name) {
       return std::find(runs.begin(), runs.end(), input_stage(run_stages, i, name)) != runs.end();
     });
-    if (!input_runs && done_before(run_stages[i], p.out + "/stages/" + r.stage + ".json", r))
+    if (!input_runs && done_before(run_stages[i], p, p.out + "/stages/" + r.stage + ".json", r))
       spdlog::info("stage {}/{} {}: done before, skipped", i + 1, n, r.stage);
     else
       runs.push_back(i);
