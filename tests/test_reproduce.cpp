@@ -45,6 +45,13 @@ std::string tiny_profile(const std::string& out) {
          "  transfer_train_beta_lstm: {set: {train.patience: 3}}\n"
          "  assist: {set: {assist.episodes: 14, assist.arbitrations: [ramp]}}\n";
 }
+// The CLI's summary line of a stage (one line per stage: its name, padded, first).
+std::string stage_line(const std::string& out, const std::string& stage) {
+  const std::string text = "\n" + out;
+  const auto p = text.find("\n" + stage + " ");
+  REQUIRE(p != std::string::npos);
+  return text.substr(p + 1, text.find('\n', p + 1) - p - 1);
+}
 }  // namespace
 
 TEST_CASE("reproduce runs every stage into one checked report and resumes", "[reproduce]") {
@@ -148,12 +155,7 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   INFO(r.err);
   REQUIRE(r.status == 0);
   {
-    const auto line = [&](const std::string& stage) {
-      const std::string text = "\n" + r.out;  // one line per stage: its name, padded, first
-      const auto p = text.find("\n" + stage + " ");
-      REQUIRE(p != std::string::npos);
-      return text.substr(p + 1, text.find('\n', p + 1) - p - 1);
-    };
+    const auto line = [&](const std::string& stage) { return stage_line(r.out, stage); };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
     for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "eval_grasp_mask_prior",
@@ -202,12 +204,7 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err + r.out, Catch::Contains("stage train_lstm_mdn: its output is gone (" + out + "/runs/lstm_mdn-"));
   {
-    const std::string text = "\n" + r.out;
-    const auto line = [&](const std::string& stage) {
-      const auto p = text.find("\n" + stage + " ");
-      REQUIRE(p != std::string::npos);
-      return text.substr(p + 1, text.find('\n', p + 1) - p - 1);
-    };
+    const auto line = [&](const std::string& stage) { return stage_line(r.out, stage); };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp_mask_prior"), Catch::EndsWith("done"));
