@@ -760,6 +760,7 @@ TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks",
   refused("[1, 2]", "expected a JSON object with \"type\": scene | sample | missing | reset");
   refused("{\"type\": \"jump\"}", "'type': expected scene | sample | missing | reset, got \"jump\"");
   refused("{\"type\": \"sample\", \"time\": 1e999}", "not a JSON object");
+  refused(std::string("{\"type\": \"reset\"}\0 garbage", 26), "a NUL byte at column 18");
   const auto sample = [&](const std::string& fields) {
     const auto m = pr::parse_message("{\"type\": \"sample\", " + fields + "}", types);
     return pr::hand_sample(m, pr::time_of(m));

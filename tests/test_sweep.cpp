@@ -45,6 +45,18 @@ TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
   testutil::write_file(t / "nobase.yaml", "axes:\n  - {key: a, values: [1]}\n");
   CHECK_THROWS_WITH(teleintent::sweep::load(t / "nobase.yaml", {}), Catch::Contains("sweep key 'base'"));
   CHECK_THROWS_WITH(teleintent::sweep::parse_shard("3/2"), Catch::Contains("--shard"));
+  // labels: one per value, no two points alike; metrics: the scores.json rates
+  const auto refused = [&](const std::string& body, const std::string& message) {
+    testutil::write_file(t / "r.yaml", "base: configs/models/beta_lstm.yaml\n" + body);
+    INFO(body);
+    CHECK_THROWS_WITH(teleintent::sweep::load(t / "r.yaml", {}), Catch::Contains(message));
+  };
+  refused("axes:\n  - {key: data.lookback, values: [3, 7], labels: [a]}\n",
+          "sweep key 'axes[0].labels': expected one label per value (2)");
+  refused("axes:\n  - {key: data.lookback, values: [3, 7], labels: [a, a]}\n", "point label 'a' given twice (points 0 and 1)");
+  refused("points:\n  - {label: A}\n  - {label: A, set: {data.lookback: 3}}\n", "sweep key 'points': point label 'A' given twice");
+  refused("axes:\n  - {key: data.lookback, values: [3]}\nmetrics: [zzz]\n",
+          "sweep key 'metrics': expected val_correct_all or val_correct_reach (scores.json rates), got 'zzz'");
 }
 
 TEST_CASE("sweep workers run in parallel; a failed point is reported and does not stop the others", "[sweep]") {

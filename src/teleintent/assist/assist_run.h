@@ -14,6 +14,10 @@
 namespace teleintent::assist {
 
 struct AssistConfig {
+  static bool no_repeats(std::vector<std::string> v) {
+    std::sort(v.begin(), v.end());
+    return std::adjacent_find(v.begin(), v.end()) == v.end();
+  }
   // arbitration_names() as text for errors: "a, b or c"
   static std::string names_text() {
     const auto& n = arbitration_names();
@@ -43,6 +47,8 @@ struct AssistConfig {
     v.require(!predictors.empty() && predictors.front() == "none", "predictors",
               "a list that starts with none (the reference every row is paired with)");
     v.require(!arbitrations.empty(), "arbitrations", "at least one arbitration");
+    v.require(no_repeats(predictors), "predictors", "each predictor once (a repeat would be a duplicate row)");
+    v.require(no_repeats(arbitrations), "arbitrations", "each arbitration once (a repeat would be a duplicate row)");
     v.section("arbitration", arbitration);
     v("bootstrap", bootstrap, 100, 1000000, "bootstrap resamples of the 95 % intervals");
     v("plots", plots, "draw the figures (gnuplot)");

@@ -146,7 +146,9 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
   s.ds = data::read_dataset(s.file, false);
   const auto names = style_names(s.ds, split_names(s.ds, ec.split, s.file), ec.styles, s.file);
   const auto& lc = s.lstm.cfg.data;
-  s.prepared = runs::prepare_episodes(runs::pick(s.ds, names), lc.features, s.lstm.norm, lc.C, lc.k_max);
+  s.prepared = with_file(s.file, [&] {
+    return runs::prepare_episodes(runs::pick(s.ds, names), lc.features, s.lstm.norm, lc.C, lc.k_max);
+  });
   s.tracks = runs::predict_beta(s.lstm, s.prepared);
   s.K = static_cast<int>(s.prepared[0].u.size());
   s.ev.resize(s.prepared.size());
@@ -396,13 +398,14 @@ size_t example_index(const std::vector<EpisodeEval>& ev, const std::string& name
   int64_t most = -1;
   for (size_t i = 0; i < ev.size(); ++i) {
     if (!name.empty()) {
-      if (ev[i].e->name == name) ex = i;
+      if (ev[i].e->name == name) return i;
       continue;
     }
     int64_t d = 0;
     for (int64_t t = 0; t < ev[i].R; ++t) d += argmax_row(ev[i].p[lstm], t, K) != argmax_row(ev[i].p[base], t, K);
     if (d > most) most = d, ex = i;
   }
+  if (!name.empty()) throw ConfigError("config key 'eval.example_episode': '" + name + "' is not among the scored episodes");
   return ex;
 }
 

@@ -96,6 +96,9 @@ struct DuplicateKeys {
 
 Json parse_message(const std::string& line, std::initializer_list<const char*> types) {
   Json m;
+  // the parser stops at a NUL byte and would accept the line up to it
+  if (const auto nul = line.find('\0'); nul != std::string::npos)
+    throw DataError("not a JSON object: a NUL byte at column " + std::to_string(nul + 1));
   try {
     DuplicateKeys dup;
     m = Json::parse(line, std::ref(dup));

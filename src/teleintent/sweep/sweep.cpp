@@ -128,12 +128,14 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
       if (!a.IsMap() || !a["key"] || !a["values"] || !a["values"].IsSequence() || a["values"].size() == 0)
         bad(path, where, "expected {key: dotted.key, values: [v1, v2, ...]}");
       const std::string key = a["key"].Scalar();
+      if (a["labels"] && (!a["labels"].IsSequence() || a["labels"].size() != a["values"].size()))
+        bad(path, where + ".labels", "expected one label per value (" + std::to_string(a["values"].size()) + ")");
       std::vector<std::pair<std::string, std::string>> vals;
       for (size_t j = 0; j < a["values"].size(); ++j) {
         const YAML::Node& v = a["values"][j];
         const std::string text = v.IsScalar() ? v.Scalar() : flow(v);
         std::string label = key.substr(key.rfind('.') + 1) + "=" + text;
-        if (a["labels"] && a["labels"].IsSequence() && j < a["labels"].size()) label = a["labels"][j].Scalar();
+        if (a["labels"]) label = a["labels"][j].Scalar();
         vals.emplace_back(label, key + "=" + text);
       }
       axes.push_back(vals);
@@ -173,9 +175,18 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
       p.overrides.insert(p.overrides.end(), g.second.begin(), g.second.end());
       s.points.push_back(p);
     }
+  for (size_t i = 0; i < s.points.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      if (s.points[i].label == s.points[j].label)
+        bad(path, r["points"] ? "points" : "axes", "point label '" + s.points[i].label + "' given twice (points " +
+                                                       std::to_string(j) + " and " + std::to_string(i) + ")");
   if (r["metrics"]) {
     if (!r["metrics"].IsSequence()) bad(path, "metrics", "expected a list of scores.json keys");
-    for (const auto& m : r["metrics"]) s.metrics.push_back(m.Scalar());
+    for (const auto& m : r["metrics"]) {
+      if (m.Scalar() != "val_correct_all" && m.Scalar() != "val_correct_reach")
+        bad(path, "metrics", "expected val_correct_all or val_correct_reach (scores.json rates), got '" + m.Scalar() + "'");
+      s.metrics.push_back(m.Scalar());
+    }
   }
   if (s.metrics.empty()) s.metrics = {"val_correct_all", "val_correct_reach"};
   if (r["reference"]) {
