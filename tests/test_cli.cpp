@@ -43,6 +43,28 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
     CHECK(one_line(r.err));
     CHECK_THAT(r.err, Catch::StartsWith("teleintent: error:"));
   }
+  // each names what is wrong
+  const std::vector<std::pair<std::string, std::string>> cases{
+      {"frobnicate", "unknown command 'frobnicate' (expected one of: simulate, inspect, train"},
+      {"import zzz", "unknown command 'zzz' (expected one of: "},
+      {"simulate --seed 99999999999999999999999 --print-config", "seed"},
+      {"train --dist-timeout nan", "--dist-timeout"},
+      {"train --bucket-mb inf", "--bucket-mb"},
+      {"train --run-dir ''", "--run-dir"},
+      {"sweep --config configs/sweeps/lookback.yaml --collect --no-collect", "--collect excludes --no-collect"},
+      {"reproduce --profile quick --config configs/reproduce/paper.yaml", "--profile excludes --config"},
+      {"predict --run configs --input configs/sim/pick_place.yaml --assist-config configs/assist/pick_place.yaml",
+       "--assist-config requires --assist"},
+      {"predict --run configs --input configs/sim/pick_place.yaml --assist-output lstm", "--assist-output requires --assist"},
+      {"bench --run configs --input configs/sim/pick_place.yaml --grasp-run configs", "--grasp-run requires --grasp-input"},
+  };
+  for (const auto& [args, says] : cases) {
+    INFO(args);
+    const auto r = run_cli(args);
+    CHECK(r.status == 2);
+    CHECK(one_line(r.err));
+    CHECK_THAT(r.err, Catch::Contains(says));
+  }
 }
 
 TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
@@ -100,6 +122,17 @@ TEST_CASE("simulate writes a valid file, a run folder and keeps earlier outputs 
   r = run_cli(base + " --seed 3 --set sim.rate_hz=-1");
   CHECK(r.status == 2);
   CHECK(testutil::read_file(out) == first);
+  // one that fails after its run folder was made (the output is a folder) leaves no run folder
+  fs::create_directories(t / "dir.h5");
+  r = run_cli("simulate -q --set sim.episodes=5 --set runs_dir=" + (t / "runs") + " --out " + (t / "dir.h5"));
+  CHECK(r.status == 4);
+  CHECK(r.err.find("error:") == r.err.rfind("error:"));  // one error line (the others are the log's)
+  CHECK(std::distance(fs::directory_iterator(t / "runs"), fs::directory_iterator{}) == 1);
+  // results that cannot be written to standard output are an error, not a success
+  r = testutil::run_shell("{ '" + std::string(TELEINTENT_CLI) + "' inspect " + out + " > /dev/full; }");
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains("standard output: write failed"));
+  CHECK(run_cli("inspect " + out + " > /dev/null").status == 0);
 }
 
 TEST_CASE("inspect validates, summarises and plots", "[cli]") {

@@ -113,6 +113,35 @@ TEST_CASE("run folders hold the resolved config, command line and commit", "[cor
   CHECK(testutil::read_file(a.dir + "/git_commit.txt").size() > 1);
 }
 
+TEST_CASE("with_file names the file in a data error that does not, and passes other errors", "[core]") {
+  CHECK_THROWS_WITH(with_file("a.h5", [] { throw DataError("episode 'x': bad"); }), "a.h5: episode 'x': bad");
+  CHECK_THROWS_WITH(with_file("a.h5", [] { throw DataError("a.h5: bad"); }), "a.h5: bad");
+  CHECK_THROWS_AS(with_file("a.h5", [] { throw DataError("bad"); }), DataError);
+  CHECK_THROWS_WITH(with_file("a.h5", [] { throw ConfigError("key 'k': bad"); }), "key 'k': bad");
+  CHECK(with_file("a.h5", [] { return 7; }) == 7);
+}
+
+TEST_CASE("a failed command's run folders go, but not one that holds a training checkpoint", "[core]") {
+  namespace fs = std::filesystem;
+  TempDir t;
+  const auto empty = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent"});
+  const auto trained = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent"});
+  testutil::write_file(trained.dir + "/last.pt", "checkpoint");
+  const std::string given = t / "given";
+  fs::create_directories(given);
+  remember_new_run_dir(given);
+  testutil::write_file(t / "runs/other.txt", "not a run of this process");
+  discard_unfinished_run_dirs();
+  CHECK_FALSE(fs::exists(empty.dir));
+  CHECK_FALSE(fs::exists(given));
+  CHECK(fs::exists(trained.dir + "/last.pt"));
+  CHECK(fs::exists(t / "runs/other.txt"));
+  // the list is cleared: a later call removes nothing made before it
+  fs::create_directories(empty.dir);
+  discard_unfinished_run_dirs();
+  CHECK(fs::exists(empty.dir));
+}
+
 TEST_CASE("thread settings reach torch and OpenBLAS", "[core]") {
   apply_thread_settings({1, 1});
   CHECK(torch_threads() == 1);

@@ -96,6 +96,21 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
               " --set 'eval.styles=[fast]' --set name=eval_styles");
   CHECK(r.status != 0);
   CHECK_THAT(r.err, Catch::Contains("no scored episode has an operator_style in eval.styles"));
+  // a grasp file's episodes: the error names the file, not only the episode
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
+              " --set eval.split=all --set eval.file=" + testutil::fixture("h5/good/grasp_small.h5"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains("error: " + testutil::fixture("h5/good/grasp_small.h5") + ": episode '"));
+  // an example episode that is not scored: one line naming the key; neither failure leaves its run folder
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
+              " --set eval.example_episode=ghost --set name=eval_ghost");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'eval.example_episode': 'ghost' is not among the scored episodes"));
+  for (const auto& e : fs::directory_iterator(runs)) {
+    INFO(e.path());
+    CHECK(e.path().filename().string().rfind("eval_styles", 0) != 0);
+    CHECK(e.path().filename().string().rfind("eval_ghost", 0) != 0);
+  }
 }
 
 TEST_CASE("a second sequence kind, the Beta-GRU, trains, blends, evaluates and predicts through the CLI", "[train_cli]") {

@@ -104,7 +104,14 @@ int run_bench(const BenchOptions& o) {
   logging::init("info");
   ThreadSettings one;  // one core, as a control loop gets
   apply_thread_settings(one);
+  // every input checked before the first timing
   const auto ds = data::read_dataset(o.input, false);
+  if (ds.info.scenario != data::Scenario::kPickPlace)
+    throw DataError(o.input + ": scenario is '" + data::scenario_name(ds.info.scenario) +
+                    "'; --input takes pick_place episodes (a grasp file goes to --grasp-input)");
+  const auto gs = o.grasp_run.empty() ? data::Dataset{} : data::read_dataset(o.grasp_input, true);
+  if (!o.grasp_run.empty() && gs.info.scenario != data::Scenario::kGrasp)
+    throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
   std::vector<std::string> names = ds.splits.test.empty() ? std::vector<std::string>{} : ds.splits.test;
   if (names.empty())
     for (const auto& e : ds.episodes) names.push_back(e.name);
@@ -119,6 +126,9 @@ int run_bench(const BenchOptions& o) {
   const auto lstm = runs::load_beta_seq_run(blend.lstm_run);
   const bool has_fused = lstm.kind->fused_runtime;  // runs/model_kinds.h
   runtime::TargetPredictor torch_path(o.run, runtime::Backend::kLibtorch);
+  with_file(o.input, [&] {
+    for (const auto* ep : eps) torch_path.reset(ep->scene);  // the model's object count
+  });
   spdlog::info("timing {} steps per path on {} episodes of {}, one thread", o.steps, eps.size(), o.input);
   std::vector<Latency> res;
   // assistance with the `assist` command's defaults (ramp, the blended output)
@@ -156,8 +166,6 @@ int run_bench(const BenchOptions& o) {
   std::fputs(t.markdown().c_str(), stdout);
   std::string js = t.json();
   if (!o.grasp_run.empty()) {
-    const auto gs = data::read_dataset(o.grasp_input, true);
-    if (gs.info.scenario != data::Scenario::kGrasp) throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
     // per-frame latency of one backend over the file's episodes (steps/10 frames after one warm-up episode)
     auto time_grasp = [&](runtime::GraspPredictor& gp) {
       std::vector<double> us;
@@ -228,10 +236,12 @@ void register_bench(CLI::App& app, Runner& run) {
   cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(CLI::ExistingFile);
   cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(CLI::Range(100, 100000000));
   cmd->add_option("-o,--out", o->out, "also write the table as JSON here");
-  cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
-      ->check(CLI::ExistingDirectory);
-  cmd->add_option("--grasp-input", o->grasp_input, "grasp file replayed for --grasp-run (steps/10 frames)")
-      ->check(CLI::ExistingFile);
+  auto* grasp_run = cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
+                        ->check(CLI::ExistingDirectory);
+  auto* grasp_input = cmd->add_option("--grasp-input", o->grasp_input, "grasp file replayed for --grasp-run (steps/10 frames)")
+                          ->check(CLI::ExistingFile)
+                          ->needs(grasp_run);
+  grasp_run->needs(grasp_input);
   cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)");
   cmd->callback([&run, o] { run = [o] { return run_bench(*o); }; });
 }

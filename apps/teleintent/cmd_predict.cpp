@@ -169,7 +169,7 @@ int replay_file(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar, const P
   const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
   for (const auto* ep : pick_episodes(ds, o)) {
     const std::string quoted = protocol::json_string(ep->name), name = quoted.substr(1, quoted.size() - 2);
-    pr.reset(ep->scene);
+    with_file(o.input, [&] { pr.reset(ep->scene); });
     if (ar) ar->reset(ep->scene);
     replay_episode(*ep, o.realtime, [&](int64_t t) {
       const auto s = runtime::episode_sample(*ep, t);
@@ -361,7 +361,7 @@ int run_predict(const PredictOptions& o) {
   const std::string name = run_model_kind(o.run);
   const runs::ModelKind* kind = runs::lookup_model_kind(name);
   if (!kind || (kind->task != runs::ModelTask::kTargetBlend && kind->task != runs::ModelTask::kGraspMdn))
-    throw ConfigError("--run " + o.run + ": a " + (name.empty() ? std::string("non-run folder (no model.kind)") : name + " run") +
+    throw ConfigError("--run " + o.run + ": a " + (name.empty() ? std::string("folder without a readable config.yaml naming model.kind") : name + " run") +
                       "; predict takes a " +
                       runs::kind_list(runs::ModelTask::kTargetBlend) + " run (target) or a " +
                       runs::kind_list(runs::ModelTask::kGraspMdn) + " run (grasp)");
@@ -407,17 +407,19 @@ void register_predict(CLI::App& app, Runner& run) {
                   "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
-  cmd->add_option("--assist", o->assist,
+  auto* assist = cmd->add_option("--assist", o->assist,
                   "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
                   "ramp, entropy, concentration or handover")
       ->check(CLI::IsMember(assist::arbitration_names()));
   cmd->add_option("--assist-output", o->assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
-      ->capture_default_str();
+      ->capture_default_str()
+      ->needs(assist);
   cmd->add_option("--assist-config", o->assist_config,
                   "YAML in the assist command's format: assist.arbitration.* and sim.* (the operator's teleoperation "
                   "gain and duration model); default its built-in values")
-      ->check(CLI::ExistingFile);
+      ->check(CLI::ExistingFile)
+      ->needs(assist);
   cmd->callback([&run, o] { run = [o] { return run_predict(*o); }; });
 }
 

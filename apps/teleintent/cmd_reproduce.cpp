@@ -39,9 +39,11 @@ int run_reproduce(const ReproduceOptions& o) {
 void register_reproduce(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("reproduce", "run every stage of the thesis (simulate, train, eval, sweep) into one REPORT.md");
   auto o = std::make_shared<ReproduceOptions>();
-  cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
+  auto* profile = cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
       ->check(CLI::IsMember({"quick", "paper"}));
-  cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")->check(CLI::ExistingFile);
+  cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
+      ->check(CLI::ExistingFile)
+      ->excludes(profile);
   cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train\\.epochs=3");
   cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)");
   cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");

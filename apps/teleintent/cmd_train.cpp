@@ -74,8 +74,10 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
     if (fs::exists(g_run_dir) && (!fs::is_directory(g_run_dir) || !fs::is_empty(g_run_dir)))
       throw ConfigError("--run-dir " + g_run_dir + ": expected a new or empty folder; this one holds files but no run");
     std::error_code ec;
+    const bool is_new = !fs::exists(g_run_dir);
     fs::create_directories(g_run_dir, ec);
     if (ec) throw IoError(g_run_dir + ": cannot create run folder: " + ec.message());
+    if (is_new) remember_new_run_dir(g_run_dir);
     dir = g_run_dir;
     write_provenance(dir, yaml, argv_copy());
   } else if (dir.empty()) {
@@ -154,7 +156,9 @@ int train_beta_seq(const runs::BetaSeqRunConfig& cfg, const std::string& resume,
     throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', " + cfg.model.kind +
                     " needs pick_place");
   const uint64_t seed = static_cast<uint64_t>(cfg.common.seed);
-  const auto splits = runs::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
+  const auto splits = with_file(cfg.data.file, [&] {
+    return runs::make_target_splits(ds.splits, ds.episodes, cfg.data.blend_fraction, seed, cfg.data.blend_folds);
+  });
   const std::string dir = open_run(cfg.common, yaml, resume);
   if (cfg.data.blend_folds >= 2 && !fs::exists(dir + "/oof_beta.pt")) {
     // k fold models, each predicting the fold it never trained on (BRIEF §4: out-of-fold outputs).
@@ -217,8 +221,9 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   const bool oof = runs::load_oof_tracks(lstm_dir + "/oof_beta.pt", oof_names, oof_tracks);
   if (oof) spdlog::info("using out-of-fold LSTM outputs of {} episodes", oof_names.size());
   auto rows = [&](const std::vector<std::string>& names, std::vector<float>& x, std::vector<int64_t>& y, bool use_oof) {
-    const auto prep = runs::prepare_episodes(runs::pick(ds, names), lstm.cfg.data.features, lstm.norm,
-                                              lstm.cfg.data.C, k_max);
+    const auto prep = with_file(file, [&] {
+      return runs::prepare_episodes(runs::pick(ds, names), lstm.cfg.data.features, lstm.norm, lstm.cfg.data.C, k_max);
+    });
     std::vector<runs::BetaTrack> tracks;
     if (use_oof) {
       for (const auto& n : names) {
@@ -369,7 +374,8 @@ void register_train(CLI::App& app, Runner& run) {
   add_common_options(cmd, o->common);
   cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)");
+  cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)")
+      ->check(CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a folder, got ''") : std::string(); }, "DIR"));
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
   cmd->add_option("--nproc", o->nproc, "data-parallel: run N local ranks on 127.0.0.1 (one BLAS thread each)")
       ->check(CLI::Range(1, 256));
@@ -377,9 +383,9 @@ void register_train(CLI::App& app, Runner& run) {
                   "rendezvous port (default: MASTER_PORT, else 29500; with --nproc a free port)")
       ->check(CLI::Range(1, 65535));
   cmd->add_option("--dist-timeout", o->dist_timeout, "data-parallel: seconds to wait for a rank (rendezvous, each collective)")
-      ->check(CLI::Range(1.0, 86400.0));
+      ->check(finite_range(1.0, 86400.0));
   cmd->add_option("--bucket-mb", o->bucket_mb, "data-parallel: gradient all-reduce bucket size in MB")
-      ->check(CLI::Range(0.001, 4096.0));
+      ->check(finite_range(0.001, 4096.0));
   cmd->callback([&run, o] { run = [o] { g_run_dir = o->run_dir; return run_train(*o); }; });
 }
 

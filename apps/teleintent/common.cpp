@@ -1,5 +1,6 @@
 #include "common.h"
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -20,6 +21,17 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
   cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)");
 }
 
+CLI::Validator finite_range(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) -> std::string {
+        double v = 0;
+        if (!CLI::detail::lexical_cast(s, v) || !std::isfinite(v) || v < lo || v > hi)
+          return "expected a number in [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "], got '" + s + "'";
+        return "";
+      },
+      "FLOAT in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]");
+}
+
 std::string read_text(const std::string& path) {
   std::ifstream in(path);
   std::stringstream ss;
@@ -29,7 +41,7 @@ std::string read_text(const std::string& path) {
 
 std::vector<std::string> overrides(const CommonOptions& o) {
   std::vector<std::string> v = o.sets;
-  if (o.seed) v.push_back("seed=" + std::to_string(*o.seed));
+  if (o.seed) v.push_back("seed=" + *o.seed);
   if (o.threads) v.push_back("threads=" + std::to_string(*o.threads));
   if (!o.log_level.empty()) v.push_back("log_level=" + o.log_level);
   return v;

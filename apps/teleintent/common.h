@@ -20,7 +20,7 @@ struct CommonOptions {
   std::string config;
   std::vector<std::string> sets;
   bool print_config = false;
-  std::optional<int64_t> seed;
+  std::optional<std::string> seed;  // checked by the config layer, as --set seed=N
   std::optional<int> threads;
   std::string log_level;
 };
@@ -45,5 +45,8 @@ void register_import(CLI::App& app, Runner& run);
 void register_assist(CLI::App& app, Runner& run);
 
 std::string read_text(const std::string& path);  // "" when missing
+
+// A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
+CLI::Validator finite_range(double lo, double hi);
 
 }  // namespace teleintent::cli

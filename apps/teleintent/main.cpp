@@ -1,6 +1,9 @@
 // teleintent: predict a teleoperator's intent from hand motion.
 // Thin front end: each subcommand lives in its own cmd_*.cpp file.
+#include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 
 #include "common.h"
@@ -9,6 +12,27 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/signals.h"
 #include "teleintent/data/h5_store.h"
+
+namespace {
+// CLI11 answers a mistyped command with "A subcommand is required": the
+// first word (before any option) that is no command of its parent, named with
+// the commands expected there; "" when every command word is known.
+std::string unknown_command(CLI::App& app, int argc, char** argv) {
+  CLI::App* cur = &app;
+  for (int i = 1; i < argc && argv[i][0] != '-'; ++i) {
+    const auto subs = cur->get_subcommands([](CLI::App*) { return true; });
+    if (subs.empty()) break;
+    const auto it = std::find_if(subs.begin(), subs.end(), [&](CLI::App* s) { return s->check_name(argv[i]); });
+    if (it == subs.end()) {
+      std::string names;
+      for (const auto* s : subs) names += (names.empty() ? "" : ", ") + s->get_name();
+      return "unknown command '" + std::string(argv[i]) + "' (expected one of: " + names + ")";
+    }
+    cur = *it;
+  }
+  return "";
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace teleintent;
@@ -32,6 +56,10 @@ int main(int argc, char** argv) {
   cli::register_bench(app, run);
   cli::register_import(app, run);
   cli::register_assist(app, run);
+  if (const std::string bad = unknown_command(app, argc, argv); !bad.empty()) {
+    std::fprintf(stderr, "teleintent: error: %s (see teleintent --help)\n", bad.c_str());
+    return kExitUsage;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -52,6 +80,12 @@ int main(int argc, char** argv) {
     rc = e.exit_code();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
+  }
+  if (rc != 0) discard_unfinished_run_dirs();  // a failed command leaves no half-written run folder
+  // Results printed to a full disk or a closed pipe are an error, not a success.
+  if ((std::fflush(stdout) != 0 || std::ferror(stdout)) && rc == 0) {
+    std::fprintf(stderr, "teleintent: error: standard output: write failed: %s\n", std::strerror(errno));
+    rc = kExitIo;
   }
   if (data::hdf5_write_failed()) {
     // libhdf5 1.10 crashes in its exit handler (H5F__close_cb) on a file whose

@@ -43,6 +43,19 @@ class IoError : public Error {
   explicit IoError(const std::string& what) : Error(what, kExitIo) {}
 };
 
+// f(), with a DataError that does not name `file` rethrown as "FILE: what":
+// for checks deep in the data layers that see episodes, not the file they
+// came from (other errors pass unchanged).
+template <class F>
+auto with_file(const std::string& file, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const DataError& e) {
+    if (std::string(e.what()).find(file) != std::string::npos) throw;
+    throw DataError(file + ": " + e.what());
+  }
+}
+
 // Writes `contents` to `path` atomically: a temporary file in the same folder,
 // fsync, rename. An existing file at `path` survives any failure.
 void write_file_atomic(const std::string& path, const std::string& contents);

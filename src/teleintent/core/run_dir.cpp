@@ -52,8 +52,26 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
     if (ec) throw IoError(dir + ": cannot create run folder: " + ec.message());
     dir = (fs::path(root) / (name + "-" + stamp + "-" + std::to_string(i))).string();
   }
+  remember_new_run_dir(dir);
   write_provenance(dir, resolved_config_yaml, argv);
   return {dir};
+}
+
+namespace {
+std::vector<std::string>& new_run_dirs() {
+  static std::vector<std::string> v;
+  return v;
+}
+}  // namespace
+
+void remember_new_run_dir(const std::string& dir) { new_run_dirs().push_back(dir); }
+
+void discard_unfinished_run_dirs() {
+  for (const auto& d : new_run_dirs()) {
+    std::error_code ec;
+    if (!fs::exists(fs::path(d) / "last.pt", ec)) fs::remove_all(d, ec);
+  }
+  new_run_dirs().clear();
 }
 
 std::string shell_join(const std::vector<std::string>& argv) {
@@ -90,10 +108,12 @@ std::string latest_run(const std::string& runs_dir, const std::string& prefix, c
   return best;
 }
 std::string run_model_kind(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_regular_file(dir + "/config.yaml", ec)) return "";
   try {
     const YAML::Node n = YAML::LoadFile(dir + "/config.yaml");
     if (n["model"] && n["model"]["kind"]) return n["model"]["kind"].as<std::string>();
-  } catch (const YAML::Exception&) {
+  } catch (const std::exception&) {  // YAML errors, and libstdc++'s filebuf on a read error
   }
   return "";
 }

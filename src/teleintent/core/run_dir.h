@@ -16,6 +16,16 @@ struct RunInfo {
 RunInfo create_run_dir(const std::string& root, const std::string& name,
                        const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
 
+// Run folders this process created (create_run_dir, or a new folder given by
+// the caller through remember_new_run_dir). When the command fails,
+// discard_unfinished_run_dirs() removes those that hold no training
+// checkpoint (last.pt, which `train --resume` continues from), so a failed
+// eval, simulation, assistance run or a training that failed before its first
+// epoch leaves no half-written folder behind. Not on a signal: the handler
+// only removes temporary files (core/signals.h).
+void remember_new_run_dir(const std::string& dir);
+void discard_unfinished_run_dirs();
+
 // Writes config.yaml, command.txt and git_commit.txt into an existing folder.
 void write_provenance(const std::string& dir, const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
 // The command line, shell-quoted where needed.

@@ -254,9 +254,15 @@ void read_train_state(torch::serialize::InputArchive& ar, TrainState& s) {
 
 namespace {
 std::string read_text(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw IoError(path + ": cannot read: not a file");
   std::ifstream in(path, std::ios::binary);
   std::ostringstream os;
-  os << in.rdbuf();
+  try {
+    os << in.rdbuf();
+  } catch (const std::exception& e) {  // libstdc++'s filebuf throws on a read error
+    throw IoError(path + ": cannot read: " + e.what());
+  }
   if (!in) throw IoError(path + ": cannot read");
   return os.str();
 }

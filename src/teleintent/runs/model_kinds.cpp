@@ -1,10 +1,14 @@
 #include "teleintent/runs/model_kinds.h"
 
+#include <filesystem>
+
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/models/beta_gru.h"
 #include "teleintent/models/beta_lstm.h"
 #include "teleintent/runs/beta_seq_run.h"
+
+namespace fs = std::filesystem;
 
 namespace teleintent::runs {
 
@@ -84,6 +88,10 @@ const ModelKind& find_model_kind(const std::string& name, const std::string& whe
 }
 
 const ModelKind& run_kind(const std::string& dir, ModelTask task) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw ConfigError(dir + ": no such run folder");
+  if (!fs::is_regular_file(dir + "/config.yaml", ec))
+    throw ConfigError(dir + "/config.yaml: missing or not a file (is " + dir + " a run folder?)");
   const std::string name = run_model_kind(dir);
   for (const auto& k : kModelKinds)
     if (k.name == name && k.task == task) return k;
