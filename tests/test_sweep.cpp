@@ -59,18 +59,35 @@ TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
           "sweep key 'metrics': expected val_correct_all or val_correct_reach (scores.json rates), got 'zzz'");
 }
 
+TEST_CASE("a bad key or value of any point is one error before anything is written", "[sweep]") {
+  TempDir t;
+  for (const auto& [axis, says] : std::vector<std::pair<std::string, std::string>>{
+           {"{key: data.zzz, values: [1]}", "point 0 (zzz=1): "},
+           {"{key: data.lookback, values: [3, -5]}", "point 1 (lookback=-5): "}}) {
+    testutil::write_file(t / "s.yaml", "base: configs/models/beta_lstm.yaml\nout: " + (t / "out") + "\naxes:\n  - " + axis + "\n");
+    const auto r = run_cli("sweep --config " + (t / "s.yaml"));
+    INFO(r.err);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::StartsWith("teleintent: error: " + (t / "s.yaml") + ": " + says));
+    CHECK_FALSE(fs::exists(t / "out"));
+  }
+}
+
 TEST_CASE("sweep workers run in parallel; a failed point is reported and does not stop the others", "[sweep]") {
   SweepFixture f;
-  const auto file = f.write_sweep("losses", "  - {key: model.loss, values: [param, cell, bogus]}\n");
+  // (a bad key or value fails before any point runs, test above; a missing data file only in its point)
+  const auto file = f.write_sweep("losses", "  - {key: model.loss, values: [param, cell]}\n"
+                                            "  - {key: data.file, values: [" + f.data + ", " + (f.t / "gone.h5") +
+                                            "], labels: [here, gone]}\n");
   const auto r = run_cli("sweep --config " + file + " --jobs 2");
   CHECK(r.status == 1);
-  CHECK_THAT(r.err, Catch::Contains("1 sweep point(s) failed"));
+  CHECK_THAT(r.err, Catch::Contains("2 sweep point(s) failed"));
   const auto md = testutil::read_file(f.t / "losses/results.md");
-  CHECK_THAT(md, Catch::Contains("loss=param") && Catch::Contains("loss=cell") && Catch::Contains("| done |") &&
+  CHECK_THAT(md, Catch::Contains("loss=param, here") && Catch::Contains("loss=cell, gone") && Catch::Contains("| done |") &&
                      Catch::Contains("| missing |"));
   CHECK(fs::exists(f.t / "losses/results.csv"));
   CHECK(fs::exists(f.t / "losses/results.json"));
-  CHECK_THAT(testutil::read_file(f.t / "losses/points/p002-loss_bogus.log"), Catch::Contains("model.loss"));
+  CHECK_THAT(testutil::read_file(f.t / "losses/points/p003-loss_cell__gone.log"), Catch::Contains(f.t / "gone.h5"));
 }
 
 TEST_CASE("shards run disjoint points and collect merges them", "[sweep]") {

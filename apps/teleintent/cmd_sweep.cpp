@@ -19,10 +19,25 @@ struct SweepOptions {
   bool no_collect = false;
 };
 
+// Every point's train config resolved before anything is written: a bad key or
+// value in the sweep file is one error, not a failed point each.
+void check_points(const sweep::Spec& spec) {
+  for (const auto& p : spec.points) {
+    YAML::Node root = config::load_file(spec.base);
+    try {
+      for (const auto& kv : p.overrides) config::apply_override(root, kv);
+      check_train_config(root);
+    } catch (const ConfigError& e) {
+      throw ConfigError(spec.file + ": point " + std::to_string(p.index) + " (" + p.label + "): " + e.what());
+    }
+  }
+}
+
 int run_sweep(const SweepOptions& o) {
   logging::init("info");
   const auto spec = sweep::load(o.config, o.sets);
   const auto shard = sweep::parse_shard(o.shard);
+  if (!o.collect_only) check_points(spec);
   int failed = 0;
   if (!o.collect_only) {
     const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();

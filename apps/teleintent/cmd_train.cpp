@@ -332,6 +332,12 @@ int dispatch(const YAML::Node& root, const TrainOptions& o, bool check_only) {
   return 1;
 }
 
+}  // namespace
+
+void check_train_config(const YAML::Node& root) { dispatch(root, TrainOptions{}, true); }
+
+namespace {
+
 int run_train(const TrainOptions& o) {
   YAML::Node root;
   if (!o.resume.empty()) {

@@ -46,6 +46,10 @@ void register_assist(CLI::App& app, Runner& run);
 
 std::string read_text(const std::string& path);  // "" when missing
 
+// Resolves a `train` config (its model kind's keys and values) without
+// training; a ConfigError names the bad key (cmd_train.cpp).
+void check_train_config(const YAML::Node& root);
+
 // A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
 CLI::Validator finite_range(double lo, double hi);
 
