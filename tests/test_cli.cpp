@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "teleintent/core/error.h"
 #include "teleintent/data/h5_store.h"
 #include "test_util.h"
 
@@ -57,6 +58,13 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
        "--assist-config requires --assist"},
       {"predict --run configs --input configs/sim/pick_place.yaml --assist-output lstm", "--assist-output requires --assist"},
       {"bench --run configs --input configs/sim/pick_place.yaml --grasp-run configs", "--grasp-run requires --grasp-input"},
+      {"reproduce --check ''", "--check: expected a value, got ''"},
+      {"reproduce --check experiments/reproduce/paper --fresh", "--fresh excludes --check"},
+      {"simulate --out ''", "--out: expected a value, got ''"},
+      {"simulate --log-level ''", "--log-level: expected a value, got ''"},
+      {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --plot-episodes 3", "--plot-episodes requires --plot"},
+      {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --seed -1", "--seed"},
+      {"train --resume configs --run-dir /tmp/x", "--resume excludes --run-dir"},
   };
   for (const auto& [args, says] : cases) {
     INFO(args);
@@ -128,6 +136,14 @@ TEST_CASE("simulate writes a valid file, a run folder and keeps earlier outputs 
   CHECK(r.status == 4);
   CHECK(r.err.find("error:") == r.err.rfind("error:"));  // one error line (the others are the log's)
   CHECK(std::distance(fs::directory_iterator(t / "runs"), fs::directory_iterator{}) == 1);
+  // an output that exists and is no regular file (a pipe, a device, a folder) is refused, not replaced
+  REQUIRE(testutil::run_shell("mkfifo '" + (t / "fifo") + "'").status == 0);
+  r = run_cli("simulate -q --set sim.episodes=2 --set run_folder=false --out " + (t / "fifo"));
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains(t / "fifo") && Catch::Contains("not a regular file"));
+  CHECK(fs::is_fifo(t / "fifo"));
+  CHECK_THROWS_WITH(teleintent::write_file_atomic(t / "fifo", "x"), Catch::Contains("refusing to replace it"));
+  CHECK(fs::is_fifo(t / "fifo"));
   // results that cannot be written to standard output are an error, not a success
   r = testutil::run_shell("{ '" + std::string(TELEINTENT_CLI) + "' inspect " + out + " > /dev/full; }");
   CHECK(r.status == 4);

@@ -47,6 +47,11 @@ std::string error_of(const YAML::Node& n) {
 YAML::Node yaml(const char* s) { return YAML::Load(s); }
 }  // namespace
 
+TEST_CASE("a folder or device given as a config file is one error naming it", "[config]") {
+  CHECK_THROWS_WITH(config::load_file("configs"), "configs: expected a config file, got a folder or special file");
+  CHECK_THROWS_WITH(config::load_file("/dev/null"), "/dev/null: expected a config file, got a folder or special file");
+}
+
 TEST_CASE("an empty config resolves to every default", "[config]") {
   const auto c = config::resolve<Outer>(YAML::Node(YAML::NodeType::Map));
   CHECK(c.episodes == 467);

@@ -233,6 +233,21 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(r.err, Catch::Contains("manifest.json: missing"));
 }
 
+TEST_CASE("--check refuses a manifest that is not one, entries that are not files and JSON beyond double", "[reproduce]") {
+  TempDir t;
+  testutil::write_file(t / "manifest.json", "\"garbage\"\n");
+  CHECK(teleintent::sweep::check_report(t.path.string()) ==
+        std::vector<std::string>{t / "manifest.json" + ": no 'files' list"});
+  testutil::write_file(t / "manifest.json", "{\"files\": [\"a.json\", \"tables\", \"b.csv\"]}\n");
+  testutil::write_file(t / "a.json", "{\"x\": 1e999}\n");
+  fs::create_directories(t / "tables");
+  testutil::write_file(t / "b.csv", "a,b\n1,2\n");
+  const auto problems = teleintent::sweep::check_report(t.path.string());
+  REQUIRE(problems.size() == 2);
+  CHECK_THAT(problems[0], Catch::StartsWith(t / "a.json" + ": not valid JSON") && Catch::Contains("number overflow"));
+  CHECK(problems[1] == t / "tables" + ": not a file");
+}
+
 TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[reproduce]") {
   TempDir t;
   testutil::write_file(t / "bad_key.yaml", "name: x\nepochs: 3\n");

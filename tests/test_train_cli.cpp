@@ -287,6 +287,17 @@ TEST_CASE("a checkpoint copied from another run is refused by resume, eval and p
     fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);
     fs::remove(b + "/" + std::string(f).replace(std::string(f).find(".pt"), 3, ".prev.pt"));
   }
+  {  // a run whose last checkpoint is gone is not trained again over its best.pt
+    const std::string c = q.t / "no_last";
+    fs::copy(a, c, fs::copy_options::recursive);
+    fs::remove(c + "/last.pt");
+    fs::remove(c + "/last.prev.pt");
+    const auto best = testutil::read_file(c + "/best.pt");
+    r = run_cli("train -q --resume " + c);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains("holds best.pt or scores.json but no last.pt"));
+    CHECK(testutil::read_file(c + "/best.pt") == best);
+  }
   r = run_cli("train -q --resume " + b);
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains(b + "/last.pt: a checkpoint of another run") && Catch::Contains("config hash"));

@@ -235,7 +235,7 @@ void register_bench(CLI::App& app, Runner& run) {
   cmd->add_option("-r,--run", o->run, "blended_mlp run folder")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(CLI::ExistingFile);
   cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(CLI::Range(100, 100000000));
-  cmd->add_option("-o,--out", o->out, "also write the table as JSON here");
+  cmd->add_option("-o,--out", o->out, "also write the table as JSON here")->check(non_empty());
   auto* grasp_run = cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
                         ->check(CLI::ExistingDirectory);
   auto* grasp_input = cmd->add_option("--grasp-input", o->grasp_input, "grasp file replayed for --grasp-run (steps/10 frames)")

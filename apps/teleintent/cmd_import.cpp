@@ -27,6 +27,7 @@ struct ImportOptions {
 
 // --out naming one of the inputs (or the spec) would replace it with HDF5.
 void refuse_input_as_output(const char* cmd, const ImportOptions& o) {
+  if (!o.out.empty()) check_output_path(o.out);  // a folder or device would be replaced
   std::vector<std::string> ins = o.inputs;
   ins.push_back(o.spec);
   for (const auto& in : ins) {
@@ -98,7 +99,7 @@ void register_import(CLI::App& app, Runner& run) {
       ->check(CLI::ExistingFile);
   csv->add_option("inputs", o->inputs, "CSV files (one episode each, or many with an episode column)")
       ->check(CLI::ExistingFile);
-  csv->add_option("-o,--out", o->out, "output HDF5 file");
+  csv->add_option("-o,--out", o->out, "output HDF5 file")->check(non_empty());
   csv->add_flag("--print-spec", o->print_spec, "print the resolved spec (every default filled in) and exit");
   csv->callback([&run, o] { run = [o] { return run_import_csv(*o); }; });
 
@@ -108,7 +109,7 @@ void register_import(CLI::App& app, Runner& run) {
       ->required()
       ->check(CLI::ExistingFile);
   bag->add_option("inputs", b->inputs, "bag files, one episode each (named after the file)")->check(CLI::ExistingFile);
-  bag->add_option("-o,--out", b->out, "output HDF5 file");
+  bag->add_option("-o,--out", b->out, "output HDF5 file")->check(non_empty());
   bag->add_flag("--print-spec", b->print_spec, "print the resolved spec (every default filled in) and exit");
   bag->callback([&run, b] { run = [b] { return run_import_rosbag(*b); }; });
 }

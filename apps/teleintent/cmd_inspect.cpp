@@ -95,10 +95,12 @@ void register_inspect(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("inspect", "validate an episode file and print its summary");
   auto o = std::make_shared<InspectOptions>();
   cmd->add_option("file", o->file, "HDF5 episode file (schema v1)")->required();
-  cmd->add_option("--plot", o->plot_dir, "draw episodes (trajectory and speed profile) as PNG into this folder");
+  auto* plot = cmd->add_option("--plot", o->plot_dir, "draw episodes (trajectory and speed profile) as PNG into this folder")
+                   ->check(non_empty());
   cmd->add_option("--plot-episodes", o->plot_episodes, "how many episodes to draw (one per group first)")
-      ->check(CLI::Range(1, 1000));
-  cmd->add_option("--seed", o->seed, "seed of the bootstrap intervals");
+      ->check(CLI::Range(1, 1000))
+      ->needs(plot);
+  cmd->add_option("--seed", o->seed, "seed of the bootstrap intervals")->check(CLI::Range(int64_t{0}, INT64_MAX));
   cmd->add_flag("--check-calibration", o->check_calibration,
                 "exit 5 when the baseline falls outside the 65-80 % calibration band");
   cmd->add_flag("--isolated", o->isolated,

@@ -41,13 +41,20 @@ void register_reproduce(CLI::App& app, Runner& run) {
   auto o = std::make_shared<ReproduceOptions>();
   auto* profile = cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
       ->check(CLI::IsMember({"quick", "paper"}));
-  cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
+  auto* config = cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
       ->check(CLI::ExistingFile)
       ->excludes(profile);
-  cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train\\.epochs=3");
-  cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)");
-  cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");
-  cmd->add_option("--check", o->check, "only check a report folder: every manifest file present, no NaN cell");
+  auto* sets = cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train\\.epochs=3");
+  auto* out = cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)")
+                  ->check(non_empty());
+  auto* fresh = cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");
+  cmd->add_option("--check", o->check, "only check a report folder: every manifest file present, no NaN cell")
+      ->check(non_empty())
+      ->excludes(profile)
+      ->excludes(config)
+      ->excludes(sets)
+      ->excludes(out)
+      ->excludes(fresh);
   cmd->callback([&run, o] { run = [o] { return run_reproduce(*o); }; });
 }
 

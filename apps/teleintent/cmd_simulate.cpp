@@ -28,6 +28,7 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
     return 0;
   }
   const auto& c = cfg.common;
+  check_output_path(cfg.out);  // before the work, not after it
   logging::init(c.log_level);
   apply_thread_settings(c.compute_settings());
   if (c.run_folder) {
@@ -68,7 +69,7 @@ void register_simulate(CLI::App& app, Runner& run) {
   auto out = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
   add_common_options(cmd, *o);
-  cmd->add_option("-o,--out", *out, "output file (same as --set out=FILE)");
+  cmd->add_option("-o,--out", *out, "output file (same as --set out=FILE)")->check(non_empty());
   cmd->add_flag("-q,--quiet", *quiet, "no progress bar");
   cmd->callback([&run, o, out, quiet] { run = [o, out, quiet] { return run_simulate(*o, *out, *quiet); }; });
 }

@@ -344,7 +344,16 @@ int run_train(const TrainOptions& o) {
     if (!o.common.config.empty() || !o.common.sets.empty())
       throw ConfigError("--resume continues a run with its saved config; --config and --set are not allowed with it");
     if (!fs::exists(o.resume + "/config.yaml")) throw ConfigError("--resume " + o.resume + ": not a run folder (no config.yaml)");
+    // a run killed before its first checkpoint starts over; one whose last.pt is gone would
+    // train from scratch over its best.pt and scores
+    const bool checkpoint = fs::exists(o.resume + "/last.pt") || fs::exists(o.resume + "/last.prev.pt") ||
+                            fs::exists(o.resume + "/folds");
+    if (!checkpoint && (fs::exists(o.resume + "/best.pt") || fs::exists(o.resume + "/scores.json")))
+      throw ConfigError("--resume " + o.resume + ": holds best.pt or scores.json but no last.pt (or last.prev.pt) to "
+                        "continue from; resuming would train over them");
     root = config::load_file(o.resume + "/config.yaml");
+    if (!root.IsMap() || root.size() == 0)
+      throw ConfigError(o.resume + "/config.yaml: expected the run's saved config (a mapping), got an empty or scalar document");
   } else {
     root = o.common.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.common.config);
     for (const auto& s : overrides(o.common)) config::apply_override(root, s);
@@ -378,10 +387,11 @@ void register_train(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("train", "train a model (model.kind: " + runs::kind_list() + ") into a run folder");
   auto o = std::make_shared<TrainOptions>();
   add_common_options(cmd, o->common);
-  cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
-      ->check(CLI::ExistingDirectory);
+  auto* resume = cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
+                     ->check(CLI::ExistingDirectory);
   cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)")
-      ->check(CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a folder, got ''") : std::string(); }, "DIR"));
+      ->check(non_empty())
+      ->excludes(resume);
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
   cmd->add_option("--nproc", o->nproc, "data-parallel: run N local ranks on 127.0.0.1 (one BLAS thread each)")
       ->check(CLI::Range(1, 256));

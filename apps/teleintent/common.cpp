@@ -18,7 +18,8 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
   cmd->add_flag("--print-config", o.print_config, "print the resolved config (every default filled in) and exit");
   cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");
   cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(CLI::Range(1, 256));
-  cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)");
+  cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)")
+      ->check(non_empty());
 }
 
 CLI::Validator finite_range(double lo, double hi) {
@@ -30,6 +31,11 @@ CLI::Validator finite_range(double lo, double hi) {
         return "";
       },
       "FLOAT in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]");
+}
+
+CLI::Validator non_empty() {
+  return CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a value, got ''") : std::string(); },
+                        "");
 }
 
 std::string read_text(const std::string& path) {

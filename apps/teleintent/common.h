@@ -52,5 +52,7 @@ void check_train_config(const YAML::Node& root);
 
 // A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
 CLI::Validator finite_range(double lo, double hi);
+// A path or name option's check: not empty (an empty value would read as "not given").
+CLI::Validator non_empty();
 
 }  // namespace teleintent::cli

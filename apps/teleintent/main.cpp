@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
+#include <new>
 
 #include "common.h"
 #include "teleintent/core/allocator.h"
@@ -78,6 +79,8 @@ int main(int argc, char** argv) {
   } catch (const Error& e) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
     rc = e.exit_code();
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "teleintent: error: out of memory (a config value such as an episode count too large for this machine?)\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
   }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -33,6 +34,9 @@ void refuse_bad_keys(const YAML::Node& n, const std::string& path, const std::st
 }  // namespace
 
 YAML::Node load_file(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw ConfigError(path + ": expected a config file, got a folder or special file");
   std::ifstream in(path);
   if (!in) throw ConfigError(path + ": cannot open config file");
   try {

@@ -2,6 +2,7 @@
 #include "teleintent/core/signals.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -10,7 +11,15 @@
 
 namespace teleintent {
 
+void check_output_path(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    throw IoError(path + ": exists and is not a regular file (" +
+                  (S_ISDIR(st.st_mode) ? "a folder" : "a device, pipe or socket") + "): refusing to replace it");
+}
+
 void write_file_atomic(const std::string& path, const std::string& contents) {
+  check_output_path(path);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const TempFileGuard guard(tmp);
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);

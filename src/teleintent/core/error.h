@@ -59,5 +59,8 @@ auto with_file(const std::string& file, F&& f) -> decltype(f()) {
 // Writes `contents` to `path` atomically: a temporary file in the same folder,
 // fsync, rename. An existing file at `path` survives any failure.
 void write_file_atomic(const std::string& path, const std::string& contents);
+// Throws IoError when `path` exists and is not a regular file (a folder, a
+// device such as /dev/null, a pipe): an atomic write would replace it.
+void check_output_path(const std::string& path);
 
 }  // namespace teleintent

@@ -661,6 +661,7 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
   if (ds.episodes.empty()) throw DataError(path + ": refusing to write a file without episodes");
   validate_splits(ds.splits, order, path);
 
+  check_output_path(path);
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::error_code ec;

@@ -792,7 +792,7 @@ std::vector<std::string> check_report(const std::string& dir) {
   } catch (const YAML::Exception& e) {
     return {man + ": not valid JSON: " + e.what()};
   }
-  if (!m["files"] || !m["files"].IsSequence() || m["files"].size() == 0) return {man + ": no 'files' list"};
+  if (!m.IsMap() || !m["files"] || !m["files"].IsSequence() || m["files"].size() == 0) return {man + ": no 'files' list"};
   const std::regex bad_cell(R"(^\s*[-+]?(nan|inf|infinity)\s*$)", std::regex::icase);
   const std::regex bad_json(R"([:\[,]\s*[-+]?(nan|inf)\b)", std::regex::icase);
   for (const auto& f : m["files"]) {
@@ -802,12 +802,25 @@ std::vector<std::string> check_report(const std::string& dir) {
       problems.push_back(path + ": missing");
       continue;
     }
+    if (!fs::is_regular_file(path, ec)) {
+      problems.push_back(path + ": not a file");
+      continue;
+    }
     if (fs::file_size(path, ec) == 0) {
       problems.push_back(path + ": empty");
       continue;
     }
     const auto ext = fs::path(path).extension().string();
     if (ext != ".csv" && ext != ".md" && ext != ".json") continue;
+    if (ext == ".json") {  // whole-document check: syntax, and numbers beyond double (1e999)
+      try {
+        const json::Json doc = json::Json::parse(read_text(path));
+        (void)doc;
+      } catch (const json::Json::exception& e) {
+        problems.push_back(path + ": not valid JSON: " + e.what());
+        continue;
+      }
+    }
     std::ifstream in(path);
     int ln = 0;
     for (std::string line; std::getline(in, line);) {
