@@ -127,6 +127,8 @@ TEST_CASE("a failed command's run folders go, but not one that holds a training 
   const auto empty = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent"});
   const auto trained = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent"});
   testutil::write_file(trained.dir + "/last.pt", "checkpoint");
+  const auto folds = create_run_dir(t / "runs", "demo", "seed: 1\n", {"teleintent"});
+  fs::create_directories(folds.dir + "/folds/fold_0");
   const std::string given = t / "given";
   fs::create_directories(given);
   remember_new_run_dir(given);
@@ -135,6 +137,7 @@ TEST_CASE("a failed command's run folders go, but not one that holds a training 
   CHECK_FALSE(fs::exists(empty.dir));
   CHECK_FALSE(fs::exists(given));
   CHECK(fs::exists(trained.dir + "/last.pt"));
+  CHECK(fs::exists(folds.dir + "/folds/fold_0"));
   CHECK(fs::exists(t / "runs/other.txt"));
   // the list is cleared: a later call removes nothing made before it
   fs::create_directories(empty.dir);

@@ -69,7 +69,9 @@ void remember_new_run_dir(const std::string& dir) { new_run_dirs().push_back(dir
 void discard_unfinished_run_dirs() {
   for (const auto& d : new_run_dirs()) {
     std::error_code ec;
-    if (!fs::exists(fs::path(d) / "last.pt", ec)) fs::remove_all(d, ec);
+    const fs::path p(d);  // a checkpoint of the run or of its out-of-fold models: train --resume continues it
+    if (!fs::exists(p / "last.pt", ec) && !fs::exists(p / "last.prev.pt", ec) && !fs::exists(p / "folds", ec))
+      fs::remove_all(d, ec);
   }
   new_run_dirs().clear();
 }

@@ -19,7 +19,8 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
 // Run folders this process created (create_run_dir, or a new folder given by
 // the caller through remember_new_run_dir). When the command fails,
 // discard_unfinished_run_dirs() removes those that hold no training
-// checkpoint (last.pt, which `train --resume` continues from), so a failed
+// checkpoint (last.pt, last.prev.pt or folds/, which `train --resume`
+// continues from), so a failed
 // eval, simulation, assistance run or a training that failed before its first
 // epoch leaves no half-written folder behind. Not on a signal: the handler
 // only removes temporary files (core/signals.h).
