@@ -346,9 +346,7 @@ int run_train(const TrainOptions& o) {
     if (!fs::exists(o.resume + "/config.yaml")) throw ConfigError("--resume " + o.resume + ": not a run folder (no config.yaml)");
     // a run killed before its first checkpoint starts over; one whose last.pt is gone would
     // train from scratch over its best.pt and scores
-    const bool checkpoint = fs::exists(o.resume + "/last.pt") || fs::exists(o.resume + "/last.prev.pt") ||
-                            fs::exists(o.resume + "/folds");
-    if (!checkpoint && (fs::exists(o.resume + "/best.pt") || fs::exists(o.resume + "/scores.json")))
+    if (!holds_checkpoint(o.resume) && (fs::exists(o.resume + "/best.pt") || fs::exists(o.resume + "/scores.json")))
       throw ConfigError("--resume " + o.resume + ": holds best.pt or scores.json but no last.pt (or last.prev.pt) to "
                         "continue from; resuming would train over them");
     root = config::load_file(o.resume + "/config.yaml");

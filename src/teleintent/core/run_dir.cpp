@@ -66,12 +66,16 @@ std::vector<std::string>& new_run_dirs() {
 
 void remember_new_run_dir(const std::string& dir) { new_run_dirs().push_back(dir); }
 
+bool holds_checkpoint(const std::string& dir) {
+  std::error_code ec;
+  const fs::path p(dir);
+  return fs::exists(p / "last.pt", ec) || fs::exists(p / "last.prev.pt", ec) || fs::exists(p / "folds", ec);
+}
+
 void discard_unfinished_run_dirs() {
   for (const auto& d : new_run_dirs()) {
     std::error_code ec;
-    const fs::path p(d);  // a checkpoint of the run or of its out-of-fold models: train --resume continues it
-    if (!fs::exists(p / "last.pt", ec) && !fs::exists(p / "last.prev.pt", ec) && !fs::exists(p / "folds", ec))
-      fs::remove_all(d, ec);
+    if (!holds_checkpoint(d)) fs::remove_all(d, ec);
   }
   new_run_dirs().clear();
 }

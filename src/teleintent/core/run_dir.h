@@ -25,6 +25,9 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
 // epoch leaves no half-written folder behind. Not on a signal: the handler
 // only removes temporary files (core/signals.h).
 void remember_new_run_dir(const std::string& dir);
+// Whether a run folder holds a checkpoint `train --resume` continues from:
+// last.pt, last.prev.pt, or out-of-fold models under folds/.
+bool holds_checkpoint(const std::string& dir);
 void discard_unfinished_run_dirs();
 
 // Writes config.yaml, command.txt and git_commit.txt into an existing folder.
