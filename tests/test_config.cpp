@@ -98,6 +98,11 @@ TEST_CASE("unknown keys, wrong types and out-of-range values name key, value and
   CHECK_THAT(error_of(yaml("inner: 5")), Catch::Contains("config key 'inner': expected a mapping"));
   CHECK_THAT(error_of(yaml("episodes: [1, 2]")), Catch::Contains("got 'a list'"));
   CHECK_THAT(error_of(yaml("episodes:")), Catch::Contains("got 'null'"));
+  // a huge value or key is quoted back cut, with its length
+  const std::string huge(100000, '9');
+  CHECK(error_of(yaml(("episodes: " + huge).c_str())) ==
+        "config key 'episodes': expected an integer in [1, 1000], got '" + huge.substr(0, 80) + "... (100000 bytes)'");
+  CHECK(error_of(yaml((std::string(1000, 'k') + ": 1").c_str())).size() < 400);
 }
 
 TEST_CASE("the printed resolved config parses back to the same config", "[config]") {

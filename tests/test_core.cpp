@@ -15,6 +15,7 @@
 #include "teleintent/core/rng.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/stats.h"
+#include "teleintent/core/text.h"
 #include "teleintent/core/threads.h"
 #include "test_util.h"
 
@@ -119,6 +120,16 @@ TEST_CASE("with_file names the file in a data error that does not, and passes ot
   CHECK_THROWS_AS(with_file("a.h5", [] { throw DataError("bad"); }), DataError);
   CHECK_THROWS_WITH(with_file("a.h5", [] { throw ConfigError("key 'k': bad"); }), "key 'k': bad");
   CHECK(with_file("a.h5", [] { return 7; }) == 7);
+}
+
+TEST_CASE("values quoted in error lines are cut at a character boundary, with their length", "[core]") {
+  CHECK(clip_value("short") == "short");
+  CHECK(clip_value(std::string(80, 'a')) == std::string(80, 'a'));
+  CHECK(clip_value(std::string(81, 'a')) == std::string(80, 'a') + "... (81 bytes)");
+  // a two-byte character across the cut is left out whole, not split
+  const std::string umlaut = std::string(79, 'a') + "\xC3\xA4" + "bbb";
+  CHECK(clip_value(umlaut) == std::string(79, 'a') + "... (84 bytes)");
+  CHECK(clip_value("abcdef", 3) == "abc... (6 bytes)");
 }
 
 TEST_CASE("a failed command's run folders go, but not one that holds a training checkpoint", "[core]") {

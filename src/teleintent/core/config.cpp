@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "teleintent/core/text.h"
+
 namespace teleintent::config {
 
 namespace {
@@ -112,7 +114,7 @@ YAML::Node Reader::child(const char* key) {
 }
 
 void Reader::fail(const char* key, const std::string& expected, const std::string& got) {
-  throw ConfigError("config key '" + prefix_ + key + "': expected " + expected + ", got '" + got + "'");
+  throw ConfigError("config key '" + prefix_ + key + "': expected " + expected + ", got '" + clip_value(got) + "'");
 }
 
 std::string Reader::scalar(const char* key, const YAML::Node& n, const std::string& expected) {
@@ -291,7 +293,7 @@ void Reader::finish() {
     if (visited_.count(k)) continue;
     std::string known;
     for (const auto& s : visited_) known += (known.empty() ? "" : ", ") + s;
-    throw ConfigError("unknown config key '" + prefix_ + k + "' (expected one of: " + known + ")");
+    throw ConfigError("unknown config key '" + prefix_ + clip_value(k) + "' (expected one of: " + known + ")");
   }
 }
 
