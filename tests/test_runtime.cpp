@@ -319,7 +319,8 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   };
   testutil::write_file(t / "in.jsonl", scene + at("0.0") + at("0.0167") + "{\"type\": \"missing\", \"time\": 0.033}\n" +
                                            "{\"type\": \"sample\", \"time\": 0.05}\nnot json at all: [\n" +
-                                           "{\"type\": \"reset\"}\n" + at("0.0"));
+                                           "{\"type\": \"reset\"}\n" + at("0.0") + at("0.0") +
+                                           "{\"type\": \"sample\", \"time\": 0.1, \"gab\": 1}\n");
   r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "in.jsonl"));
   CHECK(r.status == 3);  // bad lines answered, then a non-zero exit at EOF
   CHECK_THAT(r.out, Catch::Contains("{\"ok\": \"scene\", \"objects\": 3}"));
@@ -328,12 +329,16 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   CHECK_THAT(r.out, Catch::Contains("\"stale\": true, \"reason\": \"nan\""));  // a sample without hand fields
   CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 6: not a JSON object"));
   CHECK_THAT(r.out, Catch::Contains("{\"ok\": \"reset\"}"));
-  CHECK_THAT(r.err, Catch::Contains("1 bad line"));
+  // after the reset, times start again, but must increase; a misspelt field is refused, not ignored
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 9: 'time': expected more than the previous sample's 0.0"));
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 10: sample: unknown field \\\"gab\\\" (expected time, grab,"));
+  CHECK(std::count(r.out.begin(), r.out.end(), '\n') == 10);
+  CHECK_THAT(r.err, Catch::Contains("3 bad line"));
   // --assist: the arbitrated command per sample; the operator's command from the
   // hand velocity (gain 2: world (0.2, 0)) or the sample's "command"
   std::string commanded = at("0.0167");
   commanded.replace(commanded.rfind('}'), 1, ", \"command\": [0.3, -0.1]}");
-  std::string bad_command = at("0.02");
+  std::string bad_command = at("0.05");
   bad_command.replace(bad_command.rfind('}'), 1, ", \"command\": [0.3, \"x\"]}");
   testutil::write_file(t / "assist.jsonl", scene + at("0.0") + commanded + "{\"type\": \"missing\", \"time\": 0.033}\n" +
                                                bad_command);
@@ -777,6 +782,23 @@ TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks",
   CHECK_THROWS_WITH(sample("\"time\": 1, \"tracked\": \"yes\""), Catch::Contains("'tracked': expected true, false, 1 or 0"));
   CHECK_THROWS_WITH(sample("\"time\": 1, \"velocity\": [1, 2]"), Catch::Contains("'velocity': expected [x, y, z]"));
   CHECK_THROWS_WITH(sample("\"grab\": 1"), Catch::Contains("'time' missing"));
+  // fields a message type does not take, and times that do not increase
+  const auto fields = [&](const std::string& line, std::initializer_list<const char*> allowed) {
+    pr::check_fields(pr::parse_message(line, types), allowed);
+  };
+  CHECK_NOTHROW(fields("{\"type\": \"missing\", \"time\": 1}", {"time"}));
+  CHECK_THROWS_WITH(fields("{\"type\": \"missing\", \"time\": 1, \"grab\": 0}", {"time"}),
+                    "missing: unknown field \"grab\" (expected time)");
+  CHECK_THROWS_WITH(fields("{\"type\": \"reset\", \"scene\": 1}", {}), "reset: unknown field \"scene\" (expected none)");
+  pr::SampleTimes times;
+  const auto at = [&](const char* t) { return times.next(pr::parse_message(std::string("{\"type\": \"missing\", \"time\": ") + t + "}", types)); };
+  CHECK(at("0.5") == 0.5);
+  CHECK(at("0.6") == 0.6);
+  CHECK_THROWS_WITH(at("0.6"), Catch::Contains("'time': expected more than the previous sample's 0.6") && Catch::Contains("got 0.6"));
+  CHECK_THROWS_WITH(at("0.1"), Catch::Contains("got 0.1"));
+  CHECK(at("0.7") == 0.7);  // a refused time does not move the clock
+  times.reset();
+  CHECK(at("0.1") == 0.1);
   const auto scene = [&](const std::string& fields) {
     return pr::target_scene(pr::parse_message("{\"type\": \"scene\", " + fields + "}", types));
   };

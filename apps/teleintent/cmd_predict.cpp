@@ -186,7 +186,9 @@ int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
   data::Scene scene;
   bool have_scene = false;
   int64_t step = 0;
+  protocol::SampleTimes times;
   return serve_lines([&](const protocol::Json& n, const std::string& type) {
+    protocol::check_target_fields(n);
     if (type == "scene") {
       const data::Scene s = protocol::target_scene(n);
       pr.reset(s);
@@ -194,16 +196,18 @@ int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
       scene = s;
       have_scene = true;
       step = 0;
+      times.reset();
       std::printf("{\"ok\": \"scene\", \"objects\": %zu}\n", s.objects.size());
     } else if (type == "reset") {
       if (!have_scene) throw DataError("reset before any scene");
       pr.reset(scene);
       if (ar) ar->reset(scene);
       step = 0;
+      times.reset();
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
       if (!have_scene) throw DataError("sample before any scene");
-      const double time = protocol::time_of(n);
+      const double time = times.next(n);
       const auto sample = type == "missing" ? runtime::HandSample{} : protocol::hand_sample(n, time);
       std::array<double, 2> u{};
       const bool commanded = ar && type == "sample" && protocol::operator_command(n, u);
@@ -306,7 +310,9 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
   int64_t step = 0;
   std::vector<uint8_t> bytes;
   std::vector<uint16_t> depth(static_cast<size_t>(gp.image() * gp.image()));
+  protocol::SampleTimes times;
   return serve_lines([&](const protocol::Json& n, const std::string& type) {
+    protocol::check_grasp_fields(n);
     if (type == "scene") {
       const data::Episode e = protocol::grasp_scene(n, gp.image(), have_camera);
       if (have_camera) {
@@ -318,16 +324,18 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
       gp.reset();
       started = true;
       step = 0;
+      times.reset();
       std::printf("{\"ok\": \"scene\", \"objects\": %zu, \"camera\": %s}\n", e.scene.objects.size(),
                   have_camera ? "true" : "false");
     } else if (type == "reset") {
       gp.reset();
       started = true;
       step = 0;
+      times.reset();
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
       if (!started) throw DataError("sample before any scene or reset");
-      const double time = protocol::time_of(n);
+      const double time = times.next(n);
       const runtime::GraspPrediction* p;
       Clock::time_point c0;
       if (type == "missing") {

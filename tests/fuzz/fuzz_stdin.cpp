@@ -1,7 +1,7 @@
 // The run-time stdin protocol (runtime/stdin_protocol.h): each input line is
 // one message, parsed and validated as `predict --input -` does for both
 // predictors (target: scene, sample; grasp: scene with camera, sample with
-// a 4x4 depth frame).
+// a 4x4 depth frame), the fields either takes, and the order of the times.
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -14,7 +14,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::istringstream in(std::string(reinterpret_cast<const char*>(data), size));
   std::vector<uint8_t> bytes;
   std::vector<uint16_t> depth(16);  // the caller sizes the frame: image x image
+  protocol::SampleTimes times;
   for (std::string line; std::getline(in, line);) {
+    for (const auto check : {protocol::check_target_fields, protocol::check_grasp_fields})
+      teleintent::fuzz::expect_clean([&] {
+        try {
+          check(protocol::parse_message(line, {"scene", "sample", "missing", "reset"}));
+        } catch (const nlohmann::json::exception&) {
+        }
+      });
     teleintent::fuzz::expect_clean([&] {
       try {
         const auto m = protocol::parse_message(line, {"scene", "sample", "missing", "reset"});
@@ -22,8 +30,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         if (type == "sample") {
           (void)protocol::hand_sample(m, protocol::time_of(m));
           if (m.contains("depth")) protocol::depth_frame(m, 4, bytes, depth);
+          (void)times.next(m);
         } else if (type == "missing") {
-          (void)protocol::time_of(m);
+          (void)times.next(m);
+        } else if (type == "reset") {
+          times.reset();
         } else if (type == "scene") {
           if (m.contains("camera") || m.contains("K")) {
             bool camera = false;

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/text.h"
 
 namespace teleintent::runtime::protocol {
 
@@ -116,6 +117,50 @@ Json parse_message(const std::string& line, std::initializer_list<const char*> t
 }
 
 const std::string& message_type(const Json& m) { return m.at("type").get_ref<const std::string&>(); }
+
+void check_fields(const Json& m, std::initializer_list<const char*> fields) {
+  for (const auto& item : m.items()) {
+    if (item.key() == "type") continue;
+    bool known = false;
+    for (const char* f : fields) known |= item.key() == f;
+    if (known) continue;
+    std::string list;
+    for (const char* f : fields) list += (list.empty() ? "" : ", ") + std::string(f);
+    throw DataError(message_type(m) + ": unknown field " + dump(Json(clip_value(item.key(), 40))) + " (expected " +
+                    (list.empty() ? "none" : list) + ")");
+  }
+}
+
+void check_target_fields(const Json& m) {
+  const std::string& type = message_type(m);
+  if (type == "scene") check_fields(m, {"objects", "obstacles", "line", "start"});
+  else if (type == "sample")
+    check_fields(m, {"time", "grab", "velocity", "position", "palm_normal", "yaw", "tracked", "effector", "command"});
+  else if (type == "missing") check_fields(m, {"time"});
+  else check_fields(m, {});  // reset
+}
+
+void check_grasp_fields(const Json& m) {
+  const std::string& type = message_type(m);
+  if (type == "scene") check_fields(m, {"objects", "K", "T_world_cam"});
+  else if (type == "sample")
+    check_fields(m, {"time", "grab", "velocity", "position", "palm_normal", "yaw", "tracked", "effector", "height", "width",
+                     "depth"});
+  else if (type == "missing") check_fields(m, {"time"});
+  else check_fields(m, {});
+}
+
+void SampleTimes::reset() { have_ = false; }
+
+double SampleTimes::next(const Json& m) {
+  const double t = time_of(m);
+  if (have_ && !(t > last_))
+    throw DataError("'time': expected more than the previous sample's " + dump(Json(last_)) + " (times increase within a scene; "
+                    "send a reset to start again), got " + dump(Json(t)));
+  last_ = t;
+  have_ = true;
+  return t;
+}
 
 double time_of(const Json& m) {
   const Json* v = field(m, "time");

@@ -24,8 +24,29 @@ using Json = nlohmann::json;
 Json parse_message(const std::string& line, std::initializer_list<const char*> types);
 const std::string& message_type(const Json& m);
 
+// Refuses a field that this message type does not take, naming it and the
+// ones it takes: a typo such as "gab" for "grab" would otherwise be ignored.
+void check_fields(const Json& m, std::initializer_list<const char*> fields);
+// check_fields with the fields of each message type of the target predictor
+// (docs/runtime.md "The stdin protocol"), and of the grasp predictor.
+void check_target_fields(const Json& m);
+void check_grasp_fields(const Json& m);
+
 // "time": required, finite, |t| <= 1e6 s (as the HDF5 path).
 double time_of(const Json& m);
+
+// The times of one scene's samples and missing samples: strictly increasing,
+// as the HDF5 path requires of an episode. reset() at a scene or reset line.
+class SampleTimes {
+ public:
+  void reset();
+  // time_of(m), refused when not after the previous one since the reset
+  double next(const Json& m);
+
+ private:
+  double last_ = 0;
+  bool have_ = false;
+};
 // The hand fields of a "sample": a field the sample lacks is NaN (the
 // predictor holds the step when its model uses it); present ones must be
 // finite (vectors [x, y, z], |v| <= 1e6), grab in [0, 1], tracked a boolean
