@@ -205,6 +205,8 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
       {s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2", "2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'"},
       {s.a, 1, "time,hand_x,hand_y,hand_z,grab,gripper_x,gripper_y,gripper_z",
        "1: no column 't' (spec key 'columns.time'; the header has: time, hand_x"},
+      {s.a, 1, "t,hand_x,hand_y,hand_z,grab,gripper_x,hand_x,gripper_z",
+       "1: header column 7 'hand_x' repeats column 2 (column names must be unique)"},
   };
   for (const auto& [file, line, text, message] : rows)
     DYNAMIC_SECTION("bad line " << line << " of " << fs::path(file).filename().string()) {
@@ -232,6 +234,23 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     write(s.spec, text.replace(text.find("target: 1"), 9, "target: 7"));
     refuse(2, s.spec + ": key 'scene.target': expected an object index in [0, 2], got '7'");
+  }
+  SECTION("a target column and the spec's entry for the episode must agree") {
+    std::string spec = testutil::read_file(s.spec);
+    spec.replace(spec.find("  time: t\n"), 10, "  time: t\n  target: tgt\n");
+    write(s.spec, spec + "episodes:\n  trial_a: {target: 2}\n");
+    for (const auto& f : {s.a, s.b}) {
+      std::istringstream in(testutil::read_file(f));
+      std::string all;
+      for (std::string l; std::getline(in, l);) all += l + (all.empty() ? ",tgt\n" : ",1\n");
+      write(f, all);
+    }
+    refuse(3, "episode 'trial_a': column 'tgt' gives 1, spec key 'episodes.trial_a.target' gives 2 (give it in one place)");
+    write(s.spec, spec + "episodes:\n  trial_a: {target: 1}\n");  // the same object in both places is fine
+    const auto r = s.run();
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    CHECK(data::read_dataset(s.out).episodes[0].target == 1);
   }
   SECTION("an existing output survives a failed import") {
     write(s.out, "precious");

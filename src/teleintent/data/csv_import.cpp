@@ -13,6 +13,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/text.h"
 
 namespace fs = std::filesystem;
 
@@ -79,9 +80,14 @@ Table read_table(const std::string& file, char delim) {
     auto fields = split_line(line, delim, file + ":" + std::to_string(n));
     if (t.header.empty()) {
       t.header = fields;
-      for (size_t i = 0; i < fields.size(); ++i)
+      for (size_t i = 0; i < fields.size(); ++i) {
         if (fields[i].empty())
           throw DataError(file + ":" + std::to_string(n) + ": header column " + std::to_string(i + 1) + " has no name");
+        const auto first = std::find(fields.begin(), fields.begin() + long(i), fields[i]);
+        if (first != fields.begin() + long(i))
+          throw DataError(file + ":" + std::to_string(n) + ": header column " + std::to_string(i + 1) + " '" + fields[i] +
+                          "' repeats column " + std::to_string(first - fields.begin() + 1) + " (column names must be unique)");
+      }
       continue;
     }
     if (fields.size() != t.header.size())
@@ -135,10 +141,10 @@ double cell(const Table& t, size_t r, int c, bool allow_missing = false) {
   errno = 0;
   const double v = std::strtod(s.c_str(), &end);
   if ((!decimal && !nan_word) || end == s.c_str() || *end != '\0')
-    throw DataError(where() + ": expected a decimal number, got '" + s + "'");
+    throw DataError(where() + ": expected a decimal number, got '" + clip_value(s) + "'");
   if (!std::isfinite(v)) {
     if (allow_missing && std::isnan(v)) return NAN;
-    throw DataError(where() + ": expected a finite number, got '" + s + "'");
+    throw DataError(where() + ": expected a finite number, got '" + clip_value(s) + "'");
   }
   return v;
 }
@@ -275,7 +281,7 @@ void CsvImporter::add_row(const std::string& file, const Table& t, const Cols& c
   Extra& x = extra_[index_[e.name]];
   const bool tracked = c.tracked < 0 || [&] {
     const double v = cell(t, r, c.tracked);
-    if (v != 0 && v != 1) throw DataError(at(t, r, c.tracked) + ": expected 0 or 1, got '" + t.rows[r][c.tracked] + "'");
+    if (v != 0 && v != 1) throw DataError(at(t, r, c.tracked) + ": expected 0 or 1, got '" + clip_value(t.rows[r][c.tracked]) + "'");
     return v == 1;
   }();
   const Row w{t, r, tracked};
@@ -290,7 +296,7 @@ void CsvImporter::add_row(const std::string& file, const Table& t, const Cols& c
   hand1(w, c.yaw, as_, e.hand_yaw, 0.f);
   hand1(w, c.grab, 1.0, e.hand_grab, 0.f);
   if (e.hand_grab.back() < 0 || e.hand_grab.back() > 1)
-    throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + t.rows[r][c.grab] + "'");
+    throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + clip_value(t.rows[r][c.grab]) + "'");
   e.hand_tracked.push_back(tracked ? 1 : 0);
   std::array<double, 3> ep{};
   for (int i = 0; i < 3; ++i) ep[i] = cell(t, r, c.effector[i]) * ls_;
@@ -341,7 +347,7 @@ void CsvImporter::split_column(const Row& w, int col, const std::string& name) {
   if (col < 0) return;
   const std::string& v = w.t.rows[w.r][col];
   if (v != "train" && v != "val" && v != "test")
-    throw DataError(at(w.t, w.r, col) + ": expected train, val or test, got '" + v + "'");
+    throw DataError(at(w.t, w.r, col) + ": expected train, val or test, got '" + clip_value(v) + "'");
   auto [sit, fresh] = split_of_.emplace(name, v);
   if (!fresh && sit->second != v)
     throw DataError(at(w.t, w.r, col) + ": split '" + v + "' differs from '" + sit->second +
@@ -356,15 +362,27 @@ void CsvImporter::finish_episode(size_t i) {
   const double t0 = e.time[0];
   for (auto& t : e.time) t -= t0;
   spec_.scenes.assign(e, where);
+  // a column and the spec's own entry for this episode must not disagree: one of them would be ignored
+  const auto* o = spec_.scenes.override_of(e.name);
+  const auto conflict = [&](const std::string& column, const std::string& got, const char* key, const std::string& spec) {
+    throw DataError(where + ": column '" + column + "' gives " + got + ", spec key 'episodes." + e.name + "." + key +
+                    "' gives " + spec + " (give it in one place)");
+  };
   if (!extra_[i].target_text.empty()) {
     char* end = nullptr;
     const long v = std::strtol(extra_[i].target_text.c_str(), &end, 10);
     if (*end != '\0' || v < 0 || v >= long(e.scene.objects.size()))
       throw DataError(where + ": column '" + spec_.columns.target + "': expected an object index in [0, " +
-                      std::to_string(e.scene.objects.size() - 1) + "], got '" + extra_[i].target_text + "'");
+                      std::to_string(e.scene.objects.size() - 1) + "], got '" + clip_value(extra_[i].target_text) + "'");
+    if (o && o->has_target && o->target != v)
+      conflict(spec_.columns.target, std::to_string(v), "target", std::to_string(o->target));
     e.target = v;
   }
-  if (!extra_[i].group_text.empty()) e.group = extra_[i].group_text;
+  if (!extra_[i].group_text.empty()) {
+    if (o && o->has_group && o->group != extra_[i].group_text)
+      conflict(spec_.columns.group, "'" + extra_[i].group_text + "'", "group", "'" + o->group + "'");
+    e.group = extra_[i].group_text;
+  }
   if (e.target >= int64_t(e.scene.objects.size()))
     throw DataError(where + ": target " + std::to_string(e.target) + " is not an object index of its scene (" +
                     std::to_string(e.scene.objects.size()) + " objects)");

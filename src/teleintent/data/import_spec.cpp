@@ -7,6 +7,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/text.h"
 
 namespace fs = std::filesystem;
 
@@ -18,7 +19,7 @@ namespace {
 
 std::string describe(const YAML::Node& n) {
   if (!n.IsDefined() || n.IsNull()) return "nothing";
-  if (n.IsScalar()) return "'" + n.Scalar() + "'";
+  if (n.IsScalar()) return "'" + clip_value(n.Scalar()) + "'";
   return n.IsSequence() ? "a list of " + std::to_string(n.size()) : "a mapping";
 }
 
@@ -195,10 +196,15 @@ void SceneSpec::load(const YAML::Node& root, const std::string& path, const std:
     throw ConfigError(path + ": key 'scene': missing (the scene: objects, obstacles, start, goal; in the spec or scene_file)");
 }
 
-void SceneSpec::assign(Episode& e, const std::string& where) const {
+const SceneSpec::EpisodeOverride* SceneSpec::override_of(const std::string& name) const {
   const EpisodeOverride* o = nullptr;
   for (const auto& x : episodes)
-    if (x.name == e.name) o = &x;
+    if (x.name == name) o = &x;
+  return o;
+}
+
+void SceneSpec::assign(Episode& e, const std::string& where) const {
+  const EpisodeOverride* o = override_of(e.name);
   if (o && o->has_scene) e.scene = o->scene;
   else if (has_scene) e.scene = scene;
   else throw DataError(where + ": no scene (the spec has no 'scene' and 'episodes' has no entry for it)");

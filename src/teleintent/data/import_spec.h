@@ -60,6 +60,8 @@ struct SceneSpec {
   // Fills e.scene, e.target, e.group from the override named e.name, else the
   // default; DataError starting with `where` when there is none.
   void assign(Episode& e, const std::string& where) const;
+  // The override named `name` (the last one given), nullptr when none.
+  const EpisodeOverride* override_of(const std::string& name) const;
   // ConfigError for an override whose episode is not among `names`.
   void check_used(const std::vector<std::string>& names, const std::string& command) const;
 };
