@@ -283,6 +283,10 @@ TEST_CASE("a checkpoint copied from another run is refused by resume, eval and p
   auto r = run_cli(eval);
   INFO(r.err);
   REQUIRE(r.status == 0);
+  // a sound run of another kind is a wrong folder in the config (exit 2), not a corrupt checkpoint
+  const auto wrong = run_cli(eval + " --set eval.lstm_run=" + blend);
+  CHECK(wrong.status == 2);
+  CHECK_THAT(wrong.err, Catch::Contains(blend + ": a 'blended_mlp' run (its checkpoint's model), expected a"));
   for (const char* f : {"last.pt", "best.pt"}) {
     fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);
     fs::remove(b + "/" + std::string(f).replace(std::string(f).find(".pt"), 3, ".prev.pt"));

@@ -221,6 +221,8 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
       read(ar);
       if (candidate != path) spdlog::warn("{} ({}); resumed from the previous checkpoint {}", path, first_error, candidate);
       return candidate;
+    } catch (const ConfigError&) {
+      throw;  // a sound checkpoint of the wrong kind of run: the caller named the wrong folder
     } catch (const c10::Error& e) {
       if (first_error.empty()) first_error = "corrupt: " + std::string(e.what_without_backtrace()).substr(0, 200);
     } catch (const std::exception& e) {
@@ -316,8 +318,8 @@ std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, Chec
     bool ok = false;
     for (const auto& k : model_kinds()) ok |= k.name == info.kind && k.task == task;
     if (!ok)
-      throw DataError(run_dir + ": checkpoint holds a '" + info.kind + "' model, expected a " + task_name(task) + " (" +
-                      kind_list(task) + ")");
+      throw ConfigError(run_dir + ": a '" + info.kind + "' run (its checkpoint's model), expected a " + task_name(task) +
+                        " run (" + kind_list(task) + ")");
     read(ar);
   });
   const std::string run_config = run_dir + "/config.yaml";
