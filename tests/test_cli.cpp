@@ -28,12 +28,19 @@ TEST_CASE("a bad TELEINTENT_MALLOC exits 2 with one line; system and tuned run",
   }
 }
 
-TEST_CASE("help and version exit 0", "[cli]") {
+TEST_CASE("help and version exit 0, and 4 when their output is lost", "[cli]") {
   auto r = run_cli("--help");
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("simulate") && Catch::Contains("inspect"));
   CHECK(run_cli("--version").status == 0);
   CHECK(run_cli("simulate --help").status == 0);
+  // ... unless what they print is lost (CLI11 prints them itself)
+  for (const char* printed : {"--help", "--version", "train --help"}) {
+    INFO(printed);
+    r = testutil::run_shell("{ '" + std::string(TELEINTENT_CLI) + "' " + printed + " > /dev/full; }");
+    CHECK(r.status == 4);
+    CHECK_THAT(r.err, Catch::Contains("standard output: write failed"));
+  }
 }
 
 TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
@@ -149,6 +156,12 @@ TEST_CASE("simulate writes a valid file, a run folder and keeps earlier outputs 
   CHECK(r.status == 4);
   CHECK_THAT(r.err, Catch::Contains("standard output: write failed"));
   CHECK(run_cli("inspect " + out + " > /dev/null").status == 0);
+  // a lost summary is an I/O failure before it is a calibration verdict (10 test episodes: 59.5 %, out of band)
+  const std::string ten = t / "ten.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=10 --set run_folder=false --out " + ten).status == 0);
+  CHECK(run_cli("inspect " + ten + " --check-calibration > /dev/null").status == 5);
+  r = testutil::run_shell("{ '" + std::string(TELEINTENT_CLI) + "' inspect " + ten + " --check-calibration > /dev/full; }");
+  CHECK(r.status == 4);
 }
 
 TEST_CASE("inspect validates, summarises and plots", "[cli]") {
@@ -167,6 +180,25 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(scripts == 3);
   // h5py-written files are inspected too
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/grasp_small.h5")).status == 0);
+  // a grasp file has no baseline to check: --check-calibration says so instead of passing
+  auto c = run_cli("inspect " + testutil::fixture("h5/good/grasp_small.h5") + " --check-calibration");
+  CHECK(c.status == 3);
+  CHECK_THAT(c.err, Catch::Contains("grasp_small.h5: --check-calibration: a grasp file has no goal-posterior baseline"));
+  // episodes grabbed from their first sample leave no reach to fit the baseline on: the
+  // summary still prints, without a baseline; --check-calibration fails naming the file
+  auto ds = teleintent::data::read_dataset(t / "pp.h5", false);
+  for (auto& e : ds.episodes) {
+    std::fill(e.hand_grab.begin(), e.hand_grab.end(), 1.f);
+    teleintent::data::derive_grab_labels(e);
+  }
+  teleintent::data::write_dataset(t / "grabbed.h5", ds);
+  c = run_cli("inspect " + (t / "grabbed.h5"));
+  INFO(c.err);
+  CHECK(c.status == 0);
+  CHECK_THAT(c.out, Catch::Contains("baseline        not fitted on train: no reach-phase steps"));
+  c = run_cli("inspect " + (t / "grabbed.h5") + " --check-calibration");
+  CHECK(c.status == 3);
+  CHECK_THAT(c.err, Catch::Contains((t / "grabbed.h5") + ": --check-calibration: the baseline was not fitted on train"));
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 

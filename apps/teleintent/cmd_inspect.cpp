@@ -82,7 +82,13 @@ int run_inspect(const InspectOptions& o) {
     const auto pngs = eval::plot_episodes(ds, o.plot_dir, o.plot_episodes);
     for (const auto& p : pngs) std::printf("plot            %s\n", p.c_str());
   }
-  if (o.check_calibration && s.has_baseline && !s.in_band()) {
+  if (o.check_calibration && !s.has_baseline)
+    throw DataError(o.file + ": --check-calibration: " +
+                    (s.no_baseline.empty() ? std::string("a ") + data::scenario_name(ds.info.scenario) +
+                                                 " file has no goal-posterior baseline (pick_place files do)"
+                                           : "the baseline was " + s.no_baseline));
+  if (o.check_calibration && !s.in_band()) {
+    check_stdout_written();  // a lost summary is an I/O failure before it is a calibration verdict
     std::fprintf(stderr, "teleintent: error: %s: baseline reach-phase correct rate %.1f %% outside the calibration band\n",
                  o.file.c_str(), 100 * s.test_rate.estimate);
     return 5;

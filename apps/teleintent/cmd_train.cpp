@@ -211,7 +211,7 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   const std::string dir = open_run(cfg.common, yaml, resume);
   // The baseline's beta is fitted on the LSTM's training episodes; the blender
   // learns on the blend split, which the LSTM never saw.
-  const auto fit = baselines::fit_beta(runs::pick(ds, lstm.splits.lstm_train));
+  const auto fit = with_file(file, [&] { return baselines::fit_beta(runs::pick(ds, lstm.splits.lstm_train)); });
   spdlog::info("blended MLP over LSTM {}: baseline beta {:.3f} /m; {} blend / {} val episodes", lstm_dir, fit.beta,
                lstm.splits.blend.size(), lstm.splits.val.size());
   const double k_max = lstm.cfg.data.k_max;

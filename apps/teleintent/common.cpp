@@ -1,8 +1,13 @@
 #include "common.h"
 
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
+
+#include "teleintent/core/error.h"
 
 namespace teleintent::cli {
 
@@ -20,6 +25,11 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
   cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(CLI::Range(1, 256));
   cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)")
       ->check(non_empty());
+}
+
+void check_stdout_written() {
+  if (std::fflush(stdout) != 0 || std::ferror(stdout))
+    throw IoError(std::string("standard output: write failed: ") + std::strerror(errno));
 }
 
 CLI::Validator finite_range(double lo, double hi) {

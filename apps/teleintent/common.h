@@ -55,4 +55,8 @@ CLI::Validator finite_range(double lo, double hi);
 // A path or name option's check: not empty (an empty value would read as "not given").
 CLI::Validator non_empty();
 
+// IoError when what was printed on standard output could not be written (a
+// full disk, a closed pipe): results lost are a failure, not a success.
+void check_stdout_written();
+
 }  // namespace teleintent::cli

@@ -1,7 +1,6 @@
 // teleintent: predict a teleoperator's intent from hand motion.
 // Thin front end: each subcommand lives in its own cmd_*.cpp file.
 #include <algorithm>
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -32,6 +31,17 @@ std::string unknown_command(CLI::App& app, int argc, char** argv) {
     cur = *it;
   }
   return "";
+}
+// rc, or kExitIo when rc is 0 but standard output could not be written.
+int checked_stdout(int rc) {
+  if (rc != 0) return rc;
+  try {
+    teleintent::cli::check_stdout_written();
+  } catch (const teleintent::Error& e) {
+    std::fprintf(stderr, "teleintent: error: %s\n", e.what());
+    return e.exit_code();
+  }
+  return rc;
 }
 }  // namespace
 
@@ -64,11 +74,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
+    return checked_stdout(app.exit(e));
   } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
+    return checked_stdout(app.exit(e));
   } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
+    return checked_stdout(app.exit(e));
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "teleintent: error: %s (see teleintent --help)\n", e.what());
     return kExitUsage;
@@ -85,11 +95,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "teleintent: error: %s\n", e.what());
   }
   if (rc != 0) discard_unfinished_run_dirs();  // a failed command leaves no half-written run folder
-  // Results printed to a full disk or a closed pipe are an error, not a success.
-  if ((std::fflush(stdout) != 0 || std::ferror(stdout)) && rc == 0) {
-    std::fprintf(stderr, "teleintent: error: standard output: write failed: %s\n", std::strerror(errno));
-    rc = kExitIo;
-  }
+  rc = checked_stdout(rc);  // results printed to a full disk or a closed pipe are an error, not a success
   if (data::hdf5_write_failed()) {
     // libhdf5 1.10 crashes in its exit handler (H5F__close_cb) on a file whose
     // write failed; the temporary file is already gone, so skip the handlers.

@@ -122,7 +122,9 @@ BetaFit fit_beta(const std::vector<const data::Episode*>& episodes, double beta_
   }
   BetaFit fit;
   fit.steps = static_cast<int64_t>(steps.size());
-  if (steps.empty()) throw Error("fit_beta: no reach-phase steps to fit beta on");
+  if (steps.empty())
+    throw DataError("no reach-phase steps to fit the goal-posterior baseline's beta on (in every episode the grab "
+                    "reaches 0.5 at the first or second sample)");
   auto eval = [&](double beta, double& ll, double& d1, double& d2) {
     ll = d1 = d2 = 0;
     std::vector<double> logw, p;

@@ -5,6 +5,8 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "teleintent/core/error.h"
+
 namespace teleintent::eval {
 
 std::vector<const data::Episode*> select(const data::Dataset& ds, const std::vector<std::string>& names) {
@@ -66,10 +68,15 @@ DatasetSummary summarize(const data::Dataset& ds, uint64_t seed) {
   s.mean_gap_frames = gaps ? double(untracked) / gaps : 0.0;
 
   if (ds.info.scenario == data::Scenario::kPickPlace) {
-    s.has_baseline = true;
     s.fit_split = ds.splits.train.empty() ? "all" : "train";
     s.score_split = ds.splits.test.empty() ? "all" : "test";
-    s.beta = baselines::fit_beta(select(ds, ds.splits.train));
+    try {
+      s.beta = baselines::fit_beta(select(ds, ds.splits.train));
+    } catch (const DataError& e) {  // the rest of the summary still holds
+      s.no_baseline = std::string("not fitted on ") + s.fit_split + ": " + e.what();
+      return s;
+    }
+    s.has_baseline = true;
     const auto rates = baselines::reach_correct_rates(select(ds, ds.splits.test), s.beta.beta);
     s.test_rate = stats::bootstrap_mean(rates, seed);
     const auto all = select(ds, {});
@@ -119,6 +126,8 @@ std::string format_summary(const DatasetSummary& s) {
     line("                per group (all episodes): %s", gr.c_str());
     line("calibration     %s (guard band %.0f-%.0f %%, thesis 72.7 %%)", s.in_band() ? "OK" : "OUTSIDE BAND",
          100 * kCalibrationLo, 100 * kCalibrationHi);
+  } else if (!s.no_baseline.empty()) {
+    line("baseline        %s", s.no_baseline.c_str());
   }
   return out;
 }

@@ -28,6 +28,7 @@ struct DatasetSummary {
   int64_t goal_switches = 0;
   // baseline (pick_place only)
   bool has_baseline = false;
+  std::string no_baseline;  // pick_place without a baseline: why it could not be fitted
   baselines::BetaFit beta;
   std::string fit_split, score_split;
   stats::Interval test_rate{};   // reach-phase correct rate on score_split, 95 % bootstrap
