@@ -273,6 +273,19 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK_THAT(r.err, Catch::Contains("key 'side_by_side': expected true or false, got 'sometimes'"));
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
+  // an out folder of "", "." or "/" would put stages/, runs/ and data/ (and --fresh's removals) in the
+  // working folder or the root; a name that is a path would leave experiments/reproduce
+  for (const char* bad : {"out: \"\"", "out: .", "out: /", "name: ../x", "name: \"\""}) {
+    INFO(bad);
+    testutil::write_file(t / "bad_out.yaml", std::string(bad) + "\n");
+    r = run_cli("reproduce --fresh --config " + (t / "bad_out.yaml"));
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains("bad_out.yaml: key '" + std::string(bad).substr(0, 3)));
+    CHECK_THAT(r.err, Catch::Contains("expected a"));
+  }
+  r = run_cli("reproduce --profile quick --out ./");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--out ./: expected a folder for the reproduction (not empty, '.' or '/')"));
   // a stage that fails stops the run, names itself and its log, and leaves no report
   const std::string out = t / "rep";
   testutil::write_file(t / "failing.yaml", "out: " + out + "\nstages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");

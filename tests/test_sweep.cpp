@@ -57,6 +57,13 @@ TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
   refused("points:\n  - {label: A}\n  - {label: A, set: {data.lookback: 3}}\n", "sweep key 'points': point label 'A' given twice");
   refused("axes:\n  - {key: data.lookback, values: [3]}\nmetrics: [zzz]\n",
           "sweep key 'metrics': expected val_correct_all or val_correct_reach (scores.json rates), got 'zzz'");
+  // a name that is a path, or an out folder that would spread the sweep over the working folder or /
+  for (const char* name : {"\"\"", "../up", "a/b", ".."})
+    refused(std::string("name: ") + name + "\n", "sweep key 'name': expected a name of letters, digits");
+  for (const char* out : {"\"\"", ".", "./", "/", "a/.."})
+    refused(std::string("out: ") + out + "\n", "sweep key 'out': expected a folder for the sweep (not empty, '.' or '/')");
+  CHECK(teleintent::sweep::usable_out_folder("experiments/sweeps/x"));
+  CHECK(teleintent::sweep::usable_out_folder("/tmp/x"));
 }
 
 TEST_CASE("a bad key or value of any point is one error before anything is written", "[sweep]") {

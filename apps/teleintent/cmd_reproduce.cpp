@@ -5,7 +5,9 @@
 #include <filesystem>
 
 #include "common.h"
+#include "teleintent/core/error.h"
 #include "teleintent/sweep/reproduce.h"
+#include "teleintent/sweep/sweep.h"
 
 namespace teleintent::cli {
 
@@ -26,7 +28,11 @@ int run_reproduce(const ReproduceOptions& o) {
     return 0;
   }
   auto p = sweep::load_profile(o.config.empty() ? sweep::profile_file(o.profile) : o.config, o.sets);
-  if (!o.out.empty()) p.out = o.out;
+  if (!o.out.empty()) {
+    if (!sweep::usable_out_folder(o.out))
+      throw ConfigError("--out " + o.out + ": expected a folder for the reproduction (not empty, '.' or '/')");
+    p.out = o.out;
+  }
   const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
   const auto results = sweep::reproduce(p, binary, o.fresh);
   for (const auto& r : results)

@@ -19,8 +19,10 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/hash.h"
+#include "teleintent/core/run_config.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
+#include "teleintent/core/text.h"
 #include "teleintent/sweep/grasp_ablation.h"
 #include "teleintent/sweep/report_yaml.h"
 #include "teleintent/sweep/stage_scheduler.h"
@@ -296,8 +298,13 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
     return v;
   };
   p.name = str("name", fs::path(path).stem().string());
+  if (!valid_run_name(p.name))
+    bad(path, "name", "expected a name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..), got '" +
+                          clip_value(p.name) + "'");
   p.description = str("description", "");
   p.out = str("out", "experiments/reproduce/" + p.name);
+  if (!usable_out_folder(p.out))
+    bad(path, "out", "expected a folder for the reproduction (not empty, '.' or '/'), got '" + clip_value(p.out) + "'");
   p.threads = count("threads", 2);
   p.jobs = count("jobs", 2);
   if (root["side_by_side"]) {

@@ -21,8 +21,10 @@
 #include "teleintent/core/hash.h"
 #include "teleintent/core/json.h"
 #include "teleintent/core/signals.h"
+#include "teleintent/core/run_config.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
+#include "teleintent/core/text.h"
 
 extern char** environ;
 namespace fs = std::filesystem;
@@ -87,6 +89,11 @@ std::vector<std::string> flatten_overrides(const YAML::Node& n, const std::strin
   return v;
 }
 
+bool usable_out_folder(const std::string& out) {
+  const fs::path n = fs::path(out).lexically_normal();
+  return !out.empty() && n != "." && n != "./" && n != n.root_path();
+}
+
 Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   YAML::Node root = config::load_file(path);
   for (const auto& o : overrides) config::apply_override(root, o);
@@ -106,12 +113,17 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
     return r[k].Scalar();
   };
   s.name = str("name", fs::path(path).stem().string());
+  if (!valid_run_name(s.name))
+    bad(path, "name", "expected a name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..), got '" +
+                          clip_value(s.name) + "'");
   s.command = str("command", "train");
   if (s.command != "train") bad(path, "command", "expected train, got '" + s.command + "'");
   s.base = str("base", "");
   if (s.base.empty()) bad(path, "base", "missing: the config every point starts from");
   if (!fs::exists(s.base)) bad(path, "base", "no such config file '" + s.base + "'");
   s.out = str("out", "experiments/sweeps/" + s.name);
+  if (!usable_out_folder(s.out))
+    bad(path, "out", "expected a folder for the sweep (not empty, '.' or '/'), got '" + clip_value(s.out) + "'");
   s.reference_title = str("reference_title", "Thesis");
   auto kv_list = [&](const YAML::Node& n, const std::string& where) {
     if (n && !n.IsMap()) bad(path, where, "expected a mapping of dotted keys to values");

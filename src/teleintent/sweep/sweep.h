@@ -36,6 +36,11 @@ struct Spec {
 // Parses a sweep file (errors name the file and key) and applies --set overrides to it.
 Spec load(const std::string& path, const std::vector<std::string>& overrides);
 
+// The `out` folder of a sweep or reproduction: empty, "." or the root (after
+// normalisation) would spread its folders over the working folder or the
+// file system (and `reproduce --fresh` removes its subfolders there).
+bool usable_out_folder(const std::string& out);
+
 struct Shard {
   int index = 0, count = 1;
 };
