@@ -57,6 +57,24 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   REQUIRE(fs::is_directory(ae + "/feature_cache"));
   CHECK(std::distance(fs::directory_iterator(ae + "/feature_cache"), fs::directory_iterator{}) == 2);
 
+  // frames of another size than the encoder's: one line naming the file, the episode and both sizes
+  // (was a libtorch stack trace, exit 1), in evaluation and before a training's run folder
+  REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
+                  "--set sim.splits.val_scenes=1 --set sim.camera.out=64 --set run_folder=false --out " + (t / "g64.h5")).status == 0);
+  for (const char* cmd : {"eval --config configs/eval/grasp.yaml --set eval.plots=false --set eval.file=",
+                          "train -q --config configs/models/lstm_mdn.yaml --set model.encoder=true --set name=small "
+                          "--set data.file="}) {
+    const auto small = run_cli(std::string(cmd) + (t / "g64.h5") + runs);
+    INFO(cmd << small.err);
+    CHECK(small.status == 3);
+    CHECK_THAT(small.err, Catch::Contains((t / "g64.h5") + ": episode 'ep_000000': depth frames of 64x64, the autoencoder " + ae +
+                                          " was trained on 100x100"));
+    CHECK(std::count(small.err.begin(), small.err.end(), '\n') <= 3);
+  }
+  for (const auto& e : fs::directory_iterator(t / "runs")) {  // neither left a run folder
+    CHECK(e.path().filename().string().rfind("small-", 0) != 0);
+    CHECK(e.path().filename().string().rfind("eval_grasp-", 0) != 0);
+  }
   r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.bootstrap=200");
   INFO(r.err);
   REQUIRE(r.status == 0);

@@ -291,6 +291,11 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   const auto ds = data::read_dataset(file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the LSTM-MDN needs grasp");
+  if (cfg.model.encoder) {
+    std::vector<const data::Episode*> all;
+    for (const auto& e : ds.episodes) all.push_back(&e);
+    with_file(file, [&] { runs::check_frame_size(ae, all); });
+  }
   const std::string dir = open_run(cfg.common, yaml, resume);
   const int window = ae.cfg.data.window;
   const auto hand = cfg.data.hand_set();

@@ -92,7 +92,10 @@ int main(int argc, char** argv) {
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "teleintent: error: out of memory (a config value such as an episode count too large for this machine?)\n");
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "teleintent: error: %s\n", e.what());
+    // an unexpected library error (libtorch's carries its stack trace after the first line): one line
+    std::string what = e.what();
+    what.resize(std::min(what.find('\n'), what.size()));
+    std::fprintf(stderr, "teleintent: error: %s\n", what.c_str());
   }
   if (rc != 0) discard_unfinished_run_dirs();  // a failed command leaves no half-written run folder
   rc = checked_stdout(rc);  // results printed to a full disk or a closed pipe are an error, not a success

@@ -276,6 +276,7 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
                     "', the grasp evaluation needs grasp");
   s.eps = runs::pick(s.ds, split_names(s.ds, ec.split, s.file));
   if (s.eps.empty()) throw DataError(s.file + ": no episodes to score");
+  with_file(s.file, [&] { runs::check_frame_size(ae, s.eps); });
   for (const auto* e : s.eps)
     if (e->num_samples() < std::max(2, ae.cfg.data.window))
       throw DataError(s.file + ": episode '" + e->name + "' has " + std::to_string(e->num_samples()) +

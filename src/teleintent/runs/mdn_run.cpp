@@ -172,8 +172,18 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
   return fresh;
 }
 
+void check_frame_size(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps) {
+  const int64_t n = ae.model->options.image();
+  for (const auto* e : eps)
+    if (e->grasp.height != n || e->grasp.width != n)
+      throw DataError("episode '" + e->name + "': depth frames of " + std::to_string(e->grasp.height) + "x" +
+                      std::to_string(e->grasp.width) + ", the autoencoder " + ae.dir + " was trained on " +
+                      std::to_string(n) + "x" + std::to_string(n));
+}
+
 std::vector<MdnEpisode> mdn_model_inputs(const MdnModelConfig& m, AutoencoderRun& ae,
                                          const std::vector<const data::Episode*>& eps, data::GraspHandSet hand) {
+  if (m.encoder) check_frame_size(ae, eps);
   if (m.encoder) return cached_mdn_episodes(ae, eps, hand, nullptr, mdn_mask_grid(m, ae));
   return hand_only_inputs(eps, hand);  // a hand-only model reads no encoder output: no frames, no cache
 }

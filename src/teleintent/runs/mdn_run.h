@@ -118,6 +118,10 @@ std::vector<MdnEpisode> cached_mdn_episodes(AutoencoderRun& ae, const std::vecto
 // The cache file `cached_mdn_episodes` uses for these episodes.
 std::string mdn_cache_path(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps, int64_t mask_grid = 0);
 
+// DataError naming the episode when its depth frames are not the size the
+// autoencoder of `ae` was trained on (the encoder would fail deep in libtorch).
+void check_frame_size(const AutoencoderRun& ae, const std::vector<const data::Episode*>& eps);
+
 // What an MDN with model config `m` reads of these episodes: the cached
 // encoder features of its scene input (cached_mdn_episodes with
 // mdn_mask_grid), or, for a hand-only model (model.encoder false), the hand
