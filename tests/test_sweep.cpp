@@ -57,6 +57,24 @@ TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
   refused("points:\n  - {label: A}\n  - {label: A, set: {data.lookback: 3}}\n", "sweep key 'points': point label 'A' given twice");
   refused("axes:\n  - {key: data.lookback, values: [3]}\nmetrics: [zzz]\n",
           "sweep key 'metrics': expected val_correct_all or val_correct_reach (scores.json rates), got 'zzz'");
+  // keys that would be ignored, labels that are not text, a key set twice for one point, references
+  refused("points:\n  - {label: A, sett: {data.lookback: 3}}\n", "sweep key 'points[0].sett': unknown key (expected label, set)");
+  refused("axes:\n  - {key: data.lookback, values: [3], label: [x]}\n",
+          "sweep key 'axes[0].label': unknown key (expected key, values, labels)");
+  refused("axes:\n  - {key: [a, b], values: [3]}\n", "sweep key 'axes[0].key': expected a dotted config key");
+  refused("axes:\n  - {key: data.lookback, values: [3], labels: [[x]]}\n", "sweep key 'axes[0].labels[0]': expected a label");
+  refused("points:\n  - {label: {a: 1}}\n", "sweep key 'points[0].label': expected a label");
+  refused("axes:\n  - {key: data.lookback, values: [3]}\n  - {key: data.lookback, values: [7]}\n",
+          "point 'lookback=3, lookback=7' sets 'data.lookback' twice");
+  refused("points:\n  - {label: A, set: {data.lookback: 3}}\naxes:\n  - {key: data.lookback, values: [7]}\n",
+          "sets 'data.lookback' twice (by the point and an axis, or by two axes)");
+  refused("axes:\n  - {key: data.lookback, values: [3]}\nreference: {lookback=3: high}\n",
+          "sweep key 'reference.lookback=3': expected a number (the published value), got 'high'");
+  refused("axes:\n  - {key: data.lookback, values: [3]}\nreference: {B: 80}\n", "sweep key 'reference.B': no point has this label");
+  testutil::write_file(t / "ok.yaml", "base: configs/models/beta_lstm.yaml\nset: {data.lookback: 5}\n"
+                                      "axes:\n  - {key: data.lookback, values: [3]}\nreference: {lookback=3: 80.5}\n");
+  CHECK(teleintent::sweep::load(t / "ok.yaml", {}).points[0].overrides ==
+        std::vector<std::string>{"data.lookback=5", "data.lookback=3"});  // the common set is a default an axis overrides
   // a name that is a path, or an out folder that would spread the sweep over the working folder or /
   for (const char* name : {"\"\"", "../up", "a/b", ".."})
     refused(std::string("name: ") + name + "\n", "sweep key 'name': expected a name of letters, digits");
@@ -104,9 +122,21 @@ TEST_CASE("shards run disjoint points and collect merges them", "[sweep]") {
   CHECK(fs::exists(f.t / "sharded/points/p000-lookback_2/scores.json"));
   CHECK(!fs::exists(f.t / "sharded/points/p001-lookback_4"));
   REQUIRE(run_cli("sweep --config " + file + " --shard 1/2 --no-collect").status == 0);
-  const auto r = run_cli("sweep --config " + file + " --collect");
+  auto r = run_cli("sweep --config " + file + " --collect");
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("2 of 2 points done"));
+  // a damaged rate is named, left out of the table and makes the exit status 3 (it showed 1700 %)
+  const std::string scores = f.t / "sharded/points/p001-lookback_4/scores.json";
+  std::string js = testutil::read_file(scores);
+  const size_t at = js.find("\"val_correct_reach\": ") + 21;
+  js.replace(at, js.find_first_of(",}", at) - at, "17");
+  testutil::write_file(scores, js);
+  r = run_cli("sweep --config " + file + " --collect");
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(scores + ": val_correct_reach: expected a rate in [0, 1] or null, got 17"));
+  CHECK_THAT(r.out, Catch::Contains("1 of 2 points done"));
+  const std::string table = testutil::read_file(f.t / "sharded/results.md");
+  CHECK_THAT(table, Catch::Contains("damaged scores.json") && !Catch::Contains("1700"));
 }
 
 TEST_CASE("an interrupted sweep resumes: finished points are skipped, killed ones continue", "[sweep]") {

@@ -49,8 +49,17 @@ int run_sweep(const SweepOptions& o) {
   if (!o.no_collect) {
     const auto res = sweep::collect(spec);
     int done = 0;
+    int damaged = 0;
     for (const auto& r : res) done += r.status == "done";
+    for (const auto& r : res) {
+      if (r.status.rfind("damaged", 0) != 0) continue;
+      ++damaged;
+      const size_t open = r.status.find('(');
+      std::fprintf(stderr, "teleintent: error: %s/%s/scores.json: %s\n", spec.out.c_str(), r.point.dir().c_str(),
+                   r.status.substr(open + 1, r.status.size() - open - 2).c_str());
+    }
     std::printf("results         %s/results.md (%d of %zu points done)\n", spec.out.c_str(), done, res.size());
+    if (damaged && !failed) return kExitData;  // the table names them; their numbers are left out
   }
   if (failed) {
     std::fprintf(stderr, "teleintent: error: %d sweep point(s) failed (see their logs in %s/points/)\n", failed,

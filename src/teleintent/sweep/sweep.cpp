@@ -89,6 +89,75 @@ std::vector<std::string> flatten_overrides(const YAML::Node& n, const std::strin
   return v;
 }
 
+namespace {
+// A mapping's keys outside `known` are refused: a misspelt `sett:` would run the point without its settings.
+void only_keys(const std::string& path, const YAML::Node& n, const std::string& where,
+               std::initializer_list<const char*> known) {
+  std::string list;
+  for (const char* k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+  for (const auto& kv : n) {
+    const std::string k = kv.first.as<std::string>();
+    if (std::none_of(known.begin(), known.end(), [&](const char* x) { return k == x; }))
+      bad(path, where + "." + clip_value(k), "unknown key (expected " + list + ")");
+  }
+}
+
+std::string scalar_at(const std::string& path, const YAML::Node& n, const std::string& where, const char* what) {
+  if (!n.IsScalar() || n.Scalar().empty()) bad(path, where, std::string("expected ") + what);
+  return n.Scalar();
+}
+
+// One grid axis: (label, KEY=VALUE) per value.
+std::vector<std::pair<std::string, std::string>> parse_axis(const std::string& path, const YAML::Node& a,
+                                                            const std::string& where) {
+  if (!a.IsMap() || !a["key"] || !a["values"] || !a["values"].IsSequence() || a["values"].size() == 0)
+    bad(path, where, "expected {key: dotted.key, values: [v1, v2, ...]}");
+  only_keys(path, a, where, {"key", "values", "labels"});
+  const std::string key = scalar_at(path, a["key"], where + ".key", "a dotted config key");
+  if (a["labels"] && (!a["labels"].IsSequence() || a["labels"].size() != a["values"].size()))
+    bad(path, where + ".labels", "expected one label per value (" + std::to_string(a["values"].size()) + ")");
+  std::vector<std::pair<std::string, std::string>> vals;
+  for (size_t j = 0; j < a["values"].size(); ++j) {
+    const YAML::Node& v = a["values"][j];
+    const std::string text = v.IsScalar() ? v.Scalar() : flow(v);
+    std::string label = key.substr(key.rfind('.') + 1) + "=" + text;
+    if (a["labels"]) label = scalar_at(path, a["labels"][j], where + ".labels[" + std::to_string(j) + "]", "a label");
+    vals.emplace_back(label, key + "=" + text);
+  }
+  return vals;
+}
+
+// A key that a point's own settings and its axes (or two axes) both set: the last would win unseen.
+void refuse_repeated_keys(const std::string& path, const Point& p, size_t from) {
+  std::vector<std::string> keys;
+  for (size_t i = from; i < p.overrides.size(); ++i) {
+    const std::string k = p.overrides[i].substr(0, p.overrides[i].find('='));
+    if (std::find(keys.begin(), keys.end(), k) != keys.end())
+      bad(path, "points", "point '" + p.label + "' sets '" + k + "' twice (by the point and an axis, or by two axes)");
+    keys.push_back(k);
+  }
+}
+
+// reference: {point label: number}, each label a point's.
+std::vector<std::pair<std::string, std::string>> parse_reference(const std::string& path, const YAML::Node& n,
+                                                                 const std::vector<Point>& points) {
+  if (!n.IsMap()) bad(path, "reference", "expected {point label: value}");
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& e : n) {
+    const std::string label = e.first.as<std::string>();
+    if (std::none_of(points.begin(), points.end(), [&](const Point& p) { return p.label == label; }))
+      bad(path, "reference." + clip_value(label), "no point has this label");
+    char* end = nullptr;
+    const std::string v = e.second.IsScalar() ? e.second.Scalar() : "";
+    const double x = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !std::isfinite(x))
+      bad(path, "reference." + clip_value(label), "expected a number (the published value), got '" + clip_value(v) + "'");
+    out.emplace_back(label, v);
+  }
+  return out;
+}
+}  // namespace
+
 bool usable_out_folder(const std::string& out) {
   const fs::path n = fs::path(out).lexically_normal();
   return !out.empty() && n != "." && n != "./" && n != n.root_path();
@@ -134,24 +203,8 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   std::vector<std::vector<std::pair<std::string, std::string>>> axes;  // per axis: (label, override)
   if (r["axes"]) {
     if (!r["axes"].IsSequence()) bad(path, "axes", "expected a list of {key, values}");
-    for (size_t i = 0; i < r["axes"].size(); ++i) {
-      const YAML::Node& a = r["axes"][i];
-      const std::string where = "axes[" + std::to_string(i) + "]";
-      if (!a.IsMap() || !a["key"] || !a["values"] || !a["values"].IsSequence() || a["values"].size() == 0)
-        bad(path, where, "expected {key: dotted.key, values: [v1, v2, ...]}");
-      const std::string key = a["key"].Scalar();
-      if (a["labels"] && (!a["labels"].IsSequence() || a["labels"].size() != a["values"].size()))
-        bad(path, where + ".labels", "expected one label per value (" + std::to_string(a["values"].size()) + ")");
-      std::vector<std::pair<std::string, std::string>> vals;
-      for (size_t j = 0; j < a["values"].size(); ++j) {
-        const YAML::Node& v = a["values"][j];
-        const std::string text = v.IsScalar() ? v.Scalar() : flow(v);
-        std::string label = key.substr(key.rfind('.') + 1) + "=" + text;
-        if (a["labels"]) label = a["labels"][j].Scalar();
-        vals.emplace_back(label, key + "=" + text);
-      }
-      axes.push_back(vals);
-    }
+    for (size_t i = 0; i < r["axes"].size(); ++i)
+      axes.push_back(parse_axis(path, r["axes"][i], "axes[" + std::to_string(i) + "]"));
   }
   // explicit points
   std::vector<std::pair<std::string, std::vector<std::string>>> explicit_points;
@@ -161,7 +214,8 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
       const YAML::Node& p = r["points"][i];
       const std::string where = "points[" + std::to_string(i) + "]";
       if (!p.IsMap() || !p["label"]) bad(path, where, "expected {label: ..., set: {dotted.key: value}}");
-      explicit_points.emplace_back(p["label"].Scalar(), kv_list(p["set"], where + ".set"));
+      only_keys(path, p, where, {"label", "set"});
+      explicit_points.emplace_back(scalar_at(path, p["label"], where + ".label", "a label"), kv_list(p["set"], where + ".set"));
     }
   }
   if (axes.empty() && explicit_points.empty()) bad(path, "axes", "a sweep needs axes or points");
@@ -185,6 +239,7 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
       p.overrides = s.set;
       p.overrides.insert(p.overrides.end(), e.second.begin(), e.second.end());
       p.overrides.insert(p.overrides.end(), g.second.begin(), g.second.end());
+      refuse_repeated_keys(path, p, s.set.size());  // the common `set` is a default the point may override
       s.points.push_back(p);
     }
   for (size_t i = 0; i < s.points.size(); ++i)
@@ -201,10 +256,7 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
     }
   }
   if (s.metrics.empty()) s.metrics = {"val_correct_all", "val_correct_reach"};
-  if (r["reference"]) {
-    if (!r["reference"].IsMap()) bad(path, "reference", "expected {point label: value}");
-    for (const auto& e : r["reference"]) s.reference.emplace_back(e.first.as<std::string>(), e.second.Scalar());
-  }
+  if (r["reference"]) s.reference = parse_reference(path, r["reference"], s.points);
   return s;
 }
 
@@ -327,6 +379,21 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
   return results;
 }
 
+namespace {
+// What is wrong with the rates of a scores.json the table would show (each
+// metric and its interval ends: a number in [0, 1], or null), "" when nothing.
+std::string bad_rates(const std::string& text, const std::vector<std::string>& metrics) {
+  const auto j = json::Json::parse(text, nullptr, false);
+  for (const auto& m : metrics)
+    for (const std::string& k : {m, m + "_lo", m + "_hi"}) {
+      if (!j.is_object() || !j.contains(k) || j[k].is_null()) continue;
+      if (!j[k].is_number() || !(j[k].get<double>() >= 0 && j[k].get<double>() <= 1))
+        return k + ": expected a rate in [0, 1] or null, got " + clip_value(j[k].dump(), 40);
+    }
+  return "";
+}
+}  // namespace
+
 std::vector<PointResult> collect(const Spec& spec) {
   std::vector<PointResult> res;
   for (const auto& p : spec.points) {
@@ -335,10 +402,15 @@ std::vector<PointResult> collect(const Spec& spec) {
     if (fs::exists(scores) && recorded_settings(spec, p) != point_settings(spec, p)) {
       r.status = "stale (run with other settings)";  // `sweep` without --collect runs it again
     } else if (fs::exists(scores)) {
+      const std::string text = read_text(scores.string());
       r.status = "done";
-      r.values = json::top_level_numbers(read_text(scores.string()), scores.string());
+      r.values = json::top_level_numbers(text, scores.string());
       for (const auto& [k, v] : r.values)
         if (k == "train_seconds") r.seconds = v;
+      if (const std::string why = bad_rates(text, spec.metrics); !why.empty()) {
+        r.status = "damaged scores.json (" + why + ")";  // shown as such, its numbers left out
+        r.values.clear();
+      }
     } else if (fs::exists(fs::path(spec.out) / p.dir())) {
       r.status = "incomplete";
     }
