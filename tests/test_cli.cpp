@@ -99,6 +99,11 @@ TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
   r = run_cli("simulate --config " + (t / "twice.yaml") + " --out " + (t / "x.h5"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains(t / "twice.yaml") && Catch::Contains("key 'sim.episodes' given twice (again at line 4)"));
+  // a camera looking at its own position has no optical axis: refused before simulating (the file got NaN poses)
+  r = run_cli("simulate --config configs/sim/grasp.yaml --set 'sim.camera.position=[0.1, 0.2, 0.9]' "
+              "--set 'sim.camera.look_at=[0.1, 0.2, 0.9]' --set run_folder=false --out " + (t / "x.h5"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'sim.camera.look_at': expected a point other than sim.camera.position"));
   CHECK(!fs::exists(t / "x.h5"));
 }
 

@@ -56,6 +56,8 @@ struct CameraConfig {
     v("hand_radius", hand_radius, 0.0, 0.2, "m, the hand is a sphere of this radius at the palm");
     v.require(crop <= width && crop <= height, "crop", "a crop no larger than the image");
     v.require(clip_near < clip_far, "clip_far", "> clip_near");
+    const double dx = look_at[0] - position[0], dy = look_at[1] - position[1], dz = look_at[2] - position[2];
+    v.require(dx * dx + dy * dy + dz * dz > 1e-12, "look_at", "a point other than sim.camera.position (the optical axis runs from one to the other)");
   }
 };
 
