@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <thread>
+#include <tuple>
 
 #include "import_util.h"
 #include "ros_test_util.h"
@@ -343,4 +344,31 @@ TEST_CASE("the ROS node's grasp predictions (depth frames and camera info on top
   CHECK_THAT(session.markers, Catch::Contains("\"status\": \"stale: missing\""));
   std::printf("teleintent_ros grasp stats over %zu samples (receipt -> publish): %s", answers.size(), session.stats.c_str());
   CHECK(json_numbers(session.stats, "samples")[0] == double(answers.size()));
+}
+
+TEST_CASE("teleintent_ros refuses bad arguments with one line before it waits for the ROS master", "[ros_node]") {
+  TempDir t;
+  const std::string bin = fs::path(TELEINTENT_CLI).parent_path().string() + "/teleintent_ros";
+  // no master listens there: a node that got past its checks would wait until `timeout` ends it (124)
+  const std::string base = "ROS_MASTER_URI=http://127.0.0.1:" + std::to_string(free_port()) + " ROS_HOME=" + (t / "ros") +
+                           " timeout 20 '" + bin + "' --run configs --spec configs/import/rosbag_pick_place.yaml ";
+  fs::create_directories(t / "folder");
+  const std::vector<std::tuple<std::string, int, std::string>> cases = {
+      {"--sync-wait nan", 2, "--sync-wait: expected a number of seconds in [0, 60], got nan"},
+      {"--ns ''", 2, "--ns: expected a value"},
+      {"--ns 'bad name'", 2, "--ns 'bad name': expected a ROS namespace"},
+      {"--stats ''", 2, "--stats: expected a value"},
+      {"--stats " + (t / "folder"), 4, (t / "folder") + ": exists and is not a regular file"},
+      {"--stats " + (t / "none/stats.json"), 4, "does not exist or is not writable"},
+      {"--assist-config configs/assist/zoo.yaml", 2, "--assist-config requires --assist"},
+      {"--assist-output lstm", 2, "--assist-output requires --assist"},
+      {"--queue 0", 2, "--queue"},
+  };
+  for (const auto& [args, status, message] : cases) {
+    INFO(args);
+    const auto r = testutil::run_program("env " + base + args);
+    CHECK(r.status == status);
+    CHECK_THAT(r.err, Catch::Contains("teleintent_ros: error: ") && Catch::Contains(message));
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
 }

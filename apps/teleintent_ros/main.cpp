@@ -2,15 +2,42 @@
 //   teleintent_ros --run experiments/runs/blended_mlp-... --spec configs/import/rosbag_pick_place.yaml
 // ROS remappings (topic:=other, __name:=...) are taken by ros::init first.
 #include <CLI/CLI.hpp>
+#include <ros/names.h>
 #include <ros/ros.h>
+#include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/threads.h"
 #include "teleintent/ros/node.h"
+
+namespace {
+// What CLI11 does not check, checked before the node waits for the ROS master:
+// a bad value would otherwise show only at shutdown (--stats), after the wait
+// (--ns), or never (--sync-wait nan waits forever).
+void check_options(const teleintent::ros1::NodeOptions& o) {
+  using teleintent::ConfigError;
+  if (!std::isfinite(o.sync_wait)) throw ConfigError("--sync-wait: expected a number of seconds in [0, 60], got nan");
+  std::string why;
+  if (o.ns.empty() || !::ros::names::validate(o.ns, why))
+    throw ConfigError("--ns '" + o.ns + "': expected a ROS namespace such as /teleintent" + (why.empty() ? "" : " (" + why + ")"));
+  if (o.stats.empty()) return;
+  teleintent::check_output_path(o.stats);  // not a folder, device or pipe
+  const auto folder = std::filesystem::path(o.stats).parent_path();
+  const std::string dir = folder.empty() ? "." : folder.string();
+  if (!std::filesystem::is_directory(dir) || ::access(dir.c_str(), W_OK) != 0)
+    throw teleintent::IoError("--stats " + o.stats + ": its folder " + dir + " does not exist or is not writable");
+}
+
+// A value CLI11 would take as "not given".
+const CLI::Validator kNonEmpty(
+    [](std::string& s) { return s.empty() ? std::string("expected a value, got an empty one") : std::string(); }, "NONEMPTY");
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace teleintent;
@@ -28,33 +55,40 @@ int main(int argc, char** argv) {
   app.add_option("--spec", o.spec, "topic spec (YAML): topics, field paths, units, frame, scene")
       ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str();
+  app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str()->check(kNonEmpty);
   app.add_option("--sync-wait", o.sync_wait, "seconds a hand sample may wait for every companion field to reach its time")
       ->check(CLI::Range(0.0, 60.0))
       ->capture_default_str();
   app.add_option("--backend", backend, "auto (default: fused where the run's kind has it), fused or libtorch")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
-  app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown");
+  app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown")
+      ->check(kNonEmpty);
   app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
-  app.add_option("--assist", o.assist,
+  auto* assist = app.add_option("--assist", o.assist,
                  "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
                  "<ns>/assist: ramp, entropy, concentration or handover (docs/assist.md)")
       ->check(CLI::IsMember(assist::arbitration_names()));
   app.add_option("--assist-output", o.assist_output, "the prediction that drives assistance: baseline, lstm or blended")
       ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
-      ->capture_default_str();
+      ->capture_default_str()
+      ->needs(assist);
   app.add_option("--assist-config", o.assist_config,
                  "YAML in the assist command's format: assist.arbitration.* and sim.* (teleoperation gain, duration model)")
-      ->check(CLI::ExistingFile);
+      ->check(CLI::ExistingFile)
+      ->needs(assist);
   app.add_flag("--on-object", o.on_object,
                "grasp runs: also publish <ns>/grasp_on_object, the most probable pixel on an object (mixture x the "
                "autoencoder's decoded mask; docs/ros.md)");
   try {
     app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
+    std::fprintf(stderr, "teleintent_ros: error: %s (see teleintent_ros --help)\n", e.what());
+    return kExitUsage;
   }
   try {
+    check_options(o);
     o.backend = runtime::parse_backend(backend, o.run_dir);
     apply_thread_settings(ThreadSettings{});  // one torch and one BLAS thread: a control loop's core
     return ros1::run_node(o);
