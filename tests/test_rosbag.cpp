@@ -413,4 +413,18 @@ TEST_CASE("a grasp recording in bags imports with its depth frames and derived g
   const auto nopose = run_cli("import rosbag --spec " + (t / "nopose.yaml") + bags + " --out " + (t / "bad.h5"));
   CHECK(nopose.status == 2);
   CHECK_THAT(nopose.err, Catch::Contains("key 'camera.T_world_cam': missing"));
+  // a camera pose that is not rigid, or intrinsics without focal lengths, break the data contract: refused by key
+  const size_t cam = spec.find("camera:"), after = spec.find('\n', spec.find("T_world_cam", cam)) + 1;
+  std::array<float, 16> scaled = T;
+  for (int i : {0, 5, 10}) scaled[size_t(i)] *= 2;
+  write_file(t / "scaled.yaml", spec.substr(0, cam) + testutil::camera_yaml(scaled) + spec.substr(after));
+  write_file(t / "zero_k.yaml", spec.substr(0, after) + "  K: [0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + spec.substr(after));
+  for (const auto& [file, message] : {std::pair<std::string, std::string>{t / "scaled.yaml", "key 'camera.T_world_cam': expected a rigid transform"},
+                                      {t / "zero_k.yaml", "key 'camera.K': expected pinhole intrinsics"}}) {
+    const auto r = run_cli("import rosbag --spec " + file + bags + " --out " + (t / "bad.h5"));
+    INFO(r.err);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains(file + ": " + message));
+    CHECK_FALSE(fs::exists(t / "bad.h5"));
+  }
 }

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <new>
+#include <tuple>
 
 #include "teleintent/data/h5_store.h"
 #include "teleintent/runtime/fused.h"
@@ -285,6 +286,33 @@ TEST_CASE("bad samples are held and flagged stale, and the models recover", "[ru
   data::Scene two = ep.scene;
   two.objects.pop_back();
   CHECK_THROWS_AS(pr.reset(two), DataError);
+}
+
+TEST_CASE("bench times the target predictor and checks every input and --out before the first timing", "[runtime]") {
+  const auto& tr = trained(7);
+  testutil::TempDir t;
+  const std::string bench = "bench --run " + tr.blended + " --input " + tr.file + " --steps 200 --python /bin/false";
+  auto r = run_cli(bench + " --out " + (t / "bench.json"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("| fused kernels (teleintent) | 200 |"));
+  CHECK_THAT(testutil::read_file(t / "bench.json"), Catch::Contains("\"p99 (us)\""));
+  fs::create_directories(t / "folder");
+  const std::vector<std::tuple<std::string, int, std::string>> cases = {
+      {" --out " + (t / "folder"), 4, (t / "folder") + ": exists and is not a regular file"},
+      {" --out " + (t / "none/b.json"), 4, (t / "none/b.json") + ": its folder " + (t / "none") + " does not exist"},
+      {" --python ''", 2, "--python"},
+      // a target run given as the grasp run, and a grasp file whose frames the grasp model does not take
+      {" --grasp-run " + tr.blended + " --grasp-input " + testutil::fixture("h5/good/grasp_small.h5"), 2,
+       "expected a grasp"},
+  };
+  for (const auto& [args, status, message] : cases) {
+    INFO(args);
+    r = run_cli(bench + args);
+    CHECK(r.status == status);
+    CHECK_THAT(r.err, Catch::Contains(message));
+    CHECK(r.out.empty());  // nothing timed, no table printed
+  }
 }
 
 TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]") {

@@ -100,6 +100,28 @@ Latency python_reference(const BenchOptions& o, const std::string& args) {
   return l;
 }
 
+// The three grasp paths of --grasp-run (fused, libtorch, fused with the
+// on-object point), built and checked against every frame size of
+// --grasp-input before the first timing: a wrong run or file fails at once.
+struct GraspPaths {
+  std::unique_ptr<runtime::GraspPredictor> fused, torch, on_object;
+};
+GraspPaths grasp_paths(const BenchOptions& o, const data::Dataset& gs) {
+  GraspPaths g;
+  if (o.grasp_run.empty()) return g;
+  g.fused = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kFused);
+  g.torch = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kLibtorch);
+  g.on_object = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kFused);
+  g.on_object->set_on_object(true);  // predict --on-object
+  const int64_t n = g.fused->image();
+  for (const auto& ep : gs.episodes)
+    if (ep.grasp.height != n || ep.grasp.width != n)
+      throw DataError(o.grasp_input + ": episode '" + ep.name + "': frames of " + std::to_string(ep.grasp.height) + "x" +
+                      std::to_string(ep.grasp.width) + ", the model of " + o.grasp_run + " takes " + std::to_string(n) +
+                      "x" + std::to_string(n));
+  return g;
+}
+
 int run_bench(const BenchOptions& o) {
   logging::init("info");
   ThreadSettings one;  // one core, as a control loop gets
@@ -112,6 +134,8 @@ int run_bench(const BenchOptions& o) {
   const auto gs = o.grasp_run.empty() ? data::Dataset{} : data::read_dataset(o.grasp_input, true);
   if (!o.grasp_run.empty() && gs.info.scenario != data::Scenario::kGrasp)
     throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
+  if (!o.out.empty()) check_output_writable(o.out);  // written after the timings
+  auto grasp = grasp_paths(o, gs);
   std::vector<std::string> names = ds.splits.test.empty() ? std::vector<std::string>{} : ds.splits.test;
   if (names.empty())
     for (const auto& e : ds.episodes) names.push_back(e.name);
@@ -186,12 +210,10 @@ int run_bench(const BenchOptions& o) {
       std::sort(us.begin(), us.end());
       return us;
     };
-    runtime::GraspPredictor gp(o.grasp_run, runtime::Backend::kFused), gl(o.grasp_run, runtime::Backend::kLibtorch);
+    runtime::GraspPredictor& gp = *grasp.fused;
     const auto us = time_grasp(gp);
-    const auto ul = time_grasp(gl);
-    runtime::GraspPredictor go(o.grasp_run, runtime::Backend::kFused);  // predict --on-object
-    go.set_on_object(true);
-    const auto uo = time_grasp(go);
+    const auto ul = time_grasp(*grasp.torch);
+    const auto uo = time_grasp(*grasp.on_object);
     const auto mdn = runs::load_mdn_run(o.grasp_run);
     const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
@@ -242,7 +264,8 @@ void register_bench(CLI::App& app, Runner& run) {
                           ->check(CLI::ExistingFile)
                           ->needs(grasp_run);
   grasp_run->needs(grasp_input);
-  cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)");
+  cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)")
+      ->check(non_empty());
   cmd->callback([&run, o] { run = [o] { return run_bench(*o); }; });
 }
 

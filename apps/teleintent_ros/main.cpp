@@ -4,11 +4,9 @@
 #include <CLI/CLI.hpp>
 #include <ros/names.h>
 #include <ros/ros.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/core/allocator.h"
@@ -27,11 +25,7 @@ void check_options(const teleintent::ros1::NodeOptions& o) {
   if (o.ns.empty() || !::ros::names::validate(o.ns, why))
     throw ConfigError("--ns '" + o.ns + "': expected a ROS namespace such as /teleintent" + (why.empty() ? "" : " (" + why + ")"));
   if (o.stats.empty()) return;
-  teleintent::check_output_path(o.stats);  // not a folder, device or pipe
-  const auto folder = std::filesystem::path(o.stats).parent_path();
-  const std::string dir = folder.empty() ? "." : folder.string();
-  if (!std::filesystem::is_directory(dir) || ::access(dir.c_str(), W_OK) != 0)
-    throw teleintent::IoError("--stats " + o.stats + ": its folder " + dir + " does not exist or is not writable");
+  teleintent::check_output_writable(o.stats);  // not a folder, device or pipe, in a writable folder
 }
 
 // A value CLI11 would take as "not given".

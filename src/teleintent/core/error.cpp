@@ -18,6 +18,15 @@ void check_output_path(const std::string& path) {
                   (S_ISDIR(st.st_mode) ? "a folder" : "a device, pipe or socket") + "): refusing to replace it");
 }
 
+void check_output_writable(const std::string& path) {
+  check_output_path(path);
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  struct stat st {};
+  if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode) || ::access(dir.c_str(), W_OK) != 0)
+    throw IoError(path + ": its folder " + dir + " does not exist or is not writable");
+}
+
 void write_file_atomic(const std::string& path, const std::string& contents) {
   check_output_path(path);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());

@@ -62,5 +62,9 @@ void write_file_atomic(const std::string& path, const std::string& contents);
 // Throws IoError when `path` exists and is not a regular file (a folder, a
 // device such as /dev/null, a pipe): an atomic write would replace it.
 void check_output_path(const std::string& path);
+// check_output_path, and also an IoError when the folder `path` would be
+// written into is missing or not writable: for an output written only at the
+// end of a long command (`bench --out`, the ROS node's --stats), checked first.
+void check_output_writable(const std::string& path);
 
 }  // namespace teleintent

@@ -81,6 +81,15 @@ RosSpec load_ros_spec(const std::string& path) {
         fail("camera." + k, "unknown (expected K, T_world_cam)");
       }
     }
+    // the data contract's camera: a pinhole K (fx, fy > 0) and a rigid pose; the absent one stands in as valid
+    data::GraspData g;
+    g.K = spec.has_camera_K ? spec.K : std::array<float, 9>{1, 0, 0, 0, 1, 0, 0, 0, 1};
+    g.T_world_cam = spec.has_camera_pose ? spec.T_world_cam : std::array<float, 16>{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    try {
+      data::validate_grasp_camera(g, path, "key 'camera.K'", "key 'camera.T_world_cam'");
+    } catch (const DataError& e) {
+      throw ConfigError(e.what());
+    }
   }
   if (spec.grasp()) {
     if (spec.depth.image.empty()) fail("depth.image", "expected a topic (the grasp scenario needs depth images)");
