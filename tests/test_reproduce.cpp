@@ -2,6 +2,7 @@
 // manifest and --check, resumption, the error paths, the stages' inputs and
 // the scheduler that runs one-core stages side by side.
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -195,14 +196,28 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
         fs::remove_all(e.path());
     // a record from before outputs were kept (no key): the stage's run name is looked for instead
     const std::string rec = out + "/stages/eval_grasp_mask_prior.json";
-    YAML::Node y = YAML::LoadFile(rec);
-    y.remove("outputs");
-    testutil::write_file(rec, YAML::Dump(y));
+    auto y = nlohmann::json::parse(testutil::read_file(rec));
+    y.erase("outputs");
+    testutil::write_file(rec, y.dump(2));
+    // damaged records run their stage again: YAML's .nan is no JSON, and outputs outside the reproduction
+    const std::string target = out + "/stages/eval_target.json", zoo = out + "/stages/eval_target_zoo.json";
+    std::string text = testutil::read_file(target);
+    const size_t at = text.find("\"seconds\": ") + 11;
+    testutil::write_file(target, text.replace(at, text.find_first_of(",\n", at) - at, ".nan"));
+    auto z = nlohmann::json::parse(testutil::read_file(zoo));
+    z["outputs"] = {(t / "elsewhere")};
+    fs::create_directories(t / "elsewhere/x");
+    testutil::write_file(zoo, z.dump(2));
   }
   r = run_cli("reproduce --config " + (t / "tiny.yaml"));
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err + r.out, Catch::Contains("stage train_lstm_mdn: its output is gone (" + out + "/runs/lstm_mdn-"));
+  CHECK_THAT(r.err + r.out, Catch::Contains("stage eval_target: its record " + out + "/stages/eval_target.json is damaged "
+                                            "(not a JSON object); run again"));
+  CHECK_THAT(r.err + r.out, Catch::Contains("eval_target_zoo.json is damaged ('outputs' names a path outside " + out + ")"));
+  CHECK_THAT(stage_line(r.out, "eval_target"), Catch::EndsWith("done"));
+  CHECK_THAT(stage_line(r.out, "eval_target_zoo"), Catch::EndsWith("done"));
   {
     const auto line = [&](const std::string& stage) { return stage_line(r.out, stage); };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
@@ -283,6 +298,10 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
     CHECK_THAT(r.err, Catch::Contains("bad_out.yaml: key '" + std::string(bad).substr(0, 3)));
     CHECK_THAT(r.err, Catch::Contains("expected a"));
   }
+  testutil::write_file(t / "moved.yaml", "stages:\n  assist: {set: {runs_dir: /tmp/elsewhere}}\n");
+  r = run_cli("reproduce --config " + (t / "moved.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("key 'stages.assist.set.runs_dir': set by reproduce"));
   r = run_cli("reproduce --profile quick --out ./");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--out ./: expected a folder for the reproduction (not empty, '.' or '/')"));

@@ -346,6 +346,11 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
       if (!v.IsMap() || (v["set"] && !v["set"].IsMap()) || v.size() != (v["set"] ? 1u : 0u))
         bad(path, "stages." + name, "expected {set: {dotted.key: value, ...}}");
       p.set[name] = flatten_overrides(v["set"]);
+      for (const auto& o : p.set[name]) {  // where a stage writes is the reproduction's: its report reads them there
+        const std::string key = o.substr(0, o.find('='));
+        if (key == "runs_dir" || key == "out" || key == "run_folder")
+          bad(path, "stages." + name + ".set." + key, "set by reproduce (the stage writes under the profile's out folder)");
+      }
     }
   }
   return p;
@@ -641,46 +646,70 @@ std::string stage_output(const Stage& st, const Profile& p) {
   return latest_run(p.out + "/runs", name, "config.yaml");
 }
 
-// The first of `outputs` that is gone (not a file with bytes, nor a folder), or "".
+// The first of `outputs` that is gone (not a file with bytes, nor a folder
+// with something in it), or "".
 std::string missing_output(const std::vector<std::string>& outputs) {
   for (const auto& o : outputs) {
     std::error_code ec;
-    if (!(fs::is_directory(o, ec) || (fs::is_regular_file(o, ec) && fs::file_size(o, ec) > 0))) return o;
+    const bool folder = fs::is_directory(o, ec) && !fs::is_empty(o, ec);
+    if (!(folder || (fs::is_regular_file(o, ec) && fs::file_size(o, ec) > 0))) return o;
   }
+  return "";
+}
+
+// A stage record as reproduce wrote it (strict JSON), or why it is not one:
+// such a record is damaged, and its stage runs again.
+std::string record_problem(const json::Json& y, const Profile& p) {
+  if (!y.is_object()) return "not a JSON object";
+  if (!y.contains("rc") || !y["rc"].is_number_integer()) return "'rc' is not an integer";
+  if (!y.contains("command") || !y["command"].is_string()) return "'command' is not a string";
+  for (const char* k : {"seconds", "peak_rss_mb"})
+    if (!y.contains(k) || !y[k].is_number() || !(y[k].get<double>() >= 0 && y[k].get<double>() < 1e9))
+      return std::string("'") + k + "' is not a number >= 0";
+  if (y.contains("commit") && (!y["commit"].is_string() || !std::regex_match(y["commit"].get<std::string>(), std::regex("[A-Za-z0-9._-]{1,64}"))))
+    return "'commit' is not a commit id";
+  if (y.contains("config_hash") && !y["config_hash"].is_string()) return "'config_hash' is not a string";
+  if (!y.contains("outputs")) return "";  // records written before outputs were kept
+  if (!y["outputs"].is_array() || y["outputs"].empty()) return "'outputs' is not a list of paths";
+  const std::string inside = (fs::path(p.out) / "").lexically_normal().string();
+  for (const auto& o : y["outputs"])
+    if (!o.is_string() || fs::path(o.get<std::string>()).lexically_normal().string().rfind(inside, 0) != 0)
+      return "'outputs' names a path outside " + p.out;
   return "";
 }
 
 // A stage finished before with this command and config, and what it wrote is
 // still there: its record's figures.
 bool done_before(const Stage& st, const Profile& p, const std::string& rec, StageResult& r) {
-  if (!fs::exists(rec)) return false;
-  try {
-    const YAML::Node y = YAML::LoadFile(rec);
-    if (y["rc"].as<int>() != 0 || y["command"].as<std::string>() != r.command) return false;
-    // records written before config hashes were kept (no key) only match on the command
-    if (y["config_hash"] && y["config_hash"].as<std::string>() != hex64(file_hash(st.config))) return false;
-    std::string gone;
-    if (y["outputs"]) {
-      gone = missing_output(y["outputs"].as<std::vector<std::string>>());
-    } else {  // records written before outputs were kept: the output the stage would write now
-      try {
-        gone = missing_output({stage_output(st, p)});
-      } catch (const ConfigError& e) {  // no run folder of its name
-        gone = e.what();
-      }
-    }
-    if (!gone.empty()) {
-      spdlog::info("stage {}: its output is gone ({}), run again", st.name, gone);
-      return false;
-    }
-    r.status = "skipped (done before)";
-    r.seconds = y["seconds"].as<double>();
-    r.peak_rss_mb = y["peak_rss_mb"].as<double>();
-    r.commit = y["commit"] ? y["commit"].as<std::string>() : "unknown";
-    return true;
-  } catch (const YAML::Exception&) {
-    return false;  // a damaged record: run the stage again
+  std::error_code ec;
+  if (!fs::exists(rec, ec)) return false;
+  const json::Json y = fs::is_regular_file(rec, ec) ? json::Json::parse(read_text(rec), nullptr, false) : json::Json();
+  if (const std::string why = record_problem(y, p); !why.empty()) {
+    spdlog::warn("stage {}: its record {} is damaged ({}); run again", st.name, rec, why);
+    return false;
   }
+  if (y["rc"].get<int64_t>() != 0 || y["command"].get<std::string>() != r.command) return false;
+  // records written before config hashes were kept (no key) only match on the command
+  if (y.contains("config_hash") && y["config_hash"].get<std::string>() != hex64(file_hash(st.config))) return false;
+  std::string gone;
+  if (y.contains("outputs")) {
+    gone = missing_output(y["outputs"].get<std::vector<std::string>>());
+  } else {  // records written before outputs were kept: the output the stage would write now
+    try {
+      gone = missing_output({stage_output(st, p)});
+    } catch (const ConfigError& e) {  // no run folder of its name
+      gone = e.what();
+    }
+  }
+  if (!gone.empty()) {
+    spdlog::info("stage {}: its output is gone ({}), run again", st.name, gone);
+    return false;
+  }
+  r.status = "skipped (done before)";
+  r.seconds = y["seconds"].get<double>();
+  r.peak_rss_mb = y["peak_rss_mb"].get<double>();
+  r.commit = y.contains("commit") ? y["commit"].get<std::string>() : "unknown";
+  return true;
 }
 
 // The index of the stage named `name`, which stage i reads: it must come earlier.
