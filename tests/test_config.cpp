@@ -77,6 +77,9 @@ TEST_CASE("malformed overrides are errors naming the assignment", "[config]") {
   YAML::Node n = yaml("{}");
   CHECK_THROWS_WITH(config::apply_override(n, "episodes"), Catch::Contains("expected KEY=VALUE"));
   CHECK_THROWS_WITH(config::apply_override(n, "a..b=1"), Catch::Contains("empty component"));
+  // no escapes (the old --help example `set.train\.epochs` made a key 'train\')
+  CHECK_THROWS_WITH(config::apply_override(n, "set.train\\.epochs=5"),
+                    "override 'set.train\\.epochs=5': a '\\' in the key (write nested keys as a.b.c)");
   YAML::Node m = yaml("episodes: 3");
   CHECK_THROWS_WITH(config::apply_override(m, "episodes.x=1"), Catch::Contains("'episodes' is not a section"));
 }

@@ -50,7 +50,7 @@ void register_reproduce(CLI::App& app, Runner& run) {
   auto* config = cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
       ->check(CLI::ExistingFile)
       ->excludes(profile);
-  auto* sets = cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train\\.epochs=3");
+  auto* sets = cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train.epochs=3");
   auto* out = cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)")
                   ->check(non_empty());
   auto* fresh = cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");

@@ -59,6 +59,8 @@ void apply_override(YAML::Node& root, const std::string& assignment) {
     throw ConfigError("override '" + assignment + "': expected KEY=VALUE, e.g. sim.episodes=50");
   const std::string key = assignment.substr(0, eq);
   const std::string value = assignment.substr(eq + 1);
+  if (key.find('\\') != std::string::npos)  // no escapes: a nested key is its sections joined by dots
+    throw ConfigError("override '" + clip_value(assignment) + "': a '\\' in the key (write nested keys as a.b.c)");
   std::vector<std::string> parts;
   std::stringstream ss(key);
   for (std::string p; std::getline(ss, p, '.');) {
