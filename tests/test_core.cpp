@@ -1,4 +1,5 @@
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 #include <malloc.h>
 
 #include <cmath>
@@ -15,6 +16,7 @@
 #include "teleintent/core/rng.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/stats.h"
+#include "teleintent/core/table.h"
 #include "teleintent/core/text.h"
 #include "teleintent/core/threads.h"
 #include "test_util.h"
@@ -130,6 +132,16 @@ TEST_CASE("values quoted in error lines are cut at a character boundary, with th
   const std::string umlaut = std::string(79, 'a') + "\xC3\xA4" + "bbb";
   CHECK(clip_value(umlaut) == std::string(79, 'a') + "... (84 bytes)");
   CHECK(clip_value("abcdef", 3) == "abc... (6 bytes)");
+}
+
+TEST_CASE("tables are written as Markdown, CSV and JSON; a label with '|' or a line break keeps its row", "[core]") {
+  const tables::Table t{"T", {"Label", "Rate"}, {{"a|b\nc", "81.5"}, {"plain", "nan"}}, "note"};
+  CHECK(t.markdown() == "### T\n\n| Label | Rate |\n|---|---|\n| a\\|b c | 81.5 |\n| plain | nan |\n\nnote\n");
+  CHECK(t.csv() == "Label,Rate\n\"a|b\nc\",81.5\nplain,nan\n");
+  const auto j = nlohmann::json::parse(t.json());
+  CHECK(j["rows"][0]["Label"] == "a|b\nc");
+  CHECK(j["rows"][0]["Rate"] == 81.5);
+  CHECK(j["rows"][1]["Rate"].is_null());
 }
 
 TEST_CASE("a failed command's run folders go, but not one that holds a training checkpoint", "[core]") {

@@ -298,6 +298,16 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
     CHECK_THAT(r.err, Catch::Contains("bad_out.yaml: key '" + std::string(bad).substr(0, 3)));
     CHECK_THAT(r.err, Catch::Contains("expected a"));
   }
+  for (const auto& [body, message] : std::vector<std::pair<std::string, std::string>>{
+           {"threads: 0x10\n", "key 'threads': expected an integer in [1, 256], got '0x10'"},
+           {"shortened: [[a]]\n", "key 'shortened': expected a list of sentences"},
+           {"transfer_styles: [fast, fast]\n", "key 'transfer_styles': style 'fast' given twice"}}) {
+    INFO(body);
+    testutil::write_file(t / "small_bad.yaml", body);
+    r = run_cli("reproduce --config " + (t / "small_bad.yaml"));
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains(message));
+  }
   testutil::write_file(t / "moved.yaml", "stages:\n  assist: {set: {runs_dir: /tmp/elsewhere}}\n");
   r = run_cli("reproduce --config " + (t / "moved.yaml"));
   CHECK(r.status == 2);

@@ -19,15 +19,25 @@ std::string pct(double v, int decimals) { return fmt(100.0 * v, decimals); }
 
 std::string json_escape(const std::string& s) { return teleintent::json::escape(s); }
 
+namespace {
+// A Markdown table cell: a '|' escaped and a line break made a space, so that
+// a label from the user's data (a sweep label, an episode name) keeps its row.
+std::string md_cell(const std::string& s) {
+  std::string o;
+  for (char c : s) o += c == '|' ? std::string("\\|") : c == '\n' || c == '\r' ? std::string(" ") : std::string(1, c);
+  return o;
+}
+}  // namespace
+
 std::string Table::markdown() const {
   std::string o = "### " + title + "\n\n|";
-  for (const auto& h : header) o += " " + h + " |";
+  for (const auto& h : header) o += " " + md_cell(h) + " |";
   o += "\n|";
   for (size_t i = 0; i < header.size(); ++i) o += "---|";
   o += "\n";
   for (const auto& r : rows) {
     o += "|";
-    for (const auto& c : r) o += " " + c + " |";
+    for (const auto& c : r) o += " " + md_cell(c) + " |";
     o += "\n";
   }
   if (!note.empty()) o += "\n" + note + "\n";

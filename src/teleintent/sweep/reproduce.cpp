@@ -288,14 +288,12 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   };
   auto count = [&](const char* k, int def) {
     if (!root[k]) return def;
-    int v = 0;
-    try {
-      v = root[k].as<int>();
-    } catch (const YAML::Exception&) {
-      bad(path, k, "expected an integer in [1, 256], got '" + root[k].Scalar() + "'");
-    }
-    if (v < 1 || v > 256) bad(path, k, "expected an integer in [1, 256], got " + std::to_string(v));
-    return v;
+    // decimal digits only (yaml-cpp would also take 0x10 as 16)
+    const std::string text = root[k].IsScalar() ? root[k].Scalar() : "";
+    if (text.empty() || text.size() > 3 || text.find_first_not_of("0123456789") != std::string::npos ||
+        std::stoi(text) < 1 || std::stoi(text) > 256)
+      bad(path, k, "expected an integer in [1, 256], got '" + clip_value(root[k].IsScalar() ? text : "a non-scalar") + "'");
+    return std::stoi(text);
   };
   p.name = str("name", fs::path(path).stem().string());
   if (!valid_run_name(p.name))
@@ -315,7 +313,10 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   p.reference_lstm = str("reference_lstm", "");
   if (root["shortened"]) {
     if (!root["shortened"].IsSequence()) bad(path, "shortened", "expected a list of sentences");
-    for (const auto& s : root["shortened"]) p.shortened.push_back(s.Scalar());
+    for (const auto& s : root["shortened"]) {
+      if (!s.IsScalar() || s.Scalar().empty()) bad(path, "shortened", "expected a list of sentences (text), got a non-text entry");
+      p.shortened.push_back(s.Scalar());
+    }
   }
   if (root["transfer_styles"]) {
     const YAML::Node& ts = root["transfer_styles"];
@@ -326,6 +327,8 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
       if (!s.IsScalar() || std::find(all.begin(), all.end(), s.Scalar()) == all.end())
         bad(path, "transfer_styles", "expected operator styles (default, cautious, fast, curved, tremor, delayed, drift), got '" +
                                          (s.IsScalar() ? s.Scalar() : std::string("a non-scalar")) + "'");
+      if (std::find(p.styles.begin(), p.styles.end(), s.Scalar()) != p.styles.end())
+        bad(path, "transfer_styles", "style '" + s.Scalar() + "' given twice");
       p.styles.push_back(s.Scalar());
     }
   }
