@@ -246,6 +246,12 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   r = run_cli("reproduce --check " + (t / "nowhere"));
   CHECK(r.status == 1);
   CHECK_THAT(r.err, Catch::Contains("manifest.json: missing"));
+  // a result file the report reads that does not parse: one line naming it (was a raw yaml-cpp message, exit 1)
+  const std::string results = out + "/runs/" + run_folders()[0] + "/results.json";
+  testutil::write_file(results, "{\"methods\": [unclosed\n");
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(results + ": not a JSON result file"));
 }
 
 TEST_CASE("--check refuses a manifest that is not one, entries that are not files and JSON beyond double", "[reproduce]") {
@@ -261,6 +267,10 @@ TEST_CASE("--check refuses a manifest that is not one, entries that are not file
   REQUIRE(problems.size() == 2);
   CHECK_THAT(problems[0], Catch::StartsWith(t / "a.json" + ": not valid JSON") && Catch::Contains("number overflow"));
   CHECK(problems[1] == t / "tables" + ": not a file");
+  // a NaN inside a cell counts, not only a cell that is one; words that contain the letters do not
+  testutil::write_file(t / "manifest.json", "{\"files\": [\"c.md\"]}\n");
+  testutil::write_file(t / "c.md", "| claim | value |\n|---|---|\n| rate | nan vs 62.8 % |\n| finance | banana, info |\n");
+  CHECK(teleintent::sweep::check_report(t.path.string()) == std::vector<std::string>{t / "c.md" + ": line 3, column 2: NaN cell"});
 }
 
 TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[reproduce]") {
@@ -312,6 +322,11 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   r = run_cli("reproduce --config " + (t / "moved.yaml"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("key 'stages.assist.set.runs_dir': set by reproduce"));
+  testutil::write_file(t / "a_file", "x");
+  r = run_cli("reproduce --profile quick --out " + (t / "a_file"));
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains((t / "a_file") + ": cannot make the folder"));
+  CHECK(testutil::read_file(t / "a_file") == "x");
   r = run_cli("reproduce --profile quick --out ./");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--out ./: expected a folder for the reproduction (not empty, '.' or '/')"));

@@ -361,6 +361,19 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
 
 namespace {
 
+// A JSON result the report reads (a stage's results.json, the reference
+// LSTM's file); a DataError naming it when it is missing or does not parse,
+// instead of a raw yaml-cpp or iostream message.
+YAML::Node load_result(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw DataError(path + ": missing or not a file");
+  try {
+    return YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw DataError(path + ": not a JSON result file (" + e.msg + ")");
+  }
+}
+
 // Leave-one-style-out transfer: per held-out style, the models trained without
 // it and the shipped models (trained on the default operator only), scored on
 // the zoo file's episodes of that style.
@@ -374,7 +387,7 @@ tables::Table transfer_table(const Profile& p, const std::string& runs, const YA
                   "held-out style in the zoo file (seed 2, other scenes); paired bootstrap over those episodes. The "
                   "shipped columns: the models of Table 4.3 (default operator only) on the same episodes."};
   for (const auto& s : p.styles) {
-    const YAML::Node r = YAML::LoadFile(latest_run(runs, "eval_without_" + s, "results.json") + "/results.json");
+    const YAML::Node r = load_result(latest_run(runs, "eval_without_" + s, "results.json") + "/results.json");
     const YAML::Node m = r["methods"], d = r["paired"]["blended_minus_baseline"], z = zoo["per_style"][s];
     const double base = yaml_number(m["baseline"]["correct_rate"]);
     t.rows.push_back({s, tables::fmt(yaml_number(r["episodes"]), 0), pc(yaml_number(m["lstm"]["correct_rate"])), pc(base),
@@ -428,7 +441,7 @@ tables::Table recipe_table(const std::vector<PointResult>& fs, const std::vector
 // PyTorch reference of issue 15 trained on the same file, on the test split
 // and on each operator style of the zoo file (styles never seen in training).
 tables::Table reference_table(const Profile& p, const YAML::Node& target, const YAML::Node& zoo) {
-  const YAML::Node ref = YAML::LoadFile(p.reference_lstm);
+  const YAML::Node ref = load_result(p.reference_lstm);
   tables::Table t{"Shipped Beta-LSTM against a plain PyTorch reference (reach-phase correct rate, %)",
                   {"Data", "Episodes", "Shipped LSTM", "Reference LSTM", "Shipped - reference (points)"},
                   {},
@@ -460,13 +473,13 @@ tables::Table shipped_table(const std::string& runs) {
                   "(configs/sim/pick_place.yaml) and on every episode of a zoo file of other scenes (seed 4); paired "
                   "bootstrap over episodes."};
   auto ci = [](double lo, double hi) { return "[" + pc(lo) + ", " + pc(hi) + "]"; };
-  const YAML::Node d = YAML::LoadFile(latest_run(runs, "eval_shipped", "results.json") + "/results.json");
+  const YAML::Node d = load_result(latest_run(runs, "eval_shipped", "results.json") + "/results.json");
   const YAML::Node m = d["methods"], pd = d["paired"]["blended_minus_baseline"];
   t.rows.push_back({"default test split", tables::fmt(yaml_number(d["episodes"]), 0),
                     pc(yaml_number(m["lstm"]["correct_rate"])), pc(yaml_number(m["baseline"]["correct_rate"])),
                     pc(yaml_number(m["blended"]["correct_rate"])), pc(yaml_number(pd["estimate"])),
                     ci(yaml_number(pd["ci_low"]), yaml_number(pd["ci_high"]))});
-  const YAML::Node z = YAML::LoadFile(latest_run(runs, "eval_shipped_zoo", "results.json") + "/results.json")["per_style"];
+  const YAML::Node z = load_result(latest_run(runs, "eval_shipped_zoo", "results.json") + "/results.json")["per_style"];
   for (const auto& s : transfer_styles()) {
     const YAML::Node r = z[s];
     if (!r) continue;
@@ -483,7 +496,7 @@ tables::Table shipped_table(const std::string& runs) {
 // comparison. Returns whether the reference table was written.
 bool other_operator_tables(const Profile& p, const std::string& zoo_dir, const YAML::Node& target) {
   copy_outputs(zoo_dir, p.out, {kStyleTable}, {});
-  const YAML::Node zoo = YAML::LoadFile(zoo_dir + "/results.json");
+  const YAML::Node zoo = load_result(zoo_dir + "/results.json");
   if (!p.styles.empty()) transfer_table(p, p.out + "/runs", zoo).write(p.out + "/tables", kTransferTable);
   const bool have_reference = !p.reference_lstm.empty() && fs::exists(p.reference_lstm);
   if (have_reference) reference_table(p, target, zoo).write(p.out + "/tables", kReferenceTable);
@@ -508,10 +521,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   recipe_table(points, collect_sweep(p, "recipe", "sweep_recipe")).write(out + "/tables", kRecipeTable);
 
   // ---- claims --------------------------------------------------------------
-  const YAML::Node tj = YAML::LoadFile(target_dir + "/results.json")["methods"];
-  const YAML::Node gj = YAML::LoadFile(grasp_dir + "/results.json");
+  const YAML::Node tj = load_result(target_dir + "/results.json")["methods"];
+  const YAML::Node gj = load_result(grasp_dir + "/results.json");
   const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
-  grasp_ablation_table(gj, YAML::LoadFile(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
+  grasp_ablation_table(gj, load_result(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
@@ -758,7 +771,11 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
   if (fresh && fs::exists(p.out + "/stages"))  // only a reproduce folder, and only what reproduce writes
     for (const char* sub : {"runs", "sweeps", "stages", "logs", "data", "tables", "figures", "REPORT.md", "manifest.json"})
       fs::remove_all(p.out + "/" + sub);
-  for (const char* sub : {"stages", "logs", "runs", "data"}) fs::create_directories(p.out + "/" + sub);
+  for (const char* sub : {"", "/stages", "/logs", "/runs", "/data"}) {  // a file in the way is one line, not a raw error
+    std::error_code ec;
+    if (!fs::create_directories(p.out + sub, ec) && !fs::is_directory(p.out + sub))
+      throw IoError(p.out + sub + ": cannot make the folder (" + (ec ? ec.message() : "a file is in the way") + ")");
+  }
   const size_t n = run_stages.size();
   std::vector<StageResult> results(n);
   // A stage runs when it has no record of this command and config, or when a
@@ -832,7 +849,8 @@ std::vector<std::string> check_report(const std::string& dir) {
     return {man + ": not valid JSON: " + e.what()};
   }
   if (!m.IsMap() || !m["files"] || !m["files"].IsSequence() || m["files"].size() == 0) return {man + ": no 'files' list"};
-  const std::regex bad_cell(R"(^\s*[-+]?(nan|inf|infinity)\s*$)", std::regex::icase);
+  // a NaN or infinity anywhere in a cell, e.g. "nan vs 62.8 %", not only a cell that is one
+  const std::regex bad_cell(R"((^|[^A-Za-z])[-+]?(nan|inf|infinity)([^A-Za-z]|$))", std::regex::icase);
   const std::regex bad_json(R"([:\[,]\s*[-+]?(nan|inf)\b)", std::regex::icase);
   for (const auto& f : m["files"]) {
     const std::string path = dir + "/" + f.Scalar();
@@ -879,7 +897,7 @@ std::vector<std::string> check_report(const std::string& dir) {
         else cells.back() += c;
       }
       for (size_t c = 0; c < cells.size(); ++c)
-        if (std::regex_match(cells[c], bad_cell))
+        if (std::regex_search(cells[c], bad_cell))
           problems.push_back(path + ": line " + std::to_string(ln) + ", column " + std::to_string(ext == ".md" ? c : c + 1) +
                              ": NaN cell");
     }
