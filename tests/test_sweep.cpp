@@ -96,6 +96,13 @@ TEST_CASE("a bad key or value of any point is one error before anything is writt
     CHECK_THAT(r.err, Catch::StartsWith("teleintent: error: " + (t / "s.yaml") + ": " + says));
     CHECK_FALSE(fs::exists(t / "out"));
   }
+  // a base of another model kind writes no scores.json: every point would train, then read as failed
+  testutil::write_file(t / "b.yaml", "base: configs/models/blended_mlp.yaml\nout: " + (t / "out") +
+                                         "\naxes:\n  - {key: train.epochs, values: [1]}\n");
+  const auto r = run_cli("sweep --config " + (t / "b.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains((t / "b.yaml") + ": point 0 (epochs=1): a blended_mlp config; a sweep trains"));
+  CHECK_FALSE(fs::exists(t / "out"));
 }
 
 TEST_CASE("sweep workers run in parallel; a failed point is reported and does not stop the others", "[sweep]") {

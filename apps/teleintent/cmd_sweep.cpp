@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "common.h"
+#include "teleintent/runs/model_kinds.h"
 #include "teleintent/sweep/sweep.h"
 
 namespace teleintent::cli {
@@ -22,14 +23,21 @@ struct SweepOptions {
 // Every point's train config resolved before anything is written: a bad key or
 // value in the sweep file is one error, not a failed point each.
 void check_points(const sweep::Spec& spec) {
+  using runs::ModelTask;
   for (const auto& p : spec.points) {
     YAML::Node root = config::load_file(spec.base);
+    std::string kind;
     try {
       for (const auto& kv : p.overrides) config::apply_override(root, kv);
-      check_train_config(root);
+      kind = check_train_config(root);
     } catch (const ConfigError& e) {
       throw ConfigError(spec.file + ": point " + std::to_string(p.index) + " (" + p.label + "): " + e.what());
     }
+    // only the Beta sequence models write the scores.json rates a sweep collects
+    if (runs::find_model_kind(kind, "model.kind").task != ModelTask::kTargetSequence)
+      throw ConfigError(spec.file + ": point " + std::to_string(p.index) + " (" + p.label + "): a " + kind +
+                        " config; a sweep trains " + runs::kind_list(ModelTask::kTargetSequence) +
+                        " models, whose scores.json it collects");
   }
 }
 

@@ -339,7 +339,10 @@ int dispatch(const YAML::Node& root, const TrainOptions& o, bool check_only) {
 
 }  // namespace
 
-void check_train_config(const YAML::Node& root) { dispatch(root, TrainOptions{}, true); }
+std::string check_train_config(const YAML::Node& root) {
+  dispatch(root, TrainOptions{}, true);
+  return model_kind(root);
+}
 
 namespace {
 

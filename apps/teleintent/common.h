@@ -47,8 +47,9 @@ void register_assist(CLI::App& app, Runner& run);
 std::string read_text(const std::string& path);  // "" when missing
 
 // Resolves a `train` config (its model kind's keys and values) without
-// training; a ConfigError names the bad key (cmd_train.cpp).
-void check_train_config(const YAML::Node& root);
+// training and returns its model kind; a ConfigError names the bad key
+// (cmd_train.cpp).
+std::string check_train_config(const YAML::Node& root);
 
 // A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
 CLI::Validator finite_range(double lo, double hi);
