@@ -275,27 +275,26 @@ TEST_CASE("--check refuses a manifest that is not one, entries that are not file
 
 TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[reproduce]") {
   TempDir t;
-  testutil::write_file(t / "bad_key.yaml", "name: x\nepochs: 3\n");
-  auto r = run_cli("reproduce --config " + (t / "bad_key.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("key 'epochs': unknown key"));
-  testutil::write_file(t / "bad_stage.yaml", "stages:\n  train_everything: {set: {a: 1}}\n");
-  r = run_cli("reproduce --config " + (t / "bad_stage.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("stages.train_everything': unknown stage"));
-  testutil::write_file(t / "bad_threads.yaml", "threads: zero\n");
-  r = run_cli("reproduce --config " + (t / "bad_threads.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("key 'threads': expected an integer"));
-  testutil::write_file(t / "bad_style.yaml", "transfer_styles: [default, sleepy]\n");
-  r = run_cli("reproduce --config " + (t / "bad_style.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("key 'transfer_styles': expected operator styles"));
-  CHECK_THAT(r.err, Catch::Contains("got 'sleepy'"));
-  testutil::write_file(t / "bad_side.yaml", "side_by_side: sometimes\n");
-  r = run_cli("reproduce --config " + (t / "bad_side.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("key 'side_by_side': expected true or false, got 'sometimes'"));
+  // one bad profile each: exit 2 and what the one error line must say
+  const std::vector<std::pair<std::string, std::vector<std::string>>> bad_profiles = {
+      {"name: x\nepochs: 3\n", {"key 'epochs': unknown key"}},
+      {"stages:\n  train_everything: {set: {a: 1}}\n", {"stages.train_everything': unknown stage"}},
+      {"threads: zero\n", {"key 'threads': expected an integer"}},
+      {"transfer_styles: [default, sleepy]\n", {"key 'transfer_styles': expected operator styles", "got 'sleepy'"}},
+      {"side_by_side: sometimes\n", {"key 'side_by_side': expected true or false, got 'sometimes'"}},
+      {"threads: 0x10\n", {"key 'threads': expected an integer in [1, 256], got '0x10'"}},
+      {"shortened: [[a]]\n", {"key 'shortened': expected a list of sentences"}},
+      {"transfer_styles: [fast, fast]\n", {"key 'transfer_styles': style 'fast' given twice"}},
+      {"stages:\n  assist: {set: {runs_dir: /tmp/elsewhere}}\n", {"key 'stages.assist.set.runs_dir': set by reproduce"}},
+  };
+  testutil::CliResult r;
+  for (const auto& [body, messages] : bad_profiles) {
+    INFO(body);
+    testutil::write_file(t / "bad_profile.yaml", body);
+    r = run_cli("reproduce --config " + (t / "bad_profile.yaml"));
+    CHECK(r.status == 2);
+    for (const auto& m : messages) CHECK_THAT(r.err, Catch::Contains(m));
+  }
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
   // an out folder of "", "." or "/" would put stages/, runs/ and data/ (and --fresh's removals) in the
@@ -308,20 +307,6 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
     CHECK_THAT(r.err, Catch::Contains("bad_out.yaml: key '" + std::string(bad).substr(0, 3)));
     CHECK_THAT(r.err, Catch::Contains("expected a"));
   }
-  for (const auto& [body, message] : std::vector<std::pair<std::string, std::string>>{
-           {"threads: 0x10\n", "key 'threads': expected an integer in [1, 256], got '0x10'"},
-           {"shortened: [[a]]\n", "key 'shortened': expected a list of sentences"},
-           {"transfer_styles: [fast, fast]\n", "key 'transfer_styles': style 'fast' given twice"}}) {
-    INFO(body);
-    testutil::write_file(t / "small_bad.yaml", body);
-    r = run_cli("reproduce --config " + (t / "small_bad.yaml"));
-    CHECK(r.status == 2);
-    CHECK_THAT(r.err, Catch::Contains(message));
-  }
-  testutil::write_file(t / "moved.yaml", "stages:\n  assist: {set: {runs_dir: /tmp/elsewhere}}\n");
-  r = run_cli("reproduce --config " + (t / "moved.yaml"));
-  CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("key 'stages.assist.set.runs_dir': set by reproduce"));
   testutil::write_file(t / "a_file", "x");
   r = run_cli("reproduce --profile quick --out " + (t / "a_file"));
   CHECK(r.status == 4);
