@@ -18,6 +18,8 @@ inline bool valid_run_name(const std::string& n) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) return false;
   return true;
 }
+// What valid_run_name accepts, for error messages.
+inline constexpr const char* kRunNameRule = "letters, digits, '.', '_' or '-' (no path, not empty, not . or ..)";
 
 struct RunCommon {
   std::string name;
@@ -37,7 +39,7 @@ struct RunCommon {
   template <class V>
   void visit(V& v) {
     v("name", name, "run name (run folder prefix)");
-    v.require(valid_run_name(name), "name", "a run name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..)");
+    v.require(valid_run_name(name), "name", std::string("a run name of ") + kRunNameRule);
     v("seed", seed, 0, INT64_MAX, "seed of all randomness; same seed, same bytes");
     v("threads", threads, 1, 256, "worker threads, and the torch intra-op pool unless compute_threads.intra_op is set");
     v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");

@@ -9,6 +9,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/process.h"
 #include "teleintent/core/run_config.h"
+#include "teleintent/core/text.h"
 
 namespace fs = std::filesystem;
 
@@ -130,7 +131,7 @@ std::string resolve_run_folder(const std::string& v, const std::string& runs_dir
   if (v.rfind("latest:", 0) == 0) {
     const std::string name = v.substr(7);
     if (!valid_run_name(name))
-      throw ConfigError("config key '" + key + "': '" + v + "' (expected latest:NAME with a run name of letters, digits, '.', '_', '-')");
+      throw ConfigError("config key '" + key + "': '" + clip_value(v) + "' (expected latest:NAME with a run name of " + kRunNameRule + ")");
     return latest_run(runs_dir, name, "best.pt");
   }
   if (!fs::is_directory(v)) throw ConfigError("config key '" + key + "': no such run folder '" + v + "'");

@@ -297,7 +297,7 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   };
   p.name = str("name", fs::path(path).stem().string());
   if (!valid_run_name(p.name))
-    bad(path, "name", "expected a name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..), got '" +
+    bad(path, "name", std::string("expected a name of ") + kRunNameRule + ", got '" +
                           clip_value(p.name) + "'");
   p.description = str("description", "");
   p.out = str("out", "experiments/reproduce/" + p.name);

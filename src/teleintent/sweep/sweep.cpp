@@ -183,7 +183,7 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   };
   s.name = str("name", fs::path(path).stem().string());
   if (!valid_run_name(s.name))
-    bad(path, "name", "expected a name of letters, digits, '.', '_' or '-' (no path, not empty, not . or ..), got '" +
+    bad(path, "name", std::string("expected a name of ") + kRunNameRule + ", got '" +
                           clip_value(s.name) + "'");
   s.command = str("command", "train");
   if (s.command != "train") bad(path, "command", "expected train, got '" + s.command + "'");
