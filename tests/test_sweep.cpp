@@ -3,7 +3,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <sys/wait.h>
 
+#include "teleintent/core/error.h"
+#include "teleintent/core/signals.h"
 #include "teleintent/sweep/sweep.h"
 #include "test_util.h"
 
@@ -194,4 +197,25 @@ TEST_CASE("a point that ran with other settings is run again, not reused or resu
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out + r.err, Catch::Contains("no record of the settings it ran with"));
   CHECK(fs::exists(point + ".settings"));
+}
+
+TEST_CASE("a worker whose log cannot be opened is named, not blamed on the binary", "[sweep]") {
+  TempDir t;
+  const std::string folder = t / "a_folder.log";
+  fs::create_directories(folder);
+  try {
+    teleintent::sweep::spawn_process("/bin/echo", {"never"}, folder, true);
+    FAIL("spawned with a folder as its log");
+  } catch (const teleintent::IoError& e) {
+    CHECK_THAT(e.what(), Catch::StartsWith(folder + ": cannot open a worker's log for writing: Is a directory"));
+  }
+  // a log that opens gets the worker's stdout and stderr, appended
+  const std::string log = t / "ok.log";
+  testutil::write_file(log, "before\n");
+  const pid_t pid = teleintent::sweep::spawn_process("/bin/sh", {"-c", "echo out; echo err >&2"}, log, false);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  teleintent::unregister_child(pid);
+  CHECK(WIFEXITED(status));
+  CHECK(testutil::read_file(log) == "before\nout\nerr\n");
 }
