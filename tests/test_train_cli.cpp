@@ -287,6 +287,22 @@ TEST_CASE("a checkpoint copied from another run is refused by resume, eval and p
   const auto wrong = run_cli(eval + " --set eval.lstm_run=" + blend);
   CHECK(wrong.status == 2);
   CHECK_THAT(wrong.err, Catch::Contains(blend + ": a 'blended_mlp' run (its checkpoint's model), expected a"));
+  {  // the LSTM folder the blend was trained on, replaced whole by another LSTM run (config and all):
+     // the blender would read another model's outputs; refused wherever the blend is loaded
+    const std::string kept = q.t / "b_kept";
+    fs::rename(b, kept);
+    fs::copy(a, b, fs::copy_options::recursive);
+    for (const std::string& cmd : {"predict --run " + blend + " --input " + q.data, eval}) {
+      INFO(cmd);
+      const auto replaced = run_cli(cmd);
+      CHECK(replaced.status == 3);
+      CHECK_THAT(replaced.err, Catch::Contains(blend + ": trained on the LSTM checkpoint with payload checksum ") &&
+                                   Catch::Contains(b + "/best.pt holds ") && Catch::Contains("replaced or retrained since"));
+    }
+    fs::remove_all(b);
+    fs::rename(kept, b);
+    CHECK(run_cli("predict --run " + blend + " --input " + q.data).status == 0);
+  }
   for (const char* f : {"last.pt", "best.pt"}) {
     fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);
     fs::remove(b + "/" + std::string(f).replace(std::string(f).find(".pt"), 3, ".prev.pt"));

@@ -252,7 +252,7 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   models::BlendedMlp model = runs::make_blended_model(cfg.model, dim, K);
   train::BlendedTask task(cfg, model, std::move(tx), std::move(ty), std::move(vx), std::move(vy), dim, fit.beta,
-                          fs::absolute(lstm_dir).lexically_normal().string());
+                          fs::absolute(lstm_dir).lexically_normal().string(), lstm.info.checksum);
   train::Trainer trainer(cfg.train, task, dir, yaml, "blended_mlp");
   join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);

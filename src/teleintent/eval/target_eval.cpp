@@ -140,6 +140,8 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
   if (!fs::equivalent(s.blend.lstm_run, s.lstm_dir, fec))
     spdlog::warn("the blended run {} was trained on LSTM {}, not on the evaluated {}", s.blend_dir, s.blend.lstm_run,
                  s.lstm_dir);
+  else
+    runs::check_blend_lstm(s.blend, s.lstm);  // the same folder, but since replaced or retrained?
   s.file = ec.file.empty() ? s.lstm.cfg.data.file : ec.file;
   spdlog::info("scoring {} on {} ({} split) with LSTM {} and blended {}", s.file, ec.split, ec.split, s.lstm_dir,
                s.blend_dir);

@@ -68,6 +68,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     extra.read("baseline_beta", v), run.baseline_beta = v.toDouble();
     extra.read("input_dim", v), run.dim = v.toInt();
     extra.read("lstm_run", v), run.lstm_run = v.toStringRef();
+    if (extra.try_read("lstm_checksum", v) && v.isString()) run.lstm_checksum = v.toStringRef();
     const int64_t K = run.dim - 4 * run.cfg.blend.max_obstacles - 4;
     run.model = make_blended_model(run.cfg.model, run.dim, K / 3);
     ar.read("model", model);
@@ -75,6 +76,13 @@ BlendedRun load_blended_run(const std::string& run_dir) {
   });
   run.model->eval();
   return run;
+}
+
+void check_blend_lstm(const BlendedRun& blend, const BetaSeqRun& lstm) {
+  if (blend.lstm_checksum.empty() || lstm.info.checksum.empty() || blend.lstm_checksum == lstm.info.checksum) return;
+  throw DataError(blend.dir + ": trained on the LSTM checkpoint with payload checksum " + blend.lstm_checksum + ", but " +
+                  lstm.checkpoint + " holds " + lstm.info.checksum +
+                  " (the LSTM run was replaced or retrained since; train the blended model again)");
 }
 
 std::vector<double> predict_blended(BlendedRun& run, const BlendInputs& in) {

@@ -74,6 +74,7 @@ BlendInputs blend_inputs(const PreparedEpisode& e, const BetaTrack& beta, double
 
 struct BlendedRun {
   std::string dir, checkpoint, lstm_run;
+  std::string lstm_checksum;  // the LSTM checkpoint's payload checksum at training (empty: trained before it was kept)
   BlendedRunConfig cfg;
   models::BlendedMlp model{nullptr};
   double baseline_beta = 0;
@@ -81,6 +82,10 @@ struct BlendedRun {
   CheckpointInfo info;
 };
 BlendedRun load_blended_run(const std::string& run_dir);
+// Refuses (DataError) an LSTM run whose checkpoint is not the one the blended
+// model was trained on: its folder replaced or retrained since, which would
+// feed the blender another model's outputs. Silent for runs without a record.
+void check_blend_lstm(const BlendedRun& blend, const BetaSeqRun& lstm);
 
 // The model a run config describes, for `dim` inputs over K objects (the
 // baseline posterior's columns follow the K LSTM cell probabilities and alpha, beta).

@@ -295,6 +295,7 @@ CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar) {
   // checkpoints from before these records: the hash of the stored text, no signature
   info.config_hash = ar.try_read("config_hash", v) ? v.toStringRef() : config_hash(info.config_yaml);
   if (ar.try_read("signature", v)) info.signature = v.toStringRef();
+  if (ar.try_read(kChecksumKey, v) && v.isString()) info.checksum = v.toStringRef();
   if (info.config_hash != config_hash(info.config_yaml))
     throw DataError("config hash " + info.config_hash + " does not match the stored config (" +
                     config_hash(info.config_yaml) + "): an edited checkpoint");

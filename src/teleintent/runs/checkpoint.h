@@ -73,6 +73,7 @@ void write_model_identity(torch::serialize::OutputArchive& ar, const std::string
 // DataError when the config's hash does not match its text.
 struct CheckpointInfo {
   std::string kind, config_yaml, config_hash, signature;
+  std::string checksum;  // the payload checksum (empty in checkpoints from before it): the weights' identity
   TrainState state;
   int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
 };

@@ -201,6 +201,7 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   I.backend = backend;
   I.blend = runs::load_blended_run(dir);
   I.lstm = runs::load_beta_seq_run(I.blend.lstm_run);
+  runs::check_blend_lstm(I.blend, I.lstm);
   auto* beta_lstm = dynamic_cast<models::BetaLstmImpl*>(I.lstm.model.get());
   if (backend == Backend::kFused && !(I.lstm.kind->fused_runtime && beta_lstm))
     throw ConfigError(I.blend.lstm_run + ": a " + I.lstm.kind->name +

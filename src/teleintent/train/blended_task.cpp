@@ -13,10 +13,10 @@ namespace teleintent::train {
 
 BlendedTask::BlendedTask(const BlendedRunConfig& cfg, models::BlendedMlp model, std::vector<float> train_x,
                          std::vector<int64_t> train_y, std::vector<float> val_x, std::vector<int64_t> val_y, int64_t dim,
-                         double baseline_beta, std::string lstm_run)
+                         double baseline_beta, std::string lstm_run, std::string lstm_checksum)
     : cfg_(cfg), model_(std::move(model)), train_x_(std::move(train_x)), val_x_(std::move(val_x)),
       train_y_(std::move(train_y)), val_y_(std::move(val_y)), dim_(dim), baseline_beta_(baseline_beta),
-      lstm_run_(std::move(lstm_run)) {
+      lstm_run_(std::move(lstm_run)), lstm_checksum_(std::move(lstm_checksum)) {
   if (train_y_.empty()) throw DataError("blended model: no training rows (is the LSTM run's blend split empty?)");
 }
 
@@ -75,6 +75,7 @@ void BlendedTask::save_extra(torch::serialize::OutputArchive& ar) const {
   ar.write("baseline_beta", c10::IValue(baseline_beta_));
   ar.write("input_dim", c10::IValue(dim_));
   ar.write("lstm_run", c10::IValue(lstm_run_));
+  ar.write("lstm_checksum", c10::IValue(lstm_checksum_));
 }
 
 }  // namespace teleintent::train

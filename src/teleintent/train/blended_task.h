@@ -16,7 +16,7 @@ class BlendedTask : public TrainTask {
  public:
   BlendedTask(const BlendedRunConfig& cfg, models::BlendedMlp model, std::vector<float> train_x,
               std::vector<int64_t> train_y, std::vector<float> val_x, std::vector<int64_t> val_y, int64_t dim,
-              double baseline_beta, std::string lstm_run);
+              double baseline_beta, std::string lstm_run, std::string lstm_checksum);
   torch::nn::Module& module() override { return *model_; }
   int64_t batches_per_epoch() const override;
   void start_epoch(int64_t epoch) override;
@@ -37,6 +37,7 @@ class BlendedTask : public TrainTask {
   int64_t dim_;
   double baseline_beta_;
   std::string lstm_run_;
+  std::string lstm_checksum_;  // the payload checksum of the LSTM checkpoint it was trained on
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;
   Prefetcher<Batch> loader_;
