@@ -286,6 +286,16 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
       {"shortened: [[a]]\n", {"key 'shortened': expected a list of sentences"}},
       {"transfer_styles: [fast, fast]\n", {"key 'transfer_styles': style 'fast' given twice"}},
       {"stages:\n  assist: {set: {runs_dir: /tmp/elsewhere}}\n", {"key 'stages.assist.set.runs_dir': set by reproduce"}},
+      // a stage's settings are resolved with its command's config before the first stage runs
+      {"stages:\n  eval_target: {set: {eval.bootstrap: 5}}\n",
+       {"bad_profile.yaml: stage eval_target (configs/eval/pick_place.yaml with the profile's settings): ",
+        "'eval.bootstrap'", "got '5'"}},
+      {"stages:\n  eval_grasp: {set: {eval.bootstrap: 5}}\n", {"stage eval_grasp (configs/eval/grasp.yaml", "got '5'"}},
+      {"stages:\n  transfer_train_beta_lstm: {set: {model.hiden: 8}}\n",
+       {"stage transfer_train_beta_lstm_default (configs/models/beta_lstm.yaml", "model.hiden"}},
+      {"stages:\n  sweep_recipe: {set: {set.train.epochs: 0}}\n", {"stage sweep_recipe (configs/sweeps/recipe.yaml", "train.epochs"}},
+      {"stages:\n  simulate_grasp: {set: {sim.scene.num_objects: 99}}\n", {"stage simulate_grasp (configs/sim/grasp.yaml", "sim.scene.num_objects"}},
+      {"stages:\n  assist: {set: {assist.episodes: 0}}\n", {"stage assist (configs/assist/zoo.yaml", "assist.episodes"}},
   };
   testutil::CliResult r;
   for (const auto& [body, messages] : bad_profiles) {
@@ -294,6 +304,7 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
     r = run_cli("reproduce --config " + (t / "bad_profile.yaml"));
     CHECK(r.status == 2);
     for (const auto& m : messages) CHECK_THAT(r.err, Catch::Contains(m));
+    CHECK(!fs::exists("experiments/reproduce/bad_profile"));  // nothing ran, nothing written
   }
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
@@ -315,13 +326,15 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   r = run_cli("reproduce --profile quick --out ./");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--out ./: expected a folder for the reproduction (not empty, '.' or '/')"));
-  // a stage that fails stops the run, names itself and its log, and leaves no report
+  // a stage that fails stops the run, names itself and its log, and leaves no report; its data
+  // file is blocked by a folder (a bad setting would be refused before any stage runs)
   const std::string out = t / "rep";
-  testutil::write_file(t / "failing.yaml", "out: " + out + "\nstages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");
+  fs::create_directories(out + "/data/pick_place.h5");
+  testutil::write_file(t / "failing.yaml", "out: " + out + "\n");
   r = run_cli("reproduce --config " + (t / "failing.yaml"));
   CHECK(r.status == 1);
   CHECK_THAT(r.err, Catch::Contains("stage simulate_pick_place failed"));
-  CHECK_THAT(r.err, Catch::Contains("sim.episodes"));
+  CHECK_THAT(r.err, Catch::Contains("pick_place.h5: exists and is not a regular file"));
   CHECK_THAT(r.err, Catch::Contains("logs/simulate_pick_place.log"));
   CHECK_FALSE(fs::exists(out + "/REPORT.md"));
   CHECK_FALSE(fs::exists(out + "/stages/simulate_pick_place.json"));
@@ -332,8 +345,7 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   else
     CHECK_THAT(r.err, Catch::Contains("; stopped beside it: simulate_zoo; rerun to resume"));
   // one stage at a time: nothing started beside it
-  testutil::write_file(t / "failing_alone.yaml", "out: " + out + "\nside_by_side: false\n"
-                       "stages:\n  simulate_pick_place: {set: {sim.episodes: -4}}\n");
+  testutil::write_file(t / "failing_alone.yaml", "out: " + out + "\nside_by_side: false\n");
   r = run_cli("reproduce --config " + (t / "failing_alone.yaml"));
   CHECK(r.status == 1);
   CHECK_THAT(r.err, Catch::Contains("stage simulate_pick_place failed"));

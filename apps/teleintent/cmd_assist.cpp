@@ -39,6 +39,8 @@ int run_assist(const CommonOptions& o) {
 
 }  // namespace
 
+void check_assist_config(const YAML::Node& root) { config::resolve<assist::AssistRunConfig>(root); }
+
 void register_assist(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("assist", "shared autonomy in closed loop: assistance driven by the predictors, scored against none");
   auto o = std::make_shared<CommonOptions>();

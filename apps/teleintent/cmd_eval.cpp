@@ -4,6 +4,7 @@
 
 #include "common.h"
 #include "teleintent/core/run_dir.h"
+#include "teleintent/core/text.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/eval/grasp_eval.h"
 #include "teleintent/eval/target_eval.h"
@@ -42,13 +43,19 @@ int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
   return 0;
 }
 
+// eval.task: target (the default) or grasp.
+bool grasp_task(const YAML::Node& root) {
+  const YAML::Node task = root["eval"] && root["eval"].IsMap() ? root["eval"]["task"] : YAML::Node();
+  const std::string kind = task && task.IsScalar() ? task.as<std::string>() : "target";
+  if (kind != "target" && kind != "grasp")
+    throw ConfigError("config key 'eval.task': expected one of target|grasp, got '" + clip_value(kind) + "'");
+  return kind == "grasp";
+}
+
 int run_eval(const CommonOptions& o) {
   YAML::Node root = o.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.config);
   for (const auto& s : overrides(o)) config::apply_override(root, s);
-  const YAML::Node task = root["eval"] && root["eval"].IsMap() ? root["eval"]["task"] : YAML::Node();
-  const std::string kind = task && task.IsScalar() ? task.as<std::string>() : "target";
-  if (kind == "grasp") return run_grasp_eval(root, o);
-  if (kind != "target") throw ConfigError("config key 'eval.task': expected one of target|grasp, got '" + kind + "'");
+  if (grasp_task(root)) return run_grasp_eval(root, o);
   auto cfg = config::resolve<eval::TargetEvalRunConfig>(root);
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   // Resolve the inputs before creating the run folder: a bad input leaves nothing behind.
@@ -70,6 +77,11 @@ int run_eval(const CommonOptions& o) {
   return 0;
 }
 }  // namespace
+
+void check_eval_config(const YAML::Node& root) {
+  if (grasp_task(root)) config::resolve<eval::GraspEvalRunConfig>(root);
+  else config::resolve<eval::TargetEvalRunConfig>(root);
+}
 
 void register_eval(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("eval", "score trained models on a data file and write tables and figures (eval.task: target | grasp)");

@@ -18,6 +18,41 @@ struct ReproduceOptions {
   bool fresh = false;
 };
 
+// One stage's command line resolved as its command would resolve it: the
+// base config, then its --set and --threads in order (reproduce writes the
+// rest: -q, --jobs).
+void check_stage_config(const std::vector<std::string>& args) {
+  std::string file;
+  std::vector<std::string> sets;
+  for (size_t i = 1; i + 1 < args.size(); ++i) {
+    if (args[i] == "--config") file = args[++i];
+    else if (args[i] == "--set") sets.push_back(args[++i]);
+    else if (args[i] == "--threads") sets.push_back("threads=" + args[++i]);
+  }
+  const std::string& command = args.front();
+  if (command == "sweep") return check_sweep_config(file, sets);
+  YAML::Node root = config::load_file(file);
+  for (const auto& s : sets) config::apply_override(root, s);
+  if (command == "simulate") check_simulate_config(root);
+  else if (command == "train") check_train_config(root);
+  else if (command == "eval") check_eval_config(root);
+  else if (command == "assist") check_assist_config(root);
+  else throw Error("reproduce: stage command '" + command + "' has no config check");
+}
+
+// Every stage's config, the profile's `set` included, before the first stage
+// runs: a bad key or value is one error now, not a failure after the stages
+// before it have run (a paper reproduction's first hour).
+void check_stage_configs(const sweep::Profile& p) {
+  for (const auto& st : sweep::profile_stages(p)) {
+    try {
+      check_stage_config(sweep::stage_args(st, p));
+    } catch (const ConfigError& e) {
+      throw ConfigError(p.file + ": stage " + st.name + " (" + st.config + " with the profile's settings): " + e.what());
+    }
+  }
+}
+
 int run_reproduce(const ReproduceOptions& o) {
   logging::init("info");
   if (!o.check.empty()) {
@@ -33,6 +68,7 @@ int run_reproduce(const ReproduceOptions& o) {
       throw ConfigError("--out " + o.out + ": expected a folder for the reproduction (not empty, '.' or '/')");
     p.out = o.out;
   }
+  check_stage_configs(p);
   const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
   const auto results = sweep::reproduce(p, binary, o.fresh);
   for (const auto& r : results)

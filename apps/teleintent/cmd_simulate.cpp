@@ -63,6 +63,8 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
 
 }  // namespace
 
+void check_simulate_config(const YAML::Node& root) { config::resolve<SimulateConfig>(root); }
+
 void register_simulate(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("simulate", "simulate a dataset of teleoperation episodes (HDF5 schema v1)");
   auto o = std::make_shared<CommonOptions>();

@@ -41,6 +41,14 @@ void check_points(const sweep::Spec& spec) {
   }
 }
 
+}  // namespace
+
+void check_sweep_config(const std::string& file, const std::vector<std::string>& sets) {
+  check_points(sweep::load(file, sets));
+}
+
+namespace {
+
 int run_sweep(const SweepOptions& o) {
   logging::init("info");
   const auto spec = sweep::load(o.config, o.sets);

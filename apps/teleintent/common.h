@@ -50,6 +50,14 @@ std::string read_text(const std::string& path);  // "" when missing
 // training and returns its model kind; a ConfigError names the bad key
 // (cmd_train.cpp).
 std::string check_train_config(const YAML::Node& root);
+// The same for the other commands a reproduction stage runs (each in its
+// command's file): resolved without reading the inputs, which a stage's
+// earlier stages have not written yet.
+void check_simulate_config(const YAML::Node& root);
+void check_eval_config(const YAML::Node& root);
+void check_assist_config(const YAML::Node& root);
+// A sweep file with its --set overrides, and every point's train config.
+void check_sweep_config(const std::string& file, const std::vector<std::string>& sets);
 
 // A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
 CLI::Validator finite_range(double lo, double hi);

@@ -92,6 +92,8 @@ std::string with_out(std::string s, const std::string& out) {
 // Whether the stage runs on one thread, beside another (Stage::cores).
 bool one_core(const Stage& st, const Profile& p) { return p.side_by_side && st.cores == Cores::one; }
 
+}  // namespace
+
 std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
   std::vector<std::string> a{st.command};
   if (st.command == "sweep")
@@ -111,6 +113,8 @@ std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
   }
   return a;
 }
+
+namespace {
 
 std::string first_line_of(const std::string& file, const std::string& key) {
   std::ifstream in(file);

@@ -57,6 +57,9 @@ std::string profile_file(const std::string& name);
 // The stages a profile runs: every stage but the transfer stages of styles
 // it leaves out of `styles`.
 std::vector<Stage> profile_stages(const Profile& p);
+// A stage's command line (after the binary): its command, base config, the
+// reproduction's settings, the stage's own and then the profile's `set`.
+std::vector<std::string> stage_args(const Stage& st, const Profile& p);
 // Parses a profile (errors name the file and key) and applies --set overrides
 // (dotted keys of the profile file, e.g. stages.train_beta_lstm.train.epochs=3).
 Profile load_profile(const std::string& path, const std::vector<std::string>& overrides);
