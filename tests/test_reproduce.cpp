@@ -248,10 +248,33 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(r.err, Catch::Contains("manifest.json: missing"));
   // a result file the report reads that does not parse: one line naming it (was a raw yaml-cpp message, exit 1)
   const std::string results = out + "/runs/" + run_folders()[0] + "/results.json";
+  const std::string good_results = testutil::read_file(results);
   testutil::write_file(results, "{\"methods\": [unclosed\n");
   r = run_cli("reproduce --config " + (t / "tiny.yaml"));
   CHECK(r.status == 3);
   CHECK_THAT(r.err, Catch::Contains(results + ": not a JSON result file"));
+  // one that parses but lacks a key the report reads: one line naming file and key
+  testutil::write_file(results, "{\"methods\": {}}\n");
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains("error: " + results + ": no 'episodes' (a result file of another version, or edited"));
+  // one whose number is text: the report is written, and its own check fails naming the NaN cell
+  auto full = nlohmann::json::parse(good_results);
+  full["methods"]["lstm"]["correct_rate"] = "high";
+  testutil::write_file(results, full.dump());
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains("error: " + out + "/") && Catch::Contains("NaN"));
+  testutil::write_file(results, good_results);
+  // an eval table the report copies, removed after its stage finished: one line naming it
+  std::string newest_eval;
+  for (const auto& e : fs::directory_iterator(out + "/runs"))
+    if (e.path().filename().string().rfind("eval_pick_place-", 0) == 0) newest_eval = std::max(newest_eval, e.path().string());
+  REQUIRE(!newest_eval.empty());
+  fs::remove(newest_eval + "/table_4_3_correct_rate.md");
+  r = run_cli("reproduce --config " + (t / "tiny.yaml"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(newest_eval + "/table_4_3_correct_rate.md: missing or not a file (a stage's output"));
 }
 
 TEST_CASE("--check refuses a manifest that is not one, entries that are not files and JSON beyond double", "[reproduce]") {

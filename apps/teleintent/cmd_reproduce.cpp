@@ -74,7 +74,11 @@ int run_reproduce(const ReproduceOptions& o) {
   for (const auto& r : results)
     std::printf("%-24s %8.1f s %8.0f MB  %s\n", r.stage.c_str(), r.seconds, r.peak_rss_mb, r.status.c_str());
   std::printf("report          %s/REPORT.md (%.1f min of stages)\n", p.out.c_str(), sweep::stages_wall_seconds(results) / 60);
-  return 0;
+  // the report's own --check: a NaN cell (a number that is text or null in a
+  // result file the report reads) leaves a report that is written but not sound
+  const auto problems = sweep::check_report(p.out);
+  for (const auto& pr : problems) std::fprintf(stderr, "teleintent: error: %s\n", pr.c_str());
+  return problems.empty() ? 0 : kExitData;
 }
 }  // namespace
 

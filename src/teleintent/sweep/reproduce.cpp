@@ -144,13 +144,21 @@ std::string now_utc() {
   return b;
 }
 
+// A stage's output copied into the report; one error naming it when it is
+// gone (removed after its stage finished), not a raw filesystem message.
+void copy_report_file(const std::string& from, const std::string& to) {
+  std::error_code ec;
+  if (!fs::is_regular_file(from, ec))
+    throw DataError(from + ": missing or not a file (a stage's output that the report copies; remove that "
+                           "stage's record in the stages/ folder to run it again, or run with --fresh)");
+  fs::copy_file(from, to, fs::copy_options::overwrite_existing);
+}
+
 void copy_outputs(const std::string& from, const std::string& out, const std::vector<std::string>& tables,
                   const std::vector<std::string>& figures) {
   for (const auto& t : tables)
-    for (const char* ext : {".md", ".csv", ".json"})
-      fs::copy_file(from + "/" + t + ext, out + "/tables/" + t + ext, fs::copy_options::overwrite_existing);
-  for (const auto& f : figures)
-    fs::copy_file(from + "/" + f + ".png", out + "/figures/" + f + ".png", fs::copy_options::overwrite_existing);
+    for (const char* ext : {".md", ".csv", ".json"}) copy_report_file(from + "/" + t + ext, out + "/tables/" + t + ext);
+  for (const auto& f : figures) copy_report_file(from + "/" + f + ".png", out + "/figures/" + f + ".png");
 }
 
 struct Claim {
@@ -365,17 +373,54 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
 
 namespace {
 
+// The keys the report reads from each kind of result file (dotted paths).
+std::vector<std::string> target_keys() {
+  std::vector<std::string> k{"episodes", "paired.blended_minus_baseline.estimate", "paired.blended_minus_baseline.ci_low",
+                             "paired.blended_minus_baseline.ci_high"};
+  for (const char* m : {"lstm", "baseline", "blended"})
+    for (const char* f : {"correct_rate", "ci_low", "ci_high"}) k.push_back(std::string("methods.") + m + "." + f);
+  return k;
+}
+std::vector<std::string> zoo_keys() {
+  auto k = target_keys();
+  k.push_back("per_style");
+  return k;
+}
+std::vector<std::string> grasp_keys() {
+  std::vector<std::string> k{"palm_cosine", "autoencoder_test_mse", "mean_mask_test_mse", "episode_names", "bootstrap.seed",
+                             "bootstrap.resamples"};
+  for (const char* m : {"ray_baseline", "mixture_mean", "top_component"})
+    for (const char* f : {"all", "before_contact", "all_ci", "before_contact_ci"}) k.push_back(std::string("methods.") + m + "." + f);
+  return k;
+}
+const std::vector<std::string> kReferenceKeys{"test.episodes", "test.correct_rate"};
+
 // A JSON result the report reads (a stage's results.json, the reference
-// LSTM's file); a DataError naming it when it is missing or does not parse,
-// instead of a raw yaml-cpp or iostream message.
-YAML::Node load_result(const std::string& path) {
+// LSTM's file); a DataError naming it when it is missing, does not parse or
+// lacks one of `keys` (a file of another version, or edited), instead of a
+// raw yaml-cpp message or a NaN cell.
+YAML::Node load_result(const std::string& path, const std::vector<std::string>& keys) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw DataError(path + ": missing or not a file");
+  YAML::Node root;
   try {
-    return YAML::LoadFile(path);
+    root = YAML::LoadFile(path);
   } catch (const YAML::Exception& e) {
     throw DataError(path + ": not a JSON result file (" + e.msg + ")");
   }
+  for (const auto& key : keys) {
+    YAML::Node n = root;  // reset, never assigned: assigning a node writes through to the tree
+    for (size_t from = 0; from <= key.size();) {
+      const size_t dot = std::min(key.find('.', from), key.size());
+      const YAML::Node& now = n;
+      const YAML::Node next = now.IsMap() ? now[key.substr(from, dot - from)] : YAML::Node();
+      if (!now.IsMap() || !next)
+        throw DataError(path + ": no '" + key + "' (a result file of another version, or edited; run its stage again)");
+      n.reset(next);
+      from = dot + 1;
+    }
+  }
+  return root;
 }
 
 // Leave-one-style-out transfer: per held-out style, the models trained without
@@ -391,7 +436,7 @@ tables::Table transfer_table(const Profile& p, const std::string& runs, const YA
                   "held-out style in the zoo file (seed 2, other scenes); paired bootstrap over those episodes. The "
                   "shipped columns: the models of Table 4.3 (default operator only) on the same episodes."};
   for (const auto& s : p.styles) {
-    const YAML::Node r = load_result(latest_run(runs, "eval_without_" + s, "results.json") + "/results.json");
+    const YAML::Node r = load_result(latest_run(runs, "eval_without_" + s, "results.json") + "/results.json", target_keys());
     const YAML::Node m = r["methods"], d = r["paired"]["blended_minus_baseline"], z = zoo["per_style"][s];
     const double base = yaml_number(m["baseline"]["correct_rate"]);
     t.rows.push_back({s, tables::fmt(yaml_number(r["episodes"]), 0), pc(yaml_number(m["lstm"]["correct_rate"])), pc(base),
@@ -445,7 +490,7 @@ tables::Table recipe_table(const std::vector<PointResult>& fs, const std::vector
 // PyTorch reference of issue 15 trained on the same file, on the test split
 // and on each operator style of the zoo file (styles never seen in training).
 tables::Table reference_table(const Profile& p, const YAML::Node& target, const YAML::Node& zoo) {
-  const YAML::Node ref = load_result(p.reference_lstm);
+  const YAML::Node ref = load_result(p.reference_lstm, kReferenceKeys);
   tables::Table t{"Shipped Beta-LSTM against a plain PyTorch reference (reach-phase correct rate, %)",
                   {"Data", "Episodes", "Shipped LSTM", "Reference LSTM", "Shipped - reference (points)"},
                   {},
@@ -477,13 +522,13 @@ tables::Table shipped_table(const std::string& runs) {
                   "(configs/sim/pick_place.yaml) and on every episode of a zoo file of other scenes (seed 4); paired "
                   "bootstrap over episodes."};
   auto ci = [](double lo, double hi) { return "[" + pc(lo) + ", " + pc(hi) + "]"; };
-  const YAML::Node d = load_result(latest_run(runs, "eval_shipped", "results.json") + "/results.json");
+  const YAML::Node d = load_result(latest_run(runs, "eval_shipped", "results.json") + "/results.json", target_keys());
   const YAML::Node m = d["methods"], pd = d["paired"]["blended_minus_baseline"];
   t.rows.push_back({"default test split", tables::fmt(yaml_number(d["episodes"]), 0),
                     pc(yaml_number(m["lstm"]["correct_rate"])), pc(yaml_number(m["baseline"]["correct_rate"])),
                     pc(yaml_number(m["blended"]["correct_rate"])), pc(yaml_number(pd["estimate"])),
                     ci(yaml_number(pd["ci_low"]), yaml_number(pd["ci_high"]))});
-  const YAML::Node z = load_result(latest_run(runs, "eval_shipped_zoo", "results.json") + "/results.json")["per_style"];
+  const YAML::Node z = load_result(latest_run(runs, "eval_shipped_zoo", "results.json") + "/results.json", zoo_keys())["per_style"];
   for (const auto& s : transfer_styles()) {
     const YAML::Node r = z[s];
     if (!r) continue;
@@ -500,7 +545,7 @@ tables::Table shipped_table(const std::string& runs) {
 // comparison. Returns whether the reference table was written.
 bool other_operator_tables(const Profile& p, const std::string& zoo_dir, const YAML::Node& target) {
   copy_outputs(zoo_dir, p.out, {kStyleTable}, {});
-  const YAML::Node zoo = load_result(zoo_dir + "/results.json");
+  const YAML::Node zoo = load_result(zoo_dir + "/results.json", zoo_keys());
   if (!p.styles.empty()) transfer_table(p, p.out + "/runs", zoo).write(p.out + "/tables", kTransferTable);
   const bool have_reference = !p.reference_lstm.empty() && fs::exists(p.reference_lstm);
   if (have_reference) reference_table(p, target, zoo).write(p.out + "/tables", kReferenceTable);
@@ -520,15 +565,14 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   // the sweeps: re-collected for their numbers; Table 4.1 copied, the recipe ablation built
   const auto points = collect_sweep(p, "feature_selection", "sweep_feature_selection");
   for (const char* ext : {".md", ".csv", ".json"})
-    fs::copy_file(out + "/sweeps/feature_selection/results" + ext, out + "/tables/" + kSweepTable + ext,
-                  fs::copy_options::overwrite_existing);
+    copy_report_file(out + "/sweeps/feature_selection/results" + ext, out + "/tables/" + kSweepTable + ext);
   recipe_table(points, collect_sweep(p, "recipe", "sweep_recipe")).write(out + "/tables", kRecipeTable);
 
   // ---- claims --------------------------------------------------------------
-  const YAML::Node tj = load_result(target_dir + "/results.json")["methods"];
-  const YAML::Node gj = load_result(grasp_dir + "/results.json");
+  const YAML::Node tj = load_result(target_dir + "/results.json", target_keys())["methods"];
+  const YAML::Node gj = load_result(grasp_dir + "/results.json", grasp_keys());
   const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
-  grasp_ablation_table(gj, load_result(prior_dir + "/results.json")).write(out + "/tables", kAblationTable);
+  grasp_ablation_table(gj, load_result(prior_dir + "/results.json", grasp_keys())).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
