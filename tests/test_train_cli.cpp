@@ -302,6 +302,12 @@ TEST_CASE("a checkpoint copied from another run is refused by resume, eval and p
     fs::remove_all(b);
     fs::rename(kept, b);
     CHECK(run_cli("predict --run " + blend + " --input " + q.data).status == 0);
+    // resuming the blend (blend.lstm_run: latest) once a newer LSTM run is the latest would mix two LSTMs' outputs
+    REQUIRE(run_cli(q.lstm_args(q.runs("b")) + " --set train.lr=0.003").status == 0);
+    const auto resumed = run_cli("train -q --resume " + blend);
+    CHECK(resumed.status == 2);
+    CHECK_THAT(resumed.err, Catch::Contains("--resume " + blend + ": trained so far on the LSTM checkpoint with payload "
+                                            "checksum ") && Catch::Contains("resuming would mix two LSTMs' outputs"));
   }
   for (const char* f : {"last.pt", "best.pt"}) {
     fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);

@@ -206,6 +206,14 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, runs::BetaSeqRunConfig{}.common.name,
                                                   "blend.lstm_run");
   auto lstm = runs::load_beta_seq_run(lstm_dir);
+  if (!resume.empty() && fs::exists(resume + "/best.pt")) {
+    // blend.lstm_run may resolve elsewhere now ('latest'), or the LSTM may have trained on
+    const auto so_far = runs::load_blended_run(resume);
+    if (!so_far.lstm_checksum.empty() && !lstm.info.checksum.empty() && so_far.lstm_checksum != lstm.info.checksum)
+      throw ConfigError("--resume " + resume + ": trained so far on the LSTM checkpoint with payload checksum " +
+                        so_far.lstm_checksum + ", but blend.lstm_run now gives " + lstm.checkpoint + ", which holds " +
+                        lstm.info.checksum + " (resuming would mix two LSTMs' outputs; train a new blended run)");
+  }
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
   const std::string dir = open_run(cfg.common, yaml, resume);
