@@ -408,6 +408,34 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
   const std::string mdn = testutil::only_run(t / "runs", "lstm_mdn-");
   CHECK(fs::exists(mdn + "/best.pt"));
   CHECK_THAT(m.err + testutil::read_file(mdn + "/log.txt"), Catch::Contains("frozen encoder"));
+  {  // the autoencoder folder replaced whole by another autoencoder run: the frozen encoder is not its encoder
+    const std::string ae_args = "train -q --config configs/models/autoencoder.yaml --set data.file=" + (t / "g.h5") +
+                                " --set train.epochs=1 --set train.batch_size=16 --set data.stride=14 --set model.c1=4"
+                                " --set model.c2=4 --set model.c3=8 --set model.c4=8 --set model.feature=16 --set model.hidden=8";
+    REQUIRE(run_cli(ae_args + " --set runs_dir=" + (t / "other") + " --seed 2").status == 0);
+    const std::string other = testutil::only_run(t / "other", "autoencoder-");
+    const std::string predict = "predict --run " + mdn + " --input " + (t / "g.h5");
+    fs::rename(dir, t / "ae_kept");
+    fs::copy(other, dir, fs::copy_options::recursive);
+    auto p = run_cli(predict);
+    CHECK(p.status == 3);
+    CHECK_THAT(p.err, Catch::Contains(mdn + ": trained on the autoencoder checkpoint with payload checksum ") &&
+                          Catch::Contains(dir + "/best.pt holds ") && Catch::Contains("replaced or retrained since"));
+    fs::remove_all(dir);  // gone: named as such (was 'no loadable checkpoint (corrupt: ...)', exit 4)
+    p = run_cli(predict);
+    CHECK(p.status == 3);
+    CHECK_THAT(p.err, Catch::Contains(mdn + ": its autoencoder run " + dir + " is gone"));
+    fs::rename(t / "ae_kept", dir);
+    p = run_cli(predict);
+    INFO(p.err);
+    CHECK(p.status == 0);
+    // resuming once 'latest' names a newer autoencoder run would mix two encoders in one run
+    REQUIRE(run_cli(ae_args + " --set runs_dir=" + (t / "runs") + " --seed 3").status == 0);
+    p = run_cli("train -q --resume " + mdn);
+    CHECK(p.status == 2);
+    CHECK_THAT(p.err, Catch::Contains("--resume " + mdn + ": trained so far on the autoencoder checkpoint") &&
+                          Catch::Contains("resuming would mix two encoders"));
+  }
   // a pick_place file is refused
   const auto bad = run_cli("train --config configs/models/autoencoder.yaml --set data.file=" +
                            testutil::fixture("h5/good/pp_vlen_float32.h5") + " --set runs_dir=" + (t / "x"));

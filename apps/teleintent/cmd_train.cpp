@@ -294,6 +294,14 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
                                  ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
                                  : cfg.data.autoencoder_run;
   auto ae = runs::load_autoencoder_run(ae_dir);
+  if (!resume.empty() && fs::exists(resume + "/best.pt")) {
+    // data.autoencoder_run may resolve elsewhere now ('latest'), or the autoencoder may have trained on
+    const auto so_far = runs::load_mdn_run(resume);
+    if (!so_far.autoencoder_checksum.empty() && !ae.info.checksum.empty() && so_far.autoencoder_checksum != ae.info.checksum)
+      throw ConfigError("--resume " + resume + ": trained so far on the autoencoder checkpoint with payload checksum " +
+                        so_far.autoencoder_checksum + ", but data.autoencoder_run now gives " + ae.checkpoint +
+                        ", which holds " + ae.info.checksum + " (resuming would mix two encoders; train a new LSTM-MDN run)");
+  }
   runs::mdn_mask_grid(cfg.model, ae);  // a bad model.mask_grid fails before the run folder exists
   const std::string file = cfg.data.file.empty() ? ae.cfg.data.file : cfg.data.file;
   const auto ds = data::read_dataset(file, true);
@@ -316,7 +324,7 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   models::LstmMdn model(runs::mdn_options(cfg.model, ae, data::grasp_hand_dim(hand)));
   train::MdnTask task(cfg, model, std::move(tr), std::move(va), window, mean, sd,
-                      fs::absolute(ae_dir).lexically_normal().string());
+                      fs::absolute(ae_dir).lexically_normal().string(), ae.info.checksum);
   train::Trainer trainer(cfg.train, task, dir, yaml, "lstm_mdn");
   join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);

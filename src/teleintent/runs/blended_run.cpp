@@ -80,7 +80,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
 
 void check_blend_lstm(const BlendedRun& blend, const BetaSeqRun& lstm) {
   if (blend.lstm_checksum.empty() || lstm.info.checksum.empty() || blend.lstm_checksum == lstm.info.checksum) return;
-  throw DataError(blend.dir + ": trained on the LSTM checkpoint with payload checksum " + blend.lstm_checksum + ", but " +
+  throw RunInputError(blend.dir + ": trained on the LSTM checkpoint with payload checksum " + blend.lstm_checksum + ", but " +
                   lstm.checkpoint + " holds " + lstm.info.checksum +
                   " (the LSTM run was replaced or retrained since; train the blended model again)");
 }

@@ -223,6 +223,8 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
       return candidate;
     } catch (const ConfigError&) {
       throw;  // a sound checkpoint of the wrong kind of run: the caller named the wrong folder
+    } catch (const RunInputError&) {
+      throw;  // a sound checkpoint whose input changed: the previous one names the same input
     } catch (const c10::Error& e) {
       if (first_error.empty()) first_error = "corrupt: " + std::string(e.what_without_backtrace()).substr(0, 200);
     } catch (const std::exception& e) {

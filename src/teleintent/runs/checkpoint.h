@@ -12,6 +12,7 @@
 #include <functional>
 #include <string>
 
+#include "teleintent/core/error.h"
 #include "teleintent/runs/model_kinds.h"
 
 namespace teleintent::runs {
@@ -46,6 +47,14 @@ std::string prev_path(const std::string& path);
 // models comes near; a damaged or edited checkpoint does). Throws DataError
 // naming the tensor.
 void load_module_checked(torch::nn::Module& m, torch::serialize::InputArchive& ar);
+
+// A sound checkpoint whose run's own input is gone or has changed since it
+// was trained (the autoencoder of an LSTM-MDN): thrown by a loader's reader
+// and passed through by load_checkpoint, which would otherwise take it for
+// damage and try the .prev.pt, which names the same input.
+struct RunInputError : DataError {
+  using DataError::DataError;
+};
 
 // The trainer state as every checkpoint stores it.
 void write_train_state(torch::serialize::OutputArchive& ar, const TrainState& s);

@@ -226,13 +226,19 @@ MdnRun load_mdn_run(const std::string& run_dir) {
     extra.read("hand_std", sd);
     extra.read("window", window);
     extra.read("autoencoder_run", ae_run);
+    if (c10::IValue v; extra.try_read("autoencoder_checksum", v) && v.isString()) run.autoencoder_checksum = v.toStringRef();
     run.hand_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
     run.hand_std.assign(sd.data_ptr<float>(), sd.data_ptr<float>() + sd.numel());
     run.window = static_cast<int>(window.toInt());
     const std::string ae_dir = ae_run.toStringRef();
     if (!std::filesystem::is_directory(ae_dir))
-      throw DataError(run_dir + ": its autoencoder run " + ae_dir + " is gone (the LSTM-MDN needs its frozen encoder)");
+      throw RunInputError(run_dir + ": its autoencoder run " + ae_dir + " is gone (the LSTM-MDN needs its frozen encoder)");
     run.autoencoder = load_autoencoder_run(ae_dir);
+    const std::string& now = run.autoencoder.info.checksum;
+    if (!run.autoencoder_checksum.empty() && !now.empty() && run.autoencoder_checksum != now)
+      throw RunInputError(run_dir + ": trained on the autoencoder checkpoint with payload checksum " + run.autoencoder_checksum +
+                      ", but " + run.autoencoder.checkpoint + " holds " + now +
+                      " (the autoencoder run was replaced or retrained since; train the LSTM-MDN again)");
     const auto& m = run.cfg.model;
     const int D = data::grasp_hand_dim(run.cfg.data.hand_set());
     if (static_cast<int>(run.hand_mean.size()) != D || static_cast<int>(run.hand_std.size()) != D)

@@ -149,7 +149,11 @@ struct MdnRun {
   int window = 7;
   std::vector<float> hand_mean, hand_std;
   AutoencoderRun autoencoder;
+  std::string autoencoder_checksum;  // its checkpoint's payload checksum at training (empty: trained before it was kept)
 };
+// Loads RUN/best.pt and the autoencoder run it names; refuses (DataError) an
+// autoencoder whose checkpoint is not the one it was trained on (replaced or
+// retrained since: the frozen encoder would not be its encoder).
 MdnRun load_mdn_run(const std::string& run_dir);
 
 // Per-feature mean and sd of the hand rows of `eps` (sd 1 where constant).

@@ -8,9 +8,11 @@
 namespace teleintent::train {
 
 MdnTask::MdnTask(const MdnRunConfig& cfg, models::LstmMdn model, std::vector<MdnEpisode> train, std::vector<MdnEpisode> val,
-                 int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run)
+                 int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run,
+                 std::string ae_checksum)
     : cfg_(cfg), model_(std::move(model)), train_(std::move(train)), val_(std::move(val)), window_(window),
-      mean_(std::move(hand_mean)), std_(std::move(hand_std)), ae_run_(std::move(ae_run)) {
+      mean_(std::move(hand_mean)), std_(std::move(hand_std)), ae_run_(std::move(ae_run)),
+      ae_checksum_(std::move(ae_checksum)) {
   for (size_t i = 0; i < train_.size(); ++i)
     for (int64_t t = 0; t < train_[i].T; t += cfg_.data.stride) train_w_.push_back({int32_t(i), int32_t(t)});
   for (size_t i = 0; i < val_.size(); ++i)
@@ -69,6 +71,7 @@ void MdnTask::save_extra(torch::serialize::OutputArchive& ar) const {
   ar.write("hand_std", torch::tensor(std_));
   ar.write("window", c10::IValue(static_cast<int64_t>(window_)));
   ar.write("autoencoder_run", c10::IValue(ae_run_));
+  ar.write("autoencoder_checksum", c10::IValue(ae_checksum_));
 }
 
 }  // namespace teleintent::train

@@ -18,7 +18,8 @@ namespace teleintent::train {
 class MdnTask : public TrainTask {
  public:
   MdnTask(const MdnRunConfig& cfg, models::LstmMdn model, std::vector<MdnEpisode> train, std::vector<MdnEpisode> val,
-          int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run);
+          int window, std::vector<float> hand_mean, std::vector<float> hand_std, std::string ae_run,
+          std::string ae_checksum);
   torch::nn::Module& module() override { return *model_; }
   int64_t batches_per_epoch() const override;
   void start_epoch(int64_t epoch) override;
@@ -41,6 +42,7 @@ class MdnTask : public TrainTask {
   int window_;
   std::vector<float> mean_, std_;
   std::string ae_run_;
+  std::string ae_checksum_;  // the payload checksum of the autoencoder checkpoint it was trained on
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;
   Prefetcher<Batch> loader_;
