@@ -329,6 +329,20 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
     for (const auto& m : messages) CHECK_THAT(r.err, Catch::Contains(m));
     CHECK(!fs::exists("experiments/reproduce/bad_profile"));  // nothing ran, nothing written
   }
+  // --dry-run: the shipped profiles' settings resolve; every stage's command is listed; nothing is written
+  for (const auto& [profile, count] : {std::pair<std::string, int>{"quick", 20}, {"paper", 48}}) {
+    INFO(profile);
+    r = run_cli("reproduce --profile " + profile + " --dry-run --out " + (t / "dry"));
+    CHECK(r.status == 0);
+    CHECK_THAT(r.out, Catch::Contains("settings ok     " + std::to_string(count) + " stages of configs/reproduce/" + profile +
+                                      ".yaml into " + (t / "dry") + " (nothing ran)"));
+    CHECK_THAT(r.out, Catch::Contains("\ntrain_beta_lstm          teleintent train --config configs/models/beta_lstm.yaml"));
+    CHECK(!fs::exists(t / "dry"));
+  }
+  testutil::write_file(t / "bad_profile.yaml", "stages:\n  assist: {set: {assist.episodes: 0}}\n");
+  r = run_cli("reproduce --dry-run --config " + (t / "bad_profile.yaml"));
+  CHECK(r.status == 2);
+  CHECK(r.out.empty());
   r = run_cli("reproduce --profile huge");
   CHECK(r.status != 0);
   // an out folder of "", "." or "/" would put stages/, runs/ and data/ (and --fresh's removals) in the

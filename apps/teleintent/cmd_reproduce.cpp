@@ -6,6 +6,7 @@
 
 #include "common.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/run_dir.h"
 #include "teleintent/sweep/reproduce.h"
 #include "teleintent/sweep/sweep.h"
 
@@ -15,7 +16,7 @@ namespace {
 struct ReproduceOptions {
   std::string profile = "quick", config, out, check;
   std::vector<std::string> sets;
-  bool fresh = false;
+  bool fresh = false, dry_run = false;
 };
 
 // One stage's command line resolved as its command would resolve it: the
@@ -69,6 +70,17 @@ int run_reproduce(const ReproduceOptions& o) {
     p.out = o.out;
   }
   check_stage_configs(p);
+  if (o.dry_run) {  // what would run, nothing written
+    for (const auto& st : sweep::profile_stages(p)) {
+      std::vector<std::string> argv{"teleintent"};
+      for (const auto& a : sweep::stage_args(st, p)) argv.push_back(a);
+      std::printf("%-24s %s\n", st.name.c_str(), shell_join(argv).c_str());  // quoted for a shell, as in the stage records
+    }
+    std::printf("settings ok     %zu stages of %s into %s (nothing ran)\n", sweep::profile_stages(p).size(), p.file.c_str(),
+                p.out.c_str());
+    check_stdout_written();
+    return 0;
+  }
   const auto binary = std::filesystem::read_symlink("/proc/self/exe").string();
   const auto results = sweep::reproduce(p, binary, o.fresh);
   for (const auto& r : results)
@@ -94,13 +106,15 @@ void register_reproduce(CLI::App& app, Runner& run) {
   auto* out = cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)")
                   ->check(non_empty());
   auto* fresh = cmd->add_flag("--fresh", o->fresh, "rerun every stage (default: skip the stages finished before)");
+  auto* dry = cmd->add_flag("--dry-run", o->dry_run, "only check every stage's settings and print its command; run nothing");
   cmd->add_option("--check", o->check, "only check a report folder: every manifest file present, no NaN cell")
       ->check(non_empty())
       ->excludes(profile)
       ->excludes(config)
       ->excludes(sets)
       ->excludes(out)
-      ->excludes(fresh);
+      ->excludes(fresh)
+      ->excludes(dry);
   cmd->callback([&run, o] { run = [o] { return run_reproduce(*o); }; });
 }
 
