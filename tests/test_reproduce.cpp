@@ -294,6 +294,19 @@ TEST_CASE("--check refuses a manifest that is not one, entries that are not file
   testutil::write_file(t / "manifest.json", "{\"files\": [\"c.md\"]}\n");
   testutil::write_file(t / "c.md", "| claim | value |\n|---|---|\n| rate | nan vs 62.8 % |\n| finance | banana, info |\n");
   CHECK(teleintent::sweep::check_report(t.path.string()) == std::vector<std::string>{t / "c.md" + ": line 3, column 2: NaN cell"});
+  // the manifest itself is strict JSON (YAML would take a YAML list), and its entries stay inside the folder
+  testutil::write_file(t / "manifest.json", "files: [c.md]\n");
+  const auto yaml = teleintent::sweep::check_report(t.path.string());
+  REQUIRE(yaml.size() == 1);
+  CHECK_THAT(yaml[0], Catch::StartsWith(t / "manifest.json" + ": not valid JSON: parse error at line 1") &&
+                          !Catch::Contains("json.exception"));
+  testutil::write_file(t / "manifest.json", "{\"files\": [\"../../etc/hostname\", \"/etc/hostname\", 3, \"a.json\"]}\n");
+  const auto outside = teleintent::sweep::check_report(t.path.string());
+  REQUIRE(outside.size() == 4);
+  CHECK(outside[0] == t / "manifest.json" + ": entry \"../../etc/hostname\" is not a path inside " + t.path.string());
+  CHECK(outside[1] == t / "manifest.json" + ": entry \"/etc/hostname\" is not a path inside " + t.path.string());
+  CHECK(outside[2] == t / "manifest.json" + ": entry 3 is not a path inside " + t.path.string());
+  CHECK_THAT(outside[3], Catch::StartsWith(t / "a.json" + ": not valid JSON: number overflow"));
 }
 
 TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[reproduce]") {

@@ -377,6 +377,10 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0.3, -0.1]"));
   CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0, 0], \"u_robot\": [0, 0], \"u\": [0, 0]"));  // missing
   CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 5: 'command[1]'"));
+  // without --assist nothing reads a sample's command: refused like any field the sample does not take
+  r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "assist.jsonl"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 3: sample: unknown field \\\"command\\\" (expected time, grab,"));
   r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name + " --assist entropy");
   REQUIRE(r.status == 0);
   CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
@@ -793,6 +797,9 @@ TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks",
   refused("[1, 2]", "expected a JSON object with \"type\": scene | sample | missing | reset");
   refused("{\"type\": \"jump\"}", "'type': expected scene | sample | missing | reset, got \"jump\"");
   refused("{\"type\": \"sample\", \"time\": 1e999}", "not a JSON object");
+  // the parser's position, without its exception id
+  CHECK_THROWS_WITH(pr::parse_message("{\"type\": \"sample\", \"time\": NaN}", types),
+                    Catch::StartsWith("not a JSON object: parse error at line 1, column ") && !Catch::Contains("json.exception"));
   refused(std::string("{\"type\": \"reset\"}\0 garbage", 26), "a NUL byte at column 18");
   const auto sample = [&](const std::string& fields) {
     const auto m = pr::parse_message("{\"type\": \"sample\", " + fields + "}", types);

@@ -147,6 +147,12 @@ TEST_CASE("shards run disjoint points and collect merges them", "[sweep]") {
   CHECK_THAT(r.out, Catch::Contains("1 of 2 points done"));
   const std::string table = testutil::read_file(f.t / "sharded/results.md");
   CHECK_THAT(table, Catch::Contains("damaged scores.json") && !Catch::Contains("1700"));
+  // one that is not JSON at all is listed the same way; the table is rewritten, not left as it was
+  testutil::write_file(scores, "{\"val_correct_reach\": \"abc\"");
+  r = run_cli("sweep --config " + file + " --collect");
+  CHECK(r.status == 3);
+  CHECK_THAT(r.err, Catch::Contains(scores + ": not a JSON object"));
+  CHECK_THAT(testutil::read_file(f.t / "sharded/results.md"), Catch::Contains("damaged scores.json (not a JSON object)"));
 }
 
 TEST_CASE("an interrupted sweep resumes: finished points are skipped, killed ones continue", "[sweep]") {

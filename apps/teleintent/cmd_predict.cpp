@@ -14,6 +14,7 @@
 
 #include "common.h"
 #include "teleintent/assist/runtime_assist.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
@@ -139,8 +140,8 @@ int serve_lines(Handle handle) {
       spdlog::error("stdin line {}: {}", line_no, protocol::json_string(e.what()));
     } catch (const nlohmann::json::exception& e) {  // a field of an unexpected type the checks let through
       ++errors;
-      std::printf("%s\n", protocol::error_reply(line_no, std::string("bad value: ") + e.what()).c_str());
-      spdlog::error("stdin line {}: bad value: {}", line_no, protocol::json_string(e.what()));
+      std::printf("%s\n", protocol::error_reply(line_no, "bad value: " + json::error_text(e)).c_str());
+      spdlog::error("stdin line {}: bad value: {}", line_no, protocol::json_string(json::error_text(e)));
     }
     std::fflush(stdout);
   }
@@ -188,7 +189,7 @@ int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
   int64_t step = 0;
   protocol::SampleTimes times;
   return serve_lines([&](const protocol::Json& n, const std::string& type) {
-    protocol::check_target_fields(n);
+    protocol::check_target_fields(n, ar != nullptr);
     if (type == "scene") {
       const data::Scene s = protocol::target_scene(n);
       pr.reset(s);

@@ -3,6 +3,7 @@
 // predictors (target: scene, sample; grasp: scene with camera, sample with
 // a 4x4 depth frame), the fields either takes, and the order of the times.
 #include <nlohmann/json.hpp>
+#include <functional>
 #include <sstream>
 
 #include "fuzz_util.h"
@@ -16,7 +17,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::vector<uint16_t> depth(16);  // the caller sizes the frame: image x image
   protocol::SampleTimes times;
   for (std::string line; std::getline(in, line);) {
-    for (const auto check : {protocol::check_target_fields, protocol::check_grasp_fields})
+    const auto target_plain = [](const protocol::Json& m) { protocol::check_target_fields(m, false); };
+    const auto target_assist = [](const protocol::Json& m) { protocol::check_target_fields(m, true); };
+    const auto grasp = [](const protocol::Json& m) { protocol::check_grasp_fields(m); };
+    for (const std::function<void(const protocol::Json&)>& check :
+         std::initializer_list<std::function<void(const protocol::Json&)>>{target_plain, target_assist, grasp})
       teleintent::fuzz::expect_clean([&] {
         try {
           check(protocol::parse_message(line, {"scene", "sample", "missing", "reset"}));

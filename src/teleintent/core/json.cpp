@@ -22,12 +22,19 @@ std::string escape(const std::string& s) {
   return q.substr(1, q.size() - 2);
 }
 
+std::string error_text(const nlohmann::json::exception& e) {
+  std::string s = e.what();
+  if (s.rfind("[json.exception.", 0) == 0)
+    if (const size_t close = s.find("] "); close != std::string::npos) s.erase(0, close + 2);
+  return s;
+}
+
 std::vector<std::pair<std::string, double>> top_level_numbers(const std::string& text, const std::string& where) {
   Json j;
   try {
     j = Json::parse(text);
   } catch (const Json::exception& e) {
-    throw DataError(where + ": not JSON: " + e.what());
+    throw DataError(where + ": not JSON: " + error_text(e));
   }
   if (!j.is_object()) throw DataError(where + ": expected a JSON object");
   std::vector<std::pair<std::string, double>> out;

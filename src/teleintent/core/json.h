@@ -23,6 +23,10 @@ Json pair(double lo, double hi, int decimals = 6);
 std::string text(const Json& j, int indent = 2);
 // `s` as a JSON string's contents, without the quotes (invalid UTF-8 replaced).
 std::string escape(const std::string& s);
+// A parse or conversion error of the library without its id prefix
+// ("[json.exception.parse_error.101] "): the position and what was read,
+// for a one-line message that names the file or line itself.
+std::string error_text(const nlohmann::json::exception& e);
 // The top-level numbers of a JSON object (others skipped; null as NaN), in
 // file order; a DataError naming `where` when the text is not a JSON object.
 std::vector<std::pair<std::string, double>> top_level_numbers(const std::string& text, const std::string& where);

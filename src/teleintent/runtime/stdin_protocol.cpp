@@ -7,6 +7,7 @@
 #include <set>
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/json.h"
 #include "teleintent/core/text.h"
 
 namespace teleintent::runtime::protocol {
@@ -104,7 +105,7 @@ Json parse_message(const std::string& line, std::initializer_list<const char*> t
     DuplicateKeys dup;
     m = Json::parse(line, std::ref(dup));
   } catch (const Json::exception& e) {
-    throw DataError(std::string("not a JSON object: ") + e.what());
+    throw DataError("not a JSON object: " + json::error_text(e));
   }
   std::string list;
   for (const char* t : types) list += (list.empty() ? "" : " | ") + std::string(t);
@@ -131,11 +132,13 @@ void check_fields(const Json& m, std::initializer_list<const char*> fields) {
   }
 }
 
-void check_target_fields(const Json& m) {
+void check_target_fields(const Json& m, bool assist) {
   const std::string& type = message_type(m);
   if (type == "scene") check_fields(m, {"objects", "obstacles", "line", "start"});
-  else if (type == "sample")
+  else if (type == "sample" && assist)
     check_fields(m, {"time", "grab", "velocity", "position", "palm_normal", "yaw", "tracked", "effector", "command"});
+  else if (type == "sample")  // "command" is the operator's command for the arbitration: with --assist only
+    check_fields(m, {"time", "grab", "velocity", "position", "palm_normal", "yaw", "tracked", "effector"});
   else if (type == "missing") check_fields(m, {"time"});
   else check_fields(m, {});  // reset
 }

@@ -28,8 +28,9 @@ const std::string& message_type(const Json& m);
 // ones it takes: a typo such as "gab" for "grab" would otherwise be ignored.
 void check_fields(const Json& m, std::initializer_list<const char*> fields);
 // check_fields with the fields of each message type of the target predictor
-// (docs/runtime.md "The stdin protocol"), and of the grasp predictor.
-void check_target_fields(const Json& m);
+// (docs/runtime.md "The stdin protocol"; a sample's "command" only with
+// `assist`, which reads it), and of the grasp predictor.
+void check_target_fields(const Json& m, bool assist);
 void check_grasp_fields(const Json& m);
 
 // "time": required, finite, |t| <= 1e6 s (as the HDF5 path).

@@ -890,18 +890,24 @@ std::vector<std::string> check_report(const std::string& dir) {
   std::vector<std::string> problems;
   const std::string man = dir + "/manifest.json";
   if (!fs::exists(man)) return {man + ": missing (not a reproduce report folder?)"};
-  YAML::Node m;
+  json::Json m;  // strict JSON, as reproduce writes it (YAML would also take a YAML manifest)
   try {
-    m = YAML::LoadFile(man);
-  } catch (const YAML::Exception& e) {
-    return {man + ": not valid JSON: " + e.what()};
+    m = json::Json::parse(read_text(man));
+  } catch (const json::Json::exception& e) {
+    return {man + ": not valid JSON: " + json::error_text(e)};
   }
-  if (!m.IsMap() || !m["files"] || !m["files"].IsSequence() || m["files"].size() == 0) return {man + ": no 'files' list"};
+  if (!m.is_object() || !m.contains("files") || !m["files"].is_array() || m["files"].empty()) return {man + ": no 'files' list"};
   // a NaN or infinity anywhere in a cell, e.g. "nan vs 62.8 %", not only a cell that is one
   const std::regex bad_cell(R"((^|[^A-Za-z])[-+]?(nan|inf|infinity)([^A-Za-z]|$))", std::regex::icase);
   const std::regex bad_json(R"([:\[,]\s*[-+]?(nan|inf)\b)", std::regex::icase);
   for (const auto& f : m["files"]) {
-    const std::string path = dir + "/" + f.Scalar();
+    const std::string name = f.is_string() ? f.get<std::string>() : "";
+    // an entry is a path inside the report folder
+    if (name.empty() || fs::path(name).is_absolute() || fs::path(name).lexically_normal().string().rfind("..", 0) == 0) {
+      problems.push_back(man + ": entry " + clip_value(f.dump()) + " is not a path inside " + dir);
+      continue;
+    }
+    const std::string path = dir + "/" + name;
     std::error_code ec;
     if (!fs::exists(path)) {
       problems.push_back(path + ": missing");
@@ -922,7 +928,7 @@ std::vector<std::string> check_report(const std::string& dir) {
         const json::Json doc = json::Json::parse(read_text(path));
         (void)doc;
       } catch (const json::Json::exception& e) {
-        problems.push_back(path + ": not valid JSON: " + e.what());
+        problems.push_back(path + ": not valid JSON: " + json::error_text(e));
         continue;
       }
     }

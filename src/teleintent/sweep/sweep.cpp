@@ -411,10 +411,16 @@ std::vector<PointResult> collect(const Spec& spec) {
     } else if (fs::exists(scores)) {
       const std::string text = read_text(scores.string());
       r.status = "done";
-      r.values = json::top_level_numbers(text, scores.string());
+      std::string why;
+      try {
+        r.values = json::top_level_numbers(text, scores.string());
+      } catch (const DataError&) {
+        why = "not a JSON object";  // listed like the other damage, not the end of the collection
+      }
       for (const auto& [k, v] : r.values)
         if (k == "train_seconds") r.seconds = v;
-      if (const std::string why = bad_rates(text, spec.metrics); !why.empty()) {
+      if (why.empty()) why = bad_rates(text, spec.metrics);
+      if (!why.empty()) {
         r.status = "damaged scores.json (" + why + ")";  // shown as such, its numbers left out
         r.values.clear();
       }
