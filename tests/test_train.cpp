@@ -302,6 +302,14 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   CHECK(read() == 1);
   std::filesystem::remove(runs::prev_path(p));
   CHECK_THROWS_WITH(read(), Catch::Contains("no loadable checkpoint"));
+  // in words, not libtorch's reader internals: damaged, a folder
+  testutil::write_file(p, "garbage, not a zip archive");
+  CHECK_THROWS_WITH(read(), Catch::Contains(p + ": no loadable checkpoint (corrupt: not a checkpoint archive (truncated, "
+                                                "damaged or another kind of file), and no usable") &&
+                                !Catch::Contains("PytorchStreamReader"));
+  std::filesystem::remove(p);
+  std::filesystem::create_directories(p);
+  CHECK_THROWS_WITH(read(), Catch::Contains(p + ": no loadable checkpoint (not a file (a folder or special file)"));
 }
 
 namespace {

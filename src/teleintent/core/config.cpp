@@ -1,6 +1,7 @@
 #include "teleintent/core/config.h"
 
 #include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -40,7 +41,9 @@ YAML::Node load_file(const std::string& path) {
   if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
     throw ConfigError(path + ": expected a config file, got a folder or special file");
   std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open config file");
+  if (!in && std::filesystem::exists(path, ec))  // there, but not readable: a file problem, with its reason
+    throw IoError(path + ": cannot read config file: " + std::strerror(errno));
+  if (!in) throw ConfigError(path + ": cannot open config file (no such file)");
   try {
     YAML::Node n = YAML::Load(in);
     if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);

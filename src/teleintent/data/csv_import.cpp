@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -66,7 +67,7 @@ std::vector<std::string> split_line(const std::string& line, char delim, const s
 
 Table read_table(const std::string& file, char delim) {
   std::ifstream in(file, std::ios::binary);
-  if (!in) throw IoError(file + ": cannot open CSV file");
+  if (!in) throw IoError(file + ": cannot open CSV file: " + std::strerror(errno));
   Table t;
   t.file = file;
   std::string line;

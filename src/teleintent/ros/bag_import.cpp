@@ -6,7 +6,10 @@
 #include <sensor_msgs/Image.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 
@@ -283,6 +286,8 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
 
 data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
   rosbag::Bag bag;
+  if (std::ifstream probe(file, std::ios::binary); !probe)  // unreadable: a file problem, not a foreign file
+    throw IoError(file + ": cannot be read: " + std::strerror(errno));
   try {
     bag.open(file, rosbag::bagmode::Read);
   } catch (const rosbag::BagException& e) {

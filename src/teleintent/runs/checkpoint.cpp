@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
@@ -214,6 +215,16 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
       if (first_error.empty()) first_error = candidate + ": missing";
       continue;
     }
+    // what libtorch would word as its reader's internals: a folder, a file that cannot be opened
+    std::error_code ec;
+    if (!fs::is_regular_file(candidate, ec)) {
+      if (first_error.empty()) first_error = "not a file (a folder or special file)";
+      continue;
+    }
+    if (std::ifstream probe(candidate, std::ios::binary); !probe) {
+      if (first_error.empty()) first_error = std::string("cannot be read: ") + std::strerror(errno);
+      continue;
+    }
     try {
       torch::serialize::InputArchive ar;
       ar.load_from(candidate);
@@ -226,7 +237,12 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
     } catch (const RunInputError&) {
       throw;  // a sound checkpoint whose input changed: the previous one names the same input
     } catch (const c10::Error& e) {
-      if (first_error.empty()) first_error = "corrupt: " + std::string(e.what_without_backtrace()).substr(0, 200);
+      const std::string what = e.what_without_backtrace();
+      // the zip reader's own words ("PytorchStreamReader failed reading zip archive: ...") say only that
+      if (first_error.empty())
+        first_error = what.find("PytorchStreamReader") != std::string::npos
+                          ? "corrupt: not a checkpoint archive (truncated, damaged or another kind of file)"
+                          : "corrupt: " + what.substr(0, std::min(what.find('\n'), size_t{200}));
     } catch (const std::exception& e) {
       if (first_error.empty()) first_error = std::string("corrupt: ") + e.what();
     }
