@@ -106,6 +106,10 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
               " --set eval.example_episode=ghost --set name=eval_ghost");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("config key 'eval.example_episode': 'ghost' is not among the scored episodes"));
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
+              " --set eval.example_episode=ghost --set eval.plots=false --set name=eval_ghost");  // named: checked, plots or not
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'eval.example_episode': 'ghost' is not among the scored episodes"));
   for (const auto& e : fs::directory_iterator(runs)) {
     INFO(e.path());
     CHECK(e.path().filename().string().rfind("eval_styles", 0) != 0);

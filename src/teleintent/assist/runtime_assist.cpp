@@ -1,9 +1,12 @@
 #include "teleintent/assist/runtime_assist.h"
 
+#include <spdlog/spdlog.h>
+
 #include <cmath>
 
 #include "teleintent/assist/assist_run.h"
 #include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
 
 namespace teleintent::assist {
 
@@ -45,7 +48,25 @@ const AssistCommand& RuntimeAssist::missing(const runtime::TargetPrediction& pre
 std::unique_ptr<RuntimeAssist> make_runtime_assist(const std::string& arbitration, const std::string& output,
                                                    const std::string& config_file) {
   const YAML::Node root = config_file.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(config_file);
-  const auto cfg = config::resolve<AssistRunConfig>(root);
+  AssistRunConfig cfg;
+  try {
+    cfg = config::resolve<AssistRunConfig>(root);
+  } catch (const ConfigError& e) {
+    throw ConfigError(config_file + ": " + e.what());
+  }
+  // the file may be the `assist` command's own YAML: say which of its keys run time leaves unused
+  std::string unused;
+  for (const auto& kv : root) {
+    const std::string key = kv.first.as<std::string>();
+    if (key == "assist" && kv.second.IsMap()) {
+      for (const auto& a : kv.second)
+        if (a.first.as<std::string>() != "arbitration") unused += (unused.empty() ? "" : ", ") + key + "." + a.first.as<std::string>();
+    } else if (key != "sim") {
+      unused += (unused.empty() ? "" : ", ") + key;
+    }
+  }
+  if (!unused.empty())
+    spdlog::warn("{}: run time uses assist.arbitration.* and sim.* only; not used here: {}", config_file, unused);
   return std::make_unique<RuntimeAssist>(cfg.sim, parse_arbitration(arbitration), cfg.assist.arbitration,
                                          parse_predictor_output(output));
 }

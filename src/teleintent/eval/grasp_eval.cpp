@@ -697,6 +697,7 @@ GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string&
   res.test_nll = s.nll_sum / s.rows;
   res.test_mse = s.mse_sum / s.rows;
   score_grasp(s, cfg, res);
+  if (!ec.example_episode.empty()) grasp_example_index(s.ev, ec.example_episode);  // named, so checked, plots or not
   res.ae = autoencoder_scores(s.mdn.autoencoder, s.eps, runs::pick(s.ds, s.ds.splits.train));
   const auto tables = grasp_tables(s, res, ec, mdn_train_losses(s));
   res.files = write_tables(out, tables, {"table_4_4_autoencoder", "table_4_5_lstm_mdn",

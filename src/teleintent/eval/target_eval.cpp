@@ -546,6 +546,7 @@ TargetEvalResult evaluate_target(const TargetEvalRunConfig& cfg, const std::stri
   res.methods[method_index("lstm")].method = s.lstm.kind->label;  // the sequence model's kind (runs/model_kinds.h)
   res.paired = paired_differences(res.methods, cfg);
   res.styles = style_scores(s, res.methods, cfg);
+  if (!ec.example_episode.empty()) example_index(s.ev, ec.example_episode, s.K);  // named, so checked, plots or not
   auto tables = target_tables(s, res, ec);
   std::vector<std::string> names{"table_4_2_training", "table_4_3_correct_rate", "table_calibration",
                                  "table_earliness", "table_paired_differences", "fig_4_1_curves"};
