@@ -235,7 +235,11 @@ TEST_CASE("bad bags and specs are refused with the file and key, and leave no ou
       {"hand: {tracked: {topic: /hand/grab}}\nmax_age: 0.01\n", t / "ep.bag", "0 usable samples of 20", 3},
       {"stamp: wall\n", t / "ep.bag", "key 'stamp'", 2},
       {"hand: {palm_axis: [0, 0.5, 0]}\n", t / "ep.bag", "key 'hand.palm_axis': expected a unit vector", 2},
-      {"splits: {train: [nope]}\n", t / "ep.bag", "nope", 3},
+      {"splits: {train: [nope]}\n", t / "ep.bag",
+       "bad.yaml: spec key 'splits.train': 'nope' is not among the bags given", 2},
+      {"splits: {train: [ep], test: [ep]}\n", t / "ep.bag", "bad.yaml: spec key 'splits.test': episode 'ep' is in more than one split", 2},
+      {"hand: {tracked: {topic: /effector/pose, field: pose.position.y}}\n", t / "ep.bag",
+       "hand.tracked is 0.", 3},
       {"hand: {pose: {}}\n", t / "ep.bag", "hand.pose", 2},
   };
   for (const auto& c : cases) {

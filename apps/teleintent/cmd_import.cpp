@@ -37,6 +37,19 @@ void refuse_input_as_output(const char* cmd, const ImportOptions& o) {
   }
 }
 
+// A spec error found while importing ("import csv: spec key 'episodes.x': ...")
+// names the spec file, as those found when the spec is read do.
+template <class F>
+auto naming_spec(const std::string& spec_file, const std::string& command, F&& import) {
+  try {
+    return import();
+  } catch (const ConfigError& e) {
+    const std::string what = e.what(), prefix = command + ": ";
+    if (what.rfind(prefix, 0) != 0) throw;
+    throw ConfigError(spec_file + ": " + what.substr(prefix.size()));
+  }
+}
+
 int run_import_csv(const ImportOptions& o) {
   logging::init("info");
   const auto spec = data::load_csv_spec(o.spec);
@@ -44,7 +57,7 @@ int run_import_csv(const ImportOptions& o) {
   if (o.inputs.empty()) throw ConfigError("import csv: expected one or more CSV files after the options");
   if (o.out.empty()) throw ConfigError("import csv: --out FILE.h5 is required");
   refuse_input_as_output("import csv", o);
-  const auto ds = data::import_csv(spec, o.inputs);
+  const auto ds = naming_spec(o.spec, "import csv", [&] { return data::import_csv(spec, o.inputs); });
   data::write_dataset(o.out, ds);
   int64_t samples = 0;
   for (const auto& e : ds.episodes) samples += e.num_samples();
@@ -65,7 +78,7 @@ int run_import_rosbag(const ImportOptions& o) {
   if (o.out.empty()) throw ConfigError("import rosbag: --out FILE.h5 is required");
   refuse_input_as_output("import rosbag", o);
   std::vector<ros1::BagImportStats> stats;
-  const auto ds = ros1::import_rosbag(spec, o.inputs, &stats);
+  const auto ds = naming_spec(o.spec, "import rosbag", [&] { return ros1::import_rosbag(spec, o.inputs, &stats); });
   data::write_dataset(o.out, ds);
   int64_t samples = 0, stale = 0, dup = 0, ref = 0;
   for (const auto& s : stats) samples += s.samples, stale += s.dropped_stale, dup += s.dropped_duplicate, ref += s.reference_messages;

@@ -15,6 +15,7 @@
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
+#include "teleintent/core/text.h"
 #include "teleintent/ros/fields.h"
 
 namespace fs = std::filesystem;
@@ -273,6 +274,9 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
   const std::string where = file + ": sample at " + std::to_string(t) + " s";
   if (h.grab < 0 || h.grab > 1)
     throw DataError(where + ": hand.grab is " + std::to_string(h.grab) + ", expected a grab strength in [0, 1]");
+  // a flag, as the CSV importer and the data contract take it (0.2 read as tracked before)
+  if (const double v = latest[kHandTracked].v[0]; !spec_.hand.tracked.empty() && v != 0 && v != 1)
+    throw DataError(where + ": hand.tracked is " + std::to_string(v) + ", expected a tracking flag 0 or 1");
   e.time.push_back(t);
   e.hand_position.push_back(h.position);
   e.hand_velocity.push_back(h.velocity);
@@ -356,6 +360,17 @@ data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>&
     if (stats) stats->push_back(st);
   }
   spec.scenes.check_used(names, "import rosbag");
+  // the spec's splits name the bags given (their file names without .bag): a spec error, as episodes.NAME
+  std::set<std::string> seen;
+  for (const auto& [split, list] : {std::pair{"train", &spec.splits.train}, {"val", &spec.splits.val}, {"test", &spec.splits.test}})
+    for (const auto& n : *list) {
+      if (std::find(names.begin(), names.end(), n) == names.end())
+        throw ConfigError(std::string("import rosbag: spec key 'splits.") + split + "': '" + clip_value(n) +
+                          "' is not among the bags given (an episode is named by its bag's file name without .bag)");
+      if (!seen.insert(n).second)
+        throw ConfigError(std::string("import rosbag: spec key 'splits.") + split + "': episode '" + n +
+                          "' is in more than one split");
+    }
   ds.splits = spec.splits;
   data::validate_splits(ds.splits, names, "import rosbag: spec key 'splits'");
   return ds;
