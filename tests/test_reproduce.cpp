@@ -332,6 +332,8 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
       {"stages:\n  sweep_recipe: {set: {set.train.epochs: 0}}\n", {"stage sweep_recipe (configs/sweeps/recipe.yaml", "train.epochs"}},
       {"stages:\n  simulate_grasp: {set: {sim.scene.num_objects: 99}}\n", {"stage simulate_grasp (configs/sim/grasp.yaml", "sim.scene.num_objects"}},
       {"stages:\n  assist: {set: {assist.episodes: 0}}\n", {"stage assist (configs/assist/zoo.yaml", "assist.episodes"}},
+      {"transfer_styles: [tremor]\nstages:\n  transfer_train_beta_lstm_curved: {set: {train.epochs: 2}}\n",
+       {"key 'stages.transfer_train_beta_lstm_curved': a stage that does not run: style 'curved' is not in transfer_styles"}},
   };
   testutil::CliResult r;
   for (const auto& [body, messages] : bad_profiles) {

@@ -356,6 +356,9 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
         for (const auto& s : stages()) names += (names.empty() ? "" : ", ") + s.name;
         bad(path, "stages." + name, "unknown stage (expected one of: " + names + ")");
       }
+      for (const auto& s : stages())  // one style's transfer stage, of a style the profile leaves out: never runs
+        if (s.name == name && !s.style.empty() && std::find(p.styles.begin(), p.styles.end(), s.style) == p.styles.end())
+          bad(path, "stages." + name, "a stage that does not run: style '" + s.style + "' is not in transfer_styles");
       const YAML::Node& v = kv.second;
       if (v.IsNull()) continue;
       if (!v.IsMap() || (v["set"] && !v["set"].IsMap()) || v.size() != (v["set"] ? 1u : 0u))
