@@ -91,6 +91,21 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
   INFO(r.err);
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("episodes        1 "));
+  // data at another sample rate than the training data's: scored, with a warning naming both rates
+  const std::string slow = q.t / "pp30.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=20 --set sim.splits.test_per_group=1 --set sim.rate_hz=30 "
+                  "--set run_folder=false --out " + slow).status == 0);
+  for (const std::string& cmd : {"eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs +
+                                     " --set eval.bootstrap=200 --set eval.plots=false --set name=eval_slow --set eval.file=" + slow,
+                                 "predict --run " + testutil::only_run(runs, "blended_mlp-") + " --input " + slow}) {
+    INFO(cmd);
+    r = run_cli(cmd);
+    CHECK(r.status == 0);
+    CHECK_THAT(r.err, Catch::Contains(slow + " is sampled at 30 Hz, but " + lstm + " was trained on 60 Hz data"));
+  }
+  r = run_cli("predict --run " + testutil::only_run(runs, "blended_mlp-") + " --input " + q.data);
+  CHECK(r.status == 0);
+  CHECK(r.err.find("is sampled at") == std::string::npos);  // the same rate: no warning
   // eval.styles on a file that records no operator styles: one line naming the key
   r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
               " --set 'eval.styles=[fast]' --set name=eval_styles");

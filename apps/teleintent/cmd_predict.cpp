@@ -19,6 +19,7 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/core/table.h"
 #include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/runs/checkpoint.h"
 #include "teleintent/runs/model_kinds.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/runtime/stdin_protocol.h"
@@ -168,6 +169,7 @@ std::unique_ptr<assist::RuntimeAssist> make_assist(const PredictOptions& o) {
 
 int replay_file(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kPickPlace, "the target predictor");
+  runs::warn_other_rate(pr.lstm_run(), pr.trained_rate_hz(), o.input, ds.info.rate_hz);
   for (const auto* ep : pick_episodes(ds, o)) {
     const std::string quoted = protocol::json_string(ep->name), name = quoted.substr(1, quoted.size() - 2);
     with_file(o.input, [&] { pr.reset(ep->scene); });
@@ -283,6 +285,7 @@ int on_object_segment(const runtime::GraspPredictor& gp, const data::Episode* ca
 
 int replay_grasp(runtime::GraspPredictor& gp, const PredictOptions& o) {
   const auto ds = read_input(o, data::Scenario::kGrasp, "the grasp predictor (an lstm_mdn run)");
+  runs::warn_other_rate(gp.run_dir(), gp.trained_rate_hz(), o.input, ds.info.rate_hz);
   for (const auto* ep : pick_episodes(ds, o)) {
     if (ep->grasp.height != gp.image() || ep->grasp.width != gp.image())
       throw DataError(o.input + ": episode '" + ep->name + "': frames of " + std::to_string(ep->grasp.height) + "x" +

@@ -143,6 +143,7 @@ train::TrainSummary fit_lstm(const runs::BetaSeqRunConfig& cfg, const data::Data
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   const auto& kind = runs::find_model_kind(cfg.model.kind, "config key 'model.kind'");
   train::BetaSeqTask task(cfg, kind.build_sequence(cfg.model, norm.dim()), std::move(tr), std::move(va), norm, splits, K);
+  task.set_rate_hz(ds.info.rate_hz);
   train::Trainer trainer(cfg.train, task, dir, yaml, kind.name);
   join(trainer, cfg.common.seed);
   return trainer.fit(resume, !quiet);
@@ -325,6 +326,7 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   models::LstmMdn model(runs::mdn_options(cfg.model, ae, data::grasp_hand_dim(hand)));
   train::MdnTask task(cfg, model, std::move(tr), std::move(va), window, mean, sd,
                       fs::absolute(ae_dir).lexically_normal().string(), ae.info.checksum);
+  task.set_rate_hz(ds.info.rate_hz);
   train::Trainer trainer(cfg.train, task, dir, yaml, "lstm_mdn");
   join(trainer, cfg.common.seed);
   report(trainer.fit(!resume.empty(), !quiet), dir);

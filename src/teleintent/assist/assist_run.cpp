@@ -15,6 +15,7 @@
 #include "teleintent/core/run_dir.h"
 #include "teleintent/core/table.h"
 #include "teleintent/eval/meters.h"
+#include "teleintent/runs/checkpoint.h"
 
 namespace teleintent::assist {
 
@@ -305,6 +306,8 @@ void check_assist_inputs(const AssistRunConfig& cfg) { load_predictor(cfg); }
 AssistResult run_assist(const AssistRunConfig& cfg, const std::string& out) {
   const auto& ac = cfg.assist;
   const auto predictor = load_predictor(cfg);
+  if (predictor)  // the closed loop samples at sim.rate_hz
+    runs::warn_other_rate(predictor->lstm_run(), predictor->trained_rate_hz(), "the closed loop (sim.rate_hz)", cfg.sim.rate_hz);
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<RowRuns> runs;
   for (const auto& p : ac.predictors) {

@@ -271,6 +271,7 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
   s.file = ec.file.empty() ? ae.cfg.data.file : ec.file;
   spdlog::info("scoring {} ({} split) with LSTM-MDN {} on the frozen encoder {}", s.file, ec.split, s.mdn_dir, ae.dir);
   s.ds = data::read_dataset(s.file, true);
+  runs::warn_other_rate(s.mdn_dir, s.mdn.rate_hz, s.file, s.ds.info.rate_hz);
   if (s.ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(s.file + ": scenario is '" + data::scenario_name(s.ds.info.scenario) +
                     "', the grasp evaluation needs grasp");

@@ -2,6 +2,9 @@
 
 #include <torch/torch.h>
 
+#include <spdlog/spdlog.h>
+
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 
@@ -72,6 +75,7 @@ BetaSeqRun load_beta_seq_run(const std::string& run_dir) {
     run.splits.blend = read_string_list(extra, "split_blend");
     run.splits.val = read_string_list(extra, "split_val");
     run.splits.test = read_string_list(extra, "split_test");
+    if (c10::IValue hz; extra.try_read("rate_hz", hz) && hz.isDouble()) run.rate_hz = hz.toDouble();
     run.model = run.kind->build_sequence(run.cfg.model, run.norm.dim());
     ar.read("model", model);
     load_module_checked(*run.model, model);

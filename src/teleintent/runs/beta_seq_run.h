@@ -61,10 +61,12 @@ struct BetaSeqRun {
   data::Normalizer norm;
   TargetSplits splits;
   int num_objects = 0;
+  double rate_hz = 0;  // of its training data; 0 in runs from before it was kept
   CheckpointInfo info;
 };
 // Loads RUN/best.pt (falling back to best.prev.pt); a run of another task is a ConfigError.
 BetaSeqRun load_beta_seq_run(const std::string& run_dir);
+
 
 // Per-step Beta parameters of an episode, as at run time: window t sees
 // samples [t-L+1, t] (lookback L), or the whole prefix (lookback 0).

@@ -208,6 +208,13 @@ void save_checkpoint(const std::string& path, const ArchiveWriter& write) {
   maybe_kill("after_rename", saves);
 }
 
+void warn_other_rate(const std::string& run_dir, double trained_hz, const std::string& data, double data_hz) {
+  if (trained_hz > 0 && data_hz > 0 && std::abs(trained_hz - data_hz) > 1e-6 * trained_hz)
+    spdlog::warn("{} is sampled at {:g} Hz, but {} was trained on {:g} Hz data: its look-back of samples spans another "
+                 "time, so its predictions are not those it was scored on (resample the data, or train on its rate)",
+                 data, data_hz, run_dir, trained_hz);
+}
+
 std::string load_checkpoint(const std::string& path, const ArchiveReader& read) {
   std::string first_error;
   for (const std::string& candidate : {path, prev_path(path)}) {

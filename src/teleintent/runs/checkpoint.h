@@ -93,6 +93,12 @@ CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
 std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, CheckpointInfo& info,
                                 const std::function<void(torch::serialize::InputArchive&)>& read);
 
+// Warns when `data` is sampled at another rate than the data the run in
+// `run_dir` was trained on (`trained_hz`; 0 = not recorded: silent). Its
+// look-back of samples and its velocity estimates assume that rate, so its
+// predictions on other rates are not those it was scored on.
+void warn_other_rate(const std::string& run_dir, double trained_hz, const std::string& data, double data_hz);
+
 // Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.
 int64_t epochs_completed(const std::string& run_dir, int64_t fallback);
 

@@ -227,6 +227,7 @@ MdnRun load_mdn_run(const std::string& run_dir) {
     extra.read("window", window);
     extra.read("autoencoder_run", ae_run);
     if (c10::IValue v; extra.try_read("autoencoder_checksum", v) && v.isString()) run.autoencoder_checksum = v.toStringRef();
+    if (c10::IValue v; extra.try_read("rate_hz", v) && v.isDouble()) run.rate_hz = v.toDouble();
     run.hand_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
     run.hand_std.assign(sd.data_ptr<float>(), sd.data_ptr<float>() + sd.numel());
     run.window = static_cast<int>(window.toInt());

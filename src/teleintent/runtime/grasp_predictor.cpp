@@ -279,6 +279,8 @@ bool GraspPredictor::on_object() const { return impl_->on_object; }
 
 int GraspPredictor::window() const { return impl_->S; }
 int64_t GraspPredictor::image() const { return impl_->H; }
+const std::string& GraspPredictor::run_dir() const { return impl_->run.dir; }
+double GraspPredictor::trained_rate_hz() const { return impl_->run.rate_hz; }
 const GraspPrediction& GraspPredictor::missing(double) { return impl_->hold(StaleReason::kMissing); }
 bool GraspPredictor::needs_camera() const {
   return data::grasp_hand_needs_camera(impl_->hand_set) || impl_->input_needs_camera;

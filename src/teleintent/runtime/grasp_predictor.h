@@ -70,6 +70,8 @@ class GraspPredictor {
   bool on_object() const;
   int window() const;
   int64_t image() const;
+  const std::string& run_dir() const;
+  double trained_rate_hz() const;  // of the training data; 0 when the run does not record it
 
  private:
   struct Impl;

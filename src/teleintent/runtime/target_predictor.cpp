@@ -304,6 +304,7 @@ int TargetPredictor::num_objects() const { return impl_->K; }
 int TargetPredictor::lookback() const { return impl_->L; }
 Backend TargetPredictor::backend() const { return impl_->backend; }
 const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_run; }
+double TargetPredictor::trained_rate_hz() const { return impl_->lstm.rate_hz; }
 
 namespace {
 // An LSTM-MDN run with model.scene: mask reads the decoded mask, which the fused kernels do not cover.

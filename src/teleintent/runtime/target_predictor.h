@@ -69,6 +69,7 @@ class TargetPredictor {
   int lookback() const;
   Backend backend() const;
   const std::string& lstm_run() const;
+  double trained_rate_hz() const;  // of the sequence model's training data; 0 when its run does not record it
 
  private:
   struct Impl;

@@ -102,6 +102,7 @@ void BetaSeqTask::save_extra(torch::serialize::OutputArchive& ar) const {
   write_string_list(ar, "split_blend", splits_.blend);
   write_string_list(ar, "split_val", splits_.val);
   write_string_list(ar, "split_test", splits_.test);
+  if (rate_hz_ > 0) ar.write("rate_hz", c10::IValue(rate_hz_));
 }
 
 }  // namespace teleintent::train

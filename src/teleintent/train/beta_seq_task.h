@@ -27,6 +27,9 @@ class BetaSeqTask : public TrainTask {
   void save_extra(torch::serialize::OutputArchive& ar) const override;
 
   torch::Tensor batch_loss(const TargetBatch& b);  // mean loss of one batch
+  // The sample rate of the training data (the data file's rate_hz), kept in
+  // the checkpoint: a look-back of N samples spans N / rate seconds.
+  void set_rate_hz(double hz) { rate_hz_ = hz; }
 
  private:
   int64_t rows_per_batch() const;  // windows, or episodes for whole prefixes
@@ -39,6 +42,7 @@ class BetaSeqTask : public TrainTask {
   data::Normalizer norm_;
   TargetSplits splits_;
   int num_objects_;
+  double rate_hz_ = 0;
   dist::BetaLoss loss_;
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;

@@ -72,6 +72,7 @@ void MdnTask::save_extra(torch::serialize::OutputArchive& ar) const {
   ar.write("window", c10::IValue(static_cast<int64_t>(window_)));
   ar.write("autoencoder_run", c10::IValue(ae_run_));
   ar.write("autoencoder_checksum", c10::IValue(ae_checksum_));
+  if (rate_hz_ > 0) ar.write("rate_hz", c10::IValue(rate_hz_));
 }
 
 }  // namespace teleintent::train

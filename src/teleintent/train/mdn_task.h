@@ -27,6 +27,7 @@ class MdnTask : public TrainTask {
   LossTotal validation_total() override;
   void to(torch::Device d) override;
   void save_extra(torch::serialize::OutputArchive& ar) const override;
+  void set_rate_hz(double hz) { rate_hz_ = hz; }  // of the training data, kept in the checkpoint
 
  private:
   using Batch = MdnBatch;
@@ -42,7 +43,8 @@ class MdnTask : public TrainTask {
   int window_;
   std::vector<float> mean_, std_;
   std::string ae_run_;
-  std::string ae_checksum_;  // the payload checksum of the autoencoder checkpoint it was trained on
+  std::string ae_checksum_;
+  double rate_hz_ = 0;  // the payload checksum of the autoencoder checkpoint it was trained on
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;
   Prefetcher<Batch> loader_;
