@@ -71,6 +71,8 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
       {"simulate --log-level ''", "--log-level: expected a value, got ''"},
       {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --plot-episodes 3", "--plot-episodes requires --plot"},
       {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --seed -1", "--seed"},
+      {"inspect ''", "file: expected a value, got ''"},
+      {"predict --run configs --input ''", "--input: expected a value, got ''"},
       {"train --resume configs --run-dir /tmp/x", "--resume excludes --run-dir"},
   };
   for (const auto& [args, says] : cases) {
@@ -183,6 +185,11 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   }
   CHECK(pngs == 3);
   CHECK(scripts == 3);
+  // a --plot that is a file: refused before the summary, not after it
+  const auto not_folder = run_cli("inspect " + (t / "pp.h5") + " --plot " + (t / "pp.h5"));
+  CHECK(not_folder.status == 4);
+  CHECK(not_folder.out.empty());
+  CHECK_THAT(not_folder.err, Catch::Contains((t / "pp.h5") + ": --plot expects a folder for the PNGs"));
   // h5py-written files are inspected too
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/grasp_small.h5")).status == 0);
   // a grasp file has no baseline to check: --check-calibration says so instead of passing

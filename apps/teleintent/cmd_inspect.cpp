@@ -71,6 +71,9 @@ void validate_in_child(const std::string& file) {
 
 int run_inspect(const InspectOptions& o) {
   logging::init("info");
+  std::error_code ec;  // before the summary, not after it
+  if (!o.plot_dir.empty() && std::filesystem::exists(o.plot_dir, ec) && !std::filesystem::is_directory(o.plot_dir, ec))
+    throw IoError(o.plot_dir + ": --plot expects a folder for the PNGs; this exists and is not one");
   if (o.isolated) validate_in_child(o.file);
   apply_thread_settings({});
   const data::Dataset ds = data::read_dataset(o.file);
@@ -100,7 +103,7 @@ int run_inspect(const InspectOptions& o) {
 void register_inspect(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("inspect", "validate an episode file and print its summary");
   auto o = std::make_shared<InspectOptions>();
-  cmd->add_option("file", o->file, "HDF5 episode file (schema v1)")->required();
+  cmd->add_option("file", o->file, "HDF5 episode file (schema v1)")->required()->check(non_empty());
   auto* plot = cmd->add_option("--plot", o->plot_dir, "draw episodes (trajectory and speed profile) as PNG into this folder")
                    ->check(non_empty());
   cmd->add_option("--plot-episodes", o->plot_episodes, "how many episodes to draw (one per group first)")

@@ -409,7 +409,8 @@ void register_predict(CLI::App& app, Runner& run) {
       ->required()
       ->check(CLI::ExistingDirectory);
   cmd->add_option("-i,--input", o->input, "schema-v1 file to replay (pick_place or grasp, as the run), or - for JSON lines on stdin")
-      ->required();
+      ->required()
+      ->check(non_empty());
   cmd->add_option("-e,--episode", o->episodes, "replay only these episodes (repeatable; default all)");
   cmd->add_flag("--realtime", o->realtime, "replay at the recorded rate");
   cmd->add_flag("--on-object", o->on_object,
