@@ -2,9 +2,6 @@
 
 #include <torch/torch.h>
 
-#include <spdlog/spdlog.h>
-
-#include <cmath>
 #include <filesystem>
 #include <sstream>
 

@@ -149,8 +149,8 @@ struct MdnRun {
   int window = 7;
   std::vector<float> hand_mean, hand_std;
   AutoencoderRun autoencoder;
-  std::string autoencoder_checksum;
-  double rate_hz = 0;  // of its training data; 0 in runs from before it was kept  // its checkpoint's payload checksum at training (empty: trained before it was kept)
+  std::string autoencoder_checksum;  // its checkpoint's payload checksum at training (empty: trained before it was kept)
+  double rate_hz = 0;                // of its training data; 0 in runs from before it was kept
 };
 // Loads RUN/best.pt and the autoencoder run it names; refuses (DataError) an
 // autoencoder whose checkpoint is not the one it was trained on (replaced or

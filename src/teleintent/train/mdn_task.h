@@ -43,8 +43,8 @@ class MdnTask : public TrainTask {
   int window_;
   std::vector<float> mean_, std_;
   std::string ae_run_;
-  std::string ae_checksum_;
-  double rate_hz_ = 0;  // the payload checksum of the autoencoder checkpoint it was trained on
+  std::string ae_checksum_;  // the payload checksum of the autoencoder checkpoint it was trained on
+  double rate_hz_ = 0;
   torch::Device device_ = torch::kCPU;
   std::vector<int64_t> order_;
   Prefetcher<Batch> loader_;
