@@ -202,19 +202,24 @@ int train_beta_seq(const runs::BetaSeqRunConfig& cfg, const std::string& resume,
   return 0;
 }
 
+// --resume of a run trained on another run's checkpoint: refused when `key`
+// now gives another checkpoint (payload checksum `now`) than the one it has
+// trained on so far (`latest` naming a newer run, or that run trained on).
+void refuse_other_input(const std::string& resume, const std::string& what, const std::string& key, const std::string& so_far,
+                        const std::string& checkpoint, const std::string& now, const std::string& why) {
+  if (so_far.empty() || now.empty() || so_far == now) return;  // runs from before the record: not checked
+  throw ConfigError("--resume " + resume + ": trained so far on the " + what + " checkpoint with payload checksum " + so_far +
+                    ", but " + key + " now gives " + checkpoint + ", which holds " + now + " (" + why + ")");
+}
+
 int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
   const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, runs::BetaSeqRunConfig{}.common.name,
                                                   "blend.lstm_run");
   auto lstm = runs::load_beta_seq_run(lstm_dir);
-  if (!resume.empty() && fs::exists(resume + "/best.pt")) {
-    // blend.lstm_run may resolve elsewhere now ('latest'), or the LSTM may have trained on
-    const auto so_far = runs::load_blended_run(resume);
-    if (!so_far.lstm_checksum.empty() && !lstm.info.checksum.empty() && so_far.lstm_checksum != lstm.info.checksum)
-      throw ConfigError("--resume " + resume + ": trained so far on the LSTM checkpoint with payload checksum " +
-                        so_far.lstm_checksum + ", but blend.lstm_run now gives " + lstm.checkpoint + ", which holds " +
-                        lstm.info.checksum + " (resuming would mix two LSTMs' outputs; train a new blended run)");
-  }
+  if (!resume.empty() && fs::exists(resume + "/best.pt"))
+    refuse_other_input(resume, "LSTM", "blend.lstm_run", runs::load_blended_run(resume).lstm_checksum, lstm.checkpoint,
+                       lstm.info.checksum, "resuming would mix two LSTMs' outputs; train a new blended run");
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
   const std::string dir = open_run(cfg.common, yaml, resume);
@@ -295,14 +300,9 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
                                  ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
                                  : cfg.data.autoencoder_run;
   auto ae = runs::load_autoencoder_run(ae_dir);
-  if (!resume.empty() && fs::exists(resume + "/best.pt")) {
-    // data.autoencoder_run may resolve elsewhere now ('latest'), or the autoencoder may have trained on
-    const auto so_far = runs::load_mdn_run(resume);
-    if (!so_far.autoencoder_checksum.empty() && !ae.info.checksum.empty() && so_far.autoencoder_checksum != ae.info.checksum)
-      throw ConfigError("--resume " + resume + ": trained so far on the autoencoder checkpoint with payload checksum " +
-                        so_far.autoencoder_checksum + ", but data.autoencoder_run now gives " + ae.checkpoint +
-                        ", which holds " + ae.info.checksum + " (resuming would mix two encoders; train a new LSTM-MDN run)");
-  }
+  if (!resume.empty() && fs::exists(resume + "/best.pt"))
+    refuse_other_input(resume, "autoencoder", "data.autoencoder_run", runs::load_mdn_run(resume).autoencoder_checksum,
+                       ae.checkpoint, ae.info.checksum, "resuming would mix two encoders; train a new LSTM-MDN run");
   runs::mdn_mask_grid(cfg.model, ae);  // a bad model.mask_grid fails before the run folder exists
   const std::string file = cfg.data.file.empty() ? ae.cfg.data.file : cfg.data.file;
   const auto ds = data::read_dataset(file, true);

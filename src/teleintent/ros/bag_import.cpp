@@ -371,8 +371,7 @@ data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>&
         throw ConfigError(std::string("import rosbag: spec key 'splits.") + split + "': episode '" + n +
                           "' is in more than one split");
     }
-  ds.splits = spec.splits;
-  data::validate_splits(ds.splits, names, "import rosbag: spec key 'splits'");
+  ds.splits = spec.splits;  // checked above, as validate_splits would check them
   return ds;
 }
 
