@@ -354,7 +354,7 @@ TEST_CASE("teleintent_ros refuses bad arguments with one line before it waits fo
                            " timeout 20 '" + bin + "' --run configs --spec configs/import/rosbag_pick_place.yaml ";
   fs::create_directories(t / "folder");
   const std::vector<std::tuple<std::string, int, std::string>> cases = {
-      {"--sync-wait nan", 2, "--sync-wait: expected a number of seconds in [0, 60], got nan"},
+      {"--sync-wait nan", 2, "--sync-wait: expected a number in [0, 60], got 'nan'"},
       {"--ns ''", 2, "--ns: expected a value"},
       {"--ns 'bad name'", 2, "--ns 'bad name': expected a ROS namespace"},
       {"--stats ''", 2, "--stats: expected a value"},
@@ -363,6 +363,7 @@ TEST_CASE("teleintent_ros refuses bad arguments with one line before it waits fo
       {"--assist-config configs/assist/zoo.yaml", 2, "--assist-config requires --assist"},
       {"--assist-output lstm", 2, "--assist-output requires --assist"},
       {"--queue 0", 2, "--queue"},
+      {"--queue abc", 2, "--queue: expected an integer in [1, 100000], got 'abc'"},
   };
   for (const auto& [args, status, message] : cases) {
     INFO(args);

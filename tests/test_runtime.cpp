@@ -291,17 +291,28 @@ TEST_CASE("bad samples are held and flagged stale, and the models recover", "[ru
 TEST_CASE("bench times the target predictor and checks every input and --out before the first timing", "[runtime]") {
   const auto& tr = trained(7);
   testutil::TempDir t;
-  const std::string bench = "bench --run " + tr.blended + " --input " + tr.file + " --steps 200 --python /bin/false";
+  const std::string plain = "bench --run " + tr.blended + " --input " + tr.file + " --steps 200";
+  const std::string bench = plain + " --no-reference";
   auto r = run_cli(bench + " --out " + (t / "bench.json"));
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("| fused kernels (teleintent) | 200 |"));
+  CHECK_THAT(r.out, Catch::Contains("not run (--no-reference)"));
+  CHECK_THAT(r.out, Catch::Contains("bench --run " + tr.blended + " --input " + tr.file + " --steps 200 --no-reference --out"));
   CHECK_THAT(testutil::read_file(t / "bench.json"), Catch::Contains("\"p99 (us)\""));
   fs::create_directories(t / "folder");
   const std::vector<std::tuple<std::string, int, std::string>> cases = {
       {" --out " + (t / "folder"), 4, (t / "folder") + ": exists and is not a regular file"},
       {" --out " + (t / "none/b.json"), 4, (t / "none/b.json") + ": its folder " + (t / "none") + " does not exist"},
+      {" --steps abc", 2, "--steps: expected an integer in [100, 100000000], got 'abc'"},
+  };
+  // a --python given must import torch, checked before the first timing
+  const std::vector<std::tuple<std::string, int, std::string>> python_cases = {
       {" --python ''", 2, "--python"},
+      {" --python /bin/false", 2, "--python /bin/false: cannot import torch (exit status 1, no output)"},
+      {" --python /nonexistent/python", 2, "--python /nonexistent/python: expected an executable Python interpreter"},
+      {" --python " + (t / "folder"), 2, "expected an executable Python interpreter"},
+      {" --python /bin/false --no-reference", 2, "excludes"},
       // a target run given as the grasp run, and a grasp file whose frames the grasp model does not take
       {" --grasp-run " + tr.blended + " --grasp-input " + testutil::fixture("h5/good/grasp_small.h5"), 2,
        "expected a grasp"},
@@ -312,6 +323,13 @@ TEST_CASE("bench times the target predictor and checks every input and --out bef
     CHECK(r.status == status);
     CHECK_THAT(r.err, Catch::Contains(message));
     CHECK(r.out.empty());  // nothing timed, no table printed
+  }
+  for (const auto& [args, status, message] : python_cases) {
+    INFO(args);
+    r = run_cli(plain + args);
+    CHECK(r.status == status);
+    CHECK_THAT(r.err, Catch::Contains(message));
+    CHECK(r.out.empty());
   }
 }
 

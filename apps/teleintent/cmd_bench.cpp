@@ -8,8 +8,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <sstream>
+
+#include <unistd.h>
 
 #include "common.h"
 #include "teleintent/assist/runtime_assist.h"
@@ -27,9 +30,13 @@ namespace teleintent::cli {
 
 namespace {
 
+namespace fs = std::filesystem;
+
 struct BenchOptions {
   std::string run, input, out, python = "/usr/bin/python3", grasp_run, grasp_input;
   int64_t steps = 10000;
+  bool python_given = false;  // --python on the command line: it must run
+  bool no_reference = false;  // --no-reference: no PyTorch-Python rows
 };
 
 struct Latency {
@@ -77,6 +84,10 @@ Latency measure(runtime::TargetPredictor& pr, const std::vector<const data::Epis
 Latency python_reference(const BenchOptions& o, const std::string& args) {
   Latency l;
   l.name = "PyTorch-Python reference (same networks, random weights)";
+  if (o.no_reference) {
+    l.note = "not run (--no-reference)";
+    return l;
+  }
   // No shell: the interpreter and the script's flags as an argument vector
   // (`args` holds only our own flags and numbers, split at spaces).
   std::vector<std::string> argv{o.python, "scripts/bench_reference.py"};
@@ -98,6 +109,26 @@ Latency python_reference(const BenchOptions& o, const std::string& args) {
     l.steps = 0;
   }
   return l;
+}
+
+// A --python given on the command line must be an interpreter that imports
+// torch, checked before the first timing (the default interpreter without
+// python3-torch only leaves its rows "not measured": the package is optional).
+void check_python(const BenchOptions& o) {
+  if (!o.python_given || o.no_reference) return;
+  std::error_code ec;
+  if (!fs::is_regular_file(o.python, ec) || ::access(o.python.c_str(), X_OK) != 0)
+    throw ConfigError("--python " + o.python + ": expected an executable Python interpreter (scripts/setup.sh --bench "
+                      "installs /usr/bin/python3 with python3-torch)");
+  ProcessOptions po;
+  po.capture = po.merge_stderr = true;
+  const ProcessResult pr = run_process({o.python, "-c", "import torch"}, po);
+  if (pr.status != 0) {
+    std::string why = pr.out;
+    while (!why.empty() && (why.back() == '\n' || why.back() == '\r')) why.pop_back();
+    why = why.empty() ? "exit status " + std::to_string(pr.status) + ", no output" : why.substr(why.find_last_of('\n') + 1);
+    throw ConfigError("--python " + o.python + ": cannot import torch (" + why + ")");
+  }
 }
 
 // The three grasp paths of --grasp-run (fused, libtorch, fused with the
@@ -135,6 +166,7 @@ int run_bench(const BenchOptions& o) {
   if (!o.grasp_run.empty() && gs.info.scenario != data::Scenario::kGrasp)
     throw DataError(o.grasp_input + ": --grasp-input needs a grasp file");
   if (!o.out.empty()) check_output_writable(o.out);  // written after the timings
+  check_python(o);
   auto grasp = grasp_paths(o, gs);
   std::vector<std::string> names = ds.splits.test.empty() ? std::vector<std::string>{} : ds.splits.test;
   if (names.empty())
@@ -182,8 +214,7 @@ int run_bench(const BenchOptions& o) {
                 {"Path", "Steps", "p50 (us)", "p99 (us)", "max (us)", has_fused ? "p50 vs fused" : "p50 vs libtorch"},
                 {},
                 "Full step: " + (has_fused ? std::string("Beta-LSTM") : lstm.kind->name) + ", Beta cell probabilities, goal posterior and blended MLP (the Python reference: "
-                "the networks only). Command: teleintent bench --run " + o.run + " --input " + o.input + " --steps " +
-                    std::to_string(o.steps) + "; commit " + git_commit() + "."};
+                "the networks only). Command: " + shell_join(argv_copy()) + "; commit " + git_commit() + "."};
   for (const auto& l : res)
     t.rows.push_back({l.name, std::to_string(l.steps), tables::fmt(l.p50, 2), tables::fmt(l.p99, 2), tables::fmt(l.max, 1),
                       l.steps ? tables::fmt(l.p50 / res[0].p50, 2) + "x" : l.note});
@@ -239,8 +270,7 @@ int run_bench(const BenchOptions& o) {
                     tables::fmt(uo[uo.size() / 2] / p50, 2) + "x"},
                    {py.name, std::to_string(py.steps), tables::fmt(py.p50, 1), tables::fmt(py.p99, 1), tables::fmt(py.max, 1),
                     py.steps ? tables::fmt(py.p50 / p50, 2) + "x" : py.note}},
-                  "Command: teleintent bench ... --grasp-run " + o.grasp_run + " --grasp-input " + o.grasp_input +
-                      "; the Python reference runs the same networks on random frames (no depth scaling from uint16 "
+                  "Command: " + shell_join(argv_copy()) + "; the Python reference runs the same networks on random frames (no depth scaling from uint16 "
                       "beyond /1000, no NaN checks)."};
     std::fputs(("\n" + g.markdown()).c_str(), stdout);
     js = "[" + js + ", " + g.json() + "]";
@@ -256,7 +286,7 @@ void register_bench(CLI::App& app, Runner& run) {
   auto o = std::make_shared<BenchOptions>();
   cmd->add_option("-r,--run", o->run, "blended_mlp run folder")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(CLI::ExistingFile);
-  cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(CLI::Range(100, 100000000));
+  cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(int_range(100, 100000000));
   cmd->add_option("-o,--out", o->out, "also write the table as JSON here")->check(non_empty());
   auto* grasp_run = cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
                         ->check(CLI::ExistingDirectory);
@@ -264,9 +294,15 @@ void register_bench(CLI::App& app, Runner& run) {
                           ->check(CLI::ExistingFile)
                           ->needs(grasp_run);
   grasp_run->needs(grasp_input);
-  cmd->add_option("--python", o->python, "Python interpreter with torch for the reference (default /usr/bin/python3: Debian python3-torch)")
-      ->check(non_empty());
-  cmd->callback([&run, o] { run = [o] { return run_bench(*o); }; });
+  auto* python = cmd->add_option("--python", o->python,
+                                 "Python interpreter with torch for the reference (default /usr/bin/python3: Debian "
+                                 "python3-torch; given, it must import torch)")
+                     ->check(non_empty());
+  cmd->add_flag("--no-reference", o->no_reference, "leave out the PyTorch-Python reference rows")->excludes(python);
+  cmd->callback([&run, o, python] {
+    o->python_given = python->count() > 0;
+    run = [o] { return run_bench(*o); };
+  });
 }
 
 }  // namespace teleintent::cli

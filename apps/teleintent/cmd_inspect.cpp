@@ -107,9 +107,9 @@ void register_inspect(CLI::App& app, Runner& run) {
   auto* plot = cmd->add_option("--plot", o->plot_dir, "draw episodes (trajectory and speed profile) as PNG into this folder")
                    ->check(non_empty());
   cmd->add_option("--plot-episodes", o->plot_episodes, "how many episodes to draw (one per group first)")
-      ->check(CLI::Range(1, 1000))
+      ->check(int_range(1, 1000))
       ->needs(plot);
-  cmd->add_option("--seed", o->seed, "seed of the bootstrap intervals")->check(CLI::Range(int64_t{0}, INT64_MAX));
+  cmd->add_option("--seed", o->seed, "seed of the bootstrap intervals")->check(int_range(0, INT64_MAX));
   cmd->add_flag("--check-calibration", o->check_calibration,
                 "exit 5 when the baseline falls outside the 65-80 % calibration band");
   cmd->add_flag("--isolated", o->isolated,

@@ -419,7 +419,7 @@ void register_predict(CLI::App& app, Runner& run) {
   cmd->add_option("--backend", o->backend,
                   "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
-  cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(int_range(1, 256));
   auto* assist = cmd->add_option("--assist", o->assist,
                   "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
                   "ramp, entropy, concentration or handover")

@@ -92,7 +92,7 @@ void register_sweep(CLI::App& app, Runner& run) {
   cmd->add_option("-c,--config", o->config, "sweep file (see configs/sweeps/)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--set", o->sets, "override a key of the sweep file, e.g. --set set.train.epochs=5");
   cmd->add_option("-j,--jobs", o->jobs, "worker processes on this machine (each pinned to one BLAS thread)")
-      ->check(CLI::Range(1, 256));
+      ->check(int_range(1, 256));
   cmd->add_option("--shard", o->shard, "run only points with index % N == i (i/N), e.g. a Slurm array task");
   auto* collect = cmd->add_flag("--collect", o->collect_only, "only merge the results present (after shards finished)");
   cmd->add_flag("--no-collect", o->no_collect, "do not write the results table (shard workers)")->excludes(collect);

@@ -418,10 +418,10 @@ void register_train(CLI::App& app, Runner& run) {
       ->excludes(resume);
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
   cmd->add_option("--nproc", o->nproc, "data-parallel: run N local ranks on 127.0.0.1 (one BLAS thread each)")
-      ->check(CLI::Range(1, 256));
+      ->check(int_range(1, 256));
   cmd->add_option("--master-port", o->master_port,
                   "rendezvous port (default: MASTER_PORT, else 29500; with --nproc a free port)")
-      ->check(CLI::Range(1, 65535));
+      ->check(int_range(1, 65535));
   cmd->add_option("--dist-timeout", o->dist_timeout, "data-parallel: seconds to wait for a rank (rendezvous, each collective)")
       ->check(finite_range(1.0, 86400.0));
   cmd->add_option("--bucket-mb", o->bucket_mb, "data-parallel: gradient all-reduce bucket size in MB")

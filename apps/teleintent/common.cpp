@@ -22,7 +22,7 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
       ->allow_extra_args(false);
   cmd->add_flag("--print-config", o.print_config, "print the resolved config (every default filled in) and exit");
   cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");
-  cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(CLI::Range(1, 256));
+  cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(int_range(1, 256));
   cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)")
       ->check(non_empty());
 }
@@ -30,22 +30,6 @@ void add_common_options(CLI::App* cmd, CommonOptions& o) {
 void check_stdout_written() {
   if (std::fflush(stdout) != 0 || std::ferror(stdout))
     throw IoError(std::string("standard output: write failed: ") + std::strerror(errno));
-}
-
-CLI::Validator finite_range(double lo, double hi) {
-  return CLI::Validator(
-      [lo, hi](std::string& s) -> std::string {
-        double v = 0;
-        if (!CLI::detail::lexical_cast(s, v) || !std::isfinite(v) || v < lo || v > hi)
-          return "expected a number in [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "], got '" + s + "'";
-        return "";
-      },
-      "FLOAT in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]");
-}
-
-CLI::Validator non_empty() {
-  return CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a value, got ''") : std::string(); },
-                        "");
 }
 
 std::string read_text(const std::string& path) {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "../cli_checks.h"
 #include "teleintent/core/config.h"
 #include "teleintent/core/logging.h"
 #include "teleintent/core/threads.h"
@@ -59,10 +60,6 @@ void check_assist_config(const YAML::Node& root);
 // A sweep file with its --set overrides, and every point's train config.
 void check_sweep_config(const std::string& file, const std::vector<std::string>& sets);
 
-// A number option's check: finite (CLI::Range lets NaN through) and in [lo, hi].
-CLI::Validator finite_range(double lo, double hi);
-// A path or name option's check: not empty (an empty value would read as "not given").
-CLI::Validator non_empty();
 
 // IoError when what was printed on standard output could not be written (a
 // full disk, a closed pipe): results lost are a failure, not a success.

@@ -5,9 +5,9 @@
 #include <ros/names.h>
 #include <ros/ros.h>
 
-#include <cmath>
 #include <cstdio>
 
+#include "../cli_checks.h"
 #include "teleintent/assist/arbitration.h"
 #include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
@@ -16,11 +16,11 @@
 
 namespace {
 // What CLI11 does not check, checked before the node waits for the ROS master:
-// a bad value would otherwise show only at shutdown (--stats), after the wait
-// (--ns), or never (--sync-wait nan waits forever).
+// a bad value would otherwise show only at shutdown (--stats) or after the
+// wait (--ns). (--sync-wait nan, which would wait forever, is refused by its
+// option check.)
 void check_options(const teleintent::ros1::NodeOptions& o) {
   using teleintent::ConfigError;
-  if (!std::isfinite(o.sync_wait)) throw ConfigError("--sync-wait: expected a number of seconds in [0, 60], got nan");
   std::string why;
   if (o.ns.empty() || !::ros::names::validate(o.ns, why))
     throw ConfigError("--ns '" + o.ns + "': expected a ROS namespace such as /teleintent" + (why.empty() ? "" : " (" + why + ")"));
@@ -28,9 +28,6 @@ void check_options(const teleintent::ros1::NodeOptions& o) {
   teleintent::check_output_writable(o.stats);  // not a folder, device or pipe, in a writable folder
 }
 
-// A value CLI11 would take as "not given".
-const CLI::Validator kNonEmpty(
-    [](std::string& s) { return s.empty() ? std::string("expected a value, got an empty one") : std::string(); }, "NONEMPTY");
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -49,15 +46,15 @@ int main(int argc, char** argv) {
   app.add_option("--spec", o.spec, "topic spec (YAML): topics, field paths, units, frame, scene")
       ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str()->check(kNonEmpty);
+  app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str()->check(cli::non_empty());
   app.add_option("--sync-wait", o.sync_wait, "seconds a hand sample may wait for every companion field to reach its time")
-      ->check(CLI::Range(0.0, 60.0))
+      ->check(cli::finite_range(0.0, 60.0))
       ->capture_default_str();
   app.add_option("--backend", backend, "auto (default: fused where the run's kind has it), fused or libtorch")
       ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown")
-      ->check(kNonEmpty);
-  app.add_option("--queue", o.queue, "subscriber queue length")->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(cli::non_empty());
+  app.add_option("--queue", o.queue, "subscriber queue length")->check(cli::int_range(1, 100000))->capture_default_str();
   auto* assist = app.add_option("--assist", o.assist,
                  "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
                  "<ns>/assist: ramp, entropy, concentration or handover (docs/assist.md)")
