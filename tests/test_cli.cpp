@@ -88,6 +88,24 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
   }
 }
 
+TEST_CASE("simulate writes a file with an empty split and warns that train refuses it", "[cli]") {
+  TempDir t;
+  // 12 episodes, 10 test episodes per group of 5: all of them test
+  auto r = run_cli("simulate -q --set sim.episodes=12 --set run_folder=false --out " + (t / "test_only.h5"));
+  INFO(r.err);
+  CHECK(r.status == 0);
+  CHECK(fs::exists(t / "test_only.h5"));
+  CHECK_THAT(r.err, Catch::Contains("an empty split (train 0, val 0, test 12): train refuses this file; eval and predict read it"));
+  r = run_cli("simulate -q --set sim.episodes=12 --set sim.splits.test_per_group=0 --set run_folder=false --out " +
+              (t / "no_test.h5"));
+  CHECK(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains("test 0): train refuses this file, and eval has no test episodes to score"));
+  r = run_cli("simulate -q --set sim.episodes=12 --set sim.splits.test_per_group=1 --set run_folder=false --out " +
+              (t / "full.h5"));
+  CHECK(r.status == 0);
+  CHECK_THAT(r.err, !Catch::Contains("empty split"));
+}
+
 TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
   TempDir t;
   auto r = run_cli("simulate --set sim.episodes=abc --out " + (t / "x.h5"));

@@ -19,6 +19,16 @@ namespace {
 
 using sim::SimulateConfig;
 
+// A file with an empty split is written (an all-test file is a held-out set
+// for eval), with a warning naming the commands that will refuse it.
+void warn_empty_splits(const data::Splits& s, const std::string& out) {
+  if (!s.train.empty() && !s.val.empty() && !s.test.empty()) return;
+  spdlog::warn("{}: an empty split (train {}, val {}, test {}): train refuses this file{} (sim.episodes, "
+               "sim.splits.test_per_group, sim.splits.val_fraction)",
+               out, s.train.size(), s.val.size(), s.test.size(),
+               s.test.empty() ? ", and eval has no test episodes to score" : "; eval and predict read it");
+}
+
 int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet) {
   auto ov = overrides(o);
   if (!out_flag.empty()) ov.push_back("out=" + out_flag);
@@ -47,6 +57,7 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
     else result = sim::simulate_pick_place(cfg.sim.pick_place, static_cast<uint64_t>(c.seed), c.threads, &progress);
   }
   const auto t1 = std::chrono::steady_clock::now();
+  warn_empty_splits(result.dataset.splits, cfg.out);
   data::write_dataset(cfg.out, result.dataset, {cfg.gzip_level, c.threads});
   const auto t2 = std::chrono::steady_clock::now();
   const double sim_s = std::chrono::duration<double>(t1 - t0).count();
