@@ -200,6 +200,9 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
       {s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got 'abc'"},
       {s.b, 4, "0.05,0x10,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got '0x10'"},
       {s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2", "3: column 'hand_x' (column 2): expected a finite number, got 'nan'"},
+      // finite, but beyond float32: named at its own line (was an Inf at the episode's first line)
+      {s.b, 5, "0.05,1e300,0.2,0.1,0,0.1,0,0.2", "5: column 'hand_x' (column 2): value '1e300' is beyond the float32 range"},
+      {s.b, 5, "0.05,0.1,0.2,0.1,0,0.1,-1e39,0.2", "5: column 'gripper_y' (column 7): value '-1e39' is beyond the float32"},
       {s.a, 5, "0.07,0.1,0.2", "5: 3 fields, the header has 8"},
       {s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2", "6: column 't' (column 1): time 0.01 is not after the previous row's"},
       {s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2", "2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'"},
@@ -216,6 +219,17 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
   SECTION("an empty file") {
     write(s.a, "");
     refuse(3, s.a + ": empty CSV file");
+  }
+  SECTION("a palm normal of length 0") {
+    std::string spec = testutil::read_file(s.spec);
+    // the grab column (0 on the first rows) read as all three components
+    write(s.spec, spec.replace(spec.find("  time: t\n"), 10, "  time: t\n  hand_palm_normal: [grab, grab, grab]\n"));
+    refuse(3, s.a + ":2: column 'grab' (column 5): palm normal (0, 0, 0) has no direction");
+  }
+  SECTION("two objects at the same place") {
+    std::string spec = testutil::read_file(s.spec);
+    write(s.spec, spec.replace(spec.find("[0.45, 0, 0, 0.03, 0.12]"), 24, "[0.45, -0.2, 0, 0.03, 0.12]"));
+    refuse(2, s.spec + ": key 'scene.objects': objects 0 and 1 stand at the same place");
   }
   SECTION("an unknown spec key") {
     write(s.spec, "columns:\n  tme: t\n");

@@ -861,6 +861,9 @@ TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks",
     INFO(bad);
     CHECK_THROWS_WITH(scene(std::string("\"objects\": ") + bad + ", " + line), Catch::Contains("scene"));
   }
+  CHECK_THROWS_WITH(scene("\"objects\": [[0.2, 0, 0.03], [0.2, 0.0005, 0.05]], " + line),
+                    Catch::Contains("scene: 'objects': objects 0 and 1 stand at the same place"));
+  CHECK(scene("\"objects\": [[0.2, 0, 0.03], [0.2, 0.002, 0.03]], " + line).objects.size() == 2);  // 2 mm apart
   CHECK_THROWS_WITH(scene("\"objects\": [[0.2, 0, 0.03]], \"line\": [[1, 1], [1, 1]], \"start\": [0, 0]"),
                     Catch::Contains("'scene.line': expected [[x, y], [x, y]] with two distinct ends"));
   // grasp cameras: a pinhole K and a rigid T_world_cam, or the line is refused

@@ -154,6 +154,17 @@ std::string at(const Table& t, size_t r, int c) {
   return t.file + ":" + std::to_string(t.line[r]) + ": column '" + t.header[c] + "' (column " + std::to_string(c + 1) + ")";
 }
 
+// Cell c of row r in the spec's units scaled to SI by `scale`, as the float32
+// the file stores: a value beyond float32's range is named on its own line
+// (the episode's check would only see an Inf, at the episode's first line).
+float f32(const Table& t, size_t r, int c, double scaled) {
+  const float f = static_cast<float>(scaled);
+  if (!std::isfinite(f) && std::isfinite(scaled))
+    throw DataError(at(t, r, c) + ": value '" + clip_value(t.rows[r][c]) +
+                    "' is beyond the float32 range of the schema (|x| < 3.4e38 after unit scaling)");
+  return f;
+}
+
 }  // namespace
 
 CsvImportSpec load_csv_spec(const std::string& path) {
@@ -236,8 +247,9 @@ class CsvImporter {
                       std::string& last_name);
   void add_row(const std::string& file, const Table& t, const Cols& c, size_t r, const std::string& stem,
                std::string& last_name);
+  // `unit`: a direction (the palm normal), refused when zero
   void hand3(const Row& w, const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out, const Vec3& fallback,
-             bool transform, bool translate) const;
+             bool transform, bool translate, bool unit = false) const;
   void hand1(const Row& w, int col, double scale, std::vector<float>& out, float fallback) const;
   void constant(const Row& w, int col, std::string& seen, const char* what, const std::string& name) const;
   void split_column(const Row& w, int col, const std::string& name);
@@ -293,16 +305,16 @@ void CsvImporter::add_row(const std::string& file, const Table& t, const Cols& c
   e.time.push_back(time);
   hand3(w, c.pos, ls_, e.hand_position, {}, true, true);
   hand3(w, c.vel, ls_, e.hand_velocity, {}, true, false);
-  hand3(w, c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, true, false);
+  hand3(w, c.normal, 1.0, e.hand_palm_normal, {0.f, -1.f, 0.f}, true, false, true);
   hand1(w, c.yaw, as_, e.hand_yaw, 0.f);
   hand1(w, c.grab, 1.0, e.hand_grab, 0.f);
   if (e.hand_grab.back() < 0 || e.hand_grab.back() > 1)
     throw DataError(at(t, r, c.grab) + ": expected a grab strength in [0, 1], got '" + clip_value(t.rows[r][c.grab]) + "'");
   e.hand_tracked.push_back(tracked ? 1 : 0);
-  std::array<double, 3> ep{};
-  for (int i = 0; i < 3; ++i) ep[i] = cell(t, r, c.effector[i]) * ls_;
-  e.effector_position.push_back({float(ep[0]), float(ep[1]), float(ep[2])});
-  e.effector_yaw.push_back(c.eyaw >= 0 ? float(cell(t, r, c.eyaw) * as_) : 0.f);
+  Vec3 ep{};
+  for (int i = 0; i < 3; ++i) ep[i] = f32(t, r, c.effector[i], cell(t, r, c.effector[i]) * ls_);
+  e.effector_position.push_back(ep);
+  e.effector_yaw.push_back(c.eyaw >= 0 ? f32(t, r, c.eyaw, cell(t, r, c.eyaw) * as_) : 0.f);
   constant(w, c.target, x.target_text, "target", e.name);
   constant(w, c.group, x.group_text, "group", e.name);
   split_column(w, c.split, e.name);
@@ -310,7 +322,7 @@ void CsvImporter::add_row(const std::string& file, const Table& t, const Cols& c
 
 // Hand fields: a dropout row (tracked 0) may leave them empty; they repeat the last row.
 void CsvImporter::hand3(const Row& w, const std::array<int, 3>& cols, double scale, std::vector<Vec3>& out,
-                        const Vec3& fallback, bool transform, bool translate) const {
+                        const Vec3& fallback, bool transform, bool translate, bool unit) const {
   if (cols[0] < 0) return out.push_back(fallback);
   std::array<double, 3> v{};
   bool missing = false;
@@ -322,7 +334,15 @@ void CsvImporter::hand3(const Row& w, const std::array<int, 3>& cols, double sca
     if (out.empty()) throw DataError(at(w.t, w.r, cols[0]) + ": an untracked first row needs values (nothing to repeat yet)");
     return out.push_back(out.back());
   }
-  out.push_back(transform ? spec_.hand.to_sensor(v, translate) : Vec3{float(v[0]), float(v[1]), float(v[2])});
+  for (int i = 0; i < 3; ++i) f32(w.t, w.r, cols[i], v[i]);
+  const Vec3 o = transform ? spec_.hand.to_sensor(v, translate) : Vec3{float(v[0]), float(v[1]), float(v[2])};
+  for (int i = 0; i < 3; ++i)  // the frame's rotation and shift, too
+    if (!std::isfinite(o[i]))
+      throw DataError(at(w.t, w.r, cols[0]) + ": in the sensor frame beyond the float32 range of the schema (|x| < 3.4e38)");
+  if (unit && o[0] == 0 && o[1] == 0 && o[2] == 0)
+    throw DataError(at(w.t, w.r, cols[0]) + ": palm normal (0, 0, 0) has no direction (expected a unit vector; on a "
+                    "dropout row set the tracked column to 0 or leave the fields empty)");
+  out.push_back(o);
 }
 
 void CsvImporter::hand1(const Row& w, int col, double scale, std::vector<float>& out, float fallback) const {
@@ -332,7 +352,7 @@ void CsvImporter::hand1(const Row& w, int col, double scale, std::vector<float>&
     if (out.empty()) throw DataError(at(w.t, w.r, col) + ": an untracked first row needs values (nothing to repeat yet)");
     return out.push_back(out.back());
   }
-  out.push_back(float(v * scale));
+  out.push_back(f32(w.t, w.r, col, v * scale));
 }
 
 void CsvImporter::constant(const Row& w, int col, std::string& seen, const char* what, const std::string& name) const {

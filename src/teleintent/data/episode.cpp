@@ -124,6 +124,15 @@ void check_grasp_geometry(const GraspData& g, const std::string& where) {
 
 }  // namespace
 
+std::string coincident_objects(const std::vector<Cylinder>& objects) {
+  for (size_t i = 0; i < objects.size(); ++i)
+    for (size_t j = i + 1; j < objects.size(); ++j)
+      if (std::hypot(objects[i].x - objects[j].x, objects[i].y - objects[j].y) < 1e-3)
+        return "objects " + std::to_string(i) + " and " + std::to_string(j) +
+               " stand at the same place (centres within 1 mm in x, y): no predictor can tell them apart";
+  return "";
+}
+
 void validate_episode(const Episode& ep, Scenario scenario, const std::string& where) {
   validate_shapes(ep, scenario, where);
   const int64_t T = ep.num_samples();
@@ -170,6 +179,7 @@ void validate_episode(const Episode& ep, Scenario scenario, const std::string& w
                     std::to_string(T) + ")");
   if (scenario == Scenario::kPickPlace) {
     if (!ep.scene.has_line) fail(where, "scene/line", "missing dataset (required for pick_place)");
+    if (const auto same = coincident_objects(ep.scene.objects); !same.empty()) fail(where, "scene/objects", same);
     check_finite(where, "scene/line", ep.scene.line[0].data(), 6);
     const auto& a = ep.scene.line[0];
     const auto& b = ep.scene.line[1];

@@ -117,6 +117,11 @@ void validate_grasp_camera(const GraspData& g, const std::string& where, const s
                            const std::string& t_name = "'T_world_cam'");
 // Checks that arrays agree with num_samples (used by the writer before writing).
 void validate_shapes(const Episode& ep, Scenario scenario, const std::string& where);
+// "objects I and J stand at the same place ..." when two pick-and-place
+// objects' centres are within 1 mm in x and y (no predictor could tell them
+// apart: the goal posterior and the networks would split one intent between
+// them), else "".
+std::string coincident_objects(const std::vector<Cylinder>& objects);
 // Split names must exist and be unique across splits.
 void validate_splits(const Splits& s, const std::vector<std::string>& names, const std::string& where);
 

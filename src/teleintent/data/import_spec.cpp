@@ -76,6 +76,8 @@ Scene parse_scene(const YAML::Node& n, const std::string& where, const std::stri
   }
   Scene s;
   s.objects = cylinders(n["objects"], where, key + ".objects", false);
+  if (const auto same = coincident_objects(s.objects); !same.empty())
+    throw ConfigError(where + ": key '" + key + ".objects': " + same);
   s.obstacles = cylinders(n["obstacles"], where, key + ".obstacles", true);
   s.start = vec3(n["start"], where, key + ".start");
   s.goal = vec3(n["goal"], where, key + ".goal");

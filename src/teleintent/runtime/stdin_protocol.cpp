@@ -201,6 +201,7 @@ data::Scene target_scene(const Json& m) {
   data::Scene s;
   s.objects = cylinders(m, "objects", true);
   if (s.objects.empty()) throw DataError("scene: 'objects': needs at least one object");
+  if (const auto same = data::coincident_objects(s.objects); !same.empty()) throw DataError("scene: 'objects': " + same);
   s.obstacles = cylinders(m, "obstacles", false);
   const Json* l = field(m, "line");
   const std::string line_shape = "[[x, y], [x, y]] with two distinct ends";
