@@ -263,6 +263,19 @@ TEST_CASE("the shipped rosbag spec example loads", "[rosbag]") {
   CHECK(spec.scenes.scene.objects.size() == 3);
 }
 
+TEST_CASE("a live sample is tracked only when its hand.tracked flag is 1", "[rosbag]") {
+  auto spec = ros1::load_ros_spec(std::string(TELEINTENT_SOURCE_DIR) + "/configs/import/rosbag_pick_place.yaml");
+  std::array<ros1::FieldValue, ros1::kNumFields> latest{};
+  for (auto& f : latest) f.time = 0, f.n = 3;
+  CHECK(ros1::assemble(spec, latest, 0.0).tracked);  // no tracked topic: always tracked
+  spec.hand.tracked = ros1::TopicField("/leap_motion/hand", "hands[0].tracked");
+  for (const auto& [flag, tracked] : std::vector<std::pair<double, bool>>{{1, true}, {0, false}, {0.2, false}, {2, false}}) {
+    INFO(flag);
+    latest[ros1::kHandTracked].v[0] = flag;
+    CHECK(ros1::assemble(spec, latest, 0.0).tracked == tracked);  // 0.2 counted as tracked before
+  }
+}
+
 TEST_CASE("depth frames: the centred crop, the valid-minimum downsampling and the stored intrinsics", "[rosbag]") {
   ros1::DepthTopics d;
   d.crop = 4, d.image_size = 2;

@@ -135,7 +135,9 @@ runtime::HandSample assemble(const RosSpec& spec, const std::array<FieldValue, k
   s.palm_normal = spec.hand_frame.to_sensor(normal, false);
   s.yaw = spec.hand.yaw.empty() ? 0.f : float(yaw_of(f[kHandYaw]));
   s.grab = float(f[kHandGrab].v[0]);
-  s.tracked = spec.hand.tracked.empty() || f[kHandTracked].v[0] != 0;
+  // a flag, as the data contract takes it: a value other than 1 counts as untracked (the import refuses
+  // values other than 0 and 1; the node warns once)
+  s.tracked = spec.hand.tracked.empty() || f[kHandTracked].v[0] == 1;
   const auto e = vec(kEffectorPosition, ls);
   s.effector = {e[0], e[1], e[2]};
   return s;

@@ -341,6 +341,11 @@ class Node {
     runtime::HandSample s;
     if (fresh) {
       s = assemble(spec_, latest, t);
+      if (const double v = latest[kHandTracked].v[0]; !spec_.hand.tracked.empty() && v != 0 && v != 1 && !warned_tracked_) {
+        warned_tracked_ = true;
+        ROS_WARN("teleintent_ros: hand.tracked is %g, expected a tracking flag 0 or 1; such samples count as untracked",
+                 v);
+      }
       if (spec_.hand.velocity.empty()) {
         // no velocity topic: backward differences (the node cannot look ahead)
         if (has_prev_ && t > prev_.time)
@@ -626,6 +631,7 @@ class Node {
   ::ros::WallTimer timer_;
   std::map<std::string, Slot> slots_;  // per subscribed topic
   std::set<std::string> warned_;
+  bool warned_tracked_ = false;  // a hand.tracked value other than 0 or 1 was reported
   std::array<std::deque<FieldValue>, kNumFields> history_;
   std::deque<Frame> frames_;
   std::deque<Pending> pending_;
