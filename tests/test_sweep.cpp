@@ -128,11 +128,22 @@ TEST_CASE("sweep workers run in parallel; a failed point is reported and does no
 TEST_CASE("shards run disjoint points and collect merges them", "[sweep]") {
   SweepFixture f;
   const auto file = f.write_sweep("sharded", "  - {key: data.lookback, values: [2, 4]}\n");
+  // --collect before anything ran: no sweep there (it was a failure to create the table's temporary file)
+  auto r = run_cli("sweep --config " + file + " --collect");
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains((f.t / "sharded") + ": no sweep here (no points/ folder)"));
   REQUIRE(run_cli("sweep --config " + file + " --shard 0/2 --no-collect").status == 0);
   CHECK(fs::exists(f.t / "sharded/points/p000-lookback_2/scores.json"));
   CHECK(!fs::exists(f.t / "sharded/points/p001-lookback_4"));
+  // a file where a point's folder goes is refused before any point starts (it was deleted)
+  testutil::write_file(f.t / "sharded/points/p001-lookback_4", "mine");
+  r = run_cli("sweep --config " + file + " --shard 1/2 --no-collect");
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains((f.t / "sharded/points/p001-lookback_4") + ": exists and is not a folder"));
+  CHECK(testutil::read_file(f.t / "sharded/points/p001-lookback_4") == "mine");
+  fs::remove(f.t / "sharded/points/p001-lookback_4");
   REQUIRE(run_cli("sweep --config " + file + " --shard 1/2 --no-collect").status == 0);
-  auto r = run_cli("sweep --config " + file + " --collect");
+  r = run_cli("sweep --config " + file + " --collect");
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("2 of 2 points done"));
   // a damaged rate is named, left out of the table and makes the exit status 3 (it showed 1700 %)

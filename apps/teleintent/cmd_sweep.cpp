@@ -62,6 +62,8 @@ int run_sweep(const SweepOptions& o) {
       failed += r.status.rfind("failed", 0) == 0;
     }
   }
+  if (o.collect_only && !std::filesystem::is_directory(spec.out + "/points"))
+    throw IoError(spec.out + ": no sweep here (no points/ folder): run the sweep without --collect first");
   if (!o.no_collect) {
     const auto res = sweep::collect(spec);
     int done = 0;

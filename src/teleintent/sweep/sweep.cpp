@@ -331,6 +331,12 @@ std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std:
   if (ec) throw IoError(spec.out + ": cannot create the sweep folder: " + ec.message());
   std::vector<PointResult> results;
   std::vector<const Point*> todo;
+  // a file where a point's run folder goes would be deleted: refused before any point starts
+  for (const auto& p : spec.points)
+    if (const fs::path dir = fs::path(spec.out) / p.dir(); p.index % shard.count == shard.index &&
+                                                            fs::exists(fs::symlink_status(dir)) && !fs::is_directory(fs::symlink_status(dir)))
+      throw IoError(dir.string() + ": exists and is not a folder (point " + std::to_string(p.index) +
+                    "'s run folder goes there; move it away)");
   for (const auto& p : spec.points) {
     if (p.index % shard.count != shard.index) continue;
     const fs::path dir = fs::path(spec.out) / p.dir();
