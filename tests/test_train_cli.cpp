@@ -217,11 +217,20 @@ TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes t
     const auto killed = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
     CHECK(killed.status == 128 + 9);  // SIGKILL
     const std::string dir = testutil::only_run(runs, "beta_lstm-");
+    const bool damage = std::string(kill) == "after_rename:4";
+    if (damage) testutil::write_file(dir + "/metrics.csv", "epoch,step,train_loss,val_loss,lr,seconds,improved\ngarbage\n");
     const auto resumed = run_cli("train -q --resume " + dir);
     INFO(resumed.err);
     REQUIRE(resumed.status == 0);
     CHECK(identical(weights(dir + "/last.pt"), reference));
     CHECK(!fs::exists(dir + "/.last.pt.tmp"));
+    if (damage) {  // kept and named, not replaced in silence
+      CHECK_THAT(resumed.err, Catch::Contains(dir + "/metrics.csv: line 2 is not a row of epoch metrics") &&
+                                  Catch::Contains("kept as metrics.csv.damaged"));
+      CHECK_THAT(testutil::read_file(dir + "/metrics.csv.damaged"), Catch::Contains("garbage"));
+    } else {
+      CHECK_THAT(resumed.err, !Catch::Contains("metrics.csv"));  // an intact one is read without a word
+    }
   }
 }
 

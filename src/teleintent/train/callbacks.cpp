@@ -2,7 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -65,24 +67,56 @@ bool Checkpointing::on_epoch_end(FitContext& c, const EpochStats& st) {
   return false;
 }
 
-// A resumed run keeps the metric rows of the epochs its checkpoint covers.
+namespace {
+constexpr const char* kMetricsHeader = "epoch,step,train_loss,val_loss,lr,seconds,improved,train_seconds,comm_seconds,rows";
+
+// One metrics.csv row; runs from before the timing columns have only the
+// first seven. strtod, not a stream: a stream refuses the "nan" a row may hold.
+bool parse_metrics_row(const std::string& line, EpochStats& e) {
+  std::vector<double> v;
+  for (size_t at = 0; at <= line.size();) {
+    const size_t end = std::min(line.find(',', at), line.size());
+    const std::string f = line.substr(at, end - at);
+    char* stop = nullptr;
+    v.push_back(std::strtod(f.c_str(), &stop));
+    if (f.empty() || *stop != '\0') return false;
+    at = end + 1;
+  }
+  if (v.size() != 7 && v.size() != 10) return false;
+  if (v[0] != std::floor(v[0]) || v[1] != std::floor(v[1]) || (v[6] != 0 && v[6] != 1)) return false;
+  e.epoch = int64_t(v[0]), e.step = int64_t(v[1]);
+  e.train_loss = v[2], e.val_loss = v[3], e.lr = v[4], e.seconds = v[5], e.improved = v[6] == 1;
+  if (v.size() == 10) e.train_seconds = v[7], e.comm_seconds = v[8], e.rows = v[9];
+  return true;
+}
+}  // namespace
+
+// A resumed run keeps the metric rows of the epochs its checkpoint covers. A
+// metrics.csv that lacks some of them (edited, damaged) is kept beside as
+// metrics.csv.damaged, with a warning, before the run writes a new one.
 bool MetricsLog::on_fit_begin(FitContext& c, bool resumed) {
   history_.clear();
   if (!resumed) return false;
-  std::ifstream in(c.run_dir + "/metrics.csv");
-  std::string line;
+  const std::string path = c.run_dir + "/metrics.csv";
+  std::ifstream in(path);
+  std::string line, problem;
   std::getline(in, line);
-  while (std::getline(in, line)) {
+  if (!in) problem = "missing or empty";
+  else if (line.rfind("epoch,step,train_loss,val_loss,lr,seconds,improved", 0) != 0) problem = "line 1 is not its header";
+  for (int64_t n = 2; problem.empty() && std::getline(in, line); ++n) {
     EpochStats e;
-    char sep;
-    std::istringstream ls(line);
-    int improved = 0;
-    ls >> e.epoch >> sep >> e.step >> sep >> e.train_loss >> sep >> e.val_loss >> sep >> e.lr >> sep >> e.seconds >> sep >>
-        improved;
-    e.improved = improved;
-    if (ls >> sep) ls >> e.train_seconds >> sep >> e.comm_seconds >> sep >> e.rows;
-    if (e.epoch >= 1 && e.epoch <= c.state.epoch) history_.push_back(e);
+    if (!parse_metrics_row(line, e)) problem = "line " + std::to_string(n) + " is not a row of epoch metrics";
+    else if (e.epoch >= 1 && e.epoch <= c.state.epoch) history_.push_back(e);
   }
+  if (problem.empty() && int64_t(history_.size()) != c.state.epoch)
+    problem = "it has rows for " + std::to_string(history_.size()) + " of the " + std::to_string(c.state.epoch) +
+              " epochs the checkpoint covers";
+  if (problem.empty() || !c.main) return false;
+  std::error_code ec;
+  if (fs::exists(path)) fs::copy_file(path, path + ".damaged", fs::copy_options::overwrite_existing, ec);
+  if (ec) throw IoError(path + ".damaged: cannot keep the damaged metrics.csv: " + ec.message());
+  spdlog::warn("{}: {}; the resumed run writes a new one from the rows it could read{}", path, problem,
+               fs::exists(path) ? " (the old file is kept as metrics.csv.damaged)" : "");
   return false;
 }
 
@@ -99,7 +133,7 @@ bool MetricsLog::on_epoch_end(FitContext& c, const EpochStats& st) {
 
 void MetricsLog::write(const FitContext& c) const {
   std::ostringstream o;
-  o << "epoch,step,train_loss,val_loss,lr,seconds,improved,train_seconds,comm_seconds,rows\n";
+  o << kMetricsHeader << '\n';
   o.precision(10);
   for (const auto& h : history_)
     o << h.epoch << ',' << h.step << ',' << h.train_loss << ',' << h.val_loss << ',' << h.lr << ',' << h.seconds << ','
