@@ -49,6 +49,11 @@ void require_finite(int64_t step, const V&... v) {
     throw DataError("step " + std::to_string(step) + ": the model produced a non-finite output (not printed)");
 }
 
+// -0 as 0: a command component that is zero prints as 0, not "-0" (x + 0.0
+// is +0 for x = -0 under IEEE rounding; this file is not built with
+// -fno-signed-zeros).
+inline double pz(double x) { return x + 0.0; }
+
 // One line per step, formatted into a fixed buffer (no allocation in the
 // loop); `episode` must already be JSON-escaped; `a`: the arbitrated command
 // of --assist (nullptr without).
@@ -77,8 +82,8 @@ void print_line(const std::string& episode, int64_t step, double time, const run
     n += std::snprintf(buf + n, room(n),
                        ", \"assist\": {\"object\": %lld, \"alpha\": %.6g, \"u_operator\": [%.6g, %.6g], "
                        "\"u_robot\": [%.6g, %.6g], \"u\": [%.6g, %.6g]}",
-                       static_cast<long long>(a->object), a->alpha, a->u_operator.x, a->u_operator.y, a->u_robot.x,
-                       a->u_robot.y, a->u.x, a->u.y);
+                       static_cast<long long>(a->object), a->alpha, pz(a->u_operator.x), pz(a->u_operator.y),
+                       pz(a->u_robot.x), pz(a->u_robot.y), pz(a->u.x), pz(a->u.y));
   if (room(n)) n += std::snprintf(buf + n, room(n), ", \"choice\": %d, \"latency_us\": %.2f}\n", p.choice, latency_us);
   if (!room(n)) throw DataError("predict: output line longer than " + std::to_string(sizeof buf) + " bytes (episode name too long?)");
   std::fputs(buf, stdout);
