@@ -587,6 +587,10 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set sim.scene.num_objects=4");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("sim.scene.num_objects"));
+  r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set assist.blended_run=latest:nosuch");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'assist.blended_run': 'latest:nosuch': no run folder") &&
+                        Catch::Contains("/nosuch-* with best.pt"));
   for (const auto& e : std::filesystem::directory_iterator(t / "runs"))
     CHECK(e.path().filename().string().rfind("bad", 0) != 0);
 }

@@ -132,6 +132,29 @@ TEST_CASE("the pick-and-place config validates cross-field constraints", "[confi
   CHECK(config::resolve<sim::PickPlaceConfig>(yaml("{}")).episodes == 467);
 }
 
+TEST_CASE("a bad value from the config file names the file; one from an override does not need to", "[config]") {
+  const std::string f = "/tmp/teleintent-test-attribution.yaml";
+  {
+    std::ofstream out(f);
+    out << "episodes: 5000\ninner: {gain: 20}\nmisspelt: 1\n";
+  }
+  const auto error = [&](const std::vector<std::string>& sets) {
+    try {
+      config::load<Outer>(f, sets);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  CHECK(error({}) == f + ": config key 'episodes': expected an integer in [1, 1000], got '5000'");
+  // the override replaces the file's value: its own error is as typed
+  CHECK(error({"episodes=abc"}) == "config key 'episodes': expected an integer in [1, 1000], got 'abc'");
+  CHECK(error({"episodes=5"}) == f + ": config key 'inner.gain': expected a number in [0.1, 10], got '20'");
+  CHECK(error({"episodes=5", "inner={gain: 30}"}) == "config key 'inner.gain': expected a number in [0.1, 10], got '30'");
+  CHECK_THAT(error({"episodes=5", "inner.gain=2"}), Catch::StartsWith(f + ": unknown config key 'misspelt'"));
+  std::remove(f.c_str());
+}
+
 TEST_CASE("a missing or malformed config file is an error naming it", "[config]") {
   CHECK_THROWS_WITH(config::load_file("/nonexistent/x.yaml"), Catch::Contains("/nonexistent/x.yaml: cannot open"));
 }

@@ -56,6 +56,19 @@ YAML::Node load_file(const std::string& path) {
   }
 }
 
+std::string attribute_error(const std::string& what, const std::string& path, const std::vector<std::string>& overrides) {
+  const auto open = what.find("key '");
+  const auto close = open == std::string::npos ? open : what.find('\'', open + 5);
+  if (path.empty() || close == std::string::npos || what.rfind(path, 0) == 0) return what;
+  const std::string key = what.substr(open + 5, close - open - 5);
+  for (const auto& o : overrides) {
+    const std::string k = o.substr(0, o.find('='));
+    // the override set this key, a section around it, or a key inside it
+    if (k == key || key.rfind(k + ".", 0) == 0 || k.rfind(key + ".", 0) == 0) return what;
+  }
+  return path + ": " + what;
+}
+
 void apply_override(YAML::Node& root, const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)

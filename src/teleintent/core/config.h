@@ -126,12 +126,20 @@ std::string to_yaml(const C& c) {
   return w.str();
 }
 
+// A resolve error of load's: "PATH: " + what when the key it names came from
+// the file `path`, not from one of the overrides (which the user just typed).
+std::string attribute_error(const std::string& what, const std::string& path, const std::vector<std::string>& overrides);
+
 // Loads `path` (may be empty: all defaults), applies the overrides in order and resolves.
 template <class C>
 C load(const std::string& path, const std::vector<std::string>& overrides) {
   YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : load_file(path);
   for (const auto& o : overrides) apply_override(root, o);
-  return resolve<C>(root);
+  try {
+    return resolve<C>(root);
+  } catch (const ConfigError& e) {
+    throw ConfigError(attribute_error(e.what(), path, overrides));
+  }
 }
 
 }  // namespace teleintent::config

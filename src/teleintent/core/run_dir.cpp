@@ -127,12 +127,19 @@ std::string run_model_kind(const std::string& dir) {
 
 std::string resolve_run_folder(const std::string& v, const std::string& runs_dir, const std::string& prefix,
                                const std::string& key) {
-  if (v == "latest") return latest_run(runs_dir, prefix, "best.pt");
+  const auto latest = [&](const std::string& name) {
+    try {
+      return latest_run(runs_dir, name, "best.pt");
+    } catch (const ConfigError& e) {
+      throw ConfigError("config key '" + key + "': '" + clip_value(v) + "': " + e.what());
+    }
+  };
+  if (v == "latest") return latest(prefix);
   if (v.rfind("latest:", 0) == 0) {
     const std::string name = v.substr(7);
     if (!valid_run_name(name))
       throw ConfigError("config key '" + key + "': '" + clip_value(v) + "' (expected latest:NAME with a run name of " + kRunNameRule + ")");
-    return latest_run(runs_dir, name, "best.pt");
+    return latest(name);
   }
   if (!fs::is_directory(v)) throw ConfigError("config key '" + key + "': no such run folder '" + v + "'");
   return v;
