@@ -231,6 +231,14 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     write(s.spec, spec.replace(spec.find("[0.45, 0, 0, 0.03, 0.12]"), 24, "[0.45, -0.2, 0, 0.03, 0.12]"));
     refuse(2, s.spec + ": key 'scene.objects': objects 0 and 1 stand at the same place");
   }
+  SECTION("a scene_file that is not there names the key") {
+    write(s.spec, testutil::read_file(s.spec) + "scene_file: nosuch.yaml\n");
+    refuse(2, s.spec + ": key 'scene_file': " + (s.t / "nosuch.yaml") + ": cannot open config file (no such file)");
+  }
+  SECTION("an episodes entry for no input episode names the spec file") {
+    write(s.spec, testutil::read_file(s.spec) + "episodes:\n  nosuch: {target: 0}\n");
+    refuse(2, s.spec + ": key 'episodes.nosuch': no such episode in the input files of import csv");
+  }
   SECTION("an unknown spec key") {
     write(s.spec, "columns:\n  tme: t\n");
     refuse(2, s.spec + ": unknown config key 'columns.tme'");

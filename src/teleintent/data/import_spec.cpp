@@ -128,6 +128,7 @@ void read_scene_blocks(YAML::Node root, const std::string& where, SceneSpec& spe
     for (const auto& kv : eps) {
       SceneSpec::EpisodeOverride o;
       o.name = kv.first.as<std::string>();
+      o.origin = where;
       const std::string key = "episodes." + o.name;
       const YAML::Node e = kv.second;
       if (!e.IsMap()) throw ConfigError(where + ": key '" + key + "': expected a mapping, got " + describe(e));
@@ -186,7 +187,13 @@ void SceneSpec::load(const YAML::Node& root, const std::string& path, const std:
   if (!scene_file.empty()) {
     fs::path side = scene_file;
     if (side.is_relative()) side = fs::path(path).parent_path() / side;
-    const YAML::Node s = config::load_file(side.string());
+    const YAML::Node s = [&] {
+      try {
+        return config::load_file(side.string());
+      } catch (const Error& e) {  // a missing or unreadable side file keeps its exit status
+        throw Error(path + ": key 'scene_file': " + e.what(), e.exit_code());
+      }
+    }();
     for (const auto& kv : s)
       if (kv.first.as<std::string>() != "scene" && kv.first.as<std::string>() != "episodes")
         throw ConfigError(side.string() + ": key '" + kv.first.as<std::string>() + "': unknown (expected scene, episodes)");
@@ -219,7 +226,7 @@ void SceneSpec::assign(Episode& e, const std::string& where) const {
 void SceneSpec::check_used(const std::vector<std::string>& names, const std::string& command) const {
   for (const auto& o : episodes)
     if (std::find(names.begin(), names.end(), o.name) == names.end())
-      throw ConfigError(command + ": spec key 'episodes." + o.name + "': no such episode in the input files");
+      throw ConfigError(o.origin + ": key 'episodes." + o.name + "': no such episode in the input files of " + command);
 }
 
 void fill_central_velocity(Episode& e) {

@@ -46,6 +46,7 @@ struct SceneSpec {
   std::string group = "recorded";
   struct EpisodeOverride {
     std::string name;
+    std::string origin;  // the spec or scene file that gave it
     bool has_scene = false, has_target = false, has_group = false;
     Scene scene;
     int64_t target = 0;
