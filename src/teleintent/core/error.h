@@ -67,4 +67,9 @@ void check_output_path(const std::string& path);
 // end of a long command (`bench --out`, the ROS node's --stats), checked first.
 void check_output_writable(const std::string& path);
 
+// "" when `path` opens for reading, else why not (strerror: "Permission
+// denied", ...): for readers that would otherwise blame an unreadable file on
+// its contents ("not an HDF5 file", "corrupt").
+std::string read_problem(const std::string& path);
+
 }  // namespace teleintent

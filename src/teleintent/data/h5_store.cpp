@@ -6,11 +6,9 @@
 #include <unistd.h>
 
 #include <atomic>
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <set>
 #include <sstream>
@@ -306,8 +304,8 @@ EpisodeReader::EpisodeReader(const std::string& path) : path_(path) {
   if (!fs::exists(path, ec))  // a symlink loop or a permission problem is not "no such file"
     throw IoError(path + (ec && ec != std::errc::no_such_file_or_directory ? ": cannot open: " + ec.message() : ": no such file"));
   if (!fs::is_regular_file(path, ec)) throw IoError(path + ": not a regular file");
-  if (std::ifstream probe(path, std::ios::binary); !probe)  // unreadable: not 'no HDF5 signature'
-    throw IoError(path + ": cannot be read: " + std::strerror(errno));
+  if (const auto why = read_problem(path); !why.empty())  // unreadable: not 'no HDF5 signature'
+    throw IoError(path + ": cannot be read: " + why);
   if (fs::file_size(path, ec) == 0) throw DataError(path + ": empty file, expected an HDF5 episode file");
   const htri_t is = H5Fis_hdf5(path.c_str());
   if (is <= 0) throw DataError(path + ": not an HDF5 file (no HDF5 signature)");

@@ -6,10 +6,7 @@
 #include <sensor_msgs/Image.h>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <set>
 
@@ -290,8 +287,8 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
 
 data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
   rosbag::Bag bag;
-  if (std::ifstream probe(file, std::ios::binary); !probe)  // unreadable: a file problem, not a foreign file
-    throw IoError(file + ": cannot be read: " + std::strerror(errno));
+  if (const auto why = read_problem(file); !why.empty())  // unreadable: a file problem, not a foreign file
+    throw IoError(file + ": cannot be read: " + why);
   try {
     bag.open(file, rosbag::bagmode::Read);
   } catch (const rosbag::BagException& e) {

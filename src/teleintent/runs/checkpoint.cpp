@@ -228,8 +228,8 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
       if (first_error.empty()) first_error = "not a file (a folder or special file)";
       continue;
     }
-    if (std::ifstream probe(candidate, std::ios::binary); !probe) {
-      if (first_error.empty()) first_error = std::string("cannot be read: ") + std::strerror(errno);
+    if (const auto why = read_problem(candidate); !why.empty()) {
+      if (first_error.empty()) first_error = "cannot be read: " + why;
       continue;
     }
     try {
