@@ -395,6 +395,7 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0.3, -0.1]"));
   CHECK_THAT(r.out, Catch::Contains("\"u_operator\": [0, 0], \"u_robot\": [0, 0], \"u\": [0, 0]"));  // missing
   CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 5: 'command[1]'"));
+  CHECK_THAT(r.out, !Catch::Contains("-0,") && !Catch::Contains("-0]"));  // a zero component prints as 0
   // without --assist nothing reads a sample's command: refused like any field the sample does not take
   r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "assist.jsonl"));
   CHECK(r.status == 3);
