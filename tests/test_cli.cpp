@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "teleintent/core/error.h"
 #include "teleintent/data/h5_store.h"
 #include "test_util.h"
@@ -104,6 +106,32 @@ TEST_CASE("simulate writes a file with an empty split and warns that train refus
               (t / "full.h5"));
   CHECK(r.status == 0);
   CHECK_THAT(r.err, !Catch::Contains("empty split"));
+}
+
+TEST_CASE("inputs that cannot be read say why, exit 4 (not 'not an HDF5 file' or 'cannot open')", "[cli]") {
+  // Root reads a chmod 000 file, so as root (CI) the commands run as nobody (setpriv, util-linux).
+  TempDir t;
+  fs::permissions(t.path, fs::perms::owner_all | fs::perms::group_exec | fs::perms::others_exec);
+  const std::string h5 = t / "locked.h5", yaml = t / "locked.yaml", csv = t / "locked.csv", spec = t / "spec.yaml";
+  fs::copy_file(testutil::fixture("h5/good/pp_vlen_float32.h5"), h5);
+  testutil::write_file(yaml, "seed: 3\n");
+  testutil::write_file(csv, "t,x\n0,1\n");
+  testutil::write_file(spec, "scene: {objects: [[0.4, -0.1, 0, 0.03, 0.1], [0.4, 0.1, 0, 0.03, 0.1]], start: [0, 0, 0], goal: [0.2, 0.3, 0]}\n");
+  fs::permissions(spec, fs::perms::owner_read | fs::perms::owner_write | fs::perms::others_read);
+  for (const auto& f : {h5, yaml, csv}) fs::permissions(f, fs::perms::none);
+  const std::string as = ::getuid() == 0 ? "setpriv --reuid=65534 --regid=65534 --clear-groups " : "";
+  const std::vector<std::pair<std::string, std::string>> cases{
+      {"inspect " + h5, h5 + ": cannot be read: Permission denied"},
+      {"simulate --config " + yaml + " --print-config", yaml + ": cannot read config file: Permission denied"},
+      {"import csv --spec " + spec + " " + csv + " --out " + (t / "out.h5"), csv + ": cannot open CSV file: Permission denied"},
+  };
+  for (const auto& [args, says] : cases) {
+    INFO(args);
+    const auto r = testutil::run_program(as + "'" + std::string(TELEINTENT_CLI) + "' " + args);
+    CHECK(r.status == 4);
+    CHECK(one_line(r.err));
+    CHECK_THAT(r.err, Catch::Contains(says));
+  }
 }
 
 TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
