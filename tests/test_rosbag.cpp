@@ -159,12 +159,13 @@ namespace {
 // A 2 s hand-made bag: PoseStamped hand at 10 Hz (t = 0.0 .. 1.9), grab as
 // std_msgs/Float32 (no header: its record time counts) at `grab_times`,
 // effector at every sample time.
-void small_bag(const std::string& path, const std::vector<std::pair<double, float>>& grabs) {
+// `huge`: the effector's y from the eighth pose on is 1e300, finite in the message, beyond float32
+void small_bag(const std::string& path, const std::vector<std::pair<double, float>>& grabs, bool huge = false) {
   rosbag::Bag bag(path, rosbag::bagmode::Write);
   for (int i = 0; i < 20; ++i) {
     const double t = 50 + 0.1 * i;
     bag.write("/hand/pose", ::ros::Time(t), pose(t, 0.01 * i, 0.2, 0.0, 0));
-    bag.write("/effector/pose", ::ros::Time(t), pose(t, 0.5, 0.1 * i, 0.1, 0));
+    bag.write("/effector/pose", ::ros::Time(t), pose(t, 0.5, huge && i >= 7 ? 1e300 : 0.1 * i, 0.1, 0));
   }
   for (const auto& [t, g] : grabs) {
     std_msgs::Float32 m;
@@ -217,6 +218,7 @@ TEST_CASE("bad bags and specs are refused with the file and key, and leave no ou
   TempDir t;
   write_file(t / "spec.yaml", kSmallSpec);
   small_bag(t / "ep.bag", {{0.05, 0.f}, {0.15, 0.f}, {0.25, 0.f}, {1.05, 0.f}, {1.95, 0.f}});
+  small_bag(t / "huge.bag", {{0.05, 0.f}, {0.15, 0.f}, {0.25, 0.f}, {1.05, 0.f}, {1.95, 0.f}}, true);
   write_file(t / "not.bag", "#ROSBAG V2.0\ngarbage that is not a bag record\n");
   write_file(t / "old.h5", "keep me");
   struct Case {
@@ -241,6 +243,8 @@ TEST_CASE("bad bags and specs are refused with the file and key, and leave no ou
       {"hand: {tracked: {topic: /effector/pose, field: pose.position.y}}\n", t / "ep.bag",
        "hand.tracked is 0.", 3},
       {"hand: {pose: {}}\n", t / "ep.bag", "hand.pose", 2},
+      // named at its sample (it was an Inf at the episode's start)
+      {"", t / "huge.bag", "s: effector.position is not finite in the schema's float32 (NaN, Inf, or beyond 3.4e38", 3},
   };
   for (const auto& c : cases) {
     INFO(c.spec_extra);

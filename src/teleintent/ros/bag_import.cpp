@@ -6,9 +6,11 @@
 #include <sensor_msgs/Image.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/core/error.h"
@@ -274,6 +276,17 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
   // a flag, as the CSV importer and the data contract take it (0.2 read as tracked before)
   if (const double v = latest[kHandTracked].v[0]; !spec_.hand.tracked.empty() && v != 0 && v != 1)
     throw DataError(where + ": hand.tracked is " + std::to_string(v) + ", expected a tracking flag 0 or 1");
+  // named at the sample: the episode's check would see an Inf at the episode's start
+  const data::Vec3 effector{float(h.effector[0]), float(h.effector[1]), float(h.effector[2])};
+  const float effector_yaw_f = float(effector_yaw(spec_, latest));
+  for (const auto& [name, v, n] : std::initializer_list<std::tuple<const char*, const float*, int>>{
+           {"hand.position", h.position.data(), 3}, {"hand.velocity", h.velocity.data(), 3},
+           {"hand.palm_normal", h.palm_normal.data(), 3}, {"hand.yaw", &h.yaw, 1},
+           {"effector.position", effector.data(), 3}, {"effector.yaw", &effector_yaw_f, 1}})
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(v[i]))
+        throw DataError(where + ": " + name + " is not finite in the schema's float32 (NaN, Inf, or beyond 3.4e38 " +
+                        "after unit scaling)");
   e.time.push_back(t);
   e.hand_position.push_back(h.position);
   e.hand_velocity.push_back(h.velocity);
@@ -281,8 +294,8 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
   e.hand_yaw.push_back(h.yaw);
   e.hand_grab.push_back(h.grab);
   e.hand_tracked.push_back(h.tracked ? 1 : 0);
-  e.effector_position.push_back({float(h.effector[0]), float(h.effector[1]), float(h.effector[2])});
-  e.effector_yaw.push_back(float(effector_yaw(spec_, latest)));
+  e.effector_position.push_back(effector);
+  e.effector_yaw.push_back(effector_yaw_f);
 }
 
 data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
