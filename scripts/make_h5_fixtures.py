@@ -213,7 +213,7 @@ def write_bad():
         lambda f, g: g.attrs.__setitem__("target", np.int64(3)))
     bad("num_samples_string.h5", "attribute 'num_samples': expected an integer, got string",
         lambda f, g: g.attrs.__setitem__("num_samples", "eight"))
-    bad("grab_out_of_range.h5", "dataset 'hand/grab': value 1.500000 at sample 6 outside [0,1]",
+    bad("grab_out_of_range.h5", "dataset 'hand/grab': value 1.5 at sample 6 outside [0,1]",
         lambda f, g: g["hand/grab"].__setitem__(6, 1.5))
     bad("tracked_not_binary.h5", "dataset 'hand/tracked': value 2 at sample 1 is not 0 or 1",
         lambda f, g: g["hand/tracked"].__setitem__(1, 2))

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <set>
 #include <unordered_set>
 
@@ -36,6 +37,12 @@ void derive_grab_labels(Episode& ep) {
 }
 
 namespace {
+// A value as %.9g: std::to_string prints -1e-9 as "-0.000000" and 1e300 with 300 digits.
+std::string number_text(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.9g", v);
+  return b;
+}
 [[noreturn]] void fail(const std::string& where, const std::string& path, const std::string& msg) {
   throw DataError(where + ": dataset '" + path + "': " + msg);
 }
@@ -142,7 +149,7 @@ void validate_episode(const Episode& ep, Scenario scenario, const std::string& w
   // ordering check and then print 300-digit times in --realtime
   for (int64_t t = 0; t < T; ++t)
     if (std::abs(ep.time[t]) > 1e6)
-      fail(where, "time", "expected seconds from the episode start (|t| <= 1e6), got " + std::to_string(ep.time[t]) +
+      fail(where, "time", "expected seconds from the episode start (|t| <= 1e6), got " + number_text(ep.time[t]) +
                               " at sample " + std::to_string(t));
   for (int64_t t = 1; t < T; ++t)
     if (!(ep.time[t] > ep.time[t - 1]))
@@ -154,7 +161,7 @@ void validate_episode(const Episode& ep, Scenario scenario, const std::string& w
   check_finite(where, "hand/grab", ep.hand_grab.data(), ep.hand_grab.size());
   for (int64_t t = 0; t < T; ++t)
     if (ep.hand_grab[t] < 0.f || ep.hand_grab[t] > 1.f)
-      fail(where, "hand/grab", "value " + std::to_string(ep.hand_grab[t]) + " at sample " + std::to_string(t) +
+      fail(where, "hand/grab", "value " + number_text(ep.hand_grab[t]) + " at sample " + std::to_string(t) +
                                    " outside [0,1]");
   for (int64_t t = 0; t < T; ++t)
     if (ep.hand_tracked[t] > 1)
