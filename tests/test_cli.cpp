@@ -264,25 +264,45 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 
-TEST_CASE("inspect --isolated validates in a child: a crash of the reader is one error line", "[cli]") {
+TEST_CASE("every command reads an HDF5 file in a child first: a crash of the reader is one error line", "[cli]") {
+  TempDir t;
   const std::string good = testutil::fixture("h5/good/pp_vlen_float32.h5");
-  auto r = run_cli("inspect --isolated " + good);
+  auto r = run_cli("inspect " + good);
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains(": valid (schema teleintent.episodes"));
+  CHECK(run_cli("inspect --isolated " + good).status == 0);  // the old flag is still accepted
   // the test hook makes the child die of SIGSEGV before reading, as libhdf5 does on some damaged files
-  r = run_cli("inspect --isolated " + good, TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_CRASH_READ=1");
+  for (const std::string& args :
+       {"inspect " + good, "train -q --config configs/models/beta_lstm.yaml --set data.file=" + good + " --set runs_dir=" +
+                               (t / "runs")}) {
+    INFO(args);
+    r = run_cli(args, TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_CRASH_READ=1");
+    CHECK(r.status == 3);
+    CHECK_THAT(r.err, Catch::Contains(good + ": reading it killed the reader process (signal 11") &&
+                          Catch::Contains("crashes the HDF5 library"));
+    CHECK(r.out.empty());
+  }
+  CHECK(!fs::exists(t / "runs"));  // train stopped before its run folder
+  // real damaged files (fixtures/h5/damaged/README.md): a libhdf5 segfault, and an endless loop in libhdf5
+  const std::string crash = testutil::fixture("h5/damaged/crash_vlen.h5"), hang = testutil::fixture("h5/damaged/hang_vlen.h5");
+  r = run_cli("inspect " + crash);
   CHECK(r.status == 3);
-  CHECK_THAT(r.err, Catch::Contains(good + ": reading it killed the reader process (signal 11") &&
-                        Catch::Contains("crashes the HDF5 library"));
-  CHECK(r.out.empty());
-  // a schema error comes back from the child as the same one-line error and exit status
+  CHECK(one_line(r.err));
+  CHECK_THAT(r.err, Catch::Contains(crash + ": reading it killed the reader process (signal 11"));
+  r = run_cli("train -q --config configs/models/beta_lstm.yaml --set data.file=" + hang + " --set runs_dir=" + (t / "runs"),
+              TELEINTENT_SOURCE_DIR, "TELEINTENT_READ_STALL_S=2");
+  CHECK(r.status == 3);
+  CHECK(one_line(r.err));
+  CHECK_THAT(r.err, Catch::Contains(hang + ": reading it sent the HDF5 library into an endless loop (no progress for 2 s"));
+  CHECK(!fs::exists(t / "runs"));
+  // a schema error comes back from the child as the same one-line error and exit status as a direct read
   const std::string bad = testutil::fixture("h5/bad/nan_value.h5");
-  const auto plain = run_cli("inspect " + bad);
-  r = run_cli("inspect --isolated " + bad);
+  const auto direct = run_cli("inspect " + bad, TELEINTENT_SOURCE_DIR, "TELEINTENT_DIRECT_READ=1");
+  r = run_cli("inspect " + bad);
   CHECK(r.status == 3);
-  CHECK(r.status == plain.status);
-  CHECK(r.err == plain.err);
-  CHECK(run_cli("inspect --isolated /nonexistent.h5").status == 4);
+  CHECK(r.status == direct.status);
+  CHECK(r.err == direct.err);
+  CHECK(run_cli("inspect /nonexistent.h5").status == 4);
 }
 
 TEST_CASE("episode names never reach a shell or break a plot script", "[cli]") {

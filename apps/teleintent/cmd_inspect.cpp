@@ -1,15 +1,6 @@
 // `teleintent inspect FILE`: validate an episode file, print its summary and
-// the baseline calibration guard; optionally draw episodes. `--isolated`
-// first validates the file in a child process, so that a file that crashes
-// libhdf5 itself (docs/safety.md, Known limits) ends this command with one
-// line instead of a crash.
+// the baseline calibration guard; optionally draw episodes.
 #include <spdlog/spdlog.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <csignal>
-#include <cstdlib>
-#include <cstring>
 
 #include "common.h"
 #include "teleintent/data/h5_store.h"
@@ -25,56 +16,14 @@ struct InspectOptions {
   int plot_episodes = 6;
   int64_t seed = 1;
   bool check_calibration = false;
-  bool isolated = false;
+  bool isolated = false;  // kept for old command lines: every read is isolated now (data/isolated_read.h)
 };
-
-// Reads `file` in a forked child (nothing else has started: no threads, no
-// HDF5 state) and reports how it ended: a schema error as the same error, a
-// crash of the library as a DataError naming the signal. Hand-written: the
-// child must run this process's reader, so posix_spawn (core/process.h) does not fit.
-void validate_in_child(const std::string& file) {
-  int fds[2];
-  if (::pipe(fds) != 0) throw IoError(std::string("inspect --isolated: pipe: ") + std::strerror(errno));
-  const pid_t pid = ::fork();
-  if (pid < 0) throw IoError(std::string("inspect --isolated: fork: ") + std::strerror(errno));
-  if (pid == 0) {
-    ::close(fds[0]);
-    int code = 0;
-    std::string msg;
-    try {
-      if (std::getenv("TELEINTENT_TEST_CRASH_READ")) ::raise(SIGSEGV);  // test hook: a library crash
-      (void)data::read_dataset(file);
-    } catch (const Error& e) {
-      code = e.exit_code(), msg = e.what();
-    } catch (const std::exception& e) {
-      code = kExitFailure, msg = e.what();
-    }
-    if (!msg.empty() && ::write(fds[1], msg.data(), msg.size()) < 0) code = kExitFailure;
-    ::_exit(code);
-  }
-  ::close(fds[1]);
-  std::string msg;
-  char buf[4096];
-  for (ssize_t n; (n = ::read(fds[0], buf, sizeof buf)) > 0;) msg.append(buf, size_t(n));
-  ::close(fds[0]);
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  if (WIFSIGNALED(status))
-    throw DataError(file + ": reading it killed the reader process (signal " + std::to_string(WTERMSIG(status)) + ", " +
-                    strsignal(WTERMSIG(status)) + "): a damaged or hostile file that crashes the HDF5 library");
-  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : kExitFailure;
-  if (code == kExitData) throw DataError(msg);
-  if (code == kExitIo) throw IoError(msg);
-  if (code != 0) throw Error(msg.empty() ? file + ": the isolated reader failed" : msg, code);
-}
 
 int run_inspect(const InspectOptions& o) {
   logging::init("info");
   std::error_code ec;  // before the summary, not after it
   if (!o.plot_dir.empty() && std::filesystem::exists(o.plot_dir, ec) && !std::filesystem::is_directory(o.plot_dir, ec))
     throw IoError(o.plot_dir + ": --plot expects a folder for the PNGs; this exists and is not one");
-  if (o.isolated) validate_in_child(o.file);
   apply_thread_settings({});
   const data::Dataset ds = data::read_dataset(o.file);
   std::printf("file            %s: valid (schema %s v%lld.%lld, generator '%s')\n", o.file.c_str(),
@@ -113,7 +62,8 @@ void register_inspect(CLI::App& app, Runner& run) {
   cmd->add_flag("--check-calibration", o->check_calibration,
                 "exit 5 when the baseline falls outside the 65-80 % calibration band");
   cmd->add_flag("--isolated", o->isolated,
-                "validate the file in a child process first: a file that crashes the HDF5 library is one error line");
+                "accepted for old command lines: every command now reads an HDF5 file in a child process first "
+                "(docs/safety.md)");
   cmd->callback([&run, o] { run = [o] { return run_inspect(*o); }; });
 }
 

@@ -16,6 +16,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/parallel.h"
 #include "teleintent/core/signals.h"
+#include "teleintent/data/isolated_read.h"
 
 namespace fs = std::filesystem;
 
@@ -299,7 +300,10 @@ struct EpisodeReader::Impl {
 EpisodeReader::~EpisodeReader() = default;
 EpisodeReader::EpisodeReader(EpisodeReader&&) noexcept = default;
 
-EpisodeReader::EpisodeReader(const std::string& path) : path_(path) {
+EpisodeReader::EpisodeReader(const std::string& path) : EpisodeReader(path, true) {}
+
+EpisodeReader::EpisodeReader(const std::string& path, bool isolate) : path_(path) {
+  if (isolate) read_in_child(path, [&](const auto&) { EpisodeReader check(path, false); });
   std::error_code ec;
   if (!fs::exists(path, ec))  // a symlink loop or a permission problem is not "no such file"
     throw IoError(path + (ec && ec != std::errc::no_such_file_or_directory ? ": cannot open: " + ec.message() : ": no such file"));
@@ -440,7 +444,15 @@ std::vector<Episode> EpisodeReader::read_all(bool with_images) const {
 }
 
 Dataset read_dataset(const std::string& path, bool with_images) {
-  EpisodeReader r(path);
+  read_in_child(path, [&](const std::function<void()>& progress) {
+    const EpisodeReader r(path, false);
+    progress();
+    for (const auto& name : r.names()) {
+      (void)r.read(name, with_images);
+      progress();
+    }
+  });
+  EpisodeReader r(path, false);
   Dataset ds;
   ds.info = r.info();
   ds.splits = r.splits();

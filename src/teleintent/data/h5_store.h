@@ -19,7 +19,9 @@ namespace teleintent::data {
 
 class EpisodeReader {
  public:
-  // Opens and checks the root attributes, the episode list and the splits.
+  // Opens and checks the root attributes, the episode list and the splits,
+  // first in a forked child (data/isolated_read.h): a file that crashes
+  // libhdf5 is one error line.
   explicit EpisodeReader(const std::string& path);
   ~EpisodeReader();
   EpisodeReader(EpisodeReader&&) noexcept;
@@ -34,6 +36,8 @@ class EpisodeReader {
   std::vector<Episode> read_all(bool with_images = true) const;
 
  private:
+  friend Dataset read_dataset(const std::string& path, bool with_images);  // declared below
+  EpisodeReader(const std::string& path, bool isolate);  // isolate = false: the caller read it in a child
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string path_;
@@ -42,6 +46,7 @@ class EpisodeReader {
   Splits splits_;
 };
 
+// The whole file, read first in a forked child (data/isolated_read.h).
 Dataset read_dataset(const std::string& path, bool with_images = true);
 
 struct WriteOptions {
