@@ -295,6 +295,12 @@ TEST_CASE("every command reads an HDF5 file in a child first: a crash of the rea
   CHECK(one_line(r.err));
   CHECK_THAT(r.err, Catch::Contains(hang + ": reading it sent the HDF5 library into an endless loop (no progress for 2 s"));
   CHECK(!fs::exists(t / "runs"));
+  for (const char* env : {"TELEINTENT_READ_STALL_S=0", "TELEINTENT_READ_STALL_S=abc", "TELEINTENT_DIRECT_READ=yes"}) {
+    INFO(env);
+    r = run_cli("inspect " + good, TELEINTENT_SOURCE_DIR, env);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains(std::string("environment variable ") + std::string(env).substr(0, std::string(env).find('='))));
+  }
   // a schema error comes back from the child as the same one-line error and exit status as a direct read
   const std::string bad = testutil::fixture("h5/bad/nan_value.h5");
   const auto direct = run_cli("inspect " + bad, TELEINTENT_SOURCE_DIR, "TELEINTENT_DIRECT_READ=1");

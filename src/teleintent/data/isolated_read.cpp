@@ -44,13 +44,26 @@ constexpr char kText = '\x02';
 
 int stall_seconds() {
   const char* s = std::getenv("TELEINTENT_READ_STALL_S");
-  const int v = s ? std::atoi(s) : 0;
-  return v > 0 ? v : 60;
+  if (!s || !*s) return 60;
+  char* end = nullptr;
+  const long v = std::strtol(s, &end, 10);
+  if (*end != '\0' || v < 1 || v > 86400)
+    throw ConfigError(std::string("environment variable TELEINTENT_READ_STALL_S: expected whole seconds in [1, 86400], got '") +
+                      s + "'");
+  return int(v);
+}
+
+bool direct_read() {
+  const char* d = std::getenv("TELEINTENT_DIRECT_READ");
+  const std::string v = d ? d : "";
+  if (v != "" && v != "0" && v != "1")
+    throw ConfigError("environment variable TELEINTENT_DIRECT_READ: expected 1 (read in this process) or 0, got '" + v + "'");
+  return v == "1";
 }
 
 // The child's message; false when it went `stall_s` seconds without a byte.
-bool collect(int fd, std::string& msg) {
-  const int stall_ms = stall_seconds() * 1000;
+bool collect(int fd, int stall_s, std::string& msg) {
+  const int stall_ms = stall_s * 1000;
   bool text = false;
   char buf[4096];
   for (;;) {
@@ -69,8 +82,8 @@ bool collect(int fd, std::string& msg) {
 }  // namespace
 
 void read_in_child(const std::string& path, const std::function<void(const std::function<void()>&)>& read) {
-  if (g_in_child) return;
-  if (const char* d = std::getenv("TELEINTENT_DIRECT_READ"); d && std::string(d) == "1") return;
+  if (g_in_child || direct_read()) return;
+  const int stall_s = stall_seconds();  // a bad value refused before the fork
   int fds[2];
   if (::pipe(fds) != 0) throw IoError(path + ": cannot start the isolated reader: pipe: " + std::strerror(errno));
   const pid_t pid = ::fork();
@@ -82,7 +95,7 @@ void read_in_child(const std::string& path, const std::function<void(const std::
   register_child(pid);
   ::close(fds[1]);
   std::string msg;
-  const bool ended = collect(fds[0], msg);
+  const bool ended = collect(fds[0], stall_s, msg);
   ::close(fds[0]);
   if (!ended) ::kill(pid, SIGKILL);
   int status = 0;
@@ -91,7 +104,7 @@ void read_in_child(const std::string& path, const std::function<void(const std::
   unregister_child(pid);
   if (!ended)
     throw DataError(path + ": reading it sent the HDF5 library into an endless loop (no progress for " +
-                    std::to_string(stall_seconds()) + " s; TELEINTENT_READ_STALL_S): a damaged or hostile file");
+                    std::to_string(stall_s) + " s; TELEINTENT_READ_STALL_S): a damaged or hostile file");
   if (WIFSIGNALED(status)) {
     const int sig = WTERMSIG(status);
     if (sig == SIGINT || sig == SIGTERM) ::raise(sig);  // an interrupt of the command, not of the file
