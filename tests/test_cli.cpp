@@ -146,6 +146,12 @@ TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
   r = run_cli("simulate --config " + (t / "bad.yaml"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains(t / "bad.yaml") && Catch::Contains("YAML syntax error"));
+  // a binary file given as a config: the character yaml-cpp quotes is escaped, not printed raw
+  const std::string binary = testutil::fixture("h5/good/pp_vlen_float32.h5");
+  r = run_cli("simulate --config " + binary);
+  CHECK(r.status == 2);
+  CHECK(one_line(r.err));
+  CHECK(std::all_of(r.err.begin(), r.err.end(), [](char c) { return c == '\n' || (c >= 0x20 && c < 0x7f); }));
   // a key written twice: yaml-cpp would keep the first silently
   testutil::write_file(t / "twice.yaml", "sim:\n  episodes: 5\n  scene: {gripper_radius: 0.02}\n  episodes: 50\n");
   r = run_cli("simulate --config " + (t / "twice.yaml") + " --out " + (t / "x.h5"));
