@@ -99,6 +99,17 @@ TEST_CASE("a bad key or value of any point is one error before anything is writt
     CHECK_THAT(r.err, Catch::StartsWith("teleintent: error: " + (t / "s.yaml") + ": " + says));
     CHECK_FALSE(fs::exists(t / "out"));
   }
+  // a bad value in the base config, not in the point's settings, names the base
+  std::string base = testutil::read_file(std::string(TELEINTENT_SOURCE_DIR) + "/configs/models/beta_lstm.yaml");
+  base.replace(base.find("  hidden: "), 10, "  hidden: -5 #");
+  testutil::write_file(t / "base.yaml", base);
+  testutil::write_file(t / "c.yaml", "base: " + (t / "base.yaml") + "\nout: " + (t / "out") +
+                                         "\naxes:\n  - {key: data.lookback, values: [2]}\n");
+  auto rb = run_cli("sweep --config " + (t / "c.yaml"));
+  CHECK(rb.status == 2);
+  CHECK_THAT(rb.err, Catch::Contains((t / "c.yaml") + ": point 0 (lookback=2): base " + (t / "base.yaml") +
+                                     ": config key 'model.hidden': expected an integer in [1, 4096], got '-5'"));
+  CHECK_FALSE(fs::exists(t / "out"));
   // a base of another model kind writes no scores.json: every point would train, then read as failed
   testutil::write_file(t / "b.yaml", "base: configs/models/blended_mlp.yaml\nout: " + (t / "out") +
                                          "\naxes:\n  - {key: train.epochs, values: [1]}\n");

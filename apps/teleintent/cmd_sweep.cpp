@@ -31,7 +31,10 @@ void check_points(const sweep::Spec& spec) {
       for (const auto& kv : p.overrides) config::apply_override(root, kv);
       kind = check_train_config(root);
     } catch (const ConfigError& e) {
-      throw ConfigError(spec.file + ": point " + std::to_string(p.index) + " (" + p.label + "): " + e.what());
+      // a key the point's overrides did not set came from the base config: say so
+      const std::string what = config::attribute_error(e.what(), spec.base, p.overrides);
+      throw ConfigError(spec.file + ": point " + std::to_string(p.index) + " (" + p.label + "): " +
+                        (what.rfind(spec.base, 0) == 0 ? "base " + what : what));
     }
     // only the Beta sequence models write the scores.json rates a sweep collects
     if (runs::find_model_kind(kind, "model.kind").task != ModelTask::kTargetSequence)
