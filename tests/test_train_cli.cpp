@@ -217,7 +217,7 @@ TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes t
     const auto killed = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
     CHECK(killed.status == 128 + 9);  // SIGKILL
     const std::string dir = testutil::only_run(runs, "beta_lstm-");
-    const bool damage = std::string(kill) == "after_rename:4";
+    const bool damage = std::string(kill) == "step:100";
     if (damage) testutil::write_file(dir + "/metrics.csv", "epoch,step,train_loss,val_loss,lr,seconds,improved\ngarbage\n");
     const auto resumed = run_cli("train -q --resume " + dir);
     INFO(resumed.err);
@@ -228,8 +228,10 @@ TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes t
       CHECK_THAT(resumed.err, Catch::Contains(dir + "/metrics.csv: line 2 is not a row of epoch metrics") &&
                                   Catch::Contains("kept as metrics.csv.damaged"));
       CHECK_THAT(testutil::read_file(dir + "/metrics.csv.damaged"), Catch::Contains("garbage"));
-    } else {
-      CHECK_THAT(resumed.err, !Catch::Contains("metrics.csv"));  // an intact one is read without a word
+    } else {  // an intact one is read without a word, also after a kill right after the checkpoint's rename
+      CHECK_THAT(resumed.err, !Catch::Contains("metrics.csv"));
+      const auto m = testutil::read_file(dir + "/metrics.csv");
+      CHECK(std::count(m.begin(), m.end(), '\n') == 1 + 3);  // header and every epoch
     }
   }
 }

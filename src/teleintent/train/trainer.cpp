@@ -39,8 +39,10 @@ Trainer::Trainer(TrainerConfig cfg, TrainTask& task, std::string run_dir, std::s
       kind_(std::move(kind)) {
   add_callback(std::make_shared<NanGuard>());
   add_callback(std::make_shared<LrSchedule>());
-  add_callback(std::make_shared<Checkpointing>());
+  // the epoch's metrics row before its checkpoint: a run killed between the two resumes with every row
+  // of the epochs its checkpoint covers (the other way round it lost the last one)
   add_callback(std::make_shared<MetricsLog>());
+  add_callback(std::make_shared<Checkpointing>());
   add_callback(std::make_shared<EarlyStopping>(cfg_.patience));
 }
 
