@@ -225,6 +225,15 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     // the grab column (0 on the first rows) read as all three components
     write(s.spec, spec.replace(spec.find("  time: t\n"), 10, "  time: t\n  hand_palm_normal: [grab, grab, grab]\n"));
     refuse(3, s.a + ":2: column 'grab' (column 5): palm normal (0, 0, 0) has no direction");
+    // on dropout rows (tracked 0: the grab column again) the zeros are a recorder's filler, repeated as missing
+    write(s.spec, spec.replace(spec.find("  time: t\n"), 10, "  time: t\n  hand_tracked: grab\n"));
+    const auto r = s.run();
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    const auto e = data::read_dataset(s.out).episodes[0];
+    CHECK(e.hand_tracked[0] == 0);
+    CHECK(e.hand_palm_normal[0] == data::Vec3{0, -1, 0});  // the default, nothing to repeat yet
+    CHECK(e.hand_palm_normal[19] == data::Vec3{1, 1, 1});  // a tracked row: as given
   }
   SECTION("two objects at the same place") {
     std::string spec = testutil::read_file(s.spec);

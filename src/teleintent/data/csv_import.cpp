@@ -339,9 +339,12 @@ void CsvImporter::hand3(const Row& w, const std::array<int, 3>& cols, double sca
   for (int i = 0; i < 3; ++i)  // the frame's rotation and shift, too
     if (!std::isfinite(o[i]))
       throw DataError(at(w.t, w.r, cols[0]) + ": in the sensor frame beyond the float32 range of the schema (|x| < 3.4e38)");
-  if (unit && o[0] == 0 && o[1] == 0 && o[2] == 0)
+  if (unit && o[0] == 0 && o[1] == 0 && o[2] == 0) {
+    // a recorder's zeros on a dropout row: repeated from the last row, as empty fields are
+    if (!w.tracked) return out.push_back(out.empty() ? fallback : out.back());
     throw DataError(at(w.t, w.r, cols[0]) + ": palm normal (0, 0, 0) has no direction (expected a unit vector; on a "
                     "dropout row set the tracked column to 0 or leave the fields empty)");
+  }
   out.push_back(o);
 }
 
