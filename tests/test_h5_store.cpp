@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "teleintent/core/error.h"
+#include "teleintent/data/episode_codec.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/sim/simulate.h"
 #include "test_util.h"
@@ -278,4 +279,71 @@ TEST_CASE("episode times far from the episode start are refused", "[h5]") {
   ep.time.back() *= 2;  // still increasing
   CHECK_THROWS_WITH(data::validate_episode(ep, data::Scenario::kPickPlace, "f.h5: episode 'e'"),
                     Catch::StartsWith("f.h5: episode 'e': dataset 'time': expected seconds from the episode start"));
+}
+
+namespace {
+// TELEINTENT_DIRECT_READ=1 for the guard's life: the file read in this process.
+struct DirectRead {
+  DirectRead() { ::setenv("TELEINTENT_DIRECT_READ", "1", 1); }
+  ~DirectRead() { ::unsetenv("TELEINTENT_DIRECT_READ"); }
+};
+
+// Everything the file stores, as bytes: the dataset written again.
+std::string rewritten(const data::Dataset& ds, const std::filesystem::path& path) {
+  data::write_dataset(path, ds);
+  return testutil::read_file(path);
+}
+}  // namespace
+
+TEST_CASE("a file read in the isolated child comes back as a read in this process gives it", "[h5]") {
+  TempDir t;
+  auto pp = small_pick_place(8, 21);
+  pp.episodes[1].operator_style = "curved";
+  pp.episodes[2].initial_target = 1, pp.episodes[2].switch_step = 5;
+  data::write_dataset(t / "pp.h5", pp);
+  data::write_dataset(t / "g.h5", small_grasp());
+  for (const char* name : {"pp.h5", "g.h5"}) {
+    for (const bool images : {true, false}) {
+      const auto isolated = data::read_dataset(t / name, images);
+      data::Dataset direct;
+      {
+        DirectRead d;
+        direct = data::read_dataset(t / name, images);
+      }
+      REQUIRE(isolated.episodes.size() == direct.episodes.size());
+      CHECK(isolated.info.schema == direct.info.schema);
+      CHECK(isolated.info.minor == direct.info.minor);
+      for (size_t i = 0; i < direct.episodes.size(); ++i) {  // the fields the writer does not store
+        CHECK(isolated.episodes[i].grasp.has_images == direct.episodes[i].grasp.has_images);
+        CHECK(isolated.episodes[i].labels_stored == direct.episodes[i].labels_stored);
+        CHECK(isolated.episodes[i].complete == direct.episodes[i].complete);
+      }
+      if (images) CHECK(rewritten(isolated, t / "a.h5") == rewritten(direct, t / "b.h5"));
+    }
+  }
+  // The rewrite compares something: a changed field changes the bytes.
+  auto changed = data::read_dataset(t / "pp.h5");
+  changed.episodes[2].switch_step = 6;
+  CHECK(rewritten(changed, t / "a.h5") != rewritten(data::read_dataset(t / "pp.h5"), t / "b.h5"));
+}
+
+TEST_CASE("the isolated reader's episode encoding refuses bytes that are not one whole episode", "[h5]") {
+  const auto ep = small_grasp().episodes[0];
+  const std::string bytes = data::encode_episode(ep);
+  const auto back = data::decode_episode(bytes);
+  CHECK(back.grasp.depth == ep.grasp.depth);
+  CHECK(back.grasp.hand_direction == ep.grasp.hand_direction);
+  CHECK(back.hand_tracked == ep.hand_tracked);
+  CHECK(data::encode_episode(back) == bytes);
+  CHECK_THROWS_WITH(data::decode_episode(std::string_view(bytes).substr(0, bytes.size() - 1)),
+                    Catch::Contains("malformed episode"));
+  CHECK_THROWS_WITH(data::decode_episode(bytes + "x"), Catch::Contains("malformed episode"));
+  std::string huge = bytes;
+  huge[0] = '\xff';  // the name's length: more than the bytes hold
+  CHECK_THROWS_WITH(data::decode_episode(huge), Catch::Contains("malformed episode"));
+  data::FileInfo info;
+  data::Splits splits;
+  data::decode_header(data::encode_header(small_pick_place(6).info, small_pick_place(6).splits), info, splits);
+  CHECK(splits.test == small_pick_place(6).splits.test);
+  CHECK_THROWS_WITH(data::decode_header("abc", info, splits), Catch::Contains("malformed"));
 }

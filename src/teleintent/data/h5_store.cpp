@@ -16,6 +16,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/parallel.h"
 #include "teleintent/core/signals.h"
+#include "teleintent/data/episode_codec.h"
 #include "teleintent/data/isolated_read.h"
 
 namespace fs = std::filesystem;
@@ -443,17 +444,28 @@ std::vector<Episode> EpisodeReader::read_all(bool with_images) const {
   return out;
 }
 
+// The child reads the file and hands back what it read (data/episode_codec.h),
+// so the parent reads it once, in the child.
 Dataset read_dataset(const std::string& path, bool with_images) {
-  read_in_child(path, [&](const std::function<void()>& progress) {
-    const EpisodeReader r(path, false);
-    progress();
-    for (const auto& name : r.names()) {
-      (void)r.read(name, with_images);
-      progress();
-    }
-  });
-  EpisodeReader r(path, false);
   Dataset ds;
+  bool have_header = false;
+  const bool isolated = read_in_child(
+      path,
+      [&](const auto& send) {
+        const EpisodeReader r(path, false);
+        send(encode_header(r.info(), r.splits()));
+        for (const auto& name : r.names()) send(encode_episode(r.read(name, with_images)));
+      },
+      [&](std::string&& part) {
+        if (have_header) {
+          ds.episodes.push_back(decode_episode(part));
+        } else {
+          decode_header(part, ds.info, ds.splits);
+          have_header = true;
+        }
+      });
+  if (isolated) return ds;
+  EpisodeReader r(path, false);
   ds.info = r.info();
   ds.splits = r.splits();
   ds.episodes = r.read_all(with_images);

@@ -1,5 +1,6 @@
 #include "teleintent/data/isolated_read.h"
 
+#include <fcntl.h>
 #include <poll.h>
 #include <spdlog/spdlog.h>
 #include <sys/wait.h>
@@ -17,28 +18,51 @@ namespace teleintent::data {
 
 namespace {
 bool g_in_child = false;
-constexpr char kProgress = '\x06';  // one per part read; the error text follows kText
-constexpr char kText = '\x02';
+// The child writes frames: a kind byte, a uint64 length, the bytes. Parts are
+// what the read hands back (one per part read, so they are its progress too);
+// the error text, when there is one, comes last.
+constexpr char kPart = 'P';
+constexpr char kText = 'E';
+constexpr uint64_t kMaxFrame = uint64_t(1) << 40;
 
-// The child: read (a progress byte per part), then an error's text, exit with its status.
-[[noreturn]] void child_main(int fd, const std::function<void(const std::function<void()>&)>& read) {
+bool write_all(int fd, const char* p, size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    p += w, n -= size_t(w);
+  }
+  return true;
+}
+
+bool write_frame(int fd, char kind, const std::string& bytes) {
+  char head[1 + sizeof(uint64_t)];
+  head[0] = kind;
+  const uint64_t n = bytes.size();
+  std::memcpy(head + 1, &n, sizeof n);
+  return write_all(fd, head, sizeof head) && write_all(fd, bytes.data(), bytes.size());
+}
+
+// The child: read (a frame per part), then an error's text, exit with its status.
+[[noreturn]] void child_main(int fd, const ChildRead& read) {
   // the parent's handler would forward a signal to the parent's children and remove its temporary files
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
   g_in_child = true;
-  spdlog::set_level(spdlog::level::off);  // the parent logs what the read says
+  spdlog::set_level(spdlog::level::off);  // the parent reports what the read says
   int code = 0;
   std::string msg;
   try {
     if (std::getenv("TELEINTENT_TEST_CRASH_READ")) ::raise(SIGSEGV);  // test hook: a library crash
-    read([fd] { (void)!::write(fd, &kProgress, 1); });
+    read([fd](const std::string& part) {
+      if (!write_frame(fd, kPart, part)) ::_exit(kExitFailure);  // the parent has gone
+    });
   } catch (const Error& e) {
     code = e.exit_code(), msg = e.what();
   } catch (const std::exception& e) {
     code = kExitFailure, msg = e.what();
   }
-  msg.insert(msg.begin(), kText);
-  if (::write(fd, msg.data(), msg.size()) < 0) code = kExitFailure;
+  if (!msg.empty() && !write_frame(fd, kText, msg)) code = kExitFailure;
   ::_exit(code);
 }
 
@@ -61,47 +85,56 @@ bool direct_read() {
   return v == "1";
 }
 
-// The child's message; false when it went `stall_s` seconds without a byte.
-bool collect(int fd, int stall_s, std::string& msg) {
-  const int stall_ms = stall_s * 1000;
-  bool text = false;
-  char buf[4096];
-  for (;;) {
-    pollfd p{fd, POLLIN, 0};
-    const int r = ::poll(&p, 1, stall_ms);
+enum class Got { kAll, kEnd, kStall };
+
+// n bytes into p, waiting at most stall_ms for each chunk.
+Got read_exact(int fd, char* p, size_t n, int stall_ms) {
+  while (n > 0) {
+    pollfd pf{fd, POLLIN, 0};
+    const int r = ::poll(&pf, 1, stall_ms);
     if (r < 0 && errno == EINTR) continue;
-    if (r == 0) return false;
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return true;  // the child ended (or the pipe broke)
-    for (ssize_t i = 0; i < n; ++i)
-      if (text) msg += buf[i];
-      else text = buf[i] == kText;
+    if (r == 0) return Got::kStall;
+    const ssize_t k = ::read(fd, p, n);
+    if (k < 0 && errno == EINTR) continue;
+    if (k <= 0) return Got::kEnd;  // the child ended (or the pipe broke)
+    p += k, n -= size_t(k);
+  }
+  return Got::kAll;
+}
+
+// Hands each part to `receive` and keeps the error text in `msg`; false when
+// the child went `stall_s` seconds without a byte. A frame cut short (the
+// child died writing it) ends the stream: its exit status says why.
+bool collect(int fd, int stall_s, const std::function<void(std::string&&)>& receive, std::string& msg) {
+  const int stall_ms = stall_s * 1000;
+  for (;;) {
+    char head[1 + sizeof(uint64_t)];
+    Got g = read_exact(fd, head, sizeof head, stall_ms);
+    if (g != Got::kAll) return g != Got::kStall;
+    uint64_t n = 0;
+    std::memcpy(&n, head + 1, sizeof n);
+    if ((head[0] != kPart && head[0] != kText) || n > kMaxFrame)
+      throw Error("isolated reader: the child process wrote a malformed frame");
+    std::string bytes(n, '\0');
+    g = read_exact(fd, bytes.data(), n, stall_ms);
+    if (g != Got::kAll) return g != Got::kStall;
+    if (head[0] == kText) msg = std::move(bytes);
+    else if (receive) receive(std::move(bytes));
   }
 }
 }  // namespace
 
-void read_in_child(const std::string& path, const std::function<void(const std::function<void()>&)>& read) {
-  if (g_in_child || direct_read()) return;
-  const int stall_s = stall_seconds();  // a bad value refused before the fork
-  int fds[2];
-  if (::pipe(fds) != 0) throw IoError(path + ": cannot start the isolated reader: pipe: " + std::strerror(errno));
-  const pid_t pid = ::fork();
-  if (pid < 0) throw IoError(path + ": cannot start the isolated reader: fork: " + std::strerror(errno));
-  if (pid == 0) {
-    ::close(fds[0]);
-    child_main(fds[1], read);
-  }
-  register_child(pid);
-  ::close(fds[1]);
-  std::string msg;
-  const bool ended = collect(fds[0], stall_s, msg);
-  ::close(fds[0]);
-  if (!ended) ::kill(pid, SIGKILL);
+namespace {
+int wait_child(pid_t pid) {
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   unregister_child(pid);
+  return status;
+}
+
+// How the child ended, as this process's error; nothing when it read the file.
+void report(const std::string& path, bool ended, int stall_s, int status, const std::string& msg) {
   if (!ended)
     throw DataError(path + ": reading it sent the HDF5 library into an endless loop (no progress for " +
                     std::to_string(stall_s) + " s; TELEINTENT_READ_STALL_S): a damaged or hostile file");
@@ -116,6 +149,37 @@ void read_in_child(const std::string& path, const std::function<void(const std::
   if (code == kExitIo) throw IoError(msg);
   if (code == kExitUsage) throw ConfigError(msg);
   if (code != 0) throw Error(msg.empty() ? path + ": the isolated reader failed" : msg, code);
+}
+}  // namespace
+
+bool read_in_child(const std::string& path, const ChildRead& read, const std::function<void(std::string&&)>& receive) {
+  if (g_in_child || direct_read()) return false;
+  const int stall_s = stall_seconds();  // a bad value refused before the fork
+  int fds[2];
+  if (::pipe(fds) != 0) throw IoError(path + ": cannot start the isolated reader: pipe: " + std::strerror(errno));
+  (void)::fcntl(fds[1], F_SETPIPE_SZ, 1 << 20);  // fewer wake-ups for the images; the default 64 KiB works too
+  const pid_t pid = ::fork();
+  if (pid < 0) throw IoError(path + ": cannot start the isolated reader: fork: " + std::strerror(errno));
+  if (pid == 0) {
+    ::close(fds[0]);
+    child_main(fds[1], read);
+  }
+  register_child(pid);
+  ::close(fds[1]);
+  std::string msg;
+  bool ended = false;
+  try {
+    ended = collect(fds[0], stall_s, receive, msg);
+  } catch (...) {
+    ::close(fds[0]);
+    ::kill(pid, SIGKILL);
+    wait_child(pid);
+    throw;
+  }
+  ::close(fds[0]);
+  if (!ended) ::kill(pid, SIGKILL);
+  report(path, ended, stall_s, wait_child(pid), msg);
+  return true;
 }
 
 }  // namespace teleintent::data

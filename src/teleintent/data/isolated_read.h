@@ -9,15 +9,22 @@
 
 namespace teleintent::data {
 
+// What the child runs: it reads the file and calls `send` with each part it
+// has read (the metadata, each episode), encoded; an empty part is progress
+// alone.
+using ChildRead = std::function<void(const std::function<void(const std::string& part)>& send)>;
+
 // Runs `read` in a forked child and reports how it ended: an Error as the
 // same error (message and exit status), a crash as a DataError naming `path`
-// and the signal. `read` calls its argument after each part it has read (the
-// metadata, each episode); a child that goes TELEINTENT_READ_STALL_S seconds
-// (default 60) without one is killed and reported as hung. The parent then
-// reads the file itself; the child's read took the same code path on the same
-// bytes. Does nothing inside such a child (the reader's own call) or with
-// TELEINTENT_DIRECT_READ=1 (for a debugger). Hand-written: the child runs this
-// process's reader, so posix_spawn (core/process.h) does not fit.
-void read_in_child(const std::string& path, const std::function<void(const std::function<void()>& progress)>& read);
+// and the signal. The parts the child sends reach `receive` in the parent, in
+// order, while the child goes on; a child that goes TELEINTENT_READ_STALL_S
+// seconds (default 60) without sending one is killed and reported as hung.
+// When this throws, the parts received so far are not the file's. Returns
+// false, having run nothing, inside such a child (the reader's own call) or
+// with TELEINTENT_DIRECT_READ=1 (for a debugger): the caller reads the file
+// itself. Hand-written: the child runs this process's reader, so posix_spawn
+// (core/process.h) does not fit.
+bool read_in_child(const std::string& path, const ChildRead& read,
+                   const std::function<void(std::string&& part)>& receive = {});
 
 }  // namespace teleintent::data
