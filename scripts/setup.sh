@@ -20,7 +20,7 @@ PKGS=(
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev nlohmann-json3-dev
   gnuplot-nox time
   # ROS 1 (import rosbag, the teleintent_ros node and its roscore test)
-  libroscpp-dev librosbag-storage-dev libtopic-tools-dev libstd-msgs-dev libgeometry-msgs-dev
+  libroscpp-dev librosbag-storage-dev libconsole-bridge-dev libtopic-tools-dev libstd-msgs-dev libgeometry-msgs-dev
   libsensor-msgs-dev libvisualization-msgs-dev python3-roslaunch
 )
 # benchmarks and development only: the PyTorch-Python references of `bench`

@@ -336,11 +336,11 @@ TEST_CASE("the isolated reader's episode encoding refuses bytes that are not one
   CHECK(back.hand_tracked == ep.hand_tracked);
   CHECK(data::encode_episode(back) == bytes);
   CHECK_THROWS_WITH(data::decode_episode(std::string_view(bytes).substr(0, bytes.size() - 1)),
-                    Catch::Contains("malformed episode"));
-  CHECK_THROWS_WITH(data::decode_episode(bytes + "x"), Catch::Contains("malformed episode"));
+                    Catch::Contains("malformed bytes"));
+  CHECK_THROWS_WITH(data::decode_episode(bytes + "x"), Catch::Contains("malformed bytes"));
   std::string huge = bytes;
   huge[0] = '\xff';  // the name's length: more than the bytes hold
-  CHECK_THROWS_WITH(data::decode_episode(huge), Catch::Contains("malformed episode"));
+  CHECK_THROWS_WITH(data::decode_episode(huge), Catch::Contains("malformed bytes"));
   data::FileInfo info;
   data::Splits splits;
   data::decode_header(data::encode_header(small_pick_place(6).info, small_pick_place(6).splits), info, splits);

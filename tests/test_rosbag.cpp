@@ -15,6 +15,7 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <csignal>
 #include <cstring>
 #include <filesystem>
 
@@ -259,6 +260,57 @@ TEST_CASE("bad bags and specs are refused with the file and key, and leave no ou
   INFO(ok.err);
   CHECK(ok.status == 0);
   CHECK(fs::exists(t / "new.h5"));
+}
+
+TEST_CASE("a damaged bag that crashes librosbag is one error line naming it, among good bags", "[rosbag]") {
+  // fixtures/bag/README.md: small.bag is small_bag() above with these grabs, spec.yaml is kSmallSpec
+  TempDir t;
+  const std::string spec = testutil::fixture("bag/spec.yaml"), good = testutil::fixture("bag/small.bag");
+  const std::string clean = testutil::read_file(good);
+  small_bag(t / "a.bag", {{0.05, 0.f}, {0.15, 0.f}, {0.25, 0.f}, {1.05, 0.f}, {1.95, 0.f}});
+  CHECK(testutil::read_file(t / "a.bag") == clean);  // what the fixture says it is
+  CHECK(testutil::read_file(spec) == kSmallSpec);
+  fs::copy_file(good, t / "c.bag");
+  // One byte of an index entry (README.md): librosbag_storage reads past its chunk and segfaults in
+  // Bag::readHeaderFromBuffer.
+  auto bytes = clean;
+  REQUIRE(bytes.size() == 16559);
+  bytes[12950] = '\xec';
+  write_file(t / "b.bag", bytes);
+  // the header's stamp field renamed 'stam\x89' in a message definition
+  bytes = clean;
+  REQUIRE(bytes.substr(15546, 5) == "stamp");
+  bytes[15550] = '\x89';
+  write_file(t / "d.bag", bytes);
+  write_file(t / "old.h5", "keep me");
+  const std::string args = "import rosbag --spec " + spec + " " + (t / "a.bag") + " " + (t / "b.bag") + " " + (t / "c.bag") +
+                           " --out " + (t / "old.h5");
+  const auto direct = run_cli(args, TELEINTENT_SOURCE_DIR, "TELEINTENT_DIRECT_READ=1");
+  REQUIRE(direct.status == 128 + SIGSEGV);  // what the command did before the bags were read in a child
+  auto r = run_cli(args);
+  CHECK(r.status == 3);
+  CHECK(r.err == "teleintent: error: " + (t / "b.bag") +
+                     ": reading it killed the reader process (signal 11, Segmentation fault): a damaged or hostile file "
+                     "that crashes the rosbag library\n");
+  CHECK(testutil::read_file(t / "old.h5") == "keep me");
+  r = run_cli("import rosbag --spec " + spec + " " + (t / "d.bag") + " --out " + (t / "old.h5"));
+  CHECK(r.status == 3);
+  CHECK(r.err == "teleintent: error: " + (t / "d.bag") +
+                     ": topic '/effector/pose': its message definition has no usable header stamp (geometry_msgs/PoseStamped:"
+                     " field path 'header.stamp': std_msgs/Header has no field 'stamp' (it has: seq, stam\\x89, frame_id))\n");
+  // a record librosbag cannot parse: its console message stays off stderr, which has our one line
+  bytes = clean;
+  bytes[12279] = '\xf7';
+  write_file(t / "e.bag", bytes);
+  r = run_cli("import rosbag --spec " + spec + " " + (t / "e.bag") + " --out " + (t / "old.h5"));
+  CHECK(r.status == 3);
+  CHECK(r.err == "teleintent: error: " + (t / "e.bag") + ": damaged ROS 1 bag (Error parsing header)\n");
+  CHECK(testutil::read_file(t / "old.h5") == "keep me");
+  // the good bags alone import, through the child, as they do in this process
+  const std::string both = "import rosbag --spec " + spec + " " + (t / "a.bag") + " " + (t / "c.bag") + " --out ";
+  REQUIRE(run_cli(both + (t / "iso.h5")).status == 0);
+  REQUIRE(run_cli(both + (t / "dir.h5"), TELEINTENT_SOURCE_DIR, "TELEINTENT_DIRECT_READ=1").status == 0);
+  CHECK(testutil::read_file(t / "iso.h5") == testutil::read_file(t / "dir.h5"));
 }
 
 TEST_CASE("the shipped rosbag spec example loads", "[rosbag]") {

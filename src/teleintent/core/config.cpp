@@ -52,13 +52,7 @@ YAML::Node load_file(const std::string& path) {
     return n;
   } catch (const YAML::Exception& e) {
     // yaml-cpp quotes the offending character raw: a binary file's byte would reach the terminal
-    std::string msg;
-    for (const unsigned char c : e.msg) {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02x", c);
-      msg += c >= 0x20 && c < 0x7f ? std::string(1, char(c)) : std::string(hex);
-    }
-    throw ConfigError(path + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ": " + msg);
+    throw ConfigError(path + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ": " + printable(e.msg));
   }
 }
 

@@ -2,10 +2,9 @@
 // for handing a file read in the isolated child (data/isolated_read.h) back to
 // the parent through a pipe instead of reading the file a second time there:
 // that second read cost 0.6 s for a thesis-sized pick-and-place file and 8.6 s
-// for a grasp file with its images. Hand-written because it only has to move
-// these structs between two copies of the same binary: no versioning, no
-// portability; every field of the structs is written, including those the
-// HDF5 schema does not store (has_images, labels_stored).
+// for a grasp file with its images. On core/byte_codec.h; every field of the
+// structs is written, including those the HDF5 schema does not store
+// (has_images, labels_stored).
 #pragma once
 #include <string>
 #include <string_view>

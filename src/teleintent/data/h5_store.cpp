@@ -25,6 +25,8 @@ namespace teleintent::data {
 
 namespace {
 
+constexpr const char* kHdf5 = "the HDF5 library";  // for the isolated reader's messages
+
 // HDF5 prints its own error stacks to stderr by default; our messages replace them.
 struct SilenceHdf5 {
   SilenceHdf5() { H5::Exception::dontPrint(); }
@@ -304,7 +306,7 @@ EpisodeReader::EpisodeReader(EpisodeReader&&) noexcept = default;
 EpisodeReader::EpisodeReader(const std::string& path) : EpisodeReader(path, true) {}
 
 EpisodeReader::EpisodeReader(const std::string& path, bool isolate) : path_(path) {
-  if (isolate) read_in_child(path, [&](const auto&) { EpisodeReader check(path, false); });
+  if (isolate) read_in_child(path, kHdf5, [&](const auto&) { EpisodeReader check(path, false); });
   std::error_code ec;
   if (!fs::exists(path, ec))  // a symlink loop or a permission problem is not "no such file"
     throw IoError(path + (ec && ec != std::errc::no_such_file_or_directory ? ": cannot open: " + ec.message() : ": no such file"));
@@ -450,7 +452,7 @@ Dataset read_dataset(const std::string& path, bool with_images) {
   Dataset ds;
   bool have_header = false;
   const bool isolated = read_in_child(
-      path,
+      path, kHdf5,
       [&](const auto& send) {
         const EpisodeReader r(path, false);
         send(encode_header(r.info(), r.splits()));

@@ -134,15 +134,16 @@ int wait_child(pid_t pid) {
 }
 
 // How the child ended, as this process's error; nothing when it read the file.
-void report(const std::string& path, bool ended, int stall_s, int status, const std::string& msg) {
+void report(const std::string& path, const std::string& library, bool ended, int stall_s, int status,
+            const std::string& msg) {
   if (!ended)
-    throw DataError(path + ": reading it sent the HDF5 library into an endless loop (no progress for " +
+    throw DataError(path + ": reading it sent " + library + " into an endless loop (no progress for " +
                     std::to_string(stall_s) + " s; TELEINTENT_READ_STALL_S): a damaged or hostile file");
   if (WIFSIGNALED(status)) {
     const int sig = WTERMSIG(status);
     if (sig == SIGINT || sig == SIGTERM) ::raise(sig);  // an interrupt of the command, not of the file
     throw DataError(path + ": reading it killed the reader process (signal " + std::to_string(sig) + ", " +
-                    strsignal(sig) + "): a damaged or hostile file that crashes the HDF5 library");
+                    strsignal(sig) + "): a damaged or hostile file that crashes " + library);
   }
   const int code = WIFEXITED(status) ? WEXITSTATUS(status) : kExitFailure;
   if (code == kExitData) throw DataError(msg);
@@ -152,8 +153,15 @@ void report(const std::string& path, bool ended, int stall_s, int status, const 
 }
 }  // namespace
 
-bool read_in_child(const std::string& path, const ChildRead& read, const std::function<void(std::string&&)>& receive) {
+bool read_in_child(const std::string& path, const std::string& library, const ChildRead& read,
+                   const std::function<void(std::string&&)>& receive) {
+  return read_in_child([&path] { return path; }, library, read, receive);
+}
+
+bool read_in_child(const std::function<std::string()>& current, const std::string& library, const ChildRead& read,
+                   const std::function<void(std::string&&)>& receive) {
   if (g_in_child || direct_read()) return false;
+  const std::string path = current();  // for the errors of starting the child
   const int stall_s = stall_seconds();  // a bad value refused before the fork
   int fds[2];
   if (::pipe(fds) != 0) throw IoError(path + ": cannot start the isolated reader: pipe: " + std::strerror(errno));
@@ -178,7 +186,7 @@ bool read_in_child(const std::string& path, const ChildRead& read, const std::fu
   }
   ::close(fds[0]);
   if (!ended) ::kill(pid, SIGKILL);
-  report(path, ended, stall_s, wait_child(pid), msg);
+  report(current(), library, ended, stall_s, wait_child(pid), msg);
   return true;
 }
 

@@ -1,8 +1,9 @@
-// Reading an HDF5 file in a forked child first, so that a damaged or hostile
-// file that crashes Debian's libhdf5 itself (its global-heap reader,
-// H5HG_read, on a corrupted variable-length string), or sends it into an
-// endless loop there, ends in one error line and exit status 3 instead of a
-// crash or a hang of the command (docs/safety.md).
+// Reading a file in a forked child, so that a damaged or hostile file that
+// crashes the library reading it ends in one error line and exit status 3
+// instead of a crash or a hang of the command (docs/safety.md): Debian's
+// libhdf5 (its global-heap reader, H5HG_read, on a corrupted variable-length
+// string: a segfault or an endless loop) and librosbag_storage (an index
+// entry past its chunk: a segfault in Bag::readHeaderFromBuffer).
 #pragma once
 #include <functional>
 #include <string>
@@ -24,7 +25,13 @@ using ChildRead = std::function<void(const std::function<void(const std::string&
 // with TELEINTENT_DIRECT_READ=1 (for a debugger): the caller reads the file
 // itself. Hand-written: the child runs this process's reader, so posix_spawn
 // (core/process.h) does not fit.
-bool read_in_child(const std::string& path, const ChildRead& read,
+// `library` names what reads the file in the child, for the crash and hang
+// messages ("the HDF5 library").
+bool read_in_child(const std::string& path, const std::string& library, const ChildRead& read,
                    const std::function<void(std::string&& part)>& receive = {});
+// The same for a child that reads several files: `current()` names the file
+// it was reading when it crashed or hung (the caller knows from the parts).
+bool read_in_child(const std::function<std::string()>& current, const std::string& library, const ChildRead& read,
+                   const std::function<void(std::string&& part)>& receive);
 
 }  // namespace teleintent::data

@@ -1,20 +1,26 @@
 #include "teleintent/ros/bag_import.h"
 
+#include <console_bridge/console.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <set>
 #include <tuple>
 
 #include "teleintent/baselines/grasp_ray.h"
+#include "teleintent/core/byte_codec.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/text.h"
+#include "teleintent/data/episode_codec.h"
+#include "teleintent/data/isolated_read.h"
 #include "teleintent/ros/fields.h"
 
 namespace fs = std::filesystem;
@@ -22,6 +28,9 @@ namespace fs = std::filesystem;
 namespace teleintent::ros1 {
 
 namespace {
+
+// Called once per message read, so that the isolated reader sees progress.
+using Progress = std::function<void()>;
 
 // One field's messages in time order.
 struct Series {
@@ -37,7 +46,7 @@ struct DepthSeries {
   std::array<float, 9> K{};  // of the stored image
 };
 
-DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string& file) {
+DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string& file, const Progress& progress) {
   DepthSeries d;
   const auto& dt = spec.depth;
   const size_t px = size_t(dt.image_size) * size_t(dt.image_size);
@@ -47,10 +56,12 @@ DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string&
   std::vector<std::pair<double, size_t>> order;
   std::vector<std::vector<uint16_t>> frames;
   for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics))) {
-    const std::string where = file + ": topic '" + m.getTopic() + "' message at " + std::to_string(m.getTime().toSec()) + " s";
+    progress();
+    const std::string where =
+        file + ": topic '" + printable(m.getTopic()) + "' message at " + std::to_string(m.getTime().toSec()) + " s";
     if (m.getTopic() == dt.camera_info) {
       const auto info = m.instantiate<sensor_msgs::CameraInfo>();
-      if (!info) throw DataError(where + ": expected sensor_msgs/CameraInfo (spec key depth.camera_info), got " + m.getDataType());
+      if (!info) throw DataError(where + ": expected sensor_msgs/CameraInfo (spec key depth.camera_info), got " + printable(m.getDataType()));
       if (!d.has_info) {
         std::array<double, 9> K{};
         for (int i = 0; i < 9; ++i) K[size_t(i)] = info->K[size_t(i)];
@@ -61,7 +72,7 @@ DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string&
       continue;
     }
     const auto img = m.instantiate<sensor_msgs::Image>();
-    if (!img) throw DataError(where + ": expected sensor_msgs/Image (spec key depth.image), got " + m.getDataType());
+    if (!img) throw DataError(where + ": expected sensor_msgs/Image (spec key depth.image), got " + printable(m.getDataType()));
     if (width < 0) width = int(img->width), height = int(img->height);
     if (int(img->width) != width || int(img->height) != height)
       throw DataError(where + ": " + std::to_string(img->width) + "x" + std::to_string(img->height) +
@@ -138,7 +149,7 @@ using FieldSeries = std::array<Series, kNumFields>;
 
 // Every message on the spec's topics, decoded into per-field time series; a
 // topic without messages is an error naming the spec keys and the bag's topics.
-FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string& file) {
+FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string& file, const Progress& progress) {
   std::set<std::string> topics;
   for (int i = 0; i < kNumFields; ++i)
     if (!spec_field(spec, FieldId(i)).empty()) topics.insert(spec_field(spec, FieldId(i)).topic);
@@ -149,6 +160,7 @@ FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string
   rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>(topics.begin(), topics.end())));
   std::set<std::string> seen;
   for (const rosbag::MessageInstance& m : view) {
+    progress();
     const std::string key = m.getTopic() + "|" + m.getDataType() + "|" + m.getMD5Sum();
     auto it = decoders.find(key);
     if (it == decoders.end())
@@ -161,8 +173,8 @@ FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string
     try {
       t = it->second.decode(buf.data(), buf.size(), m.getTime().toSec(), scratch);
     } catch (const DecodeError& e) {
-      throw DataError(file + ": topic '" + m.getTopic() + "' message at " + std::to_string(m.getTime().toSec()) +
-                      " s: " + e.what());
+      throw DataError(file + ": topic '" + printable(m.getTopic()) + "' message at " + std::to_string(m.getTime().toSec()) +
+                      " s: " + printable(e.what()));
     }
     for (FieldId id : it->second.fields()) {
       series[id].time.push_back(t);
@@ -178,7 +190,7 @@ FieldSeries read_series(const RosSpec& spec, rosbag::Bag& bag, const std::string
       for (int i = 0; i < kNumFields; ++i)
         if (spec_field(spec, FieldId(i)).topic == t) key += (key.empty() ? "" : ", ") + std::string(field_name(FieldId(i))) + ".topic";
       throw DataError(file + ": no messages on topic '" + t + "' (spec key " + key + "; the bag has: " +
-                      (have.empty() ? "no topics" : have) + ")");
+                      (have.empty() ? "no topics" : printable(have)) + ")");
     }
   // Each field's messages in time order (header stamps may arrive out of order).
   for (auto& s : series) {
@@ -298,7 +310,7 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
   e.effector_yaw.push_back(effector_yaw_f);
 }
 
-data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st) {
+data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st, const Progress& progress) {
   rosbag::Bag bag;
   if (const auto why = read_problem(file); !why.empty())  // unreadable: a file problem, not a foreign file
     throw IoError(file + ": cannot be read: " + why);
@@ -310,8 +322,8 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
   FieldSeries series;
   DepthSeries depth;
   try {
-    series = read_series(spec, bag, file);
-    if (spec.grasp()) depth = read_depth(spec, bag, file);
+    series = read_series(spec, bag, file, progress);
+    if (spec.grasp()) depth = read_depth(spec, bag, file, progress);
   } catch (const rosbag::BagException& e) {
     throw DataError(file + ": damaged ROS 1 bag (" + e.what() + ")");
   }
@@ -338,6 +350,80 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
   return e;
 }
 
+template <class IO, class S>
+void stats_fields(IO& io, S& st) {
+  io.str(st.episode);
+  io.pod(st.reference_messages), io.pod(st.samples), io.pod(st.dropped_stale), io.pod(st.dropped_duplicate);
+  io.str(st.stalest_field);
+}
+
+// rosbag and cpp_common report a damaged record on the console (console_bridge)
+// before throwing ("Error: Received an invalid TCPROS header ... at line 103
+// in ./cpp_common/src/header.cpp"): two lines on stderr before the one-line
+// error that names the bag. They go to the debug log instead.
+class DebugLog : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel, const char* file, int line) override {
+    spdlog::debug("rosbag: {} ({}:{})", printable(text), file ? file : "?", line);
+  }
+};
+
+void quiet_console() {
+  static DebugLog handler;
+  console_bridge::useOutputHandler(&handler);
+}
+
+using AddBag = std::function<void(data::Episode&&, const BagImportStats&, const std::string& file)>;
+
+// librosbag_storage can segfault on a damaged bag (an index entry past its
+// chunk: Bag::readHeaderFromBuffer), so the bags are read in one forked child
+// (data/isolated_read.h) that hands back each bag's episode and statistics;
+// a crash or a hang of the child is one error line naming the bag it was
+// reading. One child for all the bags: a fork of this process and rosbag's
+// plugin loading cost about 60 ms each time.
+void read_bags(const RosSpec& spec, const std::vector<std::string>& bags, const AddBag& add) {
+  quiet_console();
+  size_t done = 0;
+  data::Episode e;
+  bool have_episode = false;
+  const bool isolated = data::read_in_child(
+      [&] { return bags[std::min(done, bags.size() - 1)]; }, "the rosbag library",
+      [&](const auto& send) {
+        int64_t messages = 0;
+        const Progress progress = [&] {
+          if (++messages % 256 == 0) send({});  // progress alone
+        };
+        for (const auto& file : bags) {
+          BagImportStats st;
+          send(data::encode_episode(read_bag(spec, file, st, progress)));
+          ByteWriter w;
+          stats_fields(w, st);
+          send(w.take());
+        }
+      },
+      [&](std::string&& part) {
+        if (part.empty()) return;
+        if (!have_episode) {
+          e = data::decode_episode(part);
+          have_episode = true;
+          return;
+        }
+        BagImportStats st;
+        ByteReader r(part);
+        stats_fields(r, st);
+        r.finish();
+        have_episode = false;
+        add(std::move(e), st, bags[done]);
+        ++done;
+      });
+  if (isolated) return;
+  for (const auto& file : bags) {
+    BagImportStats st;
+    data::Episode read = read_bag(spec, file, st, [] {});
+    add(std::move(read), st, file);
+  }
+}
+
 }  // namespace
 
 data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>& bags, std::vector<BagImportStats>* stats) {
@@ -348,9 +434,7 @@ data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>&
   ds.info.rate_hz = spec.rate_hz;
   ds.info.generator = spec.generator;
   std::vector<std::string> names;
-  for (const auto& file : bags) {
-    BagImportStats st;
-    data::Episode e = read_bag(spec, file, st);
+  read_bags(spec, bags, [&](data::Episode&& e, const BagImportStats& st, const std::string& file) {
     if (std::find(names.begin(), names.end(), e.name) != names.end())
       throw DataError(file + ": a second bag named '" + e.name + "' (episodes are named after the bag files)");
     const std::string where = file + ": episode '" + e.name + "'";
@@ -368,7 +452,7 @@ data::Dataset import_rosbag(const RosSpec& spec, const std::vector<std::string>&
     names.push_back(e.name);
     ds.episodes.push_back(std::move(e));
     if (stats) stats->push_back(st);
-  }
+  });
   spec.scenes.check_used(names, "import rosbag");
   // the spec's splits name the bags given (their file names without .bag): a spec error, as episodes.NAME
   std::set<std::string> seen;

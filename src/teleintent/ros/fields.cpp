@@ -1,6 +1,7 @@
 #include "teleintent/ros/fields.h"
 
 #include "teleintent/core/error.h"
+#include "teleintent/core/text.h"
 
 namespace teleintent::ros1 {
 
@@ -77,7 +78,7 @@ TopicDecoder::TopicDecoder(const RosSpec& spec, const std::string& topic, const 
   try {
     schema = std::make_shared<MsgSchema>(datatype, definition);
   } catch (const DecodeError& e) {
-    throw DataError(where + ": topic '" + topic + "': cannot read its message definition (" + e.what() + ")");
+    throw DataError(where + ": topic '" + topic + "': cannot read its message definition (" + printable(e.what()) + ")");
   }
   for (int i = 0; i < kNumFields; ++i) {
     const auto id = FieldId(i);
@@ -88,7 +89,7 @@ TopicDecoder::TopicDecoder(const RosSpec& spec, const std::string& topic, const 
     try {
       r = FieldReader(*schema, f.field);
     } catch (const DecodeError& e) {
-      throw DataError(where + ": spec key '" + key + "': " + e.what());
+      throw DataError(where + ": spec key '" + key + "': " + printable(e.what()));
     }
     if (r.count() >= 0 && !accepts(id, r.count()))
       throw DataError(where + ": spec key '" + key + "': '" + f.field + "' of " + datatype + " is " + r.leaf_type() +
@@ -98,7 +99,12 @@ TopicDecoder::TopicDecoder(const RosSpec& spec, const std::string& topic, const 
   }
   schema_ = schema;
   use_header_ = spec.stamp == "header" && has_header_stamp(*schema);
-  if (use_header_) stamp_ = FieldReader(*schema, "header.stamp");
+  try {
+    if (use_header_) stamp_ = FieldReader(*schema, "header.stamp");
+  } catch (const DecodeError& e) {  // a std_msgs/Header without a stamp: a damaged definition (spec key stamp: header)
+    throw DataError(where + ": topic '" + topic + "': its message definition has no usable header stamp (" +
+                    printable(e.what()) + ")");
+  }
 }
 
 double TopicDecoder::decode(const uint8_t* data, size_t size, double receipt, std::array<FieldValue, kNumFields>& out) const {
