@@ -134,6 +134,26 @@ TEST_CASE("inputs that cannot be read say why, exit 4 (not 'not an HDF5 file' or
   }
 }
 
+TEST_CASE("a trained run's checkpoint that cannot be read says why, exit 4", "[cli]") {
+  // As above: root reads a chmod 000 file, so under root predict runs as nobody.
+  TempDir t;
+  fs::permissions(t.path, fs::perms::owner_all | fs::perms::group_exec | fs::perms::others_exec);
+  const std::string file = t / "pp.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=12 --set sim.splits.test_per_group=1 --set run_folder=false --seed 3 --out " +
+                  file).status == 0);
+  const std::string run = testutil::train_tiny_target(file, t / "runs");
+  const std::string as = ::getuid() == 0 ? "setpriv --reuid=65534 --regid=65534 --clear-groups " : "";
+  const std::string predict = as + "'" + std::string(TELEINTENT_CLI) + "' predict --run " + run + " --input " + file;
+  REQUIRE(testutil::run_program(predict).status == 0);  // nobody can read the rest
+  REQUIRE_FALSE(fs::exists(run + "/best.prev.pt"));
+  fs::permissions(run + "/best.pt", fs::perms::none);
+  const auto r = testutil::run_program(predict);
+  CHECK(r.status == 4);
+  CHECK(one_line(r.err));
+  CHECK_THAT(r.err, Catch::Contains(run + "/best.pt: no loadable checkpoint (cannot be read: Permission denied, and no usable " +
+                                    run + "/best.prev.pt)"));
+}
+
 TEST_CASE("bad config keys and values exit 2 naming the key", "[cli]") {
   TempDir t;
   auto r = run_cli("simulate --set sim.episodes=abc --out " + (t / "x.h5"));
@@ -270,7 +290,7 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   CHECK(run_cli("inspect " + testutil::fixture("h5/good/pp_fixed_float64_extra.h5")).status == 0);
 }
 
-TEST_CASE("every command reads an HDF5 file in a child first: a crash of the reader is one error line", "[cli]") {
+TEST_CASE("every command reads an HDF5 file in a child: a crash of the reader is one error line", "[cli]") {
   TempDir t;
   const std::string good = testutil::fixture("h5/good/pp_vlen_float32.h5");
   auto r = run_cli("inspect " + good);

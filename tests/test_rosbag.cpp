@@ -19,6 +19,8 @@
 #include <cstring>
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "import_util.h"
 #include "ros_test_util.h"
 #include "teleintent/data/h5_store.h"
@@ -311,6 +313,15 @@ TEST_CASE("a damaged bag that crashes librosbag is one error line naming it, amo
   REQUIRE(run_cli(both + (t / "iso.h5")).status == 0);
   REQUIRE(run_cli(both + (t / "dir.h5"), TELEINTENT_SOURCE_DIR, "TELEINTENT_DIRECT_READ=1").status == 0);
   CHECK(testutil::read_file(t / "iso.h5") == testutil::read_file(t / "dir.h5"));
+  // an unreadable bag is a file problem (exit 4) through the child too; root reads a chmod 000 file, so
+  // under root the command runs as nobody (as in tests/test_cli.cpp)
+  fs::permissions(t.path, fs::perms::owner_all | fs::perms::group_exec | fs::perms::others_exec);
+  fs::permissions(t / "c.bag", fs::perms::none);
+  const std::string as = ::getuid() == 0 ? "setpriv --reuid=65534 --regid=65534 --clear-groups " : "";
+  r = testutil::run_program(as + "'" + std::string(TELEINTENT_CLI) + "' import rosbag --spec " + spec + " " + (t / "c.bag") +
+                            " --out " + (t / "locked.h5"));
+  CHECK(r.status == 4);
+  CHECK(r.err == "teleintent: error: " + (t / "c.bag") + ": cannot be read: Permission denied\n");
 }
 
 TEST_CASE("the shipped rosbag spec example loads", "[rosbag]") {

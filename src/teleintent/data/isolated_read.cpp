@@ -49,7 +49,16 @@ bool write_frame(int fd, char kind, const std::string& bytes) {
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
   g_in_child = true;
-  spdlog::set_level(spdlog::level::off);  // the parent reports what the read says
+  // The child's only output is its frames: the parent reports what the read
+  // says. A library's own lines (rospack's warnings when it cannot create
+  // its cache under ~/.ros, say) would come before the command's one error
+  // line; TELEINTENT_DIRECT_READ=1 shows them.
+  spdlog::set_level(spdlog::level::off);
+  if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) {
+    ::dup2(null, STDOUT_FILENO);
+    ::dup2(null, STDERR_FILENO);
+    ::close(null);
+  }
   int code = 0;
   std::string msg;
   try {
