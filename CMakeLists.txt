@@ -41,6 +41,9 @@ find_package(nlohmann_json 3.2 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+# minizip: the CRC-32 check of a checkpoint's zip entries before libtorch parses them (runs/checkpoint.cpp)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MINIZIP REQUIRED IMPORTED_TARGET minizip)
 
 option(TELEINTENT_SANITIZE "build with -fsanitize=address,undefined (scripts/sanitize.sh)" OFF)
 

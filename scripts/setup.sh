@@ -18,6 +18,7 @@ PKGS=(
   build-essential cmake pkg-config ccache git
   libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
   libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libfmt-dev catch2 libyaml-cpp-dev nlohmann-json3-dev
+  libminizip-dev
   gnuplot-nox time
   # ROS 1 (import rosbag, the teleintent_ros node and its roscore test)
   libroscpp-dev librosbag-storage-dev libconsole-bridge-dev libtopic-tools-dev libstd-msgs-dev libgeometry-msgs-dev

@@ -372,6 +372,31 @@ TEST_CASE("a checkpoint carries a payload checksum; an edited one is refused, an
         sum_of([](auto& ar) { ar.write("x", c10::IValue(int64_t{1})); }));
 }
 
+TEST_CASE("a checkpoint with a damaged byte fails its zip CRC check before libtorch parses it", "[train]") {
+  TempDir t;
+  const std::string p = t / "best.pt";
+  runs::save_checkpoint(p, [](torch::serialize::OutputArchive& ar) {
+    ar.write("kind", c10::IValue(std::string("beta_lstm")));
+    ar.write("w", torch::full({64}, 0.5f));  // 0x3f000000 repeated: a run of bytes to damage
+  });
+  auto load = [&] { return runs::load_checkpoint(p, [](torch::serialize::InputArchive&) {}); };
+  CHECK(load() == p);
+  const std::string clean = testutil::read_file(p);
+  const std::string run(std::string("\x00\x00\x00\x3f\x00\x00\x00\x3f", 8));
+  const size_t at = clean.find(run);
+  REQUIRE(at != std::string::npos);
+  std::string bytes = clean;
+  bytes[at + 3] = '\x3e';  // one weight 0.5 -> 0.125: still a well-formed archive
+  testutil::write_file(p, bytes);
+  CHECK_THROWS_WITH(load(), Catch::Contains(p + ": no loadable checkpoint (corrupt: zip entry '") &&
+                                Catch::Contains("/data/0' fails its CRC-32 check (damaged bytes), and no usable"));
+  // the central directory cut off: not a zip for minizip, and libtorch's reader refuses it in words
+  testutil::write_file(p, clean.substr(0, clean.size() - 30));
+  CHECK_THROWS_WITH(load(), Catch::Contains("no loadable checkpoint (corrupt: "));
+  testutil::write_file(p, clean);
+  CHECK(load() == p);
+}
+
 TEST_CASE("a checkpoint's identity: config hash and architecture signature", "[train]") {
   models::BetaLstm m(models::BetaLstmOptions(7).hidden(8).dense1(8).dense2(4));
   const std::string sig = runs::module_signature(*m);

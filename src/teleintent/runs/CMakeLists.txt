@@ -4,5 +4,5 @@
 add_library(teleintent_runs checkpoint.cpp target_data.cpp target_batches.cpp beta_seq_run.cpp model_kinds.cpp blended_run.cpp
   autoencoder_run.cpp mdn_run.cpp)
 target_link_libraries(teleintent_runs PUBLIC teleintent_models teleintent_dist teleintent_baselines teleintent_data
-  teleintent_core torch)
+  teleintent_core torch PRIVATE PkgConfig::MINIZIP)
 target_precompile_headers(teleintent_runs REUSE_FROM teleintent_torch_pch)

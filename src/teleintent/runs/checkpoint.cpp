@@ -1,6 +1,7 @@
 #include "teleintent/runs/checkpoint.h"
 
 #include <fcntl.h>
+#include <unzip.h>  // minizip
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -17,6 +18,7 @@
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/signals.h"
+#include "teleintent/core/text.h"
 
 namespace fs = std::filesystem;
 
@@ -215,6 +217,40 @@ void warn_other_rate(const std::string& run_dir, double trained_hz, const std::s
                  data, data_hz, run_dir, trained_hz);
 }
 
+namespace {
+// libtorch's archive reader checks no CRC, and a few damaged bytes in a
+// checkpoint's TorchScript type annotations send its type parser into a
+// recursion that overflows the stack (a segfault of the command; found by
+// scripts/damage_search.py, docs/safety.md). So every zip entry is read once
+// through minizip, which checks its CRC-32, before libtorch parses any.
+// "" when all entries check, or when the file is no zip at all (libtorch's
+// reader then says so, in the words below).
+std::string zip_damage(const std::string& path) {
+  unzFile z = unzOpen64(path.c_str());
+  if (!z) return "";
+  std::string bad;
+  std::vector<char> buf(1 << 16);
+  int r = unzGoToFirstFile(z);
+  for (; r == UNZ_OK && bad.empty(); r = unzGoToNextFile(z)) {
+    char name[512] = {};
+    unz_file_info64 info{};
+    if (unzGetCurrentFileInfo64(z, &info, name, sizeof name, nullptr, 0, nullptr, 0) != UNZ_OK ||
+        unzOpenCurrentFile(z) != UNZ_OK) {
+      bad = "a damaged zip entry after '" + printable(name) + "'";
+      break;
+    }
+    int n = 0;
+    while ((n = unzReadCurrentFile(z, buf.data(), unsigned(buf.size()))) > 0) {
+    }
+    const int closed = unzCloseCurrentFile(z);
+    if (n < 0 || closed != UNZ_OK) bad = "zip entry '" + printable(name) + "' fails its CRC-32 check";
+  }
+  if (bad.empty() && r != UNZ_END_OF_LIST_OF_FILE) bad = "a damaged zip directory";
+  unzClose(z);
+  return bad;
+}
+}  // namespace
+
 std::string load_checkpoint(const std::string& path, const ArchiveReader& read) {
   std::string first_error;
   for (const std::string& candidate : {path, prev_path(path)}) {
@@ -230,6 +266,10 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
     }
     if (const auto why = read_problem(candidate); !why.empty()) {
       if (first_error.empty()) first_error = "cannot be read: " + why;
+      continue;
+    }
+    if (const auto why = zip_damage(candidate); !why.empty()) {
+      if (first_error.empty()) first_error = "corrupt: " + why + " (damaged bytes)";
       continue;
     }
     try {
