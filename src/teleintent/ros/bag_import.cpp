@@ -61,7 +61,9 @@ DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string&
         file + ": topic '" + printable(m.getTopic()) + "' message at " + std::to_string(m.getTime().toSec()) + " s";
     if (m.getTopic() == dt.camera_info) {
       const auto info = m.instantiate<sensor_msgs::CameraInfo>();
-      if (!info) throw DataError(where + ": expected sensor_msgs/CameraInfo (spec key depth.camera_info), got " + printable(m.getDataType()));
+      if (!info)
+        throw DataError(where + ": expected sensor_msgs/CameraInfo (spec key depth.camera_info), got " +
+                        printable(m.getDataType()));
       if (!d.has_info) {
         std::array<double, 9> K{};
         for (int i = 0; i < 9; ++i) K[size_t(i)] = info->K[size_t(i)];
@@ -72,7 +74,8 @@ DepthSeries read_depth(const RosSpec& spec, rosbag::Bag& bag, const std::string&
       continue;
     }
     const auto img = m.instantiate<sensor_msgs::Image>();
-    if (!img) throw DataError(where + ": expected sensor_msgs/Image (spec key depth.image), got " + printable(m.getDataType()));
+    if (!img)
+      throw DataError(where + ": expected sensor_msgs/Image (spec key depth.image), got " + printable(m.getDataType()));
     if (width < 0) width = int(img->width), height = int(img->height);
     if (int(img->width) != width || int(img->height) != height)
       throw DataError(where + ": " + std::to_string(img->width) + "x" + std::to_string(img->height) +
@@ -317,7 +320,7 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
   try {
     bag.open(file, rosbag::bagmode::Read);
   } catch (const rosbag::BagException& e) {
-    throw DataError(file + ": not a readable ROS 1 bag (" + e.what() + ")");
+    throw DataError(file + ": not a readable ROS 1 bag (" + printable(e.what()) + ")");
   }
   FieldSeries series;
   DepthSeries depth;
@@ -325,7 +328,7 @@ data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportSt
     series = read_series(spec, bag, file, progress);
     if (spec.grasp()) depth = read_depth(spec, bag, file, progress);
   } catch (const rosbag::BagException& e) {
-    throw DataError(file + ": damaged ROS 1 bag (" + e.what() + ")");
+    throw DataError(file + ": damaged ROS 1 bag (" + printable(e.what()) + ")");
   }
   data::Episode e;
   e.name = fs::path(file).stem().string();
