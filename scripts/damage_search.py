@@ -10,7 +10,8 @@ argument vector (no shell), with `{}` replaced by the copy's path; a copy that
 runs past S seconds (default 20) counts as `hang`. With --direct the command
 runs with TELEINTENT_DIRECT_READ=1, so the file is read in the process itself
 (as before the isolated reader: docs/safety.md). Prints the count of each exit
-status and the seeds of every status other than 0-4 (a signal is 128 + N, as
+status and the seeds of every status other than 0, 2, 3 and 4 (1 is an
+unexpected error, not a bad-input status; a signal is 128 + N, as
 a shell reports it), one line each. Copies are written to a temporary folder
 and removed.
 
@@ -71,7 +72,7 @@ def main():
             except subprocess.TimeoutExpired:
                 status = "hang"
             counts[status] += 1
-            if status not in ("0", "1", "2", "3", "4"):
+            if status not in ("0", "2", "3", "4"):  # 1: an unexpected error, not a bad-input status
                 odd[status].append(seed)
             os.remove(path)
     print(f"{a.file}: {a.seeds} seeds, {a.bytes} bytes each in [0, {span})" + (", direct read" if a.direct else ""))

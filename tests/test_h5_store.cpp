@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <tuple>
 
 #include "teleintent/core/error.h"
 #include "teleintent/data/episode_codec.h"
@@ -346,4 +347,27 @@ TEST_CASE("the isolated reader's episode encoding refuses bytes that are not one
   data::decode_header(data::encode_header(small_pick_place(6).info, small_pick_place(6).splits), info, splits);
   CHECK(splits.test == small_pick_place(6).splits.test);
   CHECK_THROWS_WITH(data::decode_header("abc", info, splits), Catch::Contains("malformed"));
+}
+
+TEST_CASE("a damaged shape that asks for more memory than there is names the dataset and the shape", "[h5]") {
+  // One byte of the good fixture each (found with scripts/damage_search.py, seeds 121 and 149): it was
+  // 'teleintent: error: std::bad_alloc', exit 1, naming neither the file nor the dataset.
+  TempDir t;
+  const std::string clean = testutil::read_file(testutil::fixture("h5/good/pp_vlen_float32.h5"));
+  REQUIRE(clean.size() == 42824);
+  const std::vector<std::tuple<size_t, char, std::string>> cases{
+      {40270, '\x5a', "splits: dataset 'val': its shape (25332747903959041,) is beyond this machine's memory"},
+      {26220, '\x14', "dataset 'scene/obstacles': its shape (85899345920, 5) is beyond this machine's memory"}};
+  for (const auto& [at, byte, says] : cases) {
+    INFO(at);
+    std::string bytes = clean;
+    REQUIRE(bytes[at] == '\0');
+    bytes[at] = byte;
+    const std::string p = t / "damaged.h5";
+    testutil::write_file(p, bytes);
+    CHECK_THROWS_AS(data::read_dataset(p), DataError);
+    CHECK_THROWS_WITH(data::read_dataset(p), Catch::StartsWith(p + ": ") && Catch::Contains(says));
+    DirectRead d;
+    CHECK_THROWS_WITH(data::read_dataset(p), Catch::StartsWith(p + ": ") && Catch::Contains(says));
+  }
 }

@@ -7,11 +7,14 @@
 
 #include <atomic>
 #include <cstdio>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <new>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/parallel.h"
@@ -26,6 +29,11 @@ namespace teleintent::data {
 namespace {
 
 constexpr const char* kHdf5 = "the HDF5 library";  // for the isolated reader's messages
+// A dataset's shape read from a damaged file (2^40 split names, say) asks
+// for more memory than there is: std::bad_alloc, or std::length_error past a
+// vector's max_size, which named neither the file nor the cause.
+constexpr const char* kTooLarge =
+    "a dataset's size in the file is beyond this machine's memory (a damaged shape, or data larger than memory)";
 
 // HDF5 prints its own error stacks to stderr by default; our messages replace them.
 struct SilenceHdf5 {
@@ -125,9 +133,17 @@ void check_shape(const Opened& o, const std::vector<int64_t>& expected, const st
   fail_ds(where, path, "expected shape " + e + ", got " + dims_str(o.dims));
 }
 
+// The element count of a shape; SIZE_MAX when the product overflows (a
+// damaged or hostile shape: a wrapped count would size the buffer that
+// libhdf5 then writes the whole selection into).
 size_t count(const std::vector<hsize_t>& d) {
+  for (auto x : d)
+    if (x == 0) return 0;
   size_t n = 1;
-  for (auto x : d) n *= x;
+  for (auto x : d) {
+    if (n > SIZE_MAX / x) return SIZE_MAX;
+    n *= size_t(x);
+  }
   return n;
 }
 
@@ -151,9 +167,23 @@ std::string missing_filter(const H5::DataSet& ds) {
   return missing;
 }
 
+// `v` sized to n elements for dataset `path`; a shape from a damaged file that
+// asks for more than memory holds is an error naming the dataset and shape.
+template <class V>
+void size_for(V& v, size_t n, const Opened& o, const std::string& where, const std::string& path) {
+  try {
+    v.resize(n);
+  } catch (const std::bad_alloc&) {
+    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
+  } catch (const std::length_error&) {
+    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
+  }
+}
+
 template <class T>
 std::vector<T> read_as(const Opened& o, const H5::PredType& mem, const std::string& where, const std::string& path) {
-  std::vector<T> out(count(o.dims));
+  std::vector<T> out;
+  size_for(out, count(o.dims), o, where, path);
   if (out.empty()) return out;
   try {
     o.ds.read(out.data(), mem);
@@ -271,14 +301,16 @@ std::vector<std::string> read_string_list(const H5::Group& g, const std::string&
   try {
     H5::StrType t = o.ds.getStrType();
     if (t.isVariableStr()) {
-      std::vector<char*> buf(n, nullptr);
+      std::vector<char*> buf;
+      size_for(buf, n, o, where, path);
       o.ds.read(buf.data(), t);
       for (char* c : buf) out.emplace_back(c ? c : "");
       H5::DataSpace sp = o.ds.getSpace();
       H5Dvlen_reclaim(t.getId(), sp.getId(), H5P_DEFAULT, buf.data());
     } else {
       const size_t len = t.getSize();
-      std::vector<char> buf(n * len);
+      std::vector<char> buf;
+      size_for(buf, len != 0 && n > SIZE_MAX / len ? SIZE_MAX : n * len, o, where, path);
       o.ds.read(buf.data(), t);
       for (size_t i = 0; i < n; ++i) {
         std::string s(buf.data() + i * len, len);
@@ -356,6 +388,10 @@ EpisodeReader::EpisodeReader(const std::string& path, bool isolate) : path_(path
     }
   } catch (const H5::Exception& e) {
     throw DataError(path + ": corrupt file structure (" + e.getDetailMsg() + ")");
+  } catch (const std::bad_alloc&) {
+    throw DataError(path + ": " + kTooLarge);
+  } catch (const std::length_error&) {
+    throw DataError(path + ": " + kTooLarge);
   }
 }
 
@@ -434,6 +470,10 @@ Episode EpisodeReader::read(const std::string& name, bool with_images) const {
     }
   } catch (const H5::Exception& e) {
     throw DataError(where + ": corrupt episode (" + e.getDetailMsg() + ")");
+  } catch (const std::bad_alloc&) {
+    throw DataError(where + ": " + kTooLarge);
+  } catch (const std::length_error&) {
+    throw DataError(where + ": " + kTooLarge);
   }
   validate_episode(ep, info_.scenario, where);
   return ep;

@@ -158,7 +158,10 @@ void report(const std::string& path, const std::string& library, bool ended, int
   if (code == kExitData) throw DataError(msg);
   if (code == kExitIo) throw IoError(msg);
   if (code == kExitUsage) throw ConfigError(msg);
-  if (code != 0) throw Error(msg.empty() ? path + ": the isolated reader failed" : msg, code);
+  if (code == 0) return;
+  if (msg.empty()) throw Error(path + ": the isolated reader failed", code);
+  // an error of another kind (a library's std::exception) names the file too
+  throw Error(msg.rfind(path + ":", 0) == 0 ? msg : path + ": " + msg, code);
 }
 }  // namespace
 
