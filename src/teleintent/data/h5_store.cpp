@@ -167,10 +167,24 @@ std::string missing_filter(const H5::DataSet& ds) {
   return missing;
 }
 
+// This machine's physical memory in bytes (0: unknown).
+size_t physical_memory() {
+  static const size_t bytes = [] {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && page > 0 ? size_t(pages) * size_t(page) : size_t{0};
+  }();
+  return bytes;
+}
+
 // `v` sized to n elements for dataset `path`; a shape from a damaged file that
-// asks for more than memory holds is an error naming the dataset and shape.
+// asks for more than this machine's memory is an error naming the dataset and
+// the shape, checked before allocating: an allocator need not throw (ASan's
+// aborts, and overcommit may hand out what cannot be filled).
 template <class V>
 void size_for(V& v, size_t n, const Opened& o, const std::string& where, const std::string& path) {
+  const size_t elem = sizeof(typename V::value_type), mem = physical_memory();
+  if (mem > 0 && n > mem / elem)
+    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
   try {
     v.resize(n);
   } catch (const std::bad_alloc&) {
