@@ -182,15 +182,15 @@ size_t physical_memory() {
 // aborts, and overcommit may hand out what cannot be filled).
 template <class V>
 void size_for(V& v, size_t n, const Opened& o, const std::string& where, const std::string& path) {
+  const std::string too_large = "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)";
   const size_t elem = sizeof(typename V::value_type), mem = physical_memory();
-  if (mem > 0 && n > mem / elem)
-    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
+  if (mem > 0 && n > mem / elem) fail_ds(where, path, too_large);
   try {
     v.resize(n);
   } catch (const std::bad_alloc&) {
-    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
+    fail_ds(where, path, too_large);
   } catch (const std::length_error&) {
-    fail_ds(where, path, "its shape " + dims_str(o.dims) + " is beyond this machine's memory (a damaged shape?)");
+    fail_ds(where, path, too_large);
   }
 }
 
@@ -501,7 +501,7 @@ std::vector<Episode> EpisodeReader::read_all(bool with_images) const {
 }
 
 // The child reads the file and hands back what it read (data/episode_codec.h),
-// so the parent reads it once, in the child.
+// so the file is read once, in the child.
 Dataset read_dataset(const std::string& path, bool with_images) {
   Dataset ds;
   bool have_header = false;

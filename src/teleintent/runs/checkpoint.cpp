@@ -1,9 +1,9 @@
 #include "teleintent/runs/checkpoint.h"
 
 #include <fcntl.h>
-#include <unzip.h>  // minizip
 #include <spdlog/spdlog.h>
 #include <unistd.h>
+#include <unzip.h>  // minizip
 
 #include <algorithm>
 #include <cerrno>
