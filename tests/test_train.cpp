@@ -382,6 +382,9 @@ TEST_CASE("a checkpoint with a damaged byte fails its zip CRC check before libto
   auto load = [&] { return runs::load_checkpoint(p, [](torch::serialize::InputArchive&) {}); };
   CHECK(load() == p);
   const std::string clean = testutil::read_file(p);
+  // the zip folder is PyTorch's "archive", not the temporary file's name
+  CHECK(clean.find("archive/data/0") != std::string::npos);
+  CHECK(clean.find(".best.pt") == std::string::npos);
   const std::string run(std::string("\x00\x00\x00\x3f\x00\x00\x00\x3f", 8));
   const size_t at = clean.find(run);
   REQUIRE(at != std::string::npos);
@@ -389,7 +392,7 @@ TEST_CASE("a checkpoint with a damaged byte fails its zip CRC check before libto
   bytes[at + 3] = '\x3e';  // one weight 0.5 -> 0.125: still a well-formed archive
   testutil::write_file(p, bytes);
   CHECK_THROWS_WITH(load(), Catch::Contains(p + ": no loadable checkpoint (corrupt: zip entry '") &&
-                                Catch::Contains("/data/0' fails its CRC-32 check (damaged bytes), and no usable"));
+                                Catch::Contains("archive/data/0' fails its CRC-32 check (damaged bytes), and no usable"));
   // the central directory cut off: not a zip for minizip, and libtorch's reader refuses it in words
   testutil::write_file(p, clean.substr(0, clean.size() - 30));
   CHECK_THROWS_WITH(load(), Catch::Contains("no loadable checkpoint (corrupt: "));

@@ -34,12 +34,9 @@ void check_output_writable(const std::string& path) {
     throw IoError(path + ": its folder " + dir + " does not exist or is not writable");
 }
 
-void write_file_atomic(const std::string& path, const std::string& contents) {
-  check_output_path(path);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const TempFileGuard guard(tmp);
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw IoError(path + ": cannot create temporary file: " + std::strerror(errno));
+void write_file_synced(const std::string& path, const std::string& contents, const std::string& name) {
+  int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw IoError(name + ": cannot create temporary file: " + std::strerror(errno));
   size_t off = 0;
   while (off < contents.size()) {
     ssize_t n = ::write(fd, contents.data() + off, contents.size() - off);
@@ -47,16 +44,29 @@ void write_file_atomic(const std::string& path, const std::string& contents) {
       if (errno == EINTR) continue;
       const std::string msg = std::strerror(errno);
       ::close(fd);
-      ::unlink(tmp.c_str());
-      throw IoError(path + ": write failed: " + msg);
+      ::unlink(path.c_str());
+      throw IoError(name + ": write failed: " + msg);
     }
     off += static_cast<size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+  if (::fsync(fd) != 0) {
     const std::string msg = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw IoError(path + ": fsync/close failed: " + msg);
+    ::close(fd);
+    ::unlink(path.c_str());
+    throw IoError(name + ": fsync failed: " + msg);
   }
+  if (::close(fd) != 0) {
+    const std::string msg = std::strerror(errno);
+    ::unlink(path.c_str());
+    throw IoError(name + ": close failed: " + msg);
+  }
+}
+
+void write_file_atomic(const std::string& path, const std::string& contents) {
+  check_output_path(path);
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const TempFileGuard guard(tmp);
+  write_file_synced(tmp, contents, path);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const std::string msg = std::strerror(errno);
     ::unlink(tmp.c_str());

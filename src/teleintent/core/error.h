@@ -56,6 +56,10 @@ auto with_file(const std::string& file, F&& f) -> decltype(f()) {
   }
 }
 
+// Writes `contents` to `path` (created or truncated), fsyncs and closes it,
+// each step checked; on failure `path` is removed and IoError names `name`
+// (the final file whose temporary `path` is). The step before a rename.
+void write_file_synced(const std::string& path, const std::string& contents, const std::string& name);
 // Writes `contents` to `path` atomically: a temporary file in the same folder,
 // fsync, rename. An existing file at `path` survives any failure.
 void write_file_atomic(const std::string& path, const std::string& contents);

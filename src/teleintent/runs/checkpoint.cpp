@@ -169,14 +169,19 @@ void write_verified(torch::serialize::OutputArchive& ar, const std::string& tmp,
     torch::serialize::InputArchive back;
     back.load_from(bytes.data(), bytes.size());
     ar.write(kChecksumKey, c10::IValue(archive_checksum(back)));
-    ar.save_to(tmp);
-    fsync_file(tmp);
+    // Serialised through a stream, not save_to(tmp): libtorch names a file
+    // archive's zip folder after the file, which would be ".best.pt" (the
+    // temporary name); a stream's folder is "archive", as PyTorch's own.
+    std::ostringstream out;
+    ar.save_to(out);
+    write_file_synced(tmp, out.str(), path);
     torch::serialize::InputArchive written;  // what reached the disk, before it replaces anything
     written.load_from(tmp);
     verify_checksum(written, tmp);
   } catch (const std::exception& e) {
     std::error_code ec;
     fs::remove(tmp, ec);
+    if (const auto* io = dynamic_cast<const IoError*>(&e)) throw *io;  // "PATH: write failed: ...", from write_file_synced
     const auto* c10e = dynamic_cast<const c10::Error*>(&e);
     throw IoError(path + ": cannot write checkpoint: " + (c10e ? c10e->what_without_backtrace() : e.what()));
   }
