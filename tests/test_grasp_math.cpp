@@ -446,6 +446,22 @@ TEST_CASE("frame windows index the stored frames with the configured stride", "[
   // window 3 of episode 0 ends at frame 9: its first frame is frame 3
   CHECK(b.x[1][0][0][50][50].item<float>() == Approx(g.depth[3 * 10000 + 50 * 100 + 50] / 2000.0));
   CHECK(b.y[1][6][0][50][50].item<float>() == g.mask[9 * 10000 + 50 * 100 + 50]);
+  CHECK(runs::common_frame_size(eps) == 100);
+  // an episode with frames of another size is named, before a batch would overrun its rows
+  data::Episode small = ds.episodes[1];
+  small.grasp.height = small.grasp.width = 50;
+  small.grasp.depth.resize(size_t(small.num_samples()) * 2500);
+  small.grasp.mask.resize(size_t(small.num_samples()) * 2500);
+  const std::vector<const data::Episode*> mixed{&ds.episodes[0], &small};
+  CHECK_THROWS_WITH(runs::common_frame_size(mixed),
+                    Catch::Contains("episode '" + small.name + "': depth frames of 50x50, expected 100x100 as episode '" +
+                                    ds.episodes[0].name + "'"));
+  const int64_t across[2] = {0, eps[0]->num_samples() - 6};  // the first window of each episode
+  CHECK(w1[across[1]].episode == 1);
+  CHECK_THROWS_WITH(runs::make_frame_batch(mixed, w1, across, 2, 7, depth_in), Catch::Contains("in a batch of 100x100"));
+  small.grasp.width = 200;  // not square
+  small.grasp.depth.resize(size_t(small.num_samples()) * 10000);
+  CHECK_THROWS_WITH(runs::common_frame_size({&small}), Catch::Contains("depth frames of 50x200, expected 50x50"));
 }
 
 TEST_CASE("LSTM-MDN inputs: frozen-encoder latents per window end, hand features, normalised targets", "[grasp_math]") {

@@ -282,7 +282,9 @@ int train_autoencoder(const runs::AutoencoderRunConfig& cfg, const std::string& 
     throw DataError(cfg.data.file + ": needs non-empty train and val splits");
   const std::string dir = open_run(cfg.common, yaml, resume);
   const auto tr = runs::pick(ds, ds.splits.train), va = runs::pick(ds, ds.splits.val);
-  const int64_t image = ds.episodes[0].grasp.height;
+  std::vector<const data::Episode*> both(tr);
+  both.insert(both.end(), va.begin(), va.end());
+  const int64_t image = with_file(cfg.data.file, [&] { return runs::common_frame_size(both); });
   spdlog::info("autoencoder on {}: {} train / {} val episodes, windows of {} frames every {}, {}x{} images, loss {}",
                cfg.data.file, tr.size(), va.size(), cfg.data.window, cfg.data.stride, image, image, cfg.model.loss);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));

@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include "teleintent/core/config.h"
+#include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/rng.h"
 
@@ -40,6 +41,17 @@ void FrameInput::operator()(const uint16_t* depth, float* out) const {
   }
 }
 
+int64_t common_frame_size(const std::vector<const data::Episode*>& eps) {
+  if (eps.empty()) throw DataError("no episodes to take the depth frame size from");
+  const int64_t n = eps[0]->grasp.height;
+  for (const auto* e : eps)
+    if (e->grasp.height != n || e->grasp.width != n)
+      throw DataError("episode '" + e->name + "': depth frames of " + std::to_string(e->grasp.height) + "x" +
+                      std::to_string(e->grasp.width) + ", expected " + std::to_string(n) + "x" + std::to_string(n) +
+                      " as episode '" + eps[0]->name + "' (the autoencoder takes square frames of one size)");
+  return n;
+}
+
 FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const std::vector<FrameWindow>& w,
                             const int64_t* idx, int64_t n, int window, const FrameDataConfig& input, int targets) {
   const auto& g0 = eps[0]->grasp;
@@ -56,6 +68,10 @@ FrameBatch make_frame_batch(const std::vector<const data::Episode*>& eps, const 
   for (int64_t i = 0; i < n; ++i) {
     const FrameWindow& fw = w[idx[i]];
     const auto& g = eps[fw.episode]->grasp;
+    // a backstop for common_frame_size: another size would overrun the batch's rows
+    if (g.height != H || g.width != W)
+      throw DataError("episode '" + eps[fw.episode]->name + "': depth frames of " + std::to_string(g.height) + "x" +
+                      std::to_string(g.width) + " in a batch of " + std::to_string(H) + "x" + std::to_string(W));
     if (fw.episode != in_episode) in = FrameInput(input, data::grasp_camera(*eps[fw.episode])), in_episode = fw.episode;
     for (int s = 0; s < window; ++s) {
       const int64_t f = fw.end - (window - 1) + s;

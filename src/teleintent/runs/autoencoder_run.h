@@ -121,6 +121,12 @@ class FrameInput {
   std::vector<float> table_mm_;
 };
 
+// The side of the square depth frames that every episode of `eps` shares:
+// the autoencoder is built for one size, and a batch holds frames of one size.
+// DataError naming the first episode whose frames differ from the first's or
+// are not square.
+int64_t common_frame_size(const std::vector<const data::Episode*>& eps);
+
 struct FrameBatch {
   torch::Tensor x;  // (B, S, 1, H, W): the window's frames
   torch::Tensor y;  // (B, T, 1, H, W): the masks of the window's last T frames (T = S unless asked for fewer)
