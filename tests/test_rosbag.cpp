@@ -112,6 +112,16 @@ TEST_CASE("the message decoder reads nested, array and constant-bearing definiti
   CHECK_THROWS_WITH(ros1::FieldReader(schema, "hands[1].yaw").read(msg.data(), msg.size() - 4, out),
                     Catch::Contains("message too short"));
   CHECK_THROWS_WITH(ros1::MsgSchema("a/B", "Unknown thing\n"), Catch::Contains("does not carry"));
+  // Nested fixed arrays whose product would wrap a position (2^24 x 2^24 bytes)
+  // are refused with the definition; an element count from the data that
+  // passes the end is "too short", not a read before the buffer.
+  const std::string u1 = "================\nMSG: p/U1\nuint8[16777216] a\n";
+  CHECK_THROWS_WITH(ros1::MsgSchema("p/R", "p/U2[] t\nfloat64 x\n================\nMSG: p/U2\np/U1[16777216] a\n" + u1),
+                    Catch::Contains("message type p/U2: a fixed size of more than 2^32 bytes (field 'a'"));
+  const ros1::MsgSchema big("p/R", "p/U1[] t\nfloat64 x\n" + u1);
+  const std::vector<uint8_t> count_2_31{0, 0, 0, 0x80, 1, 2, 3, 4, 5, 6, 7, 8};
+  CHECK_THROWS_WITH(ros1::FieldReader(big, "x").read(count_2_31.data(), count_2_31.size(), out),
+                    Catch::Contains("message too short: a field of 36028797018963968 bytes at byte 4 runs past its 12"));
   // geometry_msgs from the compiled-in definition: a quaternion leaf gives 4 values.
   const ros1::MsgSchema ps("geometry_msgs/PoseStamped",
                           ::ros::message_traits::Definition<geometry_msgs::PoseStamped>::value());

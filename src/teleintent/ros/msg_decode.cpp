@@ -21,6 +21,11 @@ int parse_count(const std::string& digits, const std::string& what) {
   return v;
 }
 
+// The largest fixed message size accepted: 2^32 bytes, more than a ROS 1
+// message (its length is a uint32) can hold. It bounds the products of
+// nested array counts (each up to 2^24) that the decoder adds to positions.
+constexpr int64_t kMaxFixedSize = int64_t{1} << 32;
+
 // Size of a primitive in bytes; 0 for string; -1 when `t` is not a primitive.
 int primitive_size(const std::string& t) {
   if (t == "bool" || t == "int8" || t == "uint8" || t == "byte" || t == "char") return 1;
@@ -72,6 +77,16 @@ double primitive_value(const std::string& t, const uint8_t* d, size_t size, size
   throw DecodeError("type " + t + " is not numeric");
 }
 
+// pos += bytes, refused when that would pass the message's end: counts and
+// element sizes come from the data and the definition, and their product must
+// not wrap pos around to pass the bounds check of load().
+void advance(size_t& pos, uint64_t bytes, size_t size) {
+  if (pos > size || bytes > size - pos)
+    throw DecodeError("message too short: a field of " + std::to_string(bytes) + " bytes at byte " + std::to_string(pos) +
+                      " runs past its " + std::to_string(size));
+  pos += size_t(bytes);
+}
+
 bool numeric(const MsgField& f) { return f.msg == nullptr && f.prim_size > 0; }
 
 uint32_t array_length(const MsgField& f, const uint8_t* d, size_t size, size_t& pos) {
@@ -85,8 +100,8 @@ void skip_message(const MsgType& t, const uint8_t* d, size_t size, size_t& pos);
 
 void skip_element(const MsgField& f, const uint8_t* d, size_t size, size_t& pos) {
   if (f.msg) return skip_message(*f.msg, d, size, pos);
-  if (f.prim_size == 0) pos += 4 + load<uint32_t>(d, size, pos);
-  else pos += size_t(f.prim_size);
+  if (f.prim_size == 0) advance(pos, 4 + uint64_t(load<uint32_t>(d, size, pos)), size);
+  else advance(pos, uint64_t(f.prim_size), size);
 }
 
 int64_t element_fixed_size(const MsgField& f) {
@@ -99,7 +114,7 @@ void skip_field(const MsgField& f, const uint8_t* d, size_t size, size_t& pos) {
   const uint32_t n = array_length(f, d, size, pos);
   const int64_t es = element_fixed_size(f);
   if (es >= 0) {
-    pos += size_t(es) * n;
+    advance(pos, uint64_t(es) * n, size);  // es <= kMaxFixedSize = 2^32, n < 2^32: no wrap
     return;
   }
   for (uint32_t i = 0; i < n; ++i) skip_element(f, d, size, pos);
@@ -107,7 +122,7 @@ void skip_field(const MsgField& f, const uint8_t* d, size_t size, size_t& pos) {
 
 void skip_message(const MsgType& t, const uint8_t* d, size_t size, size_t& pos) {
   if (t.fixed_size >= 0) {
-    pos += size_t(t.fixed_size);
+    advance(pos, uint64_t(t.fixed_size), size);
     return;
   }
   for (const auto& f : t.fields) skip_field(f, d, size, pos);
@@ -193,7 +208,11 @@ MsgSchema::MsgSchema(const std::string& datatype, const std::string& definition)
         fixed = -1;
         break;
       }
-      fixed += es * (f.array >= 0 ? f.array : 1);
+      const int64_t count = f.array >= 0 ? f.array : 1;
+      if (es > 0 && count > (kMaxFixedSize - fixed) / es)
+        throw DecodeError("message type " + name + ": a fixed size of more than 2^32 bytes (field '" + f.name +
+                          "'; a damaged or hostile definition)");
+      fixed += es * count;
     }
     t->fixed_size = fixed;
     const MsgType* p = t.get();
@@ -281,7 +300,7 @@ void FieldReader::read(const uint8_t* d, size_t size, std::vector<double>& out) 
         throw DecodeError("field '" + f.name + "' has " + std::to_string(n) + " elements, index " + std::to_string(st.index) +
                           " asked for");
       const int64_t es = element_fixed_size(f);
-      if (es >= 0) pos += size_t(es) * size_t(st.index);
+      if (es >= 0) advance(pos, uint64_t(es) * uint64_t(st.index), size);
       else
         for (int i = 0; i < st.index; ++i) skip_element(f, d, size, pos);
       if (f.msg) leaf_msg = f.msg;
