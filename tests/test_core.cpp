@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 #include <malloc.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -273,6 +274,29 @@ TEST_CASE("external programs get their arguments as they are, without a shell", 
   testutil::TempDir t;
   o.cwd = t.path.string();
   CHECK(run_process({"pwd"}, o).out == std::filesystem::canonical(t.path).string() + "\n");
+}
+
+TEST_CASE("a plot reaches NAME.png only complete; a failed render keeps the old one and leaves no temporary", "[core]") {
+  REQUIRE(plot::gnuplot_available());  // scripts/setup.sh installs it
+  TempDir t;
+  auto files = [&] {
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(t.path)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  };
+  const std::string head = "set terminal pngcairo size 200,100\nset output 'fig.png'\n";
+  plot::render(t.path.string(), "fig", head + "plot x\n");
+  CHECK(files() == std::vector<std::string>{"fig.gp", "fig.png"});
+  const std::string png = testutil::read_file(t / "fig.png");
+  CHECK(png.substr(1, 3) == "PNG");
+  CHECK(testutil::read_file(t / "fig.gp") == head + "plot x\n");  // the kept script names fig.png, for a re-render
+  // gnuplot fails after it has opened its output: fig.png is the previous one
+  CHECK_THROWS_WITH(plot::render(t.path.string(), "fig", head + "plot x\nplot no_such_function(x)\n"),
+                    Catch::Contains(t / "fig.gp") && Catch::Contains("gnuplot failed (see"));
+  CHECK(testutil::read_file(t / "fig.png") == png);
+  CHECK(files() == std::vector<std::string>{"fig.gp", "fig.gp.log", "fig.png"});
+  CHECK_THROWS_AS(plot::render(t.path.string(), "other", head + "plot x\n"), std::logic_error);  // writes no other.png
 }
 
 TEST_CASE("names from data become safe file names and gnuplot text", "[core]") {

@@ -34,6 +34,22 @@ void check_output_writable(const std::string& path) {
     throw IoError(path + ": its folder " + dir + " does not exist or is not writable");
 }
 
+void fsync_file(const std::string& path, const std::string& name) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(name + ": cannot open " + path + " for fsync: " + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw IoError(name + ": fsync failed: " + std::strerror(err));
+}
+
+void fsync_folder(const std::string& dir) {
+  const int fd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+
 void write_file_synced(const std::string& path, const std::string& contents, const std::string& name) {
   int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw IoError(name + ": cannot create temporary file: " + std::strerror(errno));
@@ -72,6 +88,26 @@ void write_file_atomic(const std::string& path, const std::string& contents) {
     ::unlink(tmp.c_str());
     throw IoError(path + ": rename failed: " + msg);
   }
+}
+
+void copy_file_atomic(const std::string& from, const std::string& to) {
+  const int fd = ::open(from.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(from + ": cannot read: " + std::strerror(errno));
+  std::string bytes;
+  char buf[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string msg = std::strerror(errno);
+      ::close(fd);
+      throw IoError(from + ": read failed: " + msg);
+    }
+    bytes.append(buf, size_t(n));
+  }
+  ::close(fd);
+  write_file_atomic(to, bytes);
 }
 
 }  // namespace teleintent

@@ -60,9 +60,18 @@ auto with_file(const std::string& file, F&& f) -> decltype(f()) {
 // each step checked; on failure `path` is removed and IoError names `name`
 // (the final file whose temporary `path` is). The step before a rename.
 void write_file_synced(const std::string& path, const std::string& contents, const std::string& name);
+// fsync of an existing file, checked: IoError naming `name` (the final file
+// of the temporary `path`) when it cannot be opened or synced.
+void fsync_file(const std::string& path, const std::string& name);
+// fsync of a folder after a rename into it; best effort (some file systems
+// cannot sync a folder).
+void fsync_folder(const std::string& dir);
 // Writes `contents` to `path` atomically: a temporary file in the same folder,
 // fsync, rename. An existing file at `path` survives any failure.
 void write_file_atomic(const std::string& path, const std::string& contents);
+// Copies the file `from` to `to` with write_file_atomic: `to` is the old
+// file or the whole copy, never a part. IoError naming the file that failed.
+void copy_file_atomic(const std::string& from, const std::string& to);
 // Throws IoError when `path` exists and is not a regular file (a folder, a
 // device such as /dev/null, a pipe): an atomic write would replace it.
 void check_output_path(const std::string& path);

@@ -1,26 +1,60 @@
 #include "teleintent/core/plot.h"
 
+#include <unistd.h>
+
 #include <cctype>
 #include <filesystem>
+#include <stdexcept>
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
 #include "teleintent/core/process.h"
+#include "teleintent/core/signals.h"
 
 namespace teleintent::plot {
 
 bool gnuplot_available() { return program_available("gnuplot"); }
 
 void render(const std::string& dir, const std::string& name, const std::string& script) {
-  const std::string gp = (std::filesystem::path(dir) / (name + ".gp")).string();
+  const std::filesystem::path d(dir);
+  const std::string gp = (d / (name + ".gp")).string();
   const std::string log = gp + ".log";
+  // gnuplot writes a temporary PNG, renamed into place once it has exited
+  // well: a full disk or a signal never leaves a truncated NAME.png. The kept
+  // NAME.gp names NAME.png, so a user's `gnuplot NAME.gp` re-renders it; the
+  // copy gnuplot runs names the temporary.
+  const std::string output = "set output '" + text(name) + ".png'";
+  const size_t at = script.find(output);
+  if (at == std::string::npos) throw std::logic_error("plot::render: the script of " + gp + " does not " + output);
+  const std::string tag = ".tmp." + std::to_string(::getpid());
+  const std::string png_tmp = "." + name + ".png" + tag, run_gp = "." + name + ".gp" + tag;
+  const TempFileGuard png_guard((d / png_tmp).string()), gp_guard((d / run_gp).string());
   write_file_atomic(gp, script);
   if (!gnuplot_available()) throw IoError("gnuplot not found (install gnuplot-nox): cannot render " + gp);
+  write_file_synced((d / run_gp).string(), std::string(script).replace(at, output.size(), "set output '" + png_tmp + "'"),
+                    gp);
   ProcessOptions o;
   o.cwd = dir;
   o.stderr_path = log;
-  if (run_process({"gnuplot", name + ".gp"}, o).status != 0) throw IoError(gp + ": gnuplot failed (see " + log + ")");
-  std::filesystem::remove(log);
+  const int status = run_process({"gnuplot", run_gp}, o).status;
+  std::error_code ec;
+  std::filesystem::remove(d / run_gp, ec);
+  const auto fail = [&](const std::string& why) {
+    std::filesystem::remove(d / png_tmp, ec);
+    throw IoError(gp + ": " + why);
+  };
+  if (status != 0) fail("gnuplot failed (see " + log + ")");
+  if (!std::filesystem::is_regular_file(d / png_tmp, ec) || std::filesystem::file_size(d / png_tmp, ec) == 0)
+    fail("gnuplot wrote no image (see " + log + ")");
+  try {
+    fsync_file((d / png_tmp).string(), (d / (name + ".png")).string());
+  } catch (const IoError&) {
+    std::filesystem::remove(d / png_tmp, ec);
+    throw;
+  }
+  std::filesystem::rename(d / png_tmp, d / (name + ".png"), ec);
+  if (ec) fail("cannot move " + name + ".png into place: " + ec.message());
+  std::filesystem::remove(log, ec);
 }
 
 std::string file_name(const std::string& s) {

@@ -6,7 +6,8 @@
 
 namespace teleintent::plot {
 
-// Writes `script` to DIR/NAME.gp (the script must write NAME.png and may read
+// Writes `script` to DIR/NAME.gp (the script must hold `set output 'NAME.png'`, whose
+// PNG reaches that name only complete, through a temporary, and may read
 // data files the caller wrote into DIR) and runs gnuplot in DIR. Throws IoError
 // when gnuplot is missing or fails.
 void render(const std::string& dir, const std::string& name, const std::string& script);

@@ -9,6 +9,8 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "teleintent/core/signals.h"
+
 extern char** environ;
 
 namespace teleintent {
@@ -45,6 +47,7 @@ ProcessResult run_process(const std::vector<std::string>& argv, const ProcessOpt
   pid_t pid = -1;
   const int rc = posix_spawnp(&pid, args[0], &fa, nullptr, args.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
+  if (rc == 0) register_child(pid);  // our SIGINT / SIGTERM reach it too (core/signals.h)
   if (opt.capture) ::close(pipefd[1]);
   if (rc != 0) {
     if (opt.capture) ::close(pipefd[0]);
@@ -62,8 +65,11 @@ ProcessResult run_process(const std::vector<std::string>& argv, const ProcessOpt
     ::close(pipefd[0]);
   }
   int st = 0;
-  while (::waitpid(pid, &st, 0) < 0)
-    if (errno != EINTR) return res;
+  int waited = 0;
+  while ((waited = ::waitpid(pid, &st, 0)) < 0 && errno == EINTR) {
+  }
+  unregister_child(pid);
+  if (waited < 0) return res;
   res.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   return res;
 }

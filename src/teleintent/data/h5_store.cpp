@@ -716,14 +716,6 @@ void write_episode(H5::Group& eps, const Episode& ep, Scenario sc, const WriteOp
   attr_i64(g, "complete", 1);
 }
 
-void fsync_path(const std::string& p) {
-  int fd = ::open(p.c_str(), O_RDONLY);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-}
-
 }  // namespace
 
 void write_dataset(const std::string& path, const Dataset& ds, const WriteOptions& opt) {
@@ -806,12 +798,18 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
     fs::remove(tmp, ec);
     throw;
   }
-  fsync_path(tmp);
+  try {
+    fsync_file(tmp, path);  // a file whose bytes may not be on disk must not replace a good one
+  } catch (...) {
+    fs::remove(tmp, ec);
+    throw;
+  }
   fs::rename(tmp, target, ec);
   if (ec) {
     fs::remove(tmp);
     throw IoError(path + ": cannot move the finished file into place: " + ec.message());
   }
+  fsync_folder(fs::path(target).parent_path().string());
 }
 
 bool hdf5_write_failed() { return g_write_failed; }

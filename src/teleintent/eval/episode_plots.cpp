@@ -8,11 +8,11 @@
 #include <unordered_set>
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/plot.h"
+#include "teleintent/eval/png_file.h"
 
 namespace fs = std::filesystem;
 
@@ -113,9 +113,7 @@ std::string plot_grasp_frames(const data::Episode& ep, const std::string& dir) {
   cv::Mat row;
   cv::hconcat(tiles, row);
   const std::string path = (fs::path(dir) / ("frames_" + plot::file_name(ep.name) + ".png")).string();
-  const std::string tmp = (fs::path(dir) / (".frames_" + plot::file_name(ep.name) + ".tmp.png")).string();
-  if (!cv::imwrite(tmp, row)) throw IoError(path + ": cannot write image");
-  fs::rename(tmp, path);
+  write_png(path, row);
   return path;
 }
 

@@ -9,7 +9,6 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -21,8 +20,10 @@
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/mixture.h"
 #include "teleintent/core/table.h"
+#include "teleintent/core/text.h"
 #include "teleintent/eval/figures.h"
 #include "teleintent/eval/meters.h"
+#include "teleintent/eval/png_file.h"
 #include "teleintent/eval/target_eval.h"
 #include "teleintent/runs/loss_total.h"
 #include "teleintent/runs/mdn_run.h"
@@ -113,19 +114,32 @@ bool project(const data::GraspData& g, const std::array<double, 3>& p, double& u
   return true;
 }
 
-// Sum of the per-epoch seconds of a run's metrics.csv (0 when absent).
-double training_seconds(const std::string& run_dir) {
-  std::ifstream in(run_dir + "/metrics.csv");
+// The sum of the per-epoch seconds (column 6) of a run's metrics.csv, as
+// the table's "train s": "0.0" when the file is absent, "-" with a warning
+// naming the file and line when a row's seconds are not a finite number >= 0
+// (an edited or damaged log; the checkpoint it describes is checked apart).
+std::string training_seconds(const std::string& run_dir) {
+  const std::string path = run_dir + "/metrics.csv";
+  std::ifstream in(path);
   std::string line;
   double s = 0;
   std::getline(in, line);
-  while (std::getline(in, line)) {
+  for (int64_t n = 2; std::getline(in, line); ++n) {
     std::stringstream ls(line);
     std::string f;
-    for (int i = 0; i < 6 && std::getline(ls, f, ','); ++i)
-      if (i == 5) s += std::atof(f.c_str());
+    for (int i = 0; i < 6 && std::getline(ls, f, ','); ++i) {
+      if (i != 5) continue;
+      char* stop = nullptr;
+      const double v = std::strtod(f.c_str(), &stop);
+      if (f.empty() || *stop != '\0' || !std::isfinite(v) || v < 0) {
+        spdlog::warn("{} line {}: seconds '{}' is not a finite number >= 0; its run's training time is shown as -",
+                     path, n, printable(f));
+        return "-";
+      }
+      s += v;
+    }
   }
-  return s;
+  return fmt(s, 1);
 }
 
 
@@ -195,12 +209,6 @@ void arrow(cv::Mat& img, const data::GraspData& g, const std::array<double, 3>& 
   const std::array<double, 3> to{from[0] + len * dir[0], from[1] + len * dir[1], from[2] + len * dir[2]};
   if (project(g, from, u0, v0) && project(g, to, u1, v1))
     cv::arrowedLine(img, px(u0, v0), px(u1, v1), colour, 2, cv::LINE_AA, 0, 0.25);
-}
-
-void write_png(const std::string& path, const cv::Mat& img) {
-  const std::string tmp = (fs::path(path).parent_path() / ("." + fs::path(path).filename().string() + ".tmp.png")).string();
-  if (!cv::imwrite(tmp, img)) throw IoError(path + ": cannot write image");
-  fs::rename(tmp, path);
 }
 
 std::array<double, 3> d3(const data::Vec3& v) { return {v[0], v[1], v[2]}; }
@@ -432,7 +440,7 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
   t44.rows.push_back({"Autoencoder", std::to_string(ae.info.epochs_run), std::to_string(ae.info.state.best_epoch),
                       std::to_string(ae.cfg.train.batch_size), fmt(ae.info.state.best_train_loss, 6),
                       fmt(ae.info.state.best_val, 6), fmt(res.ae.loss, 6), fmt(res.ae.mse, 6),
-                      fmt(training_seconds(ae.dir), 1), "165", "5.43E-05", "1.20E-04"});
+                      training_seconds(ae.dir), "165", "5.43E-05", "1.20E-04"});
   t44.rows.push_back({"Mean-mask predictor", "-", "-", "-", "-", "-", "-", fmt(res.ae.mean_mask_mse, 6), "-", "-", "-", "-"});
   Table t45{"Table 4.5 - training results of the LSTM-MDN",
             {"Model", "Epochs", "Best epoch", "Batch size", "Train NLL", "Train MSE", "Test NLL", "Test MSE",
@@ -447,7 +455,7 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
                                 : "")};
   t45.rows.push_back({"LSTM-MDN", std::to_string(mdn.info.epochs_run), std::to_string(mdn.info.state.best_epoch),
                       std::to_string(mdn.cfg.train.batch_size), fmt(train_loss.first, 4), fmt(train_loss.second, 6),
-                      fmt(res.test_nll, 4), fmt(res.test_mse, 6), fmt(training_seconds(mdn.dir), 1), "45",
+                      fmt(res.test_nll, 4), fmt(res.test_mse, 6), training_seconds(mdn.dir), "45",
                       "-0.6562 / 2.23E-04", "-0.2086 / 2.24E-04"});
   Table t46{"Table 4.6 - correct rate of the point-of-grasp prediction (segment)",
             {"Method", "All episode (%)", "95% CI low", "95% CI high", "Before contact (%)", "95% CI low", "95% CI high",

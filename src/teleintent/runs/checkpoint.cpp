@@ -72,18 +72,6 @@ void maybe_kill(const char* point, int64_t n) {
   if (std::atoll(s.c_str() + colon + 1) == n) ::raise(SIGKILL);
 }
 
-namespace {
-// strict: a failed fsync is an error (the file); otherwise best effort (the
-// folder after the rename, which some file systems cannot fsync).
-void fsync_file(const std::string& p, bool strict = true) {
-  int fd = ::open(p.c_str(), O_RDONLY);
-  if (fd < 0) throw IoError(p + ": cannot open for fsync: " + std::strerror(errno));
-  const int rc = ::fsync(fd);
-  const int err = errno;
-  ::close(fd);
-  if (rc != 0 && strict) throw IoError(p + ": fsync failed: " + std::strerror(err));
-}
-}  // namespace
 
 namespace {
 constexpr const char* kChecksumKey = "checksum";
@@ -211,7 +199,7 @@ void save_checkpoint(const std::string& path, const ArchiveWriter& write) {
     fs::remove(tmp, ec);
     throw IoError(path + ": cannot move the checkpoint into place: " + ec.message());
   }
-  fsync_file(p.parent_path().empty() ? "." : p.parent_path().string(), false);
+  fsync_folder(p.parent_path().string());
   maybe_kill("after_rename", saves);
 }
 

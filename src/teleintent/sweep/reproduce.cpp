@@ -151,7 +151,7 @@ void copy_report_file(const std::string& from, const std::string& to) {
   if (!fs::is_regular_file(from, ec))
     throw DataError(from + ": missing or not a file (a stage's output that the report copies; remove that "
                            "stage's record in the stages/ folder to run it again, or run with --fresh)");
-  fs::copy_file(from, to, fs::copy_options::overwrite_existing);
+  copy_file_atomic(from, to);
 }
 
 void copy_outputs(const std::string& from, const std::string& out, const std::vector<std::string>& tables,

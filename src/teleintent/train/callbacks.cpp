@@ -112,9 +112,13 @@ bool MetricsLog::on_fit_begin(FitContext& c, bool resumed) {
     problem = "it has rows for " + std::to_string(history_.size()) + " of the " + std::to_string(c.state.epoch) +
               " epochs the checkpoint covers";
   if (problem.empty() || !c.main) return false;
-  std::error_code ec;
-  if (fs::exists(path)) fs::copy_file(path, path + ".damaged", fs::copy_options::overwrite_existing, ec);
-  if (ec) throw IoError(path + ".damaged: cannot keep the damaged metrics.csv: " + ec.message());
+  if (fs::exists(path)) {
+    try {
+      copy_file_atomic(path, path + ".damaged");
+    } catch (const IoError& e) {
+      throw IoError(path + ".damaged: cannot keep the damaged metrics.csv (" + e.what() + ")");
+    }
+  }
   spdlog::warn("{}: {}; the resumed run writes a new one from the rows it could read{}", path, problem,
                fs::exists(path) ? " (the old file is kept as metrics.csv.damaged)" : "");
   return false;
