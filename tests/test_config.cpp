@@ -5,6 +5,7 @@
 
 #include "teleintent/core/config.h"
 #include "teleintent/sim/pick_place_config.h"
+#include "test_util.h"
 
 using namespace teleintent;
 
@@ -157,6 +158,16 @@ TEST_CASE("a bad value from the config file names the file; one from an override
 
 TEST_CASE("a missing or malformed config file is an error naming it", "[config]") {
   CHECK_THROWS_WITH(config::load_file("/nonexistent/x.yaml"), Catch::Contains("/nonexistent/x.yaml: cannot open"));
+  testutil::TempDir t;
+  const std::string f = t / "two.yaml";
+  // a second document is refused, not dropped with the unknown key it holds
+  testutil::write_file(f, "sim: {episodes: 3}\nrun_folder: false\n---\nsim: {episodes: 4}\nnot_a_key: 1\n");
+  CHECK_THROWS_WITH(config::load_file(f),
+                    f + ": holds 2 YAML documents (the second from line 4, after a '---'); expected one");
+  testutil::write_file(f, "---\nsim: {episodes: 3}\n");  // a document marker alone is one document
+  CHECK(config::load_file(f)["sim"]["episodes"].as<int>() == 3);
+  testutil::write_file(f, "");
+  CHECK(config::load_file(f).IsMap());
 }
 
 TEST_CASE("a YAML complex key (not a name) is refused in files and overrides, naming the line", "[config]") {

@@ -45,7 +45,15 @@ YAML::Node load_file(const std::string& path) {
     throw IoError(path + ": cannot read config file: " + std::strerror(errno));
   if (!in) throw ConfigError(path + ": cannot open config file (no such file)");
   try {
-    YAML::Node n = YAML::Load(in);
+    // LoadAll, not Load: Load reads the first document and drops the rest,
+    // with whatever unknown keys or values they hold, unchecked
+    const auto docs = YAML::LoadAll(in);
+    if (docs.size() > 1) {
+      const int line = docs[1].Mark().line;  // -1 for an empty document
+      throw ConfigError(path + ": holds " + std::to_string(docs.size()) + " YAML documents (the second " +
+                        (line >= 0 ? "from line " + std::to_string(line + 1) + ", " : "") + "after a '---'); expected one");
+    }
+    YAML::Node n = docs.empty() ? YAML::Node() : docs[0];
     if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);
     if (!n.IsMap()) throw ConfigError(path + ": expected a YAML mapping at the top level");
     refuse_bad_keys(n, path, "");
