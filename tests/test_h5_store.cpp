@@ -154,6 +154,19 @@ TEST_CASE("the writer validates first and never clobbers an existing file", "[h5
   CHECK_THROWS_WITH(data::write_dataset(out, ds),
                     Catch::Contains(out + ": episode '" + ds.episodes[1].name + "': dataset 'hand/velocity': non-finite"));
   ds.episodes[1].hand_velocity[5][2] = 0.f;
+  // finite but absurd: coordinates, angles and radii have bounds (1e30 was stored and read back)
+  ds.episodes[1].hand_position[2][0] = 1e30f;
+  CHECK_THROWS_WITH(data::write_dataset(out, ds),
+                    Catch::Contains("dataset 'hand/position': value 1.00000002e+30 at element 6: expected |v| <= 1e6"));
+  ds.episodes[1].hand_position[2][0] = 0.f;
+  ds.episodes[1].effector_yaw[0] = -2e6f;
+  CHECK_THROWS_WITH(data::write_dataset(out, ds), Catch::Contains("dataset 'effector/yaw': value -2000000 at element 0"));
+  ds.episodes[1].effector_yaw[0] = 0.f;
+  const float r = ds.episodes[1].scene.objects[0].radius;
+  ds.episodes[1].scene.objects[0].radius = 200.f;
+  CHECK_THROWS_WITH(data::write_dataset(out, ds),
+                    Catch::Contains("dataset 'scene/objects': row 0: radius 200, expected (0, 100] m"));
+  ds.episodes[1].scene.objects[0].radius = r;
   ds.episodes[2].name = ds.episodes[0].name;
   CHECK_THROWS_WITH(data::write_dataset(out, ds), Catch::Contains("duplicate episode name"));
   ds.episodes[2].name = "bad/name";

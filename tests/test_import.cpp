@@ -200,9 +200,11 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
       {s.b, 4, "0.05,abc,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got 'abc'"},
       {s.b, 4, "0.05,0x10,0.2,0.1,0,0.1,0,0.2", "4: column 'hand_x' (column 2): expected a decimal number, got '0x10'"},
       {s.a, 3, "0.03,nan,0.2,0.1,0,0.1,0,0.2", "3: column 'hand_x' (column 2): expected a finite number, got 'nan'"},
-      // finite, but beyond float32: named at its own line (was an Inf at the episode's first line)
-      {s.b, 5, "0.05,1e300,0.2,0.1,0,0.1,0,0.2", "5: column 'hand_x' (column 2): value '1e300' is beyond the float32 range"},
-      {s.b, 5, "0.05,0.1,0.2,0.1,0,0.1,-1e39,0.2", "5: column 'gripper_y' (column 7): value '-1e39' is beyond the float32"},
+      // finite, but beyond the schema's 1e6: named at its own line (1e300 was an Inf at the episode's
+      // first line; 1e30 was stored)
+      {s.b, 5, "0.05,1e300,0.2,0.1,0,0.1,0,0.2", "5: column 'hand_x' (column 2): value '1e300' is beyond the schema's |x| <= 1e6"},
+      {s.b, 5, "0.05,0.1,0.2,0.1,0,0.1,-1e39,0.2", "5: column 'gripper_y' (column 7): value '-1e39' is beyond the schema"},
+      {s.b, 5, "0.05,1e30,0.2,0.1,0,0.1,0,0.2", "5: column 'hand_x' (column 2): value '1e30' is beyond the schema's |x| <= 1e6"},
       {s.a, 5, "0.07,0.1,0.2", "5: 3 fields, the header has 8"},
       {s.a, 6, "0.01,0.05,0.2,0.1,0,0.15,0,0.2", "6: column 't' (column 1): time 0.01 is not after the previous row's"},
       {s.a, 2, "0,0,0.2,0.1,1.5,0.1,0,0.2", "2: column 'grab' (column 5): expected a grab strength in [0, 1], got '1.5'"},

@@ -155,14 +155,14 @@ std::string at(const Table& t, size_t r, int c) {
 }
 
 // Cell c of row r in the spec's units scaled to SI by `scale`, as the float32
-// the file stores: a value beyond float32's range is named on its own line
-// (the episode's check would only see an Inf, at the episode's first line).
+// the file stores: a value beyond the schema's |x| <= 1e6 (data/episode.cpp)
+// is named on its own line (the episode's check would name only the
+// episode and an element index).
 float f32(const Table& t, size_t r, int c, double scaled) {
-  const float f = static_cast<float>(scaled);
-  if (!std::isfinite(f) && std::isfinite(scaled))
+  if (std::isfinite(scaled) && std::abs(scaled) > 1e6)
     throw DataError(at(t, r, c) + ": value '" + clip_value(t.rows[r][c]) +
-                    "' is beyond the float32 range of the schema (|x| < 3.4e38 after unit scaling)");
-  return f;
+                    "' is beyond the schema's |x| <= 1e6 (m, m/s, rad) after unit scaling");
+  return static_cast<float>(scaled);
 }
 
 }  // namespace

@@ -46,10 +46,19 @@ std::string number_text(double v) {
 [[noreturn]] void fail(const std::string& where, const std::string& path, const std::string& msg) {
   throw DataError(where + ": dataset '" + path + "': " + msg);
 }
+// Coordinates, velocities, angles: finite and |v| <= 1e6, the bound of the
+// stdin protocol (runtime/stdin_protocol.cpp) and of times here. 1e6 m (or
+// rad) is beyond any scene; a finite 1e30 would pass a finiteness check and
+// then overflow squares and sums downstream.
+constexpr double kMaxMagnitude = 1e6;
 template <class T>
 void check_finite(const std::string& where, const std::string& path, const T* p, size_t n) {
-  for (size_t i = 0; i < n; ++i)
+  for (size_t i = 0; i < n; ++i) {
     if (!std::isfinite(p[i])) fail(where, path, "non-finite value (NaN or Inf) at element " + std::to_string(i));
+    if (std::abs(double(p[i])) > kMaxMagnitude)
+      fail(where, path, "value " + number_text(double(p[i])) + " at element " + std::to_string(i) +
+                            ": expected |v| <= 1e6");
+  }
 }
 void check_finite3(const std::string& where, const std::string& path, const std::vector<Vec3>& v) {
   check_finite(where, path, v.empty() ? nullptr : v[0].data(), v.size() * 3);
@@ -62,7 +71,10 @@ void check_cylinders(const std::string& where, const std::string& path, const st
   for (size_t i = 0; i < c.size(); ++i) {
     const float* p = &c[i].x;
     check_finite(where, path, p, 5);
-    if (!(c[i].radius > 0)) fail(where, path, "row " + std::to_string(i) + ": radius must be > 0");
+    if (!(c[i].radius > 0 && c[i].radius <= 100))
+      fail(where, path, "row " + std::to_string(i) + ": radius " + number_text(c[i].radius) + ", expected (0, 100] m");
+    if (!(c[i].height >= 0 && c[i].height <= 100))
+      fail(where, path, "row " + std::to_string(i) + ": height " + number_text(c[i].height) + ", expected [0, 100] m");
   }
 }
 }  // namespace
@@ -144,7 +156,8 @@ void validate_episode(const Episode& ep, Scenario scenario, const std::string& w
   validate_shapes(ep, scenario, where);
   const int64_t T = ep.num_samples();
   if (!ep.complete) throw DataError(where + ": episode is incomplete (complete=0): it was not fully written");
-  check_finite(where, "time", ep.time.data(), ep.time.size());
+  for (size_t i = 0; i < ep.time.size(); ++i)  // the bound below, in its own words
+    if (!std::isfinite(ep.time[i])) fail(where, "time", "non-finite value (NaN or Inf) at element " + std::to_string(i));
   // seconds from the episode start (BRIEF §2): 1e6 s is 11 days; 1e300 would pass the
   // ordering check and then print 300-digit times in --realtime
   for (int64_t t = 0; t < T; ++t)

@@ -31,8 +31,9 @@ std::vector<double> numbers(const YAML::Node& n, size_t count, const std::string
   std::vector<double> v;
   for (size_t i = 0; i < count; ++i) {
     double x = 0;
-    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], x) || !std::isfinite(x))
-      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a finite number, got " +
+    // |x| <= 1e6 m, the bound an episode file's coordinates have (data/episode.cpp)
+    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], x) || !std::isfinite(x) || std::abs(x) > 1e6)
+      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a finite number with |v| <= 1e6, got " +
                         describe(n[i]));
     v.push_back(x);
   }
@@ -49,8 +50,8 @@ std::vector<Cylinder> cylinders(const YAML::Node& n, const std::string& where, c
   std::vector<Cylinder> out;
   for (size_t i = 0; i < n.size(); ++i) {
     const auto v = numbers(n[i], 5, where, key + "[" + std::to_string(i) + "]", "x, y, z_base, radius, height");
-    if (v[3] <= 0 || v[4] <= 0)
-      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a positive radius and height");
+    if (v[3] <= 0 || v[4] <= 0 || v[3] > 100 || v[4] > 100)
+      throw ConfigError(where + ": key '" + key + "[" + std::to_string(i) + "]': expected a radius and height in (0, 100] m");
     out.push_back({float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4])});
   }
   return out;
