@@ -310,6 +310,7 @@ TEST_CASE("bench times the target predictor and checks every input and --out bef
   const std::vector<std::tuple<std::string, int, std::string>> python_cases = {
       {" --python ''", 2, "--python"},
       {" --python /bin/false", 2, "--python /bin/false: cannot import torch (exit status 1, no output)"},
+      {" --python /bin/true", 2, "--python /bin/true: expected a Python interpreter that imports torch (it exited 0"},
       {" --python /nonexistent/python", 2, "--python /nonexistent/python: expected an executable Python interpreter"},
       {" --python " + (t / "folder"), 2, "expected an executable Python interpreter"},
       {" --python /bin/false --no-reference", 2, "excludes"},
@@ -400,6 +401,18 @@ TEST_CASE("predict replays episodes and serves JSON lines on stdin", "[runtime]"
   r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "assist.jsonl"));
   CHECK(r.status == 3);
   CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 3: sample: unknown field \\\"command\\\" (expected time, grab,"));
+  // a file replay's options on stdin are refused, not ignored; a missing line's errors say "missing"
+  r = run_cli("predict --run " + tr.blended + " --input - --episode " + ep.name + " < /dev/null");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--episode: replays episodes of a file; with --input - the samples come from stdin"));
+  r = run_cli("predict --run " + tr.blended + " --input - --realtime < /dev/null");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--realtime: replays a file at its recorded rate"));
+  testutil::write_file(t / "missing.jsonl", "{\"type\": \"missing\", \"time\": 0}\n" + scene + "{\"type\": \"missing\"}\n");
+  r = run_cli("predict --run " + tr.blended + " --input - < " + (t / "missing.jsonl"));
+  CHECK(r.status == 3);
+  CHECK_THAT(r.out, Catch::Contains("{\"error\": \"line 1: missing before any scene\"}") &&
+                        Catch::Contains("{\"error\": \"line 3: missing: 'time' missing\"}"));
   r = run_cli("predict --run " + tr.blended + " --input " + tr.file + " --episode " + ep.name + " --assist entropy");
   REQUIRE(r.status == 0);
   CHECK(std::count(r.out.begin(), r.out.end(), '\n') == ep.num_samples());
@@ -775,13 +788,15 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     in << "{\"type\": \"sample\", \"time\": 9.0, \"velocity\": [0, 0, 0], \"position\": [0, 0, 0], \"palm_normal\": [0, 0, 1]}\n";
     in << "{\"type\": \"missing\", \"time\": 9.5}\n";
     in << "{\"type\": \"sample\", \"time\": 10.0, \"velocity\": [0, 0, 0], \"position\": [0, 0, 0], \"palm_normal\": [0, 0, 1], \"depth\": \"@@@@\"}\n";
+    in << "{\"type\": \"sample\", \"time\": 11.0, \"velocity\": [0, 0, 0], \"position\": [0, 0, 0], \"palm_normal\": [0, 0, 1], "
+       << "\"height\": " << e.grasp.height << ".5, \"width\": " << e.grasp.width << ", \"depth\": \"@@@@\"}\n";
     testutil::write_file(t / "in.jsonl", in.str());
     r = run_cli("predict --run " + mdn_dir + " --input - < " + (t / "in.jsonl"));
     std::istringstream sl(r.out);
     std::vector<std::string> so;
     for (std::string l; std::getline(sl, l);) so.push_back(l);
     INFO(r.out << r.err);
-    REQUIRE(so.size() == 7);
+    REQUIRE(so.size() == 8);
     CHECK_THAT(so[0], Catch::Contains("\"camera\": true"));
     for (int f = 0; f < 3; ++f) {
       CHECK(number_after(so[1 + f], "mean") == Approx(number_after(out[f], "mean")).margin(2e-3));
@@ -790,6 +805,8 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK_THAT(so[4], Catch::Contains("\"stale\": true, \"reason\": \"missing\""));  // a sample without a frame
     CHECK_THAT(so[5], Catch::Contains("\"stale\": true"));
     CHECK_THAT(so[6], Catch::Contains("\"error\": \"line 7: sample: 'depth': expected base64"));
+    CHECK_THAT(so[7], Catch::Contains("\"error\": \"line 8: 'height': expected a whole number of pixels, got " +
+                                      std::to_string(e.grasp.height) + ".5\""));
     CHECK(r.status == 3);
     // a camera-feature run cannot place the hand without the camera
     testutil::write_file(t / "nocam.jsonl", "{\"type\": \"scene\", \"objects\": [[0, 0.5, 0, 0.03, 0.1]]}\n");

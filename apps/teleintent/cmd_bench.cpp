@@ -122,7 +122,11 @@ void check_python(const BenchOptions& o) {
                       "installs /usr/bin/python3 with python3-torch)");
   ProcessOptions po;
   po.capture = po.merge_stderr = true;
-  const ProcessResult pr = run_process({o.python, "-c", "import torch"}, po);
+  // the check prints a token: an exit status 0 alone would pass any program (/bin/true)
+  const ProcessResult pr = run_process({o.python, "-c", "import torch; print('teleintent-torch-ok')"}, po);
+  if (pr.status == 0 && pr.out.find("teleintent-torch-ok") == std::string::npos)
+    throw ConfigError("--python " + o.python + ": expected a Python interpreter that imports torch (it exited 0 "
+                      "without printing what its -c program prints)");
   if (pr.status != 0) {
     std::string why = pr.out;
     while (!why.empty() && (why.back() == '\n' || why.back() == '\r')) why.pop_back();

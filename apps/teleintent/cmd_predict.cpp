@@ -214,7 +214,7 @@ int serve_stdin(runtime::TargetPredictor& pr, assist::RuntimeAssist* ar) {
       times.reset();
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
-      if (!have_scene) throw DataError("sample before any scene");
+      if (!have_scene) throw DataError(type + " before any scene");
       const double time = times.next(n);
       const auto sample = type == "missing" ? runtime::HandSample{} : protocol::hand_sample(n, time);
       std::array<double, 2> u{};
@@ -343,7 +343,7 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
       times.reset();
       std::printf("{\"ok\": \"reset\"}\n");
     } else if (type == "sample" || type == "missing") {
-      if (!started) throw DataError("sample before any scene or reset");
+      if (!started) throw DataError(type + " before any scene or reset");
       const double time = times.next(n);
       const runtime::GraspPrediction* p;
       Clock::time_point c0;
@@ -371,6 +371,11 @@ int serve_grasp_stdin(runtime::GraspPredictor& gp) {
 
 int run_predict(const PredictOptions& o) {
   logging::init("info");
+  // options of a file replay mean nothing on stdin: an error, not ignored
+  if (o.input == "-" && !o.episodes.empty())
+    throw ConfigError("--episode: replays episodes of a file; with --input - the samples come from stdin");
+  if (o.input == "-" && o.realtime)
+    throw ConfigError("--realtime: replays a file at its recorded rate; with --input - stdin sets the pace");
   ThreadSettings ct;
   ct.intra_op = o.threads;
   ct.blas = 1;  // one meaning of --threads N everywhere: the torch pool (core/run_config.h)

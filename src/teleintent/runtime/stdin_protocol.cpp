@@ -167,7 +167,7 @@ double SampleTimes::next(const Json& m) {
 
 double time_of(const Json& m) {
   const Json* v = field(m, "time");
-  if (!v) throw DataError("sample: 'time' missing");
+  if (!v) throw DataError(message_type(m) + ": 'time' missing");
   return number(*v, "time", -kMaxAbs, kMaxAbs);
 }
 
@@ -247,7 +247,10 @@ data::Episode grasp_scene(const Json& m, int64_t image, bool& camera) {
 void depth_frame(const Json& m, int64_t image, std::vector<uint8_t>& bytes, std::vector<uint16_t>& out) {
   const auto size = [&](const char* key) {
     const Json* v = field(m, key);
-    return v ? static_cast<int64_t>(number(*v, key, 1, 1e5)) : image;
+    if (!v) return image;
+    const double x = number(*v, key, 1, 1e5);
+    if (x != std::floor(x)) bad(key, "a whole number of pixels", *v);  // 100.9 is no frame size, not 100
+    return static_cast<int64_t>(x);
   };
   const int64_t h = size("height"), w = size("width");
   if (h != image || w != image)
