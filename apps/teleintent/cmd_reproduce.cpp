@@ -10,6 +10,8 @@
 #include "teleintent/sweep/reproduce.h"
 #include "teleintent/sweep/sweep.h"
 
+namespace fs = std::filesystem;
+
 namespace teleintent::cli {
 
 namespace {
@@ -44,11 +46,20 @@ void check_stage_config(const std::vector<std::string>& args) {
 // Every stage's config, the profile's `set` included, before the first stage
 // runs: a bad key or value is one error now, not a failure after the stages
 // before it have run (a paper reproduction's first hour).
-void check_stage_configs(const sweep::Profile& p) {
+// A bad value that reproduce's own --set gave the stage is named by that
+// --set, not blamed on the profile file.
+void check_stage_configs(const sweep::Profile& p, const std::vector<std::string>& sets) {
   for (const auto& st : sweep::profile_stages(p)) {
     try {
       check_stage_config(sweep::stage_args(st, p));
     } catch (const ConfigError& e) {
+      const std::string prefix = "stages." + st.name + ".set.";
+      std::vector<std::string> typed;  // this stage's --set overrides, as the stage's own keys
+      for (const auto& s : sets)
+        if (s.rfind(prefix, 0) == 0) typed.push_back(s.substr(prefix.size()));
+      const std::string what = e.what();
+      if (!typed.empty() && what.find("key '") != std::string::npos && config::attribute_error(what, "<file>", typed) == what)
+        throw ConfigError("stage " + st.name + " (" + st.config + " with --set " + prefix + "...): " + e.what());
       throw ConfigError(p.file + ": stage " + st.name + " (" + st.config + " with the profile's settings): " + e.what());
     }
   }
@@ -69,7 +80,9 @@ int run_reproduce(const ReproduceOptions& o) {
       throw ConfigError("--out " + o.out + ": expected a folder for the reproduction (not empty, '.' or '/')");
     p.out = o.out;
   }
-  check_stage_configs(p);
+  if (fs::exists(p.out) && !fs::is_directory(p.out))  // what the run's first step would refuse, also for --dry-run
+    throw IoError(p.out + ": cannot make the folder (a file is in the way)");
+  check_stage_configs(p, o.sets);
   if (o.dry_run) {  // what would run, nothing written
     for (const auto& st : sweep::profile_stages(p)) {
       std::vector<std::string> argv{"teleintent"};

@@ -279,7 +279,23 @@ std::vector<Stage> profile_stages(const Profile& p) {
 
 std::string profile_file(const std::string& name) { return "configs/reproduce/" + name + ".yaml"; }
 
+namespace {
+Profile parse_profile(const std::string& path, const std::vector<std::string>& overrides);
+}  // namespace
+
 Profile load_profile(const std::string& path, const std::vector<std::string>& overrides) {
+  try {
+    return parse_profile(path, overrides);
+  } catch (const ConfigError& e) {
+    // a key that a --set gave is named as typed, not as the file's (config::attribute_error)
+    const std::string what = e.what(), prefix = path + ": ";
+    if (what.rfind(prefix + "key '", 0) != 0) throw;
+    throw ConfigError(config::attribute_error(what.substr(prefix.size()), path, overrides));
+  }
+}
+
+namespace {
+Profile parse_profile(const std::string& path, const std::vector<std::string>& overrides) {
   if (!fs::exists(path)) throw ConfigError(path + ": no such profile file (profiles: configs/reproduce/quick.yaml, paper.yaml)");
   YAML::Node root = config::load_file(path);
   for (const auto& o : overrides) config::apply_override(root, o);
@@ -373,6 +389,7 @@ Profile load_profile(const std::string& path, const std::vector<std::string>& ov
   }
   return p;
 }
+}  // namespace
 
 namespace {
 
