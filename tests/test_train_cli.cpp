@@ -295,6 +295,9 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--run-dir " + mine + ": expected a new or empty folder"));
   CHECK(testutil::read_file(mine + "/metrics.csv") == "my numbers\n");
+  r = run_cli(lstm + " --run-dir " + mine + "/metrics.csv");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("--run-dir " + mine + "/metrics.csv: expected a new or empty folder, not a file"));
   // none of the failures above left a run folder
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }

@@ -71,7 +71,9 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   if (dir.empty() && !g_run_dir.empty()) {
     if (fs::exists(g_run_dir + "/config.yaml"))
       throw ConfigError("--run-dir " + g_run_dir + ": already holds a run (continue it with --resume)");
-    if (fs::exists(g_run_dir) && (!fs::is_directory(g_run_dir) || !fs::is_empty(g_run_dir)))
+    if (fs::exists(g_run_dir) && !fs::is_directory(g_run_dir))
+      throw ConfigError("--run-dir " + g_run_dir + ": expected a new or empty folder, not a file");
+    if (fs::exists(g_run_dir) && !fs::is_empty(g_run_dir))
       throw ConfigError("--run-dir " + g_run_dir + ": expected a new or empty folder; this one holds files but no run");
     std::error_code ec;
     const bool is_new = !fs::exists(g_run_dir);
