@@ -296,6 +296,8 @@ TEST_CASE("a plot reaches NAME.png only complete; a failed render keeps the old 
                     Catch::Contains(t / "fig.gp") && Catch::Contains("gnuplot failed (see"));
   CHECK(testutil::read_file(t / "fig.png") == png);
   CHECK(files() == std::vector<std::string>{"fig.gp", "fig.gp.log", "fig.png"});
+  const std::string log = testutil::read_file(t / "fig.gp.log");
+  CHECK_THAT(log, Catch::Contains("\"fig.gp\"") && !Catch::Contains(".tmp."));  // the kept script, whose lines they are
   CHECK_THROWS_AS(plot::render(t.path.string(), "other", head + "plot x\n"), std::logic_error);  // writes no other.png
 }
 

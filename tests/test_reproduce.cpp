@@ -377,7 +377,10 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   CHECK(testutil::read_file(t / "a_file") == "x");
   r = run_cli("reproduce --profile quick --dry-run --out " + (t / "a_file"));  // the dry run refuses it too
   CHECK(r.status == 4);
-  CHECK_THAT(r.err, Catch::Contains((t / "a_file") + ": cannot make the folder (a file is in the way)"));
+  CHECK_THAT(r.err, Catch::Contains((t / "a_file") + ": cannot make the folder (a file is in the way: " + (t / "a_file") + ")"));
+  r = run_cli("reproduce --profile quick --dry-run --out " + (t / "a_file/x"));
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains((t / "a_file/x") + ": cannot make the folder (a file is in the way: " + (t / "a_file") + ")"));
   // a bad --set is named as typed, not blamed on the profile file
   r = run_cli("reproduce --profile quick --dry-run --set bogus=1");
   CHECK(r.status == 2);
@@ -385,8 +388,14 @@ TEST_CASE("reproduce reports bad profiles and a failing stage with one line", "[
   r = run_cli("reproduce --profile quick --dry-run --set stages.train_beta_lstm.set.train.epochs=-3");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("error: stage train_beta_lstm (configs/models/beta_lstm.yaml with --set "
-                                    "stages.train_beta_lstm.set....): config key 'train.epochs'") &&
+                                    "stages.train_beta_lstm.set.train.epochs=-3): config key 'train.epochs'") &&
                         !Catch::Contains("quick.yaml"));
+  // a --set of all transfer stages of a kind is named too (the paper profile sets that kind)
+  r = run_cli("reproduce --profile paper --dry-run --set stages.transfer_train_beta_lstm.set.train.patience=-1");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("with --set stages.transfer_train_beta_lstm.set.train.patience=-1): config key "
+                                    "'train.patience'") &&
+                        !Catch::Contains("paper.yaml"));
   r = run_cli("reproduce --profile quick --out ./");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--out ./: expected a folder for the reproduction (not empty, '.' or '/')"));

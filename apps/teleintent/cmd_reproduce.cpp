@@ -53,13 +53,15 @@ void check_stage_configs(const sweep::Profile& p, const std::vector<std::string>
     try {
       check_stage_config(sweep::stage_args(st, p));
     } catch (const ConfigError& e) {
-      const std::string prefix = "stages." + st.name + ".set.";
-      std::vector<std::string> typed;  // this stage's --set overrides, as the stage's own keys
-      for (const auto& s : sets)
-        if (s.rfind(prefix, 0) == 0) typed.push_back(s.substr(prefix.size()));
+      std::vector<std::string> typed, given;  // the --set overrides this stage takes, as its own keys and as typed
+      for (const auto& name : sweep::stage_setting_names(st))
+        for (const auto& s : sets)
+          if (const std::string prefix = "stages." + name + ".set."; s.rfind(prefix, 0) == 0)
+            typed.push_back(s.substr(prefix.size())), given.push_back(s);
       const std::string what = e.what();
-      if (!typed.empty() && what.find("key '") != std::string::npos && config::attribute_error(what, "<file>", typed) == what)
-        throw ConfigError("stage " + st.name + " (" + st.config + " with --set " + prefix + "...): " + e.what());
+      for (size_t i = 0; i < typed.size() && what.find("key '") != std::string::npos; ++i)
+        if (config::attribute_error(what, "<file>", {typed[i]}) == what)
+          throw ConfigError("stage " + st.name + " (" + st.config + " with --set " + given[i] + "): " + what);
       throw ConfigError(p.file + ": stage " + st.name + " (" + st.config + " with the profile's settings): " + e.what());
     }
   }
@@ -80,8 +82,12 @@ int run_reproduce(const ReproduceOptions& o) {
       throw ConfigError("--out " + o.out + ": expected a folder for the reproduction (not empty, '.' or '/')");
     p.out = o.out;
   }
-  if (fs::exists(p.out) && !fs::is_directory(p.out))  // what the run's first step would refuse, also for --dry-run
-    throw IoError(p.out + ": cannot make the folder (a file is in the way)");
+  // what the run's first step would refuse, also for --dry-run: a file at --out or above it
+  for (fs::path d = fs::absolute(p.out); !d.empty() && d != d.root_path(); d = d.parent_path()) {
+    std::error_code ec;
+    if (fs::exists(d, ec) && !fs::is_directory(d, ec))
+      throw IoError(p.out + ": cannot make the folder (a file is in the way: " + d.string() + ")");
+  }
   check_stage_configs(p, o.sets);
   if (o.dry_run) {  // what would run, nothing written
     for (const auto& st : sweep::profile_stages(p)) {

@@ -4,6 +4,8 @@
 
 #include <cctype>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <stdexcept>
 
 #include "teleintent/core/error.h"
@@ -15,6 +17,21 @@ namespace teleintent::plot {
 
 bool gnuplot_available() { return program_available("gnuplot"); }
 
+namespace {
+// gnuplot's error lines name the script it ran, the temporary copy: the log
+// is rewritten to name the kept script, whose lines they are. Best effort:
+// otherwise the log stays as gnuplot left it.
+void name_kept_script(const std::string& log, const std::string& ran, const std::string& kept) {
+  std::ifstream in(log);
+  std::string body((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (size_t at = 0; (at = body.find(ran, at)) != std::string::npos; at += kept.size()) body.replace(at, ran.size(), kept);
+  try {
+    write_file_atomic(log, body);
+  } catch (const IoError&) {
+  }
+}
+}  // namespace
+
 void render(const std::string& dir, const std::string& name, const std::string& script) {
   const std::filesystem::path d(dir);
   const std::string gp = (d / (name + ".gp")).string();
@@ -23,7 +40,9 @@ void render(const std::string& dir, const std::string& name, const std::string& 
   // well: a full disk or a signal never leaves a truncated NAME.png. The kept
   // NAME.gp names NAME.png, so a user's `gnuplot NAME.gp` re-renders it; the
   // copy gnuplot runs names the temporary.
-  const std::string output = "set output '" + text(name) + ".png'";
+  if (name.empty() || name != text(name) || name.find('/') != std::string::npos)  // callers pass file_name()s
+    throw std::logic_error("plot::render: '" + name + "' is not a plain file name");
+  const std::string output = "set output '" + name + ".png'";
   const size_t at = script.find(output);
   if (at == std::string::npos) throw std::logic_error("plot::render: the script of " + gp + " does not " + output);
   const std::string tag = ".tmp." + std::to_string(::getpid());
@@ -43,7 +62,10 @@ void render(const std::string& dir, const std::string& name, const std::string& 
     std::filesystem::remove(d / png_tmp, ec);
     throw IoError(gp + ": " + why);
   };
-  if (status != 0) fail("gnuplot failed (see " + log + ")");
+  if (status != 0) {
+    name_kept_script(log, run_gp, name + ".gp");
+    fail("gnuplot failed (see " + log + ")");
+  }
   if (!std::filesystem::is_regular_file(d / png_tmp, ec) || std::filesystem::file_size(d / png_tmp, ec) == 0)
     fail("gnuplot wrote no image (see " + log + ")");
   try {

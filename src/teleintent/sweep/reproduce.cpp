@@ -103,15 +103,20 @@ std::vector<std::string> stage_args(const Stage& st, const Profile& p) {
                        "runs_dir=" + p.out + "/runs"});
   if (st.command == "simulate" || st.command == "train") a.push_back("-q");  // their progress bars
   for (const auto& o : st.set) a.insert(a.end(), {"--set", with_out(o, p.out)});
-  // the profile's settings of the mirrored stage, of all transfer stages of
-  // this kind (e.g. transfer_train_beta_lstm), then the stage's own
-  const std::string kind = st.style.empty() ? "" : st.name.substr(0, st.name.size() - st.style.size() - 1);
-  for (const std::string& name : {st.mirror, kind, st.name}) {
+  for (const std::string& name : stage_setting_names(st)) {
     const auto it = p.set.find(name);
-    if (!name.empty() && it != p.set.end())
+    if (it != p.set.end())
       for (const auto& o : it->second) a.insert(a.end(), {"--set", o});
   }
   return a;
+}
+
+std::vector<std::string> stage_setting_names(const Stage& st) {
+  std::vector<std::string> names;
+  if (!st.mirror.empty()) names.push_back(st.mirror);
+  if (!st.style.empty()) names.push_back(st.name.substr(0, st.name.size() - st.style.size() - 1));
+  names.push_back(st.name);
+  return names;
 }
 
 namespace {

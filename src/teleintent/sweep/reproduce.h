@@ -60,6 +60,10 @@ std::vector<Stage> profile_stages(const Profile& p);
 // A stage's command line (after the binary): its command, base config, the
 // reproduction's settings, the stage's own and then the profile's `set`.
 std::vector<std::string> stage_args(const Stage& st, const Profile& p);
+// The profile `stages.NAME` entries whose settings a stage takes, in order:
+// the stage it mirrors, all transfer stages of its kind (e.g.
+// transfer_train_beta_lstm), then its own.
+std::vector<std::string> stage_setting_names(const Stage& st);
 // Parses a profile (errors name the file and key) and applies --set overrides
 // (dotted keys of the profile file, e.g. stages.train_beta_lstm.train.epochs=3).
 Profile load_profile(const std::string& path, const std::vector<std::string>& overrides);
