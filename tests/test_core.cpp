@@ -145,6 +145,26 @@ TEST_CASE("tables are written as Markdown, CSV and JSON; a label with '|' or a l
   CHECK(j["rows"][1]["Rate"].is_null());
 }
 
+TEST_CASE("latest is the newest run folder of the name, by its time and sequence number, not the greatest name", "[core]") {
+  TempDir t;
+  const auto make = [&](const std::string& n, bool best = true) {
+    std::filesystem::create_directories(t / ("runs/" + n));
+    if (best) testutil::write_file(t / ("runs/" + n + "/best.pt"), "x");
+  };
+  make("beta_lstm-20261223-204016");
+  make("beta_lstm-tiny-20261223-204014");  // another run name that begins with beta_lstm-: not a candidate
+  CHECK(latest_run(t / "runs", "beta_lstm", "best.pt") == t / "runs/beta_lstm-20261223-204016");
+  CHECK(latest_run(t / "runs", "beta_lstm-tiny", "best.pt") == t / "runs/beta_lstm-tiny-20261223-204014");
+  make("beta_lstm-20261223-204016-9");
+  make("beta_lstm-20261223-204016-10");  // the same second: -10 is after -9
+  CHECK(latest_run(t / "runs", "beta_lstm", "best.pt") == t / "runs/beta_lstm-20261223-204016-10");
+  make("beta_lstm-20261224-000000", false);  // newer, but without best.pt
+  make("beta_lstm-20261224-0000");           // not a stamp
+  testutil::write_file(t / "runs/beta_lstm-20261224-0000/best.pt", "x");
+  CHECK(latest_run(t / "runs", "beta_lstm", "best.pt") == t / "runs/beta_lstm-20261223-204016-10");
+  CHECK_THROWS_WITH(latest_run(t / "runs", "lstm", "best.pt"), Catch::Contains("no run folder"));
+}
+
 TEST_CASE("a failed command's run folders go, but not one that holds a training checkpoint", "[core]") {
   namespace fs = std::filesystem;
   TempDir t;

@@ -51,6 +51,46 @@ bool identical(const std::vector<torch::Tensor>& a, const std::vector<torch::Ten
 
 }  // namespace
 
+TEST_CASE("train and eval refuse what they cannot honour, naming the key and the file it came from", "[train_cli]") {
+  Quick q;
+  const std::string runs = q.runs("runs");
+  // an LSTM that holds out no blend split: a blender over it is refused before any run folder
+  auto r = run_cli(q.lstm_args(runs) + " --set train.epochs=1 --set data.blend_fraction=0 --set name=noblend");
+  REQUIRE(r.status == 0);
+  const std::string noblend = testutil::only_run(runs, "noblend-");
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set blend.lstm_run=" + noblend);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'blend.lstm_run': " + noblend + " holds out no blend split"));
+  for (const auto& e : fs::directory_iterator(runs)) CHECK(e.path().filename().string().rfind("blended_mlp-", 0) != 0);
+  // a bad value from the --config file names the file; from --set, as typed
+  testutil::write_file(q.t / "ep0.yaml", "train:\n  epochs: 0\n");
+  r = run_cli("train --config " + (q.t / "ep0.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("error: " + (q.t / "ep0.yaml") + ": config key 'train.epochs'"));
+  r = run_cli("train --config " + (q.t / "ep0.yaml") + " --set train.epochs=-1");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("error: config key 'train.epochs'") && !Catch::Contains("ep0.yaml"));
+  testutil::write_file(q.t / "bins0.yaml", "eval:\n  bins: 0\n");
+  r = run_cli("eval --config " + (q.t / "bins0.yaml"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("error: " + (q.t / "bins0.yaml") + ": config key 'eval.bins'"));
+  // run_folder: false is simulate's; the others refuse it rather than write one anyway
+  for (const std::string& cmd : {q.lstm_args(runs), "eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs,
+                                 "assist --config configs/assist/pick_place.yaml --set runs_dir=" + runs}) {
+    INFO(cmd);
+    r = run_cli(cmd + " --set run_folder=false");
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains("config key 'run_folder': false, but"));
+  }
+  // the LSTM-MDN's encoder run resolves like every run key: latest:NAME, and a missing folder named by its key
+  r = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + runs + " --set data.autoencoder_run=latest:nosuch");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'data.autoencoder_run': 'latest:nosuch': no run folder"));
+  r = run_cli("train -q --config configs/models/lstm_mdn.yaml --set data.autoencoder_run=" + (q.t / "nowhere"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'data.autoencoder_run': no such run folder"));
+}
+
 TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[train_cli]") {
   Quick q;
   const std::string runs = q.runs("runs");

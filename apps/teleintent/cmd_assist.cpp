@@ -14,14 +14,17 @@ namespace {
 int run_assist(const CommonOptions& o) {
   YAML::Node root = o.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.config);
   for (const auto& s : overrides(o)) config::apply_override(root, s);
-  auto cfg = config::resolve<assist::AssistRunConfig>(root);
+  auto cfg = naming_config_file(o, [&] { return config::resolve<assist::AssistRunConfig>(root); });
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   bool learned = false;
   for (const auto& p : cfg.assist.predictors) learned |= p != "none" && p != "oracle";
   // Resolve the input before creating the run folder: a bad input leaves nothing behind.
-  if (learned)
-    cfg.assist.blended_run = resolve_run_folder(cfg.assist.blended_run, cfg.common.runs_dir, "blended_mlp", "assist.blended_run");
-  assist::check_assist_inputs(cfg);
+  naming_config_file(o, [&] {
+    require_run_folder(cfg.common, "assist");
+    if (learned)
+      cfg.assist.blended_run = resolve_run_folder(cfg.assist.blended_run, cfg.common.runs_dir, "blended_mlp", "assist.blended_run");
+    assist::check_assist_inputs(cfg);
+  });
   logging::init(cfg.common.log_level);
   apply_thread_settings(cfg.common.compute_settings());
   auto run = create_run_dir(cfg.common.runs_dir, cfg.common.name, config::to_yaml(cfg), argv_copy());

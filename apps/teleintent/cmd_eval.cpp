@@ -26,9 +26,11 @@ RunInfo open_eval_run(const Cfg& cfg) {
 }
 
 int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
-  auto cfg = config::resolve<eval::GraspEvalRunConfig>(root);
+  auto cfg = naming_config_file(o, [&] { return config::resolve<eval::GraspEvalRunConfig>(root); });
+  naming_config_file(o, [&] { require_run_folder(cfg.common, "eval"); });
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-  cfg.eval.mdn_run = eval::resolve_run(cfg.eval.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run");
+  cfg.eval.mdn_run = naming_config_file(
+      o, [&] { return eval::resolve_run(cfg.eval.mdn_run, cfg.common.runs_dir, "lstm_mdn", "mdn_run"); });
   const auto run = open_eval_run(cfg);
   const auto r = eval::evaluate_grasp(cfg, run.dir);
   std::printf("episodes        %lld (%lld steps)\n", (long long)r.episodes, (long long)r.steps);
@@ -55,12 +57,15 @@ bool grasp_task(const YAML::Node& root) {
 int run_eval(const CommonOptions& o) {
   YAML::Node root = o.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.config);
   for (const auto& s : overrides(o)) config::apply_override(root, s);
-  if (grasp_task(root)) return run_grasp_eval(root, o);
-  auto cfg = config::resolve<eval::TargetEvalRunConfig>(root);
+  if (naming_config_file(o, [&] { return grasp_task(root); })) return run_grasp_eval(root, o);
+  auto cfg = naming_config_file(o, [&] { return config::resolve<eval::TargetEvalRunConfig>(root); });
+  naming_config_file(o, [&] { require_run_folder(cfg.common, "eval"); });
   if (o.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   // Resolve the inputs before creating the run folder: a bad input leaves nothing behind.
-  cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
-  cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
+  naming_config_file(o, [&] {
+    cfg.eval.lstm_run = eval::resolve_run(cfg.eval.lstm_run, cfg.common.runs_dir, "beta_lstm", "lstm_run");
+    cfg.eval.blended_run = eval::resolve_run(cfg.eval.blended_run, cfg.common.runs_dir, "blended_mlp", "blended_run");
+  });
   const auto run = open_eval_run(cfg);
   const auto r = eval::evaluate_target(cfg, run.dir);
   std::printf("episodes        %lld (%lld reach-phase steps), baseline beta %.3f /m\n", (long long)r.episodes,

@@ -219,6 +219,10 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
   const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, runs::BetaSeqRunConfig{}.common.name,
                                                   "blend.lstm_run");
   auto lstm = runs::load_beta_seq_run(lstm_dir);
+  if (lstm.splits.blend.empty())  // data.blend_fraction 0 without folds: the LSTM trained on every train episode
+    throw ConfigError("config key 'blend.lstm_run': " + lstm_dir + " holds out no blend split for the blender to learn on "
+                      "(trained with data.blend_fraction 0 and no blend folds); give a run trained with "
+                      "data.blend_fraction > 0 or data.blend_folds >= 2");
   if (!resume.empty() && fs::exists(resume + "/best.pt"))
     refuse_other_input(resume, "LSTM", "blend.lstm_run", runs::load_blended_run(resume).lstm_checksum, lstm.checkpoint,
                        lstm.info.checksum, "resuming would mix two LSTMs' outputs; train a new blended run");
@@ -300,9 +304,8 @@ int train_autoencoder(const runs::AutoencoderRunConfig& cfg, const std::string& 
 
 int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool quiet) {
   const std::string yaml = config::to_yaml(cfg);
-  const std::string ae_dir = cfg.data.autoencoder_run == "latest"
-                                 ? latest_run(cfg.common.runs_dir, "autoencoder", "best.pt")
-                                 : cfg.data.autoencoder_run;
+  const std::string ae_dir = resolve_run_folder(cfg.data.autoencoder_run, cfg.common.runs_dir,
+                                                runs::AutoencoderRunConfig{}.common.name, "data.autoencoder_run");
   auto ae = runs::load_autoencoder_run(ae_dir);
   if (!resume.empty() && fs::exists(resume + "/best.pt"))
     refuse_other_input(resume, "autoencoder", "data.autoencoder_run", runs::load_mdn_run(resume).autoencoder_checksum,
@@ -337,11 +340,28 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   return 0;
 }
 
+// f(), with a ConfigError about a key that came from the config file (the
+// --config file, or the resumed run's config.yaml) naming that file, as
+// config::load does for the other commands.
+template <class F>
+auto naming_config_file(const TrainOptions& o, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const ConfigError& e) {
+    if (o.resume.empty()) throw ConfigError(config::attribute_error(e.what(), o.common.config, overrides(o.common)));
+    throw ConfigError(config::attribute_error(e.what(), o.resume + "/config.yaml", {}));
+  }
+}
+
 // Resolves the config of the kind's task (a ConfigError on a bad key or value)
 // and, unless `check_only`, prints it (--print-config) or trains it.
 template <class Config, class Train>
 int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, Train train) {
-  const auto cfg = config::resolve<Config>(root);
+  const auto cfg = naming_config_file(o, [&] {
+    auto c = config::resolve<Config>(root);
+    require_run_folder(c.common, "train");
+    return c;
+  });
   if (check_only) return 0;
   if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   return train(cfg, o.resume, o.quiet);
@@ -350,7 +370,8 @@ int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, 
 // The trainer of each task (runs/model_kinds.h): kinds are told apart by the registry, not here.
 int dispatch(const YAML::Node& root, const TrainOptions& o, bool check_only) {
   using runs::ModelTask;
-  switch (runs::find_model_kind(model_kind(root), "config key 'model.kind'").task) {
+  const auto task = naming_config_file(o, [&] { return runs::find_model_kind(model_kind(root), "config key 'model.kind'").task; });
+  switch (task) {
     case ModelTask::kTargetSequence: return with_config<runs::BetaSeqRunConfig>(root, o, check_only, train_beta_seq);
     case ModelTask::kTargetBlend: return with_config<runs::BlendedRunConfig>(root, o, check_only, train_blended);
     case ModelTask::kGraspEncoder: return with_config<runs::AutoencoderRunConfig>(root, o, check_only, train_autoencoder);

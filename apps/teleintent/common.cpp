@@ -39,6 +39,12 @@ std::string read_text(const std::string& path) {
   return ss.str();
 }
 
+void require_run_folder(const RunCommon& c, const std::string& command) {
+  if (!c.run_folder)
+    throw ConfigError("config key 'run_folder': false, but " + command +
+                      " writes its outputs into a run folder (run_folder: false is for simulate, whose --out file can stand alone)");
+}
+
 std::vector<std::string> overrides(const CommonOptions& o) {
   std::vector<std::string> v = o.sets;
   if (o.seed) v.push_back("seed=" + *o.seed);

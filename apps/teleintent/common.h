@@ -11,6 +11,7 @@
 #include "../cli_checks.h"
 #include "teleintent/core/config.h"
 #include "teleintent/core/logging.h"
+#include "teleintent/core/run_config.h"
 #include "teleintent/core/threads.h"
 
 namespace teleintent::cli {
@@ -29,6 +30,20 @@ struct CommonOptions {
 void add_common_options(CLI::App* cmd, CommonOptions& o);
 // --config file + --set overrides + flag shortcuts, in that order of precedence.
 std::vector<std::string> overrides(const CommonOptions& o);
+// f(), with a ConfigError about a key that came from the --config file naming
+// that file (config::attribute_error), as config::load does: for commands
+// that resolve their YAML themselves.
+template <class F>
+auto naming_config_file(const CommonOptions& o, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const ConfigError& e) {
+    throw ConfigError(config::attribute_error(e.what(), o.config, overrides(o)));
+  }
+}
+// run_folder: false is simulate's (its file alone); the commands whose
+// outputs are a run folder refuse it rather than ignore it.
+void require_run_folder(const RunCommon& c, const std::string& command);
 // The full command line of this process (for run folders).
 const std::vector<std::string>& argv_copy();
 void set_argv(int argc, char** argv);

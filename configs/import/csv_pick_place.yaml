@@ -17,7 +17,7 @@ columns:
   episode: ""                      # "" = one episode per file, named after the file
   target: target                   # object index, constant per episode
   group: ""                        # "" = scene.group
-  split: ""                        # "" = no splits (train then splits by episode itself)
+  split: ""                        # train/val/test per episode; "" = no stored splits: inspect and eval (eval.split: all) read the file, train refuses it
 units:
   time: ms
   length: mm

@@ -44,7 +44,7 @@ struct RunCommon {
     v("threads", threads, 1, 256, "worker threads, and the torch intra-op pool unless compute_threads.intra_op is set");
     v.choice("log_level", log_level, {"trace", "debug", "info", "warn", "error", "off"}, "console and log file level");
     v("runs_dir", runs_dir, "folder of run folders");
-    v("run_folder", run_folder, "write a run folder (config, command line, commit, log)");
+    v("run_folder", run_folder, "write a run folder (config, command line, commit, log); false only for simulate");
     v.section("compute_threads", compute);
   }
 };

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -99,15 +100,38 @@ void write_provenance(const std::string& dir, const std::string& resolved_config
 }  // namespace teleintent
 
 namespace teleintent {
+namespace {
+// The time of a run folder named PREFIX-YYYYMMDD-HHMMSS or PREFIX-YYYYMMDD-HHMMSS-N
+// (create_run_dir's names) as (stamp, N); false for any other name, such as
+// another run name that begins with PREFIX- ("beta_lstm-tiny-...").
+bool run_stamp(const std::string& n, const std::string& prefix, std::pair<std::string, long>& at) {
+  if (n.rfind(prefix + "-", 0) != 0) return false;
+  const std::string rest = n.substr(prefix.size() + 1);
+  const auto digits = [&](size_t from, size_t count) {
+    return rest.size() >= from + count &&
+           std::all_of(rest.begin() + from, rest.begin() + from + count, [](char c) { return c >= '0' && c <= '9'; });
+  };
+  if (!digits(0, 8) || rest.size() < 15 || rest[8] != '-' || !digits(9, 6)) return false;
+  long seq = 0;
+  if (rest.size() > 15) {
+    if (rest[15] != '-' || rest.size() > 22 || !digits(16, rest.size() - 16)) return false;
+    seq = std::stol(rest.substr(16));
+  }
+  at = {rest.substr(0, 15), seq};
+  return true;
+}
+}  // namespace
+
 std::string latest_run(const std::string& runs_dir, const std::string& prefix, const std::string& must_contain) {
   std::string best;
+  std::pair<std::string, long> best_at;
   std::error_code ec;
   if (fs::is_directory(runs_dir, ec))
     for (const auto& e : fs::directory_iterator(runs_dir, ec)) {
-      const std::string n = e.path().filename().string();
-      if (e.is_directory() && n.rfind(prefix + "-", 0) == 0 && fs::exists(e.path() / must_contain) &&
-          (best.empty() || n > fs::path(best).filename().string()))
-        best = e.path().string();
+      std::pair<std::string, long> at;
+      if (e.is_directory() && run_stamp(e.path().filename().string(), prefix, at) && fs::exists(e.path() / must_contain) &&
+          (best.empty() || at > best_at))
+        best = e.path().string(), best_at = at;
     }
   if (best.empty())
     throw ConfigError("no run folder " + runs_dir + "/" + prefix + "-* with " + must_contain +
