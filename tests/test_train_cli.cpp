@@ -372,15 +372,23 @@ TEST_CASE("a checkpoint copied from another run is refused by resume, eval and p
       CHECK_THAT(replaced.err, Catch::Contains(blend + ": trained on the LSTM checkpoint with payload checksum ") &&
                                    Catch::Contains(b + "/best.pt holds ") && Catch::Contains("replaced or retrained since"));
     }
+    // and a resume of the blend, which would mix two LSTMs' outputs
+    const auto mixed = run_cli("train -q --resume " + blend);
+    CHECK(mixed.status == 2);
+    CHECK_THAT(mixed.err, Catch::Contains("--resume " + blend + ": trained so far on the LSTM checkpoint with payload "
+                                          "checksum ") && Catch::Contains("resuming would mix two LSTMs' outputs"));
     fs::remove_all(b);
     fs::rename(kept, b);
     CHECK(run_cli("predict --run " + blend + " --input " + q.data).status == 0);
-    // resuming the blend (blend.lstm_run: latest) once a newer LSTM run is the latest would mix two LSTMs' outputs
+    // the blend was trained with blend.lstm_run: latest; its config.yaml names the folder that resolved to,
+    // so a newer LSTM run does not change what a resume continues on
+    const std::string saved = testutil::read_file(blend + "/config.yaml");
+    CHECK_THAT(saved, Catch::Contains("lstm_run: \"" + fs::absolute(b).lexically_normal().string() + "\""));
     REQUIRE(run_cli(q.lstm_args(q.runs("b")) + " --set train.lr=0.003").status == 0);
     const auto resumed = run_cli("train -q --resume " + blend);
-    CHECK(resumed.status == 2);
-    CHECK_THAT(resumed.err, Catch::Contains("--resume " + blend + ": trained so far on the LSTM checkpoint with payload "
-                                            "checksum ") && Catch::Contains("resuming would mix two LSTMs' outputs"));
+    INFO(resumed.err);
+    CHECK(resumed.status == 0);
+    CHECK(testutil::read_file(blend + "/config.yaml") == saved);
   }
   for (const char* f : {"last.pt", "best.pt"}) {
     fs::copy_file(a + "/" + f, b + "/" + f, fs::copy_options::overwrite_existing);

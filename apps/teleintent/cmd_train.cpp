@@ -214,10 +214,17 @@ void refuse_other_input(const std::string& resume, const std::string& what, cons
                     ", but " + key + " now gives " + checkpoint + ", which holds " + now + " (" + why + ")");
 }
 
+// A fresh run saves its config with the run it trains on resolved to an
+// absolute folder: "latest" would name another run once a newer one exists,
+// and --resume, which reads the saved config, could no longer find the one
+// this run trains on. A resumed run keeps the config it saved (its
+// checkpoints' config hash is of that text).
 int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, bool quiet) {
-  const std::string yaml = config::to_yaml(cfg);
   const std::string lstm_dir = resolve_run_folder(cfg.blend.lstm_run, cfg.common.runs_dir, runs::BetaSeqRunConfig{}.common.name,
                                                   "blend.lstm_run");
+  runs::BlendedRunConfig saved = cfg;
+  if (resume.empty()) saved.blend.lstm_run = fs::absolute(lstm_dir).lexically_normal().string();
+  const std::string yaml = config::to_yaml(saved);
   auto lstm = runs::load_beta_seq_run(lstm_dir);
   if (lstm.splits.blend.empty())  // data.blend_fraction 0 without folds: the LSTM trained on every train episode
     throw ConfigError("config key 'blend.lstm_run': " + lstm_dir + " holds out no blend split for the blender to learn on "
@@ -303,9 +310,11 @@ int train_autoencoder(const runs::AutoencoderRunConfig& cfg, const std::string& 
 }
 
 int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool quiet) {
-  const std::string yaml = config::to_yaml(cfg);
   const std::string ae_dir = resolve_run_folder(cfg.data.autoencoder_run, cfg.common.runs_dir,
                                                 runs::AutoencoderRunConfig{}.common.name, "data.autoencoder_run");
+  runs::MdnRunConfig saved = cfg;  // as the blended run's: the encoder run resolved, for --resume
+  if (resume.empty()) saved.data.autoencoder_run = fs::absolute(ae_dir).lexically_normal().string();
+  const std::string yaml = config::to_yaml(saved);
   auto ae = runs::load_autoencoder_run(ae_dir);
   if (!resume.empty() && fs::exists(resume + "/best.pt"))
     refuse_other_input(resume, "autoencoder", "data.autoencoder_run", runs::load_mdn_run(resume).autoencoder_checksum,
