@@ -222,6 +222,15 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     write(s.a, "");
     refuse(3, s.a + ": empty CSV file");
   }
+  SECTION("two files of one name in two folders: the episode name they would share") {
+    fs::create_directories(s.t / "other");
+    fs::copy_file(s.a, s.t / "other/trial_a.csv");
+    const auto r = s.run(" " + (s.t / "other/trial_a.csv"));
+    CHECK(r.status == 3);
+    CHECK_THAT(r.err, Catch::Contains((s.t / "other/trial_a.csv") + ": a second file named 'trial_a' (it also is " + s.a +
+                                      "; without an episode column, episodes are named after their files: rename one)"));
+    CHECK(!fs::exists(s.out));
+  }
   SECTION("a palm normal of length 0") {
     std::string spec = testutil::read_file(s.spec);
     // the grab column (0 on the first rows) read as all three components

@@ -280,6 +280,10 @@ Episode& CsvImporter::episode_of(const std::string& file, const Table& t, const 
     ds_.episodes.push_back(std::move(e));
     extra_.push_back({});
     origin_[name] = file + ":" + std::to_string(t.line[r]);
+  } else if (c.episode < 0 && last_name.empty()) {  // a file's first row, its episode named after the file
+    throw DataError(file + ": a second file named '" + name + "' (it also is " +
+                    origin_[name].substr(0, origin_[name].rfind(':')) +
+                    "; without an episode column, episodes are named after their files: rename one)");
   } else if (name != last_name) {
     throw DataError(file + ":" + std::to_string(t.line[r]) + ": rows of episode '" + name +
                     "' are not contiguous (it also starts at " + origin_[name] + ")");
