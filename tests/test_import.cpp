@@ -222,6 +222,10 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     write(s.a, "");
     refuse(3, s.a + ": empty CSV file");
   }
+  SECTION("an episode's own target past the spec's scene: the spec key, exit 2") {
+    write(s.spec, testutil::read_file(s.spec) + "episodes:\n  trial_a: {target: 7}\n");
+    refuse(2, s.spec + ": key 'episodes.trial_a.target': expected an object index of the spec's scene in [0, 2], got 7");
+  }
   SECTION("two files of one name in two folders: the episode name they would share") {
     fs::create_directories(s.t / "other");
     fs::copy_file(s.a, s.t / "other/trial_a.csv");

@@ -204,6 +204,11 @@ void SceneSpec::load(const YAML::Node& root, const std::string& path, const std:
   for (const auto& e : episodes) every_episode_has_scene &= e.has_scene;
   if (!has_scene && !every_episode_has_scene)
     throw ConfigError(path + ": key 'scene': missing (the scene: objects, obstacles, start, goal; in the spec or scene_file)");
+  // an episode's own target on the shared scene: checked here, in the spec's words, not at the episode's first row
+  for (const auto& o : episodes)
+    if (o.has_target && !o.has_scene && has_scene && o.target >= int64_t(scene.objects.size()))
+      throw ConfigError(o.origin + ": key 'episodes." + o.name + ".target': expected an object index of the spec's scene in [0, " +
+                        std::to_string(scene.objects.size() - 1) + "], got " + std::to_string(o.target));
 }
 
 const SceneSpec::EpisodeOverride* SceneSpec::override_of(const std::string& name) const {
