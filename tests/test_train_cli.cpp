@@ -62,6 +62,16 @@ TEST_CASE("train and eval refuse what they cannot honour, naming the key and the
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("config key 'blend.lstm_run': " + noblend + " holds out no blend split"));
   for (const auto& e : fs::directory_iterator(runs)) CHECK(e.path().filename().string().rfind("blended_mlp-", 0) != 0);
+  // a blend.file without the LSTM run's episodes names the key (a 12-episode file lacks ep_000012 and on)
+  const std::string other = q.t / "other.h5";
+  REQUIRE(run_cli("simulate -q --set sim.episodes=12 --set sim.splits.test_per_group=1 --set run_folder=false --out " + other)
+              .status == 0);
+  REQUIRE(run_cli(q.lstm_args(runs) + " --set train.epochs=1 --set name=withblend").status == 0);
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set blend.lstm_run=" +
+              testutil::only_run(runs, "withblend-") + " --set blend.file=" + other);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'blend.file': " + other + " has no episode 'ep_0000") &&
+                        Catch::Contains("of the splits of the LSTM run"));
   // a bad value from the --config file names the file; from --set, as typed
   testutil::write_file(q.t / "ep0.yaml", "train:\n  epochs: 0\n");
   r = run_cli("train --config " + (q.t / "ep0.yaml"));

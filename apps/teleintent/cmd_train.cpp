@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <set>
 
 #include "common.h"
 #include "teleintent/core/allocator.h"
@@ -235,6 +236,17 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
                        lstm.info.checksum, "resuming would mix two LSTMs' outputs; train a new blended run");
   const std::string file = cfg.blend.file.empty() ? lstm.cfg.data.file : cfg.blend.file;
   const auto ds = data::read_dataset(file, false);
+  // the LSTM run's splits name the episodes the blender reads: the file must hold them
+  std::set<std::string> held;
+  for (const auto& e : ds.episodes) held.insert(e.name);
+  for (const auto* split : {&lstm.splits.lstm_train, &lstm.splits.blend, &lstm.splits.val})
+    for (const auto& n : *split)
+      if (!held.count(n)) {
+        const std::string what = file + " has no episode '" + n + "' of the splits of the LSTM run " + lstm_dir;
+        if (!cfg.blend.file.empty())
+          throw ConfigError("config key 'blend.file': " + what + " (give the file it was trained on, or leave the key empty)");
+        throw DataError(what + " (its data.file changed since it was trained)");
+      }
   const std::string dir = open_run(cfg.common, yaml, resume);
   // The baseline's beta is fitted on the LSTM's training episodes; the blender
   // learns on the blend split, which the LSTM never saw.
