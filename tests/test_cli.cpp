@@ -261,6 +261,26 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   }
   CHECK(pngs == 3);
   CHECK(scripts == 3);
+  // test episodes first: one per group, then the other test episodes, before any other
+  const auto test = teleintent::data::read_dataset(t / "pp.h5").splits.test;
+  REQUIRE(test.size() >= 5);
+  REQUIRE(run_cli("inspect " + (t / "pp.h5") + " --plot " + (t / "plots5") + " --plot-episodes " +
+                  std::to_string(test.size())).status == 0);
+  int drawn_test = 0, drawn = 0;
+  for (auto& e : fs::directory_iterator(t / "plots5"))
+    if (e.path().extension() == ".png") {
+      ++drawn;
+      const std::string stem = e.path().stem().string();
+      drawn_test += std::find(test.begin(), test.end(), stem.substr(std::string("episode_").size())) != test.end();
+    }
+  CHECK(drawn == int(test.size()));
+  CHECK(drawn_test == int(test.size()));
+  // without gnuplot nothing is written, not its scripts and data alone
+  const auto no_gnuplot = testutil::run_shell("PATH=/nonexistent '" + std::string(TELEINTENT_CLI) + "' inspect " + (t / "pp.h5") +
+                                              " --plot " + (t / "plots_none"));
+  CHECK(no_gnuplot.status == 4);
+  CHECK_THAT(no_gnuplot.err, Catch::Contains("gnuplot not found"));
+  CHECK(!fs::exists(t / "plots_none"));
   // a --plot that is a file: refused before the summary, not after it
   const auto not_folder = run_cli("inspect " + (t / "pp.h5") + " --plot " + (t / "pp.h5"));
   CHECK(not_folder.status == 4);

@@ -120,18 +120,21 @@ std::string plot_grasp_frames(const data::Episode& ep, const std::string& dir) {
 }  // namespace
 
 std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::string& dir, int n) {
+  // before any file: without gnuplot, nothing would be drawn but its scripts and data would be left
+  if (!plot::gnuplot_available()) throw IoError("gnuplot not found (install gnuplot-nox): cannot draw episodes into " + dir);
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw IoError(dir + ": cannot create plot folder: " + ec.message());
   std::unordered_set<std::string> test(ds.splits.test.begin(), ds.splits.test.end());
   std::vector<const data::Episode*> chosen;
   std::set<std::string> groups_done;
-  for (int pass = 0; pass < 3 && static_cast<int>(chosen.size()) < n; ++pass) {
+  // test episodes of groups not drawn yet, the other test episodes, episodes of groups not drawn yet, any
+  for (int pass = 0; pass < 4 && static_cast<int>(chosen.size()) < n; ++pass) {
     for (const auto& ep : ds.episodes) {
       if (static_cast<int>(chosen.size()) >= n) break;
       const bool in_test = test.empty() || test.count(ep.name);
       const bool new_group = !groups_done.count(ep.group);
-      bool take = pass == 0 ? (in_test && new_group) : pass == 1 ? new_group : true;
+      bool take = pass == 0 ? (in_test && new_group) : pass == 1 ? in_test : pass == 2 ? new_group : true;
       for (auto* c : chosen) take &= c != &ep;
       if (!take) continue;
       chosen.push_back(&ep);
