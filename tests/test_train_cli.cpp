@@ -516,16 +516,25 @@ TEST_CASE("the autoencoder trains on a small grasp file through the CLI", "[trai
     p = run_cli(predict);
     CHECK(p.status == 3);
     CHECK_THAT(p.err, Catch::Contains(mdn + ": its autoencoder run " + dir + " is gone"));
+    // a resume while the encoder run is another model would mix two encoders in one run: refused when
+    // the run is loaded
+    fs::copy(other, dir, fs::copy_options::recursive);
+    p = run_cli("train -q --resume " + mdn);
+    CHECK(p.status == 3);
+    CHECK_THAT(p.err, Catch::Contains(mdn + ": trained on the autoencoder checkpoint with payload checksum ") &&
+                          Catch::Contains("replaced or retrained since"));
+    fs::remove_all(dir);
     fs::rename(t / "ae_kept", dir);
     p = run_cli(predict);
     INFO(p.err);
     CHECK(p.status == 0);
-    // resuming once 'latest' names a newer autoencoder run would mix two encoders in one run
+    // the run saved the folder 'latest' resolved to: a newer autoencoder run does not change what a resume continues on
+    CHECK_THAT(testutil::read_file(mdn + "/config.yaml"),
+               Catch::Contains("autoencoder_run: \"" + fs::absolute(dir).lexically_normal().string() + "\""));
     REQUIRE(run_cli(ae_args + " --set runs_dir=" + (t / "runs") + " --seed 3").status == 0);
     p = run_cli("train -q --resume " + mdn);
-    CHECK(p.status == 2);
-    CHECK_THAT(p.err, Catch::Contains("--resume " + mdn + ": trained so far on the autoencoder checkpoint") &&
-                          Catch::Contains("resuming would mix two encoders"));
+    INFO(p.err);
+    CHECK(p.status == 0);
   }
   // a pick_place file is refused
   const auto bad = run_cli("train --config configs/models/autoencoder.yaml --set data.file=" +

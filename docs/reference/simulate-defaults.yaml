@@ -3,7 +3,7 @@ seed: 1  # seed of all randomness; same seed, same bytes
 threads: 1  # worker threads, and the torch intra-op pool unless compute_threads.intra_op is set
 log_level: info  # console and log file level
 runs_dir: "experiments/runs"  # folder of run folders
-run_folder: true  # write a run folder (config, command line, commit, log)
+run_folder: true  # write a run folder (config, command line, commit, log); false only for simulate
 compute_threads:
   intra_op: 0  # torch intra-op threads (torch::set_num_threads); 0 = the top-level `threads`
   blas: 0  # OpenBLAS threads (openblas_set_num_threads); 0 = 1; keep intra_op*blas <= cores
