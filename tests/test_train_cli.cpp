@@ -348,6 +348,13 @@ TEST_CASE("bad training configs and arguments fail with one line", "[train_cli]"
   r = run_cli(lstm + " --run-dir " + mine + "/metrics.csv");
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("--run-dir " + mine + "/metrics.csv: expected a new or empty folder, not a file"));
+  // a failed run into a new nested --run-dir leaves none of the folders it made, and keeps the user's
+  // (a NaN at the first step: after the folder is made, before any checkpoint)
+  r = run_cli(q.lstm_args(q.runs("nested")) + " --run-dir " + mine + "/q1/q2/run", TELEINTENT_SOURCE_DIR,
+              "TELEINTENT_TEST_NAN_STEP=1");
+  CHECK(r.status == 6);
+  CHECK(!fs::exists(mine + "/q1"));
+  CHECK(testutil::read_file(mine + "/metrics.csv") == "my numbers\n");
   // none of the failures above left a run folder
   for (const char* d : {"nowhere", "x", "empty", "g"}) CHECK((!fs::exists(q.runs(d)) || fs::is_empty(q.runs(d))));
 }

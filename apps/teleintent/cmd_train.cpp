@@ -77,10 +77,10 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
     if (fs::exists(g_run_dir) && !fs::is_empty(g_run_dir))
       throw ConfigError("--run-dir " + g_run_dir + ": expected a new or empty folder; this one holds files but no run");
     std::error_code ec;
-    const bool is_new = !fs::exists(g_run_dir);
+    const std::string created_from = first_missing_folder(g_run_dir);
     fs::create_directories(g_run_dir, ec);
     if (ec) throw IoError(g_run_dir + ": cannot create run folder: " + ec.message());
-    if (is_new) remember_new_run_dir(g_run_dir);
+    if (!created_from.empty()) remember_new_run_dir(g_run_dir, created_from);
     dir = g_run_dir;
     write_provenance(dir, yaml, argv_copy());
   } else if (dir.empty()) {

@@ -60,13 +60,28 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
 }
 
 namespace {
-std::vector<std::string>& new_run_dirs() {
-  static std::vector<std::string> v;
+struct NewRunDir {
+  std::string dir, created_from;
+};
+std::vector<NewRunDir>& new_run_dirs() {
+  static std::vector<NewRunDir> v;
   return v;
 }
 }  // namespace
 
-void remember_new_run_dir(const std::string& dir) { new_run_dirs().push_back(dir); }
+void remember_new_run_dir(const std::string& dir, const std::string& created_from) {
+  new_run_dirs().push_back({dir, created_from.empty() ? dir : created_from});
+}
+
+std::string first_missing_folder(const std::string& dir) {
+  std::error_code ec;
+  fs::path p = fs::absolute(dir, ec).lexically_normal(), missing;
+  for (; !p.empty() && !fs::exists(p, ec); p = p.parent_path()) {
+    missing = p;
+    if (p == p.root_path()) break;
+  }
+  return missing.string();
+}
 
 bool holds_checkpoint(const std::string& dir) {
   std::error_code ec;
@@ -77,7 +92,15 @@ bool holds_checkpoint(const std::string& dir) {
 void discard_unfinished_run_dirs() {
   for (const auto& d : new_run_dirs()) {
     std::error_code ec;
-    if (!holds_checkpoint(d)) fs::remove_all(d, ec);
+    if (holds_checkpoint(d.dir)) continue;
+    fs::remove_all(d.dir, ec);
+    // the empty folders made along with it, up to the outermost (fs::remove leaves a non-empty one)
+    const fs::path top = fs::absolute(d.created_from, ec).lexically_normal();
+    for (fs::path p = fs::absolute(d.dir, ec).lexically_normal(); p != top && p.has_parent_path() && p != p.root_path();) {
+      p = p.parent_path();
+      if (!fs::is_directory(p, ec) || !fs::is_empty(p, ec) || !fs::remove(p, ec)) break;
+      if (p == top) break;
+    }
   }
   new_run_dirs().clear();
 }

@@ -24,7 +24,13 @@ RunInfo create_run_dir(const std::string& root, const std::string& name,
 // eval, simulation, assistance run or a training that failed before its first
 // epoch leaves no half-written folder behind. Not on a signal: the handler
 // only removes temporary files (core/signals.h).
-void remember_new_run_dir(const std::string& dir);
+// `created_from`: the outermost folder made along with it (`dir` itself, or
+// an ancestor that a --run-dir a/b/c created too): those left empty when
+// `dir` is removed go as well.
+void remember_new_run_dir(const std::string& dir, const std::string& created_from = "");
+// The outermost folder that create_directories(dir) would make ("" when
+// `dir` exists): pass it to remember_new_run_dir after making `dir`.
+std::string first_missing_folder(const std::string& dir);
 // Whether a run folder holds a checkpoint `train --resume` continues from:
 // last.pt, last.prev.pt, or out-of-fold models under folds/.
 bool holds_checkpoint(const std::string& dir);
