@@ -261,6 +261,15 @@ TEST_CASE("inspect validates, summarises and plots", "[cli]") {
   }
   CHECK(pngs == 3);
   CHECK(scripts == 3);
+  // a failure on the last episode drawn (its data file blocked by a folder) removes what the call added
+  std::vector<std::string> drawn_names;
+  for (auto& e : fs::directory_iterator(t / "plots"))
+    if (e.path().extension() == ".png") drawn_names.push_back(e.path().stem().string());
+  std::sort(drawn_names.begin(), drawn_names.end());  // ep_NNNNNN in file order: the order they are drawn in
+  fs::create_directories(t / ("plots_fail/" + drawn_names.back() + "_traj.dat"));
+  const auto failed = run_cli("inspect " + (t / "pp.h5") + " --plot " + (t / "plots_fail") + " --plot-episodes 3");
+  CHECK(failed.status == 4);
+  CHECK(std::distance(fs::directory_iterator(t / "plots_fail"), fs::directory_iterator()) == 1);  // the blocking folder alone
   // test episodes first: one per group, then the other test episodes, before any other
   const auto test = teleintent::data::read_dataset(t / "pp.h5").splits.test;
   REQUIRE(test.size() >= 5);

@@ -123,6 +123,7 @@ std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::strin
   // before any file: without gnuplot, nothing would be drawn but its scripts and data would be left
   if (!plot::gnuplot_available()) throw IoError("gnuplot not found (install gnuplot-nox): cannot draw episodes into " + dir);
   std::error_code ec;
+  const bool made = !fs::exists(dir, ec);
   fs::create_directories(dir, ec);
   if (ec) throw IoError(dir + ": cannot create plot folder: " + ec.message());
   std::unordered_set<std::string> test(ds.splits.test.begin(), ds.splits.test.end());
@@ -141,10 +142,21 @@ std::vector<std::string> plot_episodes(const data::Dataset& ds, const std::strin
       groups_done.insert(ep.group);
     }
   }
+  std::set<std::string> before;  // a failed call removes what it added, not what was there
+  for (const auto& e : fs::directory_iterator(dir, ec)) before.insert(e.path().filename().string());
   std::vector<std::string> out;
-  for (const auto* ep : chosen) {
-    out.push_back(plot_one(*ep, dir));
-    if (ds.info.scenario == data::Scenario::kGrasp && ep->grasp.has_images) out.push_back(plot_grasp_frames(*ep, dir));
+  try {
+    for (const auto* ep : chosen) {
+      out.push_back(plot_one(*ep, dir));
+      if (ds.info.scenario == data::Scenario::kGrasp && ep->grasp.has_images) out.push_back(plot_grasp_frames(*ep, dir));
+    }
+  } catch (...) {
+    std::vector<fs::path> added;
+    for (const auto& e : fs::directory_iterator(dir, ec))
+      if (!before.count(e.path().filename().string()) && e.is_regular_file(ec)) added.push_back(e.path());
+    for (const auto& p : added) fs::remove(p, ec);
+    if (made) fs::remove(dir, ec);  // the folder this call made (fs::remove leaves it when not empty)
+    throw;
   }
   return out;
 }
