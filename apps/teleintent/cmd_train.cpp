@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <set>
+#include <utility>
 
 #include "common.h"
 #include "teleintent/core/allocator.h"
@@ -361,17 +362,13 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
   return 0;
 }
 
-// f(), with a ConfigError about a key that came from the config file (the
-// --config file, or the resumed run's config.yaml) naming that file, as
-// config::load does for the other commands.
+// common.h's naming_config_file, with a resumed run's config.yaml as the
+// file its keys came from (a resume takes no --config or --set).
 template <class F>
 auto naming_config_file(const TrainOptions& o, F&& f) -> decltype(f()) {
-  try {
-    return f();
-  } catch (const ConfigError& e) {
-    if (o.resume.empty()) throw ConfigError(config::attribute_error(e.what(), o.common.config, overrides(o.common)));
-    throw ConfigError(config::attribute_error(e.what(), o.resume + "/config.yaml", {}));
-  }
+  CommonOptions from = o.common;
+  if (!o.resume.empty()) from.config = o.resume + "/config.yaml";
+  return naming_config_file(from, std::forward<F>(f));
 }
 
 // Resolves the config of the kind's task (a ConfigError on a bad key or value)
