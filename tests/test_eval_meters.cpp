@@ -22,6 +22,24 @@ TEST_CASE("tau bins cover [0, 1] with tau = 1 in the last bin", "[eval_meters]")
   CHECK(eval::tau_bin(-0.1, 20) == 0);
 }
 
+TEST_CASE("normalised time comes from the clock, not the sample index", "[eval_meters]") {
+  // a gap between samples 2 and 3 (an import): step 2 is at 0.125 of the span, not 2/3
+  const std::vector<double> time{10.0, 10.125, 10.25, 12.0};
+  const auto tau = eval::normalised_time(time, 4, 3);
+  REQUIRE(tau.size() == 4);
+  CHECK(tau[0] == 0.0);
+  CHECK(tau[1] == 0.0625);
+  CHECK(tau[2] == 0.125);
+  CHECK(tau[3] == 1.0);
+  CHECK(eval::tau_bin(tau[2], 20) == 2);  // by index it was bin 13
+  // before contact: the span ends at the contact step, later steps go past 1
+  const auto before = eval::normalised_time(time, 4, 2);
+  CHECK(before[1] == 0.5);
+  CHECK(before[3] == 8.0);
+  // a zero span gives 0 everywhere, never NaN
+  for (double v : eval::normalised_time({1.0, 1.0}, 2, 1)) CHECK(v == 0.0);
+}
+
 TEST_CASE("the episode correct-rate meter averages per-episode fractions", "[eval_meters]") {
   eval::EpisodeRateMeter m;
   for (bool ok : {true, false, true, true}) m.add(ok);

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -86,6 +87,7 @@ size_t method_index(const std::string& key) {
 struct EpisodeEval {
   const data::Episode* e = nullptr;
   int64_t T = 0, tc = 0;                 // steps, contact step (>= 1)
+  std::vector<double> tau_all, tau_before;  // per step: (t - t0) / (t_end - t0) and (t - t0) / (t_contact - t0), from time
   std::vector<std::vector<int>> seg;     // per method (kMethods order), per step: the predicted segment
   std::vector<double> cosine;            // per step: palm-normal cosine similarity
   std::vector<double> cosine_current;    // per step: the same for the measured palm normal (baseline)
@@ -228,10 +230,13 @@ struct GraspScoring {
   int64_t rows = 0;
 };
 
-// Cosine between a direction and a unit vector `truth` (0 for a zero vector).
+// Cosine between a direction and a unit vector `truth`: 0 for a zero
+// vector, NaN for a non-finite one (a diverged network shows as nan in the
+// table, not as a plausible 90 degrees).
 double cosine_to(const std::array<double, 3>& p, const float truth[3]) {
   const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
   const double tn = std::sqrt(double(truth[0]) * truth[0] + double(truth[1]) * truth[1] + double(truth[2]) * truth[2]);
+  if (!std::isfinite(pn) || !std::isfinite(tn)) return std::numeric_limits<double>::quiet_NaN();
   return pn > 0 && tn > 0 ? (p[0] * truth[0] + p[1] * truth[1] + p[2] * truth[2]) / (pn * tn) : 0.0;
 }
 
@@ -244,6 +249,8 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
   x.e = &e;
   x.T = e.num_samples();
   x.tc = std::clamp<int64_t>(e.grasp.contact_step, 1, x.T - 1);
+  x.tau_all = normalised_time(e.time, x.T, x.T - 1);
+  x.tau_before = normalised_time(e.time, x.T, x.tc);
   const auto tr = runs::predict_mdn(s.mdn, in);
   const auto head = dist::mdn_head(tr.raw, s.K, s.mdn.cfg.model.scale_floor);
   const auto target = torch::tensor({in.target[0], in.target[1]}).expand({x.T, 2});
@@ -301,18 +308,17 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
 }
 
 // Meters of one per-step value over an episode's steps, all episode
-// (tau = t / (T - 1)) and before contact (tau = t / t_contact).
+// (tau = t / t_end) and before contact (tau = t / t_contact), times from the clock.
 struct PhaseMeters {
   EpisodeRateMeter all, before;
   BinCurveMeter curve_all, curve_before;
   explicit PhaseMeters(int bins) : curve_all(bins), curve_before(bins) {}
   void add_episode(const EpisodeEval& x, int bins, const std::function<bool(int64_t)>& ok) {
-    const double denom_all = double(std::max<int64_t>(1, x.T - 1));
     for (int64_t t = 0; t < x.T; ++t) {
       const bool v = ok(t);
       all.add(v);
-      curve_all.add(tau_bin(t / denom_all, bins), v);
-      if (t < x.tc) before.add(v), curve_before.add(tau_bin(t / double(x.tc), bins), v);
+      curve_all.add(tau_bin(x.tau_all[t], bins), v);
+      if (t < x.tc) before.add(v), curve_before.add(tau_bin(x.tau_before[t], bins), v);
     }
     all.end_episode(), before.end_episode(), curve_all.end_episode(), curve_before.end_episode();
   }
@@ -357,8 +363,7 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
   BinCurveMeter cos_curve(ec.bins);
   for (const auto& x : s.ev) {
     cos_ep.push_back(stats::mean(x.cosine)), cur_ep.push_back(stats::mean(x.cosine_current));
-    const double denom = double(std::max<int64_t>(1, x.T - 1));
-    for (int64_t t = 0; t < x.T; ++t) cos_curve.add(tau_bin(t / denom, ec.bins), x.cosine[t]);
+    for (int64_t t = 0; t < x.T; ++t) cos_curve.add(tau_bin(x.tau_all[t], ec.bins), x.cosine[t]);
     cos_curve.end_episode();
   }
   res.cosine = stats::bootstrap_mean(cos_ep, seed, ec.bootstrap);

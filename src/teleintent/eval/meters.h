@@ -19,6 +19,17 @@ inline int tau_bin(double tau, int bins) {
   return std::clamp(static_cast<int>(std::floor(tau * bins)), 0, bins - 1);
 }
 
+// Normalised time of each of the first T steps, (t - t0) / (t_end - t0) with
+// t_end = time[end], from the episode's clock (BRIEF §5): an episode with
+// gaps in its samples (an import) bins its steps by time, not by index.
+// All 0 for a zero span.
+inline std::vector<double> normalised_time(const std::vector<double>& time, int64_t T, int64_t end) {
+  std::vector<double> tau(static_cast<size_t>(T));
+  const double span = time[static_cast<size_t>(end)] - time[0];
+  for (size_t t = 0; t < tau.size(); ++t) tau[t] = span > 0 ? (time[t] - time[0]) / span : 0.0;
+  return tau;
+}
+
 // Mean of the values added (e.g. the per-step NLL).
 class AverageMeter {
  public:

@@ -169,8 +169,7 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
     for (const auto& m : kMethods) x.p.push_back(m.predict(s, in));
     x.R = std::max<int64_t>(1, e.reach_end);
     const auto& time = e.source->time;
-    const double t_end = time[std::min<int64_t>(x.R, e.T - 1)] - time[0];
-    for (int64_t t = 0; t < e.T; ++t) x.tau.push_back(t_end > 0 ? (time[t] - time[0]) / t_end : 0.0);
+    x.tau = normalised_time(time, e.T, std::min<int64_t>(x.R, e.T - 1));
     const int64_t lstm_end = lc.phase == "reach" ? x.R : e.T;
     for (int64_t t = 0; t < lstm_end; ++t, ++lstm_rows)
       lstm_loss += lstm_step_loss(loss_kind, e, s.tracks[i].alpha[t], s.tracks[i].beta[t], t, lc.k_max);
@@ -322,7 +321,7 @@ std::vector<Table> target_tables(const TargetScoring& s, const TargetEvalResult&
   Table cal{"Calibration over the reach phase (beyond the thesis)",
             {"Method", "NLL", "Brier", "ECE"},
             {},
-            "Per step: NLL = -log p(true object), Brier = sum_k (p_k - y_k)^2, ECE over " +
+            "Per step: NLL = -log max(p(true object), 1e-12) (so at most 27.6 per step), Brier = sum_k (p_k - y_k)^2, ECE over " +
                 std::to_string(ec.calibration_bins) + " confidence bins of the top probability."};
   Table ear{"Earliness (beyond the thesis)",
             {"Method", "Mean earliness (tau)", "Median earliness (tau)", "Correct at grab (%)"},
