@@ -268,12 +268,18 @@ TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes t
     CHECK(killed.status == 128 + 9);  // SIGKILL
     const std::string dir = testutil::only_run(runs, "beta_lstm-");
     const bool damage = std::string(kill) == "step:100";
+    // the log holds every line up to the kill, and the resume appends to it
+    const auto log_before = testutil::read_file(dir + "/log.txt");
+    CHECK_THAT(log_before, Catch::Contains("epoch    1 step"));
     if (damage) testutil::write_file(dir + "/metrics.csv", "epoch,step,train_loss,val_loss,lr,seconds,improved\ngarbage\n");
     const auto resumed = run_cli("train -q --resume " + dir);
     INFO(resumed.err);
     REQUIRE(resumed.status == 0);
     CHECK(identical(weights(dir + "/last.pt"), reference));
     CHECK(!fs::exists(dir + "/.last.pt.tmp"));
+    const auto log_after = testutil::read_file(dir + "/log.txt");
+    CHECK(log_after.compare(0, log_before.size(), log_before) == 0);
+    CHECK_THAT(log_after, Catch::Contains("resumed from"));
     if (damage) {  // kept and named, not replaced in silence
       CHECK_THAT(resumed.err, Catch::Contains(dir + "/metrics.csv: line 2 is not a row of epoch metrics") &&
                                   Catch::Contains("kept as metrics.csv.damaged"));

@@ -24,6 +24,10 @@ void add_file(const std::string& log_file) {
     auto file = std::make_shared<spdlog::sinks::basic_file_sink_mt>(log_file, false);
     file->set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%l] %v");
     spdlog::default_logger()->sinks().push_back(file);
+    // Every line reaches the file when it is logged, so a run that is killed
+    // or interrupted keeps its log up to that point (a few lines per epoch:
+    // the flush costs nothing measurable).
+    spdlog::default_logger()->flush_on(spdlog::level::trace);
   } catch (const spdlog::spdlog_ex& e) {
     throw IoError(log_file + ": cannot open log file: " + e.what());
   }
