@@ -591,6 +591,12 @@ TEST_CASE("assist runs every predictor x arbitration through the CLI and writes 
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("config key 'assist.blended_run': 'latest:nosuch': no run folder") &&
                         Catch::Contains("/nosuch-* with best.pt"));
+  // the dataset's size and splits are simulate's, not the loop's (its scene count is assist.episodes)
+  for (const char* key : {"sim.episodes=50", "sim.splits.test_per_group=1"}) {
+    r = run_cli("assist --config configs/assist/pick_place.yaml" + runs + " --set name=bad --set " + key);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.err, Catch::Contains("unknown config key"));
+  }
   for (const auto& e : std::filesystem::directory_iterator(t / "runs"))
     CHECK(e.path().filename().string().rfind("bad", 0) != 0);
 }

@@ -47,7 +47,7 @@ void check_assist_config(const YAML::Node& root) { config::resolve<assist::Assis
 void register_assist(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("assist", "shared autonomy in closed loop: assistance driven by the predictors, scored against none");
   auto o = std::make_shared<CommonOptions>();
-  add_common_options(cmd, *o);
+  add_common_options(cmd, *o, "assist.episodes=50");
   cmd->callback([&run, o] { run = [o] { return run_assist(*o); }; });
 }
 

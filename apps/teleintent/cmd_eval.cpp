@@ -91,7 +91,7 @@ void check_eval_config(const YAML::Node& root) {
 void register_eval(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("eval", "score trained models on a data file and write tables and figures (eval.task: target | grasp)");
   auto o = std::make_shared<CommonOptions>();
-  add_common_options(cmd, *o);
+  add_common_options(cmd, *o, "eval.bootstrap=200");
   cmd->callback([&run, o] { run = [o] { return run_eval(*o); }; });
 }
 

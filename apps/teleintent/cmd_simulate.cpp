@@ -81,7 +81,7 @@ void register_simulate(CLI::App& app, Runner& run) {
   auto o = std::make_shared<CommonOptions>();
   auto out = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
-  add_common_options(cmd, *o);
+  add_common_options(cmd, *o, "sim.episodes=50");
   cmd->add_option("-o,--out", *out, "output file (same as --set out=FILE)")->check(non_empty());
   cmd->add_flag("-q,--quiet", *quiet, "no progress bar");
   cmd->callback([&run, o, out, quiet] { run = [o, out, quiet] { return run_simulate(*o, *out, *quiet); }; });

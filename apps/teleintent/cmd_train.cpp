@@ -453,7 +453,7 @@ int run_train(const TrainOptions& o) {
 void register_train(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("train", "train a model (model.kind: " + runs::kind_list() + ") into a run folder");
   auto o = std::make_shared<TrainOptions>();
-  add_common_options(cmd, o->common);
+  add_common_options(cmd, o->common, "train.epochs=5");
   auto* resume = cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
                      ->check(CLI::ExistingDirectory);
   cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)")

@@ -16,9 +16,9 @@ static std::vector<std::string> g_argv;
 void set_argv(int argc, char** argv) { g_argv.assign(argv, argv + argc); }
 const std::vector<std::string>& argv_copy() { return g_argv; }
 
-void add_common_options(CLI::App* cmd, CommonOptions& o) {
+void add_common_options(CLI::App* cmd, CommonOptions& o, const std::string& set_example) {
   cmd->add_option("-c,--config", o.config, "YAML config file (see configs/)")->check(CLI::ExistingFile);
-  cmd->add_option("--set", o.sets, "dotted override KEY=VALUE, e.g. --set sim.episodes=50 (repeatable)")
+  cmd->add_option("--set", o.sets, "dotted override KEY=VALUE, e.g. --set " + set_example + " (repeatable)")
       ->allow_extra_args(false);
   cmd->add_flag("--print-config", o.print_config, "print the resolved config (every default filled in) and exit");
   cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");

@@ -27,7 +27,8 @@ struct CommonOptions {
   std::string log_level;
 };
 
-void add_common_options(CLI::App* cmd, CommonOptions& o);
+// set_example: a --set KEY=VALUE of this command, shown in its --help.
+void add_common_options(CLI::App* cmd, CommonOptions& o, const std::string& set_example);
 // --config file + --set overrides + flag shortcuts, in that order of precedence.
 std::vector<std::string> overrides(const CommonOptions& o);
 // f(), with a ConfigError about a key that came from the --config file naming

@@ -64,7 +64,7 @@ struct AssistConfig {
 struct AssistRunConfig {
   RunCommon common{"assist"};
   AssistConfig assist;
-  sim::PickPlaceConfig sim;  // the scenes and the operator (sim.*: configs/sim/pick_place.yaml's keys)
+  sim::ClosedLoopSimConfig sim;  // the scenes and the operator (sim.*: configs/sim/pick_place.yaml's keys but episodes and splits)
   template <class V>
   void visit(V& v) {
     common.visit(v);

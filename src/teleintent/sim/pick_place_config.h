@@ -204,11 +204,27 @@ struct PickPlaceConfig {
   template <class V>
   void visit(V& v) {
     v("episodes", episodes, 1, 10000000, "episodes to simulate (thesis §4: 467)");
+    visit_scenes(v);
+    v.section("splits", splits);
+  }
+  // The keys that make a scene and its operator, without the dataset's
+  // size and splits: what a closed loop (assist) reads.
+  template <class V>
+  void visit_scenes(V& v) {
     v("rate_hz", rate_hz, 1.0, 1000.0, "Hz, sensor rate (Leap Motion precision mode: 60)");
     v.section("scene", scene);
     v.section("operator", op);
     v.section("sensor", sensor);
-    v.section("splits", splits);
+  }
+};
+
+// PickPlaceConfig as a closed loop's config section: the scene, operator and
+// sensor keys only, so `sim.episodes` or `sim.splits.*` there is an unknown
+// key (the loop's scene count is its own key) rather than one read and ignored.
+struct ClosedLoopSimConfig : PickPlaceConfig {
+  template <class V>
+  void visit(V& v) {
+    visit_scenes(v);
   }
 };
 
