@@ -1,6 +1,9 @@
 // The target-object pipeline: features, normalisation, windows, batches,
 // shuffles, splits, the modules and checkpoint fallback.
 #include <catch2/catch.hpp>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+#include <sstream>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -297,7 +300,18 @@ TEST_CASE("a corrupt latest checkpoint falls back to the previous one", "[train]
   };
   CHECK(read() == 2);
   testutil::write_file(p, "garbage, not a zip archive");
-  CHECK(read() == 1);  // warns and uses last.prev.pt
+  {  // warns once per file, however often it is read, and uses last.prev.pt
+    std::ostringstream log;
+    auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(log);
+    spdlog::default_logger()->sinks().push_back(sink);
+    CHECK(read() == 1);
+    CHECK(read() == 1);
+    spdlog::default_logger()->sinks().pop_back();
+    const std::string text = log.str();
+    CHECK_THAT(text, Catch::Contains(p + " (corrupt: not a checkpoint archive") &&
+                         Catch::Contains("using the previous checkpoint " + runs::prev_path(p) + " instead"));
+    CHECK(text.find("using the previous") == text.rfind("using the previous"));
+  }
   std::filesystem::remove(p);
   CHECK(read() == 1);
   std::filesystem::remove(runs::prev_path(p));

@@ -13,6 +13,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 #include <sstream>
 
 #include "teleintent/core/error.h"
@@ -242,6 +244,16 @@ std::string zip_damage(const std::string& path) {
   unzClose(z);
   return bad;
 }
+// The fallback to the previous checkpoint, named once per file and process
+// (predict reads a blended run twice: to pick its backend, then to serve it),
+// in words that fit training and inference alike.
+void warn_fallback_once(const std::string& path, const std::string& why, const std::string& used) {
+  static std::mutex mutex;
+  static std::set<std::string> warned;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (!warned.insert(path).second) return;
+  spdlog::warn("{} ({}); using the previous checkpoint {} instead (the one saved before it)", path, why, used);
+}
 }  // namespace
 
 std::string load_checkpoint(const std::string& path, const ArchiveReader& read) {
@@ -270,7 +282,7 @@ std::string load_checkpoint(const std::string& path, const ArchiveReader& read) 
       ar.load_from(candidate);
       verify_checksum(ar, candidate);
       read(ar);
-      if (candidate != path) spdlog::warn("{} ({}); resumed from the previous checkpoint {}", path, first_error, candidate);
+      if (candidate != path) warn_fallback_once(path, first_error, candidate);
       return candidate;
     } catch (const ConfigError&) {
       throw;  // a sound checkpoint of the wrong kind of run: the caller named the wrong folder
