@@ -209,10 +209,14 @@ TEST_CASE("a point that ran with other settings is run again, not reused or resu
   auto r = run_cli("sweep --config " + file);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("skipped (done)"));
-  // other settings: --collect does not count the old point, and the sweep runs it again
+  // other settings: --collect does not count the old point, and with no point done it refuses to replace
+  // the table of the settings that ran; the sweep runs it again
+  const auto table = testutil::read_file(f.t / "changed/results.md");
   r = run_cli("sweep --config " + file + " --set set.train.epochs=1 --collect");
-  CHECK_THAT(testutil::read_file(f.t / "changed/results.md"), Catch::Contains("stale (run with other settings)"));
-  CHECK_THAT(r.out, !Catch::Contains("1 of 1 points done"));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("none of the 1 points ran with these settings (1 ran with others") &&
+                        Catch::Contains("results.* left as they were"));
+  CHECK(testutil::read_file(f.t / "changed/results.md") == table);
   r = run_cli("sweep --config " + file + " --set set.train.epochs=1");
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out + r.err, Catch::Contains("its base config or overrides changed since it ran; running it again"));

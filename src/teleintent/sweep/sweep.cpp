@@ -405,6 +405,18 @@ std::string bad_rates(const std::string& text, const std::vector<std::string>& m
     }
   return "";
 }
+
+// A collection in which no point is done and some ran with other settings
+// is one with the wrong settings: its table would replace the results of
+// the settings the sweep ran with by rows of nan.
+void refuse_all_stale(const Spec& spec, const std::vector<PointResult>& res) {
+  size_t done = 0, stale = 0;
+  for (const auto& r : res) done += r.status == "done", stale += r.status.rfind("stale", 0) == 0;
+  if (done > 0 || stale == 0) return;
+  throw ConfigError(spec.out + ": none of the " + std::to_string(res.size()) + " points ran with these settings (" +
+                    std::to_string(stale) + " ran with others, recorded in points/*.settings); results.* left as they were: "
+                    "collect with the settings the sweep ran with, or run it without --collect to train the points again");
+}
 }  // namespace
 
 std::vector<PointResult> collect(const Spec& spec) {
@@ -435,6 +447,7 @@ std::vector<PointResult> collect(const Spec& spec) {
     }
     res.push_back(r);
   }
+  refuse_all_stale(spec, res);
   auto value = [](const PointResult& r, const std::string& k) {
     for (const auto& [kk, v] : r.values)
       if (kk == k) return v;
