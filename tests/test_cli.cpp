@@ -88,6 +88,19 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
     CHECK(one_line(r.err));
     CHECK_THAT(r.err, Catch::Contains(says));
   }
+  // a report folder to check that is a file, or is not there: a path that cannot be read as one (exit 4)
+  for (const auto& [path, says] : {std::pair<std::string, std::string>{"configs/sim/pick_place.yaml", "not a folder"},
+                                   {"experiments/nosuch", "no such folder"}}) {
+    const auto r = run_cli("reproduce --check " + path);
+    CHECK(r.status == 4);
+    CHECK(r.err == "teleintent: error: --check " + path + ": " + says + ", expected a report folder\n");
+  }
+  // an --out under a file is refused before anything is simulated, naming the file in the way
+  for (const std::string out : {"configs/sim/pick_place.yaml/x.h5", "configs/sim/pick_place.yaml/a/b/x.h5"}) {
+    const auto r = run_cli("simulate --set run_folder=false --out " + out);
+    CHECK(r.status == 4);
+    CHECK(r.err == "teleintent: error: " + out + ": configs/sim/pick_place.yaml is a file, not a folder\n");
+  }
 }
 
 TEST_CASE("simulate writes a file with an empty split and warns that train refuses it", "[cli]") {

@@ -183,3 +183,21 @@ TEST_CASE("a YAML complex key (not a name) is refused in files and overrides, na
                     Catch::Contains("override 'sim={? {x: 1}: 2}'") && Catch::Contains("that is not a name"));
   CHECK_NOTHROW(config::apply_override(root, "sim={episodes: 2}"));
 }
+
+TEST_CASE("an error is attributed to the file or to --set by the keys it names", "[config]") {
+  using teleintent::config::attribute_error;
+  const std::string f = "configs/sim/pick_place.yaml";
+  const std::string cross = "config key 'sim.scene.obstacles_max': expected >= obstacles_min";
+  // from the file alone: the file is named
+  CHECK(attribute_error(cross, f, {}) == f + ": " + cross);
+  CHECK(attribute_error(cross, f, {"sim.episodes=5"}) == f + ": " + cross);
+  // the key itself, or its section, came from --set: named as typed
+  CHECK(attribute_error(cross, f, {"sim.scene.obstacles_max=0"}) == cross);
+  CHECK(attribute_error(cross, f, {"sim.scene={obstacles_max: 0}"}) == cross);
+  // the other key of the constraint came from --set: both sources are named
+  CHECK(attribute_error(cross, f, {"sim.scene.obstacles_min=3"}) ==
+        cross + " (sim.scene.obstacles_min from --set, sim.scene.obstacles_max from " + f + ")");
+  // a key of that section whose name is only part of a word in the message is not the other key
+  CHECK(attribute_error(cross, f, {"sim.scene.obstacles=3"}) == f + ": " + cross);
+  CHECK(attribute_error(cross, f, {"sim.scene.min=3"}) == f + ": " + cross);
+}

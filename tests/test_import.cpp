@@ -267,6 +267,17 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     write(s.spec, "columns:\n  tme: t\n");
     refuse(2, s.spec + ": unknown config key 'columns.tme'");
   }
+  SECTION("a missing input is a file that cannot be read (exit 4), a folder too") {
+    fs::remove(s.b);
+    refuse(4, s.b + ": cannot open CSV file: No such file or directory");
+    fs::create_directories(s.b);
+    refuse(4, s.b + ": cannot open CSV file: a folder, not a file");
+  }
+  SECTION("an unknown top-level spec key lists every key a spec may have, the scene blocks too") {
+    write(s.spec, testutil::read_file(s.spec) + "ratehz: 5\n");
+    refuse(2, s.spec + ": unknown config key 'ratehz' (expected one of: columns, delimiter, episodes, generator, hand, rate_hz, scene, "
+                       "scene_file, units)");
+  }
   SECTION("a bad unit") {
     write(s.spec, "units:\n  length: inch\n");
     refuse(2, s.spec + ": config key 'units.length'");

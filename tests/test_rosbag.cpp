@@ -318,6 +318,15 @@ TEST_CASE("a damaged bag that crashes librosbag is one error line naming it, amo
   CHECK(r.status == 3);
   CHECK(r.err == "teleintent: error: " + (t / "e.bag") + ": damaged ROS 1 bag (Error parsing header)\n");
   CHECK(testutil::read_file(t / "old.h5") == "keep me");
+  // a missing bag, or a folder, is a file that cannot be read (exit 4), as every data file
+  fs::create_directories(t / "f.bag");
+  for (const auto& [bag, why] : {std::pair<std::string, std::string>{t / "nosuch.bag", "No such file or directory"},
+                                 {t / "f.bag", "a folder, not a file"}}) {
+    r = run_cli("import rosbag --spec " + spec + " " + bag + " --out " + (t / "old.h5"));
+    CHECK(r.status == 4);
+    CHECK(r.err == "teleintent: error: " + bag + ": cannot be read: " + why + "\n");
+  }
+  CHECK(testutil::read_file(t / "old.h5") == "keep me");
   // the good bags alone import, through the child, as they do in this process
   const std::string both = "import rosbag --spec " + spec + " " + (t / "a.bag") + " " + (t / "c.bag") + " --out ";
   REQUIRE(run_cli(both + (t / "iso.h5")).status == 0);

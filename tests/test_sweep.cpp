@@ -44,7 +44,9 @@ TEST_CASE("a sweep expands grid axes and explicit points", "[sweep]") {
   CHECK(s.points[7].label == "B, lookback=7, loss=cell");
   CHECK(s.points[3].dir() == "points/p003-A__lookback_7__loss_cell");
   testutil::write_file(t / "bad.yaml", "base: configs/models/beta_lstm.yaml\naxis: []\n");
-  CHECK_THROWS_WITH(teleintent::sweep::load(t / "bad.yaml", {}), Catch::Contains("sweep key 'axis': unknown key"));
+  CHECK_THROWS_WITH(teleintent::sweep::load(t / "bad.yaml", {}), Catch::StartsWith(t / "bad.yaml" + ": sweep key 'axis': unknown key"));
+  // a bad key from --set is named as typed, not blamed on the file
+  CHECK_THROWS_WITH(teleintent::sweep::load(t / "s.yaml", {"sett.train.epochs=1"}), Catch::StartsWith("sweep key 'sett': unknown key"));
   testutil::write_file(t / "nobase.yaml", "axes:\n  - {key: a, values: [1]}\n");
   CHECK_THROWS_WITH(teleintent::sweep::load(t / "nobase.yaml", {}), Catch::Contains("sweep key 'base'"));
   CHECK_THROWS_WITH(teleintent::sweep::parse_shard("3/2"), Catch::Contains("--shard"));

@@ -99,6 +99,9 @@ TEST_CASE("train and eval refuse what they cannot honour, naming the key and the
   r = run_cli("train -q --config configs/models/lstm_mdn.yaml --set data.autoencoder_run=" + (q.t / "nowhere"));
   CHECK(r.status == 2);
   CHECK_THAT(r.err, Catch::Contains("config key 'data.autoencoder_run': no such run folder"));
+  r = run_cli("train -q --config configs/models/lstm_mdn.yaml --set data.autoencoder_run=" + q.data);
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("config key 'data.autoencoder_run': '" + q.data + "' is a file, expected a run folder"));
 }
 
 TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[train_cli]") {
@@ -161,11 +164,12 @@ TEST_CASE("quick end to end: train the LSTM and the blended model, evaluate", "[
               " --set 'eval.styles=[fast]' --set name=eval_styles");
   CHECK(r.status != 0);
   CHECK_THAT(r.err, Catch::Contains("no scored episode has an operator_style in eval.styles"));
-  // a grasp file's episodes: the error names the file, not only the episode
+  // a grasp file: the error names the file and its scenario, as the grasp evaluation's does
   r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
               " --set eval.split=all --set eval.file=" + testutil::fixture("h5/good/grasp_small.h5"));
   CHECK(r.status == 3);
-  CHECK_THAT(r.err, Catch::Contains("error: " + testutil::fixture("h5/good/grasp_small.h5") + ": episode '"));
+  CHECK_THAT(r.err, Catch::Contains("error: " + testutil::fixture("h5/good/grasp_small.h5") +
+                                    ": scenario is 'grasp', the target evaluation needs pick_place"));
   // an example episode that is not scored: one line naming the key; neither failure leaves its run folder
   r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + runs + " --set eval.bootstrap=200" +
               " --set eval.example_episode=ghost --set name=eval_ghost");

@@ -70,6 +70,10 @@ void check_stage_configs(const sweep::Profile& p, const std::vector<std::string>
 int run_reproduce(const ReproduceOptions& o) {
   logging::init("info");
   if (!o.check.empty()) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(o.check, ec))
+      throw IoError("--check " + o.check + ": " +
+                    (std::filesystem::exists(o.check, ec) ? "not a folder" : "no such folder") + ", expected a report folder");
     const auto problems = sweep::check_report(o.check);
     for (const auto& p : problems) std::fprintf(stderr, "teleintent: error: %s\n", p.c_str());
     if (!problems.empty()) return kExitFailure;

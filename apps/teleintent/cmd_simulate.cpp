@@ -38,7 +38,7 @@ int run_simulate(const CommonOptions& o, const std::string& out_flag, bool quiet
     return 0;
   }
   const auto& c = cfg.common;
-  check_output_path(cfg.out);  // before the work, not after it
+  check_output_creatable(cfg.out);  // before the work, not after it
   logging::init(c.log_level);
   apply_thread_settings(c.compute_settings());
   if (c.run_folder) {

@@ -1,5 +1,6 @@
 #include "teleintent/core/config.h"
 
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <cmath>
@@ -73,6 +74,21 @@ std::string attribute_error(const std::string& what, const std::string& path, co
     const std::string k = o.substr(0, o.find('='));
     // the override set this key, a section around it, or a key inside it
     if (k == key || key.rfind(k + ".", 0) == 0 || k.rfind(key + ".", 0) == 0) return what;
+  }
+  // a constraint between two keys of one section (`require`: "KEY: expected
+  // >= OTHER"), OTHER from --set and KEY from the file: name where each came from
+  const auto parent = [](const std::string& k) { return k.substr(0, k.rfind('.') + 1); };
+  if (what.compare(close, 11, "': expected") != 0) return path + ": " + what;  // not a constraint's words
+  for (const auto& o : overrides) {
+    const std::string k = o.substr(0, o.find('='));
+    const std::string leaf = k.substr(parent(k).size());
+    if (parent(k) != parent(key) || leaf.empty()) continue;
+    const auto word = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
+    for (auto at = what.find(leaf, close); at != std::string::npos; at = what.find(leaf, at + 1)) {
+      const size_t end = at + leaf.size();
+      if (!word(what[at - 1]) && (end == what.size() || !word(what[end])))
+        return what + " (" + k + " from --set, " + key + " from " + path + ")";
+    }
   }
   return path + ": " + what;
 }

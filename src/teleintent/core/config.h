@@ -67,6 +67,9 @@ class Reader {
     s.visit(sub);
     sub.finish();
   }
+  // A key that the struct's owner reads by hand (e.g. matrices): not an
+  // unknown key, and listed among the expected ones.
+  void read_elsewhere(const char* key) { visited_.insert(key); }
   // Cross-field constraint, checked after the fields it names were read.
   void require(bool ok, const char* key, const std::string& expected);
   // Errors on keys that no field consumed.
@@ -101,6 +104,7 @@ class Writer {
     s.visit(*this);
     out_ << YAML::EndMap;
   }
+  void read_elsewhere(const char*) {}
   void require(bool, const char*, const std::string&) {}
   std::string str();
 

@@ -18,11 +18,31 @@ std::string read_problem(const std::string& path) {
   return "";
 }
 
+std::string file_read_problem(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) return "a folder, not a file";
+  return read_problem(path);
+}
+
 void check_output_path(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
     throw IoError(path + ": exists and is not a regular file (" +
                   (S_ISDIR(st.st_mode) ? "a folder" : "a device, pipe or socket") + "): refusing to replace it");
+}
+
+void check_output_creatable(const std::string& path) {
+  check_output_path(path);
+  const size_t slash = path.find_last_of('/');
+  std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  struct stat st {};
+  while (::stat(dir.c_str(), &st) != 0 && (errno == ENOENT || errno == ENOTDIR)) {  // the nearest that exists
+    const size_t up = dir.find_last_of('/');
+    dir = up == std::string::npos ? "." : up == 0 ? "/" : dir.substr(0, up);
+  }
+  if (::stat(dir.c_str(), &st) != 0) throw IoError(path + ": cannot reach its folder " + dir + ": " + std::strerror(errno));
+  if (!S_ISDIR(st.st_mode)) throw IoError(path + ": " + dir + " is a file, not a folder");
+  if (::access(dir.c_str(), W_OK) != 0) throw IoError(path + ": its folder " + dir + " is not writable");
 }
 
 void check_output_writable(const std::string& path) {

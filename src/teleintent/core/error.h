@@ -79,10 +79,16 @@ void check_output_path(const std::string& path);
 // written into is missing or not writable: for an output written only at the
 // end of a long command (`bench --out`, the ROS node's --stats), checked first.
 void check_output_writable(const std::string& path);
+// check_output_path, and that the folders of `path` exist or can be made:
+// the nearest existing one above it is a writable folder, not a file.
+void check_output_creatable(const std::string& path);
 
 // "" when `path` opens for reading, else why not (strerror: "Permission
 // denied", ...): for readers that would otherwise blame an unreadable file on
 // its contents ("not an HDF5 file", "corrupt").
 std::string read_problem(const std::string& path);
+// The same for an input that must be a file: a folder is named as such
+// ("a folder, not a file") rather than opened and read as empty.
+std::string file_read_problem(const std::string& path);
 
 }  // namespace teleintent

@@ -188,7 +188,9 @@ std::string resolve_run_folder(const std::string& v, const std::string& runs_dir
       throw ConfigError("config key '" + key + "': '" + clip_value(v) + "' (expected latest:NAME with a run name of " + kRunNameRule + ")");
     return latest(name);
   }
-  if (!fs::is_directory(v)) throw ConfigError("config key '" + key + "': no such run folder '" + v + "'");
+  std::error_code ec;
+  if (fs::is_regular_file(v, ec)) throw ConfigError("config key '" + key + "': '" + v + "' is a file, expected a run folder");
+  if (!fs::is_directory(v, ec)) throw ConfigError("config key '" + key + "': no such run folder '" + v + "'");
   return v;
 }
 

@@ -66,6 +66,7 @@ std::vector<std::string> split_line(const std::string& line, char delim, const s
 }
 
 Table read_table(const std::string& file, char delim) {
+  if (const auto why = file_read_problem(file); !why.empty()) throw IoError(file + ": cannot open CSV file: " + why);
   std::ifstream in(file, std::ios::binary);
   if (!in) throw IoError(file + ": cannot open CSV file: " + std::strerror(errno));
   Table t;

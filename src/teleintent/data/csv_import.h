@@ -81,6 +81,8 @@ struct CsvImportSpec {
     v.section("units", units);
     v.section("hand", hand);
     v("scene_file", scene_file, "YAML file with 'scene' and/or 'episodes' (paths relative to the spec)");
+    v.read_elsewhere("scene");     // SceneSpec::load
+    v.read_elsewhere("episodes");
   }
 };
 

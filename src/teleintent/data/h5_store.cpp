@@ -735,11 +735,12 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
   if (ds.episodes.empty()) throw DataError(path + ": refusing to write a file without episodes");
   validate_splits(ds.splits, order, path);
 
-  check_output_path(path);
+  check_output_creatable(path);
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::error_code ec;
   fs::create_directories(dir, ec);
+  if (ec) throw IoError(path + ": cannot create its folder " + dir.string() + ": " + ec.message());
   const std::string tmp = (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
   const TempFileGuard guard(tmp);
   // The HDF5 C++ objects report a failed close from their destructors on

@@ -146,6 +146,9 @@ void load_and_predict(const TargetEvalRunConfig& cfg, TargetScoring& s) {
   spdlog::info("scoring {} on {} ({} split) with LSTM {} and blended {}", s.file, ec.split, ec.split, s.lstm_dir,
                s.blend_dir);
   s.ds = data::read_dataset(s.file, false);
+  if (s.ds.info.scenario != data::Scenario::kPickPlace)
+    throw DataError(s.file + ": scenario is '" + data::scenario_name(s.ds.info.scenario) +
+                    "', the target evaluation needs pick_place");
   runs::warn_other_rate(s.lstm_dir, s.lstm.rate_hz, s.file, s.ds.info.rate_hz);
   const auto names = style_names(s.ds, split_names(s.ds, ec.split, s.file), ec.styles, s.file);
   const auto& lc = s.lstm.cfg.data;

@@ -315,7 +315,7 @@ void BagSampler::append(const std::string& file, double t, const std::array<Fiel
 
 data::Episode read_bag(const RosSpec& spec, const std::string& file, BagImportStats& st, const Progress& progress) {
   rosbag::Bag bag;
-  if (const auto why = read_problem(file); !why.empty())  // unreadable: a file problem, not a foreign file
+  if (const auto why = file_read_problem(file); !why.empty())  // unreadable: a file problem, not a foreign file
     throw IoError(file + ": cannot be read: " + why);
   try {
     bag.open(file, rosbag::bagmode::Read);

@@ -89,6 +89,7 @@ const ModelKind& find_model_kind(const std::string& name, const std::string& whe
 
 const ModelKind& run_kind(const std::string& dir, ModelTask task) {
   std::error_code ec;
+  if (fs::is_regular_file(dir, ec)) throw ConfigError(dir + ": a file, expected a run folder");
   if (!fs::is_directory(dir, ec)) throw ConfigError(dir + ": no such run folder");
   if (!fs::is_regular_file(dir + "/config.yaml", ec))
     throw ConfigError(dir + "/config.yaml: missing or not a file (is " + dir + " a run folder?)");

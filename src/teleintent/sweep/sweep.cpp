@@ -165,7 +165,8 @@ bool usable_out_folder(const std::string& out) {
   return !out.empty() && n != "." && n != "./" && n != n.root_path();
 }
 
-Spec load(const std::string& path, const std::vector<std::string>& overrides) {
+namespace {
+Spec load_spec(const std::string& path, const std::vector<std::string>& overrides) {
   YAML::Node root = config::load_file(path);
   for (const auto& o : overrides) config::apply_override(root, o);
   const YAML::Node& r = root;
@@ -176,7 +177,7 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   for (const auto& kv : r) {
     const auto k = kv.first.as<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end())
-      bad(path, k, "unknown key (expected one of: name, command, base, out, set, axes, points, metrics, reference)");
+      bad(path, k, "unknown key (expected one of: name, command, base, out, set, axes, points, metrics, reference, reference_title)");
   }
   auto str = [&](const char* k, const std::string& def) {
     if (!r[k]) return def;
@@ -260,6 +261,18 @@ Spec load(const std::string& path, const std::vector<std::string>& overrides) {
   if (s.metrics.empty()) s.metrics = {"val_correct_all", "val_correct_reach"};
   if (r["reference"]) s.reference = parse_reference(path, r["reference"], s.points);
   return s;
+}
+}  // namespace
+
+Spec load(const std::string& path, const std::vector<std::string>& overrides) {
+  try {
+    return load_spec(path, overrides);
+  } catch (const ConfigError& e) {
+    // a sweep key that --set gave is named as typed, not blamed on the file
+    const std::string what = e.what(), prefix = path + ": ";
+    if (what.rfind(prefix + "sweep key '", 0) != 0) throw;
+    throw ConfigError(config::attribute_error(what.substr(prefix.size()), path, overrides));
+  }
 }
 
 pid_t spawn_process(const std::string& binary, const std::vector<std::string>& args, const std::string& log,
