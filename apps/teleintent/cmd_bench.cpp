@@ -288,12 +288,12 @@ int run_bench(const BenchOptions& o) {
 void register_bench(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("bench", "time the run-time predictor per step: fused vs libtorch vs PyTorch-Python");
   auto o = std::make_shared<BenchOptions>();
-  cmd->add_option("-r,--run", o->run, "blended_mlp run folder")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("-r,--run", o->run, "blended_mlp run folder")->required()->check(non_empty())->check(CLI::ExistingDirectory);
   cmd->add_option("-i,--input", o->input, "pick_place file whose test episodes are replayed")->required()->check(non_empty());
   cmd->add_option("-n,--steps", o->steps, "timed steps per path (>= 10000 for p99)")->check(int_range(100, 100000000));
   cmd->add_option("-o,--out", o->out, "also write the table as JSON here")->check(non_empty());
   auto* grasp_run = cmd->add_option("--grasp-run", o->grasp_run, "also time the grasp predictor of this lstm_mdn run folder")
-                        ->check(CLI::ExistingDirectory);
+                        ->check(non_empty())->check(CLI::ExistingDirectory);
   auto* grasp_input = cmd->add_option("--grasp-input", o->grasp_input, "grasp file replayed for --grasp-run (whole episodes, at least steps/10 frames)")
                           ->check(non_empty())
                           ->needs(grasp_run);

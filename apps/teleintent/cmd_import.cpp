@@ -109,7 +109,7 @@ void register_import(CLI::App& app, Runner& run) {
   auto o = std::make_shared<ImportOptions>();
   csv->add_option("--spec", o->spec, "column-mapping spec (YAML; configs/import/csv_pick_place.yaml)")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(non_empty())->check(CLI::ExistingFile);
   // inputs are checked as they are read: a missing one is exit 4, as for every data file
   csv->add_option("inputs", o->inputs, "CSV files (one episode each, or many with an episode column)")->check(non_empty());
   csv->add_option("-o,--out", o->out, "output HDF5 file")->check(non_empty());
@@ -120,7 +120,7 @@ void register_import(CLI::App& app, Runner& run) {
   auto b = std::make_shared<ImportOptions>();
   bag->add_option("--spec", b->spec, "topic spec (YAML; configs/import/rosbag_pick_place.yaml)")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(non_empty())->check(CLI::ExistingFile);
   bag->add_option("inputs", b->inputs, "bag files, one episode each (named after the file)")->check(non_empty());
   bag->add_option("-o,--out", b->out, "output HDF5 file")->check(non_empty());
   bag->add_flag("--print-spec", b->print_spec, "print the resolved spec (every default filled in) and exit");

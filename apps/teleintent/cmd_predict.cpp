@@ -417,7 +417,7 @@ void register_predict(CLI::App& app, Runner& run) {
                   "blended_mlp run folder (target predictor; its Beta-LSTM run is found from it) or lstm_mdn run folder "
                   "(grasp predictor)")
       ->required()
-      ->check(CLI::ExistingDirectory);
+      ->check(non_empty())->check(CLI::ExistingDirectory);
   cmd->add_option("-i,--input", o->input, "schema-v1 file to replay (pick_place or grasp, as the run), or - for JSON lines on stdin")
       ->required()
       ->check(non_empty());
@@ -441,7 +441,7 @@ void register_predict(CLI::App& app, Runner& run) {
   cmd->add_option("--assist-config", o->assist_config,
                   "YAML in the assist command's format: assist.arbitration.* and sim.* (the operator's teleoperation "
                   "gain and duration model); default its built-in values")
-      ->check(CLI::ExistingFile)
+      ->check(non_empty())->check(CLI::ExistingFile)
       ->needs(assist);
   cmd->callback([&run, o] { run = [o] { return run_predict(*o); }; });
 }

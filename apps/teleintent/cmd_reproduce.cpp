@@ -123,7 +123,7 @@ void register_reproduce(CLI::App& app, Runner& run) {
   auto* profile = cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
       ->check(CLI::IsMember({"quick", "paper"}));
   auto* config = cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
-      ->check(CLI::ExistingFile)
+      ->check(non_empty())->check(CLI::ExistingFile)
       ->excludes(profile);
   auto* sets = cmd->add_option("--set", o->sets, "override a profile key, e.g. --set stages.train_beta_lstm.set.train.epochs=3");
   auto* out = cmd->add_option("-o,--out", o->out, "output folder (default: the profile's out, experiments/reproduce/NAME)")

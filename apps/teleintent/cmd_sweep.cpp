@@ -94,7 +94,7 @@ int run_sweep(const SweepOptions& o) {
 void register_sweep(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("sweep", "run a config-driven sweep of training runs and collect one results table");
   auto o = std::make_shared<SweepOptions>();
-  cmd->add_option("-c,--config", o->config, "sweep file (see configs/sweeps/)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-c,--config", o->config, "sweep file (see configs/sweeps/)")->required()->check(non_empty())->check(CLI::ExistingFile);
   cmd->add_option("--set", o->sets, "override a key of the sweep file, e.g. --set set.train.epochs=5");
   cmd->add_option("-j,--jobs", o->jobs, "worker processes on this machine (each pinned to one BLAS thread)")
       ->check(int_range(1, 256));

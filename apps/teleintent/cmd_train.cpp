@@ -455,7 +455,7 @@ void register_train(CLI::App& app, Runner& run) {
   auto o = std::make_shared<TrainOptions>();
   add_common_options(cmd, o->common, "train.epochs=5");
   auto* resume = cmd->add_option("--resume", o->resume, "continue the interrupted run in this folder from its last checkpoint")
-                     ->check(CLI::ExistingDirectory);
+                     ->check(non_empty())->check(CLI::ExistingDirectory);
   cmd->add_option("--run-dir", o->run_dir, "write the run into exactly this folder (sweeps use it)")
       ->check(non_empty())
       ->excludes(resume);

@@ -17,11 +17,11 @@ void set_argv(int argc, char** argv) { g_argv.assign(argv, argv + argc); }
 const std::vector<std::string>& argv_copy() { return g_argv; }
 
 void add_common_options(CLI::App* cmd, CommonOptions& o, const std::string& set_example) {
-  cmd->add_option("-c,--config", o.config, "YAML config file (see configs/)")->check(CLI::ExistingFile);
+  cmd->add_option("-c,--config", o.config, "YAML config file (see configs/)")->check(non_empty())->check(CLI::ExistingFile);
   cmd->add_option("--set", o.sets, "dotted override KEY=VALUE, e.g. --set " + set_example + " (repeatable)")
       ->allow_extra_args(false);
   cmd->add_flag("--print-config", o.print_config, "print the resolved config (every default filled in) and exit");
-  cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)");
+  cmd->add_option("--seed", o.seed, "seed of all randomness (same as --set seed=N)")->check(non_empty());
   cmd->add_option("--threads", o.threads, "worker threads (same as --set threads=N)")->check(int_range(1, 256));
   cmd->add_option("--log-level", o.log_level, "trace|debug|info|warn|error|off (same as --set log_level=...)")
       ->check(non_empty());
