@@ -262,10 +262,14 @@ int run_bench(const BenchOptions& o) {
     tables::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
                   {"Path", "Frames", "p50 (us)", "p99 (us)", "max (us)", "p50 vs fused"},
-                  {{"fused (im2col + sgemm CNN, fused LSTMs and dense; no allocation)", std::to_string(us.size()),
+                  {{mo.encoder ? "fused (im2col + sgemm CNN, fused LSTMs and dense; no allocation)"
+                               : "fused (hand-only run: no CNN; fused LSTMs and dense; no allocation)",
+                    std::to_string(us.size()),
                     tables::fmt(p50, 1), tables::fmt(us[std::min(us.size() - 1, us.size() * 99 / 100)], 1),
                     tables::fmt(us.back(), 1), "1.00x"},
-                   {"libtorch modules (encoder CNN on the new frame, cached window features)", std::to_string(ul.size()),
+                   {mo.encoder ? "libtorch modules (encoder CNN on the new frame, cached window features)"
+                               : "libtorch modules (hand-only run: no encoder)",
+                    std::to_string(ul.size()),
                     tables::fmt(ul[ul.size() / 2], 1), tables::fmt(ul[std::min(ul.size() - 1, ul.size() * 99 / 100)], 1),
                     tables::fmt(ul.back(), 1), tables::fmt(ul[ul.size() / 2] / p50, 2) + "x"},
                    {"fused + on-object point (libtorch encoder and decoder on every frame: predict --on-object)",
