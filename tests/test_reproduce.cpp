@@ -244,8 +244,12 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK_THAT(r.err, Catch::Contains("table_4_6_correct_rate.csv: line 2, column 2: NaN cell"));
   CHECK_THAT(r.err, Catch::Contains("fig_4_3_reconstruction.png: missing"));
   r = run_cli("reproduce --check " + (t / "nowhere"));
+  CHECK(r.status == 4);
+  CHECK_THAT(r.err, Catch::Contains("--check " + (t / "nowhere") + ": no such folder, expected a report folder"));
+  fs::create_directories(t / "empty");  // a folder, but no report
+  r = run_cli("reproduce --check " + (t / "empty"));
   CHECK(r.status == 1);
-  CHECK_THAT(r.err, Catch::Contains("manifest.json: missing"));
+  CHECK_THAT(r.err, Catch::Contains("manifest.json: missing (not a reproduce report folder?)"));
   // a result file the report reads that does not parse: one line naming it (was a raw yaml-cpp message, exit 1)
   const std::string results = out + "/runs/" + run_folders()[0] + "/results.json";
   const std::string good_results = testutil::read_file(results);
