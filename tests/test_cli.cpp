@@ -79,6 +79,8 @@ TEST_CASE("bad command lines exit 2 with one line", "[cli]") {
       {"simulate --config ''", "--config: expected a value, got ''"},
       {"predict --run '' --input x", "--run: expected a value, got ''"},
       {"sweep --config ''", "--config: expected a value, got ''"},
+      {"reproduce --profile ''", "--profile: expected a value, got ''"},
+      {"predict --run configs --input x --backend ''", "--backend: expected a value, got ''"},
       {"import csv --spec '' a.csv", "--spec: expected a value, got ''"},
       {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --plot-episodes 3", "--plot-episodes requires --plot"},
       {"inspect tests/fixtures/h5/good/pp_vlen_float32.h5 --seed -1", "--seed"},
@@ -141,7 +143,7 @@ TEST_CASE("inputs that cannot be read say why, exit 4 (not 'not an HDF5 file' or
   const std::vector<std::pair<std::string, std::string>> cases{
       {"inspect " + h5, h5 + ": cannot be read: Permission denied"},
       {"simulate --config " + yaml + " --print-config", yaml + ": cannot read config file: Permission denied"},
-      {"import csv --spec " + spec + " " + csv + " --out " + (t / "out.h5"), csv + ": cannot open CSV file: Permission denied"},
+      {"import csv --spec " + spec + " " + csv + " --out " + (t / "out.h5"), csv + ": cannot be read: Permission denied"},
   };
   for (const auto& [args, says] : cases) {
     INFO(args);

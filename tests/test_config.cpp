@@ -194,10 +194,19 @@ TEST_CASE("an error is attributed to the file or to --set by the keys it names",
   // the key itself, or its section, came from --set: named as typed
   CHECK(attribute_error(cross, f, {"sim.scene.obstacles_max=0"}) == cross);
   CHECK(attribute_error(cross, f, {"sim.scene={obstacles_max: 0}"}) == cross);
-  // the other key of the constraint came from --set: both sources are named
-  CHECK(attribute_error(cross, f, {"sim.scene.obstacles_min=3"}) ==
-        cross + " (sim.scene.obstacles_min from --set, sim.scene.obstacles_max from " + f + ")");
+  // the other key of the constraint came from --set: not blamed on the file (which may not set the first)
+  CHECK(attribute_error(cross, f, {"sim.scene.obstacles_min=3"}) == cross);
+  const std::string nested = "config key 'sim.episodes_per_scene': expected at most 2 x scene.num_objects (each object once)";
+  CHECK(attribute_error(nested, f, {"sim.scene.num_objects=2"}) == nested);
+  const std::string lr = "config key 'train.min_lr': expected at most train.lr (0.000001)";
+  CHECK(attribute_error(lr, f, {"train.lr=1e-6"}) == lr);
   // a key of that section whose name is only part of a word in the message is not the other key
   CHECK(attribute_error(cross, f, {"sim.scene.obstacles=3"}) == f + ": " + cross);
   CHECK(attribute_error(cross, f, {"sim.scene.min=3"}) == f + ": " + cross);
+  // a value error quotes the value: a word in it is no other key
+  const std::string value = "config key 'train.schedule': expected one of constant|cosine, got 'lr'";
+  CHECK(attribute_error(value, f, {"train.lr=0.01"}) == f + ": " + value);
+  // a list item of a key that --set gave
+  const std::string item = "sweep key 'axes[0]': expected a map with key and values";
+  CHECK(attribute_error(item, f, {"axes=[{key: a}]"}) == item);
 }

@@ -267,11 +267,16 @@ TEST_CASE("bad CSV rows and specs are refused with file, line and column, and le
     write(s.spec, "columns:\n  tme: t\n");
     refuse(2, s.spec + ": unknown config key 'columns.tme'");
   }
-  SECTION("a missing input is a file that cannot be read (exit 4), a folder too") {
+  SECTION("a missing input is a file that cannot be read (exit 4), a folder too, found before any is read") {
     fs::remove(s.b);
-    refuse(4, s.b + ": cannot open CSV file: No such file or directory");
+    refuse(4, s.b + ": cannot be read: No such file or directory");
     fs::create_directories(s.b);
-    refuse(4, s.b + ": cannot open CSV file: a folder, not a file");
+    refuse(4, s.b + ": cannot be read: a folder, not a file");
+  }
+  SECTION("an --out under a file is refused before the inputs are read") {
+    const auto r = run_cli("import csv --spec " + s.spec + " " + s.a + " --out " + s.a + "/x.h5");
+    CHECK(r.status == 4);
+    CHECK(r.err == "teleintent: error: " + s.a + "/x.h5: " + s.a + " is a file, not a folder\n");
   }
   SECTION("an unknown top-level spec key lists every key a spec may have, the scene blocks too") {
     write(s.spec, testutil::read_file(s.spec) + "ratehz: 5\n");

@@ -256,6 +256,10 @@ TEST_CASE("bad bags and specs are refused with the file and key, and leave no ou
       {"hand: {tracked: {topic: /effector/pose, field: pose.position.y}}\n", t / "ep.bag",
        "hand.tracked is 0.", 3},
       {"hand: {pose: {}}\n", t / "ep.bag", "hand.pose", 2},
+      // the keys read beside the config reader are listed among the expected ones
+      {"ratehz: 5\n", t / "ep.bag",
+       "unknown config key 'ratehz' (expected one of: camera, contact, depth, effector, episodes, frame_id, generator, hand, "
+       "hand_frame, length, max_age, rate_hz, scenario, scene, scene_file, splits, stamp)", 2},
       // named at its sample (it was an Inf at the episode's start)
       {"", t / "huge.bag", "s: effector.position is not finite in the schema's float32 (NaN, Inf, or beyond 3.4e38", 3},
   };
@@ -318,7 +322,7 @@ TEST_CASE("a damaged bag that crashes librosbag is one error line naming it, amo
   CHECK(r.status == 3);
   CHECK(r.err == "teleintent: error: " + (t / "e.bag") + ": damaged ROS 1 bag (Error parsing header)\n");
   CHECK(testutil::read_file(t / "old.h5") == "keep me");
-  // a missing bag, or a folder, is a file that cannot be read (exit 4), as every data file
+  // a missing bag, or a folder, is a file that cannot be read (exit 4), as every data file, before any bag is read
   fs::create_directories(t / "f.bag");
   for (const auto& [bag, why] : {std::pair<std::string, std::string>{t / "nosuch.bag", "No such file or directory"},
                                  {t / "f.bag", "a folder, not a file"}}) {

@@ -216,8 +216,13 @@ TEST_CASE("a point that ran with other settings is run again, not reused or resu
   const auto table = testutil::read_file(f.t / "changed/results.md");
   r = run_cli("sweep --config " + file + " --set set.train.epochs=1 --collect");
   CHECK(r.status == 2);
-  CHECK_THAT(r.err, Catch::Contains("none of the 1 points ran with these settings (1 ran with others") &&
+  CHECK_THAT(r.err, Catch::Contains("no point of these settings is done (1 points; 1 ran with other settings") &&
                         Catch::Contains("results.* left as they were"));
+  CHECK(testutil::read_file(f.t / "changed/results.md") == table);
+  // other axes: no point of these has a folder; refused the same way
+  r = run_cli("sweep --config " + file + " --set 'axes=[{key: data.lookback, values: [5]}]' --collect");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.err, Catch::Contains("none has a folder in points/: the sweep ran other points"));
   CHECK(testutil::read_file(f.t / "changed/results.md") == table);
   r = run_cli("sweep --config " + file + " --set set.train.epochs=1");
   REQUIRE(r.status == 0);

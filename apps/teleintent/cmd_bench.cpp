@@ -252,7 +252,12 @@ int run_bench(const BenchOptions& o) {
     const auto mdn = runs::load_mdn_run(o.grasp_run);
     const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
-    const Latency py = python_reference(
+    // scripts/bench_reference.py --grasp builds the encoder's CNN: no reference for a hand-only run
+    Latency py;
+    py.name = "PyTorch-Python reference (same networks, random weights)";
+    py.note = "not run: the reference has the encoder's CNN, this run is hand-only";
+    if (mo.encoder)
+      py = python_reference(
         o, "--grasp --image " + std::to_string(gp.image()) + " --c1 " + std::to_string(ao.c1) + " --c2 " +
                std::to_string(ao.c2) + " --c3 " + std::to_string(ao.c3) + " --c4 " + std::to_string(ao.c4) +
                " --feature " + std::to_string(ao.feature) + " --ae-hidden " + std::to_string(ao.hidden) + " --window " +

@@ -25,9 +25,13 @@ struct ImportOptions {
   bool print_spec = false;
 };
 
-// --out naming one of the inputs (or the spec) would replace it with HDF5.
+// --out naming one of the inputs (or the spec) would replace it with HDF5;
+// an --out that cannot be made, or an input that cannot be read, is refused
+// before any input is read (exit 4).
 void refuse_input_as_output(const char* cmd, const ImportOptions& o) {
-  if (!o.out.empty()) check_output_path(o.out);  // a folder or device would be replaced
+  for (const auto& in : o.inputs)
+    if (const auto why = file_read_problem(in); !why.empty()) throw IoError(in + ": cannot be read: " + why);
+  if (!o.out.empty()) check_output_creatable(o.out);  // a folder or device would be replaced
   std::vector<std::string> ins = o.inputs;
   ins.push_back(o.spec);
   for (const auto& in : ins) {

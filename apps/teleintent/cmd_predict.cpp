@@ -428,14 +428,14 @@ void register_predict(CLI::App& app, Runner& run) {
                 "(\"on_object\", \"on_object_segment\"; the evaluation's network x encoder mask)");
   cmd->add_option("--backend", o->backend,
                   "auto (default: fused where the run's kind has it), fused, or libtorch (the modules' forward)")
-      ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
+      ->check(non_empty())->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   cmd->add_option("--threads", o->threads, "compute threads (default 1: a control loop's core)")->check(int_range(1, 256));
   auto* assist = cmd->add_option("--assist", o->assist,
                   "also print the arbitrated command of shared autonomy per sample (\"assist\": docs/assist.md): "
                   "ramp, entropy, concentration or handover")
-      ->check(CLI::IsMember(assist::arbitration_names()));
+      ->check(non_empty())->check(CLI::IsMember(assist::arbitration_names()));
   cmd->add_option("--assist-output", o->assist_output, "the prediction that drives assistance: baseline, lstm or blended")
-      ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
+      ->check(non_empty())->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str()
       ->needs(assist);
   cmd->add_option("--assist-config", o->assist_config,

@@ -71,9 +71,13 @@ int run_reproduce(const ReproduceOptions& o) {
   logging::init("info");
   if (!o.check.empty()) {
     std::error_code ec;
-    if (!std::filesystem::is_directory(o.check, ec))
+    const auto st = std::filesystem::status(o.check, ec);
+    if (st.type() != std::filesystem::file_type::directory)
       throw IoError("--check " + o.check + ": " +
-                    (std::filesystem::exists(o.check, ec) ? "not a folder" : "no such folder") + ", expected a report folder");
+                    (st.type() == std::filesystem::file_type::not_found ? "no such folder"
+                     : ec                                                 ? ec.message()
+                                                                          : "not a folder") +
+                    ", expected a report folder");
     const auto problems = sweep::check_report(o.check);
     for (const auto& p : problems) std::fprintf(stderr, "teleintent: error: %s\n", p.c_str());
     if (!problems.empty()) return kExitFailure;
@@ -121,7 +125,7 @@ void register_reproduce(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("reproduce", "run every stage of the thesis (simulate, train, eval, sweep) into one REPORT.md");
   auto o = std::make_shared<ReproduceOptions>();
   auto* profile = cmd->add_option("-p,--profile", o->profile, "profile: quick (minutes) | paper (thesis sizes), configs/reproduce/NAME.yaml")
-      ->check(CLI::IsMember({"quick", "paper"}));
+      ->check(non_empty())->check(CLI::IsMember({"quick", "paper"}));
   auto* config = cmd->add_option("-c,--config", o->config, "a profile file of your own instead of --profile")
       ->check(non_empty())->check(CLI::ExistingFile)
       ->excludes(profile);

@@ -68,7 +68,7 @@ int run_sweep(const SweepOptions& o) {
   if (o.collect_only && !std::filesystem::is_directory(spec.out + "/points"))
     throw IoError(spec.out + ": no sweep here (no points/ folder): run the sweep without --collect first");
   if (!o.no_collect) {
-    const auto res = sweep::collect(spec);
+    const auto res = sweep::collect(spec, o.collect_only);
     int done = 0;
     int damaged = 0;
     for (const auto& r : res) done += r.status == "done";

@@ -42,30 +42,30 @@ int main(int argc, char** argv) {
   std::string backend = "auto";
   app.add_option("--run", o.run_dir, "blended_mlp run folder (its Beta-LSTM run is found from it)")
       ->required()
-      ->check(CLI::ExistingDirectory);
+      ->check(cli::non_empty())->check(CLI::ExistingDirectory);
   app.add_option("--spec", o.spec, "topic spec (YAML): topics, field paths, units, frame, scene")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(cli::non_empty())->check(CLI::ExistingFile);
   app.add_option("--ns", o.ns, "namespace of the published topics")->capture_default_str()->check(cli::non_empty());
   app.add_option("--sync-wait", o.sync_wait, "seconds a hand sample may wait for every companion field to reach its time")
       ->check(cli::finite_range(0.0, 60.0))
       ->capture_default_str();
   app.add_option("--backend", backend, "auto (default: fused where the run's kind has it), fused or libtorch")
-      ->check(CLI::IsMember({"auto", "fused", "libtorch"}));
+      ->check(cli::non_empty())->check(CLI::IsMember({"auto", "fused", "libtorch"}));
   app.add_option("--stats", o.stats, "JSON file of sample count and latency percentiles, written at shutdown")
       ->check(cli::non_empty());
   app.add_option("--queue", o.queue, "subscriber queue length")->check(cli::int_range(1, 100000))->capture_default_str();
   auto* assist = app.add_option("--assist", o.assist,
                  "also publish the arbitrated command of shared autonomy on <ns>/cmd_assist (geometry_msgs/Twist) and "
                  "<ns>/assist: ramp, entropy, concentration or handover (docs/assist.md)")
-      ->check(CLI::IsMember(assist::arbitration_names()));
+      ->check(cli::non_empty())->check(CLI::IsMember(assist::arbitration_names()));
   app.add_option("--assist-output", o.assist_output, "the prediction that drives assistance: baseline, lstm or blended")
-      ->check(CLI::IsMember({"baseline", "lstm", "blended"}))
+      ->check(cli::non_empty())->check(CLI::IsMember({"baseline", "lstm", "blended"}))
       ->capture_default_str()
       ->needs(assist);
   app.add_option("--assist-config", o.assist_config,
                  "YAML in the assist command's format: assist.arbitration.* and sim.* (teleoperation gain, duration model)")
-      ->check(CLI::ExistingFile)
+      ->check(cli::non_empty())->check(CLI::ExistingFile)
       ->needs(assist);
   app.add_flag("--on-object", o.on_object,
                "grasp runs: also publish <ns>/grasp_on_object, the most probable pixel on an object (mixture x the "

@@ -65,6 +65,29 @@ YAML::Node load_file(const std::string& path) {
   }
 }
 
+namespace {
+// Whether `name` occurs in `text` from `from` on as a whole word (letters,
+// digits and '_' around it do not count; dots do, so "lr" is in "train.lr").
+bool has_word(const std::string& text, const std::string& name, size_t from) {
+  const auto word = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
+  for (auto at = text.find(name, from); !name.empty() && at != std::string::npos; at = text.find(name, at + 1)) {
+    const size_t end = at + name.size();
+    if ((at == 0 || !word(text[at - 1])) && (end == text.size() || !word(text[end]))) return true;
+  }
+  return false;
+}
+
+// A constraint between keys (`Reader::require`: "config key 'KEY': expected
+// ... OTHER ...", no value quoted) whose OTHER, named relative to KEY's
+// section, is the key `k` of an override.
+bool constraint_names(const std::string& what, size_t close, const std::string& key, const std::string& k) {
+  if (what.compare(close, 11, "': expected") != 0 || what.find(", got '", close) != std::string::npos) return false;
+  const std::string section = key.substr(0, key.rfind('.') + 1);
+  if (k.size() <= section.size() || k.compare(0, section.size(), section) != 0) return false;
+  return has_word(what, k.substr(section.size()), close);
+}
+}  // namespace
+
 std::string attribute_error(const std::string& what, const std::string& path, const std::vector<std::string>& overrides) {
   const auto open = what.find("key '");
   const auto close = open == std::string::npos ? open : what.find('\'', open + 5);
@@ -72,23 +95,10 @@ std::string attribute_error(const std::string& what, const std::string& path, co
   const std::string key = what.substr(open + 5, close - open - 5);
   for (const auto& o : overrides) {
     const std::string k = o.substr(0, o.find('='));
-    // the override set this key, a section around it, or a key inside it
-    if (k == key || key.rfind(k + ".", 0) == 0 || k.rfind(key + ".", 0) == 0) return what;
-  }
-  // a constraint between two keys of one section (`require`: "KEY: expected
-  // >= OTHER"), OTHER from --set and KEY from the file: name where each came from
-  const auto parent = [](const std::string& k) { return k.substr(0, k.rfind('.') + 1); };
-  if (what.compare(close, 11, "': expected") != 0) return path + ": " + what;  // not a constraint's words
-  for (const auto& o : overrides) {
-    const std::string k = o.substr(0, o.find('='));
-    const std::string leaf = k.substr(parent(k).size());
-    if (parent(k) != parent(key) || leaf.empty()) continue;
-    const auto word = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
-    for (auto at = what.find(leaf, close); at != std::string::npos; at = what.find(leaf, at + 1)) {
-      const size_t end = at + leaf.size();
-      if (!word(what[at - 1]) && (end == what.size() || !word(what[end])))
-        return what + " (" + k + " from --set, " + key + " from " + path + ")";
-    }
+    // the override set this key, a section or list around it, or a key inside it
+    if (k == key || key.rfind(k + ".", 0) == 0 || key.rfind(k + "[", 0) == 0 || k.rfind(key + ".", 0) == 0) return what;
+    // or the other key of a constraint on it ("obstacles_max: expected >= obstacles_min")
+    if (constraint_names(what, close, key, k)) return what;
   }
   return path + ": " + what;
 }

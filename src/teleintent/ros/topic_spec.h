@@ -132,6 +132,7 @@ struct RosSpec {
     v.section("contact", contact);
     v("scene_file", scene_file, "YAML file with 'scene' and/or 'episodes' (paths relative to the spec)");
     v("frame_id", frame_id, "frame of the node's RViz markers (the world frame of the scene)");
+    for (const char* k : {"scene", "episodes", "splits", "camera"}) v.read_elsewhere(k);  // load_ros_spec
   }
 
   // The configured fields, named as in the spec ("hand.position", ...).

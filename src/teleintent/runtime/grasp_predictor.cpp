@@ -332,8 +332,10 @@ const GraspPrediction& GraspPredictor::step(const HandSample& s, const uint16_t*
   }
   torch::NoGradGuard ng;
   auto& ae = I.run.autoencoder.model;
-  I.input(depth, I.frame.data_ptr<float>());
-  I.push_frame();
+  if (I.frames_needed()) {  // a hand-only run without the on-object point reads no frame: no encoder CNN
+    I.input(depth, I.frame.data_ptr<float>());
+    I.push_frame();
+  }
   const auto hrow = torch::empty({I.D});
   std::copy_n(hnorm, I.D, hrow.data_ptr<float>());
   if (I.n == 0) I.hand.copy_(hrow.unsqueeze(0).expand({I.S, I.D}));

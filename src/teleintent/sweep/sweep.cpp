@@ -419,20 +419,24 @@ std::string bad_rates(const std::string& text, const std::vector<std::string>& m
   return "";
 }
 
-// A collection in which no point is done and some ran with other settings
+// A collection in which no point is done, and some ran with other settings
+// or none has a folder (the sweep ran other points: other axes or labels),
 // is one with the wrong settings: its table would replace the results of
 // the settings the sweep ran with by rows of nan.
-void refuse_all_stale(const Spec& spec, const std::vector<PointResult>& res) {
-  size_t done = 0, stale = 0;
-  for (const auto& r : res) done += r.status == "done", stale += r.status.rfind("stale", 0) == 0;
-  if (done > 0 || stale == 0) return;
-  throw ConfigError(spec.out + ": none of the " + std::to_string(res.size()) + " points ran with these settings (" +
-                    std::to_string(stale) + " ran with others, recorded in points/*.settings); results.* left as they were: "
-                    "collect with the settings the sweep ran with, or run it without --collect to train the points again");
+void refuse_wrong_settings(const Spec& spec, const std::vector<PointResult>& res) {
+  size_t done = 0, stale = 0, missing = 0;
+  for (const auto& r : res)
+    done += r.status == "done", stale += r.status.rfind("stale", 0) == 0, missing += r.status == "missing";
+  if (done > 0 || (stale == 0 && missing < res.size())) return;
+  const std::string why = stale > 0 ? std::to_string(stale) + " ran with other settings, recorded in points/*.settings"
+                                    : "none has a folder in points/: the sweep ran other points (other axes or labels?)";
+  throw ConfigError(spec.out + ": no point of these settings is done (" + std::to_string(res.size()) + " points; " + why +
+                    "); results.* left as they were: collect with the settings the sweep ran with, or run it without "
+                    "--collect to train these points");
 }
 }  // namespace
 
-std::vector<PointResult> collect(const Spec& spec) {
+std::vector<PointResult> collect(const Spec& spec, bool only_merge) {
   std::vector<PointResult> res;
   for (const auto& p : spec.points) {
     PointResult r{p, "missing", {}, 0};
@@ -460,7 +464,7 @@ std::vector<PointResult> collect(const Spec& spec) {
     }
     res.push_back(r);
   }
-  refuse_all_stale(spec, res);
+  if (only_merge) refuse_wrong_settings(spec, res);
   auto value = [](const PointResult& r, const std::string& k) {
     for (const auto& [kk, v] : r.values)
       if (kk == k) return v;

@@ -56,7 +56,10 @@ struct PointResult {
 // Runs this shard's points with `jobs` workers; returns their results.
 std::vector<PointResult> run(const Spec& spec, int jobs, Shard shard, const std::string& binary);
 // Reads every point's scores.json and writes OUT/results.{md,csv,json}; returns the results.
-std::vector<PointResult> collect(const Spec& spec);
+// only_merge (`sweep --collect`): refuse (ConfigError, nothing written)
+// when no point of these settings is done and the sweep evidently ran with
+// others (a point stale, or no point with a folder).
+std::vector<PointResult> collect(const Spec& spec, bool only_merge = false);
 
 // {a.b: 1, c: {d: 2}} -> ["a.b=1", "c.d=2"]: nested mappings flatten to dotted
 // keys, lists stay values (flow YAML). Empty for a missing or non-map node.
