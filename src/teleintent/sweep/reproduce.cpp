@@ -15,6 +15,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "teleintent/sweep/override_errors.h"
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/json.h"
@@ -289,14 +290,7 @@ Profile parse_profile(const std::string& path, const std::vector<std::string>& o
 }  // namespace
 
 Profile load_profile(const std::string& path, const std::vector<std::string>& overrides) {
-  try {
-    return parse_profile(path, overrides);
-  } catch (const ConfigError& e) {
-    // a key that a --set gave is named as typed, not as the file's (config::attribute_error)
-    const std::string what = e.what(), prefix = path + ": ";
-    if (what.rfind(prefix + "key '", 0) != 0) throw;
-    throw ConfigError(config::attribute_error(what.substr(prefix.size()), path, overrides));
-  }
+  return naming_overrides(path, overrides, "key '", [&] { return parse_profile(path, overrides); });
 }
 
 namespace {

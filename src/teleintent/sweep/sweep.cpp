@@ -18,6 +18,7 @@
 #include <map>
 #include <sstream>
 
+#include "teleintent/sweep/override_errors.h"
 #include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/hash.h"
@@ -265,14 +266,7 @@ Spec load_spec(const std::string& path, const std::vector<std::string>& override
 }  // namespace
 
 Spec load(const std::string& path, const std::vector<std::string>& overrides) {
-  try {
-    return load_spec(path, overrides);
-  } catch (const ConfigError& e) {
-    // a sweep key that --set gave is named as typed, not blamed on the file
-    const std::string what = e.what(), prefix = path + ": ";
-    if (what.rfind(prefix + "sweep key '", 0) != 0) throw;
-    throw ConfigError(config::attribute_error(what.substr(prefix.size()), path, overrides));
-  }
+  return naming_overrides(path, overrides, "sweep key '", [&] { return load_spec(path, overrides); });
 }
 
 pid_t spawn_process(const std::string& binary, const std::vector<std::string>& args, const std::string& log,
