@@ -4,6 +4,10 @@
 #include <catch2/catch.hpp>
 
 #include "teleintent/core/json.h"
+#include "teleintent/data/h5_store.h"
+
+#include <cmath>
+#include <sstream>
 
 #include <regex>
 
@@ -173,6 +177,33 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   const std::string curves = testutil::read_file(nm + "/fig_4_4_4_5_curves.csv");
   CHECK_THAT(curves, Catch::Contains("ray_before"));
   CHECK_THAT(curves, !Catch::Contains("mask_"));
+  // the curves bin steps by the clock (BRIEF §5), not by the sample index: the same episodes on a warped clock
+  // (same start and end, sample i at sqrt(i / (T - 1)) of the span) the network scores the same and fills other bins
+  {
+    auto ds = teleintent::data::read_dataset(t / "g.h5", true);
+    for (auto& e : ds.episodes) {
+      const double t0 = e.time.front(), span = e.time.back() - t0;
+      for (size_t i = 0; i < e.time.size(); ++i) e.time[i] = t0 + span * std::sqrt(double(i) / double(e.time.size() - 1));
+    }
+    teleintent::data::write_dataset(t / "warp.h5", ds);
+  }
+  r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set name=warp --set eval.bootstrap=200 --set eval.plots=false" +
+              " --set eval.mask_posterior=false --set eval.file=" + (t / "warp.h5"));
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string wp = testutil::only_run(t / "runs", "warp-");
+  const std::string js3 = testutil::read_file(wp + "/results.json");
+  const auto methods3 = js3.substr(js3.find("\"methods\""));
+  CHECK(json_number(methods3.substr(methods3.find("mixture_mean")), "all") == mean_all);
+  // the palm-cosine column (the network's alone: the ray baseline's speed gate reads the clock too) moves between bins
+  const auto last_column = [](const std::string& csv) {
+    std::string out;
+    std::istringstream in(csv);
+    for (std::string line; std::getline(in, line);) out += line.substr(line.rfind(',') + 1) + "\n";
+    return out;
+  };
+  CHECK_THAT(last_column(curves), Catch::StartsWith("palm_cosine\n"));
+  CHECK(last_column(testutil::read_file(wp + "/fig_4_4_4_5_curves.csv")) != last_column(curves));
   // a fixed example episode, and a wrong one
   r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set eval.plots=false --set eval.split=val");
   CHECK(r.status == 0);
