@@ -111,6 +111,25 @@ Latency python_reference(const BenchOptions& o, const std::string& args) {
   return l;
 }
 
+// The Python reference of a grasp run's networks. scripts/bench_reference.py
+// --grasp builds the encoder's CNN: none for a hand-only run.
+Latency grasp_reference(const BenchOptions& o, const runs::MdnRun& mdn, const runtime::GraspPredictor& gp) {
+  const auto& ao = mdn.autoencoder.cfg.model;
+  const auto& mo = mdn.cfg.model;
+  if (!mo.encoder) {
+    Latency l;
+    l.name = "PyTorch-Python reference (same networks, random weights)";
+    l.note = "not run: the reference has the encoder's CNN, this run is hand-only";
+    return l;
+  }
+  return python_reference(
+      o, "--grasp --image " + std::to_string(gp.image()) + " --c1 " + std::to_string(ao.c1) + " --c2 " +
+             std::to_string(ao.c2) + " --c3 " + std::to_string(ao.c3) + " --c4 " + std::to_string(ao.c4) +
+             " --feature " + std::to_string(ao.feature) + " --ae-hidden " + std::to_string(ao.hidden) + " --window " +
+             std::to_string(gp.window()) + " --hand-hidden " + std::to_string(mo.hand_hidden) + " --dense " +
+             std::to_string(mo.dense) + " --components " + std::to_string(mo.components));
+}
+
 // A --python given on the command line must be an interpreter that imports
 // torch, checked before the first timing (the default interpreter without
 // python3-torch only leaves its rows "not measured": the package is optional).
@@ -250,19 +269,8 @@ int run_bench(const BenchOptions& o) {
     const auto ul = time_grasp(*grasp.torch);
     const auto uo = time_grasp(*grasp.on_object);
     const auto mdn = runs::load_mdn_run(o.grasp_run);
-    const auto& ao = mdn.autoencoder.cfg.model;
     const auto& mo = mdn.cfg.model;
-    // scripts/bench_reference.py --grasp builds the encoder's CNN: no reference for a hand-only run
-    Latency py;
-    py.name = "PyTorch-Python reference (same networks, random weights)";
-    py.note = "not run: the reference has the encoder's CNN, this run is hand-only";
-    if (mo.encoder)
-      py = python_reference(
-        o, "--grasp --image " + std::to_string(gp.image()) + " --c1 " + std::to_string(ao.c1) + " --c2 " +
-               std::to_string(ao.c2) + " --c3 " + std::to_string(ao.c3) + " --c4 " + std::to_string(ao.c4) +
-               " --feature " + std::to_string(ao.feature) + " --ae-hidden " + std::to_string(ao.hidden) + " --window " +
-               std::to_string(gp.window()) + " --hand-hidden " + std::to_string(mo.hand_hidden) + " --dense " +
-               std::to_string(mo.dense) + " --components " + std::to_string(mo.components));
+    const Latency py = grasp_reference(o, mdn, gp);
     const double p50 = us[us.size() / 2];
     tables::Table g{"Grasp predictor: latency per depth frame (" + std::to_string(gp.image()) + "x" +
                       std::to_string(gp.image()) + ", window " + std::to_string(gp.window()) + ", one thread)",
