@@ -143,16 +143,24 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
                                                                           !Catch::Contains("model.mask_prior"));
   CHECK(t46.find("nan") == std::string::npos);
   CHECK_THAT(testutil::read_file(ev + "/table_4_5_lstm_mdn.md"), !Catch::Contains("model.mask_prior"));
+  // an evaluation without plots or the mask method, named NAME: its run folder; a method's "all" rate in it
+  const auto eval_without_mask = [&](const std::string& name, const std::string& extra) {
+    const auto e = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set name=" + name +
+                           " --set eval.bootstrap=200 --set eval.plots=false --set eval.mask_posterior=false" + extra);
+    INFO(e.err);
+    REQUIRE(e.status == 0);
+    return testutil::only_run(t / "runs", name + "-");
+  };
+  const auto method_all = [&](const std::string& folder, const std::string& method) {
+    const std::string text = testutil::read_file(folder + "/results.json");
+    const auto m = text.substr(text.find("\"methods\""));
+    return json_number(m.substr(m.find(method)), "all");
+  };
   // without the mask method: the other methods' scores unchanged, no mask row, column or pair
-  r = run_cli("eval --config configs/eval/grasp.yaml" + runs +
-              " --set name=nomask --set eval.bootstrap=200 --set eval.plots=false --set eval.mask_posterior=false");
-  INFO(r.err);
-  REQUIRE(r.status == 0);
-  const std::string nm = testutil::only_run(t / "runs", "nomask-");
+  const std::string nm = eval_without_mask("nomask", "");
   const std::string js2 = testutil::read_file(nm + "/results.json");
-  const auto methods2 = js2.substr(js2.find("\"methods\""));
-  CHECK(json_number(methods2.substr(methods2.find("mixture_mean")), "all") == mean_all);
-  CHECK(json_number(methods2.substr(methods2.find("ray_baseline")), "all") == ray_all);
+  CHECK(method_all(nm, "mixture_mean") == mean_all);
+  CHECK(method_all(nm, "ray_baseline") == ray_all);
   CHECK(js2.find("\"mask_posterior\"") == std::string::npos);
   CHECK_THAT(js2, Catch::Contains("\"mask_minus_mean\": null"));
   // scripts/paired_grasp.py pairs two evaluations of the same episodes: the same network twice differs by 0, and a
@@ -187,14 +195,8 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
     }
     teleintent::data::write_dataset(t / "warp.h5", ds);
   }
-  r = run_cli("eval --config configs/eval/grasp.yaml" + runs + " --set name=warp --set eval.bootstrap=200 --set eval.plots=false" +
-              " --set eval.mask_posterior=false --set eval.file=" + (t / "warp.h5"));
-  INFO(r.err);
-  REQUIRE(r.status == 0);
-  const std::string wp = testutil::only_run(t / "runs", "warp-");
-  const std::string js3 = testutil::read_file(wp + "/results.json");
-  const auto methods3 = js3.substr(js3.find("\"methods\""));
-  CHECK(json_number(methods3.substr(methods3.find("mixture_mean")), "all") == mean_all);
+  const std::string wp = eval_without_mask("warp", " --set eval.file=" + (t / "warp.h5"));
+  CHECK(method_all(wp, "mixture_mean") == mean_all);
   // the palm-cosine column (the network's alone: the ray baseline's speed gate reads the clock too) moves between bins
   const auto last_column = [](const std::string& csv) {
     std::string out;
