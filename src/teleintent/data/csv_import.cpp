@@ -172,10 +172,7 @@ CsvImportSpec load_csv_spec(const std::string& path) {
   YAML::Node root = config::load_file(path);
   CsvImportSpec spec;
   try {
-    YAML::Node rest = YAML::Clone(root);
-    rest.remove("scene");
-    rest.remove("episodes");
-    spec = config::resolve<CsvImportSpec>(rest);
+    spec = config::resolve<CsvImportSpec>(root);  // scene and episodes: read_elsewhere, loaded below
   } catch (const ConfigError& e) {
     throw ConfigError(path + ": " + e.what());
   }

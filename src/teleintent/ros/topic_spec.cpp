@@ -54,9 +54,7 @@ RosSpec load_ros_spec(const std::string& path) {
   YAML::Node root = config::load_file(path);
   RosSpec spec;
   try {
-    YAML::Node rest = YAML::Clone(root);
-    for (const char* k : {"scene", "episodes", "splits", "camera"}) rest.remove(k);
-    spec = config::resolve<RosSpec>(rest);
+    spec = config::resolve<RosSpec>(root);  // scene, episodes, splits, camera: read_elsewhere, loaded below
   } catch (const ConfigError& e) {
     throw ConfigError(path + ": " + e.what());
   }
