@@ -16,7 +16,7 @@
 #   - every shared library the built executables link (ldd),
 #   - the programs the project runs (gnuplot, roscore, time, git,
 #     /usr/bin/python3),
-#   - the Python modules that scripts/*.py import (benchmark/development group),
+#   - the Python modules that scripts/*.py and scripts/*/*.py import (benchmark/development group),
 # maps each file to its Debian package (dpkg's file lists, as `dpkg -S` does),
 # and fails, naming them, if a package is neither listed in setup.sh nor reached
 # from a listed one through Depends/Pre-Depends only. Recommends are not
@@ -127,10 +127,11 @@ for prog in gnuplot roscore time git /usr/bin/python3; do
   echo "$p" >>"$work/programs"
 done
 
-# 4. Python modules imported by scripts/*.py (benchmarks, fixtures, references).
+# 4. Python modules imported by scripts/*.py and scripts/*/*.py (benchmarks,
+#    fixtures, references, the independent simulator).
 : >"$work/pymods"
 if [ -x /usr/bin/python3 ]; then
-  /usr/bin/python3 - scripts/*.py >"$work/pymods" <<'PY'
+  /usr/bin/python3 - scripts/*.py scripts/*/*.py >"$work/pymods" <<'PY'
 import ast, importlib.util, sys
 mods = set()
 for path in sys.argv[1:]:
