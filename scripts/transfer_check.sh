@@ -54,7 +54,7 @@ score() {  # CONFIG NAME FILE
   "$BIN" eval --config "$1" --threads 2 --set runs_dir="$RUNS" --set name="$2" --set eval.file="$3" \
     --set eval.split=all --set eval.plots=false >"$OUT/$2.log" 2>&1 ||
     { echo "transfer_check: eval of $3 failed, see $OUT/$2.log" >&2; exit 1; }
-  grep -E '^(episodes|LSTM model |Baseline method |Blended model|Network|Ray baseline|palm cosine|report)' "$OUT/$2.log"
+  grep -E '(info scoring|^episodes|^LSTM model |^Baseline method |^Blended model|^Network|^Ray baseline|^palm cosine|^report)' "$OUT/$2.log"
 }
 {
   echo "# Transfer to an independently written simulator"
@@ -62,6 +62,10 @@ score() {  # CONFIG NAME FILE
   echo "Command: scripts/transfer_check.sh $*"
   echo "Commit: $(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)$(git diff --quiet HEAD 2>/dev/null || echo ' (with local changes)')"
   echo "Runs: $RUNS (newest beta_lstm, blended_mlp, lstm_mdn); docs/transfer.md says what this is."
+  for kind in beta_lstm blended_mlp lstm_mdn; do
+    run=$(ls -d "$RUNS/$kind"-* 2>/dev/null | sort | tail -n 1)
+    [ -n "$run" ] && echo "- $(basename "$run"): trained at commit $(cat "$run/git_commit.txt" 2>/dev/null || echo unknown)"
+  done
   echo
   echo '```'
   if want target; then
