@@ -62,9 +62,13 @@ score() {  # CONFIG NAME FILE
   echo "Command: scripts/transfer_check.sh $*"
   echo "Commit: $(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)$(git diff --quiet HEAD 2>/dev/null || echo ' (with local changes)')"
   echo "Runs: $RUNS (newest beta_lstm, blended_mlp, lstm_mdn); docs/transfer.md says what this is."
-  for kind in beta_lstm blended_mlp lstm_mdn; do
-    run=$(ls -d "$RUNS/$kind"-* 2>/dev/null | sort | tail -n 1)
-    [ -n "$run" ] && echo "- $(basename "$run"): trained at commit $(cat "$run/git_commit.txt" 2>/dev/null || echo unknown)"
+  kinds=()
+  want target && kinds+=(beta_lstm blended_mlp)
+  want grasp && kinds+=(lstm_mdn)
+  for kind in "${kinds[@]}"; do
+    run=$(find "$RUNS" -maxdepth 1 -type d -name "$kind-*" | sort | tail -n 1)
+    [ -n "$run" ] || { echo "- no $kind run in $RUNS"; continue; }
+    echo "- $(basename "$run"): trained at commit $(cat "$run/git_commit.txt" 2>/dev/null || echo unknown)"
   done
   echo
   echo '```'
