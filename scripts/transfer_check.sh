@@ -56,6 +56,7 @@ score() {  # CONFIG NAME FILE
     { echo "transfer_check: eval of $3 failed, see $OUT/$2.log" >&2; exit 1; }
   grep -E '(info scoring|^episodes|^LSTM model |^Baseline method |^Blended model|^Network|^Ray baseline|^palm cosine|^report)' "$OUT/$2.log"
 }
+trap 'rm -f "$OUT/TRANSFER-$TASKS.md.tmp"' EXIT   # a failed evaluation leaves no partial report
 {
   echo "# Transfer to an independently written simulator"
   echo
