@@ -46,6 +46,8 @@ def check_inputs(out, inputs):
                 a = f.attrs
                 if text(a.get("schema", "")) != "teleintent.episodes" or int(a.get("schema_version", 0)) != 1:
                     refuse("%s: expected a teleintent.episodes schema v1 file" % path)
+                if "scenario" not in a or "rate_hz" not in a:
+                    refuse("%s: expected root attributes scenario and rate_hz (schema v1)" % path)
                 key = (text(a["scenario"]), float(a["rate_hz"]))
         except OSError as exc:
             refuse("%s: cannot be read as HDF5 (%s)" % (path, exc))
