@@ -1,6 +1,7 @@
 // Scenario B: the depth camera and the grasping operator (BRIEF §3).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -206,4 +207,58 @@ TEST_CASE("grasp files are identical for any thread count", "[grasp]") {
   data::write_dataset(t / "a.h5", sim::simulate_grasp(c, 8, 1), {4, 1});
   data::write_dataset(t / "b.h5", sim::simulate_grasp(c, 8, 2), {4, 2});
   CHECK(testutil::read_file(t / "a.h5") == testutil::read_file(t / "b.h5"));
+}
+
+TEST_CASE("a camera pose drawn per scene orbits look_at within its ranges and keeps the objects in view", "[grasp]") {
+  sim::CameraConfig fixed;
+  Rng none(5, 1);
+  const auto same = sim::draw_camera_pose(fixed, none);
+  CHECK(same.position == fixed.position);
+  CHECK(none.uniform() == Rng(5, 1).uniform());  // nothing drawn without the orbit keys
+  sim::CameraConfig c;
+  c.orbit_azimuth_deg = 90, c.orbit_elevation_deg = 20, c.orbit_distance = 0.15, c.look_at_jitter = 0.03;
+  const double ox = c.position[0] - c.look_at[0], oy = c.position[1] - c.look_at[1], oz = c.position[2] - c.look_at[2];
+  const double d0 = std::sqrt(ox * ox + oy * oy + oz * oz), el0 = std::atan2(oz, std::hypot(ox, oy)) * 180 / M_PI;
+  const double az0 = std::atan2(oy, ox) * 180 / M_PI;
+  Rng rng(7, 2);
+  double az_lo = 1e9, az_hi = -1e9;
+  for (int i = 0; i < 300; ++i) {
+    const auto p = sim::draw_camera_pose(c, rng);
+    CHECK_FALSE(p.randomized());
+    CHECK(std::abs(p.look_at[0] - c.look_at[0]) <= 0.03);
+    CHECK(std::abs(p.look_at[1] - c.look_at[1]) <= 0.03);
+    CHECK(p.look_at[2] == c.look_at[2]);
+    const double dx = p.position[0] - p.look_at[0], dy = p.position[1] - p.look_at[1], dz = p.position[2] - p.look_at[2];
+    const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+    CHECK(d >= 0.85 * d0 - 1e-9);
+    CHECK(d <= 1.15 * d0 + 1e-9);
+    CHECK(std::abs(std::atan2(dz, std::hypot(dx, dy)) * 180 / M_PI - el0) <= 20 + 1e-9);
+    double az = std::atan2(dy, dx) * 180 / M_PI - az0;
+    az = std::remainder(az, 360.0);
+    CHECK(std::abs(az) <= 90 + 1e-9);
+    az_lo = std::min(az_lo, az), az_hi = std::max(az_hi, az);
+  }
+  CHECK(az_lo < -80);  // the draw covers the range
+  CHECK(az_hi > 80);
+  // in a file: one pose per scene, every object and contact pixel in view, and the
+  // default file is untouched by the new keys
+  auto cfg = small_cfg(4);
+  cfg.splits.test_scenes = 1;
+  cfg.camera = c;
+  const auto ds = sim::simulate_grasp(cfg, 3, 2);
+  const int per = cfg.per_scene();
+  for (size_t i = 0; i < ds.episodes.size(); ++i) {
+    const auto& g = ds.episodes[i].grasp;
+    CHECK(g.T_world_cam == ds.episodes[i - i % per].grasp.T_world_cam);
+    CHECK(g.contact_pixel[0] >= 0);
+    CHECK(g.contact_pixel[0] <= g.width);
+    CHECK(g.contact_pixel[1] >= 0);
+    CHECK(g.contact_pixel[1] <= g.height);
+    CHECK(std::count(g.mask.begin(), g.mask.end(), 1) > 0);
+  }
+  CHECK(ds.episodes[0].grasp.T_world_cam != ds.episodes[per].grasp.T_world_cam);
+  CHECK(ds.episodes[0].scene.objects[2].x == small().episodes[0].scene.objects[2].x);  // the scene draw is unchanged
+  CHECK(ds.episodes[0].grasp.T_world_cam != small().episodes[0].grasp.T_world_cam);
+  CHECK_THROWS_WITH(config::resolve<sim::GraspConfig>(YAML::Load("camera: {orbit_azimuth_deg: 200}")),
+                    Catch::Contains("orbit_azimuth_deg"));
 }

@@ -68,6 +68,24 @@ Hit cast(const double o[3], const double d[3], const std::vector<data::Cylinder>
 }
 }  // namespace
 
+CameraConfig draw_camera_pose(const CameraConfig& c, Rng& rng) {
+  if (!c.randomized()) return c;
+  constexpr double kDeg = M_PI / 180.0;
+  const double ox = c.position[0] - c.look_at[0], oy = c.position[1] - c.look_at[1], oz = c.position[2] - c.look_at[2];
+  const double dist = std::sqrt(ox * ox + oy * oy + oz * oz);
+  const double az = std::atan2(oy, ox) + rng.uniform(-1.0, 1.0) * c.orbit_azimuth_deg * kDeg;
+  const double el = std::clamp(std::atan2(oz, std::hypot(ox, oy)) + rng.uniform(-1.0, 1.0) * c.orbit_elevation_deg * kDeg,
+                               10 * kDeg, 85 * kDeg);
+  const double d = dist * (1 + rng.uniform(-1.0, 1.0) * c.orbit_distance);
+  CameraConfig o = c;
+  o.look_at[0] += rng.uniform(-1.0, 1.0) * c.look_at_jitter;
+  o.look_at[1] += rng.uniform(-1.0, 1.0) * c.look_at_jitter;
+  o.position = {o.look_at[0] + d * std::cos(el) * std::cos(az), o.look_at[1] + d * std::cos(el) * std::sin(az),
+                o.look_at[2] + d * std::sin(el)};
+  o.orbit_azimuth_deg = o.orbit_elevation_deg = o.orbit_distance = o.look_at_jitter = 0.0;
+  return o;
+}
+
 DepthCamera::DepthCamera(const CameraConfig& c) : cfg_(c) {
   f_ = c.width / (2 * std::tan(c.hfov / 2));
   cx_ = c.width / 2.0;

@@ -35,6 +35,13 @@ struct CameraConfig {
   double max_incidence_deg = 80.0;
   double lateral_jitter_px = 0.5;
   double hand_radius = 0.04;
+  // Per-scene pose draw (0 = the one fixed pose of BRIEF §3): the camera
+  // orbits the vertical through look_at, so a model trained on such files
+  // has not learned one view of the table (docs/simulator.md, Camera).
+  double orbit_azimuth_deg = 0.0, orbit_elevation_deg = 0.0, orbit_distance = 0.0, look_at_jitter = 0.0;
+  bool randomized() const {
+    return orbit_azimuth_deg > 0 || orbit_elevation_deg > 0 || orbit_distance > 0 || look_at_jitter > 0;
+  }
 
   template <class V>
   void visit(V& v) {
@@ -54,12 +61,23 @@ struct CameraConfig {
     v("max_incidence_deg", max_incidence_deg, 1.0, 90.0, "returns at grazing angles above this are invalid");
     v("lateral_jitter_px", lateral_jitter_px, 0.0, 10.0, "lateral jitter in native pixels");
     v("hand_radius", hand_radius, 0.0, 0.2, "m, the hand is a sphere of this radius at the palm");
+    v("orbit_azimuth_deg", orbit_azimuth_deg, 0.0, 180.0,
+      "per scene, the camera turns about the vertical through look_at by U(-this, this) deg (0: fixed pose)");
+    v("orbit_elevation_deg", orbit_elevation_deg, 0.0, 80.0,
+      "per scene, the elevation of the optical axis changes by U(-this, this) deg (kept in [10, 85])");
+    v("orbit_distance", orbit_distance, 0.0, 0.9, "per scene, the camera's distance to look_at scales by 1 + U(-this, this)");
+    v("look_at_jitter", look_at_jitter, 0.0, 0.5, "per scene, look_at moves by U(-this, this) m in world x and y");
     v.require(crop <= width && crop <= height, "crop", "a crop no larger than the image");
     v.require(clip_near < clip_far, "clip_far", "> clip_near");
     const double dx = look_at[0] - position[0], dy = look_at[1] - position[1], dz = look_at[2] - position[2];
     v.require(dx * dx + dy * dy + dz * dz > 1e-12, "look_at", "a point other than sim.camera.position (the optical axis runs from one to the other)");
   }
 };
+
+// One scene's pose under the orbit keys above: position and look_at drawn
+// from `rng`, the orbit keys zeroed. Returns `c` unchanged (drawing nothing)
+// when !c.randomized().
+CameraConfig draw_camera_pose(const CameraConfig& c, Rng& rng);
 
 class DepthCamera {
  public:

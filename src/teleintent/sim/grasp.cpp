@@ -281,6 +281,28 @@ void label_and_render(const DepthCamera& cam, const GraspPlan& gp, double t_cont
   }
 }
 
+// The scene's camera: `fixed` unless cfg.camera draws a pose per scene (from
+// the scene's own stream, so every episode of a scene shares it). A draw that
+// would put an object's base or top centre within 3 px of the stored image's
+// border is drawn again; after 100 such draws the fixed pose is kept.
+DepthCamera scene_camera(const CameraConfig& c, const DepthCamera& fixed, const std::vector<data::Cylinder>& objects,
+                         uint64_t seed, int64_t scene_id) {
+  if (!c.randomized()) return fixed;
+  Rng rng(seed, 0xCA3E0000ull + static_cast<uint64_t>(scene_id));
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const DepthCamera cam(draw_camera_pose(c, rng));
+    bool inside = true;
+    for (const auto& o : objects)
+      for (double z : {double(o.z_base), double(o.z_base + o.height)}) {
+        double u = 0, v = 0, depth = 0;
+        const bool front = cam.project({o.x, o.y, z}, u, v, depth);
+        inside = inside && front && u >= 3 && v >= 3 && u <= cam.size() - 3 && v <= cam.size() - 3;
+      }
+    if (inside) return cam;
+  }
+  return fixed;
+}
+
 }  // namespace
 
 // One episode: scene `index / per_scene()` (its own random stream, shared by the
@@ -306,7 +328,8 @@ data::Episode simulate_grasp_episode(const GraspConfig& cfg, const DepthCamera& 
   const V3 origin{op.sensor_origin[0], op.sensor_origin[1], op.sensor_origin[2]};
   const GraspPlan plan = plan_grasp(op, cfg.sensor, ep.scene.objects[target], side, origin, rng);
   const double t_contact = run_grasp_reach(cfg, plan, origin, rng, ep);
-  label_and_render(cam, plan, t_contact, side, target, seed, index, ep);
+  label_and_render(scene_camera(cfg.camera, cam, ep.scene.objects, seed, scene_id), plan, t_contact, side, target, seed,
+                   index, ep);
   ep.scene.start = {float(plan.start.x), float(plan.start.y), float(plan.start.z)};
   ep.scene.goal = ep.scene.start;  // no place goal in this scenario (the schema requires the dataset)
   data::derive_grab_labels(ep);
