@@ -574,7 +574,57 @@ TEST_CASE("camera hand features locate the hand; the thesis's relative ones cann
     CHECK(std::sqrt(moved) == Approx(0.05).margin(1e-5));  // a rigid transform keeps the 5 cm
     CHECK(std::abs(b[9] - a[9]) + std::abs(b[10] - a[10]) > 0.02);  // and the pixel moves
   }
-  CHECK_THROWS_WITH(data::grasp_hand_set("absolute"), Catch::Contains("data.hand_features") && Catch::Contains("relative|camera"));
+  CHECK_THROWS_WITH(data::grasp_hand_set("absolute"), Catch::Contains("data.hand_features") && Catch::Contains("relative|camera|camera_frame"));
+}
+
+TEST_CASE("camera-frame hand features rotate velocity and palm normal into the camera", "[grasp_math]") {
+  const auto ds = one_scene(3);
+  const data::Episode& e = ds.episodes[1];  // a side grasp: a horizontal palm normal
+  const auto cam = data::grasp_camera(e);
+  const auto& T = cam.T_world_cam;
+  const int64_t c = e.grasp.contact_step;
+  const auto hs = data::GraspHandSet::kCameraFrame;
+  REQUIRE(data::grasp_hand_dim(hs) == 14);
+  CHECK(data::grasp_hand_needs_camera(hs));
+  CHECK(data::grasp_hand_set("camera_frame") == hs);
+  for (int64_t t : {int64_t(3), c / 2, c}) {
+    const auto& q = e.effector_position[t];
+    const data::GraspHandSample s{e.hand_velocity[t], e.hand_position[t], e.hand_palm_normal[t], {q[0], q[1], q[2]}};
+    std::vector<float> a(14), b(11);
+    data::grasp_hand_row(hs, s, e.hand_position[0], cam, a.data());
+    data::grasp_hand_row(data::GraspHandSet::kCamera, s, e.hand_position[0], cam, b.data());
+    for (int j = 6; j < 11; ++j) CHECK(a[j] == b[j]);  // position and pixel as in the camera set
+    // world up in the camera frame: a unit vector that R maps to (0, 0, 1)
+    for (int i = 0; i < 3; ++i) CHECK(T[4 * i] * a[11] + T[4 * i + 1] * a[12] + T[4 * i + 2] * a[13] == Approx(i == 2).margin(1e-6));
+    // R (camera -> world) brings them back to the world: (x, -z, y) of the sensor reading
+    for (int i = 0; i < 3; ++i) {
+      const double vw = T[4 * i] * a[0] + T[4 * i + 1] * a[1] + T[4 * i + 2] * a[2];
+      const double nw = T[4 * i] * a[3] + T[4 * i + 1] * a[4] + T[4 * i + 2] * a[5];
+      const float sv[3] = {s.velocity[0], -s.velocity[2], s.velocity[1]}, sn[3] = {s.palm_normal[0], -s.palm_normal[2], s.palm_normal[1]};
+      CHECK(vw == Approx(sv[i]).margin(1e-5));
+      CHECK(nw == Approx(sn[i]).margin(1e-5));
+    }
+  }
+  // and that is the world: at contact the rotated reading is the labelled palm normal
+  // (world) up to the sensor's 2 deg rotation noise
+  std::vector<float> r(14);
+  const auto& q = e.effector_position[c];
+  data::grasp_hand_row(hs, {e.hand_velocity[c], e.hand_position[c], e.hand_palm_normal[c], {q[0], q[1], q[2]}},
+                       e.hand_position[0], cam, r.data());
+  double dot = 0;
+  for (int i = 0; i < 3; ++i) dot += (T[4 * i] * r[3] + T[4 * i + 1] * r[4] + T[4 * i + 2] * r[5]) * e.grasp.contact_palm_normal[i];
+  CHECK(dot > std::cos(8 * M_PI / 180));
+  // the palm head of such a run works in the camera frame: label there, prediction back
+  const auto lab = data::grasp_palm_label(hs, cam, e.grasp.contact_palm_normal);
+  double cdot = 0;
+  for (int i = 0; i < 3; ++i) cdot += lab[i] * r[3 + i];
+  CHECK(cdot == Approx(dot).margin(1e-5));  // the same angle, seen from the camera
+  const auto back = data::grasp_palm_to_world(hs, cam, {lab[0], lab[1], lab[2]});
+  for (int i = 0; i < 3; ++i) CHECK(back[i] == Approx(e.grasp.contact_palm_normal[i]).margin(1e-6));
+  const auto same = data::grasp_palm_label(data::GraspHandSet::kCamera, cam, e.grasp.contact_palm_normal);
+  for (int i = 0; i < 3; ++i) CHECK(same[i] == e.grasp.contact_palm_normal[i]);  // the other sets: world
+  const std::array<double, 3> w{0.6, 0, 0.8};
+  CHECK(data::grasp_palm_to_world(data::GraspHandSet::kRelative, cam, w) == w);
 }
 
 TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, and survives damage", "[grasp_math]") {

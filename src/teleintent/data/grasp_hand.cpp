@@ -9,12 +9,20 @@ namespace teleintent::data {
 GraspHandSet grasp_hand_set(const std::string& name, const std::string& key) {
   if (name == "relative") return GraspHandSet::kRelative;
   if (name == "camera") return GraspHandSet::kCamera;
-  throw ConfigError("config key '" + key + "': expected one of relative|camera, got '" + name + "'");
+  if (name == "camera_frame") return GraspHandSet::kCameraFrame;
+  throw ConfigError("config key '" + key + "': expected one of relative|camera|camera_frame, got '" + name + "'");
 }
 
-int grasp_hand_dim(GraspHandSet set) { return set == GraspHandSet::kRelative ? 9 : 11; }
+int grasp_hand_dim(GraspHandSet set) {
+  switch (set) {
+    case GraspHandSet::kRelative: return 9;
+    case GraspHandSet::kCamera: return 11;
+    case GraspHandSet::kCameraFrame: return 14;
+  }
+  return 0;
+}
 
-bool grasp_hand_needs_camera(GraspHandSet set) { return set == GraspHandSet::kCamera; }
+bool grasp_hand_needs_camera(GraspHandSet set) { return set != GraspHandSet::kRelative; }
 
 GraspCamera grasp_camera(const Episode& ep) { return {ep.grasp.K, ep.grasp.T_world_cam, ep.grasp.width, ep.grasp.height}; }
 
@@ -50,10 +58,37 @@ void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& orig
   const double z = std::max(c[2], 0.05);
   const auto& K = cam.K;
   const double u = (K[0] * c[0] + K[1] * c[1]) / z + K[2], w = K[4] * c[1] / z + K[5];
-  const float row[11] = {v[0],          v[1],          v[2],          n[0],
-                         n[1],          n[2],          float(c[0]),   float(c[1]),
+  float vel[3] = {v[0], v[1], v[2]}, nrm[3] = {n[0], n[1], n[2]};
+  if (set == GraspHandSet::kCameraFrame) {
+    // sensor (x, y, z) -> world (x, -z, y) -> camera R^T
+    const double vw[3] = {v[0], -v[2], v[1]}, nw[3] = {n[0], -n[2], n[1]};
+    for (int i = 0; i < 3; ++i) {
+      vel[i] = float(T[i] * vw[0] + T[4 + i] * vw[1] + T[8 + i] * vw[2]);
+      nrm[i] = float(T[i] * nw[0] + T[4 + i] * nw[1] + T[8 + i] * nw[2]);
+    }
+  }
+  const float row[11] = {vel[0],        vel[1],        vel[2],        nrm[0],
+                         nrm[1],        nrm[2],        float(c[0]),   float(c[1]),
                          float(c[2]),   float(u / double(cam.width)), float(w / double(cam.height))};
   std::copy_n(row, 11, out);
+  // world z in the camera frame: R^T (0, 0, 1), the third row of R
+  if (set == GraspHandSet::kCameraFrame) out[11] = T[8], out[12] = T[9], out[13] = T[10];
+}
+
+std::array<float, 3> grasp_palm_label(GraspHandSet set, const GraspCamera& cam, const Vec3& w) {
+  if (set != GraspHandSet::kCameraFrame) return {w[0], w[1], w[2]};
+  const auto& T = cam.T_world_cam;  // R^T w
+  std::array<float, 3> c{};
+  for (int i = 0; i < 3; ++i) c[i] = float(T[i] * double(w[0]) + T[4 + i] * double(w[1]) + T[8 + i] * double(w[2]));
+  return c;
+}
+
+std::array<double, 3> grasp_palm_to_world(GraspHandSet set, const GraspCamera& cam, const std::array<double, 3>& p) {
+  if (set != GraspHandSet::kCameraFrame) return p;
+  const auto& T = cam.T_world_cam;  // R p
+  std::array<double, 3> w{};
+  for (int i = 0; i < 3; ++i) w[i] = T[4 * i] * p[0] + T[4 * i + 1] * p[1] + T[4 * i + 2] * p[2];
+  return w;
 }
 
 }  // namespace teleintent::data

@@ -9,7 +9,16 @@
 //   camera   11  velocity and palm normal (sensor frame), the hand (effector,
 //                world) in the camera frame (m) and its projection into the
 //                stored image (u / width, v / height: the units of the MDN's
-//                target), through camera/K and camera/T_world_cam. Default.
+//                target), through camera/K and camera/T_world_cam.
+//   camera_frame 14  the camera set with the velocity and palm normal in the
+//                camera frame too (sensor -> world by BRIEF §2's Leap
+//                convention: y up, z toward the operator, who faces world +y,
+//                so world = (x, -z, y); then world -> camera), plus the world's
+//                up direction in the camera frame (which way a top grasp
+//                comes from). The palm head of such a run predicts the palm
+//                normal in the camera frame too (grasp_palm_to_world). Nothing
+//                in it depends on where the camera stands, so a run can meet
+//                a camera pose it was not trained on (docs/grasp.md). Default.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -20,9 +29,9 @@
 
 namespace teleintent::data {
 
-enum class GraspHandSet { kRelative, kCamera };
+enum class GraspHandSet { kRelative, kCamera, kCameraFrame };
 
-// "relative" | "camera"; anything else throws ConfigError naming `key`.
+// "relative" | "camera" | "camera_frame"; anything else throws ConfigError naming `key`.
 GraspHandSet grasp_hand_set(const std::string& name, const std::string& key = "data.hand_features");
 int grasp_hand_dim(GraspHandSet set);
 // Whether the set needs the camera (K, T_world_cam, image size).
@@ -48,5 +57,10 @@ struct GraspHandSample {
 // Writes grasp_hand_dim(set) floats to `out`; `origin` is the episode's first
 // sensor position (relative set), `cam` the camera (camera set).
 void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& origin, const GraspCamera& cam, float* out);
+
+// The palm head's frame: the camera frame for camera_frame runs, else the
+// world. Label (world) -> the head's frame, and a prediction back to the world.
+std::array<float, 3> grasp_palm_label(GraspHandSet set, const GraspCamera& cam, const Vec3& world);
+std::array<double, 3> grasp_palm_to_world(GraspHandSet set, const GraspCamera& cam, const std::array<double, 3>& p);
 
 }  // namespace teleintent::data

@@ -266,13 +266,18 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
                                                               ae.cfg.data, ae.model->options.image())[0].latent
                                  : std::vector<float>{};
   const int64_t px = s.with_mask ? s.H * s.W : 0;
+  const auto hs = s.mdn.cfg.data.hand_set();
+  const auto cam = data::grasp_camera(e);
+  const auto& cw = e.grasp.contact_palm_normal;
+  const std::array<float, 3> truth_w{cw[0], cw[1], cw[2]};
   x.seg.assign(kMethods.size(), {});
   for (int64_t t = 0; t < x.T; ++t) {
     const auto m = to_pixels(dist::to_mixture(head, t), double(s.W), double(s.H));
     for (size_t k : s.methods) x.seg[k].push_back(kMethods[k].segment(e, m, masks.data() + t * px, ray[t]));
-    const std::array<double, 3> p{pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]};
-    x.cosine.push_back(cosine_to(p, in.palm));
-    x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), in.palm));
+    // the palm head's frame (data::grasp_palm_label) back to the world
+    const auto p = data::grasp_palm_to_world(hs, cam, {pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]});
+    x.cosine.push_back(cosine_to(p, truth_w.data()));
+    x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), truth_w.data()));
     x.palm.push_back(p);
     x.mixture.push_back(m);
   }
@@ -300,6 +305,9 @@ void load_and_predict(const GraspEvalRunConfig& cfg, GraspScoring& s) {
   s.H = s.eps[0]->grasp.height, s.W = s.eps[0]->grasp.width;
   s.K = s.mdn.cfg.model.components;
   s.with_mask = ec.mask_posterior;
+  if (s.mdn.cfg.model.mask_prior && !s.with_mask)
+    throw ConfigError("config key 'eval.mask_posterior': " + s.mdn_dir +
+                      " was trained with model.mask_prior, so its prediction is the mask posterior; expected true");
   for (size_t m = 0; m < kMethods.size(); ++m)
     if (s.with_mask || m != method_index("mask_posterior")) s.methods.push_back(m);
   const auto inputs = runs::mdn_model_inputs(s.mdn.cfg.model, ae, s.eps, s.mdn.cfg.data.hand_set());
@@ -353,6 +361,12 @@ void score_grasp(const GraspScoring& s, const GraspEvalRunConfig& cfg, GraspEval
   const auto& ray = res.methods.back();
   res.mean_minus_ray_all = paired_difference(net.episode_all, ray.episode_all, seed, ec.bootstrap);
   res.mean_minus_ray_before = paired_difference(net.episode_before, ray.episode_before, seed, ec.bootstrap);
+  res.network = s.mdn.cfg.model.mask_prior ? "mask_posterior" : "mixture_mean";
+  for (const auto& own : res.methods) {
+    if (own.key != res.network) continue;
+    res.network_minus_ray_all = paired_difference(own.episode_all, ray.episode_all, seed, ec.bootstrap);
+    res.network_minus_ray_before = paired_difference(own.episode_before, ray.episode_before, seed, ec.bootstrap);
+  }
   for (const auto& mask : res.methods) {
     if (mask.key != "mask_posterior") continue;
     res.mask_scored = true;
@@ -495,11 +509,17 @@ std::vector<Table> grasp_tables(const GraspScoring& s, const GraspEvalResult& re
            {"Comparison", "All episode", "95% CI low", "95% CI high", "Before contact", "95% CI low", "95% CI high"},
            {},
            "Mean over the same " + n_eps + " of the per-episode difference; percentile bootstrap over episodes. A lower "
-           "bound above 0 means the first method is better on these episodes. The second row is what the scene encoder's "
-           "decoded mask adds to the same network."};
+           "bound above 0 means the first method is better on these episodes. The row ending in 'network (mixture mean)' "
+           "is what the scene encoder's decoded mask adds to the same network." +
+               std::string(res.network != "mixture_mean"
+                               ? " The first row is this network's own prediction (model.mask_prior) against the ray."
+                               : "")};
   auto paired = [&](const char* name, const stats::Interval& da, const stats::Interval& db) {
     tp.rows.push_back({name, pct(da.estimate), pct(da.lo), pct(da.hi), pct(db.estimate), pct(db.lo), pct(db.hi)});
   };
+  if (res.network != "mixture_mean")  // this network's own prediction first
+    paired((kMethods[method_index(res.network)].name + std::string(" - ray baseline")).c_str(), res.network_minus_ray_all,
+           res.network_minus_ray_before);
   paired("Network (mixture mean) - ray baseline", res.mean_minus_ray_all, res.mean_minus_ray_before);
   if (res.mask_scored)
     paired("Network x encoder mask - network (mixture mean)", res.mask_minus_mean_all, res.mask_minus_mean_before);
@@ -676,6 +696,8 @@ json::Json grasp_results_json(const GraspEvalResult& res) {
           {"palm_cosine_current", json::number(res.cosine_current.estimate)},
           {"methods", methods},
           {"mean_minus_ray", paired(res.mean_minus_ray_all, res.mean_minus_ray_before)},
+          {"network", res.network},
+          {"network_minus_ray", paired(res.network_minus_ray_all, res.network_minus_ray_before)},
           {"mask_minus_mean", res.mask_scored ? paired(res.mask_minus_mean_all, res.mask_minus_mean_before) : Json()}};
 }
 

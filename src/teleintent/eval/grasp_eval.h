@@ -72,6 +72,10 @@ struct GraspEvalResult {
   stats::Interval mean_minus_ray_all, mean_minus_ray_before;  // paired over episodes: mixture mean - ray
   bool mask_scored = false;                                     // eval.mask_posterior: the method and the pair below exist
   stats::Interval mask_minus_mean_all, mask_minus_mean_before;  // paired: network x encoder mask - mixture mean
+  // The network's own prediction: mask_posterior for a model.mask_prior run (trained on that product), else
+  // mixture_mean; and it - ray, paired over episodes.
+  std::string network = "mixture_mean";
+  stats::Interval network_minus_ray_all, network_minus_ray_before;
   std::vector<double> cosine_curve;
   int64_t episodes = 0, steps = 0;
   std::vector<std::string> episode_names;  // in the order of each method's episode_all / episode_before

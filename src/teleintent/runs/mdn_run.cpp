@@ -34,7 +34,8 @@ MdnEpisode mdn_inputs(const data::Episode& e, data::GraspHandSet set) {
   }
   m.target[0] = static_cast<float>(e.grasp.contact_pixel[0] / e.grasp.width);
   m.target[1] = static_cast<float>(e.grasp.contact_pixel[1] / e.grasp.height);
-  for (int k = 0; k < 3; ++k) m.palm[k] = e.grasp.contact_palm_normal[k];
+  const auto palm = data::grasp_palm_label(set, cam, e.grasp.contact_palm_normal);  // in the palm head's frame
+  for (int k = 0; k < 3; ++k) m.palm[k] = palm[k];
   return m;
 }
 

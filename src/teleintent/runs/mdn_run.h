@@ -24,14 +24,15 @@ struct MdnDataConfig {
   std::string autoencoder_run = "latest";
   std::string file;  // empty: the autoencoder's data file
   int stride = 1;
-  std::string hand_features = "camera";
+  std::string hand_features = "camera_frame";
   template <class V>
   void visit(V& v) {
     v("autoencoder_run", autoencoder_run, "autoencoder run folder, or 'latest' (newest RUNS_DIR/autoencoder-*)");
     v("file", file, "grasp data file; empty = the autoencoder run's data.file");
     v("stride", stride, 1, 1000, "step between training windows");
-    v.choice("hand_features", hand_features, {"camera", "relative"},
-             "hand inputs (data/grasp_hand.h): camera = the hand in the camera frame and its image pixel; relative = "
+    v.choice("hand_features", hand_features, {"camera_frame", "camera", "relative"},
+             "hand inputs (data/grasp_hand.h): camera_frame = the hand, its velocity and palm normal in the camera frame "
+             "and its image pixel; camera = the same with velocity and palm normal in the sensor frame; relative = "
              "the thesis's position minus the first sample");
   }
   data::GraspHandSet hand_set() const { return data::grasp_hand_set(hand_features); }

@@ -56,6 +56,7 @@ struct GraspPredictor::Impl {
   }
   // After pred.mixture and pred.palm are set: the point estimates and the step bookkeeping.
   const GraspPrediction& finish(double time) {
+    pred.palm = data::grasp_palm_to_world(hand_set, camera, pred.palm);  // from the palm head's frame
     pred.mean = pred.mixture.mean_point();
     const int top = pred.mixture.top_component();
     pred.top = {pred.mixture.mean[2 * top], pred.mixture.mean[2 * top + 1]};
@@ -134,7 +135,8 @@ void GraspPredictor::Impl::build_fused() {
 
 // The new frame (in img) and hand row -> pred, with the buffers above only.
 void GraspPredictor::Impl::step_fused(const float* hrow) {
-  const bool encoder = run.cfg.model.encoder;  // false: a hand-only model, the frames are not used
+  // false: the MDN reads no latent (a hand-only model, or a mask-prior one whose mask is its prior only)
+  const bool encoder = run.cfg.model.encoder && mask_grid == 0;
   const float* x = img.data();
   if (encoder && !img4.empty()) {  // space-to-depth: channel 2 i + j holds the pixels (2 y + i, 2 x + j)
     const int64_t h2 = H / 2, w2 = W / 2;
@@ -234,9 +236,13 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.mask_grid = runs::mdn_mask_grid(I.run.cfg.model, I.run.autoencoder);
   // The fused kernels cover the encoder, not the decoder: a `scene: mask` run decodes each window's mask
   // through libtorch (docs/runtime.md).
-  if (I.mask_grid > 0 && backend == Backend::kFused)
-    throw ConfigError(dir + ": an lstm_mdn run with model.scene: mask has no fused run-time path; use the libtorch "
-                      "backend (--backend libtorch or auto)");
+  // A mask-prior run without attention heads reads only the hand (its mask is the prior of the
+  // on-object point, decoded through libtorch as for --on-object): the fused path covers it.
+  const bool prior_only = I.run.cfg.model.mask_prior && I.run.cfg.model.heads == 0;
+  if (I.mask_grid > 0 && !prior_only && backend == Backend::kFused)
+    throw ConfigError(dir + ": an lstm_mdn run with model.scene: mask and attention heads has no fused run-time path; "
+                      "use the libtorch backend (--backend libtorch or auto)");
+  I.on_object = I.run.cfg.model.mask_prior;  // such a run's prediction is the on-object point
   I.S = I.run.window;
   I.H = I.W = I.run.autoencoder.model->options.image();
   I.F = I.run.autoencoder.model->options.feature();
