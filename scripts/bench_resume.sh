@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/qres}
 [ -d "$OUT/stages" ] || { echo "bench_resume: $OUT/stages: missing (run the quick profile with --out $OUT first)" >&2; exit 2; }
-LATER=(train_autoencoder train_lstm_mdn eval_grasp train_lstm_mdn_mask_prior eval_grasp_mask_prior
+LATER=(train_autoencoder train_lstm_mdn eval_grasp train_lstm_mdn_hand_only eval_grasp_hand_only
        sweep_feature_selection sweep_recipe simulate_zoo eval_target_zoo train_beta_lstm_shipped
        train_blended_mlp_shipped eval_target_shipped simulate_zoo_test eval_target_shipped_zoo assist)
 run() {  # $1: label, $2: round

@@ -37,10 +37,10 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   INFO(r.err);
   REQUIRE(r.status == 0);
   const std::string ae = testutil::only_run(t / "runs", "autoencoder-");
-  // a hand-only MDN (the shipped model.encoder: false) reads no encoder output: no features computed or cached,
+  // a hand-only MDN (model.encoder: false) reads no encoder output: no features computed or cached,
   // neither in training nor in its evaluation (the mask method decodes the masks it needs itself)
   r = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set name=handonly --set train.epochs=1"
-              " --set model.hand_hidden=8 --set model.dense=16");
+              " --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false --set model.mask_prior=false");
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err, !Catch::Contains("encoder features"));
@@ -53,7 +53,7 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   CHECK_THAT(r.out, Catch::Contains("Network x encoder mask"));
   CHECK_FALSE(fs::exists(ae + "/feature_cache"));
   r = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set model.encoder=true --set train.epochs=3 --set model.hand_hidden=8"
-              " --set model.dense=16");
+              " --set model.dense=16 --set model.scene=latent --set model.mask_prior=false");  // the thesis's latent input
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err, Catch::Contains("computing encoder features"));

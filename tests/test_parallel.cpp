@@ -224,7 +224,7 @@ TEST_CASE("2 ranks train the same autoencoder and LSTM-MDN as 1 rank", "[paralle
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(max_abs_diff(t / "ae1/last.pt", t / "ae2/last.pt") <= 1e-5);
-  const std::string mdn = "train -q --config configs/models/lstm_mdn.yaml --set model.encoder=true --set data.autoencoder_run=" + (t / "ae1") +
+  const std::string mdn = "train -q --config configs/models/lstm_mdn.yaml --set model.encoder=true --set model.scene=latent --set model.mask_prior=false --set data.autoencoder_run=" + (t / "ae1") +
                           " --set train.epochs=2 --set train.batch_size=32 --set model.hand_hidden=8 --set model.dense=16"
                           " --set model.dropout=0 --dist-timeout 30";
   r = run_cli(mdn + " --run-dir " + (t / "m1"));

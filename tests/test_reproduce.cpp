@@ -76,13 +76,13 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
                         "Shipped Beta-LSTM against a plain PyTorch reference", "| default test split | 10 |",
                         "| zoo: tremor | 7 |", "Shipped configs, trained on the operator zoo", "| zoo (seed 4): tremor |",
                         "Shared autonomy in closed loop", "Assistance per operator style", "figures/fig_time_saved.png",
-                        "| LSTM-MDN trained with the encoder mask as prior |", "| LSTM-MDN, hand only x encoder mask |",
+                        "| LSTM-MDN trained with the encoder mask as prior (shipped) |", "| LSTM-MDN, hand only x encoder mask |",
                         "| difference: trained with the mask prior - hand only |",
-                        "| difference: trained with the mask prior - hand only x encoder mask |", "eval_lstm_mdn_mask_prior-"})
+                        "| difference: trained with the mask prior - hand only x encoder mask |", "eval_lstm_mdn_hand_only-"})
     CHECK_THAT(md, Catch::Contains(s));
-  // the mask-prior stage takes the profile's train_lstm_mdn settings
-  CHECK_THAT(md, Catch::Contains("--set name=lstm_mdn_mask_prior --set model.encoder=true --set model.scene=mask "
-                                 "--set model.heads=0 --set model.mask_prior=true --set train.epochs=2"));
+  // the hand-only ablation stage takes the profile's train_lstm_mdn settings
+  CHECK_THAT(md, Catch::Contains("--set name=lstm_mdn_hand_only --set model.encoder=false --set model.mask_prior=false "
+                                 "--set train.epochs=2"));
   CHECK_THAT(md, Catch::Contains("--set name=beta_lstm_shipped --set data.file=" + out + "/data/pick_place_zoo.h5"));
   CHECK_THAT(testutil::read_file(out + "/tables/table_reference_lstm.csv"), Catch::Contains(",25.0,"));
   // the profile's transfer_styles picks the transfer stages: only tremor's ran
@@ -159,7 +159,7 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     const auto line = [&](const std::string& stage) { return stage_line(r.out, stage); };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
-    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "eval_grasp_mask_prior",
+    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_hand_only", "eval_grasp_hand_only",
                                 "sweep_feature_selection", "simulate_zoo", "assist"}) {
       INFO(skipped);
       CHECK_THAT(line(skipped), Catch::Contains("skipped"));
@@ -192,10 +192,10 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     CHECK_THAT(record_outputs("assist")[0], Catch::StartsWith(out + "/runs/assist_zoo-"));
     for (const auto& e : fs::directory_iterator(out + "/runs"))
       if (e.path().filename().string().rfind("lstm_mdn-", 0) == 0 ||
-          e.path().filename().string().rfind("eval_lstm_mdn_mask_prior-", 0) == 0)
+          e.path().filename().string().rfind("eval_lstm_mdn_hand_only-", 0) == 0)
         fs::remove_all(e.path());
     // a record from before outputs were kept (no key): the stage's run name is looked for instead
-    const std::string rec = out + "/stages/eval_grasp_mask_prior.json";
+    const std::string rec = out + "/stages/eval_grasp_hand_only.json";
     auto y = nlohmann::json::parse(testutil::read_file(rec));
     y.erase("outputs");
     testutil::write_file(rec, y.dump(2));
@@ -222,15 +222,15 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
     const auto line = [&](const std::string& stage) { return stage_line(r.out, stage); };
     CHECK_THAT(line("train_lstm_mdn"), Catch::EndsWith("done"));
     CHECK_THAT(line("eval_grasp"), Catch::EndsWith("done"));
-    CHECK_THAT(line("eval_grasp_mask_prior"), Catch::EndsWith("done"));
-    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_mask_prior", "simulate_zoo", "assist"}) {
+    CHECK_THAT(line("eval_grasp_hand_only"), Catch::EndsWith("done"));
+    for (const char* skipped : {"simulate_grasp", "train_autoencoder", "train_lstm_mdn_hand_only", "simulate_zoo", "assist"}) {
       INFO(skipped);
       CHECK_THAT(line(skipped), Catch::Contains("skipped"));
     }
   }
   CHECK(run_folders()[2] != folders_after[2]);
   CHECK(run_folders()[3] != folders_after[3]);
-  CHECK(record_outputs("eval_grasp_mask_prior").size() == 1);
+  CHECK(record_outputs("eval_grasp_hand_only").size() == 1);
 
   // --check fails on a NaN cell and on a missing file, naming them
   const std::string csv = out + "/tables/table_4_6_correct_rate.csv";

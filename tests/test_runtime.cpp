@@ -470,7 +470,8 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   auto zero_k = data::grasp_camera(ds.episodes[0]);
   zero_k.K.fill(0.f);
   CHECK_THROWS_WITH(gp.set_camera(zero_k), Catch::Contains("fx, fy > 0"));
-  gp.set_camera(data::grasp_camera(ds.episodes[0]));  // one fixed camera for all episodes
+  const auto test_cam = data::grasp_camera(ds.episodes[std::stoi(ds.splits.test[0].substr(3))]);
+  gp.set_camera(test_cam);  // the one test scene's camera (a pose per scene)
   double mean_diff = 0, palm_diff = 0;
   for (const auto& name : ds.splits.test) {
     data::Episode ep;
@@ -487,7 +488,11 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
       REQUIRE_FALSE(p.stale);
       const auto m = dist::to_mixture(head, s).mean_point();
       mean_diff = std::max({mean_diff, std::abs(p.mean[0] - m[0] * ep.grasp.width), std::abs(p.mean[1] - m[1] * ep.grasp.height)});
-      for (int j = 0; j < 3; ++j) palm_diff = std::max(palm_diff, std::abs(p.palm[j] - tr.palm[s][j].item<double>()));
+      // the palm head's frame (the camera's, for camera_frame features) back to the world
+      const auto w = data::grasp_palm_to_world(run.cfg.data.hand_set(), data::grasp_camera(ep),
+                                               {tr.palm[s][0].item<double>(), tr.palm[s][1].item<double>(), tr.palm[s][2].item<double>()});
+      REQUIRE(data::grasp_camera(ep).T_world_cam == test_cam.T_world_cam);
+      for (int j = 0; j < 3; ++j) palm_diff = std::max(palm_diff, std::abs(p.palm[j] - w[j]));
     }
   }
   CHECK(mean_diff < 1e-3);  // pixels
@@ -546,7 +551,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
   SECTION("a hand-only model (model.encoder: false) ignores the frames, offline and at run time") {
     auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "hand") +
                       " --set data.autoencoder_run=" + run.autoencoder.dir +
-                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false");
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false --set model.mask_prior=false");
     INFO(tr.err);
     REQUIRE(tr.status == 0);
     const std::string hand_dir = testutil::only_run(t / "hand", "lstm_mdn-");
@@ -577,7 +582,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     // relative hand features need no camera: the on-object point's table-input frames do
     auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "hand_obj") +
                       " --set data.autoencoder_run=" + run.autoencoder.dir + " --set data.hand_features=relative" +
-                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false");
+                      " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=false --set model.mask_prior=false");
     INFO(tr.err);
     REQUIRE(tr.status == 0);
     const std::string hand_dir = testutil::only_run(t / "hand_obj", "lstm_mdn-");
@@ -600,7 +605,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     double d = 0;
     int moved = 0;
     std::array<double, 2> prev{-1, -1};
-    for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
+    for (int64_t f = 0; f < e.num_samples(); ++f) {  // the whole reach: a 1-epoch net may hold one pixel for a while
       auto smp = runtime::episode_sample(e, f);
       smp.tracked = true;
       const uint16_t* frame = e.grasp.depth.data() + f * px;
@@ -636,7 +641,7 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
       auto tr = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / dir) +
                         " --set data.autoencoder_run=" + run.autoencoder.dir +
                         " --set train.epochs=1 --set model.hand_hidden=8 --set model.dense=16 --set model.encoder=true"
-                        " --set model.scene=mask --set model.mask_grid=20" + extra);
+                        " --set model.scene=mask --set model.mask_grid=20 --set model.heads=5 --set model.mask_prior=false" + extra);
       INFO(tr.err);
       REQUIRE(tr.status == 0);
       return testutil::only_run(t / dir, "lstm_mdn-");
@@ -644,11 +649,11 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     const auto& e = ds.episodes[0];
     const int64_t px = e.grasp.height * e.grasp.width;
     // the largest gap (pixels) between the run-time mixture mean and the offline one over the first 30 frames
-    auto mean_gap = [&](runs::MdnRun& r, const std::string& dir) {
+    auto mean_gap = [&](runs::MdnRun& r, const std::string& dir, runtime::Backend backend = runtime::Backend::kLibtorch) {
       const auto in = runs::cached_mdn_episodes(r.autoencoder, {&e}, r.cfg.data.hand_set(), nullptr, 20);
       REQUIRE(in[0].latent.size() == size_t(e.num_samples() * 400));
       const auto head = dist::mdn_head(runs::predict_mdn(r, in[0]).raw, r.cfg.model.components, r.cfg.model.scale_floor);
-      runtime::GraspPredictor mp(dir, runtime::Backend::kLibtorch);
+      runtime::GraspPredictor mp(dir, backend);
       mp.set_camera(data::grasp_camera(e));
       double d = 0;
       for (int64_t f = 0; f < std::min<int64_t>(30, e.num_samples()); ++f) {
@@ -685,6 +690,23 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK(pm.model->fc->weight.size(1) == 8);  // the hand LSTM only
     CHECK(pm.model->mdn->weight.size(1) == 16);
     CHECK(mean_gap(pm, prior_dir) < 1e-3);
+    // it reads only the hand, so the fused kernels run it (auto picks them), and its prediction is the
+    // on-object point, on without --on-object
+    CHECK(runtime::parse_backend("auto", prior_dir) == runtime::Backend::kFused);
+    CHECK(mean_gap(pm, prior_dir, runtime::Backend::kFused) < 1e-3);
+    {
+      runtime::GraspPredictor fp(prior_dir, runtime::Backend::kFused), lp(prior_dir, runtime::Backend::kLibtorch);
+      CHECK(fp.on_object());
+      fp.set_camera(data::grasp_camera(e)), lp.set_camera(data::grasp_camera(e));
+      for (int64_t f = 0; f < 12; ++f) {
+        auto smp = runtime::episode_sample(e, f);
+        smp.tracked = true;
+        const auto a = fp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width).on_object;
+        const auto b = lp.step(smp, e.grasp.depth.data() + f * px, e.grasp.height, e.grasp.width).on_object;
+        REQUIRE(std::isfinite(a[0]));
+        CHECK(std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) <= 1.0);  // the same pixel from both paths (float ties aside)
+      }
+    }
     // its evaluation says which row is its prediction
     auto ev = run_cli("eval --config configs/eval/grasp.yaml --set runs_dir=" + (t / "prior_eval") + " --set eval.mdn_run=" +
                       prior_dir + " --set eval.plots=false --set eval.bootstrap=100");
@@ -696,8 +718,8 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK_THAT(testutil::read_file(prior_ev + "/table_4_5_lstm_mdn.md"), Catch::Contains("NLLs are of its mixture alone"));
     // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
     for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
-             {" --set model.mask_prior=true", "model.mask_prior: needs model.encoder: true and model.scene: mask"},
-             {" --set model.encoder=true --set model.scene=mask --set model.heads=0", "model.heads: 0 leaves the mask unused"}}) {
+             {" --set model.encoder=false", "model.mask_prior: needs model.encoder: true and model.scene: mask"},
+             {" --set model.mask_prior=false", "model.heads: 0 leaves the mask unused"}}) {
       auto b = run_cli("train -q --config configs/models/lstm_mdn.yaml --set runs_dir=" + (t / "prior_bad") +
                        " --set data.autoencoder_run=" + run.autoencoder.dir + set);
       CHECK(b.status != 0);

@@ -150,7 +150,7 @@ inline std::string train_tiny_grasp(const std::string& file, const std::string& 
   INFO(tr.err);
   REQUIRE(tr.status == 0);
   tr = run_cli("train -q --config configs/models/lstm_mdn.yaml" + runs + " --set train.epochs=1 --set model.hand_hidden=8"
-               " --set model.dense=16 --set model.encoder=true");  // the thesis's net: the encoder path is what the callers test
+               " --set model.dense=16 --set model.encoder=true --set model.scene=latent --set model.mask_prior=false");  // the thesis's net: the encoder path is what the callers test
   INFO(tr.err);
   REQUIRE(tr.status == 0);
   return only_run(runs_dir, "lstm_mdn-");

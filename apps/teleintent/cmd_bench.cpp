@@ -166,7 +166,8 @@ GraspPaths grasp_paths(const BenchOptions& o, const data::Dataset& gs) {
   g.fused = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kFused);
   g.torch = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kLibtorch);
   g.on_object = std::make_unique<runtime::GraspPredictor>(o.grasp_run, runtime::Backend::kFused);
-  g.on_object->set_on_object(true);  // predict --on-object
+  g.on_object->set_on_object(true);  // predict --on-object (a mask-prior run's prediction)
+  g.fused->set_on_object(false), g.torch->set_on_object(false);  // the mixture alone
   const int64_t n = g.fused->image();
   for (const auto& ep : gs.episodes)
     if (ep.grasp.height != n || ep.grasp.width != n)

@@ -392,7 +392,7 @@ int run_predict(const PredictOptions& o) {
   if (kind->task == runs::ModelTask::kGraspMdn) {
     if (!o.assist.empty()) throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not " + o.run);
     runtime::GraspPredictor gp(o.run, backend);
-    gp.set_on_object(o.on_object);
+    if (o.on_object) gp.set_on_object(true);  // a mask-prior run has it on already (its prediction)
     spdlog::info("grasp predictor: {} ({}x{} frames, window {}, {} backend)", o.run, gp.image(), gp.image(), gp.window(),
                  backend_name);
     return o.input == "-" ? serve_grasp_stdin(gp) : replay_grasp(gp, o);

@@ -98,7 +98,8 @@ class Node {
         throw ConfigError("--assist: a target (blended_mlp) run drives assistance, not the grasp run " + o.run_dir);
       scene_.has_line = false;
       grasp_ = std::make_unique<runtime::GraspPredictor>(o.run_dir, o.backend);
-      grasp_->set_on_object(o.on_object);
+      if (o.on_object) grasp_->set_on_object(true);
+      o_.on_object = grasp_->on_object();  // a mask-prior run's prediction: published without --on-object
       if (grasp_->image() != spec_.depth.image_size)
         throw ConfigError(o.spec + ": key 'depth.image_size': " + std::to_string(spec_.depth.image_size) + ", the model " +
                           o.run_dir + " was trained on " + std::to_string(grasp_->image()) + "x" +

@@ -307,11 +307,13 @@ const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_
 double TargetPredictor::trained_rate_hz() const { return impl_->lstm.rate_hz; }
 
 namespace {
-// An LSTM-MDN run with model.scene: mask reads the decoded mask, which the fused kernels do not cover.
+// An LSTM-MDN run with model.scene: mask and attention heads reads the decoded mask, which the fused
+// kernels do not cover (a mask-prior run without heads reads only the hand).
 bool mdn_reads_mask(const std::string& run_dir) {
   try {
     const YAML::Node m = YAML::LoadFile(run_dir + "/config.yaml")["model"];
-    return m && m["encoder"] && m["encoder"].as<bool>() && m["scene"] && m["scene"].as<std::string>() == "mask";
+    const bool prior_only = m && m["mask_prior"] && m["mask_prior"].as<bool>() && m["heads"] && m["heads"].as<int>() == 0;
+    return m && m["encoder"] && m["encoder"].as<bool>() && m["scene"] && m["scene"].as<std::string>() == "mask" && !prior_only;
   } catch (const YAML::Exception&) {
     return false;  // the loader reports a bad config
   }

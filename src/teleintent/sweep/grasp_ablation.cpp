@@ -31,15 +31,16 @@ stats::Interval paired_rates(const YAML::Node& a_eval, const YAML::Node& a, cons
 }
 
 const char* const kNote =
-    "Hand only: the mixture mean of the shipped configs/models/lstm_mdn.yaml (model.encoder: false; the "
-    "network of Table 4.6 above). x encoder mask: that mixture times the encoder's decoded object mask, "
-    "the most probable pixel on an object, applied after training. Trained with the mask prior: the same "
-    "hand-only network trained on the mixture x the pooled decoded mask, renormalised (model.encoder: "
-    "true, scene: mask, heads: 0, mask_prior: true), its prediction read the same way. The thesis's use "
-    "of the encoder, its latent as a network input, loses to hand only on scenes the models never saw; "
-    "its numbers and commands are in docs/grasp.md. Intervals: bootstrap over episodes; rows starting "
-    "with a difference are paired over the same episodes. The encoder earns its place where a row with "
-    "it is ahead of 'hand only' before contact.";
+    "Hand only: the mixture mean of the same LSTM-MDN trained without the encoder (model.encoder: false, "
+    "model.mask_prior: false). x encoder mask: that mixture times the encoder's decoded object mask, the "
+    "most probable pixel on an object, applied after training. Trained with the mask prior (shipped, "
+    "configs/models/lstm_mdn.yaml; the network of Table 4.6 above): the same hand-only network trained on "
+    "the mixture x the pooled decoded mask, renormalised (model.encoder: true, scene: mask, heads: 0, "
+    "mask_prior: true), its prediction read the same way. The thesis's use of the encoder, its latent as a "
+    "network input, loses to hand only on scenes the models never saw; its numbers and commands are in "
+    "docs/grasp.md. Intervals: bootstrap over episodes; rows starting with a difference are paired over "
+    "the same episodes. The encoder earns its place where a row with it is ahead of 'hand only' before "
+    "contact.";
 
 }  // namespace
 
@@ -57,9 +58,9 @@ tables::Table grasp_ablation_table(const YAML::Node& hand_only, const YAML::Node
   if (!post || !trained)
     throw DataError("reproduce: a grasp evaluation of the ablation has no mask_posterior method (eval.mask_posterior: false?)");
   row("ray baseline", hand_only["methods"]["ray_baseline"]);
-  row("LSTM-MDN, hand only (shipped)", hand);
+  row("LSTM-MDN, hand only", hand);
   row("LSTM-MDN, hand only x encoder mask", post);
-  row("LSTM-MDN trained with the encoder mask as prior", trained);
+  row("LSTM-MDN trained with the encoder mask as prior (shipped)", trained);
   auto diff = [&](const std::string& name, const YAML::Node& b) {
     const auto a = paired_rates(mask_prior, trained, hand_only, b, "episode_all");
     const auto c = paired_rates(mask_prior, trained, hand_only, b, "episode_before");

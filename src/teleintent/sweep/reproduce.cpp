@@ -58,7 +58,7 @@ const std::vector<std::string> kGraspFigures{"fig_4_3_reconstruction", "fig_4_4a
 const std::string kSweepTable = "table_4_1_feature_selection";
 const std::string kRecipeTable = "table_recipe_ablation";
 const std::string kAblationTable = "table_4_6_ablation";
-const std::string kMaskPrior = "lstm_mdn_mask_prior";
+const std::string kHandOnly = "lstm_mdn_hand_only";
 const std::string kStyleTable = "table_per_style";
 const std::string kTransferTable = "table_transfer_styles";
 const std::string kReferenceTable = "table_reference_lstm";
@@ -231,15 +231,15 @@ const std::vector<Stage>& stages() {
         {ae, "train", "configs/models/autoencoder.yaml", {"data.file={out}/data/grasp.h5"}, {"simulate_grasp"}, kAll},
         {mdn, "train", "configs/models/lstm_mdn.yaml", {}, {ae}, kAll},
         {"eval_grasp", "eval", "configs/eval/grasp.yaml", {}, {ae, mdn}, kAll},
-        // Table 4.6 ablation: the same LSTM-MDN with the scene encoder, its decoded mask as the
-        // trained prior (docs/grasp.md: as the thesis's latent input the encoder loses on unseen scenes)
-        {"train_lstm_mdn_mask_prior", "train", "configs/models/lstm_mdn.yaml",
-         {"name=" + kMaskPrior, "model.encoder=true", "model.scene=mask", "model.heads=0", "model.mask_prior=true"},
-         {ae}, kAll, mdn},
-        // its prediction is the mask posterior row, so that stays on; no figures
-        {"eval_grasp_mask_prior", "eval", "configs/eval/grasp.yaml",
-         {"name=eval_" + kMaskPrior, "eval.mdn_run=latest:" + kMaskPrior, "eval.plots=false"},
-         {ae, "train_lstm_mdn_mask_prior"}, kAll, "eval_grasp"},
+        // Table 4.6 ablation: the shipped LSTM-MDN (the scene encoder's decoded mask as its trained
+        // prior) against the same network without the encoder (docs/grasp.md: as the thesis's latent
+        // input the encoder loses on unseen scenes)
+        {"train_lstm_mdn_hand_only", "train", "configs/models/lstm_mdn.yaml",
+         {"name=" + kHandOnly, "model.encoder=false", "model.mask_prior=false"}, {ae}, kAll, mdn},
+        // the mask posterior row stays on (the ablation reads it); no figures
+        {"eval_grasp_hand_only", "eval", "configs/eval/grasp.yaml",
+         {"name=eval_" + kHandOnly, "eval.mdn_run=latest:" + kHandOnly, "eval.plots=false"},
+         {ae, "train_lstm_mdn_hand_only"}, kAll, "eval_grasp"},
         {"sweep_feature_selection", "sweep", "configs/sweeps/feature_selection.yaml", {"out={out}/sweeps/feature_selection"},
          {"simulate_pick_place"}, kAll},
         // the recipe ablation, one factor at a time, with the Table 4.1 sweep's settings
@@ -590,8 +590,8 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   // ---- claims --------------------------------------------------------------
   const YAML::Node tj = load_result(target_dir + "/results.json", target_keys())["methods"];
   const YAML::Node gj = load_result(grasp_dir + "/results.json", grasp_keys());
-  const std::string prior_dir = latest_run(runs, "eval_" + kMaskPrior, "results.json");
-  grasp_ablation_table(gj, load_result(prior_dir + "/results.json", grasp_keys())).write(out + "/tables", kAblationTable);
+  const std::string hand_dir = latest_run(runs, "eval_" + kHandOnly, "results.json");
+  grasp_ablation_table(load_result(hand_dir + "/results.json", grasp_keys()), gj).write(out + "/tables", kAblationTable);
   const std::string zoo_dir = latest_run(runs, "eval_pick_place_zoo", "REPORT.md");
   const bool have_reference = other_operator_tables(p, zoo_dir, tj);
   const std::string assist_dir = latest_run(runs, kAssistRun, "REPORT.md");
@@ -603,8 +603,10 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   const double r13 = point("13 relative known"), r7 = point("7 relative unknown"), a13 = point("13 absolute known"),
                a7 = point("7 absolute unknown");
   const YAML::Node gm = gj["methods"];
-  const double mean_all = yaml_number(gm["mixture_mean"]["all"]), ray_all = yaml_number(gm["ray_baseline"]["all"]);
-  const double mean_b = yaml_number(gm["mixture_mean"]["before_contact"]), ray_b = yaml_number(gm["ray_baseline"]["before_contact"]);
+  // the shipped network's own prediction (eval's `network`: the mask posterior of a mask-prior run)
+  const std::string net = gj["network"] && gm[gj["network"].as<std::string>()] ? gj["network"].as<std::string>() : "mixture_mean";
+  const double mean_all = yaml_number(gm[net]["all"]), ray_all = yaml_number(gm["ray_baseline"]["all"]);
+  const double mean_b = yaml_number(gm[net]["before_contact"]), ray_b = yaml_number(gm["ray_baseline"]["before_contact"]);
   const double top_all = yaml_number(gm["top_component"]["all"]), top_b = yaml_number(gm["top_component"]["before_contact"]);
   const double cosine = yaml_number(gj["palm_cosine"]), ae_loss = yaml_number(gj["autoencoder_test_mse"]),
                mean_mask = yaml_number(gj["mean_mask_test_mse"]);
@@ -696,7 +698,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
   md << "\n## Files\n\n`manifest.json` lists the " << manifest_files(p).size()
      << " files this report must contain; `teleintent reproduce --check " << out
      << "` fails on a missing one or a NaN cell. Evaluation run folders: `" << target_dir << "`, `" << zoo_dir << "`, `"
-     << grasp_dir << "`, `" << prior_dir << "`.\n";
+     << grasp_dir << "`, `" << hand_dir << "`.\n";
   write_file_atomic(out + "/REPORT.md", md.str());
   const json::Json manifest = {{"profile", p.name}, {"commit", git_commit()}, {"files", manifest_files(p)}};
   write_file_atomic(out + "/manifest.json", json::text(manifest, 1));
