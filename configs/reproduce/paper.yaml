@@ -19,7 +19,7 @@ jobs: 2
 shortened:
   - "Beta-LSTM and blended MLP: early stopping on the validation loss (patience 15, at most 150 epochs) instead of the thesis's fixed 279 / 278 epochs; the blended MLP is trained on the 30 % of training episodes held out from the LSTM (hold-out blending), not out-of-fold."
   - "Autoencoder: at most 12 epochs (early stopping, patience 5) instead of 165, over non-overlapping 7-frame windows (stride 7: every frame once per epoch instead of in 7 window positions), at half the lean net's widths with skip connections into the decoder (docs/grasp.md), about 55 s per epoch on 2 threads."
-  - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, at most 13 epochs (thesis 45; the shipped config stops early with patience 10, at most 60). On this profile's data with the shipped settings, the hand-only and the mask-prior network reached their best validation loss at epochs 12 and 11 and ran 10 more epochs each that never became the checkpoint (docs/grasp.md)."
+  - "LSTM-MDN: trained on the frozen encoder's features computed once and cached, at most 13 epochs (thesis 45; the shipped config stops early with patience 10, at most 60); the stages' logs say at which epoch each network reached its best validation loss."
   - "Table 4.1 sweep and the recipe ablation: the Beta-LSTM defaults per point but early stopping after 8 epochs without improvement instead of 15 (the recipe sweep in 209 s instead of 431 s; its slowest-converging point, the thesis's param loss, 74.3 % instead of 77.0 % validation reach correct rate), 2 workers with one thread each."
   - "Operator transfer (beyond the thesis): the seven leave-one-style-out Beta-LSTMs stop early after 8 epochs without improvement instead of 15."
 stages:
@@ -30,6 +30,6 @@ stages:
     set: {train.patience: 8}
   train_autoencoder:
     set: {train.epochs: 12}
-  # the mask-prior stage inherits it
+  # the hand-only ablation stage inherits it
   train_lstm_mdn:
     set: {train.epochs: 13}

@@ -14,7 +14,7 @@ shortened:
   - "Grasp dataset: 12 scene settings (96 episodes, test 16, val 16) instead of 60 (480): the autoencoder is the costliest stage."
   - "Beta-LSTM: at most 7 epochs (thesis: 279); blended MLP: at most 30 (thesis: 278). At 10 epochs both quick Beta-LSTMs (default operator and zoo) had their best validation loss at epoch 6."
   - "Autoencoder: 5 epochs (thesis: 165)."
-  - "LSTM-MDN: at most 8 epochs (thesis: 45). At 12 epochs the hand-only and the mask-prior network had their best validation loss at epochs 6 and 7."
+  - "LSTM-MDN: at most 8 epochs (thesis: 45)."
   - "Table 4.1 sweep and the recipe ablation: 2 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
   - "Operator zoo: 350 episodes per file instead of 700 (the shipped models train on it)."
