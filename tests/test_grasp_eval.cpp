@@ -84,6 +84,7 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   REQUIRE(r.status == 0);
   CHECK_THAT(r.err, Catch::Contains("from the cache"));  // train split reused for Table 4.5
   CHECK_THAT(r.out, Catch::Contains("Ray baseline"));
+  CHECK_THAT(r.out, Catch::Contains("network - ray   all ") && Catch::Contains("the network's prediction: mixture mean)"));
   CHECK_THAT(r.out, Catch::Contains("palm cosine"));
   const std::string ev = testutil::only_run(t / "runs", "eval_grasp-");
   for (const char* f : {"REPORT.md", "results.json", "table_4_4_autoencoder.md", "table_4_5_lstm_mdn.csv",
@@ -114,6 +115,9 @@ TEST_CASE("simulate, train both grasp models and evaluate them through the CLI",
   const double mean_all = json_number(methods.substr(methods.find("mixture_mean")), "all");
   const double ray_all = json_number(methods.substr(methods.find("ray_baseline")), "all");
   CHECK(json_number(tail, "all") == Approx(mean_all - ray_all).margin(2e-6));
+  // a network trained without the mask prior: its own prediction is the mixture mean
+  CHECK_THAT(js, Catch::Contains("\"network\": \"mixture_mean\""));
+  CHECK(json_number(js.substr(js.find("\"network_minus_ray\"")), "all") == Approx(mean_all - ray_all).margin(2e-6));
   // the encoder mask as a prior: a method of its own, paired against the mixture mean
   const double mask_all = json_number(methods.substr(methods.find("mask_posterior")), "all");
   CHECK(mask_all >= 0.0);

@@ -395,8 +395,11 @@ TEST_CASE("depth frames: the centred crop, the valid-minimum downsampling and th
              Catch::Contains("big-endian"));
   // The simulated camera's stored K is the native pinhole's under the 360 crop and 100 px image.
   TempDir t;
+  // (the default pose: the shipped config draws one per scene around it)
   REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=1 --set sim.splits.test_scenes=0 "
-                  "--set sim.splits.val_scenes=0 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+                  "--set sim.splits.val_scenes=0 --set run_folder=false --set sim.camera.orbit_azimuth_deg=0 "
+                  "--set sim.camera.orbit_elevation_deg=0 --set sim.camera.orbit_distance=0 "
+                  "--set sim.camera.look_at_jitter=0 --out " + (t / "g.h5")).status == 0);
   const auto ds = data::read_dataset(t / "g.h5", false);
   const double f = 640 / (2 * std::tan(1.047 / 2));
   const auto K = ros1::stored_intrinsics({f, 0, 320, 0, f, 240, 0, 0, 1}, 640, 480, ros1::DepthTopics{});
@@ -442,8 +445,11 @@ void export_grasp_bag(const data::Episode& e, const std::string& path) {
 
 TEST_CASE("a grasp recording in bags imports with its depth frames and derived grasp labels", "[rosbag]") {
   TempDir t;
+  // one camera for the whole recording, as the spec has one camera.T_world_cam
   REQUIRE(run_cli("simulate -q --config configs/sim/grasp.yaml --set sim.scenes=3 --set sim.splits.test_scenes=1 "
-                  "--set sim.splits.val_scenes=1 --set run_folder=false --out " + (t / "g.h5")).status == 0);
+                  "--set sim.splits.val_scenes=1 --set run_folder=false --set sim.camera.orbit_azimuth_deg=0 "
+                  "--set sim.camera.orbit_elevation_deg=0 --set sim.camera.orbit_distance=0 "
+                  "--set sim.camera.look_at_jitter=0 --out " + (t / "g.h5")).status == 0);
   const auto ds = data::read_dataset(t / "g.h5");
   std::string bags;
   for (const auto& e : ds.episodes) {

@@ -2,6 +2,7 @@
 // evaluation path, no allocation per step, stale-sample handling, and the
 // `predict` command (file replay and the stdin protocol).
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
 #include <atomic>
@@ -716,6 +717,23 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
     CHECK_THAT(testutil::read_file(prior_ev + "/table_4_6_correct_rate.md"),
                Catch::Contains("trained on that product (model.mask_prior)"));
     CHECK_THAT(testutil::read_file(prior_ev + "/table_4_5_lstm_mdn.md"), Catch::Contains("NLLs are of its mixture alone"));
+    // and pairs that row, not the mixture mean, against the ray
+    CHECK_THAT(ev.out, Catch::Contains("the network's prediction: x encoder mask)"));
+    const auto pj = nlohmann::json::parse(testutil::read_file(prior_ev + "/results.json"));
+    CHECK(pj["network"] == "mask_posterior");
+    CHECK(pj["network_minus_ray"]["all"].get<double>() ==
+          Approx(pj["methods"]["mask_posterior"]["all"].get<double>() - pj["methods"]["ray_baseline"]["all"].get<double>())
+              .margin(2e-6));
+    CHECK_THAT(testutil::read_file(prior_ev + "/table_paired_network_ray.md"),
+               Catch::Contains("| Network x encoder mask - ray baseline |"));
+    // its prediction needs the mask: an evaluation without it is refused in one line
+    auto nomask = run_cli("eval --config configs/eval/grasp.yaml --set runs_dir=" + (t / "prior_eval2") +
+                          " --set eval.mdn_run=" + prior_dir + " --set eval.plots=false --set eval.mask_posterior=false");
+    CHECK(nomask.status != 0);
+    CHECK_THAT(nomask.err, Catch::Contains("eval.mask_posterior") && Catch::Contains("expected true"));
+    if (std::filesystem::exists(t / "prior_eval2"))  // and leaves no run folder
+      for (const auto& d : std::filesystem::directory_iterator(t / "prior_eval2"))
+        CHECK(d.path().filename().string().rfind("eval_grasp-", 0) != 0);
     // the prior needs the decoded mask, and a mask nobody reads is refused, each before a run folder exists
     for (const auto& [set, msg] : std::vector<std::pair<std::string, std::string>>{
              {" --set model.encoder=false", "model.mask_prior: needs model.encoder: true and model.scene: mask"},
@@ -839,7 +857,6 @@ TEST_CASE("the run-time grasp predictor matches the offline LSTM-MDN frame by fr
 }
 
 #include "teleintent/runtime/stdin_protocol.h"
-#include <nlohmann/json.hpp>
 
 TEST_CASE("the stdin protocol is strict JSON with the HDF5 path's range checks", "[runtime]") {
   namespace pr = runtime::protocol;

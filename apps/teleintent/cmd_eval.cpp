@@ -41,6 +41,11 @@ int run_grasp_eval(const YAML::Node& root, const CommonOptions& o) {
   }
   std::printf("palm cosine     %.3f [%.3f, %.3f] = %.1f deg (thesis 0.948 = 18.55 deg)\n", r.cosine.estimate, r.cosine.lo,
               r.cosine.hi, r.angle_deg);
+  const auto &na = r.network_minus_ray_all, &nb = r.network_minus_ray_before;
+  std::printf("network - ray   all %+.1f points [95 %% CI %+.1f, %+.1f], before contact %+.1f [%+.1f, %+.1f] (paired over "
+              "episodes; the network's prediction: %s)\n",
+              100 * na.estimate, 100 * na.lo, 100 * na.hi, 100 * nb.estimate, 100 * nb.lo, 100 * nb.hi,
+              r.network == "mixture_mean" ? "mixture mean" : "x encoder mask");
   std::printf("report          %s/REPORT.md (%zu files)\n", run.dir.c_str(), r.files.size());
   return 0;
 }

@@ -70,6 +70,10 @@ sim:
     max_incidence_deg: 80  # returns at grazing angles above this are invalid
     lateral_jitter_px: 0.5  # lateral jitter in native pixels
     hand_radius: 0.04  # m, the hand is a sphere of this radius at the palm
+    orbit_azimuth_deg: 0  # per scene, the camera turns about the vertical through look_at by U(-this, this) deg (0: fixed pose)
+    orbit_elevation_deg: 0  # per scene, the elevation of the optical axis changes by U(-this, this) deg (kept in [10, 85])
+    orbit_distance: 0  # per scene, the camera's distance to look_at scales by 1 + U(-this, this)
+    look_at_jitter: 0  # per scene, look_at moves by U(-this, this) m in world x and y
   splits:
     test_scenes: 5  # scenes whose 8 episodes form the test set (5 -> 5 per object and grasp type, thesis: 40)
     val_scenes: 8  # scenes held out for early stopping
