@@ -54,7 +54,7 @@ score() {  # CONFIG NAME FILE
   "$BIN" eval --config "$1" --threads 2 --set runs_dir="$RUNS" --set name="$2" --set eval.file="$3" \
     --set eval.split=all --set eval.plots=false >"$OUT/$2.log" 2>&1 ||
     { echo "transfer_check: eval of $3 failed, see $OUT/$2.log" >&2; exit 1; }
-  grep -E '(info scoring|^episodes|^LSTM model |^Baseline method |^Blended model|^Network|^Ray baseline|^palm cosine|^report)' "$OUT/$2.log"
+  grep -E '(info scoring|^episodes|^LSTM model |^Baseline method |^Blended model|^Network|^Ray baseline|^palm cosine|^network - ray|^report)' "$OUT/$2.log"
 }
 trap 'rm -f "$OUT/TRANSFER-$TASKS.md.tmp"' EXIT   # a failed evaluation leaves no partial report
 {
