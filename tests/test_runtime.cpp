@@ -43,7 +43,7 @@ namespace {
 // with look-back `lookback` + blended MLP) on a 60-episode file, made once per
 // kind and look-back for all test cases.
 struct Trained {
-  std::string file, blended;
+  std::string file, blended, residual;  // blended: the shipped config (combine pool); residual: combine residual
 };
 const Trained& trained(int lookback, const std::string& kind = "beta_lstm") {
   static testutil::TempDir dir;
@@ -67,6 +67,11 @@ const Trained& trained(int lookback, const std::string& kind = "beta_lstm") {
   INFO(r.err);
   REQUIRE(r.status == 0);
   t.blended = testutil::only_run(runs, "blended_mlp-");
+  r = run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + runs + " --set train.epochs=2" +
+              " --set name=blended_residual --set model.combine=residual --set blend.lstm_run=latest:" + kind);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  t.residual = testutil::only_run(runs, "blended_residual-");
   return made[key] = t;
 }
 
@@ -141,13 +146,15 @@ TEST_CASE("the fused LSTM and dense layers match libtorch", "[runtime]") {
 }
 
 TEST_CASE("the run-time predictor matches libtorch and the offline evaluation on recorded episodes", "[runtime]") {
-  for (int lookback : {7, 0}) {
-    INFO("look-back " << lookback);
+  for (const auto& [lookback, pool] : std::vector<std::pair<int, bool>>{{7, true}, {0, true}, {7, false}}) {
+    INFO("look-back " << lookback << (pool ? ", pooling blender" : ", residual blender"));
     const auto& tr = trained(lookback);
-    runtime::TargetPredictor fused(tr.blended, runtime::Backend::kFused), lt(tr.blended, runtime::Backend::kLibtorch);
+    const std::string& bdir = pool ? tr.blended : tr.residual;
+    runtime::TargetPredictor fused(bdir, runtime::Backend::kFused), lt(bdir, runtime::Backend::kLibtorch);
     CHECK(fused.lookback() == lookback);
     auto ds = data::read_dataset(tr.file, false);
-    auto blend = runs::load_blended_run(tr.blended);
+    auto blend = runs::load_blended_run(bdir);
+    CHECK(blend.model->options.pool() == pool);
     auto lstm = runs::load_beta_seq_run(blend.lstm_run);
     double raw_diff = 0, alpha_rel = 0, p_diff = 0;
     int64_t steps = 0;

@@ -492,14 +492,14 @@ TEST_CASE("the residual blender at initialisation is the baseline; the thesis's 
   base[0] = torch::tensor({1.0f - 2e-7f, 1e-7f, 1e-7f});
   x.narrow(1, K + 2, K).copy_(base);
   teleintent::runs::BlendedModelConfig mc;
-  REQUIRE(mc.residual);  // the default
+  mc.combine = "residual";
   auto m = teleintent::runs::make_blended_model(mc, dim, K);
   m->eval();
   const auto p = torch::softmax(m->forward(x), 1);
   CHECK((p - base).abs().max().item<float>() < 1e-6f);
   // a wrong offset or size is an error, not a silent read of other columns
   CHECK_THROWS(teleintent::models::BlendedMlp(teleintent::models::BlendedMlpOptions(dim, K).residual(true).baseline_offset(dim - 1)));
-  mc.residual = false;
+  mc.combine = "mlp";
   auto plain = teleintent::runs::make_blended_model(mc, dim, K);
   plain->eval();
   CHECK((torch::softmax(plain->forward(x), 1) - base).abs().max().item<float>() > 0.05f);
@@ -514,6 +514,67 @@ TEST_CASE("the residual blender at initialisation is the baseline; the thesis's 
   }
   m->eval();
   CHECK(torch::softmax(m->forward(x), 1).select(1, 1).mean().item<float>() > base.select(1, 1).mean().item<float>() + 0.05f);
+}
+
+TEST_CASE("blended runs saved before model.combine load with the blender they were trained with", "[train]") {
+  namespace R = teleintent::runs;
+  auto combine_of = [](const std::string& yaml) {
+    YAML::Node n = YAML::Load(yaml);
+    R::upgrade_blended_config(n);
+    return teleintent::config::resolve<R::BlendedRunConfig>(n).model.combine;
+  };
+  CHECK(combine_of("model: {kind: blended_mlp, residual: true}") == "residual");
+  CHECK(combine_of("model: {kind: blended_mlp, residual: false}") == "mlp");
+  CHECK(combine_of("model: {kind: blended_mlp}") == "mlp");  // before model.residual existed
+  CHECK(combine_of("model: {kind: blended_mlp, combine: pool}") == "pool");
+  CHECK_THROWS_AS(combine_of("model: {kind: blended_mlp, combine: sum}"), teleintent::ConfigError);
+}
+
+TEST_CASE("the pooling blender starts as the product of its two inputs and keeps its weights >= 0", "[train]") {
+  namespace M = teleintent::models;
+  const int64_t K = 3, dim = teleintent::runs::blend_input_dim(3, 2);
+  torch::manual_seed(5);
+  auto x = torch::rand({32, dim});
+  const auto lstm = torch::softmax(4 * torch::randn({32, K}), 1), base = torch::softmax(4 * torch::randn({32, K}), 1);
+  x.narrow(1, 0, K).copy_(lstm);
+  x.narrow(1, K + 2, K).copy_(base);
+  teleintent::runs::BlendedModelConfig mc;
+  mc.combine = "pool";
+  auto m = teleintent::runs::make_blended_model(mc, dim, K);
+  m->eval();
+  CHECK(m->fc1->weight.size(1) == M::kBlendPoolGate);  // the gate reads the confidence features only
+  const auto prod = lstm * base / (lstm * base).sum(1, true);
+  CHECK((torch::softmax(m->forward(x), 1) - prod).abs().max().item<float>() < 1e-5f);
+  // the gate's inputs, by hand for one row
+  std::vector<float> row(static_cast<size_t>(dim));
+  const float lp[3] = {0.7f, 0.2f, 0.1f}, bp[3] = {0.25f, 0.25f, 0.5f};
+  for (int k = 0; k < 3; ++k) row[size_t(k)] = lp[k], row[size_t(K + 2 + k)] = bp[k];
+  row[3] = 0.3f, row[4] = 0.1f;  // alpha / k_max, beta / k_max
+  float g[M::kBlendPoolGate];
+  M::blend_pool_gate(row.data(), K, K + 2, g);
+  const double hl = -(0.7 * std::log(0.7) + 0.2 * std::log(0.2) + 0.1 * std::log(0.1)) / std::log(3.0);
+  const double hb = -(0.5 * std::log(0.25) + 0.5 * std::log(0.5)) / std::log(3.0);
+  CHECK(g[0] == Approx(hl).epsilon(1e-6));
+  CHECK(g[1] == Approx(hb).epsilon(1e-6));
+  CHECK(g[2] == Approx(0.7));
+  CHECK(g[3] == Approx(0.5));
+  CHECK(g[4] == Approx(0.7 * 0.25 + 0.2 * 0.25 + 0.1 * 0.5));
+  CHECK(g[5] == Approx(0.4));
+  // trained towards the baseline's answer where the LSTM is wrong, the weights move but stay >= 0
+  m->train();
+  torch::optim::Adam opt(m->parameters(), 5e-2);
+  const auto y = std::get<1>(base.max(1));
+  for (int i = 0; i < 50; ++i) {
+    opt.zero_grad();
+    torch::nll_loss(torch::log_softmax(m->forward(x), 1), y).backward();
+    opt.step();
+  }
+  m->eval();
+  const auto w = m->pool_weights(x);
+  CHECK(w.min().item<float>() >= 0.f);
+  CHECK(w.select(1, 1).mean().item<float>() > w.select(1, 0).mean().item<float>());
+  CHECK_THROWS(M::BlendedMlp(M::BlendedMlpOptions(dim, K).pool(true).residual(true).baseline_offset(K + 2)));
+  CHECK_THROWS(M::BlendedMlp(M::BlendedMlpOptions(dim, K).pool(true).baseline_offset(1)));
 }
 
 TEST_CASE("a checkpoint of another architecture or with absurd weights is refused when loaded", "[train]") {

@@ -42,7 +42,11 @@ TORCH_MODULE(BetaLstm);
 // probabilities, alpha, beta, baseline posterior, objects' line coordinates,
 // obstacles (x, y, r, present) padded, effector xy relative to the start]
 // -> logits over the objects (with `residual`, a correction added to the
-// baseline's log-posterior).
+// baseline's log-posterior). With `pool`, the MLP reads only the two
+// predictions' confidence (blend_pool_gate) and gives two weights >= 0:
+// logits = w_lstm log p_lstm + w_base log p_base, a log-linear pool that can
+// trust either prediction more or less but never reorder one's objects
+// against both.
 struct BlendedMlpOptions {
   BlendedMlpOptions(int64_t input_size, int64_t num_objects) : input_size_(input_size), num_objects_(num_objects) {}
   TORCH_ARG(int64_t, input_size);
@@ -55,15 +59,30 @@ struct BlendedMlpOptions {
   // (the baseline posterior is x[:, baseline_offset : baseline_offset + K]).
   TORCH_ARG(bool, residual) = false;
   TORCH_ARG(int64_t, baseline_offset) = 0;
+  // Log-linear pool of the LSTM's probabilities (columns 0..K-1) and the
+  // baseline's (baseline_offset..); excludes `residual`.
+  TORCH_ARG(bool, pool) = false;
 };
+
+// The pool's gate inputs for one input row x of a blended model over K
+// objects, baseline posterior at x[base_offset]: the normalised entropy and
+// the top probability of each prediction, their agreement sum_k p_lstm p_base
+// and the Beta's concentration (alpha + beta) / k_max. None says where the
+// objects or obstacles are, so the gate cannot learn a scene layout.
+constexpr int kBlendPoolGate = 6;
+void blend_pool_gate(const float* x, int64_t K, int64_t base_offset, float* g);
 
 class BlendedMlpImpl : public torch::nn::Cloneable<BlendedMlpImpl> {
  public:
   static constexpr float kBaselineFloor = 1e-8f;
+  // softplus^-1(1): the pool's untrained weights are 1 and 1, the product of the two predictions
+  static constexpr float kPoolBias = 0.54132485f;
   explicit BlendedMlpImpl(const BlendedMlpOptions& options);
   void reset() override;
   // x (batch, input_size) -> logits (batch, num_objects).
   torch::Tensor forward(const torch::Tensor& x);
+  // With `pool`: the two weights (batch, 2) the gate gives for x.
+  torch::Tensor pool_weights(const torch::Tensor& x);
 
   BlendedMlpOptions options;
   torch::nn::Linear fc1{nullptr}, fc2{nullptr}, out{nullptr};

@@ -45,12 +45,20 @@ BlendInputs blend_inputs(const PreparedEpisode& e, const BetaTrack& beta, double
   return in;
 }
 
+void upgrade_blended_config(YAML::Node& stored) {
+  auto m = stored["model"];
+  if (!m || !m.IsMap() || m["combine"]) return;
+  m["combine"] = m["residual"] && m["residual"].as<bool>(false) ? "residual" : "mlp";
+  m.remove("residual");
+}
+
 models::BlendedMlp make_blended_model(const BlendedModelConfig& m, int64_t dim, int64_t K) {
   return models::BlendedMlp(models::BlendedMlpOptions(dim, K)
                                 .dense1(m.dense1)
                                 .dense2(m.dense2)
                                 .dropout(m.dropout)
-                                .residual(m.residual)
+                                .residual(m.combine == "residual")
+                                .pool(m.combine == "pool")
                                 .baseline_offset(K + 2));
 }
 
@@ -59,8 +67,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
   run.dir = run_dir;
   run.checkpoint = load_run_checkpoint(run_dir, ModelTask::kTargetBlend, run.info, [&](torch::serialize::InputArchive& ar) {
     YAML::Node stored = YAML::Load(run.info.config_yaml);
-    // runs from before model.residual existed are the thesis's plain MLP
-    if (stored["model"] && !stored["model"]["residual"]) stored["model"]["residual"] = false;
+    upgrade_blended_config(stored);
     run.cfg = config::resolve<BlendedRunConfig>(stored);
     torch::serialize::InputArchive extra, model;
     ar.read("task", extra);

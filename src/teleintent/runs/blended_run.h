@@ -13,6 +13,10 @@
 #include "teleintent/runs/model_kinds.h"
 #include "teleintent/runs/trainer_config.h"
 
+namespace YAML {
+class Node;
+}
+
 namespace teleintent::runs {
 
 struct BlendConfig {
@@ -33,13 +37,14 @@ struct BlendedModelConfig {
   std::string kind = "blended_mlp";
   int64_t dense1 = 50, dense2 = 20;
   double dropout = 0.1;
-  bool residual = true;
+  std::string combine = "pool";
   template <class V>
   void visit(V& v) {
     v.choice("kind", kind, model_kind_names(ModelTask::kTargetBlend), "model kind (runs/model_kinds.h)");
-    v("residual", residual,
-      "true: logits = log(baseline posterior) + MLP correction initialised at zero (never starts below the baseline); "
-      "false: the thesis's MLP from scratch");
+    v.choice("combine", combine, {"residual", "mlp", "pool"},
+             "residual: logits = log(baseline posterior) + MLP correction initialised at zero (never starts below the "
+             "baseline); mlp: the thesis's MLP from scratch; pool: w_lstm log p_lstm + w_base log p_base, weights >= 0 "
+             "from an MLP over the two predictions' confidence only (models/beta_lstm.h)");
     v("dense1", dense1, 1, 4096, "first hidden layer (thesis Fig. 3.5, like Fig. 3.4: 50)");
     v("dense2", dense2, 1, 4096, "second hidden layer (20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the first hidden layer");
@@ -86,6 +91,11 @@ BlendedRun load_blended_run(const std::string& run_dir);
 // model was trained on: its folder replaced or retrained since, which would
 // feed the blender another model's outputs. Silent for runs without a record.
 void check_blend_lstm(const BlendedRun& blend, const BetaSeqRun& lstm);
+
+// A stored run config from before model.combine: `residual: true` is
+// combine residual, `residual: false` or no key (before model.residual
+// existed) the thesis's MLP, combine mlp.
+void upgrade_blended_config(YAML::Node& stored);
 
 // The model a run config describes, for `dim` inputs over K objects (the
 // baseline posterior's columns follow the K LSTM cell probabilities and alpha, beta).

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <yaml-cpp/yaml.h>
@@ -64,6 +65,8 @@ struct TargetPredictor::Impl {
   FusedDense fc1, fc2, out, b1, b2, b3;
   // buffers (sized at load)
   std::vector<float> x, x0, d1, d2, raw, bin, bh1, bh2, blog;
+  std::array<float, models::kBlendPoolGate> gate{};  // pool: the gate's inputs
+  std::array<float, 2> pw{};                         // pool: w_lstm, w_base
   std::vector<float> ring;  // libtorch path: the last L rows
   std::vector<torch::Tensor> state;  // libtorch path, look-back 0: the recurrent state
   // scene (sized at reset)
@@ -130,12 +133,28 @@ struct TargetPredictor::Impl {
     d2.resize(fc2.out());
   }
 
+  // BlendedMlpImpl::forward with `pool`, in float: the gate's two weights
+  // (softplus as torch's, linear above 20), then the weighted log-probabilities.
+  void pool_forward() {
+    models::blend_pool_gate(bin.data(), K, K + 2, gate.data());
+    b1.forward(gate.data(), bh1.data());
+    b2.forward(bh1.data(), bh2.data());
+    b3.forward(bh2.data(), pw.data());
+    for (float& w : pw) w = w > 20.f ? w : std::log1p(std::exp(w));
+    constexpr float kFloor = models::BlendedMlpImpl::kBaselineFloor;
+    for (int k = 0; k < K; ++k)
+      blog[k] = pw[0] * std::log(std::max(bin[size_t(k)], kFloor)) + pw[1] * std::log(std::max(bin[size_t(K + 2 + k)], kFloor));
+  }
+
   void blended_forward() {
-    if (backend == Backend::kFused) {
+    const auto& o = blend.model->options;
+    if (backend == Backend::kFused && o.pool()) {
+      pool_forward();
+    } else if (backend == Backend::kFused) {
       b1.forward(bin.data(), bh1.data());
       b2.forward(bh1.data(), bh2.data());
       b3.forward(bh2.data(), blog.data());
-      if (blend.model->options.residual())  // as BlendedMlpImpl::forward, in float
+      if (o.residual())  // as BlendedMlpImpl::forward, in float
         for (int k = 0; k < K; ++k)
           blog[k] += std::log(std::max(bin[size_t(K + 2 + k)], models::BlendedMlpImpl::kBaselineFloor));
     } else {
@@ -233,7 +252,7 @@ TargetPredictor::TargetPredictor(const std::string& dir, Backend backend) : impl
   I.bin.resize(static_cast<size_t>(I.blend.dim));
   I.bh1.resize(I.b1.out());
   I.bh2.resize(I.b2.out());
-  I.blog.resize(I.b3.out());
+  I.blog.resize(static_cast<size_t>(I.K));
   I.ring.resize(static_cast<size_t>(std::max(1, I.L) * I.F));
 }
 
