@@ -1,4 +1,4 @@
-# Blended model (thesis §3.2.4, Fig. 3.5): LSTM output + goal posterior + scene -> object.
+# Blended model (thesis §3.2.4, Fig. 3.5): LSTM output + goal posterior (+ scene for combine residual, mlp) -> object.
 # teleintent train --config configs/models/blended_mlp.yaml
 name: blended_mlp
 seed: 1
@@ -11,7 +11,7 @@ model:
   dense1: 50
   dense2: 20
   dropout: 0.1
-  residual: true           # log(baseline posterior) + a correction that starts at 0; false = the thesis's MLP
+  combine: pool            # w_lstm log p_lstm + w_base log p_base, weights from the two predictions' confidence (docs/models.md); residual, mlp (the thesis's)
 train:
   epochs: 150
   batch_size: 512          # thesis

@@ -15,6 +15,15 @@ sim:
   scenario: pick_place
   episodes: 700
   rate_hz: 60
+  scene:
+    # No obstacle is placed on the straight path to the target (the default
+    # scene: 60 %), so that where the obstacles stand says nothing about
+    # which object is the target, and a model trained here cannot learn that
+    # shortcut of our simulator. Measured on the independent simulator's
+    # files (docs/transfer.md): the shipped LSTM and blender beat the
+    # baseline by +2.0 to +3.2 points trained here, +0.7 to +3.0 at 60 %
+    # (three LSTM seeds each).
+    p_blocking: 0
   operator:
     style: mixed
   splits:
