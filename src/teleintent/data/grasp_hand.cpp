@@ -6,6 +6,19 @@
 
 namespace teleintent::data {
 
+namespace {
+
+// R^T w for T_world_cam = [R t] row-major (camera -> world): a world vector in the camera frame.
+std::array<double, 3> world_to_camera(const std::array<float, 16>& T, const double w[3]) {
+  std::array<double, 3> c{};
+  for (int i = 0; i < 3; ++i) c[size_t(i)] = T[i] * w[0] + T[4 + i] * w[1] + T[8 + i] * w[2];
+  return c;
+}
+
+}  // namespace
+
+std::array<double, 3> sensor_dir_to_world(const Vec3& v) { return {v[0], -double(v[2]), v[1]}; }
+
 GraspHandSet grasp_hand_set(const std::string& name, const std::string& key) {
   if (name == "relative") return GraspHandSet::kRelative;
   if (name == "camera") return GraspHandSet::kCamera;
@@ -52,20 +65,17 @@ void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& orig
   // camera frame: c = R^T (w - t), T_world_cam = [R t] row-major (camera -> world)
   const auto& T = cam.T_world_cam;
   const double d[3] = {s.effector[0] - T[3], s.effector[1] - T[7], s.effector[2] - T[11]};
-  double c[3];
-  for (int i = 0; i < 3; ++i) c[i] = T[i] * d[0] + T[4 + i] * d[1] + T[8 + i] * d[2];
+  const auto c = world_to_camera(T, d);
   // a hand at or behind the image plane projects as if 5 cm in front of it
   const double z = std::max(c[2], 0.05);
   const auto& K = cam.K;
   const double u = (K[0] * c[0] + K[1] * c[1]) / z + K[2], w = K[4] * c[1] / z + K[5];
   float vel[3] = {v[0], v[1], v[2]}, nrm[3] = {n[0], n[1], n[2]};
   if (set == GraspHandSet::kCameraFrame) {
-    // sensor (x, y, z) -> world (x, -z, y) -> camera R^T
-    const double vw[3] = {v[0], -v[2], v[1]}, nw[3] = {n[0], -n[2], n[1]};
-    for (int i = 0; i < 3; ++i) {
-      vel[i] = float(T[i] * vw[0] + T[4 + i] * vw[1] + T[8 + i] * vw[2]);
-      nrm[i] = float(T[i] * nw[0] + T[4 + i] * nw[1] + T[8 + i] * nw[2]);
-    }
+    // sensor -> world -> camera
+    const auto vw = sensor_dir_to_world(v), nw = sensor_dir_to_world(n);
+    const auto vc = world_to_camera(T, vw.data()), nc = world_to_camera(T, nw.data());
+    for (int i = 0; i < 3; ++i) vel[i] = float(vc[size_t(i)]), nrm[i] = float(nc[size_t(i)]);
   }
   const float row[11] = {vel[0],        vel[1],        vel[2],        nrm[0],
                          nrm[1],        nrm[2],        float(c[0]),   float(c[1]),
@@ -77,10 +87,9 @@ void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& orig
 
 std::array<float, 3> grasp_palm_label(GraspHandSet set, const GraspCamera& cam, const Vec3& w) {
   if (set != GraspHandSet::kCameraFrame) return {w[0], w[1], w[2]};
-  const auto& T = cam.T_world_cam;  // R^T w
-  std::array<float, 3> c{};
-  for (int i = 0; i < 3; ++i) c[i] = float(T[i] * double(w[0]) + T[4 + i] * double(w[1]) + T[8 + i] * double(w[2]));
-  return c;
+  const double wd[3] = {w[0], w[1], w[2]};
+  const auto c = world_to_camera(cam.T_world_cam, wd);
+  return {float(c[0]), float(c[1]), float(c[2])};
 }
 
 std::array<double, 3> grasp_palm_to_world(GraspHandSet set, const GraspCamera& cam, const std::array<double, 3>& p) {

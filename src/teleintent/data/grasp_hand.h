@@ -54,6 +54,11 @@ struct GraspHandSample {
   std::array<double, 3> effector{};            // world
 };
 
+// A direction measured by the hand sensor (x right, y up, z toward the
+// operator; BRIEF §2's Leap axes) as a world direction (z up, the operator
+// at -y): (x, -z, y).
+std::array<double, 3> sensor_dir_to_world(const Vec3& v);
+
 // Writes grasp_hand_dim(set) floats to `out`; `origin` is the episode's first
 // sensor position (relative set), `cam` the camera (camera set).
 void grasp_hand_row(GraspHandSet set, const GraspHandSample& s, const Vec3& origin, const GraspCamera& cam, float* out);

@@ -18,6 +18,7 @@
 #include "teleintent/core/json.h"
 #include "teleintent/core/plot.h"
 #include "teleintent/core/run_dir.h"
+#include "teleintent/data/grasp_hand.h"
 #include "teleintent/data/h5_store.h"
 #include "teleintent/dist/mixture.h"
 #include "teleintent/core/table.h"
@@ -240,10 +241,6 @@ double cosine_to(const std::array<double, 3>& p, const float truth[3]) {
   return pn > 0 && tn > 0 ? (p[0] * truth[0] + p[1] * truth[1] + p[2] * truth[2]) / (pn * tn) : 0.0;
 }
 
-// The measured palm normal (sensor frame: x right, y up, z toward the
-// operator; BRIEF §2) as a world direction (z up, the operator at -y).
-std::array<double, 3> sensor_dir_to_world(const data::Vec3& n) { return {n[0], -double(n[2]), n[1]}; }
-
 // One episode's per-step segments (mixture mean, top component, ray), palm cosine and mixture.
 void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const data::Episode& e, EpisodeEval& x) {
   x.e = &e;
@@ -277,7 +274,7 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
     // the palm head's frame (data::grasp_palm_label) back to the world
     const auto p = data::grasp_palm_to_world(hs, cam, {pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]});
     x.cosine.push_back(cosine_to(p, truth_w.data()));
-    x.cosine_current.push_back(cosine_to(sensor_dir_to_world(e.hand_palm_normal[t]), truth_w.data()));
+    x.cosine_current.push_back(cosine_to(data::sensor_dir_to_world(e.hand_palm_normal[t]), truth_w.data()));
     x.palm.push_back(p);
     x.mixture.push_back(m);
   }
