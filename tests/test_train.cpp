@@ -528,6 +528,9 @@ TEST_CASE("blended runs saved before model.combine load with the blender they we
   CHECK(combine_of("model: {kind: blended_mlp}") == "mlp");  // before model.residual existed
   CHECK(combine_of("model: {kind: blended_mlp, combine: pool}") == "pool");
   CHECK_THROWS_AS(combine_of("model: {kind: blended_mlp, combine: sum}"), teleintent::ConfigError);
+  // a user's config that still sets the old key is told what replaced it
+  CHECK_THROWS_WITH(teleintent::config::resolve<R::BlendedRunConfig>(YAML::Load("model: {residual: true}")),
+                    Catch::Contains("'model.residual' no longer exists: use model.combine"));
 }
 
 TEST_CASE("the pooling blender starts as the product of its two inputs and keeps its weights >= 0", "[train]") {

@@ -4,9 +4,12 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <map>
+#include <set>
 
 #include "teleintent/data/h5_store.h"
 #include "teleintent/models/beta_lstm.h"
+#include "teleintent/runs/checkpoint.h"
 #include "test_util.h"
 
 using testutil::run_cli;
@@ -294,6 +297,85 @@ TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes t
       CHECK(std::count(m.begin(), m.end(), '\n') == 1 + 3);  // header and every epoch
     }
   }
+}
+
+namespace {
+// Every record of `in` into `out`, nested archives (model, optimiser) included.
+void copy_archive(torch::serialize::InputArchive& in, torch::serialize::OutputArchive& out,
+                  const std::set<std::string>& skip = {}) {
+  for (const auto& key : in.keys()) {
+    if (skip.count(key)) continue;
+    c10::IValue v;
+    in.read(key, v);
+    if (!v.isObject()) {
+      out.write(key, v);
+      continue;
+    }
+    torch::serialize::InputArchive nested;
+    torch::serialize::OutputArchive copy;
+    in.read(key, nested);
+    copy_archive(nested, copy);
+    out.write(key, copy);
+  }
+}
+
+// The model tensors of a checkpoint, by name.
+std::map<std::string, torch::Tensor> model_tensors(const std::string& checkpoint) {
+  torch::serialize::InputArchive ar, model;
+  ar.load_from(checkpoint);
+  ar.read("model", model);
+  std::map<std::string, torch::Tensor> w;
+  for (const auto& key : model.keys()) {
+    torch::Tensor t;
+    if (model.try_read(key, t)) w[key] = t;
+  }
+  return w;
+}
+}  // namespace
+
+TEST_CASE("a blended run saved before model.combine (model.residual: true) resumes to the same weights", "[train_cli]") {
+  Quick q;
+  REQUIRE(run_cli(q.lstm_args(q.runs("r"))).status == 0);
+  const std::string blend = "train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("r") +
+                            " --set model.combine=residual --set train.epochs=3 --set train.batch_size=256";
+  REQUIRE(run_cli(blend + " --set name=ref").status == 0);
+  const auto reference = model_tensors(testutil::only_run(q.runs("r"), "ref-") + "/last.pt");
+  const auto killed = run_cli(blend + " --set name=old", TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
+  REQUIRE(killed.status == 128 + 9);
+  const std::string dir = testutil::only_run(q.runs("r"), "old-");
+  // written as before model.combine: config.yaml and every checkpoint's stored config say residual: true
+  std::string yaml = testutil::read_file(dir + "/config.yaml");
+  const auto at = yaml.find("  combine: residual");
+  REQUIRE(at != std::string::npos);
+  yaml.replace(at, yaml.find('\n', at) - at, "  residual: true");
+  testutil::write_file(dir + "/config.yaml", yaml);
+  int rewritten = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() != ".pt") continue;
+    torch::serialize::InputArchive in;
+    in.load_from(e.path().string());
+    teleintent::runs::save_checkpoint(e.path().string(), [&](torch::serialize::OutputArchive& out) {
+      copy_archive(in, out, {"config", "config_hash", "checksum"});
+      out.write("config", c10::IValue(yaml));
+      out.write("config_hash", c10::IValue(teleintent::runs::config_hash(yaml)));
+    });
+    ++rewritten;
+  }
+  REQUIRE(rewritten >= 1);
+  const auto resumed = run_cli("train -q --resume " + dir);
+  INFO(resumed.err);
+  REQUIRE(resumed.status == 0);
+  CHECK_THAT(testutil::read_file(dir + "/log.txt"), Catch::Contains("resumed from"));
+  CHECK(testutil::read_file(dir + "/config.yaml") == yaml);  // kept word for word
+  const auto w = model_tensors(dir + "/last.pt");
+  REQUIRE(w.size() == reference.size());
+  for (const auto& [key, t] : reference) {
+    INFO(key);
+    REQUIRE(w.count(key));
+    CHECK(torch::equal(w.at(key), t));
+  }
+  // and it loads as the residual blender it is
+  CHECK(run_cli("predict --run " + dir + " --input " + q.data).status == 0);
 }
 
 TEST_CASE("a NaN loss stops the run naming epoch and step and keeps the last good checkpoint", "[train_cli]") {

@@ -226,7 +226,9 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
                                                   "blend.lstm_run");
   runs::BlendedRunConfig saved = cfg;
   if (resume.empty()) saved.blend.lstm_run = fs::absolute(lstm_dir).lexically_normal().string();
-  const std::string yaml = config::to_yaml(saved);
+  // A resumed run keeps its config.yaml word for word: its checkpoints hash that
+  // text, also when it predates a key that loading upgrades (model.residual).
+  const std::string yaml = resume.empty() ? config::to_yaml(saved) : read_text(resume + "/config.yaml");
   auto lstm = runs::load_beta_seq_run(lstm_dir);
   if (lstm.splits.blend.empty())  // data.blend_fraction 0 without folds: the LSTM trained on every train episode
     throw ConfigError("config key 'blend.lstm_run': " + lstm_dir + " holds out no blend split for the blender to learn on "
@@ -421,6 +423,8 @@ int run_train(const TrainOptions& o) {
     root = config::load_file(o.resume + "/config.yaml");
     if (!root.IsMap() || root.size() == 0)
       throw ConfigError(o.resume + "/config.yaml: expected the run's saved config (a mapping), got an empty or scalar document");
+    // a blended run saved before model.combine resumes as what it was trained with
+    if (model_kind(root) == "blended_mlp") runs::upgrade_blended_config(root);
   } else {
     root = o.common.config.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(o.common.config);
     for (const auto& s : overrides(o.common)) config::apply_override(root, s);

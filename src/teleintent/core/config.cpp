@@ -334,6 +334,11 @@ void Reader::vec3(const char* key, std::array<double, 3>& v, double lo, double h
     if (!(x >= lo && x <= hi)) fail(key, expected, format_number(x));
 }
 
+void Reader::retired(const char* key, const char* instead) {
+  if (child(key).IsDefined())
+    throw ConfigError("config key '" + prefix_ + key + "' no longer exists: " + instead);
+}
+
 void Reader::require(bool ok, const char* key, const std::string& expected) {
   if (!ok) throw ConfigError("config key '" + prefix_ + key + "': expected " + expected);
 }

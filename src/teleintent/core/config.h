@@ -70,6 +70,9 @@ class Reader {
   // A key that the struct's owner reads by hand (e.g. matrices): not an
   // unknown key, and listed among the expected ones.
   void read_elsewhere(const char* key) { visited_.insert(key); }
+  // A key that an older version read: an error that says what replaced it
+  // (`instead`), rather than the generic unknown-key one.
+  void retired(const char* key, const char* instead);
   // Cross-field constraint, checked after the fields it names were read.
   void require(bool ok, const char* key, const std::string& expected);
   // Errors on keys that no field consumed.
@@ -105,6 +108,7 @@ class Writer {
     out_ << YAML::EndMap;
   }
   void read_elsewhere(const char*) {}
+  void retired(const char*, const char*) {}
   void require(bool, const char*, const std::string&) {}
   std::string str();
 

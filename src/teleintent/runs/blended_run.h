@@ -48,6 +48,7 @@ struct BlendedModelConfig {
     v("dense1", dense1, 1, 4096, "first hidden layer (thesis Fig. 3.5, like Fig. 3.4: 50)");
     v("dense2", dense2, 1, 4096, "second hidden layer (20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the first hidden layer");
+    v.retired("residual", "use model.combine (residual: true was combine: residual, false was combine: mlp)");
   }
 };
 
