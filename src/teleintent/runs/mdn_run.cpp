@@ -310,6 +310,10 @@ int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae) {
   return !m.encoder ? 0 : G > 0 ? G * G : 2 * ae.cfg.model.hidden;
 }
 
+bool mdn_has_fused_path(const MdnModelConfig& m) {
+  return !(m.encoder && m.scene == "mask") || (m.mask_prior && m.heads == 0);
+}
+
 int64_t mdn_mask_grid(const MdnModelConfig& m, const AutoencoderRun& ae) {
   if (m.mask_prior && (!m.encoder || m.scene != "mask"))
     throw ConfigError("model.mask_prior: needs model.encoder: true and model.scene: mask (the prior is the decoded mask)");

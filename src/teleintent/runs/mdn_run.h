@@ -187,6 +187,11 @@ int64_t mdn_latent_size(const MdnModelConfig& m, const AutoencoderRun& ae);
 // The pooled mask's cells per side the model reads (scene: mask), else 0;
 // throws ConfigError when model.mask_grid does not divide the autoencoder's image.
 int64_t mdn_mask_grid(const MdnModelConfig& m, const AutoencoderRun& ae);
+// Whether the run-time fused kernels cover this model: they cover the encoder,
+// not the decoder, so a `scene: mask` model that reads the decoded mask through
+// attention heads has none; a mask-prior one without heads reads only the hand
+// (its prior is decoded through libtorch, as for --on-object) and has one.
+bool mdn_has_fused_path(const MdnModelConfig& m);
 // The model of a config (untrained): sizes from the config and the autoencoder.
 models::LstmMdnOptions mdn_options(const MdnModelConfig& m, const AutoencoderRun& ae, int hand_dim);
 

@@ -234,12 +234,8 @@ GraspPredictor::GraspPredictor(const std::string& dir, Backend backend) : impl_(
   I.backend = backend;
   I.run = runs::load_mdn_run(dir);
   I.mask_grid = runs::mdn_mask_grid(I.run.cfg.model, I.run.autoencoder);
-  // The fused kernels cover the encoder, not the decoder: a `scene: mask` run decodes each window's mask
-  // through libtorch (docs/runtime.md).
-  // A mask-prior run without attention heads reads only the hand (its mask is the prior of the
-  // on-object point, decoded through libtorch as for --on-object): the fused path covers it.
-  const bool prior_only = I.run.cfg.model.mask_prior && I.run.cfg.model.heads == 0;
-  if (I.mask_grid > 0 && !prior_only && backend == Backend::kFused)
+  // docs/runtime.md: a `scene: mask` run with heads decodes each window's mask through libtorch
+  if (!runs::mdn_has_fused_path(I.run.cfg.model) && backend == Backend::kFused)
     throw ConfigError(dir + ": an lstm_mdn run with model.scene: mask and attention heads has no fused run-time path; "
                       "use the libtorch backend (--backend libtorch or auto)");
   I.on_object = I.run.cfg.model.mask_prior;  // such a run's prediction is the on-object point

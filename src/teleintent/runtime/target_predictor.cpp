@@ -9,6 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "teleintent/baselines/goal_posterior.h"
+#include "teleintent/core/config.h"
 #include "teleintent/core/error.h"
 #include "teleintent/core/run_dir.h"
 #include "teleintent/dist/beta.h"
@@ -16,6 +17,7 @@
 #include "teleintent/runtime/fused.h"
 #include "teleintent/runs/beta_seq_run.h"
 #include "teleintent/runs/blended_run.h"
+#include "teleintent/runs/mdn_run.h"
 
 namespace teleintent::runtime {
 
@@ -136,14 +138,15 @@ struct TargetPredictor::Impl {
   // BlendedMlpImpl::forward with `pool`, in float: the gate's two weights
   // (softplus as torch's, linear above 20), then the weighted log-probabilities.
   void pool_forward() {
-    models::blend_pool_gate(bin.data(), K, K + 2, gate.data());
+    const size_t off = static_cast<size_t>(blend.model->options.baseline_offset());
+    models::blend_pool_gate(bin.data(), K, static_cast<int64_t>(off), gate.data());
     b1.forward(gate.data(), bh1.data());
     b2.forward(bh1.data(), bh2.data());
     b3.forward(bh2.data(), pw.data());
     for (float& w : pw) w = w > 20.f ? w : std::log1p(std::exp(w));
     constexpr float kFloor = models::BlendedMlpImpl::kBaselineFloor;
     for (int k = 0; k < K; ++k)
-      blog[k] = pw[0] * std::log(std::max(bin[size_t(k)], kFloor)) + pw[1] * std::log(std::max(bin[size_t(K + 2 + k)], kFloor));
+      blog[k] = pw[0] * std::log(std::max(bin[size_t(k)], kFloor)) + pw[1] * std::log(std::max(bin[off + size_t(k)], kFloor));
   }
 
   void blended_forward() {
@@ -156,7 +159,7 @@ struct TargetPredictor::Impl {
       b3.forward(bh2.data(), blog.data());
       if (o.residual())  // as BlendedMlpImpl::forward, in float
         for (int k = 0; k < K; ++k)
-          blog[k] += std::log(std::max(bin[size_t(K + 2 + k)], models::BlendedMlpImpl::kBaselineFloor));
+          blog[k] += std::log(std::max(bin[size_t(o.baseline_offset() + k)], models::BlendedMlpImpl::kBaselineFloor));
     } else {
       torch::NoGradGuard ng;
       const auto y = blend.model->forward(torch::from_blob(bin.data(), {1, static_cast<int64_t>(bin.size())})).contiguous();
@@ -326,14 +329,11 @@ const std::string& TargetPredictor::lstm_run() const { return impl_->blend.lstm_
 double TargetPredictor::trained_rate_hz() const { return impl_->lstm.rate_hz; }
 
 namespace {
-// An LSTM-MDN run with model.scene: mask and attention heads reads the decoded mask, which the fused
-// kernels do not cover (a mask-prior run without heads reads only the hand).
+// runs::mdn_has_fused_path of an LSTM-MDN run's stored config.
 bool mdn_reads_mask(const std::string& run_dir) {
   try {
-    const YAML::Node m = YAML::LoadFile(run_dir + "/config.yaml")["model"];
-    const bool prior_only = m && m["mask_prior"] && m["mask_prior"].as<bool>() && m["heads"] && m["heads"].as<int>() == 0;
-    return m && m["encoder"] && m["encoder"].as<bool>() && m["scene"] && m["scene"].as<std::string>() == "mask" && !prior_only;
-  } catch (const YAML::Exception&) {
+    return !runs::mdn_has_fused_path(config::resolve<runs::MdnRunConfig>(YAML::LoadFile(run_dir + "/config.yaml")).model);
+  } catch (const std::exception&) {
     return false;  // the loader reports a bad config
   }
 }
