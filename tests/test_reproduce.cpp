@@ -131,11 +131,17 @@ TEST_CASE("reproduce runs every stage into one checked report and resumes", "[re
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("check passed"));
 
-  // a second run skips every stage and rewrites the report
+  // a second run skips every stage and rewrites the report, with the first run's span as its wall time
+  const auto wall_line = [](const std::string& text) {
+    const auto at = text.find("- Wall time of all stages: ");
+    return at == std::string::npos ? std::string() : text.substr(at, text.find(" min from", at) - at);
+  };
+  REQUIRE(!wall_line(md).empty());
   r = run_cli("reproduce --config " + (t / "tiny.yaml"));
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("skipped (done before)"));
   CHECK(r.out.find(" done\n") == std::string::npos);
+  CHECK(wall_line(testutil::read_file(out + "/REPORT.md")) == wall_line(md));
 
   // a stage without a record runs again, and so does every stage that reads its outputs (directly or
   // through another); the others, later in the list or not, stay skipped
@@ -491,6 +497,34 @@ TEST_CASE("every stage waits for the stages whose data files and runs it reads",
           CHECK(waits_for(run_from.at(latest_of.at(kv.first.as<std::string>()))));
         }
   }
+}
+
+TEST_CASE("the stages' wall time is this run's span plus the span of each earlier run whose stages were skipped", "[reproduce]") {
+  using teleintent::sweep::StageResult;
+  auto done = [](double start, double seconds) {
+    StageResult r;
+    r.started_s = start, r.seconds = seconds;
+    return r;
+  };
+  auto skipped = [](const std::string& run, double start, double seconds) {
+    StageResult r;
+    r.seconds = seconds, r.first_run = run, r.first_started_s = start;
+    return r;
+  };
+  // this run: two stages side by side, then one: 0..10
+  std::vector<StageResult> rs{done(0, 6), done(1, 4), done(6, 4)};
+  CHECK(teleintent::sweep::stages_wall_seconds(rs) == Approx(10));
+  // an earlier run did three stages from 2 to 9, two of them side by side: 7 s, not their 12 summed
+  rs.push_back(skipped("A", 2, 5)), rs.push_back(skipped("A", 3, 4)), rs.push_back(skipped("A", 7, 2));
+  CHECK(teleintent::sweep::stages_wall_seconds(rs) == Approx(17));
+  // another earlier run (5 s), and a record from before starts were kept (its seconds, 3)
+  rs.push_back(skipped("B", 0, 5));
+  StageResult old;
+  old.seconds = 3;
+  rs.push_back(old);
+  CHECK(teleintent::sweep::stages_wall_seconds(rs) == Approx(25));
+  // a report-only rewrite: every stage skipped, all from one run
+  CHECK(teleintent::sweep::stages_wall_seconds({skipped("A", 0, 6), skipped("A", 1, 4), skipped("A", 6, 4)}) == Approx(10));
 }
 
 TEST_CASE("the stage scheduler fills its cores in order, waits for inputs and stops on a failure", "[reproduce]") {

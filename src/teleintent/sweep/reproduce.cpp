@@ -10,10 +10,12 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <unistd.h>
 
 #include "teleintent/sweep/override_errors.h"
 #include "teleintent/core/config.h"
@@ -141,6 +143,15 @@ std::string machine() {
   os.erase(std::remove(os.begin(), os.end(), '"'), os.end());
   if (auto p = os.find('='); p != std::string::npos) os = os.substr(p + 1);
   return std::to_string(std::thread::hardware_concurrency()) + " cores (" + cpu + "), " + mem + " RAM, " + os;
+}
+
+// Names one reproduce run in the records of the stages it does, so that a
+// later rewrite can take each earlier run's span: its start, to the second, and pid.
+std::string invocation_id() {
+  const std::time_t t = std::time(nullptr);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return std::string(b) + " pid " + std::to_string(::getpid());
 }
 
 std::string now_utc() {
@@ -645,7 +656,7 @@ void write_report(const Profile& p, const std::vector<StageResult>& results) {
      << (p.side_by_side ? "; the one-core stages (`--threads 1`) up to " + std::to_string(p.threads) + " side by side" : "")
      << "\n- Seed: each config's `seed` (1 unless the profile overrides it)\n- Wall time of all stages: "
      << tables::fmt(stages_wall_seconds(results) / 60, 1) << " min from the first stage's start to the last one's end ("
-     << tables::fmt(summed / 60, 1) << " min summed over the stages; skipped stages count their first run)\n\n";
+     << tables::fmt(summed / 60, 1) << " min summed over the stages; skipped stages count the span of the run that did them)\n\n";
   md << "## Stages\n\n| Stage | Command | Start (s) | Wall (s) | Peak RSS (MB) | Status | Commit |\n"
         "|---|---|---|---|---|---|---|\n";
   for (const auto& r : results)
@@ -754,6 +765,10 @@ std::string record_problem(const json::Json& y, const Profile& p) {
   if (y.contains("commit") && (!y["commit"].is_string() || !std::regex_match(y["commit"].get<std::string>(), std::regex("[A-Za-z0-9._-]{1,64}"))))
     return "'commit' is not a commit id";
   if (y.contains("config_hash") && !y["config_hash"].is_string()) return "'config_hash' is not a string";
+  if (y.contains("run") != y.contains("started_s")) return "'run' and 'started_s' come together";
+  if (y.contains("run") && !y["run"].is_string()) return "'run' is not a string";
+  if (y.contains("started_s") && (!y["started_s"].is_number() || !(y["started_s"].get<double>() >= 0 && y["started_s"].get<double>() < 1e9)))
+    return "'started_s' is not a number >= 0";
   if (!y.contains("outputs")) return "";  // records written before outputs were kept
   if (!y["outputs"].is_array() || y["outputs"].empty()) return "'outputs' is not a list of paths";
   const std::string inside = (fs::path(p.out) / "").lexically_normal().string();
@@ -794,6 +809,7 @@ bool done_before(const Stage& st, const Profile& p, const std::string& rec, Stag
   r.seconds = y["seconds"].get<double>();
   r.peak_rss_mb = y["peak_rss_mb"].get<double>();
   r.commit = y.contains("commit") ? y["commit"].get<std::string>() : "unknown";
+  if (y.contains("run") && y.contains("started_s")) r.first_run = y["run"].get<std::string>(), r.first_started_s = y["started_s"].get<double>();
   return true;
 }
 
@@ -825,11 +841,21 @@ std::vector<Job> stage_jobs(const std::vector<Stage>& st, const std::vector<size
 }  // namespace
 
 double stages_wall_seconds(const std::vector<StageResult>& results) {
-  double end = 0, skipped = 0;
-  for (const auto& r : results)
-    if (r.started_s < 0) skipped += r.seconds;
-    else end = std::max(end, r.started_s + r.seconds);
-  return end + skipped;
+  double end = 0, alone = 0;
+  std::map<std::string, std::pair<double, double>> earlier;  // run -> (first start, last end)
+  for (const auto& r : results) {
+    if (r.started_s >= 0) {
+      end = std::max(end, r.started_s + r.seconds);
+    } else if (r.first_run.empty() || r.first_started_s < 0) {
+      alone += r.seconds;
+    } else {
+      auto [it, fresh] = earlier.try_emplace(r.first_run, r.first_started_s, r.first_started_s + r.seconds);
+      if (!fresh)
+        it->second = {std::min(it->second.first, r.first_started_s), std::max(it->second.second, r.first_started_s + r.seconds)};
+    }
+  }
+  for (const auto& [run, span] : earlier) alone += span.second - span.first;
+  return end + alone;
 }
 
 std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, bool fresh) {
@@ -867,6 +893,7 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
       runs.push_back(i);
   }
   const auto jobs = stage_jobs(run_stages, runs, p, results);
+  const std::string run_id = invocation_id();
   for (const auto& j : jobs) std::ofstream truncate(j.log);
   JobEvents events;
   events.started = [&](size_t j) {
@@ -885,6 +912,8 @@ std::vector<StageResult> reproduce(const Profile& p, const std::string& binary, 
                                {"seconds", json::number(r.seconds, 3)},
                                {"peak_rss_mb", json::number(r.peak_rss_mb, 1)},
                                {"commit", r.commit},
+                               {"run", run_id},
+                               {"started_s", json::number(r.started_s, 3)},
                                {"config_hash", hex64(file_hash(st.config))},
                                {"outputs", json::Json::array({stage_output(st, p)})}};
     write_file_atomic(p.out + "/stages/" + st.name + ".json", json::text(record));

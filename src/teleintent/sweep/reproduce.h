@@ -74,10 +74,16 @@ struct StageResult {
   int rc = 0;
   double seconds = 0, peak_rss_mb = 0;
   double started_s = -1;  // start, seconds after this run's first stage started; -1 when skipped
+  // A skipped stage: the run that did it (when that run started, UTC) and its
+  // start there; empty / -1 for records written before they were kept.
+  std::string first_run;
+  double first_started_s = -1;
 };
 // The wall time of the stages: from this run's first start to its last end,
-// plus the seconds of the skipped stages (their first run, as if it had run
-// alone). With stages side by side it is less than the sum of their seconds.
+// plus, for the skipped stages, the span of each earlier run that did them
+// (its first such stage's start to its last one's end), and the seconds of
+// those whose record has no start (as if they had run alone). With stages
+// side by side it is less than the sum of their seconds.
 double stages_wall_seconds(const std::vector<StageResult>& results);
 
 // Runs the stages not yet done (all of them with `fresh`), then writes the
