@@ -3,10 +3,12 @@
 #include <malloc.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <thread>
 
 #include "teleintent/core/allocator.h"
 #include "teleintent/core/error.h"
@@ -94,6 +96,24 @@ TEST_CASE("atomic writes replace the file and never leave a partial one", "[core
   for (auto& e : std::filesystem::directory_iterator(t.path)) n += e.is_regular_file();
   CHECK(n == 1);
   CHECK_THROWS_AS(write_file_atomic(t / "missing/dir/x.txt", "x"), IoError);
+  // two threads replacing one file: each write is whole, none fails, no temporary is left
+  const std::string a(1 << 16, 'a'), b(1 << 16, 'b');
+  std::atomic<int> failures{0};
+  auto writer = [&](const std::string& text) {
+    for (int i = 0; i < 100; ++i) try {
+        write_file_atomic(p, text);
+      } catch (const Error&) {
+        ++failures;
+      }
+  };
+  std::thread ta(writer, a), tb(writer, b);
+  ta.join(), tb.join();
+  CHECK(failures == 0);
+  const std::string last = testutil::read_file(p);
+  CHECK((last == a || last == b));
+  n = 0;
+  for (auto& e : std::filesystem::directory_iterator(t.path)) n += e.is_regular_file();
+  CHECK(n == 1);
 }
 
 TEST_CASE("progress lines report count, rate and ETA", "[core]") {

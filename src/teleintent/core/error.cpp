@@ -100,7 +100,7 @@ void write_file_synced(const std::string& path, const std::string& contents, con
 
 void write_file_atomic(const std::string& path, const std::string& contents) {
   check_output_path(path);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const std::string tmp = path + temp_suffix();
   const TempFileGuard guard(tmp);
   write_file_synced(tmp, contents, path);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {

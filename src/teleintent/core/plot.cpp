@@ -45,7 +45,7 @@ void render(const std::string& dir, const std::string& name, const std::string& 
   const std::string output = "set output '" + name + ".png'";
   const size_t at = script.find(output);
   if (at == std::string::npos) throw std::logic_error("plot::render: the script of " + gp + " does not " + output);
-  const std::string tag = ".tmp." + std::to_string(::getpid());
+  const std::string tag = temp_suffix();
   const std::string png_tmp = "." + name + ".png" + tag, run_gp = "." + name + ".gp" + tag;
   const TempFileGuard png_guard((d / png_tmp).string()), gp_guard((d / run_gp).string());
   write_file_atomic(gp, script);

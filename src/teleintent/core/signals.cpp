@@ -7,6 +7,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
+#include <string>
 
 namespace teleintent {
 
@@ -80,6 +81,11 @@ void install_signal_cleanup() {
 void maybe_signal(const char* point) {
   static const char* spec = std::getenv("TELEINTENT_TEST_SIGNAL");
   if (spec && std::strcmp(spec, point) == 0) std::raise(SIGTERM);
+}
+
+std::string temp_suffix() {
+  static std::atomic<unsigned long long> next{0};
+  return ".tmp." + std::to_string(::getpid()) + "." + std::to_string(next++);
 }
 
 }  // namespace teleintent

@@ -26,6 +26,11 @@ class TempFileGuard {
   int slot_ = -1;
 };
 
+// The suffix of an atomic write's temporary name: ".tmp.<pid>.<n>", n counting
+// up in this process, so two writers (threads or processes) of one path never
+// share a temporary.
+std::string temp_suffix();
+
 // Child processes that receive the signal too (at most 64 at once).
 void register_child(pid_t pid);
 void unregister_child(pid_t pid);

@@ -741,7 +741,7 @@ void write_dataset(const std::string& path, const Dataset& ds, const WriteOption
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw IoError(path + ": cannot create its folder " + dir.string() + ": " + ec.message());
-  const std::string tmp = (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
+  const std::string tmp = (dir / ("." + target.filename().string() + temp_suffix())).string();
   const TempFileGuard guard(tmp);
   // The HDF5 C++ objects report a failed close from their destructors on
   // std::cerr (hundreds of lines on a full disk); the failure itself is thrown
