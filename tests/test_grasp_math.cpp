@@ -9,6 +9,8 @@
 
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/dist/mixture.h"
+#include "teleintent/core/table.h"
+#include "teleintent/eval/grasp_eval.h"
 #include "teleintent/models/grasp_models.h"
 #include "teleintent/sim/depth_camera.h"
 #include "teleintent/sim/simulate.h"
@@ -668,4 +670,19 @@ TEST_CASE("the encoder-feature cache is keyed by the checkpoint and the frames, 
   CHECK_FALSE(hit);
   runs::cached_mdn_episodes(ae, eps, hs, &hit);
   CHECK(hit);
+}
+
+TEST_CASE("the palm cosine is 0 for a zero prediction and NaN for a non-finite one, not a plausible 90 degrees", "[grasp_math]") {
+  namespace E = teleintent::eval;
+  const float up[3] = {0.f, 0.f, 1.f};
+  CHECK(E::palm_cosine({0, 0, 2}, up) == Approx(1));
+  CHECK(E::palm_cosine({0, 0, -1}, up) == Approx(-1));
+  CHECK(E::palm_cosine({1, 0, 1}, up) == Approx(std::sqrt(0.5)));
+  CHECK(E::palm_cosine({0, 0, 0}, up) == 0.0);
+  CHECK(std::isnan(E::palm_cosine({std::nan(""), 0, 1}, up)));
+  CHECK(std::isnan(E::palm_cosine({INFINITY, 0, 0}, up)));
+  const float bad[3] = {0.f, NAN, 1.f};
+  CHECK(std::isnan(E::palm_cosine({0, 0, 1}, bad)));
+  // and a NaN mean is written as nan in the tables
+  CHECK(teleintent::tables::fmt(std::nan(""), 4) == "nan");
 }

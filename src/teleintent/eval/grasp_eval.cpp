@@ -37,6 +37,13 @@ namespace teleintent::eval {
 
 using namespace teleintent::tables;
 
+double palm_cosine(const std::array<double, 3>& p, const float truth[3]) {
+  const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+  const double tn = std::sqrt(double(truth[0]) * truth[0] + double(truth[1]) * truth[1] + double(truth[2]) * truth[2]);
+  if (!std::isfinite(pn) || !std::isfinite(tn)) return std::numeric_limits<double>::quiet_NaN();
+  return pn > 0 && tn > 0 ? (p[0] * truth[0] + p[1] * truth[1] + p[2] * truth[2]) / (pn * tn) : 0.0;
+}
+
 namespace {
 
 // A method scored: its keys and labels, and the object segment it predicts
@@ -231,16 +238,6 @@ struct GraspScoring {
   int64_t rows = 0;
 };
 
-// Cosine between a direction and a unit vector `truth`: 0 for a zero
-// vector, NaN for a non-finite one (a diverged network shows as nan in the
-// table, not as a plausible 90 degrees).
-double cosine_to(const std::array<double, 3>& p, const float truth[3]) {
-  const double pn = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
-  const double tn = std::sqrt(double(truth[0]) * truth[0] + double(truth[1]) * truth[1] + double(truth[2]) * truth[2]);
-  if (!std::isfinite(pn) || !std::isfinite(tn)) return std::numeric_limits<double>::quiet_NaN();
-  return pn > 0 && tn > 0 ? (p[0] * truth[0] + p[1] * truth[1] + p[2] * truth[2]) / (pn * tn) : 0.0;
-}
-
 // One episode's per-step segments (mixture mean, top component, ray), palm cosine and mixture.
 void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const data::Episode& e, EpisodeEval& x) {
   x.e = &e;
@@ -273,8 +270,8 @@ void predict_grasp_episode(GraspScoring& s, const runs::MdnEpisode& in, const da
     for (size_t k : s.methods) x.seg[k].push_back(kMethods[k].segment(e, m, masks.data() + t * px, ray[t]));
     // the palm head's frame (data::grasp_palm_label) back to the world
     const auto p = data::grasp_palm_to_world(hs, cam, {pp[3 * t], pp[3 * t + 1], pp[3 * t + 2]});
-    x.cosine.push_back(cosine_to(p, truth_w.data()));
-    x.cosine_current.push_back(cosine_to(data::sensor_dir_to_world(e.hand_palm_normal[t]), truth_w.data()));
+    x.cosine.push_back(palm_cosine(p, truth_w.data()));
+    x.cosine_current.push_back(palm_cosine(data::sensor_dir_to_world(e.hand_palm_normal[t]), truth_w.data()));
     x.palm.push_back(p);
     x.mixture.push_back(m);
   }

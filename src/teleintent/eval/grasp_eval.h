@@ -5,6 +5,7 @@
 // the palm-normal cosine similarity, and the tables (4.4, 4.5, 4.6) and
 // figures (4.3 - 4.7) of the thesis.
 #pragma once
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -85,6 +86,11 @@ struct GraspEvalResult {
   AutoencoderScores ae;
   std::vector<std::string> files;
 };
+
+// Cosine between a predicted palm normal `p` and the true one: 0 for a zero
+// vector, NaN for a non-finite one (a diverged network shows as nan in the
+// table, not as a plausible 90 degrees).
+double palm_cosine(const std::array<double, 3>& p, const float truth[3]);
 
 // Scores and writes every table and figure into `out_dir`.
 GraspEvalResult evaluate_grasp(const GraspEvalRunConfig& cfg, const std::string& out_dir);
