@@ -378,6 +378,37 @@ TEST_CASE("a blended run saved before model.combine (model.residual: true) resum
   CHECK(run_cli("predict --run " + dir + " --input " + q.data).status == 0);
 }
 
+TEST_CASE("a run stopped before its last epoch is named with a warning where it is used; resumed, it is not", "[train_cli]") {
+  Quick q;
+  const auto killed = run_cli(q.lstm_args(q.runs("r")), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
+  REQUIRE(killed.status == 128 + 9);
+  const std::string lstm = testutil::only_run(q.runs("r"), "beta_lstm-");
+  const std::string blend = "train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("r") +
+                            " --set train.epochs=1 --set train.batch_size=256";
+  // blend.lstm_run: latest finds it (it has a best.pt), and says what it is
+  auto r = run_cli(blend);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, Catch::Contains(lstm + ": its training stopped at epoch 1 of 3, before early stopping (interrupted?)") &&
+                        Catch::Contains("`teleintent train --resume " + lstm + "` continues it"));
+  // once, however many times the run is loaded
+  CHECK(r.err.find("its training stopped") == r.err.rfind("its training stopped"));
+  // the resume itself is not warned about, and afterwards nothing is
+  r = run_cli("train -q --resume " + lstm);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, !Catch::Contains("its training stopped"));
+  r = run_cli(blend);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, !Catch::Contains("its training stopped"));
+  // a run ended by early stopping is finished too
+  r = run_cli(q.lstm_args(q.runs("early")) + " --set train.epochs=50 --set train.patience=1 --set train.lr=1");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("early stop"));
+  r = run_cli(blend + " --set runs_dir=" + q.runs("early"));
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.err, !Catch::Contains("its training stopped"));
+}
+
 TEST_CASE("a NaN loss stops the run naming epoch and step and keeps the last good checkpoint", "[train_cli]") {
   Quick q;
   const std::string runs = q.runs("nan");

@@ -384,6 +384,8 @@ int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, 
   });
   if (check_only) return 0;
   if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
+  // the console before the run folder's log: the inputs are loaded (and warned about) first
+  logging::init(is_main() ? cfg.common.log_level : "warn");
   return train(cfg, o.resume, o.quiet);
 }
 
@@ -420,6 +422,7 @@ int run_train(const TrainOptions& o) {
     if (!holds_checkpoint(o.resume) && (fs::exists(o.resume + "/best.pt") || fs::exists(o.resume + "/scores.json")))
       throw ConfigError("--resume " + o.resume + ": holds best.pt or scores.json but no last.pt (or last.prev.pt) to "
                         "continue from; resuming would train over them");
+    runs::skip_unfinished_warning(o.resume);  // unfinished is why it is resumed
     root = config::load_file(o.resume + "/config.yaml");
     if (!root.IsMap() || root.size() == 0)
       throw ConfigError(o.resume + "/config.yaml: expected the run's saved config (a mapping), got an empty or scalar document");

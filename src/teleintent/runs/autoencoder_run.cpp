@@ -173,6 +173,7 @@ AutoencoderRun load_autoencoder_run(const std::string& run_dir) {
   // writing the cache, so a best.pt replaced later (a run still training) is
   // refused instead of filing old latents under a new key.
   run.checkpoint_hash = file_hash(run.checkpoint);
+  warn_unfinished(run_dir, run.info, run.cfg.train.epochs, run.cfg.train.patience);
   return run;
 }
 

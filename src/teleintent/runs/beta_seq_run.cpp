@@ -78,6 +78,7 @@ BetaSeqRun load_beta_seq_run(const std::string& run_dir) {
     load_module_checked(*run.model, model);
   });
   run.model->eval();
+  warn_unfinished(run_dir, run.info, run.cfg.train.epochs, run.cfg.train.patience);
   return run;
 }
 

@@ -82,6 +82,7 @@ BlendedRun load_blended_run(const std::string& run_dir) {
     load_module_checked(*run.model, model);
   });
   run.model->eval();
+  warn_unfinished(run_dir, run.info, run.cfg.train.epochs, run.cfg.train.patience);
   return run;
 }
 

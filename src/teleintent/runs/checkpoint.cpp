@@ -373,13 +373,46 @@ CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar) {
   return info;
 }
 
-int64_t epochs_completed(const std::string& run_dir, int64_t fallback) {
-  int64_t e = fallback;
+TrainState last_train_state(const std::string& run_dir, const TrainState& fallback) {
+  TrainState s = fallback;
   try {
-    load_checkpoint(run_dir + "/last.pt", [&](torch::serialize::InputArchive& ar) { e = read_checkpoint_info(ar).state.epoch; });
+    load_checkpoint(run_dir + "/last.pt", [&](torch::serialize::InputArchive& ar) { s = read_checkpoint_info(ar).state; });
   } catch (const Error&) {
   }
-  return e;
+  return s;
+}
+
+std::string unfinished_training(const CheckpointInfo& info, int64_t epochs, int64_t patience) {
+  if (info.epochs_run >= epochs || info.last_since_best >= patience) return "";
+  return "its training stopped at epoch " + std::to_string(info.epochs_run) + " of " + std::to_string(epochs) +
+         ", before early stopping (interrupted?); best.pt is the best of those epochs (epoch " +
+         std::to_string(info.state.best_epoch) + ")";
+}
+
+namespace {
+std::mutex g_unfinished_mutex;
+std::set<std::string> g_unfinished_seen;
+// One name per folder however it is written (relative, trailing slash).
+std::string folder_key(const std::string& dir) {
+  std::error_code ec;
+  const auto p = fs::weakly_canonical(dir, ec);
+  return ec ? dir : p.string();
+}
+}  // namespace
+
+void skip_unfinished_warning(const std::string& run_dir) {
+  std::lock_guard<std::mutex> lock(g_unfinished_mutex);
+  g_unfinished_seen.insert(folder_key(run_dir));
+}
+
+void warn_unfinished(const std::string& run_dir, const CheckpointInfo& info, int64_t epochs, int64_t patience) {
+  const std::string why = unfinished_training(info, epochs, patience);
+  if (why.empty()) return;
+  {
+    std::lock_guard<std::mutex> lock(g_unfinished_mutex);
+    if (!g_unfinished_seen.insert(folder_key(run_dir)).second) return;
+  }
+  spdlog::warn("{}: {}; `teleintent train --resume {}` continues it", run_dir, why, run_dir);
 }
 
 std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, CheckpointInfo& info,
@@ -401,7 +434,8 @@ std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, Chec
       throw DataError(used + ": written by another config (hash " + info.config_hash + ") than " + run_config +
                       " (hash " + h + "): a checkpoint copied from another run?");
   }
-  info.epochs_run = epochs_completed(run_dir, info.state.epoch);
+  const TrainState last = last_train_state(run_dir, info.state);
+  info.epochs_run = last.epoch, info.last_since_best = last.since_best;
   return used;
 }
 

@@ -85,6 +85,7 @@ struct CheckpointInfo {
   std::string checksum;  // the payload checksum (empty in checkpoints from before it): the weights' identity
   TrainState state;
   int64_t epochs_run = 0;  // from RUN/last.pt when present (the best checkpoint's epoch otherwise)
+  int64_t last_since_best = 0;  // the same checkpoint's epochs without improvement
 };
 CheckpointInfo read_checkpoint_info(torch::serialize::InputArchive& ar);
 // Loads RUN/best.pt (falling back to best.prev.pt), checks that it holds a
@@ -99,8 +100,18 @@ std::string load_run_checkpoint(const std::string& run_dir, ModelTask task, Chec
 // predictions on other rates are not those it was scored on.
 void warn_other_rate(const std::string& run_dir, double trained_hz, const std::string& data, double data_hz);
 
-// Epochs completed by the run in `run_dir` (its last checkpoint), or `fallback`.
-int64_t epochs_completed(const std::string& run_dir, int64_t fallback);
+// The state of the run's last checkpoint (RUN/last.pt), or `fallback`.
+TrainState last_train_state(const std::string& run_dir, const TrainState& fallback);
+
+// Why a loaded run's training has not finished, "" when it has: neither its
+// train.epochs (`epochs`) nor early stopping (`patience`) ended it, e.g. a
+// run stopped by a signal. Its best.pt is the best of the epochs it ran.
+std::string unfinished_training(const CheckpointInfo& info, int64_t epochs, int64_t patience);
+// Logs unfinished_training as a warning naming the folder and `train --resume`,
+// once per run folder in a process; a folder given to skip_unfinished_warning
+// (the run `train --resume` continues) is not warned about.
+void warn_unfinished(const std::string& run_dir, const CheckpointInfo& info, int64_t epochs, int64_t patience);
+void skip_unfinished_warning(const std::string& run_dir);
 
 // Test hook (TELEINTENT_TEST_KILL=<point>:<n>): SIGKILLs the process at
 // `point` when the counter equals n. Points: step, before_rename, after_rename.

@@ -251,6 +251,7 @@ MdnRun load_mdn_run(const std::string& run_dir) {
     load_module_checked(*run.model, model);
   });
   run.model->eval();
+  warn_unfinished(run_dir, run.info, run.cfg.train.epochs, run.cfg.train.patience);
   return run;
 }
 
