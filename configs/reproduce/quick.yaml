@@ -17,7 +17,7 @@ shortened:
   - "LSTM-MDN: at most 8 epochs (thesis: 45)."
   - "Table 4.1 sweep and the recipe ablation: 2 epochs per point."
   - "Operator transfer: no leave-one-style-out rows (the paper profile has all seven)."
-  - "Operator zoo: 350 episodes per file instead of 700 (the shipped models train on it)."
+  - "Operator zoo: 350 episodes per file instead of 1400 (the shipped models train on it)."
   - "Assistance in closed loop: 140 scenes (about 20 per style) instead of 700."
 transfer_styles: []
 stages:

@@ -1,6 +1,6 @@
 # Operator zoo (docs/simulator.md, Operator styles): the default scene and
 # sensor with every episode's operator drawn from the seven styles (default,
-# cautious, fast, curved, tremor, delayed, drift), about 100 episodes each.
+# cautious, fast, curved, tremor, delayed, drift), about 200 episodes each.
 # Each episode records its style (attribute operator_style), so `eval` on this
 # file reports a row per style.
 #   teleintent simulate --config configs/sim/pick_place_zoo.yaml
@@ -13,7 +13,10 @@ threads: 2
 out: data/pick_place_zoo.h5
 sim:
   scenario: pick_place
-  episodes: 700
+  # 1400, not 700: trained on twice the episodes, the shipped models beat
+  # the baseline by 0.4-1.7 points more on each of four independent files,
+  # two of them fresh, at each of three seeds (docs/transfer.md, "Twice the zoo").
+  episodes: 1400
   rate_hz: 60
   scene:
     # No obstacle is placed on the straight path to the target (the default
