@@ -60,10 +60,10 @@ std::string model_kind(const YAML::Node& root) {
   return runs::BetaSeqModelConfig{}.kind;  // the default config is a Beta-LSTM
 }
 
-// Creates the run folder (fresh runs) or reuses it (--resume), and starts logging.
+// Creates the run folder (fresh runs) or reuses it (--resume), and adds its log
+// file to the console logging that with_config started. Ranks other than 0 use
+// the folder rank 0 made.
 std::string open_run(const RunCommon& c, const std::string& yaml, const std::string& resume) {
-  // Ranks other than 0 only warn, and use the folder rank 0 made.
-  logging::init(is_main() ? c.log_level : "warn");
   ThreadSettings threads = c.compute_settings();
   if (const char* pin = std::getenv("TELEINTENT_RANK_THREADS")) threads.intra_op = threads.blas = std::max(1, std::atoi(pin));
   apply_thread_settings(threads);
@@ -384,7 +384,8 @@ int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, 
   });
   if (check_only) return 0;
   if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
-  // the console before the run folder's log: the inputs are loaded (and warned about) first
+  // Console logging before the run folder's log file (open_run): the inputs are
+  // loaded (and warned about) first. Ranks other than 0 only warn.
   logging::init(is_main() ? cfg.common.log_level : "warn");
   return train(cfg, o.resume, o.quiet);
 }

@@ -145,21 +145,19 @@ std::string machine() {
   return std::to_string(std::thread::hardware_concurrency()) + " cores (" + cpu + "), " + mem + " RAM, " + os;
 }
 
-// Names one reproduce run in the records of the stages it does, so that a
-// later rewrite can take each earlier run's span: its start, to the second, and pid.
-std::string invocation_id() {
+// The current UTC time in strftime's `format`.
+std::string utc_time(const char* format) {
   const std::time_t t = std::time(nullptr);
   char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-  return std::string(b) + " pid " + std::to_string(::getpid());
-}
-
-std::string now_utc() {
-  const std::time_t t = std::time(nullptr);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&t));
+  std::strftime(b, sizeof b, format, std::gmtime(&t));
   return b;
 }
+
+// Names one reproduce run in the records of the stages it does, so that a
+// later rewrite can take each earlier run's span: its start, to the second, and pid.
+std::string invocation_id() { return utc_time("%Y-%m-%dT%H:%M:%SZ") + " pid " + std::to_string(::getpid()); }
+
+std::string now_utc() { return utc_time("%Y-%m-%d %H:%M UTC"); }
 
 // A stage's output copied into the report; one error naming it when it is
 // gone (removed after its stage finished), not a raw filesystem message.
