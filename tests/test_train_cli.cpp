@@ -1,7 +1,10 @@
 // End to end through the CLI: simulate -> train LSTM -> train blended -> eval
 // on a quick configuration; kill-and-resume at three points; the NaN guard.
 #include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <torch/torch.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <map>
@@ -393,6 +396,23 @@ TEST_CASE("a run stopped before its last epoch is named with a warning where it 
                         Catch::Contains("`teleintent train --resume " + lstm + "` continues it"));
   // once, however many times the run is loaded
   CHECK(r.err.find("its training stopped") == r.err.rfind("its training stopped"));
+  // and in the blended run's log, though it was said before that run's folder existed
+  const std::string blended = testutil::only_run(q.runs("r"), "blended_mlp-");
+  const auto log = testutil::read_file(blended + "/log.txt");
+  CHECK_THAT(log, Catch::Contains("[warning] " + lstm + ": its training stopped at epoch 1 of 3") &&
+                      Catch::Contains("run folder " + blended));
+  CHECK(log.find("its training stopped") < log.find("run folder " + blended));
+  {  // a folder that another process trains in (here: this one holds its lock) is refused, untouched
+    const int fd = ::open((lstm + "/config.yaml").c_str(), O_RDONLY);
+    REQUIRE(fd >= 0);
+    REQUIRE(::flock(fd, LOCK_EX | LOCK_NB) == 0);
+    const auto command_before = testutil::read_file(lstm + "/command.txt");
+    const auto busy = run_cli("train -q --resume " + lstm);
+    ::close(fd);
+    CHECK(busy.status != 0);
+    CHECK_THAT(busy.err, Catch::Contains(lstm + ": another teleintent process is training in this run folder"));
+    CHECK(testutil::read_file(lstm + "/command.txt") == command_before);
+  }
   // the resume itself is not warned about, and afterwards nothing is
   r = run_cli("train -q --resume " + lstm);
   REQUIRE(r.status == 0);

@@ -87,8 +87,10 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
   } else if (dir.empty()) {
     dir = create_run_dir(c.runs_dir, c.name, yaml, argv_copy()).dir;
   } else {
+    lock_run_folder(dir);  // before it writes anything: a run still training is refused
     write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + shell_join(argv_copy()) + "\n");
   }
+  if (resume.empty()) lock_run_folder(dir);
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
   spdlog::info("compute threads: torch intra-op {}, OpenBLAS {}", torch_threads(), blas_threads());
@@ -385,8 +387,10 @@ int with_config(const YAML::Node& root, const TrainOptions& o, bool check_only, 
   if (check_only) return 0;
   if (o.common.print_config) return std::fputs(config::to_yaml(cfg).c_str(), stdout), 0;
   // Console logging before the run folder's log file (open_run): the inputs are
-  // loaded (and warned about) first. Ranks other than 0 only warn.
-  logging::init(is_main() ? cfg.common.log_level : "warn");
+  // loaded (and warned about) first; the log file gets those lines too. Ranks
+  // other than 0 print only errors: they load the same inputs, so rank 0's
+  // warnings are theirs.
+  logging::init(is_main() ? cfg.common.log_level : "error");
   return train(cfg, o.resume, o.quiet);
 }
 

@@ -1,8 +1,14 @@
 #include "teleintent/core/run_dir.h"
 
+#include <fcntl.h>
+#include <spdlog/spdlog.h>
+#include <sys/file.h>
+#include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -112,6 +118,20 @@ std::string shell_join(const std::vector<std::string>& argv) {
     cmd += (cmd.empty() ? "" : " ") + (plain ? a : "'" + a + "'");
   }
   return cmd;
+}
+
+void lock_run_folder(const std::string& dir) {
+  const std::string file = dir + "/config.yaml";
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(file + ": cannot open to lock the run folder: " + std::strerror(errno));
+  if (::flock(fd, LOCK_EX | LOCK_NB) == 0) return;  // kept open (and locked) until the process ends
+  const int err = errno;
+  ::close(fd);
+  if (err == EWOULDBLOCK)
+    throw ConfigError(dir + ": another teleintent process is training in this run folder (its config.yaml is locked); "
+                      "wait for it to end, or stop it, before resuming");
+  spdlog::debug("{}: no lock on the run folder ({}); a second process training in it is not refused", dir,
+                std::strerror(err));
 }
 
 void write_provenance(const std::string& dir, const std::string& resolved_config_yaml, const std::vector<std::string>& argv) {

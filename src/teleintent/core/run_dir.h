@@ -36,6 +36,13 @@ std::string first_missing_folder(const std::string& dir);
 bool holds_checkpoint(const std::string& dir);
 void discard_unfinished_run_dirs();
 
+// Marks `dir` (a run folder with its config.yaml) as trained by this process
+// until it exits: an exclusive flock(2) on config.yaml, released by the kernel
+// however the process ends (SIGKILL too). A second process (a `train --resume`
+// of a run still training) gets a ConfigError naming the folder. On a file
+// system without locks it only logs a debug line.
+void lock_run_folder(const std::string& dir);
+
 // Writes config.yaml, command.txt and git_commit.txt into an existing folder.
 void write_provenance(const std::string& dir, const std::string& resolved_config_yaml, const std::vector<std::string>& argv);
 // The command line, shell-quoted where needed.
