@@ -4,8 +4,9 @@
 #   teleintent reproduce --profile paper
 name: paper
 description: >-
-  Paper profile: the thesis-sized datasets (467 pick-and-place episodes, 480
-  grasp episodes of 100x100 depth frames) and the thesis's architectures
+  Paper profile: the thesis-sized pick-and-place dataset (467 episodes), the
+  shipped grasp dataset (960 episodes of 100x100 depth frames, twice the
+  thesis's 480) and the thesis's architectures
   (Beta-LSTM 100-50-20, blended MLP, CNN-BiLSTM autoencoder at the lean widths
   of docs/models.md, LSTM-MDN with 5 components), every training shortened to
   what this 2-core CPU finishes in about half an hour.

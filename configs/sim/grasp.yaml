@@ -1,11 +1,13 @@
-# Default simulated grasp dataset (scenario B): 60 scene settings x 4 objects
-# x 2 grasp types = 480 episodes (thesis §4: 467 effective, 75 485 samples)
-# with 100x100 depth frames. Full resolved config:
+# Default simulated grasp dataset (scenario B): 120 scene settings x 4 objects
+# x 2 grasp types = 960 episodes with 100x100 depth frames, twice the
+# thesis's 480 (§4: 467 effective, 75 485 samples; `--set sim.scenes=60`).
+# Full resolved config:
 #   teleintent simulate --config configs/sim/grasp.yaml --print-config
-# Two choices beyond BRIEF §3, so that the grasp network does not learn one
+# Three choices beyond BRIEF §3, so that the grasp network does not learn one
 # view of one table (docs/transfer.md, docs/simulator.md "Depth camera"):
-# objects over a wider area and range of sizes, and a camera pose drawn per
-# scene around the fixed one. BRIEF's one fixed pose:
+# objects over a wider area and range of sizes, a camera pose drawn per
+# scene around the fixed one, and twice the scenes (docs/transfer.md, "Twice
+# the grasp scenes"). BRIEF's one fixed pose:
 #   --set sim.camera.orbit_azimuth_deg=0 --set sim.camera.orbit_elevation_deg=0
 #   --set sim.camera.orbit_distance=0 --set sim.camera.look_at_jitter=0
 name: grasp
@@ -14,7 +16,7 @@ threads: 2
 out: data/grasp.h5
 sim:
   scenario: grasp
-  scenes: 60
+  scenes: 120                   # the thesis: 60
   rate_hz: 60
   scene:
     num_objects: 4
@@ -28,5 +30,5 @@ sim:
     orbit_distance: 0.15        # 1.04 m, x U(0.85, 1.15)
     look_at_jitter: 0.03        # m, in x and y
   splits:
-    test_scenes: 5    # 5 x 8 = 40 test episodes, 5 per (object, grasp type)
+    test_scenes: 5    # 5 x 8 = 40 test episodes, 5 per (object, grasp type), as the thesis's
     val_scenes: 8
