@@ -86,11 +86,10 @@ std::string open_run(const RunCommon& c, const std::string& yaml, const std::str
     write_provenance(dir, yaml, argv_copy());
   } else if (dir.empty()) {
     dir = create_run_dir(c.runs_dir, c.name, yaml, argv_copy()).dir;
-  } else {
-    lock_run_folder(dir);  // before it writes anything: a run still training is refused
-    write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + shell_join(argv_copy()) + "\n");
   }
-  if (resume.empty()) lock_run_folder(dir);
+  lock_run_folder(dir);  // a resumed run still training elsewhere is refused before anything is written
+  if (!resume.empty())
+    write_file_atomic(dir + "/command.txt", read_text(dir + "/command.txt") + shell_join(argv_copy()) + "\n");
   logging::add_file(dir + "/log.txt");
   spdlog::info("run folder {}", dir);
   spdlog::info("compute threads: torch intra-op {}, OpenBLAS {}", torch_threads(), blas_threads());
