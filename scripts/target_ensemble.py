@@ -16,7 +16,8 @@ against the baseline in points. No bootstrap: it answers whether an ensemble
 moves the mean at all, not how sure that is. It counts `eval`'s reach with
 the raw grab, so its single-model figures can differ from `eval`'s by about
 0.1 point. Refuses, with one line and exit 1, a missing binary, a failed
-replay, or a file without episodes. Needs numpy and h5py (scripts/setup.sh
+replay, or a file without episodes. The binary is build/teleintent, or
+$TELEINTENT_BIN where set. Needs numpy and h5py (scripts/setup.sh
 --bench).
 """
 import glob
@@ -26,7 +27,7 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "build", "teleintent")
+BIN = os.environ.get("TELEINTENT_BIN") or os.path.join(ROOT, "build", "teleintent")  # the tests name theirs
 
 
 def fail(msg):

@@ -458,6 +458,50 @@ TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
   CHECK_THAT(r.err, Catch::Contains("of samples replayed in"));
 }
 
+// The number after `label` on the first line of `text` that starts with it (NaN when none).
+static double figure_after(const std::string& text, const std::string& label) {
+  for (size_t at = text.find(label); at != std::string::npos; at = text.find(label, at + 1))
+    if (at == 0 || text[at - 1] == '\n') return std::stod(text.substr(text.find_first_of("0123456789", at + label.size())));
+  return std::nan("");
+}
+
+TEST_CASE("scripts/target_ensemble.py: one pair twice is its own ensemble, and scores what eval scores", "[runtime]") {
+  if (testutil::run_program("/usr/bin/python3 -c 'import h5py, numpy'").status != 0) {
+    WARN("not checked: /usr/bin/python3 lacks h5py or numpy (scripts/setup.sh --bench installs them)");
+    return;
+  }
+  const auto& tr = trained(7);
+  const std::string runs = fs::path(tr.blended).parent_path().string();
+  const std::string bin = "TELEINTENT_BIN='" + std::string(TELEINTENT_CLI) + "' ";
+  auto r = testutil::run_program(bin + "/usr/bin/python3 scripts/target_ensemble.py '" + tr.file + "' '" + runs + "' '" + runs + "'");
+  INFO(r.out << r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("60 episodes, 2 members"));
+  const std::string member = fs::path(runs).filename().string();
+  const double lstm = figure_after(r.out, "  lstm " + member), blended = figure_after(r.out, "  blended " + member);
+  CHECK(figure_after(r.out, "  lstm ensemble, mean") == lstm);
+  CHECK(figure_after(r.out, "  lstm ensemble, geometric") == lstm);
+  CHECK(figure_after(r.out, "  blended ensemble, mean") == blended);
+  CHECK(figure_after(r.out, "  blended ensemble, geometric") == blended);
+  // the same models scored by eval over the same episodes (its reach and replay may differ by a sample)
+  testutil::TempDir t;
+  const auto ev = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + (t / "runs") + " --set eval.file=" +
+                          tr.file + " --set eval.split=all --set eval.plots=false --set eval.blended_run=" + tr.blended +
+                          " --set eval.lstm_run=" + testutil::only_run(runs, "beta_lstm-"));
+  INFO(ev.out << ev.err);
+  REQUIRE(ev.status == 0);
+  CHECK(figure_after(r.out, "  baseline") == Approx(figure_after(ev.out, "Baseline method  correct")).margin(0.5));
+  CHECK(lstm == Approx(figure_after(ev.out, "LSTM model       correct")).margin(0.5));
+  CHECK(blended == Approx(figure_after(ev.out, "Blended model    correct")).margin(0.5));
+  // refusals: one line, exit 1
+  r = testutil::run_program(bin + "/usr/bin/python3 scripts/target_ensemble.py '" + tr.file + "' '" + std::string(t / "runs") + "'");
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("no blended_mlp-* run"));
+  r = testutil::run_program(bin + "/usr/bin/python3 scripts/target_ensemble.py '" + (t / "none.h5") + "' '" + runs + "'");
+  CHECK(r.status == 1);
+  CHECK_THAT(r.err, Catch::Contains("none.h5: not a readable pick_place file"));
+}
+
 #include "teleintent/baselines/grasp_ray.h"
 #include "teleintent/runtime/grasp_predictor.h"
 #include "teleintent/train/mdn_task.h"
