@@ -91,9 +91,12 @@ def main():
             fail(f"{d}: predict replayed {len(p)} episodes of {len(info)}")
     tiny = 1e-12  # log of a probability the fused path rounds to 0
     rows = {"baseline": rate(info, {e: pairs[0][e][2] for e in info})}
-    for d, p in zip(dirs, pairs):
-        rows[f"lstm {os.path.basename(os.path.normpath(d))}"] = rate(info, {e: p[e][0] for e in info})
-        rows[f"blended {os.path.basename(os.path.normpath(d))}"] = rate(info, {e: p[e][1] for e in info})
+    for k, (d, p) in enumerate(zip(dirs, pairs)):
+        label = os.path.basename(os.path.normpath(d))
+        if f"lstm {label}" in rows:  # two folders of one name: each keeps its own line
+            label += f" #{k + 1}"
+        rows[f"lstm {label}"] = rate(info, {e: p[e][0] for e in info})
+        rows[f"blended {label}"] = rate(info, {e: p[e][1] for e in info})
     for i, what in ((0, "lstm"), (1, "blended")):
         rows[f"{what} ensemble, mean"] = rate(info, {e: np.mean([p[e][i] for p in pairs], 0) for e in info})
         rows[f"{what} ensemble, geometric"] = rate(

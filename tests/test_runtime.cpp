@@ -461,7 +461,10 @@ TEST_CASE("predict --realtime replays at the recorded rate", "[runtime]") {
 // The number after `label` on the first line of `text` that starts with it (NaN when none).
 static double figure_after(const std::string& text, const std::string& label) {
   for (size_t at = text.find(label); at != std::string::npos; at = text.find(label, at + 1))
-    if (at == 0 || text[at - 1] == '\n') return std::stod(text.substr(text.find_first_of("0123456789", at + label.size())));
+    if (at == 0 || text[at - 1] == '\n') {
+      const size_t digit = text.find_first_of("0123456789", at + label.size());
+      return digit == std::string::npos ? std::nan("") : std::stod(text.substr(digit));
+    }
   return std::nan("");
 }
 
