@@ -8,15 +8,29 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "teleintent/core/error.h"
 
 namespace teleintent::fuzz {
 
-// A file of this process (one per target and pid) holding `data`.
+// Removes the input file when the process ends (a replay or fuzz run left
+// one file per target and pid behind before).
+struct RemoveAtExit {
+  std::string path;
+  ~RemoveAtExit() {
+    if (!path.empty()) std::remove(path.c_str());
+  }
+};
+
+// A file of this process (one per target and pid, under $TMPDIR or /tmp)
+// holding `data`; it is removed at exit.
 inline std::string as_file(const uint8_t* data, size_t size, const char* ext) {
-  const std::string path = "/tmp/teleintent-fuzz-" + std::to_string(::getpid()) + ext;
+  static RemoveAtExit cleanup;
+  const char* dir = std::getenv("TMPDIR");
+  const std::string path = std::string(dir && *dir ? dir : "/tmp") + "/teleintent-fuzz-" + std::to_string(::getpid()) + ext;
+  cleanup.path = path;
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) std::abort();
   if (size && std::fwrite(data, 1, size, f) != size) std::abort();
