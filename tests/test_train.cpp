@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "teleintent/core/config.h"
+#include "teleintent/data/mirror.h"
 #include "teleintent/sim/simulate.h"
 #include "teleintent/models/beta_gru.h"
 #include "teleintent/models/beta_lstm.h"
@@ -109,6 +110,88 @@ TEST_CASE("line-frame features are the same for a rotated, shifted and scaled sc
   noline.scene.has_line = false;
   std::vector<float> r;
   CHECK_THROWS_WITH(data::extract_features(noline, f, r), Catch::Contains("object line"));
+}
+
+TEST_CASE("an episode's mirror image flips x and every across-the-line feature, and nothing else", "[train]") {
+  const auto& ep = small().episodes[5];
+  const data::Episode m = data::mirror_x(ep);
+  CHECK(m.name == ep.name + "~mirror");
+  CHECK(m.target == ep.target);
+  CHECK(m.scene.objects[1].x == -ep.scene.objects[1].x);
+  CHECK(m.scene.objects[1].y == ep.scene.objects[1].y);
+  CHECK(m.scene.goal[0] == -ep.scene.goal[0]);
+  CHECK(m.hand_yaw[30] == -ep.hand_yaw[30]);
+  // sensor-frame hand velocity: x negated; the line frame: u and distances kept, v negated
+  data::FeatureSpec f;
+  f.names = {"grab", "hand_velocity", "effector_line", "effector_velocity_line", "objects_line"};
+  const int K = static_cast<int>(ep.scene.objects.size());
+  const int F = f.dim(K);
+  REQUIRE(F == 1 + 3 + 2 + 2 + 3 * K);
+  std::vector<float> a, b;
+  data::extract_features(ep, f, a);
+  data::extract_features(m, f, b);
+  REQUIRE(a.size() == b.size());
+  std::vector<int> sign(F, 1);
+  sign[1] = -1;                                // hand_velocity x
+  sign[5] = -1;                                // effector_line v
+  sign[7] = -1;                                // effector_velocity_line dv
+  for (int k = 0; k < K; ++k) sign[8 + 3 * k + 1] = -1;  // objects_line v_k - v
+  const size_t T = a.size() / F;
+  int flipped = 0;
+  for (size_t t = 0; t < T; ++t)
+    for (int j = 0; j < F; ++j) {
+      INFO("t " << t << " column " << f.columns(K)[j]);
+      CHECK(b[t * F + j] == Approx(sign[j] * a[t * F + j]).margin(1e-4));
+      flipped += sign[j] < 0 && std::abs(a[t * F + j]) > 1e-3;
+    }
+  CHECK(flipped > 0);  // the flipped columns are not all zero
+  // mirrored twice is the episode again
+  const data::Episode mm = data::mirror_x(m);
+  CHECK(mm.effector_position[40] == ep.effector_position[40]);
+  CHECK(mm.scene.line[1] == ep.scene.line[1]);
+  // with the mirror images the normaliser's across-the-line means are 0
+  auto eps = runs::pick(small(), small().splits.train);
+  const size_t n = eps.size();
+  std::vector<data::Episode> storage;
+  runs::add_mirror_images(eps, storage);
+  REQUIRE(eps.size() == 2 * n);
+  CHECK(eps[n]->name == eps[0]->name + "~mirror");
+  const auto norm = runs::fit_normalizer(eps, f);
+  for (int j = 0; j < F; ++j)
+    if (sign[j] < 0) CHECK(norm.mean[j] == Approx(0).margin(1e-5));
+  // grasp episodes (images) are not mirrored
+  data::Episode g = ep;
+  g.grasp.depth.assign(4, 1);
+  CHECK_THROWS_WITH(data::mirror_x(g), Catch::Contains("pick_place"));
+}
+
+TEST_CASE("model.input_noise perturbs the training batches only", "[train]") {
+  const auto tr = runs::pick(small(), small().splits.train);
+  runs::BetaSeqRunConfig cfg;
+  cfg.data.lookback = 3;
+  cfg.model.hidden = 8, cfg.model.dense1 = 8, cfg.model.dense2 = 4, cfg.model.dropout = 0.0;
+  cfg.model.loss = "cell";
+  const auto norm = runs::fit_normalizer(tr, cfg.data.features);
+  const auto prep = runs::prepare_episodes(tr, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
+  torch::manual_seed(3);
+  auto model = runs::find_model_kind("beta_lstm", "test").build_sequence(cfg.model, norm.dim());
+  auto noisy_cfg = cfg;
+  noisy_cfg.model.input_noise = 0.5;
+  train::BetaSeqTask plain(cfg, model, prep, prep, norm, {}, 3), noisy(noisy_cfg, model, prep, prep, norm, {}, 3);
+  const auto windows = runs::make_windows(prep, "all");
+  std::vector<int64_t> index(64);
+  for (int64_t i = 0; i < 64; ++i) index[size_t(i)] = i * 7;
+  const auto b = runs::make_window_batch(prep, windows, index.data(), 64, 3);
+  model->eval();  // validation: no noise
+  const double clean = plain.batch_loss(b).item<double>();
+  CHECK(noisy.batch_loss(b).item<double>() == clean);
+  CHECK(noisy.validation_total().sum == plain.validation_total().sum);
+  model->train();  // training (no dropout here): only the noise changes the loss, a fresh draw each batch
+  CHECK(plain.batch_loss(b).item<double>() == clean);
+  const double n1 = noisy.batch_loss(b).item<double>(), n2 = noisy.batch_loss(b).item<double>();
+  CHECK(n1 != clean);
+  CHECK(n1 != n2);
+  CHECK(std::isfinite(n1));
 }
 
 TEST_CASE("normalisation is fitted on the given episodes only", "[train]") {

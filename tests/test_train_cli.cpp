@@ -267,6 +267,36 @@ TEST_CASE("a stateful (lookback 0) LSTM trains on whole prefixes and evaluates",
   CHECK(r.status == 0);
 }
 
+TEST_CASE("data.mirror trains the LSTM on twice the windows, the mirror images added", "[train_cli]") {
+  Quick q;
+  // the rows column of metrics.csv: the training windows of epoch 1
+  auto rows = [&](const std::string& runs) {
+    const std::string csv = testutil::read_file(testutil::only_run(runs, "beta_lstm-") + "/metrics.csv");
+    const auto line = csv.substr(csv.find('\n') + 1);
+    return std::stoll(line.substr(line.rfind(',') + 1));
+  };
+  const std::string plain = q.runs("plain"), mirrored = q.runs("mirrored");
+  auto r = run_cli(q.lstm_args(plain) + " --set train.epochs=1");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  r = run_cli(q.lstm_args(mirrored) + " --set train.epochs=1 --set data.mirror=true");
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(testutil::read_file(testutil::only_run(mirrored, "beta_lstm-") + "/log.txt"),
+             Catch::Contains("(+ their mirror images)"));
+  CHECK(rows(mirrored) == 2 * rows(plain));
+  CHECK(rows(plain) > 0);
+  // the blended model and eval read a mirrored LSTM run like any other
+  REQUIRE(run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + mirrored + " --set train.epochs=1").status == 0);
+  r = run_cli("eval --config configs/eval/pick_place.yaml --set runs_dir=" + mirrored + " --set eval.bootstrap=200 --set eval.plots=false");
+  INFO(r.err);
+  CHECK(r.status == 0);
+  // a value that is not a boolean is refused, naming the key
+  r = run_cli(q.lstm_args(q.runs("bad")) + " --set data.mirror=sometimes");
+  CHECK(r.status != 0);
+  CHECK_THAT(r.err, Catch::Contains("data.mirror"));
+}
+
 TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes to the same weights", "[train_cli]") {
   Quick q;
   REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);

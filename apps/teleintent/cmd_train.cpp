@@ -137,13 +137,16 @@ void report(const train::TrainSummary& s, const std::string& dir) {
 // Trains one sequence model (model.kind) on `train_names` (early stopping on `val_names`) in `dir`.
 train::TrainSummary fit_lstm(const runs::BetaSeqRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
                              const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
-  const auto train_eps = runs::pick(ds, splits.lstm_train);
+  auto train_eps = runs::pick(ds, splits.lstm_train);
+  std::vector<data::Episode> mirrored;
+  if (cfg.data.mirror) runs::add_mirror_images(train_eps, mirrored);
   const auto norm = runs::fit_normalizer(train_eps, cfg.data.features, cfg.data.normalize);
   auto tr = runs::prepare_episodes(train_eps, cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   auto va = runs::prepare_episodes(runs::pick(ds, splits.val), cfg.data.features, norm, cfg.data.C, cfg.data.k_max);
   const int K = static_cast<int>(ds.episodes[0].scene.objects.size());
-  spdlog::info("{} on {}: {} train / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
-               cfg.model.kind, cfg.data.file, splits.lstm_train.size(), splits.blend.size(), splits.val.size(), norm.dim(),
+  spdlog::info("{} on {}: {} train{} / {} blend / {} val episodes, {} features, lookback {}, loss {} -> {}",
+               cfg.model.kind, cfg.data.file, splits.lstm_train.size(), cfg.data.mirror ? " (+ their mirror images)" : "",
+               splits.blend.size(), splits.val.size(), norm.dim(),
                cfg.data.lookback, cfg.model.loss, dir);
   torch::manual_seed(static_cast<uint64_t>(cfg.common.seed));
   const auto& kind = runs::find_model_kind(cfg.model.kind, "config key 'model.kind'");

@@ -22,6 +22,7 @@ struct BetaSeqModelConfig {
   std::string kind = "beta_lstm";
   int64_t hidden = 100, dense1 = 50, dense2 = 20;
   double dropout = 0.1;
+  double input_noise = 0.0;
   std::string loss = "param";
   bool fused_lstm = true;
   template <class V>
@@ -31,6 +32,8 @@ struct BetaSeqModelConfig {
     v("dense1", dense1, 1, 4096, "first dense layer (thesis: 50)");
     v("dense2", dense2, 1, 4096, "second dense layer (thesis: 20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the LSTM and the first dense layer");
+    v("input_noise", input_noise, 0.0, 10.0,
+      "training only: sd of the Gaussian noise added to every input feature, in standardised units (0 = off)");
     v.choice("loss", loss, {"param", "nll", "cell"},
              "param: regression of (alpha, beta) (thesis); nll: -log Beta(target); cell: -log P(target's cell)");
     v("fused_lstm", fused_lstm,

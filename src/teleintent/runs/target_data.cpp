@@ -6,6 +6,7 @@
 
 #include "teleintent/core/error.h"
 #include "teleintent/core/rng.h"
+#include "teleintent/data/mirror.h"
 #include "teleintent/dist/beta.h"
 
 namespace teleintent::runs {
@@ -131,6 +132,13 @@ std::vector<const data::Episode*> pick(const data::Dataset& ds, const std::vecto
     out.push_back(it->second);
   }
   return out;
+}
+
+void add_mirror_images(std::vector<const data::Episode*>& eps, std::vector<data::Episode>& storage) {
+  storage.clear();
+  storage.reserve(eps.size());  // no reallocation: the pointers below stay valid
+  for (const data::Episode* e : eps) storage.push_back(data::mirror_x(*e));
+  for (const data::Episode& m : storage) eps.push_back(&m);
 }
 
 }  // namespace teleintent::runs

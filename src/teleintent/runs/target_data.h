@@ -20,6 +20,7 @@ struct TargetDataConfig {
   double blend_fraction = 0.3;
   int blend_folds = 0;
   bool normalize = true;
+  bool mirror = false;
   double C = 1.0;
   double k_max = 100.0;
 
@@ -36,6 +37,9 @@ struct TargetDataConfig {
       "split for the blended model, and the final LSTM trains on all of it");
     v.require(blend_folds != 1, "blend_folds", "0 or at least 2 folds");
     v("normalize", normalize, "standardise every feature with the mean and sd of the LSTM's training rows (false: raw features)");
+    v("mirror", mirror,
+      "training only: the LSTM also trains on the left-right mirror image of each of its training episodes "
+      "(data/mirror.h; the normaliser is fitted on both)");
     v("C", C, 1e-3, 100.0, "Beta target: k = clamp(C / distance, 2 + eps, k_max) (thesis eq. 3.1), C in metres");
     v("k_max", k_max, 3.0, 10000.0, "upper bound of alpha + beta");
   }
@@ -85,5 +89,8 @@ TargetSplits make_target_splits(const data::Splits& file_splits, const std::vect
 std::vector<std::vector<std::string>> make_folds(const std::vector<std::string>& names, int k, uint64_t seed);
 
 std::vector<const data::Episode*> pick(const data::Dataset& ds, const std::vector<std::string>& names);
+// Appends to `eps` the mirror image (data::mirror_x) of each of its episodes,
+// kept in `storage` (cleared first; the pointers stay valid while it lives).
+void add_mirror_images(std::vector<const data::Episode*>& eps, std::vector<data::Episode>& storage);
 
 }  // namespace teleintent::runs

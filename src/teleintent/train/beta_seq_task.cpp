@@ -48,7 +48,10 @@ void BetaSeqTask::start_epoch(int64_t epoch) {
 }
 
 torch::Tensor BetaSeqTask::batch_loss(const TargetBatch& b) {
-  const auto x = b.x.to(device_);
+  auto x = b.x.to(device_);
+  // Input-noise augmentation, training batches only (torch's generator,
+  // seeded by train like dropout's masks).
+  if (cfg_.model.input_noise > 0 && model_->is_training()) x = x + cfg_.model.input_noise * torch::randn_like(x);
   const double k_max = cfg_.data.k_max;
   if (cfg_.data.lookback > 0) {
     const auto raw = model_->forward_last(x);  // (B, 2): the window's last step
