@@ -411,6 +411,50 @@ TEST_CASE("a blended run saved before model.combine (model.residual: true) resum
   CHECK(run_cli("predict --run " + dir + " --input " + q.data).status == 0);
 }
 
+TEST_CASE("an LSTM run saved before keys were added resumes to the same weights, its config.yaml kept", "[train_cli]") {
+  Quick q;
+  REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);
+  const auto reference = model_tensors(testutil::only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
+  const auto killed = run_cli(q.lstm_args(q.runs("old")), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
+  REQUIRE(killed.status == 128 + 9);
+  const std::string dir = testutil::only_run(q.runs("old"), "beta_lstm-");
+  // written as before model.input_noise and data.mirror existed: neither line in config.yaml nor in the checkpoints
+  std::string yaml = testutil::read_file(dir + "/config.yaml");
+  for (const char* key : {"  input_noise: ", "  mirror: "}) {
+    const auto at = yaml.find(key);
+    REQUIRE(at != std::string::npos);
+    yaml.erase(at, yaml.find('\n', at) + 1 - at);
+  }
+  testutil::write_file(dir + "/config.yaml", yaml);
+  int rewritten = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() != ".pt") continue;
+    torch::serialize::InputArchive in;
+    in.load_from(e.path().string());
+    teleintent::runs::save_checkpoint(e.path().string(), [&](torch::serialize::OutputArchive& out) {
+      copy_archive(in, out, {"config", "config_hash", "checksum"});
+      out.write("config", c10::IValue(yaml));
+      out.write("config_hash", c10::IValue(teleintent::runs::config_hash(yaml)));
+    });
+    ++rewritten;
+  }
+  REQUIRE(rewritten >= 1);
+  const auto resumed = run_cli("train -q --resume " + dir);
+  INFO(resumed.err);
+  REQUIRE(resumed.status == 0);  // before: "a checkpoint of another run", the re-resolved config had the new keys
+  CHECK(testutil::read_file(dir + "/config.yaml") == yaml);
+  const auto w = model_tensors(dir + "/last.pt");
+  REQUIRE(w.size() == reference.size());
+  for (const auto& [key, t] : reference) {
+    INFO(key);
+    REQUIRE(w.count(key));
+    CHECK(torch::equal(w.at(key), t));
+  }
+  // and a blended model trains on it
+  CHECK(run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("old") + " --set train.epochs=1")
+            .status == 0);
+}
+
 TEST_CASE("a run stopped before its last epoch is named with a warning where it is used; resumed, it is not", "[train_cli]") {
   Quick q;
   const auto killed = run_cli(q.lstm_args(q.runs("r")), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");

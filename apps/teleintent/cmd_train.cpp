@@ -134,6 +134,14 @@ void report(const train::TrainSummary& s, const std::string& dir) {
                 s.seconds, s.seconds > 0 ? 100 * s.comm_seconds / s.seconds : 0.0);
 }
 
+// The config text a run's checkpoints hash: a fresh run's resolved config; a
+// resumed run's config.yaml word for word, also when it predates a key added
+// since (which loading fills with its default): re-resolved, the text would
+// gain that key and no longer match the checkpoints it wrote.
+std::string run_config_text(const std::string& fresh_yaml, const std::string& resume) {
+  return resume.empty() ? fresh_yaml : read_text(resume + "/config.yaml");
+}
+
 // Trains one sequence model (model.kind) on `train_names` (early stopping on `val_names`) in `dir`.
 train::TrainSummary fit_lstm(const runs::BetaSeqRunConfig& cfg, const data::Dataset& ds, const runs::TargetSplits& splits,
                              const std::string& dir, const std::string& yaml, bool resume, bool quiet) {
@@ -158,7 +166,7 @@ train::TrainSummary fit_lstm(const runs::BetaSeqRunConfig& cfg, const data::Data
 }
 
 int train_beta_seq(const runs::BetaSeqRunConfig& cfg, const std::string& resume, bool quiet) {
-  const std::string yaml = config::to_yaml(cfg);
+  const std::string yaml = run_config_text(config::to_yaml(cfg), resume);
   // Inputs first: a bad data file leaves no run folder behind.
   const auto ds = data::read_dataset(cfg.data.file, false);
   if (ds.info.scenario != data::Scenario::kPickPlace)
@@ -230,9 +238,8 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
                                                   "blend.lstm_run");
   runs::BlendedRunConfig saved = cfg;
   if (resume.empty()) saved.blend.lstm_run = fs::absolute(lstm_dir).lexically_normal().string();
-  // A resumed run keeps its config.yaml word for word: its checkpoints hash that
-  // text, also when it predates a key that loading upgrades (model.residual).
-  const std::string yaml = resume.empty() ? config::to_yaml(saved) : read_text(resume + "/config.yaml");
+  // (model.residual: a key that loading upgrades)
+  const std::string yaml = run_config_text(config::to_yaml(saved), resume);
   auto lstm = runs::load_beta_seq_run(lstm_dir);
   if (lstm.splits.blend.empty())  // data.blend_fraction 0 without folds: the LSTM trained on every train episode
     throw ConfigError("config key 'blend.lstm_run': " + lstm_dir + " holds out no blend split for the blender to learn on "
@@ -306,7 +313,7 @@ int train_blended(const runs::BlendedRunConfig& cfg, const std::string& resume, 
 }
 
 int train_autoencoder(const runs::AutoencoderRunConfig& cfg, const std::string& resume, bool quiet) {
-  const std::string yaml = config::to_yaml(cfg);
+  const std::string yaml = run_config_text(config::to_yaml(cfg), resume);
   const auto ds = data::read_dataset(cfg.data.file, true);
   if (ds.info.scenario != data::Scenario::kGrasp)
     throw DataError(cfg.data.file + ": scenario is '" + data::scenario_name(ds.info.scenario) + "', the autoencoder needs grasp");
@@ -333,7 +340,7 @@ int train_mdn(const runs::MdnRunConfig& cfg, const std::string& resume, bool qui
                                                 runs::AutoencoderRunConfig{}.common.name, "data.autoencoder_run");
   runs::MdnRunConfig saved = cfg;  // as the blended run's: the encoder run resolved, for --resume
   if (resume.empty()) saved.data.autoencoder_run = fs::absolute(ae_dir).lexically_normal().string();
-  const std::string yaml = config::to_yaml(saved);
+  const std::string yaml = run_config_text(config::to_yaml(saved), resume);
   auto ae = runs::load_autoencoder_run(ae_dir);
   if (!resume.empty() && fs::exists(resume + "/best.pt"))
     refuse_other_input(resume, "autoencoder", "data.autoencoder_run", runs::load_mdn_run(resume).autoencoder_checksum,
