@@ -112,57 +112,91 @@ TEST_CASE("line-frame features are the same for a rotated, shifted and scaled sc
   CHECK_THROWS_WITH(data::extract_features(noline, f, r), Catch::Contains("object line"));
 }
 
-TEST_CASE("an episode's mirror image flips x and every across-the-line feature, and nothing else", "[train]") {
+TEST_CASE("an episode's mirror image: x negated, the line and objects renumbered, the effector on the operator's side", "[train]") {
   const auto& ep = small().episodes[5];
   const data::Episode m = data::mirror_x(ep);
+  const int K = static_cast<int>(ep.scene.objects.size());
+  REQUIRE(K == 3);
   CHECK(m.name == ep.name + "~mirror");
-  CHECK(m.target == ep.target);
+  CHECK(m.target == K - 1 - ep.target);
+  // every x negated, nothing else; the line's ends swapped, the objects reversed
+  CHECK(m.scene.objects[0].x == -ep.scene.objects[2].x);
+  CHECK(m.scene.objects[0].y == ep.scene.objects[2].y);
   CHECK(m.scene.objects[1].x == -ep.scene.objects[1].x);
-  CHECK(m.scene.objects[1].y == ep.scene.objects[1].y);
+  CHECK(m.scene.line[0][0] == -ep.scene.line[1][0]);
+  CHECK(m.scene.line[0][1] == ep.scene.line[1][1]);
   CHECK(m.scene.goal[0] == -ep.scene.goal[0]);
-  CHECK(m.hand_yaw[30] == -ep.hand_yaw[30]);
-  // sensor-frame hand velocity: x negated; the line frame: u and distances kept, v negated
+  CHECK(m.scene.goal[1] == ep.scene.goal[1]);
+  CHECK(m.scene.start[0] == -ep.scene.start[0]);
+  for (size_t i = 0; i < ep.scene.obstacles.size(); ++i) CHECK(m.scene.obstacles[i].x == -ep.scene.obstacles[i].x);
+  const size_t t = 30;
+  CHECK(m.hand_yaw[t] == -ep.hand_yaw[t]);
+  CHECK(m.effector_yaw[t] == -ep.effector_yaw[t]);
+  const std::vector<std::pair<data::Vec3, data::Vec3>> points{{m.hand_position[t], ep.hand_position[t]},
+                                                               {m.hand_velocity[t], ep.hand_velocity[t]},
+                                                               {m.hand_palm_normal[t], ep.hand_palm_normal[t]},
+                                                               {m.effector_position[t], ep.effector_position[t]}};
+  for (const auto& [a, b] : points) {
+    CHECK(a[0] == -b[0]);
+    CHECK(a[1] == b[1]);
+    CHECK(a[2] == b[2]);
+  }
+  CHECK(m.hand_grab == ep.hand_grab);
+  // the model's features: sensor vx negated; in the line frame u -> 1 - u (du -> -du), v kept,
+  // objects in line order, so object j of the image is object K-1-j of the episode
   data::FeatureSpec f;
   f.names = {"grab", "hand_velocity", "effector_line", "effector_velocity_line", "objects_line"};
-  const int K = static_cast<int>(ep.scene.objects.size());
   const int F = f.dim(K);
   REQUIRE(F == 1 + 3 + 2 + 2 + 3 * K);
   std::vector<float> a, b;
   data::extract_features(ep, f, a);
   data::extract_features(m, f, b);
   REQUIRE(a.size() == b.size());
-  std::vector<int> sign(F, 1);
-  sign[1] = -1;                                // hand_velocity x
-  sign[5] = -1;                                // effector_line v
-  sign[7] = -1;                                // effector_velocity_line dv
-  for (int k = 0; k < K; ++k) sign[8 + 3 * k + 1] = -1;  // objects_line v_k - v
-  const size_t T = a.size() / F;
-  int flipped = 0;
-  for (size_t t = 0; t < T; ++t)
-    for (int j = 0; j < F; ++j) {
-      INFO("t " << t << " column " << f.columns(K)[j]);
-      CHECK(b[t * F + j] == Approx(sign[j] * a[t * F + j]).margin(1e-4));
-      flipped += sign[j] < 0 && std::abs(a[t * F + j]) > 1e-3;
+  auto expected = [&](const float* r, int j) -> double {
+    if (j == 1 || j == 6) return -r[j];  // hand_velocity x, du
+    if (j == 4) return 1.0 - r[j];       // u
+    if (j >= 8) {
+      const int k = (j - 8) / 3, c = (j - 8) % 3;
+      const double v = r[8 + 3 * (K - 1 - k) + c];
+      return c == 0 ? -v : v;  // u_k - u negated; v_k - v and the distance kept
     }
-  CHECK(flipped > 0);  // the flipped columns are not all zero
+    return r[j];
+  };
+  const size_t T = a.size() / F;
+  for (size_t s = 0; s < T; ++s)
+    for (int j = 0; j < F; ++j) {
+      INFO("sample " << s << " column " << f.columns(K)[j]);
+      CHECK(b[s * F + j] == Approx(expected(&a[s * F], j)).margin(2e-4));
+    }
+  CHECK(b[5] < 0);  // the effector starts in front of the line, as in the episode
   // mirrored twice is the episode again
   const data::Episode mm = data::mirror_x(m);
+  CHECK(mm.target == ep.target);
   CHECK(mm.effector_position[40] == ep.effector_position[40]);
-  CHECK(mm.scene.line[1] == ep.scene.line[1]);
-  // with the mirror images the normaliser's across-the-line means are 0
+  CHECK(mm.scene.line == ep.scene.line);
+  CHECK(mm.scene.objects[0].x == ep.scene.objects[0].x);
+  // with the mirror images: the normaliser's mean of u is 0.5, of vx and du 0, of v the episodes' own
   auto eps = runs::pick(small(), small().splits.train);
+  const auto plain = runs::fit_normalizer(eps, f);
   const size_t n = eps.size();
   std::vector<data::Episode> storage;
   runs::add_mirror_images(eps, storage);
   REQUIRE(eps.size() == 2 * n);
   CHECK(eps[n]->name == eps[0]->name + "~mirror");
   const auto norm = runs::fit_normalizer(eps, f);
-  for (int j = 0; j < F; ++j)
-    if (sign[j] < 0) CHECK(norm.mean[j] == Approx(0).margin(1e-5));
-  // grasp episodes (images) are not mirrored
+  CHECK(norm.mean[4] == Approx(0.5).margin(1e-5));
+  CHECK(norm.mean[1] == Approx(0).margin(1e-5));
+  CHECK(norm.mean[6] == Approx(0).margin(1e-4));
+  CHECK(norm.mean[5] == Approx(plain.mean[5]).margin(1e-5));
+  // a storage already in use is refused (its pointers would dangle)
+  CHECK_THROWS_WITH(runs::add_mirror_images(eps, storage), Catch::Contains("must start empty"));
+  // grasp episodes (images, contact labels) are not mirrored
   data::Episode g = ep;
   g.grasp.depth.assign(4, 1);
   CHECK_THROWS_WITH(data::mirror_x(g), Catch::Contains("pick_place"));
+  data::Episode g2 = ep;
+  g2.grasp.grasp_type = "top";
+  CHECK_THROWS_WITH(data::mirror_x(g2), Catch::Contains("pick_place"));
 }
 
 TEST_CASE("model.input_noise perturbs the training batches only", "[train]") {

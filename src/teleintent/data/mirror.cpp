@@ -1,5 +1,8 @@
 #include "teleintent/data/mirror.h"
 
+#include <algorithm>
+#include <utility>
+
 #include "teleintent/core/error.h"
 
 namespace teleintent::data {
@@ -17,8 +20,8 @@ void flip(std::vector<float>& yaw) {
 }  // namespace
 
 Episode mirror_x(const Episode& ep) {
-  if (!ep.grasp.depth.empty() || !ep.grasp.hand_direction.empty())
-    throw DataError("episode '" + ep.name + "': mirror_x takes pick_place episodes, not grasp ones (images)");
+  if (!ep.grasp.depth.empty() || !ep.grasp.hand_direction.empty() || !ep.grasp.grasp_type.empty())
+    throw DataError("episode '" + ep.name + "': mirror_x takes pick_place episodes, not grasp ones (images, contact labels)");
   Episode m = ep;
   m.name += "~mirror";
   flip(m.hand_position);
@@ -32,6 +35,13 @@ Episode mirror_x(const Episode& ep) {
   m.scene.start[0] = -m.scene.start[0];
   m.scene.goal[0] = -m.scene.goal[0];
   for (Vec3& p : m.scene.line) p[0] = -p[0];
+  // back to the scene's conventions: the line from the operator's left to its
+  // right, the objects numbered along it
+  std::swap(m.scene.line[0], m.scene.line[1]);
+  std::reverse(m.scene.objects.begin(), m.scene.objects.end());
+  const int64_t K = static_cast<int64_t>(m.scene.objects.size());
+  m.target = K - 1 - m.target;
+  if (m.initial_target >= 0) m.initial_target = K - 1 - m.initial_target;
   return m;
 }
 

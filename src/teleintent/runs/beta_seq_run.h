@@ -33,7 +33,8 @@ struct BetaSeqModelConfig {
     v("dense2", dense2, 1, 4096, "second dense layer (thesis: 20)");
     v("dropout", dropout, 0.0, 0.9, "dropout after the LSTM and the first dense layer");
     v("input_noise", input_noise, 0.0, 10.0,
-      "training only: sd of the Gaussian noise added to every input feature, in standardised units (0 = off)");
+      "training only: sd of the Gaussian noise added to every input feature as the model sees it (standardised "
+      "units; raw ones with data.normalize false); 0 = off");
     v.choice("loss", loss, {"param", "nll", "cell"},
              "param: regression of (alpha, beta) (thesis); nll: -log Beta(target); cell: -log P(target's cell)");
     v("fused_lstm", fused_lstm,

@@ -135,8 +135,9 @@ std::vector<const data::Episode*> pick(const data::Dataset& ds, const std::vecto
 }
 
 void add_mirror_images(std::vector<const data::Episode*>& eps, std::vector<data::Episode>& storage) {
-  storage.clear();
-  storage.reserve(eps.size());  // no reallocation: the pointers below stay valid
+  // refilled, a storage that `eps` already points into would leave those pointers dangling
+  if (!storage.empty()) throw Error("add_mirror_images: the storage must start empty");
+  storage.reserve(eps.size());
   for (const data::Episode* e : eps) storage.push_back(data::mirror_x(*e));
   for (const data::Episode& m : storage) eps.push_back(&m);
 }

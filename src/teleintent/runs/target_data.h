@@ -90,7 +90,7 @@ std::vector<std::vector<std::string>> make_folds(const std::vector<std::string>&
 
 std::vector<const data::Episode*> pick(const data::Dataset& ds, const std::vector<std::string>& names);
 // Appends to `eps` the mirror image (data::mirror_x) of each of its episodes,
-// kept in `storage` (cleared first; the pointers stay valid while it lives).
+// kept in `storage`, which must start empty (the pointers stay valid while it lives).
 void add_mirror_images(std::vector<const data::Episode*>& eps, std::vector<data::Episode>& storage);
 
 }  // namespace teleintent::runs
