@@ -35,6 +35,11 @@ struct Quick {
            " --set model.hidden=8 --set model.dense1=8 --set model.dense2=4 --set model.dropout=0.2"
            " --set data.lookback=3 --set train.epochs=3 --set train.batch_size=64";
   }
+  // lstm_args without the shipped config's mirror images: the tests that count
+  // steps per epoch (a kill at step 100, a NaN at epoch 2) keep their epochs
+  std::string plain_lstm_args(const std::string& runs_dir) const {
+    return lstm_args(runs_dir) + " --set data.mirror=false";
+  }
 };
 
 std::vector<torch::Tensor> weights(const std::string& checkpoint) {
@@ -276,7 +281,7 @@ TEST_CASE("data.mirror trains the LSTM on twice the windows, the mirror images a
     return std::stoll(line.substr(line.rfind(',') + 1));
   };
   const std::string plain = q.runs("plain"), mirrored = q.runs("mirrored");
-  auto r = run_cli(q.lstm_args(plain) + " --set train.epochs=1");
+  auto r = run_cli(q.plain_lstm_args(plain) + " --set train.epochs=1");
   INFO(r.err);
   REQUIRE(r.status == 0);
   r = run_cli(q.lstm_args(mirrored) + " --set train.epochs=1 --set data.mirror=true");
@@ -299,12 +304,12 @@ TEST_CASE("data.mirror trains the LSTM on twice the windows, the mirror images a
 
 TEST_CASE("a run killed mid-epoch, before or after a checkpoint rename resumes to the same weights", "[train_cli]") {
   Quick q;
-  REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);
+  REQUIRE(run_cli(q.plain_lstm_args(q.runs("ref"))).status == 0);
   const auto reference = weights(testutil::only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
   for (const char* kill : {"step:100", "before_rename:4", "after_rename:4"}) {
     INFO(kill);
     const std::string runs = q.runs(std::string("kill_") + std::string(kill).substr(0, 4) + std::to_string(std::strlen(kill)));
-    const auto killed = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
+    const auto killed = run_cli(q.plain_lstm_args(runs), TELEINTENT_SOURCE_DIR, std::string("TELEINTENT_TEST_KILL=") + kill);
     CHECK(killed.status == 128 + 9);  // SIGKILL
     const std::string dir = testutil::only_run(runs, "beta_lstm-");
     const bool damage = std::string(kill) == "step:100";
@@ -413,9 +418,11 @@ TEST_CASE("a blended run saved before model.combine (model.residual: true) resum
 
 TEST_CASE("an LSTM run saved before keys were added resumes to the same weights, its config.yaml kept", "[train_cli]") {
   Quick q;
-  REQUIRE(run_cli(q.lstm_args(q.runs("ref"))).status == 0);
+  // as trained before the keys existed: without mirror images (the shipped config has them)
+  REQUIRE(run_cli(q.plain_lstm_args(q.runs("ref"))).status == 0);
   const auto reference = model_tensors(testutil::only_run(q.runs("ref"), "beta_lstm-") + "/last.pt");
-  const auto killed = run_cli(q.lstm_args(q.runs("old")), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
+  const auto killed =
+      run_cli(q.plain_lstm_args(q.runs("old")), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_KILL=after_rename:2");
   REQUIRE(killed.status == 128 + 9);
   const std::string dir = testutil::only_run(q.runs("old"), "beta_lstm-");
   // written as before model.input_noise and data.mirror existed: neither line in config.yaml nor in the checkpoints
@@ -506,7 +513,7 @@ TEST_CASE("a run stopped before its last epoch is named with a warning where it 
 TEST_CASE("a NaN loss stops the run naming epoch and step and keeps the last good checkpoint", "[train_cli]") {
   Quick q;
   const std::string runs = q.runs("nan");
-  const auto r = run_cli(q.lstm_args(runs), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_NAN_STEP=100");
+  const auto r = run_cli(q.plain_lstm_args(runs), TELEINTENT_SOURCE_DIR, "TELEINTENT_TEST_NAN_STEP=100");
   CHECK(r.status == 6);
   CHECK_THAT(r.err, Catch::Contains("non-finite loss") && Catch::Contains("epoch 2, step 100") &&
                         Catch::Contains("last.pt (epoch 1)"));

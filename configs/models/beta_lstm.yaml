@@ -21,6 +21,12 @@ data:
   lookback: 7              # thesis look-back; 0 = whole prefix (stateful)
   phase: all
   blend_fraction: 0.3      # train-split episodes held out for the blended model
+  # the LSTM also trains on each training episode's left-right mirror image
+  # (data/mirror.h): on eight files of the independent simulator +0.4 to +0.7
+  # points over the recipe without it at each of three seeds, ahead in 22 of
+  # 24 cells (docs/transfer.md, "Augmenting the target LSTM"); the LSTM then
+  # trains about twice as long per epoch
+  mirror: true
 model:
   kind: beta_lstm
   hidden: 100
