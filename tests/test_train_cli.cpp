@@ -369,6 +369,42 @@ std::map<std::string, torch::Tensor> model_tensors(const std::string& checkpoint
   }
   return w;
 }
+
+// Makes a stopped run look as saved by an earlier version: its config.yaml
+// becomes `yaml`, and so does every checkpoint's stored config (and hash).
+void rewrite_run_config(const std::string& dir, const std::string& yaml) {
+  testutil::write_file(dir + "/config.yaml", yaml);
+  int rewritten = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() != ".pt") continue;
+    torch::serialize::InputArchive in;
+    in.load_from(e.path().string());
+    teleintent::runs::save_checkpoint(e.path().string(), [&](torch::serialize::OutputArchive& out) {
+      copy_archive(in, out, {"config", "config_hash", "checksum"});
+      out.write("config", c10::IValue(yaml));
+      out.write("config_hash", c10::IValue(teleintent::runs::config_hash(yaml)));
+    });
+    ++rewritten;
+  }
+  REQUIRE(rewritten >= 1);
+}
+
+// `dir` resumes, keeps its config.yaml word for word and ends at the weights of `reference`.
+void check_resumes_to(const std::string& dir, const std::string& yaml,
+                      const std::map<std::string, torch::Tensor>& reference) {
+  const auto resumed = run_cli("train -q --resume " + dir);
+  INFO(resumed.err);
+  REQUIRE(resumed.status == 0);
+  CHECK_THAT(testutil::read_file(dir + "/log.txt"), Catch::Contains("resumed from"));
+  CHECK(testutil::read_file(dir + "/config.yaml") == yaml);  // kept word for word
+  const auto w = model_tensors(dir + "/last.pt");
+  REQUIRE(w.size() == reference.size());
+  for (const auto& [key, t] : reference) {
+    INFO(key);
+    REQUIRE(w.count(key));
+    CHECK(torch::equal(w.at(key), t));
+  }
+}
 }  // namespace
 
 TEST_CASE("a blended run saved before model.combine (model.residual: true) resumes to the same weights", "[train_cli]") {
@@ -386,32 +422,8 @@ TEST_CASE("a blended run saved before model.combine (model.residual: true) resum
   const auto at = yaml.find("  combine: residual");
   REQUIRE(at != std::string::npos);
   yaml.replace(at, yaml.find('\n', at) - at, "  residual: true");
-  testutil::write_file(dir + "/config.yaml", yaml);
-  int rewritten = 0;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.path().extension() != ".pt") continue;
-    torch::serialize::InputArchive in;
-    in.load_from(e.path().string());
-    teleintent::runs::save_checkpoint(e.path().string(), [&](torch::serialize::OutputArchive& out) {
-      copy_archive(in, out, {"config", "config_hash", "checksum"});
-      out.write("config", c10::IValue(yaml));
-      out.write("config_hash", c10::IValue(teleintent::runs::config_hash(yaml)));
-    });
-    ++rewritten;
-  }
-  REQUIRE(rewritten >= 1);
-  const auto resumed = run_cli("train -q --resume " + dir);
-  INFO(resumed.err);
-  REQUIRE(resumed.status == 0);
-  CHECK_THAT(testutil::read_file(dir + "/log.txt"), Catch::Contains("resumed from"));
-  CHECK(testutil::read_file(dir + "/config.yaml") == yaml);  // kept word for word
-  const auto w = model_tensors(dir + "/last.pt");
-  REQUIRE(w.size() == reference.size());
-  for (const auto& [key, t] : reference) {
-    INFO(key);
-    REQUIRE(w.count(key));
-    CHECK(torch::equal(w.at(key), t));
-  }
+  rewrite_run_config(dir, yaml);
+  check_resumes_to(dir, yaml, reference);
   // and it loads as the residual blender it is
   CHECK(run_cli("predict --run " + dir + " --input " + q.data).status == 0);
 }
@@ -432,31 +444,9 @@ TEST_CASE("an LSTM run saved before keys were added resumes to the same weights,
     REQUIRE(at != std::string::npos);
     yaml.erase(at, yaml.find('\n', at) + 1 - at);
   }
-  testutil::write_file(dir + "/config.yaml", yaml);
-  int rewritten = 0;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.path().extension() != ".pt") continue;
-    torch::serialize::InputArchive in;
-    in.load_from(e.path().string());
-    teleintent::runs::save_checkpoint(e.path().string(), [&](torch::serialize::OutputArchive& out) {
-      copy_archive(in, out, {"config", "config_hash", "checksum"});
-      out.write("config", c10::IValue(yaml));
-      out.write("config_hash", c10::IValue(teleintent::runs::config_hash(yaml)));
-    });
-    ++rewritten;
-  }
-  REQUIRE(rewritten >= 1);
-  const auto resumed = run_cli("train -q --resume " + dir);
-  INFO(resumed.err);
-  REQUIRE(resumed.status == 0);  // before: "a checkpoint of another run", the re-resolved config had the new keys
-  CHECK(testutil::read_file(dir + "/config.yaml") == yaml);
-  const auto w = model_tensors(dir + "/last.pt");
-  REQUIRE(w.size() == reference.size());
-  for (const auto& [key, t] : reference) {
-    INFO(key);
-    REQUIRE(w.count(key));
-    CHECK(torch::equal(w.at(key), t));
-  }
+  rewrite_run_config(dir, yaml);
+  // before: refused as "a checkpoint of another run", the re-resolved config had the new keys
+  check_resumes_to(dir, yaml, reference);
   // and a blended model trains on it
   CHECK(run_cli("train -q --config configs/models/blended_mlp.yaml --set runs_dir=" + q.runs("old") + " --set train.epochs=1")
             .status == 0);
